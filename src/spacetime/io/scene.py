@@ -1,0 +1,302 @@
+"""Scene files (TOML) map one to one onto the Python API.
+
+    [character]          type = "particle", mass, dim, gravity   (other types register themselves)
+    [time]               duration (s), samples
+    [solver]             name ("ipopt" | "sqp"), max_iter, tol, constr_tol, options = {...}
+    [[constraint]]       type = "position" | "velocity" | "force_bound" | "keep_out" | ...,
+                         name, at = <time> | "start" | "end"  or  during = [t0, t1]  (default: always),
+                         weight = <w> makes it soft, then the term's own keys
+    [[objective]]        type = "effort" | "smoothness" | ..., name, weight, during, the term's own keys
+
+Every mistake is a SceneError naming the file, the key (``constraint[2].at``) and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from ..character.base import Character
+from ..character.particle import Particle
+from ..errors import SceneError
+from ..problem import Problem
+from ..solver.backends import SOLVERS, SolverOptions
+from ..terms.base import Cost, Goal, Term
+from ..terms.library import Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
+from ..terms.timing import At, During
+
+# -- registries: later characters and terms add themselves here --------------------------------------
+CharacterFactory = Callable[[dict, Path, str], Character]
+_CHARACTERS: dict[str, tuple[CharacterFactory, dict[str, str]]] = {}
+_GOALS: dict[str, type[Goal]] = {}
+_COSTS: dict[str, type[Cost]] = {}
+
+
+def register_character(type_name: str, factory: CharacterFactory, keys: dict[str, str]) -> None:
+    """``factory(table, scene_dir, key_prefix)`` builds the character; ``keys`` maps allowed keys to what
+    each expects (for messages)."""
+    _CHARACTERS[type_name] = (factory, keys)
+
+
+def register_goal(type_name: str, cls: type[Goal]) -> None:
+    _GOALS[type_name] = cls
+
+
+def register_cost(type_name: str, cls: type[Cost]) -> None:
+    _COSTS[type_name] = cls
+
+
+def _particle(table: dict, scene_dir: Path, key: str) -> Character:
+    kw = {}
+    if "mass" in table:
+        kw["mass"] = _number(table["mass"], f"{key}.mass", "a positive mass in kg")
+    if "dim" in table:
+        kw["dim"] = table["dim"]
+    if "gravity" in table:
+        kw["gravity"] = _numbers(table["gravity"], f"{key}.gravity", "a list of numbers (m/s^2)")
+    return Particle(**kw)
+
+
+register_character("particle", _particle, {"type": "'particle'", "mass": "a positive mass in kg",
+                                           "dim": "2 or 3", "gravity": "one number per axis (m/s^2)"})
+
+
+def kind_of(cls: type[Term]) -> str:
+    """The ``type = "..."`` a term class answers to in a scene file."""
+    return next(f.default for f in dataclasses.fields(cls) if f.name == "kind")
+
+
+for _cls in (Position, Velocity, ForceBound, KeepOut):
+    register_goal(kind_of(_cls), _cls)
+for _cls in (Effort, Smoothness):
+    register_cost(kind_of(_cls), _cls)
+
+
+@dataclass
+class Scene:
+    """A parsed scene: the problem, how to solve it, and the raw table it came from."""
+
+    problem: Problem
+    solver: SolverOptions
+    path: Path | None = None
+    raw: dict = field(default_factory=dict)
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene file. Raises SceneError naming the file on any mistake."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            raw = tomllib.load(f)
+    except FileNotFoundError:
+        raise SceneError("(file)", "an existing scene file", str(path)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError("(syntax)", f"valid TOML ({exc})", None, file=str(path)) from None
+    try:
+        scene = scene_from_dict(raw, path.parent)
+    except SceneError as exc:
+        raise exc.in_file(str(path)) from None
+    scene.path = path
+    return scene
+
+
+def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
+    """Build a Scene from an already-parsed table (what ``motion.json`` keeps under ``scene``)."""
+    scene_dir = Path(scene_dir)
+    _only(raw, {"character", "time", "solver", "constraint", "objective"}, "")
+    character = _character(_table(raw, "character", required=True), scene_dir)
+    time = _table(raw, "time", required=True)
+    _only(time, {"duration", "samples"}, "time")
+    if "duration" not in time:
+        raise SceneError("time.duration", "a positive duration in seconds", None)
+    duration = _number(time["duration"], "time.duration", "a positive duration in seconds")
+    samples = time.get("samples", 101)
+    problem = Problem(character, duration, samples)
+    for i, t in enumerate(_array(raw, "constraint")):
+        key = f"constraint[{i}]"
+        problem.add(_term(t, key, _GOALS, "constraint"), key=key)
+    for i, t in enumerate(_array(raw, "objective")):
+        key = f"objective[{i}]"
+        problem.minimize(_term(t, key, _COSTS, "objective"), key=key)
+    return Scene(problem, _solver(_table(raw, "solver")), None, raw)
+
+
+# -- sections -------------------------------------------------------------------------------------------
+def _character(table: dict, scene_dir: Path) -> Character:
+    kind = table.get("type")
+    if kind not in _CHARACTERS:
+        raise SceneError("character.type", f"one of {', '.join(repr(k) for k in _CHARACTERS)}", kind)
+    factory, keys = _CHARACTERS[kind]
+    _only(table, set(keys), "character")
+    return factory(table, scene_dir, "character")
+
+
+def _solver(table: dict) -> SolverOptions:
+    allowed = {"name": str, "max_iter": int, "tol": float, "constr_tol": float, "verbose": bool, "options": dict}
+    _only(table, set(allowed), "solver")
+    kw: dict[str, Any] = {}
+    for k, v in table.items():
+        want = allowed[k]
+        key = f"solver.{k}"
+        if want is float:
+            kw[k] = _number(v, key, "a positive number")
+        elif want is int:
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise SceneError(key, "a positive whole number", v)
+            kw[k] = v
+        elif want is str:
+            if v not in SOLVERS:
+                raise SceneError(key, f"one of {', '.join(SOLVERS)}", v)
+            kw[k] = v
+        elif not isinstance(v, want):
+            raise SceneError(key, f"a {want.__name__}", v)
+        else:
+            kw[k] = v
+    return SolverOptions(**kw)
+
+
+_TIMING_KEYS = {"name", "at", "during", "weight", "type"}
+
+
+def _term(table: Any, key: str, registry: dict[str, type[Term]], section: str) -> Term:
+    if not isinstance(table, dict):
+        raise SceneError(key, "a table ([[" + section + "]])", table)
+    kind = table.get("type")
+    if kind not in registry:
+        raise SceneError(f"{key}.type", f"one of {', '.join(repr(k) for k in registry)}", kind)
+    cls = registry[kind]
+    own = _term_fields(cls)
+    _only(table, _TIMING_KEYS | set(own), key)
+    kw: dict[str, Any] = {}
+    for name, hint in own.items():
+        if name in table:
+            kw[name] = _coerce(table[name], hint, f"{key}.{name}")
+    term = cls(**kw)
+    if "name" in table:
+        if not isinstance(table["name"], str) or not table["name"]:
+            raise SceneError(f"{key}.name", "a non-empty string", table["name"])
+        term = term.named(table["name"])
+    if "at" in table and "during" in table:
+        raise SceneError(f"{key}", "either 'at' or 'during', not both", None)
+    if "at" in table:
+        at = table["at"]
+        if isinstance(at, str):
+            if at not in ("start", "end"):
+                raise SceneError(f"{key}.at", "a time in seconds or 'start' / 'end'", at)
+            term = term.at(at)
+        else:
+            term = term.at(_number(at, f"{key}.at", "a time in seconds or 'start' / 'end'", positive=False))
+    if "during" in table:
+        d = _numbers(table["during"], f"{key}.during", "an interval [t0, t1] in seconds")
+        if len(d) != 2:
+            raise SceneError(f"{key}.during", "an interval [t0, t1] in seconds", table["during"])
+        term = term.during(*d)
+    if "weight" in table:
+        w = _number(table["weight"], f"{key}.weight", "a positive weight", positive=False)
+        term = term.soft(w) if isinstance(term, Goal) else term.weighted(w)
+    return term
+
+
+def _term_fields(cls: type) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)
+            if f.init and f.name not in ("name", "when", "weight")}
+
+
+def _coerce(v: Any, hint: Any, key: str) -> Any:
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        return _coerce(v, args[0], key)
+    if hint is float:
+        return _number(v, key, "a number", positive=False)
+    if hint is int:
+        if not isinstance(v, int) or isinstance(v, bool):
+            raise SceneError(key, "a whole number", v)
+        return v
+    if hint is str:
+        if not isinstance(v, str):
+            raise SceneError(key, "a string", v)
+        return v
+    if hint is bool:
+        if not isinstance(v, bool):
+            raise SceneError(key, "true or false", v)
+        return v
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                v = [v]
+            return tuple(_coerce_item(x, args[0], key) for x in _list(v, key, "a list of numbers"))
+        items = _list(v, key, f"a list of {len(args)} numbers")
+        if len(items) != len(args):
+            raise SceneError(key, f"a list of {len(args)} numbers", v)
+        return tuple(_coerce_item(x, a, key) for x, a in zip(items, args))
+    if origin is dict or hint is dict:
+        if not isinstance(v, dict):
+            raise SceneError(key, "a table", v)
+        return v
+    return v
+
+
+def _coerce_item(x: Any, hint: Any, key: str) -> Any:
+    if hint is float:
+        if not isinstance(x, (int, float)) or isinstance(x, bool):
+            raise SceneError(key, "a list of numbers", x)
+        return float(x)
+    if hint is str:
+        if not isinstance(x, str):
+            raise SceneError(key, "a list of strings", x)
+        return x
+    return x
+
+
+# -- small validators -------------------------------------------------------------------------------------
+def _only(table: dict, allowed: set[str], where: str) -> None:
+    for k in table:
+        if k not in allowed:
+            key = f"{where}.{k}" if where else k
+            raise SceneError(key, f"one of the known keys: {', '.join(sorted(allowed))}", None)
+
+
+def _table(raw: dict, name: str, required: bool = False) -> dict:
+    if name not in raw:
+        if required:
+            raise SceneError(f"[{name}]", f"a [{name}] section", None)
+        return {}
+    t = raw[name]
+    if not isinstance(t, dict):
+        raise SceneError(name, f"a [{name}] table", t)
+    return t
+
+
+def _array(raw: dict, name: str) -> list:
+    v = raw.get(name, [])
+    if not isinstance(v, list):
+        raise SceneError(name, f"an array of tables ([[{name}]])", v)
+    return v
+
+
+def _list(v: Any, key: str, expected: str) -> list:
+    if not isinstance(v, list):
+        raise SceneError(key, expected, v)
+    return v
+
+
+def _number(v: Any, key: str, expected: str, positive: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise SceneError(key, expected, v)
+    return float(v)
+
+
+def _numbers(v: Any, key: str, expected: str) -> list[float]:
+    items = _list(v, key, expected)
+    for x in items:
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise SceneError(key, expected, v)
+    return [float(x) for x in items]

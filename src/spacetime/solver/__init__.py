@@ -1,0 +1,6 @@
+"""Solver backends (CasADi: IPOPT, SQP), warm starts, and the turning of numbers into a Motion."""
+
+from .backends import SOLVERS, SolverOptions
+from .solve import CompiledProblem, Iterate, solve
+
+__all__ = ["SOLVERS", "CompiledProblem", "Iterate", "SolverOptions", "solve"]

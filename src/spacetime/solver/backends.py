@@ -1,0 +1,67 @@
+"""NLP solvers, all through CasADi: IPOPT (default), SQP (CasADi's sqpmethod with a sparse QP solver)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+SOLVERS = ("ipopt", "sqp")
+
+
+@dataclass
+class SolverOptions:
+    """How to solve. ``name``: ``"ipopt"`` (interior point, MUMPS) or ``"sqp"`` (CasADi's sqpmethod with the
+    sparse active-set QP solver qrqp: the seed's method, warm-starts well). ``options`` passes raw plugin
+    options through (e.g. ``{"ipopt.linear_solver": "ma27"}``)."""
+
+    name: str = "ipopt"
+    max_iter: int = 1000
+    tol: float = 1e-8
+    constr_tol: float = 1e-8
+    verbose: bool = False
+    options: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.name not in SOLVERS:
+            from ..errors import SceneError
+
+            raise SceneError("solver.name", f"one of {', '.join(SOLVERS)}", self.name)
+
+    def plugin(self) -> tuple[str, dict]:
+        """CasADi plugin name and its options."""
+        if self.name == "ipopt":
+            opts = {
+                "print_time": False,
+                "ipopt.print_level": 5 if self.verbose else 0,
+                "ipopt.sb": "yes",
+                "ipopt.max_iter": self.max_iter,
+                "ipopt.tol": self.tol,
+                "ipopt.constr_viol_tol": self.constr_tol,
+            }
+        else:
+            opts = {
+                "qpsol": "qrqp",
+                "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
+                                  "error_on_fail": False},
+                "max_iter": self.max_iter,
+                "tol_pr": self.constr_tol,
+                "tol_du": self.tol,
+                "print_header": self.verbose,
+                "print_iteration": self.verbose,
+                "print_status": self.verbose,
+                "print_time": False,
+                "error_on_fail": False,
+            }
+        opts.update(self.options)
+        return ("ipopt" if self.name == "ipopt" else "sqpmethod"), opts
+
+
+def status_of(stats: dict, max_violation: float, tol: float) -> str:
+    """Map a plugin's return status to Spacetime's: optimal, infeasible, iteration_limit, error."""
+    rs = str(stats.get("return_status", ""))
+    if "Maximum_Iterations" in rs or "Maximum_CpuTime" in rs or "Maximum_WallTime" in rs:
+        return "iteration_limit"
+    if stats.get("success") or rs in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+        return "optimal" if max_violation <= max(1e3 * tol, 1e-6) else "infeasible"
+    if "Infeasible" in rs or "Restoration" in rs or "infeasib" in rs.lower():
+        return "infeasible"
+    return "error"

@@ -1,0 +1,184 @@
+"""Solve a problem: transcribe it, run the NLP solver, and turn the numbers into a Motion."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from ..motion import Motion, SolverInfo, Violation
+from ..problem import Problem
+from ..transcription.nlp import Transcription, transcribe
+from .backends import SolverOptions, status_of
+
+REPORT_TOL = 1e-6  # violations above this are listed in the report
+
+
+@dataclass
+class Iterate:
+    """What a solver iteration looks like from outside; streamed to ``on_iterate``."""
+
+    iteration: int
+    objective: float
+    violation: float
+
+
+class _IterationTap(ca.Callback):
+    """CasADi calls this at every iteration; it keeps the best iterate and streams progress."""
+
+    def __init__(self, nx: int, ng: int, measure: Callable[[np.ndarray, np.ndarray], float],
+                 on_iterate: Callable[[Iterate], object] | None):
+        ca.Callback.__init__(self)
+        self.nx, self.ng = nx, ng
+        self.measure = measure
+        self.on_iterate = on_iterate
+        self.k = 0
+        self.best: tuple[float, float, np.ndarray] | None = None
+        self.stop = False
+        self.construct("iterations", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        x = np.asarray(arg[0]).ravel()
+        f = float(arg[1])
+        g = np.asarray(arg[2]).ravel()
+        viol = self.measure(x, g)
+        if self.best is None or (viol, f) < (self.best[0], self.best[1]):
+            self.best = (viol, f, x.copy())
+        if self.on_iterate is not None:
+            if self.on_iterate(Iterate(self.k, f, viol)) is False:
+                self.stop = True
+        self.k += 1
+        return [1 if self.stop else 0]
+
+
+class CompiledProblem:
+    """A transcription with its solver built: solve it again and again (warm starts, sweeps)."""
+
+    def __init__(self, problem: Problem | Transcription, options: SolverOptions | None = None):
+        t0 = time.perf_counter()
+        self.tr = problem if isinstance(problem, Transcription) else transcribe(problem)
+        self.options = options or SolverOptions()
+        nlp = self.tr.nlp()
+        self._nlp = nlp
+        self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
+        self._plugin, self._opts = self.options.plugin()
+        # One solver, built once, with an iteration tap (best iterate, progress) that each solve re-arms.
+        self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
+        opts = dict(self._opts, iteration_callback=self._tap)
+        self._solver = ca.nlpsol("spacetime", self._plugin, {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}, opts)
+        self.build_s = time.perf_counter() - t0
+
+    @property
+    def problem(self) -> Problem:
+        return self.tr.problem
+
+    def _measure(self, x: np.ndarray, g: np.ndarray) -> float:
+        nlp = self._nlp
+        v = 0.0
+        if len(g):
+            v = max(v, float(np.max(np.maximum(nlp["lbg"] - g, g - nlp["ubg"]), initial=0.0)))
+        v = max(v, float(np.max(np.maximum(self.tr.lbx - x, x - self.tr.ubx), initial=0.0)))
+        return v
+
+    def solve(self, x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None) -> Motion:
+        """Solve from ``x0`` (the default initial guess when None) and return the Motion.
+
+        A solve that does not reach an optimum returns the least-violating iterate it visited.
+        """
+        nlp, tap = self._nlp, self._tap
+        if x0 is None:
+            x0 = self.tr.initial_guess()
+        tap.k, tap.best, tap.stop, tap.on_iterate = 0, None, False, on_iterate
+        t0 = time.perf_counter()
+        try:
+            sol = self._solver(x0=x0, lbx=self.tr.lbx, ubx=self.tr.ubx, lbg=nlp["lbg"], ubg=nlp["ubg"])
+            stats = self._solver.stats()
+            x = np.asarray(sol["x"]).ravel()
+        except RuntimeError as exc:  # a solver that throws still leaves its best iterate behind
+            stats = {"return_status": f"error: {exc}", "success": False, "iter_count": tap.k}
+            x = tap.best[2] if tap.best else np.asarray(x0, float)
+        wall = time.perf_counter() - t0
+        viol = self._measure(x, np.asarray(self._g(x)).ravel())
+        status = status_of(stats, viol, self.options.constr_tol)
+        if status != "optimal" and tap.best is not None and tap.best[0] < viol:
+            x = tap.best[2]
+        iters = int(stats.get("iter_count", tap.k))
+        info = SolverInfo(self.options.name, iters, wall, self.build_s, str(stats.get("return_status", "")))
+        return self.motion(x, status, info)
+
+    def motion(self, x: np.ndarray, status: str, info: SolverInfo) -> Motion:
+        """Turn a vector of unknowns into a Motion with its report."""
+        tr, nlp = self.tr, self._nlp
+        Q, forces = tr.unpack(x)
+        g = np.asarray(self._g(x)).ravel()
+        viols = _violations(g, nlp, x, tr)
+        max_v = max((v.value for v in viols), default=0.0)
+        costs = np.asarray(nlp["costs"](x)).ravel()
+        poses = tr.model.body_poses(Q)
+        return Motion(
+            status=status,
+            times=tr.times.copy(),
+            dofs=list(tr.problem.character.dof_names),
+            q=Q,
+            forces=forces,
+            bodies={b: {"position": p, "orientation": o} for b, (p, o) in poses.items()},
+            objective=float(np.sum(costs)),
+            objective_terms={nm: float(c) for nm, c in zip(nlp["cost_names"], costs)},
+            max_violation=float(max_v),
+            violations=[v for v in viols if v.value > REPORT_TOL][:200],
+            solver=info,
+            scene=tr.problem.describe(),
+        )
+
+
+def _violations(g, nlp, x, tr: Transcription) -> list[Violation]:
+    worst: dict[tuple[str, float], float] = {}
+    if len(g):
+        row = np.maximum(np.maximum(nlp["lbg"] - g, g - nlp["ubg"]), 0.0) / nlp["g_scale"]
+        for k in np.nonzero(row > 0)[0]:
+            key = (str(nlp["g_term"][k]), round(float(nlp["g_time"][k]), 9))
+            worst[key] = max(worst.get(key, 0.0), float(row[k]))
+    xv = np.maximum(np.maximum(tr.lbx - x, x - tr.ubx), 0.0)
+    for k in np.nonzero(xv > 0)[0]:
+        key = (str(tr.x_term[k]), round(float(tr.times[tr.x_stage[k]]), 9))
+        worst[key] = max(worst.get(key, 0.0), float(xv[k]))
+    out = [Violation(t, tm, v) for (t, tm), v in worst.items()]
+    out.sort(key=lambda v: -v.value)
+    return out
+
+
+def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt", *,
+          x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None,
+          **solver_options) -> Motion:
+    """Find the motion. ``solver`` is ``"ipopt"`` (default), ``"sqp"``, or a ``SolverOptions``.
+
+    Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to ``SolverOptions``.
+    ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False`` stops the solve.
+    """
+    opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
+    return CompiledProblem(problem, opts).solve(x0=x0, on_iterate=on_iterate)

@@ -1,0 +1,109 @@
+"""When a term applies: at one instant, during an interval, or always.
+
+Timings are resolved against the sample grid t_i = i h, h = T / (n - 1). An instant between two samples
+is the linear interpolation of its neighbours, which is exactly how the samples basis reads a motion
+between samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class Timing:
+    def describe(self) -> object:
+        raise NotImplementedError
+
+    def check(self, duration: float, key: str) -> None:
+        """Raise a SceneError if the timing lies outside [0, duration]."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class At(Timing):
+    """One instant. ``t`` is a time in seconds, or the strings ``"start"`` / ``"end"``."""
+
+    t: float | str
+
+    def time(self, duration: float) -> float:
+        if self.t == "start":
+            return 0.0
+        if self.t == "end":
+            return float(duration)
+        return float(self.t)
+
+    def describe(self) -> object:
+        return self.t
+
+    def check(self, duration: float, key: str) -> None:
+        from ..errors import SceneError
+
+        if isinstance(self.t, str) and self.t not in ("start", "end"):
+            raise SceneError(key, "a time in seconds or 'start' / 'end'", self.t)
+        t = self.time(duration)
+        if not (-_EPS <= t <= duration + _EPS):
+            raise SceneError(key, f"a time within the horizon [0, {duration:g}] s", self.t)
+
+
+@dataclass(frozen=True)
+class During(Timing):
+    """Every sample with t0 <= t_i <= t1."""
+
+    t0: float
+    t1: float
+
+    def describe(self) -> object:
+        return [self.t0, self.t1]
+
+    def check(self, duration: float, key: str) -> None:
+        from ..errors import SceneError
+
+        if not (self.t0 <= self.t1):
+            raise SceneError(key, "an interval [t0, t1] with t0 <= t1", [self.t0, self.t1])
+        if self.t0 < -_EPS or self.t1 > duration + _EPS:
+            raise SceneError(key, f"an interval within the horizon [0, {duration:g}] s", [self.t0, self.t1])
+
+
+@dataclass(frozen=True)
+class Always(Timing):
+    def describe(self) -> object:
+        return "always"
+
+    def check(self, duration: float, key: str) -> None:
+        return None
+
+
+ALWAYS = Always()
+
+
+def instant_weights(t: float, times: np.ndarray) -> list[tuple[int, float]]:
+    """Samples and weights whose combination is the value at time ``t`` (linear interpolation)."""
+    n = len(times)
+    h = times[1] - times[0]
+    s = t / h
+    i = int(round(s))
+    if abs(s - i) < 1e-7 or n == 1:
+        return [(min(max(i, 0), n - 1), 1.0)]
+    i0 = min(max(int(np.floor(s)), 0), n - 2)
+    w1 = float(s - i0)
+    return [(i0, 1.0 - w1), (i0 + 1, w1)]
+
+
+def samples_in(timing: Timing, times: np.ndarray, lo: int = 0, hi: int | None = None) -> list[int]:
+    """Sample indices (restricted to lo..hi inclusive) at which an interval timing applies."""
+    hi = len(times) - 1 if hi is None else hi
+    if isinstance(timing, Always):
+        return list(range(lo, hi + 1))
+    if isinstance(timing, During):
+        idx = np.nonzero((times >= timing.t0 - _EPS) & (times <= timing.t1 + _EPS))[0]
+        return [int(i) for i in idx if lo <= i <= hi]
+    if isinstance(timing, At):
+        T = times[-1]
+        i = int(round(timing.time(T) / (times[1] - times[0])))
+        return [i] if lo <= i <= hi else []
+    raise TypeError(f"unknown timing {timing!r}")

@@ -1,0 +1,6 @@
+"""Transcription: a Problem becomes one staged sparse NLP over all samples (CasADi expressions)."""
+
+from .models import SymbolicModel, register_model, symbolic_model
+from .nlp import DYNAMICS, Transcription, transcribe
+
+__all__ = ["DYNAMICS", "SymbolicModel", "Transcription", "register_model", "symbolic_model", "transcribe"]

@@ -1,0 +1,129 @@
+"""Symbolic dynamics and kinematics of characters (CasADi).
+
+Every character becomes a ``SymbolicModel``: one Newtonian residual per sample, written once as a CasADi
+``Function`` of (q_{i-1}, q_i, q_{i+1}, u_i) and later mapped over all interior samples, plus the
+kinematic quantities terms refer to (positions of body points, body poses).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from ..character.base import Character, ForceChannel
+from ..character.particle import Particle
+
+
+class SymbolicModel:
+    """The symbolic face of a character, used by the transcription."""
+
+    character: Character
+
+    @property
+    def nq(self) -> int:
+        return self.character.nq
+
+    @property
+    def channels(self) -> list[ForceChannel]:
+        return self.character.force_channels
+
+    @property
+    def nu(self) -> int:
+        return sum(c.dim for c in self.channels)
+
+    def residual(self, h: float) -> ca.Function:
+        """The Newtonian constraint of one sample: f(q_prev, q, q_next, u) -> r (nq), zero on a valid motion."""
+        raise NotImplementedError
+
+    def residual_horizon(self, h: float, Qm: ca.MX, Q: ca.MX, Qp: ca.MX, U: ca.MX) -> ca.MX:
+        """Residuals of all interior samples at once (nq x n-2): the stage function mapped over time.
+
+        Models whose residual is plain linear algebra may override this with whole-matrix operations,
+        which CasADi differentiates faster than a map of a tiny function (measured: 2.5x on nlpsol build).
+        """
+        return self.residual(h).map(Q.shape[1])(Qm, Q, Qp, U)
+
+    def point(self, q: ca.SX, body: str | None, point: tuple[float, ...]) -> ca.SX:
+        """World position of ``point`` (body frame) on ``body`` (the root body when None)."""
+        raise NotImplementedError
+
+    def points(self, Qs: ca.MX, body: str | None, point: tuple[float, ...]) -> ca.MX:
+        """World positions of a body point for each column of ``Qs`` (dim x columns)."""
+        qs = ca.SX.sym("q", self.nq)
+        f = ca.Function("point", [qs], [self.point(qs, body, point)])
+        return f(Qs) if Qs.shape[1] == 1 else f.map(Qs.shape[1])(Qs)
+
+    def body_poses(self, Q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Numeric poses of every body along the motion: name -> (position [n, 3], quaternion wxyz [n, 4])."""
+        raise NotImplementedError
+
+    def default_guess(self, times: np.ndarray, targets: list[tuple[float, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+        """A starting point: q on every sample [n, nq] and u on every interior sample [n-2, nu].
+
+        ``targets`` are the (time, position) pairs of the problem's point goals on the root body.
+        """
+        raise NotImplementedError
+
+
+class ParticleModel(SymbolicModel):
+    """n_i = m (x_{i+1} - 2 x_i + x_{i-1}) / h^2 - f_i - m g, the seed's Newtonian constraint."""
+
+    def __init__(self, character: Particle):
+        self.character = character
+
+    def residual(self, h: float) -> ca.Function:
+        p = self.character
+        d = p.dim
+        qm, q, qp, u = (ca.SX.sym(s, d) for s in ("q_prev", "q", "q_next", "u"))
+        g = ca.DM(p.g)
+        r = p.mass * (qp - 2 * q + qm) / h**2 - u - p.mass * g
+        return ca.Function("newton", [qm, q, qp, u], [r], ["q_prev", "q", "q_next", "u"], ["r"])
+
+    def residual_horizon(self, h, Qm, Q, Qp, U):
+        p = self.character
+        g = ca.repmat(ca.DM(p.g), 1, Q.shape[1])
+        return p.mass * (Qp - 2 * Q + Qm) / h**2 - U - p.mass * g
+
+    def point(self, q: ca.SX, body: str | None, point: tuple[float, ...]) -> ca.SX:
+        return q
+
+    def points(self, Qs, body, point):
+        return Qs
+
+    def body_poses(self, Q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        n = Q.shape[0]
+        pos = np.zeros((n, 3))
+        pos[:, : self.character.dim] = Q
+        quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        return {"particle": (pos, quat)}
+
+    def default_guess(self, times, targets):
+        n, d = len(times), self.character.dim
+        if targets:
+            ts = np.array([t for t, _ in targets])
+            order = np.argsort(ts, kind="stable")
+            ts = ts[order]
+            vals = np.array([targets[k][1] for k in order])
+            Q = np.column_stack([np.interp(times, ts, vals[:, j]) for j in range(d)])
+        else:
+            Q = np.zeros((n, d))
+        # Hovering thrust: with it, a straight line at constant speed already obeys Newton exactly.
+        U = np.tile(-self.character.mass * np.asarray(self.character.g), (n - 2, 1))
+        return Q, U
+
+
+_BUILDERS: dict[type, Callable[[Character], SymbolicModel]] = {Particle: ParticleModel}
+
+
+def register_model(character_type: type, builder: Callable[[Character], SymbolicModel]) -> None:
+    """Teach the transcription a new kind of character."""
+    _BUILDERS[character_type] = builder
+
+
+def symbolic_model(character: Character) -> SymbolicModel:
+    for t in type(character).__mro__:
+        if t in _BUILDERS:
+            return _BUILDERS[t](character)
+    raise TypeError(f"no symbolic model for characters of type {type(character).__name__}")
