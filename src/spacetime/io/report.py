@@ -32,16 +32,28 @@ def report_text(motion: Motion, title: str = "") -> str:
         lines.append(f"  {name:<20s} {v:.10g}")
     lines.append(f"max violation  {motion.max_violation:.3e}")
     if motion.violations:
-        lines.append("")
-        lines.append("violated terms (worst first):")
-        for v in motion.violations[:25]:
-            lines.append(f"  {v.term:<24s} t = {v.time:<10.6g} by {v.value:.3e}")
-        if len(motion.violations) > 25:
-            lines.append(f"  ... and {len(motion.violations) - 25} more in motion.json")
+        lines += ["", "violated terms (worst first):"]
+        for term, vs in _by_term(motion).items():
+            ts = [v.time for v in vs]
+            span = f"t = {ts[0]:g}" if len(vs) == 1 else f"{len(vs)} times in [{min(ts):g}, {max(ts):g}] s"
+            lines.append(f"  {term:<24s} worst {vs[0].value:.3e} at t = {vs[0].time:g}; {span}")
+        lines.append("  (every (term, time) is listed in motion.json under 'violations')")
+    active = motion.extra.get("active_bounds")
+    if active:
+        lines += ["", "bounds at or within 1% of their limit (often why a problem cannot be met):"]
+        for term, a in active.items():
+            lines.append(f"  {term:<24s} active at {a['active']} of {a['of']} times")
     hint = motion.extra.get("hint")
     if hint:
         lines += ["", f"next thing to try: {hint}"]
     return "\n".join(lines) + "\n"
+
+
+def _by_term(motion: Motion) -> dict[str, list]:
+    groups: dict[str, list] = {}
+    for v in motion.violations:  # already worst first
+        groups.setdefault(v.term, []).append(v)
+    return groups
 
 
 def _targets(scene: dict, kind: str) -> list[dict]:

@@ -140,6 +140,7 @@ class CompiledProblem:
         max_v = max((v.value for v in viols), default=0.0)
         costs = np.asarray(nlp["costs"](x)).ravel()
         poses = tr.model.body_poses(Q)
+        extra = {"active_bounds": _active_bounds(g, nlp, x, tr)} if status != "optimal" else {}
         return Motion(
             status=status,
             times=tr.times.copy(),
@@ -153,7 +154,29 @@ class CompiledProblem:
             violations=[v for v in viols if v.value > REPORT_TOL][:200],
             solver=info,
             scene=tr.problem.describe(),
+            extra=extra,
         )
+
+
+def _active_bounds(g, nlp, x, tr: Transcription, rel: float = 1e-2) -> dict[str, dict[str, int]]:
+    """Inequality terms within ``rel`` (relative) of their limit, and at how many of their (term, time) pairs: when a solve
+    fails these are the usual suspects (a thrust limit active everywhere, a joint at its stop)."""
+    seen: dict[str, set] = {}
+    active: dict[str, set] = {}
+
+    def mark(term, time, value, lo, hi):
+        key = round(float(time), 9)
+        seen.setdefault(term, set()).add(key)
+        tol = rel * max(1.0, abs(lo) if np.isfinite(lo) else 0.0, abs(hi) if np.isfinite(hi) else 0.0)
+        if (np.isfinite(lo) and value <= lo + tol) or (np.isfinite(hi) and value >= hi - tol):
+            active.setdefault(term, set()).add(key)
+
+    ineq = np.nonzero(nlp["lbg"] != nlp["ubg"])[0]
+    for k in ineq:
+        mark(str(nlp["g_term"][k]), nlp["g_time"][k], g[k], nlp["lbg"][k], nlp["ubg"][k])
+    for k in np.nonzero(np.isfinite(tr.lbx) | np.isfinite(tr.ubx))[0]:
+        mark(str(tr.x_term[k]), tr.times[tr.x_stage[k]], x[k], tr.lbx[k], tr.ubx[k])
+    return {t: {"active": len(active[t]), "of": len(seen[t])} for t in active}
 
 
 def _violations(g, nlp, x, tr: Transcription) -> list[Violation]:
