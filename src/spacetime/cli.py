@@ -57,7 +57,7 @@ def solve(
         err.print(f"[bold red]error:[/] {exc}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None
 
-    compiled = CompiledProblem(problem, opts)
+    compiled = CompiledProblem(problem, opts, keep_best=True)
     motion = _solve_with_progress(compiled, quiet)
     motion.scene = sc.raw
     motion.extra["scene_file"] = str(Path(scene).resolve())

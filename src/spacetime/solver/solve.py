@@ -77,27 +77,48 @@ class _IterationTap(ca.Callback):
 
 
 class CompiledProblem:
-    """A transcription with its solver built: solve it again and again (warm starts, sweeps)."""
+    """A transcription with its solver built: solve it again and again (warm starts, sweeps).
 
-    def __init__(self, problem: Problem | Transcription, options: SolverOptions | None = None):
+    ``keep_best``: watch every iteration so that a solve that fails returns the least-violating iterate
+    it visited (what the CLI writes), at the price of a Python callback per iteration (about 1 ms per
+    iteration at 4,000 unknowns); without it a failed solve returns the solver's last iterate.
+    """
+
+    def __init__(self, problem: Problem | Transcription, options: SolverOptions | None = None,
+                 keep_best: bool = False):
         t0 = time.perf_counter()
         self.tr = problem if isinstance(problem, Transcription) else transcribe(problem)
         self.options = options or SolverOptions()
+        self.keep_best = keep_best
         nlp = self.tr.nlp()
         self._nlp = nlp
         self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
         self._plugin, self._opts = self.options.plugin()
-        # One solver, built once, with an iteration tap (best iterate, progress) that each solve re-arms.
-        self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
-        opts = dict(self._opts, iteration_callback=self._tap)
-        self._solver = ca.nlpsol("spacetime", self._plugin, {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}, opts)
+        self._plain = None
+        self._tap: _IterationTap | None = None
+        self._tapped = None
+        self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
 
     @property
     def problem(self) -> Problem:
         return self.tr.problem
 
+    def _solver_for(self, with_tap: bool):
+        """The solver with or without the iteration tap, each built once, on first use."""
+        nlp = self._nlp
+        prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
+        if not with_tap:
+            if self._plain is None:
+                self._plain = ca.nlpsol("spacetime", self._plugin, prob, self._opts)
+            return self._plain
+        if self._tapped is None:
+            self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
+            self._tapped = ca.nlpsol("spacetime", self._plugin, prob, dict(self._opts, iteration_callback=self._tap))
+        return self._tapped
+
     def _measure(self, x: np.ndarray, g: np.ndarray) -> float:
+        """Largest violation of the NLP as posed (scaled rows): what the best iterate is chosen by."""
         nlp = self._nlp
         v = 0.0
         if len(g):
@@ -108,36 +129,44 @@ class CompiledProblem:
     def solve(self, x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None) -> Motion:
         """Solve from ``x0`` (the default initial guess when None) and return the Motion.
 
-        A solve that does not reach an optimum returns the least-violating iterate it visited.
+        ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False`` stops the solve.
         """
-        nlp, tap = self._nlp, self._tap
+        nlp = self._nlp
         if x0 is None:
             x0 = self.tr.initial_guess()
-        tap.k, tap.best, tap.stop, tap.on_iterate = 0, None, False, on_iterate
+        with_tap = self.keep_best or on_iterate is not None
+        t_b = time.perf_counter()
+        solver = self._solver_for(with_tap)
+        late_build = time.perf_counter() - t_b
+        tap = self._tap if with_tap else None
+        if tap is not None:
+            tap.k, tap.best, tap.stop, tap.on_iterate = 0, None, False, on_iterate
         t0 = time.perf_counter()
         try:
-            sol = self._solver(x0=x0, lbx=self.tr.lbx, ubx=self.tr.ubx, lbg=nlp["lbg"], ubg=nlp["ubg"])
-            stats = self._solver.stats()
+            sol = solver(x0=x0, lbx=self.tr.lbx, ubx=self.tr.ubx, lbg=nlp["lbg"], ubg=nlp["ubg"])
+            stats = solver.stats()
             x = np.asarray(sol["x"]).ravel()
         except RuntimeError as exc:  # a solver that throws still leaves its best iterate behind
-            stats = {"return_status": f"error: {exc}", "success": False, "iter_count": tap.k}
-            x = tap.best[2] if tap.best else np.asarray(x0, float)
+            stats = {"return_status": f"error: {exc}", "success": False, "iter_count": tap.k if tap else 0}
+            x = tap.best[2] if tap is not None and tap.best else np.asarray(x0, float)
         wall = time.perf_counter() - t0
-        viol = self._measure(x, np.asarray(self._g(x)).ravel())
-        status = status_of(stats, viol, self.options.constr_tol)
-        if status != "optimal" and tap.best is not None and tap.best[0] < viol:
+        g = np.asarray(self._g(x)).ravel()
+        status = status_of(stats, self._measure(x, g), self.options.constr_tol)
+        if status != "optimal" and tap is not None and tap.best is not None and tap.best[0] < self._measure(x, g):
             x = tap.best[2]
-        iters = int(stats.get("iter_count", tap.k))
-        info = SolverInfo(self.options.name, iters, wall, self.build_s, str(stats.get("return_status", "")))
-        return self.motion(x, status, info)
+            g = np.asarray(self._g(x)).ravel()
+        iters = int(stats.get("iter_count", tap.k if tap else 0))
+        info = SolverInfo(self.options.name, iters, wall, self.build_s + late_build,
+                          str(stats.get("return_status", "")))
+        return self.motion(x, status, info, g)
 
-    def motion(self, x: np.ndarray, status: str, info: SolverInfo) -> Motion:
+    def motion(self, x: np.ndarray, status: str, info: SolverInfo, g: np.ndarray | None = None) -> Motion:
         """Turn a vector of unknowns into a Motion with its report."""
         tr, nlp = self.tr, self._nlp
         Q, forces = tr.unpack(x)
-        g = np.asarray(self._g(x)).ravel()
-        viols = _violations(g, nlp, x, tr)
-        max_v = max((v.value for v in viols), default=0.0)
+        if g is None:
+            g = np.asarray(self._g(x)).ravel()
+        viols, max_v = _violations(g, nlp, x, tr)
         costs = np.asarray(nlp["costs"](x)).ravel()
         poses = tr.model.body_poses(Q)
         extra = {"active_bounds": _active_bounds(g, nlp, x, tr)} if status != "optimal" else {}
@@ -151,7 +180,7 @@ class CompiledProblem:
             objective=float(np.sum(costs)),
             objective_terms={nm: float(c) for nm, c in zip(nlp["cost_names"], costs)},
             max_violation=float(max_v),
-            violations=[v for v in viols if v.value > REPORT_TOL][:200],
+            violations=viols[:200],
             solver=info,
             scene=tr.problem.describe(),
             extra=extra,
@@ -179,29 +208,32 @@ def _active_bounds(g, nlp, x, tr: Transcription, rel: float = 1e-2) -> dict[str,
     return {t: {"active": len(active[t]), "of": len(seen[t])} for t in active}
 
 
-def _violations(g, nlp, x, tr: Transcription) -> list[Violation]:
-    worst: dict[tuple[str, float], float] = {}
-    if len(g):
-        row = np.maximum(np.maximum(nlp["lbg"] - g, g - nlp["ubg"]), 0.0) / nlp["g_scale"]
-        for k in np.nonzero(row > 0)[0]:
-            key = (str(nlp["g_term"][k]), round(float(nlp["g_time"][k]), 9))
-            worst[key] = max(worst.get(key, 0.0), float(row[k]))
+def _violations(g, nlp, x, tr: Transcription, tol: float = REPORT_TOL) -> tuple[list[Violation], float]:
+    """The (term, time) pairs violated by more than ``tol``, worst first, and the largest violation
+    (in the seed's units: scaled rows are divided back)."""
+    row = np.maximum(np.maximum(nlp["lbg"] - g, g - nlp["ubg"]), 0.0) / nlp["g_scale"] if len(g) else np.zeros(0)
     xv = np.maximum(np.maximum(tr.lbx - x, x - tr.ubx), 0.0)
-    for k in np.nonzero(xv > 0)[0]:
+    worst_all = max(float(row.max(initial=0.0)), float(xv.max(initial=0.0)))
+    worst: dict[tuple[str, float], float] = {}
+    for k in np.nonzero(row > tol)[0]:
+        key = (str(nlp["g_term"][k]), round(float(nlp["g_time"][k]), 9))
+        worst[key] = max(worst.get(key, 0.0), float(row[k]))
+    for k in np.nonzero(xv > tol)[0]:
         key = (str(tr.x_term[k]), round(float(tr.times[tr.x_stage[k]]), 9))
         worst[key] = max(worst.get(key, 0.0), float(xv[k]))
     out = [Violation(t, tm, v) for (t, tm), v in worst.items()]
     out.sort(key=lambda v: -v.value)
-    return out
+    return out, worst_all
 
 
 def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt", *,
           x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None,
-          **solver_options) -> Motion:
+          keep_best: bool = False, **solver_options) -> Motion:
     """Find the motion. ``solver`` is ``"ipopt"`` (default), ``"sqp"``, or a ``SolverOptions``.
 
     Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to ``SolverOptions``.
     ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False`` stops the solve.
+    ``keep_best`` returns the least-violating iterate of a failed solve (see ``CompiledProblem``).
     """
     opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
-    return CompiledProblem(problem, opts).solve(x0=x0, on_iterate=on_iterate)
+    return CompiledProblem(problem, opts, keep_best=keep_best).solve(x0=x0, on_iterate=on_iterate)

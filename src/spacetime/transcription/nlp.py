@@ -57,15 +57,10 @@ class Transcription:
         self.n, self.nq, self.nu = n, nq, nu
 
         # Stage-ordered layout of the unknowns.
-        q_idx = np.zeros((n, nq), dtype=int)
-        u_idx = np.zeros((max(n - 2, 0), nu), dtype=int)
-        k = 0
-        for i in range(n):
-            q_idx[i] = np.arange(k, k + nq)
-            k += nq
-            if 0 < i < n - 1:
-                u_idx[i - 1] = np.arange(k, k + nu)
-                k += nu
+        offset = np.r_[0, nq + np.arange(n - 1) * (nq + nu)]  # where each stage starts in w
+        q_idx = offset[:, None] + np.arange(nq)
+        u_idx = offset[1:-1, None] + nq + np.arange(nu)
+        k = n * nq + (n - 2) * nu
         self.q_idx, self.u_idx, self.nw = q_idx, u_idx, k
         self.w = ca.MX.sym("w", k)
         self.Q = ca.reshape(self.w[q_idx.ravel().tolist()], nq, n)
