@@ -7,7 +7,9 @@ EXTRAS := export,video,test
 
 .PHONY: setup demo test test-slow bench clean
 
-setup: $(STAMP)
+NODE_STAMP := node_modules/.installed
+
+setup: $(STAMP) $(NODE_STAMP)
 
 # Re-install only when the project's own dependency list changed (idempotent, quick otherwise).
 $(STAMP): pyproject.toml
@@ -15,6 +17,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[$(EXTRAS)]"
 	@touch $(STAMP)
+
+# three.js for the viewer, gltf-validator and playwright-core for the tests, pinned by package-lock.json.
+# Re-installed only when package.json or the lock changed; skipped (with a note) where npm is missing.
+$(NODE_STAMP): package.json package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+		npm ci --no-audit --no-fund --loglevel=error && touch $(NODE_STAMP); \
+	else echo "npm not found: the viewer and its browser tests need Node.js (apt-get install nodejs npm)"; fi
 
 demo: setup
 	$(VENV)/bin/spacetime solve examples/particle.toml --out out/particle
@@ -30,4 +39,4 @@ bench: setup
 	$(PY) benchmarks/run.py
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache node_modules

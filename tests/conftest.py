@@ -1,0 +1,39 @@
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def arm(tmp_path):
+    """An articulated motion (tests/fixtures/arm.xml) saved as OUT/motion.json; returns (Motion, OUT)."""
+    from synth import arm_motion
+
+    m = arm_motion()
+    out = tmp_path / "arm"
+    out.mkdir()
+    m.save(out / "motion.json")
+    return m, out
+
+
+@pytest.fixture(params=[2, 3], ids=["particle2d", "particle3d"])
+def particle(request, tmp_path):
+    from synth import particle_motion
+
+    m = particle_motion(request.param)
+    out = tmp_path / f"p{request.param}"
+    out.mkdir()
+    m.save(out / "motion.json")
+    return m, out
+
+
+def need(program: str) -> str:
+    path = shutil.which(program)
+    if path is None:
+        pytest.skip(f"{program} is not installed (apt-get install {program}; .ci/run installs it)")
+    return path

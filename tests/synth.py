@@ -1,0 +1,89 @@
+"""Motions we make ourselves, so exporters and the viewer are tested without the solver or other branches.
+
+``arm_motion`` poses the MJCF fixture tests/fixtures/arm.xml along a smooth q trajectory and computes the
+body poses with MuJoCo's own forward kinematics (mj_kinematics), exactly the numbers a solve would store.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from spacetime.motion import Motion, SolverInfo
+
+FIXTURES = Path(__file__).parent / "fixtures"
+ARM_XML = FIXTURES / "arm.xml"
+
+
+def arm_motion(n: int = 41, duration: float = 1.0) -> Motion:
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(ARM_XML))
+    data = mujoco.MjData(model)
+    t = np.linspace(0.0, duration, n)
+    s = t / duration
+    q = np.stack([0.6 * s,                                  # root_x: slides forward
+                  0.25 * np.sin(np.pi * s),                 # root_z: a hop
+                  0.4 * np.sin(2 * np.pi * s),              # root_pitch
+                  1.2 * np.sin(np.pi * s) - 0.3,            # shoulder
+                  -1.5 * np.sin(2 * np.pi * s) + 2.5 * s], axis=1)  # elbow: more than a half turn
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(1, model.nbody)]
+    pos = {b: [] for b in names}
+    quat = {b: [] for b in names}
+    tip = []
+    for qi in q:
+        data.qpos[:] = qi
+        mujoco.mj_kinematics(model, data)
+        for i, b in enumerate(names, start=1):
+            pos[b].append(data.xpos[i].copy())
+            quat[b].append(data.xquat[i].copy())
+        lower = model.body("lower").id
+        tip.append(data.xpos[lower] + data.xmat[lower].reshape(3, 3) @ [0, 0, 0.44])
+    tip = np.array(tip)
+    dofs = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+    nan = np.full((1, 3), np.nan)
+    tau = np.vstack([np.full((1, 5), np.nan), np.cos(np.outer(t[1:-1], [1, 2, 3, 4, 5])), np.full((1, 5), np.nan)])
+    contact_on = (t >= 0.7)
+    cforce = np.where(contact_on[:, None], [[0.0, 0.0, 12.0]], 0.0)
+    scene = {"character": {"type": "mjcf", "model": "arm.xml"},
+             "time": {"duration": duration, "samples": n},
+             "constraint": [{"name": "hand target", "type": "body_position", "body": "lower", "at": 0.5,
+                             "value": [float(x) for x in tip[n // 2]]},
+                            {"name": "hand down", "type": "contact", "body": "lower", "during": [0.7, 1.0]}],
+             "objective": [{"name": "effort", "type": "effort"}]}
+    return Motion(
+        status="optimal", times=t, dofs=dofs, q=q,
+        forces={"shoulder": np.vstack([nan[:, :1], np.sin(t[1:-1])[:, None], nan[:, :1]]),
+                "elbow": np.vstack([nan[:, :1], np.cos(t[1:-1])[:, None], nan[:, :1]])},
+        bodies={b: {"position": np.array(pos[b]), "orientation": np.array(quat[b])} for b in names},
+        objective=1.5, objective_terms={"effort": 1.5}, max_violation=1e-9, violations=[],
+        solver=SolverInfo("ipopt", 12, 0.1, 0.05, "Solve_Succeeded"), scene=scene,
+        extra={"scene_file": str(FIXTURES / "arm.toml"), "model": "arm.xml",
+               "contacts": {"hand": {"body": "lower", "point": tip, "force": cforce}},
+               "generalized_forces": tau},
+    )
+
+
+def particle_motion(dim: int = 2, n: int = 31) -> Motion:
+    """A ballistic-looking particle path (the numbers need not solve anything: exporters only draw them)."""
+    t = np.linspace(0.0, 1.0, n)
+    x = t
+    h = 0.8 * t * (1 - t)
+    p = np.stack([x, h, 0 * t], 1) if dim == 2 else np.stack([x, 0.3 * t, h], 1)
+    q = p[:, :dim]
+    g = [0.0, -9.81] if dim == 2 else [0.0, 0.0, -9.81]
+    jet = np.vstack([np.full((1, dim), np.nan), np.tile([[0.5] + [9.81] * (dim - 1)], (n - 2, 1)),
+                     np.full((1, dim), np.nan)])
+    scene = {"character": {"type": "particle", "mass": 1.0, "dim": dim, "gravity": g},
+             "time": {"duration": 1.0, "samples": n},
+             "constraint": [{"name": "a", "type": "position", "at": "start", "value": list(q[0])},
+                            {"name": "b", "type": "position", "at": "end", "value": list(q[-1])},
+                            {"name": "rock", "type": "keep_out", "center": [0.5] + [0.5] * (dim - 1),
+                             "radius": 0.1, "during": [0.0, 1.0]}],
+             "objective": [{"name": "fuel", "type": "effort", "force": "jet"}]}
+    return Motion(status="optimal", times=t, dofs=["x", "y", "z"][:dim], q=q, forces={"jet": jet},
+                  bodies={"particle": {"position": p, "orientation": np.tile([1.0, 0, 0, 0], (n, 1))}},
+                  objective=2.0, objective_terms={"fuel": 2.0}, max_violation=0.0, violations=[],
+                  solver=SolverInfo("ipopt", 3, 0.01, 0.01, "Solve_Succeeded"), scene=scene,
+                  extra={"scene_file": "/nonexistent/particle.toml"})
