@@ -47,10 +47,19 @@ if kind == "glb":
         out[ob.name] = entry
     json.dump(out, open(dst, "w"))
 elif kind == "bvh":
+    import builtins
+
+    import addon_utils
+    addon_utils.enable("io_anim_bvh")
+    from io_anim_bvh import import_bvh
+
+    # Blender 3.4's BVH importer opens files with mode 'rU', which Python 3.11 (Debian's) rejects.
+    import_bvh.open = lambda f, mode="r", *a, **k: builtins.open(f, mode.replace("U", ""), *a, **k)
     bpy.ops.import_anim.bvh(filepath=src, update_scene_fps=not fps, update_scene_duration=True,
                             rotate_mode="NATIVE")
     arm = next(ob for ob in bpy.data.objects if ob.type == "ARMATURE")
-    frames = list(range(scene.frame_start, scene.frame_end + 1))
+    f0, f1 = arm.animation_data.action.frame_range
+    frames = list(range(int(round(f0)), int(round(f1)) + 1))
     heads = {b.name: [] for b in arm.pose.bones}
     for f in frames:
         scene.frame_set(f)

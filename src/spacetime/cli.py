@@ -102,6 +102,42 @@ def check(scene: Path = typer.Argument(..., help="Scene file (TOML).")) -> None:
               highlight=False)
 
 
+def _motion(path: Path):
+    """A saved motion (OUT/ or OUT/motion.json), or exit 2 with the reason."""
+    from .motion import Motion
+
+    try:
+        return Motion.load(path)
+    except (OSError, ValueError, KeyError) as exc:
+        err.print(f"[bold red]error:[/] {path}: not a readable motion ({exc})", highlight=False, soft_wrap=True)
+        raise typer.Exit(EXIT_SCENE) from None
+
+
+@app.command()
+def export(
+    motion_dir: Path = typer.Argument(..., help="A solve's output folder (or its motion.json)."),
+    gltf: Optional[Path] = typer.Option(None, "--gltf", help="Write a binary glTF (.glb): bodies, geometry, animation."),
+    bvh: Optional[Path] = typer.Option(None, "--bvh", help="Write a BVH skeleton and motion."),
+    bvh_units: str = typer.Option("m", "--bvh-units", help="BVH lengths in m (default) or cm."),
+) -> None:
+    """Export a solved motion for Blender, game engines and mocap tools (y-up, metres, seconds)."""
+    m = _motion(motion_dir)
+    if gltf is None and bvh is None:
+        err.print("[bold red]error:[/] nothing to export: give --gltf FILE.glb and/or --bvh FILE.bvh")
+        raise typer.Exit(EXIT_SCENE)
+    if bvh_units not in ("m", "cm"):
+        err.print(f"[bold red]error:[/] --bvh-units: expected m or cm, got {bvh_units!r}", highlight=False)
+        raise typer.Exit(EXIT_SCENE)
+    if gltf is not None:
+        from .export.gltf import write_glb
+
+        out.print(f"wrote {write_glb(m, gltf)}", highlight=False)
+    if bvh is not None:
+        from .export.bvh import write_bvh
+
+        out.print(f"wrote {write_bvh(m, bvh, units=bvh_units)}", highlight=False)
+
+
 def main() -> None:  # pragma: no cover - console entry point
     sys.exit(app())
 

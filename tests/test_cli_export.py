@@ -1,0 +1,28 @@
+"""The `spacetime export` command is thin: it writes what the export modules write."""
+
+from typer.testing import CliRunner
+
+from spacetime.cli import app
+from spacetime.export.bvh import bvh_text
+
+
+def test_export_both(arm, tmp_path):
+    m, out = arm
+    r = CliRunner().invoke(app, ["export", str(out), "--gltf", str(tmp_path / "a.glb"),
+                                 "--bvh", str(tmp_path / "a.bvh")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "a.glb").read_bytes()[:4] == b"glTF"
+    assert (tmp_path / "a.bvh").read_text() == bvh_text(m)
+
+
+def test_export_needs_a_target(arm):
+    _, out = arm
+    r = CliRunner().invoke(app, ["export", str(out)])
+    assert r.exit_code == 2
+    assert "nothing to export" in r.output
+
+
+def test_export_bad_motion(tmp_path):
+    r = CliRunner().invoke(app, ["export", str(tmp_path), "--gltf", str(tmp_path / "x.glb")])
+    assert r.exit_code == 2
+    assert "not a readable motion" in " ".join(r.output.split())
