@@ -138,6 +138,47 @@ def export(
         out.print(f"wrote {write_bvh(m, bvh, units=bvh_units)}", highlight=False)
 
 
+@app.command()
+def render(
+    motion_dir: Path = typer.Argument(..., help="A solve's output folder (or its motion.json)."),
+    mp4: Optional[Path] = typer.Option(None, "--mp4", help="Write an H.264 video."),
+    gif: Optional[Path] = typer.Option(None, "--gif", help="Write an animated GIF."),
+    strip: Optional[Path] = typer.Option(None, "--strip", help="Write a PNG row of frames at even times."),
+    fps: float = typer.Option(30.0, help="Frames per second of the video."),
+    size: str = typer.Option("960x540", help="Video size WIDTHxHEIGHT in pixels."),
+    frames: int = typer.Option(6, help="Pictures in the --strip."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Render a solved motion headless: a video (MP4 / GIF) and/or a frame strip (PNG)."""
+    m = _motion(motion_dir)
+    if mp4 is None and gif is None and strip is None:
+        err.print("[bold red]error:[/] nothing to render: give --mp4, --gif and/or --strip FILE")
+        raise typer.Exit(EXIT_SCENE)
+    try:
+        w, h = (int(x) for x in size.lower().split("x"))
+        assert w >= 16 and h >= 16 and fps > 0 and frames >= 1
+    except (ValueError, AssertionError):
+        err.print(f"[bold red]error:[/] --size WIDTHxHEIGHT (>= 16), --fps > 0, --frames >= 1; got {size!r}",
+                  highlight=False)
+        raise typer.Exit(EXIT_SCENE) from None
+    from .export.render import write_strip, write_video
+
+    for path in (p for p in (mp4, gif) if p is not None):
+        if quiet:
+            write_video(m, path, fps=fps, width=w, height=h)
+        else:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+            with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+                          TimeRemainingColumn(), console=err) as bar:
+                task = bar.add_task(f"rendering {path.name}", total=None)
+                write_video(m, path, fps=fps, width=w, height=h,
+                            on_frame=lambda i, n: bar.update(task, completed=i, total=n))
+        out.print(f"wrote {path}", highlight=False)
+    if strip is not None:
+        out.print(f"wrote {write_strip(m, strip, frames=frames)}", highlight=False)
+
+
 def main() -> None:  # pragma: no cover - console entry point
     sys.exit(app())
 
