@@ -48,8 +48,41 @@ def _targets(scene: dict, kind: str) -> list[dict]:
     return [c for c in scene.get("constraint", []) if c.get("type") == kind]
 
 
+def contact_phases(motion: Motion) -> list[tuple[str, float, float]]:
+    """(name, t0, t1) of each contact phase: the scene's contact constraints' ``during`` when it has any,
+    else the intervals where a contact in ``motion.extra["contacts"]`` carries force."""
+    phases = []
+    for i, c in enumerate(motion.scene.get("constraint", [])):
+        if "contact" in str(c.get("type", "")) and isinstance(c.get("during"), list) and len(c["during"]) == 2:
+            phases.append((c.get("name", c.get("body", f"contact {i}")), float(c["during"][0]),
+                           float(c["during"][1])))
+    if phases:
+        return phases
+    t = motion.times
+    for name, c in (motion.extra.get("contacts") or {}).items():
+        f = np.linalg.norm(np.nan_to_num(np.asarray(c.get("force", []), float)), axis=-1)
+        if f.size != len(t) or not np.any(f > 0):
+            continue
+        on = f > 1e-6 * f.max()
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            phases.append((name, float(t[a]), float(t[b - 1])))
+    return phases
+
+
+def _shade(ax, phases) -> None:
+    names = sorted({p[0] for p in phases})
+    labelled = set()
+    for name, t0, t1 in phases:
+        k = names.index(name)
+        ax.axvspan(t0, t1, color=f"C{(k + 4) % 10}", alpha=0.2, lw=0,
+                   label=None if name in labelled else f"contact: {name}")
+        labelled.add(name)
+
+
 def plot_motion(motion: Motion, path: str | Path) -> Path:
-    """A figure a person reads at a glance: the path (for particles), the DOFs and the forces."""
+    """A figure a person reads at a glance: the path (for particles), the DOFs, the actuation and the
+    contact forces against time, contact phases shaded."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,11 +90,16 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
 
     t = motion.times
     is_particle = motion.scene.get("character", {}).get("type") == "particle"
-    ncols = 3 if is_particle else 2
-    fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.2), constrained_layout=True)
-    ax_i = 0
+    contacts = motion.extra.get("contacts") or {}
+    gen = motion.extra.get("generalized_forces")
+    actuation = {k: v for k, v in motion.forces.items() if k not in contacts}
+    phases = contact_phases(motion)
+    panels = (["path"] if is_particle else []) + ["dofs", "actuation"] + (["contacts"] if contacts else [])
+    ncols = len(panels)
+    fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.2), constrained_layout=True, squeeze=False)
+    axes = dict(zip(panels, axes[0]))
     if is_particle:
-        ax = axes[0]
+        ax = axes["path"]
         q = motion.q
         j = 1 if q.shape[1] == 2 else 2  # the vertical axis
         ax.plot(q[:, 0], q[:, j], "-", color="C0", lw=2, label="path")
@@ -84,23 +122,44 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
         ax.set_ylabel(f"{motion.dofs[j]} (m)")
         ax.set_title("path (side view)")
         ax.legend(loc="best", fontsize=8)
-        ax_i = 1
-    ax = axes[ax_i]
+    ax = axes["dofs"]
+    _shade(ax, phases)
     for k, name in enumerate(motion.dofs[:12]):
         ax.plot(t, motion.q[:, k], label=name)
     ax.set_xlabel("time (s)")
-    ax.set_title("degrees of freedom")
+    ax.set_title("degrees of freedom" + ("" if len(motion.dofs) <= 12 else f" (first 12 of {len(motion.dofs)})"))
     ax.legend(loc="best", fontsize=8, ncol=2)
-    ax = axes[ax_i + 1]
-    for name, F in motion.forces.items():
+    ax = axes["actuation"]
+    _shade(ax, phases)
+    drawn = 0
+    for name, F in actuation.items():
         comps = F.shape[1]
         for c in range(min(comps, 12)):
             ax.plot(t, F[:, c], label=f"{name}[{c}]" if comps > 1 else name)
+            drawn += 1
         if comps > 1 and is_particle:
             ax.plot(t, np.linalg.norm(F, axis=1), "k--", lw=1, label=f"|{name}|")
+    if not drawn and gen is not None:
+        G = np.asarray([[np.nan if x is None else x for x in row] for row in gen], float)
+        for c in range(min(G.shape[1], 12)):
+            ax.plot(t, G[:, c], label=motion.dofs[c] if c < len(motion.dofs) else f"tau[{c}]")
+        ax.set_title("generalized forces")
+    else:
+        ax.set_title("actuation")
     ax.set_xlabel("time (s)")
-    ax.set_title("forces")
-    ax.legend(loc="best", fontsize=8, ncol=2)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8, ncol=2)
+    if contacts:
+        ax = axes["contacts"]
+        _shade(ax, phases)
+        for k, (name, c) in enumerate(contacts.items()):
+            F = np.asarray([[np.nan if x is None else x for x in row] for row in c["force"]], float)
+            ax.plot(t, np.linalg.norm(F, axis=1), color=f"C{k}", label=f"|{name}|")
+            ax.plot(t, F[:, 2], "--", color=f"C{k}", lw=1, label=f"{name} normal (z)")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("N")
+        ax.set_title("contact forces")
+        ax.legend(loc="best", fontsize=8)
     fig.suptitle(f"{motion.status}: objective {motion.objective:.6g}, max violation {motion.max_violation:.1e}")
     out = write_atomic_with(path, lambda f: fig.savefig(f, format="png", dpi=110))
     plt.close(fig)
