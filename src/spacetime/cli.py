@@ -179,6 +179,52 @@ def render(
         out.print(f"wrote {write_strip(m, strip, frames=frames)}", highlight=False)
 
 
+@app.command()
+def view(
+    sources: list[Path] = typer.Argument(..., help="Solve output folders (or motion.json files), or a scene "
+                                                   "(.toml) to solve first. Two motions are shown side by side."),
+    port: int = typer.Option(0, "--port", help="Port on 127.0.0.1 (default: a free one)."),
+    out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Where a scene given here is solved to."),
+    browser: bool = typer.Option(True, "--browser/--no-browser", help="Open a browser (only with a display)."),
+) -> None:
+    """Serve a page on 127.0.0.1 that shows a motion: character, timeline, ghosts, targets, forces, plots."""
+    from .viewer import ViewerError, ViewerServer, has_display
+
+    motions = []
+    for src in sources:
+        if src.suffix == ".toml":
+            dest = out_dir / src.stem if len(sources) > 1 or out_dir == Path("out") else out_dir
+            code = 0
+            try:
+                solve(scene=src, out_dir=dest, solver=None, samples=None, quiet=True)
+            except typer.Exit as exc:
+                code = exc.exit_code
+                if code not in (0, EXIT_NOT_OPTIMAL):
+                    raise
+            src = dest
+        motions.append((src.stem if src.suffix == ".json" else src.name, _motion(src)))
+    try:
+        server = ViewerServer(motions, port=port, quiet=True)
+    except ViewerError as exc:
+        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1) from None
+    except OSError as exc:
+        err.print(f"[bold red]error:[/] cannot listen on 127.0.0.1:{port} ({exc})", highlight=False)
+        raise typer.Exit(1) from None
+    out.print(f"Spacetime viewer at {server.url}  (Ctrl-C to stop)", highlight=False, soft_wrap=True)
+    sys.stdout.flush()
+    if browser and has_display():
+        import webbrowser
+
+        webbrowser.open(server.url)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+
+
 def main() -> None:  # pragma: no cover - console entry point
     sys.exit(app())
 

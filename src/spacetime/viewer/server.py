@@ -1,0 +1,159 @@
+"""The viewer's web server: Python's own ThreadingHTTPServer on 127.0.0.1, read-only, a fixed set of URLs.
+
+What it serves is decided when it starts, never from the request: a table maps each URL to one file (the
+page's own assets, and three.js from the project's node_modules) or to one motion's data, already in memory.
+A request for anything else, whatever its dots, slashes or escapes, is a 404: no path outside that table
+can be reached. There is no write endpoint (other methods answer 405).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+from dataclasses import dataclass
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from ..motion import Motion
+from .data import view_data
+
+STATIC = Path(__file__).parent / "static"
+# three.js files the page imports (the import map in index.html points "three" and "three/addons/" here)
+THREE_FILES = {
+    "three.module.js": "build/three.module.js",
+    "three.core.js": "build/three.core.js",
+    "addons/controls/OrbitControls.js": "examples/jsm/controls/OrbitControls.js",
+}
+TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
+         ".css": "text/css; charset=utf-8", ".json": "application/json", ".png": "image/png",
+         ".svg": "image/svg+xml"}
+
+
+class ViewerError(Exception):
+    pass
+
+
+def find_three() -> Path:
+    """node_modules/three: from $SPACETIME_THREE, else the nearest node_modules above this package or the cwd."""
+    env = os.environ.get("SPACETIME_THREE")
+    candidates = [Path(env)] if env else []
+    for start in (Path(__file__).resolve(), Path.cwd().resolve()):
+        candidates += [p / "node_modules" / "three" for p in start.parents]
+    for c in candidates:
+        if (c / THREE_FILES["three.module.js"]).is_file():
+            return c
+    raise ViewerError("three.js not found (node_modules/three): run `make setup`, which runs `npm ci`, "
+                      "or point SPACETIME_THREE at a three package folder")
+
+
+@dataclass
+class Routes:
+    files: dict[str, Path]      # URL path -> file on disk
+    blobs: dict[str, bytes]     # URL path -> bytes in memory
+
+    def get(self, url_path: str) -> tuple[bytes, str] | None:
+        if url_path in self.blobs:
+            return self.blobs[url_path], TYPES[".json"]
+        f = self.files.get(url_path)
+        if f is None:
+            return None
+        return f.read_bytes(), TYPES.get(f.suffix, "application/octet-stream")
+
+
+def build_routes(motions: list[tuple[str, Motion]], three: Path | None = None) -> Routes:
+    three = three or find_three()
+    files = {"/": STATIC / "index.html"}
+    for f in sorted(STATIC.iterdir()):
+        if f.is_file():
+            files[f"/static/{f.name}"] = f
+    for url, rel in THREE_FILES.items():
+        files[f"/vendor/three/{url}"] = three / rel
+    blobs = {"/api/motions.json": json.dumps([{"id": i, "label": lab} for i, (lab, _) in enumerate(motions)]).encode()}
+    for i, (label, m) in enumerate(motions):
+        blobs[f"/api/motion/{i}.json"] = json.dumps(view_data(m, label), allow_nan=False,
+                                                    separators=(",", ":")).encode()
+    return Routes(files, blobs)
+
+
+def _handler(routes: Routes, quiet: bool):
+    class Handler(BaseHTTPRequestHandler):
+        server_version = "spacetime-viewer"
+
+        def _answer(self, body: bool) -> None:
+            # Only the path decides; it is compared as sent (no unquoting, no normalising), so "/../",
+            # "%2e%2e" or "//etc/passwd" simply match nothing.
+            path = urlsplit(self.path).path if self.path.startswith("/") else None
+            hit = routes.get(path) if path is not None else None
+            if hit is None:
+                self.send_error(HTTPStatus.NOT_FOUND, "not part of this viewer")
+                return
+            data, ctype = hit
+            self.send_response(HTTPStatus.OK)
+            self.send_header("Content-Type", ctype)
+            self.send_header("Content-Length", str(len(data)))
+            self.send_header("Cache-Control", "no-store")
+            self.send_header("X-Content-Type-Options", "nosniff")
+            self.end_headers()
+            if body:
+                self.wfile.write(data)
+
+        def do_GET(self) -> None:  # noqa: N802
+            self._answer(True)
+
+        def do_HEAD(self) -> None:  # noqa: N802
+            self._answer(False)
+
+        def _refuse(self) -> None:
+            self.send_error(HTTPStatus.METHOD_NOT_ALLOWED, "this viewer is read-only")
+
+        do_POST = do_PUT = do_DELETE = do_PATCH = do_OPTIONS = _refuse  # noqa: N815
+
+        def log_message(self, fmt: str, *args) -> None:
+            if not quiet:
+                super().log_message(fmt, *args)
+
+    return Handler
+
+
+class ViewerServer:
+    """A running viewer: ``url``, ``close()``; usable as a context manager."""
+
+    def __init__(self, motions: list[tuple[str, Motion]], port: int = 0, quiet: bool = True,
+                 three: Path | None = None):
+        routes = build_routes(motions, three)
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", port), _handler(routes, quiet))
+        self.httpd.daemon_threads = True
+        self.port = self.httpd.server_address[1]
+        self.url = f"http://127.0.0.1:{self.port}/"
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> "ViewerServer":
+        self._thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.05},
+                                        name="spacetime-viewer", daemon=True)
+        self._thread.start()
+        return self
+
+    def serve_forever(self) -> None:
+        self.httpd.serve_forever()
+
+    def close(self) -> None:
+        self.httpd.shutdown() if self._thread else None
+        self.httpd.server_close()
+
+    def __enter__(self) -> "ViewerServer":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def has_display() -> bool:
+    """Whether opening a browser could show anything (a desktop session, not a headless box or CI)."""
+    import sys
+
+    if sys.platform in ("darwin", "win32"):
+        return not os.environ.get("CI")
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and not os.environ.get("CI")
