@@ -42,6 +42,11 @@ const gridY = floorY ?? box.min.y - 0.08 * extent;
 const grid = new THREE.GridHelper(extent * 6, 30, floorY === null ? 0xd5d9de : 0x9aa5b1,
   floorY === null ? 0xe4e7eb : 0xc3cad2);
 grid.position.set(centre.x, gridY + 1e-4 * extent, centre.z);
+if (floorY === null && motions[0].planar) {
+  // a planar motion with no floor (a 2D particle): graph paper behind the plane of motion instead
+  grid.rotation.x = Math.PI / 2;
+  grid.position.set(centre.x, centre.y, box.min.z - 0.05 * extent);
+}
 scene.add(grid);
 
 // the world body's own geoms (an MJCF floor plane, fixed obstacles), shared by all motions
@@ -166,7 +171,8 @@ function buildGhosts() {
 
 // -- camera -------------------------------------------------------------------------------------------
 const camera = new THREE.PerspectiveCamera(35, 1, extent * 0.01, extent * 100);
-const dir = motions[0].planar ? new THREE.Vector3(0, 0.18, 1) : new THREE.Vector3(-0.55, 0.45, 0.85);
+const dir = !motions[0].planar ? new THREE.Vector3(-0.55, 0.45, 0.85)
+  : new THREE.Vector3(0, floorY === null ? 0 : 0.18, 1);   // planar: from the side (a little above a floor)
 // far enough that the bounding sphere of the motion (plus a body's reach) fits the view
 const radius = Math.max(0.5 * box.getSize(new THREE.Vector3()).length(), 0.25 * extent) + 0.1 * extent;
 camera.position.copy(centre).addScaledVector(dir.normalize(), 1.15 * radius / Math.tan(THREE.MathUtils.degToRad(17.5)));
