@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 EXTRAS := export,video,test
 
-.PHONY: setup demo test test-slow bench clean
+.PHONY: setup demo test test-slow bench pictures clean
 
 NODE_STAMP := node_modules/.installed
 
@@ -34,6 +34,11 @@ test: setup
 
 test-slow: setup
 	$(PY) -m pytest -q -m slow
+
+# The README's picture, made by the project itself: solve an example, render a strip of frames.
+pictures: setup
+	$(VENV)/bin/spacetime solve examples/particle-waypoints.toml --out out/waypoints --quiet
+	$(VENV)/bin/spacetime render out/waypoints --strip docs/look-at-it.png --frames 6
 
 bench: setup
 	$(PY) benchmarks/run.py

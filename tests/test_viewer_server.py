@@ -149,3 +149,25 @@ def test_cli_view_prints_address_and_serves(arm, fake_three):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_cli_view_scene_solves_first(tmp_path, fake_three):
+    env = {**os.environ, "SPACETIME_THREE": str(fake_three), "DISPLAY": "", "WAYLAND_DISPLAY": ""}
+    out = tmp_path / "solved"
+    proc = subprocess.Popen([sys.executable, "-m", "spacetime.cli", "view", str(ROOT / "examples" / "particle.toml"),
+                             "--out", str(out), "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        line = ""
+        while "http://" not in line:
+            line = proc.stdout.readline()
+            assert line or proc.poll() is None, proc.stderr.read()
+        port = int(line.split("http://127.0.0.1:")[1].split("/")[0])
+        assert (out / "motion.json").is_file() and (out / "plot.png").is_file()
+        c = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+        c.request("GET", "/api/motion/0.json")
+        d = json.loads(c.getresponse().read())
+        assert d["kind"] == "particle" and d["status"] == "optimal"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
