@@ -4,6 +4,8 @@ from pathlib import Path
 
 import pytest
 
+from spacetime.motion import Motion
+
 sys.path.insert(0, str(Path(__file__).parent))
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -14,22 +16,20 @@ def arm(tmp_path):
     """An articulated motion (tests/fixtures/arm.xml) saved as OUT/motion.json; returns (Motion, OUT)."""
     from synth import arm_motion
 
-    m = arm_motion()
     out = tmp_path / "arm"
     out.mkdir()
-    m.save(out / "motion.json")
-    return m, out
+    arm_motion().save(out / "motion.json")
+    return Motion.load(out), out  # through JSON, as every consumer reads it
 
 
 @pytest.fixture(params=[2, 3], ids=["particle2d", "particle3d"])
 def particle(request, tmp_path):
     from synth import particle_motion
 
-    m = particle_motion(request.param)
     out = tmp_path / f"p{request.param}"
     out.mkdir()
-    m.save(out / "motion.json")
-    return m, out
+    particle_motion(request.param).save(out / "motion.json")
+    return Motion.load(out), out
 
 
 def need(program: str) -> str:

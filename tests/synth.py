@@ -46,6 +46,7 @@ def arm_motion(n: int = 41, duration: float = 1.0) -> Motion:
     tau = np.vstack([np.full((1, 5), np.nan), np.cos(np.outer(t[1:-1], [1, 2, 3, 4, 5])), np.full((1, 5), np.nan)])
     contact_on = (t >= 0.7)
     cforce = np.where(contact_on[:, None], [[0.0, 0.0, 12.0]], 0.0)
+    cforce[-1] = np.nan  # like force channels, the last sample may carry none (null in JSON)
     scene = {"character": {"type": "mjcf", "model": "arm.xml"},
              "time": {"duration": duration, "samples": n},
              "constraint": [{"name": "hand target", "type": "body_position", "body": "lower", "at": 0.5,

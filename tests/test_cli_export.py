@@ -26,3 +26,14 @@ def test_export_bad_motion(tmp_path):
     r = CliRunner().invoke(app, ["export", str(tmp_path), "--gltf", str(tmp_path / "x.glb")])
     assert r.exit_code == 2
     assert "not a readable motion" in " ".join(r.output.split())
+
+
+def test_missing_model_is_one_clear_line(arm, tmp_path):
+    m, out = arm
+    m.extra["scene_file"] = str(tmp_path / "elsewhere" / "scene.toml")
+    m.save(out / "motion.json")
+    for cmd in (["export", str(out), "--gltf", str(tmp_path / "x.glb")],
+                ["render", str(out), "--strip", str(tmp_path / "x.png")]):
+        r = CliRunner().invoke(app, cmd)
+        assert r.exit_code == 2, r.output
+        assert "MJCF model" in r.output and "does not exist" in r.output

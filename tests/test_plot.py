@@ -15,7 +15,8 @@ def test_phases_from_contact_forces(arm):
     m, _ = arm
     m.scene = {**m.scene, "constraint": [c for c in m.scene["constraint"] if c["type"] != "contact"]}
     ((name, t0, t1),) = contact_phases(m)
-    assert name == "hand" and t0 == m.times[np.argmax(m.times >= 0.7)] and t1 == 1.0
+    # the last sample carries no force (null), so the phase read from the data ends one sample early
+    assert name == "hand" and t0 == m.times[np.argmax(m.times >= 0.7)] and t1 == m.times[-2]
 
 
 def test_plot_has_three_time_panels_for_mjcf(arm, tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Optional
 
@@ -113,6 +114,16 @@ def _motion(path: Path):
         raise typer.Exit(EXIT_SCENE) from None
 
 
+@contextmanager
+def _cannot():
+    """Turn an unreadable model or an unwritable file into one line and exit code 2, not a traceback."""
+    try:
+        yield
+    except (ValueError, OSError) as exc:
+        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(EXIT_SCENE) from None
+
+
 @app.command()
 def export(
     motion_dir: Path = typer.Argument(..., help="A solve's output folder (or its motion.json)."),
@@ -128,14 +139,15 @@ def export(
     if bvh_units not in ("m", "cm"):
         err.print(f"[bold red]error:[/] --bvh-units: expected m or cm, got {bvh_units!r}", highlight=False)
         raise typer.Exit(EXIT_SCENE)
-    if gltf is not None:
-        from .export.gltf import write_glb
+    with _cannot():
+        if gltf is not None:
+            from .export.gltf import write_glb
 
-        out.print(f"wrote {write_glb(m, gltf)}", highlight=False)
-    if bvh is not None:
-        from .export.bvh import write_bvh
+            out.print(f"wrote {write_glb(m, gltf)}", highlight=False)
+        if bvh is not None:
+            from .export.bvh import write_bvh
 
-        out.print(f"wrote {write_bvh(m, bvh, units=bvh_units)}", highlight=False)
+            out.print(f"wrote {write_bvh(m, bvh, units=bvh_units)}", highlight=False)
 
 
 @app.command()
@@ -161,6 +173,11 @@ def render(
         err.print(f"[bold red]error:[/] --size WIDTHxHEIGHT (>= 16), --fps > 0, --frames >= 1; got {size!r}",
                   highlight=False)
         raise typer.Exit(EXIT_SCENE) from None
+    with _cannot():
+        _render(m, mp4, gif, strip, fps, w, h, frames, quiet)
+
+
+def _render(m, mp4, gif, strip, fps, w, h, frames, quiet) -> None:
     from .export.render import write_strip, write_video
 
     for path in (p for p in (mp4, gif) if p is not None):
@@ -205,7 +222,7 @@ def view(
         motions.append((src.stem if src.suffix == ".json" else src.name, _motion(src)))
     try:
         server = ViewerServer(motions, port=port, quiet=True)
-    except ViewerError as exc:
+    except (ViewerError, ValueError) as exc:
         err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(1) from None
     except OSError as exc:

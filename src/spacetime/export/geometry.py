@@ -80,13 +80,24 @@ def model_path(motion: Motion) -> Path | None:
     return (base / rel).resolve()
 
 
+class GeometryError(ValueError):
+    """The motion's character cannot be drawn (its MJCF file is missing or unreadable)."""
+
+
 def character_geometry(motion: Motion) -> CharacterGeometry:
     """The geometry of the motion's character, per body in ``motion.bodies``."""
     axes = axes_of(motion)
     path = model_path(motion)
     if path is None:
         return _particle_geometry(motion, axes)
-    return mjcf_geometry(path, motion, axes)
+    if not path.is_file():
+        raise GeometryError(f"the character's MJCF model {path} does not exist (the motion names "
+                            f"{motion.extra.get('model') or motion.scene.get('character', {}).get('model')!r} "
+                            f"relative to its scene file {motion.extra.get('scene_file')!r})")
+    try:
+        return mjcf_geometry(path, motion, axes)
+    except ValueError as exc:  # MuJoCo's XML errors
+        raise GeometryError(f"cannot read the MJCF model {path}: {exc}") from None
 
 
 def _particle_geometry(motion: Motion, axes: Axes) -> CharacterGeometry:
