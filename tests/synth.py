@@ -88,3 +88,39 @@ def particle_motion(dim: int = 2, n: int = 31) -> Motion:
                   objective=2.0, objective_terms={"fuel": 2.0}, max_violation=0.0, violations=[],
                   solver=SolverInfo("ipopt", 3, 0.01, 0.01, "Solve_Succeeded"), scene=scene,
                   extra={"scene_file": "/nonexistent/particle.toml"})
+
+
+def mjcf_motion(xml: Path, n: int = 21, duration: float = 1.0, seed: int = 0) -> Motion:
+    """Any MJCF model moved along a smooth path in its configuration space (mj_integratePos from qpos0),
+    posed by MuJoCo's mj_kinematics: the shape of motion an articulated solve writes."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(seed)
+    v = rng.uniform(-0.6, 0.6, model.nv)
+    t = np.linspace(0.0, duration, n)
+    # unnamed MJCF bodies are "body<i>", as spacetime.export.geometry names them
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) or f"body{i}" for i in range(1, model.nbody)]
+    pos = {b: [] for b in names}
+    quat = {b: [] for b in names}
+    qs = []
+    for ti in t:
+        q = model.qpos0.copy()
+        mujoco.mj_integratePos(model, q, v * np.sin(np.pi * ti / duration), 1.0)
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        qs.append(q)
+        for i, b in enumerate(names, start=1):
+            pos[b].append(data.xpos[i].copy())
+            quat[b].append(data.xquat[i].copy())
+    xml = Path(xml)
+    return Motion(
+        status="optimal", times=t, dofs=[f"q{k}" for k in range(model.nq)], q=np.array(qs), forces={},
+        bodies={b: {"position": np.array(pos[b]), "orientation": np.array(quat[b])} for b in names},
+        objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
+        solver=SolverInfo("ipopt", 1, 0.0, 0.0, "Solve_Succeeded"),
+        scene={"character": {"type": "mjcf", "model": xml.name}, "time": {"duration": duration, "samples": n}},
+        extra={"scene_file": str(xml.parent / "scene.toml"), "model": xml.name,
+               "generalized_forces": np.zeros((n, model.nv))},
+    )

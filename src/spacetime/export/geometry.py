@@ -3,7 +3,8 @@
 An MJCF character's geoms come from its model file (``mujoco.MjModel.from_xml_path``; the path is the
 motion's ``model``, else ``scene.character.model``, relative to ``scene_file``): boxes, capsules, spheres,
 cylinders, ellipsoids, meshes and planes, each placed by ``geom_pos`` / ``geom_quat`` in its body's frame
-and coloured by ``geom_rgba`` (or its material). A particle is a sphere of radius 2% of its path's extent.
+and coloured by ``geom_rgba`` (or its material); geoms in group 3 or above (by convention collision-only,
+hidden by MuJoCo's viewer too) and fully transparent ones are left out. A particle is a sphere of radius 2% of its path's extent.
 
 Meshes are in the body's frame, in the motion's world axes (z-up for MJCF); ``to_yup`` turns a whole
 geometry into the y-up frame that glTF and three.js expect.
@@ -161,8 +162,8 @@ def geom_mesh(model, g: int, plane_extent: float = 2.0) -> Mesh | None:
     rgba = tuple(float(x) for x in model.geom_rgba[g])
     if int(model.geom_matid[g]) >= 0 and np.allclose(rgba, (0.5, 0.5, 0.5, 1.0)):
         rgba = tuple(float(x) for x in model.mat_rgba[int(model.geom_matid[g])])
-    if rgba[3] <= 0.0:
-        return None  # MuJoCo's way of hiding a geom
+    if rgba[3] <= 0.0 or int(model.geom_group[g]) >= 3:
+        return None  # hidden: transparent, or in a group MuJoCo's viewer hides by default (collision geoms)
     size = np.asarray(model.geom_size[g], float)
     import mujoco
 
