@@ -36,9 +36,10 @@ test-slow: setup
 	$(PY) -m pytest -q -m slow
 
 # The README's picture, made by the project itself: solve an example, render a strip of frames.
+PICTURE_SCENE ?= examples/particle-waypoints.toml
 pictures: setup
-	$(VENV)/bin/spacetime solve examples/particle-waypoints.toml --out out/waypoints --quiet
-	$(VENV)/bin/spacetime render out/waypoints --strip docs/look-at-it.png --frames 6
+	$(VENV)/bin/spacetime solve $(PICTURE_SCENE) --out out/picture --quiet
+	$(VENV)/bin/spacetime render out/picture --strip docs/look-at-it.png --frames 6
 
 bench: setup
 	$(PY) benchmarks/run.py

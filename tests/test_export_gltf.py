@@ -126,6 +126,7 @@ def _blender_equals_motion(m: Motion, tmp_path):
         [[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
     for body, pose in m.bodies.items():
         ob = got[body]
+        assert ob["type"] == "MESH" and ob["vertices"] > 0 and ob["parent"] is None
         loc = np.array(ob["location"])
         frames = loc[:, 0]
         np.testing.assert_allclose(frames / fps, m.times, atol=1e-6)

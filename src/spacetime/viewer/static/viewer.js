@@ -126,6 +126,12 @@ const views = motions.map((m, k) => {
   const v = { m, root: new THREE.Group(), ghosts: new THREE.Group(), arrows: [], targets: [] };
   v.char = character(m, { tint: TINTS[k] });
   v.root.add(v.char.group, v.ghosts);
+  // the path of the first body (the root): a thin line through all samples
+  const first = Object.values(m.bodies)[0];
+  if (first) {
+    const path = new THREE.BufferGeometry().setFromPoints(first.position.map((p) => new THREE.Vector3(...p)));
+    v.root.add(new THREE.Line(path, new THREE.LineBasicMaterial({ color: k ? 0x7f8fa6 : 0x8a94a6, transparent: true, opacity: 0.7 })));
+  }
   // constraint targets
   for (const tg of m.targets) {
     const mat = new THREE.MeshStandardMaterial({ color: tg.kind === 'point' ? 0xc0392b : 0x6c7a89, transparent: true });
