@@ -28,3 +28,19 @@ def test_plot_has_three_time_panels_for_mjcf(arm, tmp_path):
 def test_plot_particle(particle, tmp_path):
     m, _ = particle
     assert plot_motion(m, tmp_path / "plot.png").stat().st_size > 10_000
+
+
+def test_same_interval_phases_merge():
+    from spacetime.io.report import merged_phases
+
+    got = merged_phases([("back", 0.0, 0.35), ("front", 0.0, 0.35), ("land", 0.65, 1.0)])
+    assert got == [("back, front", 0.0, 0.35), ("land", 0.65, 1.0)]
+
+
+def test_contact_channels_are_not_actuation(arm, tmp_path):
+    """The articulated solver also lists each contact's force as a channel "contact:<name>"."""
+    from spacetime.io.report import is_contact_channel
+
+    m, _ = arm
+    assert is_contact_channel("contact:hand", m.extra["contacts"]) and is_contact_channel("hand", m.extra["contacts"])
+    assert not is_contact_channel("shoulder", m.extra["contacts"])

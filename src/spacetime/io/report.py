@@ -48,6 +48,12 @@ def _targets(scene: dict, kind: str) -> list[dict]:
     return [c for c in scene.get("constraint", []) if c.get("type") == kind]
 
 
+def is_contact_channel(name: str, contacts: dict) -> bool:
+    """Whether force channel ``name`` is a contact's force (``contact:<name>`` or ``<name>`` of a contact),
+    which the plots show with the contacts, not with the actuation."""
+    return name in contacts or (name.startswith("contact:") and name[len("contact:"):] in contacts)
+
+
 def contact_phases(motion: Motion) -> list[tuple[str, float, float]]:
     """(name, t0, t1) of each contact phase: the scene's contact constraints' ``during`` when it has any,
     else the intervals where a contact in ``motion.extra["contacts"]`` carries force."""
@@ -70,7 +76,16 @@ def contact_phases(motion: Motion) -> list[tuple[str, float, float]]:
     return phases
 
 
+def merged_phases(phases: list[tuple[str, float, float]]) -> list[tuple[str, float, float]]:
+    """Phases over the same interval as one (two edges of a foot on the ground are one stance)."""
+    spans: dict[tuple[float, float], list[str]] = {}
+    for name, t0, t1 in phases:
+        spans.setdefault((t0, t1), []).append(name)
+    return [(", ".join(names), t0, t1) for (t0, t1), names in spans.items()]
+
+
 def _shade(ax, phases) -> None:
+    phases = merged_phases(phases)
     names = sorted({p[0] for p in phases})
     labelled = set()
     for name, t0, t1 in phases:
@@ -78,6 +93,12 @@ def _shade(ax, phases) -> None:
         ax.axvspan(t0, t1, color=f"C{(k + 4) % 10}", alpha=0.2, lw=0,
                    label=None if name in labelled else f"contact: {name}")
         labelled.add(name)
+
+
+def _legend_below(ax) -> None:
+    """Legends under their panel, so they never hide a curve."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=7, ncol=3, frameon=False)
 
 
 def plot_motion(motion: Motion, path: str | Path) -> Path:
@@ -92,11 +113,11 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
     is_particle = motion.scene.get("character", {}).get("type") == "particle"
     contacts = motion.extra.get("contacts") or {}
     gen = motion.extra.get("generalized_forces")
-    actuation = {k: v for k, v in motion.forces.items() if k not in contacts}
+    actuation = {k: v for k, v in motion.forces.items() if not is_contact_channel(k, contacts)}
     phases = contact_phases(motion)
     panels = (["path"] if is_particle else []) + ["dofs", "actuation"] + (["contacts"] if contacts else [])
     ncols = len(panels)
-    fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.2), constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.8), constrained_layout=True, squeeze=False)
     axes = dict(zip(panels, axes[0]))
     if is_particle:
         ax = axes["path"]
@@ -128,7 +149,7 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
         ax.plot(t, motion.q[:, k], label=name)
     ax.set_xlabel("time (s)")
     ax.set_title("degrees of freedom" + ("" if len(motion.dofs) <= 12 else f" (first 12 of {len(motion.dofs)})"))
-    ax.legend(loc="best", fontsize=8, ncol=2)
+    _legend_below(ax)
     ax = axes["actuation"]
     _shade(ax, phases)
     drawn = 0
@@ -147,8 +168,7 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
     else:
         ax.set_title("actuation")
     ax.set_xlabel("time (s)")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="best", fontsize=8, ncol=2)
+    _legend_below(ax)
     if contacts:
         ax = axes["contacts"]
         _shade(ax, phases)
@@ -159,7 +179,7 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
         ax.set_xlabel("time (s)")
         ax.set_ylabel("N")
         ax.set_title("contact forces")
-        ax.legend(loc="best", fontsize=8)
+        _legend_below(ax)
     fig.suptitle(f"{motion.status}: objective {motion.objective:.6g}, max violation {motion.max_violation:.1e}")
     out = write_atomic_with(path, lambda f: fig.savefig(f, format="png", dpi=110))
     plt.close(fig)

@@ -14,7 +14,7 @@ import numpy as np
 from ..export.frames import axes_of
 from ..export.geometry import character_geometry
 from ..export.gltf import body_tracks
-from ..io.report import contact_phases, report_text
+from ..io.report import contact_phases, is_contact_channel, merged_phases, report_text
 from ..motion import Motion
 
 
@@ -80,7 +80,7 @@ def view_data(motion: Motion, label: str = "") -> dict:
             if F.ndim == 2 and F.shape[1] in (2, 3):
                 body_forces[name] = {"body": body, "force": _r(axes.point(np.pad(F, ((0, 0), (0, 3 - F.shape[1])))))}
 
-    actuation = {k: _r(v) for k, v in motion.forces.items() if k not in contacts}
+    actuation = {k: _r(v) for k, v in motion.forces.items() if not is_contact_channel(k, contacts)}
     gen = motion.extra.get("generalized_forces")
     return {
         "label": label,
@@ -102,7 +102,7 @@ def view_data(motion: Motion, label: str = "") -> dict:
         "targets": targets,
         "contacts": contacts,
         "body_forces": body_forces,
-        "phases": [{"name": n, "t0": a, "t1": b} for n, a, b in contact_phases(motion)],
+        "phases": [{"name": n, "t0": a, "t1": b} for n, a, b in merged_phases(contact_phases(motion))],
         "report": report_text(motion, label),
         "objective": motion.objective,
         "max_violation": motion.max_violation,
