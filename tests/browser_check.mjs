@@ -48,6 +48,14 @@ try {
   await page.check('#ghosts');
   const ghosts = await page.evaluate(() => window.spacetime.pixelStats());
   if (shots) await page.screenshot({ path: `${shots}-ghosts.png` });
+  // the other layout (overlay <-> side by side) draws a different picture
+  const layout = await page.inputValue('#layout');
+  await page.selectOption('#layout', layout === 'side' ? 'overlay' : 'side');
+  const relayout = await page.evaluate(() => window.spacetime.pixelStats());
+  let moved = 0;
+  for (let i = 0; i < ghosts.sig.length; i++) if (Math.abs(ghosts.sig[i] - relayout.sig[i]) > 24) moved++;
+  result.layoutChanged = moved / ghosts.sig.length;
+  if (shots) await page.screenshot({ path: `${shots}-layout.png` });
   result.before = { colours: before.colours, ink: before.ink };
   result.after = { colours: after.colours, ink: after.ink };
   result.ghosts = { colours: ghosts.colours, ink: ghosts.ink };

@@ -57,3 +57,4 @@ def test_viewer_two_particles_side_by_side(tmp_path):
         res = _drive(s.url, tmp_path / "two")
     assert res["motions"] == ["a", "b"]
     _check(res)
+    assert res["layoutChanged"] > 0.002  # side by side -> overlaid
