@@ -114,8 +114,9 @@ def _legend_below(ax) -> None:
 
 
 def plot_motion(motion: Motion, path: str | Path) -> Path:
-    """A figure a person reads at a glance: the path (for particles), the DOFs, the actuation and the
-    contact forces against time, contact phases shaded."""
+    """A figure a person reads at a glance: the path (for particles) or the centre of mass height (for
+    articulated figures, from ``extra["com"]``), the DOFs, the actuation and the contact forces against
+    time, contact phases shaded."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -127,7 +128,10 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
     gen = motion.extra.get("generalized_forces")
     actuation = {k: v for k, v in motion.forces.items() if not is_contact_channel(k, contacts)}
     phases = contact_phases(motion)
-    panels = (["path"] if is_particle else []) + ["dofs", "actuation"] + (["contacts"] if contacts else [])
+    com = motion.extra.get("com")
+    com = None if is_particle or com is None else np.asarray(com, float)
+    panels = (["path"] if is_particle else []) + (["com"] if com is not None else []) + ["dofs", "actuation"] \
+        + (["contacts"] if contacts else [])
     ncols = len(panels)
     fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.8), constrained_layout=True, squeeze=False)
     axes = dict(zip(panels, axes[0]))
@@ -155,6 +159,16 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
         ax.set_ylabel(f"{motion.dofs[j]} (m)")
         ax.set_title("path (side view)")
         ax.legend(loc="best", fontsize=8)
+    if com is not None:
+        # Articulated figures: the height of the centre of mass, with the contact phases shaded, is where
+        # anticipation (the crouch before take-off) and follow-through show.
+        ax = axes["com"]
+        _shade(ax, phases)
+        ax.plot(t, com[:, 2], "-", color="C0", lw=2, label="centre of mass height")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("m")
+        ax.set_title("centre of mass")
+        _legend_below(ax)
     ax = axes["dofs"]
     _shade(ax, phases)
     for k, name in enumerate(motion.dofs[:12]):
