@@ -61,7 +61,7 @@ def arm_motion(n: int = 41, duration: float = 1.0) -> Motion:
         objective=1.5, objective_terms={"effort": 1.5}, max_violation=1e-9, violations=[],
         solver=SolverInfo("ipopt", 12, 0.1, 0.05, "Solve_Succeeded"), scene=scene,
         extra={"scene_file": str(FIXTURES / "arm.toml"), "model": "arm.xml",
-               "contacts": {"hand": {"body": "lower", "point": tip, "force": cforce}},
+               "contacts": {"hand down": {"body": "lower", "point": tip, "force": cforce}},
                "generalized_forces": tau},
     )
 

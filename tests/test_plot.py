@@ -16,7 +16,7 @@ def test_phases_from_contact_forces(arm):
     m.scene = {**m.scene, "constraint": [c for c in m.scene["constraint"] if c["type"] != "contact"]}
     ((name, t0, t1),) = contact_phases(m)
     # the last sample carries no force (null), so the phase read from the data ends one sample early
-    assert name == "hand" and t0 == m.times[np.argmax(m.times >= 0.7)] and t1 == m.times[-2]
+    assert name == "hand down" and t0 == m.times[np.argmax(m.times >= 0.7)] and t1 == m.times[-2]
 
 
 def test_plot_has_three_time_panels_for_mjcf(arm, tmp_path):
@@ -42,7 +42,7 @@ def test_contact_channels_are_not_actuation(arm, tmp_path):
     from spacetime.io.report import is_contact_channel
 
     m, _ = arm
-    assert is_contact_channel("contact:hand", m.extra["contacts"]) and is_contact_channel("hand", m.extra["contacts"])
+    assert is_contact_channel("contact:hand down", m.extra["contacts"]) and is_contact_channel("hand down", m.extra["contacts"])
     assert not is_contact_channel("shoulder", m.extra["contacts"])
 
 

@@ -102,7 +102,9 @@ def test_view_data_y_up(arm):
     (point,) = [t for t in d["targets"] if t["kind"] == "point"]
     assert point["t0"] == point["t1"] == 0.5
     assert d["phases"] == [{"name": "hand down", "t0": 0.7, "t1": 1.0}]
-    assert set(d["contacts"]) == {"hand"}
+    assert set(d["contacts"]) == {"hand down"}
+    (contact,) = [t for t in d["targets"] if t["kind"] == "contact"]
+    assert (contact["t0"], contact["t1"], contact["track"]) == (0.7, 1.0, "hand down")
     json.dumps(d, allow_nan=False)
 
 

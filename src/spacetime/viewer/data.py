@@ -72,6 +72,13 @@ def view_data(motion: Motion, label: str = "") -> dict:
     for name, c in (motion.extra.get("contacts") or {}).items():
         contacts[name] = {"body": c.get("body"), "point": _r(axes.point(_nan(c["point"]))),
                           "force": _r(axes.point(_nan(c["force"])))}
+    for i, c in enumerate(motion.scene.get("constraint", [])):
+        # a contact constraint's target is its point on the body, held on the ground while it applies
+        name = c.get("name", f"constraint[{i}]")
+        if "contact" in str(c.get("type", "")) and name in contacts:
+            t0, t1 = _when(c, T)
+            targets.append({"name": name, "kind": "contact", "track": name, "p": contacts[name]["point"][0],
+                            "r": 0.0, "t0": t0, "t1": t1, "type": c.get("type", "")})
     body_forces = {}
     if geom.kind == "particle" and motion.bodies:
         body = next(iter(motion.bodies))

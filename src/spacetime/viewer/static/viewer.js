@@ -134,9 +134,11 @@ const views = motions.map((m, k) => {
   }
   // constraint targets
   for (const tg of m.targets) {
-    const mat = new THREE.MeshStandardMaterial({ color: tg.kind === 'point' ? 0xc0392b : 0x6c7a89, transparent: true });
+    const colour = { point: 0xc0392b, contact: 0x16a085 }[tg.kind] ?? 0x6c7a89;
+    const mat = new THREE.MeshStandardMaterial({ color: colour, transparent: true });
     const geo = tg.kind === 'point' ? new THREE.BoxGeometry(1, 1, 1).scale(0.035 * extent, 0.035 * extent, 0.035 * extent)
-      : new THREE.SphereGeometry(tg.r, 32, 16);
+      : tg.kind === 'contact' ? new THREE.SphereGeometry(0.018 * extent, 16, 8)
+        : new THREE.SphereGeometry(tg.r, 32, 16);
     const mesh = new THREE.Mesh(geo, mat);
     mesh.position.set(...tg.p);
     mesh.renderOrder = 2;
@@ -220,6 +222,13 @@ function update() {
     for (const { tg, mesh } of v.targets) {
       const active = tm >= tg.t0 - (tg.t0 === tg.t1 ? eps : 1e-9) && tm <= tg.t1 + (tg.t0 === tg.t1 ? eps : 1e-9);
       mesh.visible = showTargets;
+      if (tg.kind === 'contact') {       // the contact point, shown while the contact holds
+        const p = rowAt(v.m.times, v.m.contacts[tg.track].point, tm);
+        mesh.visible = showTargets && active && !!p;
+        if (p) mesh.position.set(...p);
+        mesh.material.opacity = 0.9;
+        continue;
+      }
       mesh.material.opacity = tg.kind === 'point' ? (active ? 1.0 : 0.2) : (active ? 0.4 : 0.1);
       mesh.material.depthWrite = tg.kind === 'point' && active;
     }
