@@ -114,6 +114,17 @@ def _motion(path: Path):
         raise typer.Exit(EXIT_SCENE) from None
 
 
+def _invoke(command, **given):
+    """Call another command's function with its declared defaults for every option not given (so a new
+    option of ``solve`` does not break ``view``)."""
+    import inspect
+
+    for name, p in inspect.signature(command).parameters.items():
+        if name not in given:
+            given[name] = getattr(p.default, "default", p.default)
+    return command(**given)
+
+
 @contextmanager
 def _cannot():
     """Turn an unreadable model or an unwritable file into one line and exit code 2, not a traceback."""
@@ -213,7 +224,7 @@ def view(
             dest = out_dir / src.stem if len(sources) > 1 or out_dir == Path("out") else out_dir
             code = 0
             try:
-                solve(scene=src, out_dir=dest, solver=None, samples=None, quiet=True)
+                _invoke(solve, scene=src, out_dir=dest, quiet=True)
             except typer.Exit as exc:
                 code = exc.exit_code
                 if code not in (0, EXIT_NOT_OPTIMAL):
