@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Optional
 
@@ -100,6 +101,156 @@ def check(scene: Path = typer.Argument(..., help="Scene file (TOML).")) -> None:
     out.print(f"  terms      {', '.join(t.name for t in p.terms)}", highlight=False)
     out.print(f"  NLP        {tr.nw} unknowns, {len(nlp['lbg'])} constraints, solver {sc.solver.name}",
               highlight=False)
+
+
+def _motion(path: Path):
+    """A saved motion (OUT/ or OUT/motion.json), or exit 2 with the reason."""
+    from .motion import Motion
+
+    try:
+        return Motion.load(path)
+    except (OSError, ValueError, KeyError) as exc:
+        err.print(f"[bold red]error:[/] {path}: not a readable motion ({exc})", highlight=False, soft_wrap=True)
+        raise typer.Exit(EXIT_SCENE) from None
+
+
+def _invoke(command, **given):
+    """Call another command's function with its declared defaults for every option not given (so a new
+    option of ``solve`` does not break ``view``)."""
+    import inspect
+
+    for name, p in inspect.signature(command).parameters.items():
+        if name not in given:
+            given[name] = getattr(p.default, "default", p.default)
+    return command(**given)
+
+
+@contextmanager
+def _cannot():
+    """Turn an unreadable model or an unwritable file into one line and exit code 2, not a traceback."""
+    try:
+        yield
+    except (ValueError, OSError) as exc:
+        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(EXIT_SCENE) from None
+
+
+@app.command()
+def export(
+    motion_dir: Path = typer.Argument(..., help="A solve's output folder (or its motion.json)."),
+    gltf: Optional[Path] = typer.Option(None, "--gltf", help="Write a binary glTF (.glb): bodies, geometry, animation."),
+    bvh: Optional[Path] = typer.Option(None, "--bvh", help="Write a BVH skeleton and motion."),
+    bvh_units: str = typer.Option("m", "--bvh-units", help="BVH lengths in m (default) or cm."),
+) -> None:
+    """Export a solved motion for Blender, game engines and mocap tools (y-up, metres, seconds)."""
+    m = _motion(motion_dir)
+    if gltf is None and bvh is None:
+        err.print("[bold red]error:[/] nothing to export: give --gltf FILE.glb and/or --bvh FILE.bvh")
+        raise typer.Exit(EXIT_SCENE)
+    if bvh_units not in ("m", "cm"):
+        err.print(f"[bold red]error:[/] --bvh-units: expected m or cm, got {bvh_units!r}", highlight=False)
+        raise typer.Exit(EXIT_SCENE)
+    with _cannot():
+        if gltf is not None:
+            from .export.gltf import write_glb
+
+            out.print(f"wrote {write_glb(m, gltf)}", highlight=False)
+        if bvh is not None:
+            from .export.bvh import write_bvh
+
+            out.print(f"wrote {write_bvh(m, bvh, units=bvh_units)}", highlight=False)
+
+
+@app.command()
+def render(
+    motion_dir: Path = typer.Argument(..., help="A solve's output folder (or its motion.json)."),
+    mp4: Optional[Path] = typer.Option(None, "--mp4", help="Write an H.264 video."),
+    gif: Optional[Path] = typer.Option(None, "--gif", help="Write an animated GIF."),
+    strip: Optional[Path] = typer.Option(None, "--strip", help="Write a PNG row of frames at even times."),
+    fps: float = typer.Option(30.0, help="Frames per second of the video."),
+    size: str = typer.Option("960x540", help="Video size WIDTHxHEIGHT in pixels."),
+    frames: int = typer.Option(6, help="Pictures in the --strip."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Render a solved motion headless: a video (MP4 / GIF) and/or a frame strip (PNG)."""
+    m = _motion(motion_dir)
+    if mp4 is None and gif is None and strip is None:
+        err.print("[bold red]error:[/] nothing to render: give --mp4, --gif and/or --strip FILE")
+        raise typer.Exit(EXIT_SCENE)
+    try:
+        w, h = (int(x) for x in size.lower().split("x"))
+        assert w >= 16 and h >= 16 and fps > 0 and frames >= 1
+    except (ValueError, AssertionError):
+        err.print(f"[bold red]error:[/] --size WIDTHxHEIGHT (>= 16), --fps > 0, --frames >= 1; got {size!r}",
+                  highlight=False)
+        raise typer.Exit(EXIT_SCENE) from None
+    with _cannot():
+        _render(m, mp4, gif, strip, fps, w, h, frames, quiet)
+
+
+def _render(m, mp4, gif, strip, fps, w, h, frames, quiet) -> None:
+    from .export.render import write_strip, write_video
+
+    for path in (p for p in (mp4, gif) if p is not None):
+        if quiet:
+            write_video(m, path, fps=fps, width=w, height=h)
+        else:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+            with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+                          TimeRemainingColumn(), console=err) as bar:
+                task = bar.add_task(f"rendering {path.name}", total=None)
+                write_video(m, path, fps=fps, width=w, height=h,
+                            on_frame=lambda i, n: bar.update(task, completed=i, total=n))
+        out.print(f"wrote {path}", highlight=False)
+    if strip is not None:
+        out.print(f"wrote {write_strip(m, strip, frames=frames)}", highlight=False)
+
+
+@app.command()
+def view(
+    sources: list[Path] = typer.Argument(..., help="Solve output folders (or motion.json files), or a scene "
+                                                   "(.toml) to solve first. Two motions are shown side by side."),
+    port: int = typer.Option(0, "--port", help="Port on 127.0.0.1 (default: a free one)."),
+    out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Where a scene given here is solved to."),
+    browser: bool = typer.Option(True, "--browser/--no-browser", help="Open a browser (only with a display)."),
+) -> None:
+    """Serve a page on 127.0.0.1 that shows a motion: character, timeline, ghosts, targets, forces, plots."""
+    from .viewer import ViewerError, ViewerServer, has_display
+
+    motions = []
+    for src in sources:
+        if src.suffix == ".toml":
+            dest = out_dir / src.stem if len(sources) > 1 or out_dir == Path("out") else out_dir
+            code = 0
+            try:
+                _invoke(solve, scene=src, out_dir=dest, quiet=True)
+            except typer.Exit as exc:
+                code = exc.exit_code
+                if code not in (0, EXIT_NOT_OPTIMAL):
+                    raise
+            src = dest
+        motions.append((src.stem if src.suffix == ".json" else src.name, _motion(src)))
+    try:
+        server = ViewerServer(motions, port=port, quiet=True)
+    except (ViewerError, ValueError) as exc:
+        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1) from None
+    except OSError as exc:
+        err.print(f"[bold red]error:[/] cannot listen on 127.0.0.1:{port} ({exc})", highlight=False)
+        raise typer.Exit(1) from None
+    out.print(f"Spacetime viewer at {server.url}  (Ctrl-C to stop)", highlight=False, soft_wrap=True)
+    sys.stdout.flush()
+    if browser and has_display():
+        import webbrowser
+
+        webbrowser.open(server.url)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
 
 
 def main() -> None:  # pragma: no cover - console entry point
