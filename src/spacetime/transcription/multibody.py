@@ -1,0 +1,351 @@
+"""Symbolic dynamics of articulated figures: Lagrange's equations over the transformation hierarchy.
+
+Every body i has a world transform W_i(q) (4x4), the product of the static frames and joint transforms
+from the root down. With M_i the body's 4x4 mass-moment matrix (integral of [x;1][x;1]^T dm in its
+frame), the kinetic energy is T = 1/2 sum_i tr(W_i' M_i W_i'^T) and Lagrange's equations give, for every
+velocity coordinate j (Witkin & Kass's Newtonian constraint of a transformation hierarchy),
+
+    sum_i tr(dW_i/dq_j M_i W_i''^T) - sum_i m_i g . dW_i/dq_j c_i
+        + armature_j q_j'' + damping_j q_j' + stiffness_j (q_j - q_spring,j)
+        - (actuator forces)_j - sum_k (J_k^T F_k)_j = 0.
+
+Coordinates that are unit quaternions (ball and free joints) are handled on their manifold: W_i is
+written as a function of the configuration *and* a tangent perturbation d in R^nv,
+q (+) d (hinges and slides add d; a rotation R becomes R Exp(d), d in the body frame, as MuJoCo's qvel),
+so dW/dq_j is the derivative with respect to d_j at d = 0, W' = J v and W'' = J a + (d/dd (J v)) v
+(CasADi ``jtimes``, forward mode), and the generalized force is J^T vec(W'' M - g c^T) (``jtimes``,
+reverse mode). Only first and second derivatives at d = 0 are ever taken, so Exp(d) is written as its
+second-order expansion I + [d] + [d]^2/2, which is exact for them and free of the sin(|d|)/|d| singularity.
+
+Finite differences on the samples (default, central): q'_i = (q_{i+1} - q_{i-1}) / 2h and
+q''_i = (q_{i+1} - 2 q_i + q_{i-1}) / h^2. For a rotation, the steps to the neighbours are measured in the
+body frame of sample i, d+ = C(q_i^* q_{i+1}) and d- = -C(q_i^* q_{i-1}), and q' = (d+ + d-) / 2h,
+q'' = (d+ - d-) / h^2. C is the inverse Cayley map, C(w, v) = 2 v / w: it agrees with the rotation
+logarithm to second order (so the differences keep their O(h^2) accuracy), is smooth, has no square root,
+and is invariant under q -> -q and under scaling of q. Quaternions are kept unit by one equality row per
+sample and quaternion (|q|^2 = 1, ``sample_constraints``); the dynamics themselves read q / |q|.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..character.base import ForceChannel
+from ..character.multibody import MUSCLE_CHANNEL, Multibody, quat_to_matrix
+from .models import SymbolicModel, register_model
+
+CONTACT_PREFIX = "contact:"
+
+
+# -- small SX helpers ------------------------------------------------------------------------------------
+def _hat(v) -> ca.SX:
+    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
+
+
+def _quat_matrix(q) -> ca.SX:
+    """Rotation of a (not necessarily unit) quaternion w x y z: the rotation of q / |q|."""
+    w, v = q[0], q[1:4]
+    n = ca.sumsqr(q)
+    K = _hat(v)
+    return ca.SX.eye(3) + 2.0 / n * (w * K + K @ K)
+
+
+def _exp2(d) -> ca.SX:
+    """Exp(d) to second order: exact for first and second derivatives at d = 0 (all we take)."""
+    K = _hat(d)
+    return ca.SX.eye(3) + K + 0.5 * (K @ K)
+
+
+def _axis_rotation(a: np.ndarray, theta) -> ca.SX:
+    K = ca.DM(_hat_np(a))
+    return ca.SX.eye(3) + ca.sin(theta) * K + (1 - ca.cos(theta)) * (K @ K)
+
+
+def _hat_np(v) -> np.ndarray:
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]], float)
+
+
+def _H(R, p) -> ca.SX:
+    return ca.vertcat(ca.horzcat(R, p), ca.horzcat(ca.DM.zeros(1, 3), ca.DM.ones(1, 1)))
+
+
+def _qmul(a, b) -> ca.SX:
+    aw, av, bw, bv = a[0], a[1:4], b[0], b[1:4]
+    return ca.vertcat(aw * bw - ca.dot(av, bv), aw * bv + bw * av + ca.cross(av, bv))
+
+
+def _qconj(a) -> ca.SX:
+    return ca.vertcat(a[0], -a[1:4])
+
+
+def _cayley_log(q) -> ca.SX:
+    """Inverse Cayley map of a relative rotation: 2 v / w (second-order accurate rotation vector)."""
+    return 2.0 * q[1:4] / q[0]
+
+
+@dataclass(frozen=True)
+class ContactPoint:
+    """A body point that may receive a world force from the environment (one force channel)."""
+
+    name: str
+    body: str
+    point: tuple[float, float, float]
+
+
+class MultibodyModel(SymbolicModel):
+    """The symbolic face of a ``Multibody``."""
+
+    def __init__(self, character: Multibody, contacts: tuple[ContactPoint, ...] = ()):
+        self.character = character
+        self.contacts = tuple(contacts)
+        c = character
+        self.nv = c.nv
+        self._q = ca.SX.sym("q", c.nq)
+        self._d = ca.SX.sym("d", c.nv)
+        self._W = self._frames(self._q, self._d)
+        self._M = [b.mass_moments() for b in c.bodies]
+        self._quat_adrs = [j.qadr + (3 if j.type == "free" else 0) for j in c.joints if j.type in ("ball", "free")]
+        self._inverse: ca.Function | None = None
+
+    # -- the hierarchy ----------------------------------------------------------------------------------------
+    def _frames(self, q, d) -> list[ca.SX]:
+        """World transforms W_i(q (+) d) of every body (d only ever differentiated at 0)."""
+        c = self.character
+        W: list[ca.SX] = []
+        for b in c.bodies:
+            T = ca.SX.eye(4) if b.parent < 0 else W[b.parent]
+            free = [j for j in b.joints if c.joints[j].type == "free"]
+            if free:
+                j = c.joints[free[0]]
+                R = _quat_matrix(q[j.qadr + 3: j.qadr + 7]) @ _exp2(d[j.dadr + 3: j.dadr + 6])
+                W.append(_H(R, q[j.qadr: j.qadr + 3] + d[j.dadr: j.dadr + 3]))
+                continue
+            T = T @ ca.DM(_static(b.pos, b.quat))
+            for ji in b.joints:
+                j = c.joints[ji]
+                a, p = np.asarray(j.axis, float), np.asarray(j.pos, float)
+                if j.type == "hinge":
+                    th = q[j.qadr] - j.qpos0[0] + d[j.dadr]
+                    T = T @ _H(ca.SX.eye(3), ca.DM(p)) @ _H(_axis_rotation(a, th), ca.DM.zeros(3)) \
+                        @ _H(ca.SX.eye(3), ca.DM(-p))
+                elif j.type == "slide":
+                    s = q[j.qadr] - j.qpos0[0] + d[j.dadr]
+                    T = T @ _H(ca.SX.eye(3), ca.DM(a) * s)
+                else:  # ball
+                    R = _quat_matrix(q[j.qadr: j.qadr + 4]) @ _exp2(d[j.dadr: j.dadr + 3])
+                    T = T @ _H(ca.SX.eye(3), ca.DM(p)) @ _H(R, ca.DM.zeros(3)) @ _H(ca.SX.eye(3), ca.DM(-p))
+            W.append(T)
+        return W
+
+    @property
+    def nr(self) -> int:
+        return self.nv
+
+    @property
+    def channels(self) -> list[ForceChannel]:
+        return list(self.character.force_channels) + [
+            ForceChannel(CONTACT_PREFIX + k.name, 3, ("x", "y", "z")) for k in self.contacts]
+
+    @property
+    def effort_channels(self) -> list[ForceChannel]:
+        return list(self.character.force_channels)
+
+    def with_contacts(self, contacts: tuple[ContactPoint, ...]) -> "MultibodyModel":
+        return MultibodyModel(self.character, contacts)
+
+    # -- generalized forces -------------------------------------------------------------------------------------
+    def generalized_force(self, q, v, a) -> ca.SX:
+        """What the joints must receive for the motion (q, q', q''): M(q) q'' + c(q, q') - passive forces.
+
+        Equal to MuJoCo's ``qfrc_inverse`` with contacts and constraints off (checked in the tests).
+        """
+        c = self.character
+        d = self._d
+        W = self._frames(q, d)
+        Wv = ca.vertcat(*[ca.vec(Wi) for Wi in W])
+        Wd = ca.jtimes(Wv, d, v)
+        Wdd = ca.jtimes(Wd, d, v) + ca.jtimes(Wv, d, a)
+        zero = ca.DM.zeros(c.nv)
+        Wdd = ca.substitute(Wdd, d, zero)
+        g = np.zeros(4)
+        g[:3] = c.gravity
+        E = []
+        for i, (Mi, b) in enumerate(zip(self._M, c.bodies)):
+            Wdd_i = ca.reshape(Wdd[16 * i: 16 * (i + 1)], 4, 4)
+            E.append(ca.vec(Wdd_i @ ca.DM(Mi) - ca.DM(np.outer(g, Mi[3, :]))))
+        Q = ca.substitute(ca.jtimes(Wv, d, ca.vertcat(*E), True), d, zero)
+        return Q + self._passive_and_armature(q, v, a)
+
+    def _passive_and_armature(self, q, v, a) -> ca.SX:
+        c = self.character
+        arm = np.zeros(c.nv)
+        damp = np.zeros(c.nv)
+        out = ca.SX.zeros(c.nv)
+        for j in c.joints:
+            arm[j.dadr: j.dadr + j.nv] = j.armature
+            damp[j.dadr: j.dadr + j.nv] = j.damping
+            if j.stiffness and j.type in ("hinge", "slide"):
+                out[j.dadr] += j.stiffness * (q[j.qadr] - j.springref[0])
+        return out + ca.DM(arm) * a + ca.DM(damp) * v
+
+    def actuation(self, q, v, u) -> ca.SX:
+        """Generalized forces of the actuators (motors and muscles) for the force unknowns u."""
+        c = self.character
+        out = ca.SX.zeros(c.nv)
+        k = 0
+        for act in c.motors:
+            out[c.joints[act.joint].dadr] += u[k]
+            k += 1
+        for act in c.muscles:
+            j = c.joints[act.joint]
+            # MuJoCo's position servo through a joint transmission: length = gear q, velocity = gear q'.
+            f = act.kp * (u[k] - act.gear * q[j.qadr]) - act.kv * act.gear * v[j.dadr]
+            out[j.dadr] += act.gear * f
+            k += 1
+        return out
+
+    def contact_forces(self, q, u) -> ca.SX:
+        """Generalized forces of the contact multipliers: sum_k J_k^T F_k."""
+        c = self.character
+        out = ca.SX.zeros(c.nv)
+        k = sum(ch.dim for ch in c.force_channels)
+        zero = ca.DM.zeros(c.nv)
+        for ct in self.contacts:
+            p = self._point_d(q, self._d, ct.body, ct.point)
+            out += ca.substitute(ca.jtimes(p, self._d, u[k: k + 3], True), self._d, zero)
+            k += 3
+        return out
+
+    def inverse_function(self) -> ca.Function:
+        """f(q, v, a) -> generalized force (nv), continuous time (for checks against mj_inverse)."""
+        if self._inverse is None:
+            c = self.character
+            q, v, a = ca.SX.sym("q", c.nq), ca.SX.sym("v", c.nv), ca.SX.sym("a", c.nv)
+            self._inverse = ca.Function("inverse", [q, v, a], [self.generalized_force(q, v, a)],
+                                        ["q", "v", "a"], ["f"])
+        return self._inverse
+
+    # -- finite differences on the manifold -------------------------------------------------------------------
+    def differences(self, qm, q, qp, h: float) -> tuple[ca.SX, ca.SX]:
+        """q' and q'' (nv each) at the middle sample by central differences (rotations: Cayley steps)."""
+        c = self.character
+        v = [None] * c.nv
+        a = [None] * c.nv
+        for j in c.joints:
+            lin = 3 if j.type == "free" else (1 if j.type in ("hinge", "slide") else 0)
+            for k in range(lin):
+                v[j.dadr + k] = (qp[j.qadr + k] - qm[j.qadr + k]) / (2 * h)
+                a[j.dadr + k] = (qp[j.qadr + k] - 2 * q[j.qadr + k] + qm[j.qadr + k]) / h**2
+            if j.type in ("ball", "free"):
+                o = j.qadr + (3 if j.type == "free" else 0)
+                od = j.dadr + (3 if j.type == "free" else 0)
+                qi = q[o: o + 4]
+                dp = _cayley_log(_qmul(_qconj(qi), qp[o: o + 4]))
+                dm = -_cayley_log(_qmul(_qconj(qi), qm[o: o + 4]))
+                for k in range(3):
+                    v[od + k] = (dp[k] + dm[k]) / (2 * h)
+                    a[od + k] = (dp[k] - dm[k]) / h**2
+        return ca.vertcat(*v), ca.vertcat(*a)
+
+    def residual(self, h: float) -> ca.Function:
+        c = self.character
+        nu = self.nu
+        qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
+        u = ca.SX.sym("u", nu)
+        v, a = self.differences(qm, q, qp, h)
+        r = self.generalized_force(q, v, a) - self.actuation(q, v, u) - self.contact_forces(q, u)
+        return ca.Function("newton", [qm, q, qp, u], [r], ["q_prev", "q", "q_next", "u"], ["r"])
+
+    def sample_constraints(self, q: ca.SX) -> ca.SX | None:
+        """|quaternion|^2 - 1 = 0 for every ball/free joint (keeps the gauge of q / |q| fixed)."""
+        if not self._quat_adrs:
+            return None
+        return ca.vertcat(*[ca.sumsqr(q[o: o + 4]) - 1 for o in self._quat_adrs])
+
+    # -- kinematics -------------------------------------------------------------------------------------------
+    def _point_d(self, q, d, body: str | None, point) -> ca.SX:
+        W = self._frames(q, d)[self.character.body_index(body)]
+        return W[:3, :3] @ ca.DM(np.asarray(point, float)) + W[:3, 3]
+
+    def point(self, q: ca.SX, body: str | None, point: tuple[float, ...]) -> ca.SX:
+        W = self._frames(q, ca.DM.zeros(self.nv))[self.character.body_index(body)]
+        return W[:3, :3] @ ca.DM(np.asarray(point, float)) + W[:3, 3]
+
+    def com(self, q: ca.SX) -> ca.SX:
+        """Centre of mass of the whole figure (world)."""
+        c = self.character
+        W = self._frames(q, ca.DM.zeros(self.nv))
+        tot = sum(b.mass for b in c.bodies)
+        acc = 0
+        for Wi, b in zip(W, c.bodies):
+            acc = acc + b.mass * (Wi[:3, :3] @ ca.DM(b.com) + Wi[:3, 3])
+        return acc / tot
+
+    def body_poses(self, Q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """World position and orientation (w x y z) of every body on every sample (MuJoCo's kinematics)."""
+        import mujoco
+
+        m = self.character.mj_model
+        d = mujoco.MjData(m)
+        n = Q.shape[0]
+        pos = np.zeros((m.nbody - 1, n, 3))
+        quat = np.zeros((m.nbody - 1, n, 4))
+        for i in range(n):
+            d.qpos[:] = Q[i]
+            mujoco.mj_kinematics(m, d)
+            pos[:, i] = d.xpos[1:]
+            quat[:, i] = d.xquat[1:]
+        return {b: (pos[k], quat[k]) for k, b in enumerate(self.character.body_names)}
+
+    def default_guess(self, times, targets):
+        c = self.character
+        Q = np.tile(c.qpos0, (len(times), 1))
+        return Q, np.zeros((len(times) - 2, self.nu))
+
+    # -- outputs ------------------------------------------------------------------------------------------------
+    def motion_extra(self, Q: np.ndarray, U: np.ndarray, h: float) -> dict:
+        """Extra motion.json fields: generalized forces, contact forces and points, muscle targets."""
+        c = self.character
+        n = Q.shape[0]
+        nu_act = sum(ch.dim for ch in c.force_channels)
+        qs, us = ca.SX.sym("q", c.nq), ca.SX.sym("u", self.nu)
+        vs = ca.SX.sym("v", c.nv)
+        fa = ca.Function("act", [qs, vs, us], [self.actuation(qs, vs, us)])
+        qm, qp = ca.SX.sym("qm", c.nq), ca.SX.sym("qp", c.nq)
+        vv, _ = self.differences(qm, qs, qp, h)
+        fv = ca.Function("vel", [qm, qs, qp], [vv])
+        G = np.full((n, c.nv), np.nan)
+        for i in range(1, n - 1):
+            v = np.asarray(fv(Q[i - 1], Q[i], Q[i + 1])).ravel()
+            G[i] = np.asarray(fa(Q[i], v, U[i - 1])).ravel()
+        extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names,
+                       "model": str(c.path)}
+        if c.muscles:
+            k0 = sum(ch.dim for ch in c.force_channels if ch.name != MUSCLE_CHANNEL)
+            T = np.full((n, len(c.muscles)), np.nan)
+            T[1:-1] = U[:, k0: k0 + len(c.muscles)]
+            extra["muscle_targets"] = {"actuators": [a.name for a in c.muscles], "values": T}
+        contacts = {}
+        k = nu_act
+        for ct in self.contacts:
+            fp = ca.Function("p", [qs], [self.point(qs, ct.body, ct.point)])
+            P = np.array([np.asarray(fp(Q[i])).ravel() for i in range(n)])
+            F = np.full((n, 3), np.nan)
+            F[1:-1] = U[:, k: k + 3]
+            contacts[ct.name] = {"body": ct.body, "point": P, "force": F}
+            k += 3
+        extra["contacts"] = contacts
+        return extra
+
+
+def _static(pos, quat) -> np.ndarray:
+    H = np.eye(4)
+    H[:3, :3] = quat_to_matrix(np.asarray(quat, float))
+    H[:3, 3] = pos
+    return H
+
+
+register_model(Multibody, MultibodyModel)

@@ -1,0 +1,79 @@
+"""Our Lagrangian generalized forces against MuJoCo's inverse dynamics (mj_inverse), which we did not write."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from spacetime.character.multibody import Multibody
+from spacetime.transcription.multibody import MultibodyModel
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _gym(name: str) -> Path:
+    import gymnasium
+
+    return Path(os.path.dirname(gymnasium.__file__)) / "envs" / "mujoco" / "assets" / name
+
+
+def _random_state(c: Multibody, rng):
+    q = c.qpos0 + 0.5 * rng.standard_normal(c.nq)
+    for j in c.joints:
+        if j.type in ("ball", "free"):
+            o = j.qadr + (3 if j.type == "free" else 0)
+            quat = rng.standard_normal(4)
+            q[o:o + 4] = quat / np.linalg.norm(quat)
+    return q, rng.standard_normal(c.nv), rng.standard_normal(c.nv)
+
+
+def _mj_inverse(m, q, v, a):
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:], d.qacc[:] = q, v, a
+    mujoco.mj_inverse(m, d)
+    return d.qfrc_inverse.copy()
+
+
+CASES = [
+    (lambda: _gym("hopper.xml"), ()),
+    (lambda: _gym("walker2d.xml"), ()),
+    (lambda: _gym("ant.xml"), ()),
+    # gymnasium's humanoid has two fixed tendons that only carry range limits (constraints, which the
+    # check switches off anyway): stripped on purpose, visibly.
+    (lambda: _gym("humanoid.xml"), ("tendon",)),
+    (lambda: EXAMPLES / "cartpole.xml", ()),
+    (lambda: EXAMPLES / "acrobot.xml", ()),
+    (lambda: EXAMPLES / "luxo.xml", ()),
+    (lambda: EXAMPLES / "luxo-heavy-base.xml", ()),
+    (lambda: EXAMPLES / "luxo3d.xml", ()),
+    (lambda: EXAMPLES / "luxo-muscles.xml", ()),
+]
+
+
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_generalized_force_matches_mj_inverse(case):
+    path_of, strip = CASES[case]
+    path = path_of()
+    if not path.exists():
+        pytest.skip(f"{path.name} not shipped")
+    c = Multibody(path, strip=strip)
+    f = MultibodyModel(c).inverse_function()
+    m = c.mj_model
+    rng = np.random.default_rng(case)
+    for _ in range(5):
+        q, v, a = _random_state(c, rng)
+        ours = np.asarray(f(q, v, a)).ravel()
+        ref = _mj_inverse(m, q, v, a)
+        assert np.max(np.abs(ours - ref)) <= 1e-8 * max(1.0, np.max(np.abs(ref))), (path.name, ours, ref)
+
+
+def test_unsupported_feature_is_named():
+    from spacetime.errors import SceneError
+
+    with pytest.raises(SceneError, match="tendon 'left_hipknee'"):
+        Multibody(_gym("humanoid.xml"))
