@@ -300,3 +300,31 @@ def _numbers(v: Any, key: str, expected: str) -> list[float]:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise SceneError(key, expected, v)
     return [float(x) for x in items]
+
+
+# -- articulated characters (MJCF) and their terms ----------------------------------------------------------
+def _mjcf(table: dict, scene_dir: Path, key: str) -> Character:
+    from ..character.multibody import Multibody
+
+    if "model" not in table or not isinstance(table["model"], str):
+        raise SceneError(f"{key}.model", "the MJCF file, a path relative to the scene file", table.get("model"))
+    strip = table.get("strip", [])
+    if not isinstance(strip, list) or not all(isinstance(s, str) for s in strip):
+        raise SceneError(f"{key}.strip", "a list of MJCF sections to delete (only 'tendon')", strip)
+    return Multibody(scene_dir / table["model"], strip=tuple(strip))
+
+
+register_character("mjcf", _mjcf, {"type": "'mjcf'", "model": "an MJCF file, relative to the scene file",
+                                   "strip": "a list of MJCF sections to delete (only 'tendon')"})
+
+
+def _register_articulated_terms() -> None:
+    from ..terms import articulated as art
+
+    for cls in (art.Pose, art.JointValue, art.Rest, art.JointLimits, art.TorqueBound, art.Periodic,
+                art.Contact, art.NoPenetration):
+        register_goal(kind_of(cls), cls)
+    register_cost(kind_of(art.MusclePower), art.MusclePower)
+
+
+_register_articulated_terms()

@@ -153,6 +153,7 @@ class CompiledProblem:
             violations=[v for v in viols if v.value > REPORT_TOL][:200],
             solver=info,
             scene=tr.problem.describe(),
+            extra=tr.model.motion_extra(Q, np.asarray(x, float).ravel()[tr.u_idx], tr.h),
         )
 
 

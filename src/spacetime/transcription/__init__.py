@@ -4,3 +4,7 @@ from .models import SymbolicModel, register_model, symbolic_model
 from .nlp import DYNAMICS, Transcription, transcribe
 
 __all__ = ["DYNAMICS", "SymbolicModel", "Transcription", "register_model", "symbolic_model", "transcribe"]
+
+# Articulated characters register their model and term compilers on import.
+from . import multibody as _multibody  # noqa: E402,F401
+from . import articulated as _articulated  # noqa: E402,F401

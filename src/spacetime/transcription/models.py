@@ -33,6 +33,32 @@ class SymbolicModel:
     def nu(self) -> int:
         return sum(c.dim for c in self.channels)
 
+    @property
+    def nr(self) -> int:
+        """Newtonian rows per sample (nq, or nv for characters with quaternion coordinates)."""
+        return self.nq
+
+    @property
+    def effort_channels(self) -> list[ForceChannel]:
+        """The channels an ``Effort`` without a ``force`` sums (actuation, not contact multipliers)."""
+        return self.channels
+
+    def for_problem(self, problem) -> "SymbolicModel":
+        """The model specialised to a problem (e.g. with the contact multipliers its terms ask for)."""
+        return self
+
+    def sample_constraints(self, q: ca.SX) -> ca.SX | None:
+        """Equality rows every sample must satisfy (e.g. unit quaternions), or None."""
+        return None
+
+    def guess(self, problem, times: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """A problem-aware initial guess, or None for ``default_guess`` from root position targets."""
+        return None
+
+    def motion_extra(self, Q: np.ndarray, U: np.ndarray, h: float) -> dict:
+        """Extra fields of the Motion (``Motion.extra``) this character adds."""
+        return {}
+
     def residual(self, h: float) -> ca.Function:
         """The Newtonian constraint of one sample: f(q_prev, q, q_next, u) -> r (nq), zero on a valid motion."""
         raise NotImplementedError

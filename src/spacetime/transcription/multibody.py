@@ -156,6 +156,39 @@ class MultibodyModel(SymbolicModel):
     def with_contacts(self, contacts: tuple[ContactPoint, ...]) -> "MultibodyModel":
         return MultibodyModel(self.character, contacts)
 
+    def for_problem(self, problem) -> "MultibodyModel":
+        """One contact force channel per ``Contact`` goal of the problem (named after the goal)."""
+        from ..terms.articulated import Contact
+
+        contacts = tuple(ContactPoint(g.name, g.body, g.point) for g in problem.goals if isinstance(g, Contact))
+        return self.with_contacts(contacts) if contacts != self.contacts else self
+
+    def guess(self, problem, times: np.ndarray):
+        """q: the poses the problem asks for at instants (``Pose``/``JointValue``), linear in between
+        (quaternions normalized), qpos0 elsewhere; forces: left to the transcription's least squares."""
+        from ..terms.articulated import JointValue, Pose
+        from ..terms.timing import At
+
+        c = self.character
+        keys: dict[int, list[tuple[float, float]]] = {}
+        for g in problem.goals:
+            if not isinstance(g.when, At) or g.is_soft:
+                continue
+            t = g.when.time(problem.duration)
+            if isinstance(g, Pose):
+                rows = [c.dof_index(d) for d in g.dofs] if g.dofs else list(range(c.nq))
+                for r, v in zip(rows, g.value):
+                    keys.setdefault(r, []).append((t, v))
+            elif isinstance(g, JointValue) and g.joint in c.dof_names:
+                keys.setdefault(c.dof_index(g.joint), []).append((t, g.value))
+        Q = np.tile(c.qpos0, (len(times), 1))
+        for r, kv in keys.items():
+            kv.sort()
+            Q[:, r] = np.interp(times, [t for t, _ in kv], [v for _, v in kv])
+        for o in self._quat_adrs:
+            Q[:, o:o + 4] /= np.linalg.norm(Q[:, o:o + 4], axis=1, keepdims=True)
+        return Q, None
+
     # -- generalized forces -------------------------------------------------------------------------------------
     def generalized_force(self, q, v, a) -> ca.SX:
         """What the joints must receive for the motion (q, q', q''): M(q) q'' + c(q, q') - passive forces.

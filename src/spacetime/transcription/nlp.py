@@ -16,7 +16,7 @@ newtons); reported violations are divided back into the seed's units.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -28,6 +28,20 @@ from ..terms.timing import At, instant_weights, samples_in
 from .models import SymbolicModel, symbolic_model
 
 DYNAMICS = "dynamics"
+MANIFOLD = "unit quaternions"
+
+# Later layers teach the transcription new term kinds: fn(transcription, term) -> list[_Block] for goals
+# (a hard goal may also set bounds on the unknowns and return no rows), fn(transcription, cost) -> MX.
+_GOAL_COMPILERS: dict[type, Callable] = {}
+_COST_COMPILERS: dict[type, Callable] = {}
+
+
+def register_goal_compiler(cls: type, fn: Callable) -> None:
+    _GOAL_COMPILERS[cls] = fn
+
+
+def register_cost_compiler(cls: type, fn: Callable) -> None:
+    _COST_COMPILERS[cls] = fn
 
 
 @dataclass
@@ -50,7 +64,7 @@ class Transcription:
 
     def __init__(self, problem: Problem, model: SymbolicModel | None = None):
         self.problem = problem
-        self.model = model or symbolic_model(problem.character)
+        self.model = (model or symbolic_model(problem.character)).for_problem(problem)
         self.times = problem.times
         self.h = problem.h
         n, nq, nu = problem.samples, self.model.nq, self.model.nu
@@ -143,9 +157,15 @@ class Transcription:
     def _add_dynamics(self) -> None:
         n = self.n
         R = self.model.residual_horizon(self.h, self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], self.U)
-        stages = np.repeat(np.arange(1, n - 1), self.nq)
+        stages = np.repeat(np.arange(1, n - 1), self.model.nr)
         s = self.h**2
         self._push(s * ca.vec(R), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s)
+        qs = ca.SX.sym("q", self.nq)
+        c = self.model.sample_constraints(qs)
+        if c is not None:
+            C = ca.Function("manifold", [qs], [c]).map(n)(self.Q)
+            st = np.repeat(np.arange(n), c.shape[0])
+            self._push(ca.vec(C), 0.0, 0.0, MANIFOLD, self.times[st], st)
 
     # -- goals --------------------------------------------------------------------------------------
     def _goal_blocks(self, goal: Goal) -> list[_Block]:
@@ -196,6 +216,8 @@ class Transcription:
                 Fm = self.channel(goal.force, idx)
                 block(ca.sum1(Fm * Fm).T, -np.inf, goal.max**2, self.times[idx], idx)
             # per-component and box bounds are posed as bounds on the unknowns (_bound_force)
+        elif type(goal) in _GOAL_COMPILERS:
+            return _GOAL_COMPILERS[type(goal)](self, goal)
         else:
             raise TypeError(f"the transcription does not know goals of kind {goal.kind!r}")
         return blocks
@@ -260,7 +282,10 @@ class Transcription:
     # -- costs ------------------------------------------------------------------------------------------
     def _add_cost_term(self, cost: Cost) -> None:
         idx = samples_in(cost.when, self.times, 1, self.n - 2)
-        names = [cost.force] if cost.force is not None else [c.name for c in self.model.channels]
+        if type(cost) in _COST_COMPILERS:
+            self.add_cost(cost.name, cost.weight * _COST_COMPILERS[type(cost)](self, cost))
+            return
+        names = [cost.force] if cost.force is not None else [c.name for c in self.model.effort_channels]
         if isinstance(cost, Effort):
             val = sum(self.h * ca.sumsqr(self.channel(nm, idx)) for nm in names) if idx else 0
         elif isinstance(cost, Smoothness):
@@ -305,8 +330,39 @@ class Transcription:
         for g in self.problem.goals:
             if isinstance(g, Position) and g.body is None and isinstance(g.when, At):
                 targets.append((g.when.time(self.problem.duration), np.asarray(g.value)))
-        Q0, U0 = self.model.default_guess(self.times, targets)
+        guess = self.model.guess(self.problem, self.times)
+        Q0, U0 = guess if guess is not None else self.model.default_guess(self.times, targets)
+        if U0 is None:
+            U0 = self.force_guess(Q0)
         return self.pack(Q0, U0)
+
+    def force_guess(self, Q: np.ndarray) -> np.ndarray:
+        """Forces that best explain the positions Q: per sample, the (lightly regularized) least-squares
+        solution of the Newtonian residual, which is linear in the forces, over the unknowns not fixed
+        by bounds. With these, a guess is as close to obeying Newton as its positions allow."""
+        n, nu = self.n, self.nu
+        if n < 3 or nu == 0:
+            return np.zeros((max(n - 2, 0), nu))
+        f = self.model.residual(self.h)
+        u = ca.SX.sym("u", nu)
+        qs = [ca.SX.sym(k, self.nq) for k in ("qm", "q", "qp")]
+        r = f(*qs, u)
+        lin = ca.Function("lin", qs, [ca.substitute(r, u, ca.DM.zeros(nu)), ca.jacobian(r, u)]).map(n - 2)
+        R0, J = lin(Q[:-2].T, Q[1:-1].T, Q[2:].T)
+        R0, J = np.asarray(R0), np.asarray(J)
+        nr = R0.shape[0]
+        U = np.zeros((n - 2, nu))
+        for i in range(n - 2):
+            lo, hi = self.lbx[self.u_idx[i]], self.ubx[self.u_idx[i]]
+            free = lo < hi
+            A = J[:, i * nu:(i + 1) * nu][:, free]
+            if A.size:
+                scale = max(1.0, float(np.abs(A).max()))
+                sol = np.linalg.lstsq(np.vstack([A, 1e-6 * scale * np.eye(A.shape[1])]),
+                                      np.concatenate([-R0[:, i], np.zeros(A.shape[1])]), rcond=None)[0]
+                U[i, free] = sol
+            U[i] = np.clip(U[i], lo, hi)
+        return U
 
     def pack(self, Q: np.ndarray, U: np.ndarray) -> np.ndarray:
         x = np.zeros(self.nw)

@@ -1,0 +1,246 @@
+"""Compiling the articulated terms (``spacetime.terms.articulated``) into rows, bounds and costs.
+
+Each compiler returns ``_Block`` rows (which the transcription poses as constraints, or as penalties when
+the goal is soft); bound-like hard goals (joint limits, torque bounds, contact force signs) become simple
+bounds on the unknowns instead, which interior-point solvers treat for free.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..character.multibody import Multibody
+from ..errors import SceneError
+from ..terms.articulated import (Contact, JointLimits, JointValue, MusclePower, NoPenetration, Periodic, Pose,
+                                 Rest, TorqueBound)
+from ..terms.timing import At, instant_weights, samples_in
+from .multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel
+from .nlp import Transcription, _Block, register_cost_compiler, register_goal_compiler
+
+
+def _char(tr: Transcription, goal) -> Multibody:
+    c = tr.problem.character
+    if not isinstance(c, Multibody):
+        raise SceneError(f"goal {goal.name!r}", "an articulated (mjcf) character for this term", c.name)
+    return c
+
+
+def _dof(c: Multibody, name: str, key: str) -> int:
+    if name in c.dof_names:
+        return c.dof_index(name)
+    raise SceneError(key, f"one of the character's dofs: {', '.join(c.dof_names)}", name)
+
+
+def _block(goal, expr, lb, ub, times, stages) -> _Block:
+    m = expr.shape[0]
+    times = np.asarray(times, float)
+    rep = m // max(len(times), 1)
+    return _Block(expr, np.broadcast_to(np.asarray(lb, float), (m,)).copy(),
+                  np.broadcast_to(np.asarray(ub, float), (m,)).copy(), goal.name,
+                  np.repeat(times, rep), np.repeat(np.asarray(stages, int), rep))
+
+
+def _values_at(tr: Transcription, goal, rows: list[int]) -> tuple[ca.MX, np.ndarray, np.ndarray]:
+    """q[rows] at the goal's instant (interpolated) or on each sample of its interval."""
+    if isinstance(goal.when, At):
+        t = goal.when.time(tr.problem.duration)
+        wts = instant_weights(t, tr.times)
+        v = sum(w * tr.Q[rows, i] for i, w in wts)
+        return v, np.array([t]), np.array([max(i for i, _ in wts)])
+    idx = samples_in(goal.when, tr.times)
+    return ca.vec(tr.Q[rows, idx]), tr.times[idx], np.asarray(idx)
+
+
+def _pose(tr: Transcription, goal: Pose) -> list[_Block]:
+    c = _char(tr, goal)
+    key = f"goal {goal.name!r}"
+    if goal.dofs:
+        if len(goal.dofs) != len(goal.value):
+            raise SceneError(f"{key}.value", f"{len(goal.dofs)} numbers (one per dof named)", list(goal.value))
+        rows = [_dof(c, d, f"{key}.dofs") for d in goal.dofs]
+    else:
+        if len(goal.value) != c.nq:
+            raise SceneError(f"{key}.value", f"{c.nq} numbers (all of q: {', '.join(c.dof_names)})",
+                             list(goal.value))
+        rows = list(range(c.nq))
+    v, times, stages = _values_at(tr, goal, rows)
+    target = np.tile(np.asarray(goal.value), len(times))
+    return [_block(goal, v - ca.DM(target), 0.0, 0.0, times, stages)] if v.shape[0] else []
+
+
+def _joint_value(tr: Transcription, goal: JointValue) -> list[_Block]:
+    c = _char(tr, goal)
+    r = _dof(c, goal.joint, f"goal {goal.name!r}.joint")
+    v, times, stages = _values_at(tr, goal, [r])
+    return [_block(goal, v - goal.value, 0.0, 0.0, times, stages)] if v.shape[0] else []
+
+
+def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
+    c = _char(tr, goal)
+    rows = [_dof(c, d, f"goal {goal.name!r}.dofs") for d in goal.dofs] or list(range(c.nq))
+    if not isinstance(goal.when, At):
+        idx = [i for i in samples_in(goal.when, tr.times) if i > 0]
+        d = ca.vec(tr.Q[rows, idx] - tr.Q[rows, [i - 1 for i in idx]])
+        return [_block(goal, d, 0.0, 0.0, tr.times[idx], idx)]
+    t = goal.when.time(tr.problem.duration)
+    i = int(round(t / tr.h))
+    i = min(max(i, 1), tr.n - 1)
+    return [_block(goal, tr.Q[rows, i] - tr.Q[rows, i - 1], 0.0, 0.0, [t], [i])]
+
+
+def _joint_limits(tr: Transcription, goal: JointLimits) -> list[_Block]:
+    c = _char(tr, goal)
+    joints = [c.joint(n) if n in [j.name for j in c.joints] else None for n in goal.joints] or \
+        [j for j in c.joints if j.range is not None]
+    for n, j in zip(goal.joints, joints):
+        if j is None:
+            raise SceneError(f"goal {goal.name!r}.joints", "names of the character's joints", n)
+        if j.range is None:
+            raise SceneError(f"goal {goal.name!r}.joints", "joints with a range in the MJCF file", n)
+    idx = samples_in(goal.when, tr.times)
+    blocks = []
+    for j in joints:
+        if j.type not in ("hinge", "slide"):
+            continue
+        lo, hi = j.range
+        if goal.is_soft:
+            blocks.append(_block(goal, ca.vec(tr.Q[j.qadr, idx]), lo, hi, tr.times[idx], idx))
+        else:
+            ix = tr.q_idx[idx, j.qadr]
+            tr.lbx[ix] = np.maximum(tr.lbx[ix], lo)
+            tr.ubx[ix] = np.minimum(tr.ubx[ix], hi)
+            tr.x_term[ix] = goal.name
+    return blocks
+
+
+def _torque_bound(tr: Transcription, goal: TorqueBound) -> list[_Block]:
+    c = _char(tr, goal)
+    names = list(goal.actuators) or [a.name for a in c.motors]
+    motors = {a.name: a for a in c.motors}
+    idx = samples_in(goal.when, tr.times, 1, tr.n - 2)
+    blocks = []
+    for nm in names:
+        if nm not in motors:
+            raise SceneError(f"goal {goal.name!r}.actuators", f"motors of the character: {', '.join(motors)}", nm)
+        rng = (-goal.max, goal.max) if goal.max is not None else motors[nm].torque_range()
+        if rng is None:
+            if goal.actuators:
+                raise SceneError(f"goal {goal.name!r}.actuators", "motors with a ctrlrange (or give max)", nm)
+            continue
+        if not idx:
+            continue
+        if goal.is_soft:
+            blocks.append(_block(goal, ca.vec(tr.channel(nm, idx)), rng[0], rng[1], tr.times[idx], idx))
+        else:
+            ix = tr.force_unknowns(nm, idx)
+            tr.lbx[ix] = np.maximum(tr.lbx[ix], rng[0])
+            tr.ubx[ix] = np.minimum(tr.ubx[ix], rng[1])
+            tr.x_term[ix] = goal.name
+    return blocks
+
+
+def _periodic(tr: Transcription, goal: Periodic) -> list[_Block]:
+    c = _char(tr, goal)
+    key = f"goal {goal.name!r}"
+    src = list(range(c.nq))
+    for pair in goal.swap:
+        a, _, b = pair.partition("=")
+        ia, ib = _dof(c, a.strip(), f"{key}.swap"), _dof(c, b.strip(), f"{key}.swap")
+        src[ia], src[ib] = ib, ia
+    sign = np.ones(c.nq)
+    for d in goal.negate:
+        sign[_dof(c, d, f"{key}.negate")] = -1.0
+    excl = {_dof(c, d, f"{key}.exclude") for d in goal.exclude}
+    n = tr.n
+    rows_p = [k for k in range(c.nq) if k not in excl]
+    S = ca.DM(sign)
+    q0, q1, qe, qe1 = tr.Q[:, 0], tr.Q[:, 1], tr.Q[:, n - 1], tr.Q[:, n - 2]
+    pos = qe[rows_p] - (S * q0[src])[rows_p]
+    vel = (qe - qe1) - S * (q1 - q0)[src]
+    T = tr.problem.duration
+    return [_block(goal, ca.vertcat(pos, vel), 0.0, 0.0, np.full(len(rows_p) + c.nq, T),
+                   np.full(len(rows_p) + c.nq, n - 1))]
+
+
+def _heights(tr: Transcription, body, point, idx) -> ca.MX:
+    return tr.model.points(tr.Q[:, list(idx)], body, point)
+
+
+def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
+    c = _char(tr, goal)
+    if goal.body not in c.body_names:
+        raise SceneError(f"goal {goal.name!r}.body", f"one of the character's bodies: {', '.join(c.body_names)}",
+                         goal.body)
+    if not goal.mu >= 0:
+        raise SceneError(f"goal {goal.name!r}.mu", "a friction coefficient >= 0", goal.mu)
+    n = tr.n
+    on = samples_in(goal.when, tr.times)
+    on_set = set(on)
+    off = [i for i in range(n) if i not in on_set]
+    blocks: list[_Block] = []
+    ch = CONTACT_PREFIX + goal.name
+    # Multiplier forces: zero outside the phase, pushing (F_z >= 0) inside; planar figures get F_y = 0.
+    inner = [i for i in range(1, n - 1)]
+    ix = tr.force_unknowns(ch, inner)
+    for r, i in enumerate(inner):
+        if i in on_set:
+            tr.lbx[ix[r, 2]] = 0.0
+            if c.is_planar:
+                tr.lbx[ix[r, 1]] = tr.ubx[ix[r, 1]] = 0.0
+        else:
+            tr.lbx[ix[r]] = tr.ubx[ix[r]] = 0.0
+        tr.x_term[ix[r]] = goal.name
+    if on:
+        P = _heights(tr, goal.body, goal.point, on)
+        blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, 0.0, tr.times[on], on))
+        # Sticking: the point does not slide while it touches (consecutive samples of the phase).
+        pairs = [k for k in range(1, len(on)) if on[k] == on[k - 1] + 1]
+        if pairs:
+            D = P[0:2, pairs] - P[0:2, [k - 1 for k in pairs]]
+            st = [on[k] for k in pairs]
+            blocks.append(_block(goal, ca.vec(D), 0.0, 0.0, tr.times[st], st))
+        fin = [i for i in on if 0 < i < n - 1]
+        if fin:
+            F = tr.channel(ch, fin)
+            cone = goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2
+            blocks.append(_block(goal, cone.T, 0.0, np.inf, tr.times[fin], fin))
+    if off:
+        P = _heights(tr, goal.body, goal.point, off)
+        blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
+    return blocks
+
+
+def _no_penetration(tr: Transcription, goal: NoPenetration) -> list[_Block]:
+    c = _char(tr, goal)
+    if goal.body not in c.body_names:
+        raise SceneError(f"goal {goal.name!r}.body", f"one of the character's bodies: {', '.join(c.body_names)}",
+                         goal.body)
+    idx = samples_in(goal.when, tr.times)
+    if not idx:
+        return []
+    P = _heights(tr, goal.body, goal.point, idx)
+    return [_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[idx], idx)]
+
+
+def _muscle_power(tr: Transcription, cost: MusclePower) -> ca.MX:
+    model: MultibodyModel = tr.model
+    c = model.character
+    qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
+    u = ca.SX.sym("u", model.nu)
+    v, _ = model.differences(qm, q, qp, tr.h)
+    tau = model.actuation(q, v, u)
+    f = ca.Function("power", [qm, q, qp, u], [ca.sumsqr(tau * v)])
+    idx = samples_in(cost.when, tr.times, 1, tr.n - 2)
+    if not idx:
+        return ca.MX(0)
+    P = f.map(len(idx))(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
+                        tr.U[:, [i - 1 for i in idx]])
+    return tr.h * ca.sum2(P)
+
+
+for _cls, _fn in ((Pose, _pose), (JointValue, _joint_value), (Rest, _rest), (JointLimits, _joint_limits),
+                  (TorqueBound, _torque_bound), (Periodic, _periodic), (Contact, _contact),
+                  (NoPenetration, _no_penetration)):
+    register_goal_compiler(_cls, _fn)
+register_cost_compiler(MusclePower, _muscle_power)
