@@ -41,8 +41,9 @@ class JointValue(Goal):
 
 @dataclass(frozen=True)
 class Rest(Goal):
-    """Zero velocity of ``dofs`` (all when empty), by first-order differences: q_1 = q_0 at the start,
-    q_{n-1} = q_{n-2} at the end. Use ``.at_start()`` / ``.at_end()``."""
+    """Zero velocity of ``dofs`` (all when empty) at an instant, by second-order differences (one-sided at
+    the ends: -3 q_0 + 4 q_1 - q_2 = 0 at the start, central inside). During an interval: q_i = q_{i-1}.
+    Use ``.at_start()`` / ``.at_end()``."""
 
     dofs: tuple[str, ...] = ()
     kind: str = field(default="rest", init=False, repr=False)

@@ -85,8 +85,19 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
         return [_block(goal, d, 0.0, 0.0, tr.times[idx], idx)]
     t = goal.when.time(tr.problem.duration)
     i = int(round(t / tr.h))
-    i = min(max(i, 1), tr.n - 1)
-    return [_block(goal, tr.Q[rows, i] - tr.Q[rows, i - 1], 0.0, 0.0, [t], [i])]
+    Q = tr.Q
+    # Second-order one-sided differences at the ends (central in between): the same order as the
+    # central differences of the dynamics, so a rest condition does not cost the motion an O(h) error.
+    if i <= 0:
+        v = -3 * Q[rows, 0] + 4 * Q[rows, 1] - Q[rows, 2]
+        st = 2
+    elif i >= tr.n - 1:
+        v = 3 * Q[rows, tr.n - 1] - 4 * Q[rows, tr.n - 2] + Q[rows, tr.n - 3]
+        st = tr.n - 1
+    else:
+        v = Q[rows, i + 1] - Q[rows, i - 1]
+        st = i + 1
+    return [_block(goal, v, 0.0, 0.0, [t], [st])]
 
 
 def _joint_limits(tr: Transcription, goal: JointLimits) -> list[_Block]:

@@ -29,6 +29,7 @@ sample and quaternion (|q|^2 = 1, ``sample_constraints``); the dynamics themselv
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -355,7 +356,7 @@ class MultibodyModel(SymbolicModel):
             v = np.asarray(fv(Q[i - 1], Q[i], Q[i + 1])).ravel()
             G[i] = np.asarray(fa(Q[i], v, U[i - 1])).ravel()
         extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names,
-                       "model": str(c.path)}
+                       "model": str(Path(c.path).resolve())}
         if c.muscles:
             k0 = sum(ch.dim for ch in c.force_channels if ch.name != MUSCLE_CHANNEL)
             T = np.full((n, len(c.muscles)), np.nan)
