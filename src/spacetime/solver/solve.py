@@ -87,6 +87,10 @@ class CompiledProblem:
         self._nlp = nlp
         self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
         self._plugin, self._opts = self.options.plugin()
+        if getattr(self.tr.model, "expand", False) and "expand" not in self._opts:
+            # Models made of small SX stage functions (articulated figures) evaluate their derivatives
+            # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
+            self._opts["expand"] = True
         # One solver, built once, with an iteration tap (best iterate, progress) that each solve re-arms.
         self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
         opts = dict(self._opts, iteration_callback=self._tap)

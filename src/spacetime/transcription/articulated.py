@@ -203,15 +203,22 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
             tr.lbx[ix[r]] = tr.ubx[ix[r]] = 0.0
         tr.x_term[ix[r]] = goal.name
     if on:
+        # The floor must do no work: the contact point's central-difference velocity, the one the
+        # dynamics use, is zero on every sample that carries a force. So the point is held (on the floor,
+        # not sliding) from one sample before the phase to one sample after it.
+        held = sorted(set(on) | {i - 1 for i in on if i > 0} | {i + 1 for i in on if i < n - 1})
+        off = [i for i in off if i not in set(held)]
+        fin = [i for i in on if 0 < i < n - 1]
+        on = held
         P = _heights(tr, goal.body, goal.point, on)
         blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, 0.0, tr.times[on], on))
         # Sticking: the point does not slide while it touches (consecutive samples of the phase).
         pairs = [k for k in range(1, len(on)) if on[k] == on[k - 1] + 1]
         if pairs:
-            D = P[0:2, pairs] - P[0:2, [k - 1 for k in pairs]]
+            ax = [0] if c.is_planar else [0, 1]  # a planar figure's y never moves: no empty rows
+            D = P[ax, pairs] - P[ax, [k - 1 for k in pairs]]
             st = [on[k] for k in pairs]
             blocks.append(_block(goal, ca.vec(D), 0.0, 0.0, tr.times[st], st))
-        fin = [i for i in on if 0 < i < n - 1]
         if fin:
             F = tr.channel(ch, fin)
             cone = goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2

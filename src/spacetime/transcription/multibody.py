@@ -99,6 +99,8 @@ class ContactPoint:
 class MultibodyModel(SymbolicModel):
     """The symbolic face of a ``Multibody``."""
 
+    expand = True  # the solver expands the NLP to SX (see solver/solve.py)
+
     def __init__(self, character: Multibody, contacts: tuple[ContactPoint, ...] = ()):
         self.character = character
         self.contacts = tuple(contacts)
@@ -166,7 +168,8 @@ class MultibodyModel(SymbolicModel):
 
     def guess(self, problem, times: np.ndarray):
         """q: the poses the problem asks for at instants (``Pose``/``JointValue``), linear in between
-        (quaternions normalized), qpos0 elsewhere; forces: left to the transcription's least squares."""
+        (quaternions normalized), qpos0 elsewhere -- except for underactuated figures fixed to the world,
+        which start from rest at their first pose; forces: the transcription's least squares."""
         from ..terms.articulated import JointValue, Pose
         from ..terms.timing import At
 
@@ -183,6 +186,13 @@ class MultibodyModel(SymbolicModel):
             elif isinstance(g, JointValue) and g.joint in c.dof_names:
                 keys.setdefault(c.dof_index(g.joint), []).append((t, g.value))
         Q = np.tile(c.qpos0, (len(times), 1))
+        actuated = {c.joints[a.joint].dadr for a in c.actuators}
+        underactuated = len(actuated) < c.nv
+        if underactuated and not self.contacts and not any(j.type == "free" for j in c.joints):
+            # An underactuated figure fixed to the world (cart-pole, acrobot): straight lines between
+            # keyframes ask the unactuated joints for forces nobody can give, and IPOPT often gets lost
+            # (acrobot: infeasible). Resting at the start pose obeys Newton exactly; start there.
+            keys = {r: [kv_ for kv_ in kv if kv_[0] == min(t for t, _ in kv)] for r, kv in keys.items()}
         for r, kv in keys.items():
             kv.sort()
             Q[:, r] = np.interp(times, [t for t, _ in kv], [v for _, v in kv])
