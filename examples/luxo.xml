@@ -30,8 +30,8 @@
     </body>
   </worldbody>
   <actuator>
-    <motor name="hip" joint="hip" ctrlrange="-20 20"/>
-    <motor name="elbow" joint="elbow" ctrlrange="-20 20"/>
-    <motor name="neck" joint="neck" ctrlrange="-10 10"/>
+    <motor name="hip" joint="hip" ctrlrange="-40 40"/>
+    <motor name="elbow" joint="elbow" ctrlrange="-40 40"/>
+    <motor name="neck" joint="neck" ctrlrange="-20 20"/>
   </actuator>
 </mujoco>

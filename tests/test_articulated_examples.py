@@ -1,0 +1,78 @@
+"""The articulated examples solve, converge, and survive checks we did not write (MuJoCo)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from spacetime.io.scene import load_scene
+from spacetime.solver import solve
+from spacetime.validate import inverse_check, model_of, replay
+
+EX = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _solve(name: str, samples: int | None = None):
+    p = load_scene(EX / f"{name}.toml").problem
+    return solve(p if samples is None else p.with_samples(samples))
+
+
+def test_cartpole_cost_converges_and_replays():
+    costs, errs = [], []
+    for n in (101, 201, 401):
+        m = _solve("cartpole", n)
+        assert m.ok, m.status
+        costs.append(m.objective)
+        errs.append(replay(m).final_error)
+        # MuJoCo's inverse dynamics of the motion equals what our actuation applies.
+        assert inverse_check(m).max_rel < 1e-9
+    d1, d2 = abs(costs[1] - costs[0]), abs(costs[2] - costs[1])
+    assert d2 < 0.7 * d1, costs           # the cost converges as samples are added
+    assert abs(costs[2] - costs[1]) / costs[2] < 0.005, costs
+    assert errs[2] < errs[1] < errs[0], errs   # the replay lands closer to the goal on finer grids
+    assert errs[2] < 0.5, errs                 # (an unstable upright: the drift converges at O(h))
+
+
+def test_acrobot_solves_from_default_guess():
+    m = _solve("acrobot")
+    assert m.ok, m.status
+    assert 40 < m.objective < 160, m.objective   # peers: 61-152
+    assert inverse_check(m).max_rel < 1e-9
+    # the shoulder is unactuated: MuJoCo sees no force from nowhere there
+    assert inverse_check(m).max_unactuated < 1e-6
+
+
+def _com_height(m) -> np.ndarray:
+    mm = model_of(m)
+    d = mujoco.MjData(mm)
+    z = []
+    for q in m.q:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(mm, d)
+        mujoco.mj_comPos(mm, d)
+        z.append(d.subtree_com[0][2])
+    return np.array(z)
+
+
+@pytest.mark.parametrize("name", ["luxo-jump", "luxo-heavy-base"])
+def test_luxo_jumps_with_a_crouch(name):
+    m = _solve(name)
+    assert m.ok, m.status
+    assert abs(m.q[-1, 0] - 0.5) < 1e-6          # lands where asked
+    z = _com_height(m)
+    t = m.times
+    takeoff = np.searchsorted(t, 0.35)
+    # anticipation: the centre of mass dips before take-off (nobody asked for it) ...
+    assert z[:takeoff].min() < z[0] - 0.02, z
+    # ... and the lamp really flies: the base leaves the floor between the contact phases
+    fly = (t > 0.4) & (t < 0.6)
+    assert m.q[fly, 1].max() > 0.03
+    # MuJoCo's inverse dynamics agrees with actuation + contact forces; no force from nowhere on the root
+    r = inverse_check(m)
+    assert r.max_unactuated < 1e-5, r
+    for ct in m.extra["contacts"].values():
+        F = np.asarray(ct["force"], float)[1:-1]
+        assert (F[:, 2] >= -1e-8).all()        # the floor pushes, never pulls
