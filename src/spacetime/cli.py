@@ -61,6 +61,10 @@ def solve(
     motion = _solve_with_progress(compiled, quiet)
     motion.scene = sc.raw
     motion.extra["scene_file"] = str(Path(scene).resolve())
+    if "model" in motion.extra:  # the MJCF file, relative to the scene file (the output contract)
+        import os
+
+        motion.extra["model"] = os.path.relpath(motion.extra["model"], Path(scene).resolve().parent)
     paths = write_outputs(motion, out_dir, title=str(scene))
     if not quiet:
         out.print(report_text(motion, str(scene)), highlight=False, markup=False)
@@ -100,6 +104,42 @@ def check(scene: Path = typer.Argument(..., help="Scene file (TOML).")) -> None:
     out.print(f"  terms      {', '.join(t.name for t in p.terms)}", highlight=False)
     out.print(f"  NLP        {tr.nw} unknowns, {len(nlp['lbg'])} constraints, solver {sc.solver.name}",
               highlight=False)
+
+
+@app.command()
+def validate(
+    out_dir: Path = typer.Argument(..., help="A solve's output folder (or its motion.json)."),
+    tol: float = typer.Option(1e-6, help="Largest acceptable relative gap to MuJoCo's inverse dynamics."),
+) -> None:
+    """Check a solved articulated motion with MuJoCo, independently of Spacetime's dynamics.
+
+    mj_inverse at every sample against actuation + contact forces, the net force on unactuated dofs,
+    and, for contact-free motions, a forward replay of the controls (mj_step). Exit 0 if the dynamics
+    agree within TOL, 3 otherwise, 2 if the motion is not an articulated one.
+    """
+    from .motion import Motion
+    from .validate import inverse_check, replay
+
+    try:
+        motion = Motion.load(out_dir)
+    except (OSError, ValueError) as exc:
+        err.print(f"[bold red]error:[/] {exc}", highlight=False)
+        raise typer.Exit(EXIT_SCENE) from None
+    if "model" not in motion.extra:
+        err.print("[bold red]error:[/] not an articulated (mjcf) motion: nothing for MuJoCo to check", highlight=False)
+        raise typer.Exit(EXIT_SCENE)
+    r = inverse_check(motion)
+    out.print(f"inverse dynamics  max |mj_inverse - applied| = {r.max_abs:.3e} (relative {r.max_rel:.3e}) "
+              f"at t = {r.worst_time:g} s", highlight=False)
+    out.print(f"unactuated dofs   max net force from nowhere = {r.max_unactuated:.3e}", highlight=False)
+    if not motion.extra.get("contacts"):
+        rp = replay(motion)
+        out.print(f"forward replay    max drift {rp.max_drift:.3e}, final state error {rp.final_error:.3e}, "
+                  f"final speed {rp.final_velocity:.3e} (mj_step RK4, dt {rp.timestep:g} s)", highlight=False)
+    ok = r.max_rel <= tol
+    out.print("ok" if ok else "MISMATCH", highlight=False)
+    if not ok:
+        raise typer.Exit(EXIT_NOT_OPTIMAL)
 
 
 def main() -> None:  # pragma: no cover - console entry point
