@@ -19,10 +19,9 @@ second-order expansion I + [d] + [d]^2/2, which is exact for them and free of th
 
 Finite differences on the samples (default, central): q'_i = (q_{i+1} - q_{i-1}) / 2h and
 q''_i = (q_{i+1} - 2 q_i + q_{i-1}) / h^2. For a rotation, the steps to the neighbours are measured in the
-body frame of sample i, d+ = C(q_i^* q_{i+1}) and d- = -C(q_i^* q_{i-1}), and q' = (d+ + d-) / 2h,
-q'' = (d+ - d-) / h^2. C is the inverse Cayley map, C(w, v) = 2 v / w: it agrees with the rotation
-logarithm to second order (so the differences keep their O(h^2) accuracy), is smooth, has no square root,
-and is invariant under q -> -q and under scaling of q. Quaternions are kept unit by one equality row per
+body frame of sample i, d+ = log(q_i^* q_{i+1}) and d- = -log(q_i^* q_{i-1}), and q' = (d+ + d-) / 2h,
+q'' = (d+ - d-) / h^2. The logarithm is written as a polynomial in g = v / w (``_rotation_log``): smooth,
+no square root, invariant under q -> -q and under scaling of q, and equal to MuJoCo's differences. Quaternions are kept unit by one equality row per
 sample and quaternion (|q|^2 = 1, ``sample_constraints``); the dynamics themselves read q / |q|.
 """
 
@@ -82,9 +81,21 @@ def _qconj(a) -> ca.SX:
     return ca.vertcat(a[0], -a[1:4])
 
 
-def _cayley_log(q) -> ca.SX:
-    """Inverse Cayley map of a relative rotation: 2 v / w (second-order accurate rotation vector)."""
-    return 2.0 * q[1:4] / q[0]
+_LOG_TERMS = 16
+
+
+def _rotation_log(q) -> ca.SX:
+    """Rotation vector of a relative rotation (the logarithm, as MuJoCo's ``mj_differentiatePos``).
+
+    With g = v / w (invariant under q -> -q and under scaling), log q = 2 g atan(|g|) / |g|, and
+    atan(r)/r = sum_k (-1)^k r^2k / (2k + 1): a polynomial in g, smooth at 0 where the textbook
+    formula has a 0/0. 16 terms are exact to 1e-10 for steps up to 1 rad between samples."""
+    g = q[1:4] / q[0]
+    x = ca.sumsqr(g)
+    acc = 0
+    for k in reversed(range(_LOG_TERMS)):
+        acc = (-1) ** k / (2 * k + 1) + x * acc if k < _LOG_TERMS - 1 else (-1) ** k / (2 * k + 1)
+    return 2.0 * g * acc
 
 
 @dataclass(frozen=True)
@@ -287,8 +298,8 @@ class MultibodyModel(SymbolicModel):
                 o = j.qadr + (3 if j.type == "free" else 0)
                 od = j.dadr + (3 if j.type == "free" else 0)
                 qi = q[o: o + 4]
-                dp = _cayley_log(_qmul(_qconj(qi), qp[o: o + 4]))
-                dm = -_cayley_log(_qmul(_qconj(qi), qm[o: o + 4]))
+                dp = _rotation_log(_qmul(_qconj(qi), qp[o: o + 4]))
+                dm = -_rotation_log(_qmul(_qconj(qi), qm[o: o + 4]))
                 for k in range(3):
                     v[od + k] = (dp[k] + dm[k]) / (2 * h)
                     a[od + k] = (dp[k] - dm[k]) / h**2
