@@ -1,0 +1,37 @@
+"""Build time, solve time and iterations of every articulated example (a benchmark, not a test).
+
+    .venv/bin/python benchmarks/articulated.py [--samples N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from spacetime.io.scene import load_scene
+from spacetime.solver import CompiledProblem
+
+EXAMPLES = ["cartpole", "acrobot", "luxo-jump", "luxo-heavy-base", "luxo-muscles", "luxo-3d-turn"]
+ROOT = Path(__file__).resolve().parents[1] / "examples"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--samples", type=int, default=None)
+    ap.add_argument("examples", nargs="*", default=EXAMPLES)
+    args = ap.parse_args()
+    print(f"{'example':18s} {'samples':>7s} {'unknowns':>8s} {'build s':>8s} {'solve s':>8s} {'iters':>6s}  status  objective")
+    for name in args.examples:
+        sc = load_scene(ROOT / f"{name}.toml")
+        p = sc.problem if args.samples is None else sc.problem.with_samples(args.samples)
+        t0 = time.perf_counter()
+        cp = CompiledProblem(p, sc.solver)
+        build = time.perf_counter() - t0
+        m = cp.solve()
+        print(f"{name:18s} {p.samples:7d} {cp.tr.nw:8d} {build:8.2f} {m.solver.wall_s:8.2f} "
+              f"{m.solver.iterations:6d}  {m.status:7s} {m.objective:.6g}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
