@@ -76,3 +76,13 @@ def test_luxo_jumps_with_a_crouch(name):
     for ct in m.extra["contacts"].values():
         F = np.asarray(ct["force"], float)[1:-1]
         assert (F[:, 2] >= -1e-8).all()        # the floor pushes, never pulls
+
+
+@pytest.mark.slow
+def test_luxo_3d_turn_lands_turned_and_validates():
+    m = _solve("luxo-3d-turn")
+    assert m.status in ("optimal",), m.status
+    qw, qz = m.q[-1, 3], m.q[-1, 6]
+    assert abs(abs(2 * np.arctan2(qz, qw)) - np.pi / 2) < 1e-4    # turned 90 degrees about vertical
+    assert np.allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-6)  # on the unit sphere
+    assert inverse_check(m).max_rel < 1e-6                        # MuJoCo agrees (free root, quaternions)
