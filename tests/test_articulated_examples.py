@@ -32,8 +32,36 @@ def test_cartpole_cost_converges_and_replays():
     d1, d2 = abs(costs[1] - costs[0]), abs(costs[2] - costs[1])
     assert d2 < 0.7 * d1, costs           # the cost converges as samples are added
     assert abs(costs[2] - costs[1]) / costs[2] < 0.005, costs
-    assert errs[2] < errs[1] < errs[0], errs   # the replay lands closer to the goal on finer grids
-    assert errs[2] < 0.5, errs                 # (an unstable upright: the drift converges at O(h))
+    # MuJoCo's forward replay of our forces lands on the plan, closer at O(h^2) as the grid is refined
+    # (an open-loop replay of an unstable upright pole: 0.65, 0.18, 0.045 rad measured)
+    assert errs[1] < errs[0] / 3 and errs[2] < errs[1] / 3, errs
+    assert errs[2] < 0.1, errs
+
+
+def _refined(name: str, grid: list[int]):
+    """Solve on a coarse grid, then on finer ones from the coarse motion (the same local optimum)."""
+    from spacetime.solver import CompiledProblem
+
+    p = load_scene(EX / f"{name}.toml").problem
+    prev, out = None, []
+    for n in grid:
+        cp = CompiledProblem(p.with_samples(n))
+        tr = cp.tr
+        x0 = None
+        if prev is not None:
+            Q = np.column_stack([np.interp(tr.times, prev.times, prev.q[:, j]) for j in range(prev.q.shape[1])])
+            x0 = tr.pack(Q, tr.force_guess(Q))
+        prev = cp.solve(x0=x0)
+        out.append(prev)
+    return out
+
+
+def test_acrobot_cost_converges_under_refinement():
+    ms = _refined("acrobot", [201, 401, 801])
+    assert all(m.ok for m in ms), [m.status for m in ms]
+    c = [m.objective for m in ms]
+    assert abs(c[2] - c[1]) < 0.5 * abs(c[1] - c[0]) + 1e-9, c   # measured 52.66, 53.00, 53.13
+    assert abs(c[2] - c[1]) / c[2] < 0.01, c
 
 
 def test_acrobot_solves_from_default_guess():

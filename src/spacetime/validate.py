@@ -8,8 +8,8 @@ Reads only a ``Motion`` (motion.json) and the MJCF model it names; never imports
   -- against what the motion says acts on the figure: actuator generalized forces plus J^T F of every
   contact force (MuJoCo's ``mj_jac``). The gap on unactuated dofs is the "net force from nowhere".
 - ``replay``: forward simulation (``mj_step``, RK4, small timestep) of the motion's controls, linearly
-  interpolated between samples, from the motion's first state; reports the drift from the planned
-  trajectory and the final state error. Meaningful for contact-free motions.
+  interpolated between samples, from the state at the first sample the dynamics govern; reports the drift
+  from the planned trajectory and the final state error. Meaningful for contact-free motions.
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ class InverseReport:
 @dataclass
 class ReplayReport:
     max_drift: float               # worst |q_sim - q_plan| over the samples (qpos units)
-    final_error: float             # |q_sim(T) - q_plan(T)|
-    final_velocity: float          # |v_sim(T)| (rest at the end asks for 0)
+    final_error: float             # |q_sim - q_plan| at the last replayed sample
+    final_velocity: float          # |v_sim - v_plan| there
     timestep: float
 
 
@@ -133,7 +133,15 @@ def controls(motion: Motion, m) -> np.ndarray:
     return C
 
 
-def replay(motion: Motion, m=None, timestep: float = 1e-4) -> ReplayReport:
+def replay(motion: Motion, m=None, timestep: float = 1e-4, from_sample: int = 1) -> ReplayReport:
+    """Forward-simulate the motion's controls in MuJoCo and compare with the planned samples.
+
+    ``from_sample = 1`` (default) starts from the first sample that carries a Newtonian constraint, with
+    its central-difference velocity, and ends at the last one (t = T - h): exactly the span the discrete
+    dynamics govern, where the replay error converges at O(h^2). ``from_sample = 0`` starts from the
+    first sample at rest (second-order one-sided velocity) and runs to T; the end samples carry no force of
+    their own (forces there are extrapolated), which costs O(h) (measured on the cart-pole).
+    """
     import mujoco
 
     m = model_of(motion) if m is None else m
@@ -144,20 +152,29 @@ def replay(motion: Motion, m=None, timestep: float = 1e-4) -> ReplayReport:
     Q = np.asarray(motion.q, float)
     t = np.asarray(motion.times, float)
     h = float(t[1] - t[0])
+    n = len(t)
     C = controls(motion, m)
-    d.qpos[:] = Q[0]
-    # Second-order one-sided start velocity, as the rest terms pose it.
+    k0 = 1 if from_sample >= 1 else 0
+    k1 = n - 2 if k0 == 1 else n - 1
+    d.qpos[:] = Q[k0]
     d1, d2 = np.zeros(m.nv), np.zeros(m.nv)
-    mujoco.mj_differentiatePos(m, d1, 1.0, Q[0], Q[1])
-    mujoco.mj_differentiatePos(m, d2, 1.0, Q[0], Q[2])
-    d.qvel[:] = (4 * d1 - d2) / (2 * h)
+    if k0 == 1:
+        mujoco.mj_differentiatePos(m, d1, 1.0, Q[0], Q[1])
+        mujoco.mj_differentiatePos(m, d2, 1.0, Q[1], Q[2])
+        # central difference at sample 1 (as the dynamics see it): (q2 - q0) / 2h through q1
+        d.qvel[:] = (d1 + d2) / (2 * h)
+    else:
+        # Second-order one-sided start velocity, as the rest terms pose it.
+        mujoco.mj_differentiatePos(m, d1, 1.0, Q[0], Q[1])
+        mujoco.mj_differentiatePos(m, d2, 1.0, Q[0], Q[2])
+        d.qvel[:] = (4 * d1 - d2) / (2 * h)
     drift = 0.0
-    k = 0
-    steps = int(round(t[-1] / timestep))
+    k = k0
+    steps = int(round((t[k1] - t[k0]) / timestep))
     dq = np.zeros(m.nv)
     for s in range(steps + 1):
-        ts = s * timestep
-        while k < len(t) and t[k] <= ts + 1e-12:
+        ts = t[k0] + s * timestep
+        while k <= k1 and t[k] <= ts + 1e-12:
             mujoco.mj_differentiatePos(m, dq, 1.0, Q[k], d.qpos)
             drift = max(drift, float(np.max(np.abs(dq))))
             k += 1
@@ -165,5 +182,10 @@ def replay(motion: Motion, m=None, timestep: float = 1e-4) -> ReplayReport:
             break
         d.ctrl[:] = [np.interp(ts + 0.5 * timestep, t, C[:, a]) for a in range(m.nu)]
         mujoco.mj_step(m, d)
-    mujoco.mj_differentiatePos(m, dq, 1.0, Q[-1], d.qpos)
-    return ReplayReport(drift, float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel)), timestep)
+    mujoco.mj_differentiatePos(m, dq, 1.0, Q[k1], d.qpos)
+    v_plan = np.zeros(m.nv)
+    if k1 == n - 2:
+        mujoco.mj_differentiatePos(m, d1, 1.0, Q[n - 3], Q[n - 2])
+        mujoco.mj_differentiatePos(m, d2, 1.0, Q[n - 2], Q[n - 1])
+        v_plan = (d1 + d2) / (2 * h)
+    return ReplayReport(drift, float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel - v_plan)), timestep)
