@@ -57,7 +57,8 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
 
     t = motion.times
     is_particle = motion.scene.get("character", {}).get("type") == "particle"
-    ncols = 3 if is_particle else 2
+    com = motion.extra.get("com")
+    ncols = 3 if (is_particle or com is not None) else 2
     fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.2), constrained_layout=True)
     ax_i = 0
     if is_particle:
@@ -84,6 +85,23 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
         ax.set_ylabel(f"{motion.dofs[j]} (m)")
         ax.set_title("path (side view)")
         ax.legend(loc="best", fontsize=8)
+        ax_i = 1
+    if com is not None and not is_particle:
+        # Articulated figures: the height of the centre of mass, with the contact phases shaded, is where
+        # anticipation (the crouch before take-off) and follow-through show.
+        ax = axes[0]
+        com = np.asarray(com, float)
+        ax.plot(t, com[:, 2], "-", color="C0", lw=2, label="centre of mass height")
+        for k, (name, ct) in enumerate((motion.extra.get("contacts") or {}).items()):
+            F = np.asarray(ct["force"], float)
+            on = np.nan_to_num(np.abs(F[:, 2])) > 1e-9
+            if on.any():
+                ax.fill_between(t, 0, 1, where=on, transform=ax.get_xaxis_transform(), color=f"C{k + 1}",
+                                alpha=0.12, label=f"contact {name}")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("m")
+        ax.set_title("centre of mass")
+        ax.legend(loc="best", fontsize=7)
         ax_i = 1
     ax = axes[ax_i]
     for k, name in enumerate(motion.dofs[:12]):

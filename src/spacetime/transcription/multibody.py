@@ -355,6 +355,19 @@ class MultibodyModel(SymbolicModel):
             quat[:, i] = d.xquat[1:]
         return {b: (pos[k], quat[k]) for k, b in enumerate(self.character.body_names)}
 
+    def _com_numeric(self, Q: np.ndarray) -> np.ndarray:
+        import mujoco
+
+        m = self.character.mj_model
+        d = mujoco.MjData(m)
+        out = np.zeros((Q.shape[0], 3))
+        for i in range(Q.shape[0]):
+            d.qpos[:] = Q[i]
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            out[i] = d.subtree_com[0]
+        return out
+
     def default_guess(self, times, targets):
         c = self.character
         Q = np.tile(c.qpos0, (len(times), 1))
@@ -376,7 +389,7 @@ class MultibodyModel(SymbolicModel):
         for i in range(1, n - 1):
             v = np.asarray(fv(Q[i - 1], Q[i], Q[i + 1])).ravel()
             G[i] = np.asarray(fa(Q[i], v, U[i - 1])).ravel()
-        extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names,
+        extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names, "com": self._com_numeric(Q),
                        "model": str(Path(c.path).resolve())}
         if c.muscles:
             k0 = sum(ch.dim for ch in c.force_channels if ch.name != MUSCLE_CHANNEL)
