@@ -85,7 +85,7 @@ def _com_height(m) -> np.ndarray:
     return np.array(z)
 
 
-@pytest.mark.parametrize("name", ["luxo-jump", "luxo-heavy-base"])
+@pytest.mark.parametrize("name", ["luxo-jump", "luxo-heavy-base", "luxo-muscles"])
 def test_luxo_jumps_with_a_crouch(name):
     m = _solve(name)
     assert m.ok, m.status

@@ -43,6 +43,10 @@ class SymbolicModel:
         """The channels an ``Effort`` without a ``force`` sums (actuation, not contact multipliers)."""
         return self.channels
 
+    def effort_of(self, tr, channel: str, samples) -> ca.MX:
+        """h * sum of the squared actuation of ``channel`` on ``samples`` (the ``Effort`` cost)."""
+        return tr.h * ca.sumsqr(tr.channel(channel, samples))
+
     def for_problem(self, problem) -> "SymbolicModel":
         """The model specialised to a problem (e.g. with the contact multipliers its terms ask for)."""
         return self

@@ -305,6 +305,25 @@ class MultibodyModel(SymbolicModel):
                     a[od + k] = (dp[k] - dm[k]) / h**2
         return ca.vertcat(*v), ca.vertcat(*a)
 
+    def effort_of(self, tr, channel: str, samples) -> ca.MX:
+        """Motors: h sum tau^2. Muscles: h sum f^2 of the muscle *forces* f = kp (target - q) - kv q'
+        (squaring the targets themselves would pull them to zero, not save effort)."""
+        if channel != MUSCLE_CHANNEL:
+            return tr.h * ca.sumsqr(tr.channel(channel, samples))
+        c = self.character
+        qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
+        u = ca.SX.sym("u", self.nu)
+        v, _ = self.differences(qm, q, qp, tr.h)
+        k0 = sum(ch.dim for ch in c.force_channels if ch.name != MUSCLE_CHANNEL)
+        f = []
+        for k, act in enumerate(c.muscles):
+            j = c.joints[act.joint]
+            f.append(act.kp * (u[k0 + k] - act.gear * q[j.qadr]) - act.kv * act.gear * v[j.dadr])
+        F = ca.Function("muscle_effort", [qm, q, qp, u], [ca.sumsqr(ca.vertcat(*f))]).map(len(samples))
+        idx = list(samples)
+        return tr.h * ca.sum2(F(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
+                                tr.U[:, [i - 1 for i in idx]]))
+
     def residual(self, h: float) -> ca.Function:
         c = self.character
         nu = self.nu

@@ -287,7 +287,7 @@ class Transcription:
             return
         names = [cost.force] if cost.force is not None else [c.name for c in self.model.effort_channels]
         if isinstance(cost, Effort):
-            val = sum(self.h * ca.sumsqr(self.channel(nm, idx)) for nm in names) if idx else 0
+            val = sum(self.model.effort_of(self, nm, idx) for nm in names) if idx else 0
         elif isinstance(cost, Smoothness):
             val = 0
             for nm in names:
