@@ -15,7 +15,7 @@ from ..errors import SceneError
 from ..terms.articulated import (Contact, JointLimits, JointValue, MusclePower, NoPenetration, Periodic, Pose,
                                  Rest, TorqueBound)
 from ..terms.timing import At, instant_weights, samples_in
-from .multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel
+from .multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel, _qconj, _qmul, _rotation_log
 from .nlp import Transcription, _Block, register_cost_compiler, register_goal_compiler
 
 
@@ -42,14 +42,37 @@ def _block(goal, expr, lb, ub, times, stages) -> _Block:
 
 
 def _values_at(tr: Transcription, goal, rows: list[int]) -> tuple[ca.MX, np.ndarray, np.ndarray]:
-    """q[rows] at the goal's instant (interpolated) or on each sample of its interval."""
+    """q[rows] (len(rows) x k) at the goal's instant (interpolated, k = 1) or on the k samples of its interval."""
     if isinstance(goal.when, At):
         t = goal.when.time(tr.problem.duration)
         wts = instant_weights(t, tr.times)
         v = sum(w * tr.Q[rows, i] for i, w in wts)
         return v, np.array([t]), np.array([max(i for i, _ in wts)])
     idx = samples_in(goal.when, tr.times)
-    return ca.vec(tr.Q[rows, idx]), tr.times[idx], np.asarray(idx)
+    return tr.Q[rows, idx], tr.times[idx], np.asarray(idx)
+
+
+def _quaternions(c: Multibody) -> list[int]:
+    return [j.qadr + (3 if j.type == "free" else 0) for j in c.joints if j.type in ("ball", "free")]
+
+
+def _pose_rows(c: Multibody, rows: list[int], target: np.ndarray) -> ca.Function:
+    """Residual of a pose on one sample. A fully named quaternion contributes the 3 rows of the vector part
+    of q_target^* q (zero iff q = +-q_target): with the unit-norm row of the sample, 4 component rows would
+    be one too many (IPOPT: "not enough degrees of freedom")."""
+    x = ca.SX.sym("x", len(rows))
+    pos = {r: k for k, r in enumerate(rows)}
+    out, done = [], set()
+    for o in _quaternions(c):
+        if all(o + k in pos for k in range(4)):
+            ks = [pos[o + k] for k in range(4)]
+            qt = ca.DM(target[ks])
+            out.append(_qmul(_qconj(qt), x[ks])[1:4])
+            done |= set(ks)
+    for k in range(len(rows)):
+        if k not in done:
+            out.append(x[k] - float(target[k]))
+    return ca.Function("pose", [x], [ca.vertcat(*out)])
 
 
 def _pose(tr: Transcription, goal: Pose) -> list[_Block]:
@@ -64,39 +87,71 @@ def _pose(tr: Transcription, goal: Pose) -> list[_Block]:
             raise SceneError(f"{key}.value", f"{c.nq} numbers (all of q: {', '.join(c.dof_names)})",
                              list(goal.value))
         rows = list(range(c.nq))
-    v, times, stages = _values_at(tr, goal, rows)
-    target = np.tile(np.asarray(goal.value), len(times))
-    return [_block(goal, v - ca.DM(target), 0.0, 0.0, times, stages)] if v.shape[0] else []
+    V, times, stages = _values_at(tr, goal, rows)
+    if not V.shape[1]:
+        return []
+    f = _pose_rows(c, rows, np.asarray(goal.value, float))
+    R = f(V) if V.shape[1] == 1 else f.map(V.shape[1])(V)
+    return [_block(goal, ca.vec(R), 0.0, 0.0, times, stages)]
 
 
 def _joint_value(tr: Transcription, goal: JointValue) -> list[_Block]:
     c = _char(tr, goal)
     r = _dof(c, goal.joint, f"goal {goal.name!r}.joint")
     v, times, stages = _values_at(tr, goal, [r])
-    return [_block(goal, v - goal.value, 0.0, 0.0, times, stages)] if v.shape[0] else []
+    return [_block(goal, ca.vec(v) - goal.value, 0.0, 0.0, times, stages)] if v.shape[1] else []
+
+
+def _step_function(c: Multibody) -> ca.Function:
+    """step(a, b) in R^nv: b - a for hinges, slides and positions; log(a^* b) (body frame) for rotations."""
+    qa, qb = ca.SX.sym("a", c.nq), ca.SX.sym("b", c.nq)
+    out = [None] * c.nv
+    for j in c.joints:
+        lin = 3 if j.type == "free" else (1 if j.type in ("hinge", "slide") else 0)
+        for k in range(lin):
+            out[j.dadr + k] = qb[j.qadr + k] - qa[j.qadr + k]
+        if j.type in ("ball", "free"):
+            o, od = j.qadr + lin, j.dadr + lin
+            d = _rotation_log(_qmul(_qconj(qa[o:o + 4]), qb[o:o + 4]))
+            for k in range(3):
+                out[od + k] = d[k]
+    return ca.Function("step", [qa, qb], [ca.vertcat(*out)])
 
 
 def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
     c = _char(tr, goal)
     rows = [_dof(c, d, f"goal {goal.name!r}.dofs") for d in goal.dofs] or list(range(c.nq))
+    Q = tr.Q
+    # With every dof at rest, velocities are measured on the manifold (nv rows: rotations by their
+    # logarithm), so quaternion components are not over-constrained against their unit-norm rows.
+    step = None if goal.dofs else _step_function(c)
     if not isinstance(goal.when, At):
         idx = [i for i in samples_in(goal.when, tr.times) if i > 0]
-        d = ca.vec(tr.Q[rows, idx] - tr.Q[rows, [i - 1 for i in idx]])
+        if not idx:
+            return []
+        prev = [i - 1 for i in idx]
+        if step is None:
+            d = ca.vec(Q[rows, idx] - Q[rows, prev])
+        else:
+            d = ca.vec(step.map(len(idx))(Q[:, prev], Q[:, idx]))
         return [_block(goal, d, 0.0, 0.0, tr.times[idx], idx)]
     t = goal.when.time(tr.problem.duration)
     i = int(round(t / tr.h))
-    Q = tr.Q
-    # Second-order one-sided differences at the ends (central in between): the same order as the
-    # central differences of the dynamics, so a rest condition does not cost the motion an O(h) error.
+    n = tr.n
+    # Second-order differences (one-sided at the ends), the order of the dynamics' central differences.
     if i <= 0:
-        v = -3 * Q[rows, 0] + 4 * Q[rows, 1] - Q[rows, 2]
-        st = 2
-    elif i >= tr.n - 1:
-        v = 3 * Q[rows, tr.n - 1] - 4 * Q[rows, tr.n - 2] + Q[rows, tr.n - 3]
-        st = tr.n - 1
+        a, b, e, st, one_sided = 0, 1, 2, 2, True
+    elif i >= n - 1:
+        a, b, e, st, one_sided = n - 1, n - 2, n - 3, n - 1, True
     else:
-        v = Q[rows, i + 1] - Q[rows, i - 1]
-        st = i + 1
+        a, b, e, st, one_sided = i, i - 1, i + 1, i + 1, False
+    if step is None:
+        if one_sided:
+            v = -3 * Q[rows, a] + 4 * Q[rows, b] - Q[rows, e]
+        else:
+            v = Q[rows, e] - Q[rows, b]
+    else:
+        v = 4 * step(Q[:, a], Q[:, b]) - step(Q[:, a], Q[:, e]) if one_sided else step(Q[:, b], Q[:, e])
     return [_block(goal, v, 0.0, 0.0, [t], [st])]
 
 
@@ -154,24 +209,48 @@ def _torque_bound(tr: Transcription, goal: TorqueBound) -> list[_Block]:
 def _periodic(tr: Transcription, goal: Periodic) -> list[_Block]:
     c = _char(tr, goal)
     key = f"goal {goal.name!r}"
+    scalar = {j.qadr: j.dadr for j in c.joints if j.type in ("hinge", "slide")}
+
+    def dof(d: str, k: str) -> int:
+        r = _dof(c, d, k)
+        if r not in scalar:
+            raise SceneError(k, "hinge or slide joints (rotations cannot be swapped or negated)", d)
+        return r
+
     src = list(range(c.nq))
     for pair in goal.swap:
         a, _, b = pair.partition("=")
-        ia, ib = _dof(c, a.strip(), f"{key}.swap"), _dof(c, b.strip(), f"{key}.swap")
+        ia, ib = dof(a.strip(), f"{key}.swap"), dof(b.strip(), f"{key}.swap")
         src[ia], src[ib] = ib, ia
     sign = np.ones(c.nq)
     for d in goal.negate:
-        sign[_dof(c, d, f"{key}.negate")] = -1.0
+        sign[dof(d, f"{key}.negate")] = -1.0
     excl = {_dof(c, d, f"{key}.exclude") for d in goal.exclude}
+    # In velocity space: the same permutation and signs on hinge/slide dofs, identity elsewhere.
+    vsrc = list(range(c.nv))
+    vsign = np.ones(c.nv)
+    for r, dr in scalar.items():
+        vsrc[dr] = scalar[src[r]]
+        vsign[dr] = sign[r]
     n = tr.n
-    rows_p = [k for k in range(c.nq) if k not in excl]
-    S = ca.DM(sign)
-    q0, q1, qe, qe1 = tr.Q[:, 0], tr.Q[:, 1], tr.Q[:, n - 1], tr.Q[:, n - 2]
-    pos = qe[rows_p] - (S * q0[src])[rows_p]
-    vel = (qe - qe1) - S * (q1 - q0)[src]
+    Q = tr.Q
+    q0, q1, qe, qe1 = Q[:, 0], Q[:, 1], Q[:, n - 1], Q[:, n - 2]
+    rows = []
+    quats = _quaternions(c)
+    qcomp = {o + k for o in quats for k in range(4)}
+    for k in range(c.nq):
+        if k in excl or k in qcomp:
+            continue
+        rows.append(qe[k] - sign[k] * q0[src[k]])
+    for o in quats:  # a rotation repeats when q_end = +-q_start: the vector part of q_start^* q_end
+        if not any(o + k in excl for k in range(4)):
+            rows.append(_qmul(_qconj(q0[o:o + 4]), qe[o:o + 4])[1:4])
+    step = _step_function(c)
+    v0, ve = step(q0, q1), step(qe1, qe)
+    rows.append(ve - ca.DM(vsign) * v0[vsrc])
+    R = ca.vertcat(*rows)
     T = tr.problem.duration
-    return [_block(goal, ca.vertcat(pos, vel), 0.0, 0.0, np.full(len(rows_p) + c.nq, T),
-                   np.full(len(rows_p) + c.nq, n - 1))]
+    return [_block(goal, R, 0.0, 0.0, np.full(R.shape[0], T), np.full(R.shape[0], n - 1))]
 
 
 def _heights(tr: Transcription, body, point, idx) -> ca.MX:
