@@ -131,7 +131,9 @@ def _name(model, objtype, i: int, fallback: str) -> str:
 class Multibody(Character):
     """An articulated figure from an MJCF file.
 
-    ``strip`` names MJCF sections to delete before compiling (only ``"tendon"`` is allowed): a way to
+    ``dynamics`` chooses how the transcription writes the Newtonian constraint: ``"lagrange"`` (the seed's
+    tr(dW/dq M W''^T) form, the default) or ``"newton_euler"`` (the recursive algorithm, the same forces,
+    checked against the first and mj_inverse). ``strip`` names MJCF sections to delete before compiling (only ``"tendon"`` is allowed): a way to
     load a model that uses a feature we do not model, on purpose and visibly (the tests do it for
     gymnasium's humanoid, whose two fixed tendons only carry range limits).
     """
@@ -139,6 +141,7 @@ class Multibody(Character):
     path: str | Path
     strip: Sequence[str] = ()
     name: str = ""
+    dynamics: str = "lagrange"  # or "newton_euler": the same forces by the recursive algorithm (faster)
     bodies: list[Body] = field(init=False)
     joints: list[Joint] = field(init=False)
     actuators: list[Actuator] = field(init=False)
@@ -146,6 +149,8 @@ class Multibody(Character):
     timestep: float = field(init=False)
 
     def __post_init__(self) -> None:
+        if self.dynamics not in ("lagrange", "newton_euler"):
+            raise SceneError("character.dynamics", "'lagrange' (the seed's) or 'newton_euler'", self.dynamics)
         self.path = Path(self.path)
         if not self.name:
             self.name = self.path.stem
@@ -296,6 +301,8 @@ class Multibody(Character):
         d = {"type": "mjcf", "model": str(self.path)}
         if self.strip:
             d["strip"] = list(self.strip)
+        if self.dynamics != "lagrange":
+            d["dynamics"] = self.dynamics
         return d
 
 

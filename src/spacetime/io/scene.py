@@ -311,11 +311,15 @@ def _mjcf(table: dict, scene_dir: Path, key: str) -> Character:
     strip = table.get("strip", [])
     if not isinstance(strip, list) or not all(isinstance(s, str) for s in strip):
         raise SceneError(f"{key}.strip", "a list of MJCF sections to delete (only 'tendon')", strip)
-    return Multibody(scene_dir / table["model"], strip=tuple(strip))
+    dyn = table.get("dynamics", "lagrange")
+    if dyn not in ("lagrange", "newton_euler"):
+        raise SceneError(f"{key}.dynamics", "'lagrange' (the seed's) or 'newton_euler'", dyn)
+    return Multibody(scene_dir / table["model"], strip=tuple(strip), dynamics=dyn)
 
 
 register_character("mjcf", _mjcf, {"type": "'mjcf'", "model": "an MJCF file, relative to the scene file",
-                                   "strip": "a list of MJCF sections to delete (only 'tendon')"})
+                                   "strip": "a list of MJCF sections to delete (only 'tendon')",
+                                   "dynamics": "'lagrange' (default) or 'newton_euler'"})
 
 
 def _register_articulated_terms() -> None:

@@ -213,6 +213,101 @@ class MultibodyModel(SymbolicModel):
 
     # -- generalized forces -------------------------------------------------------------------------------------
     def generalized_force(self, q, v, a) -> ca.SX:
+        """What the joints must receive for (q, q', q''), by the character's ``dynamics`` formulation."""
+        if getattr(self.character, "dynamics", "lagrange") == "newton_euler":
+            return self.generalized_force_newton_euler(q, v, a)
+        return self.generalized_force_lagrange(q, v, a)
+
+    def generalized_force_newton_euler(self, q, v, a) -> ca.SX:
+        """The same generalized force by the recursive Newton-Euler algorithm (world-frame spatial vectors
+        at the world origin, Featherstone), checked against the Lagrangian form and mj_inverse in tests.
+
+        Columns S of the motion subspace: hinge (a, r x a) at anchor r; slide (0, a); ball and the free
+        joint's rotation: the child frame's axes through the anchor (their rate is V x S); the free joint's
+        translation: world axes (0, e_k), constant in time. Fewer operations than the Lagrangian form for
+        planar chains (luxo: 342 vs 811 per sample), about the same for a free 3D root."""
+        c = self.character
+        W = self._frames(q, ca.DM.zeros(self.nv))
+
+        def crm(V, X):  # spatial motion cross product V x X
+            w, u = V[0:3], V[3:6]
+            return ca.vertcat(ca.cross(w, X[0:3]), ca.cross(w, X[3:6]) + ca.cross(u, X[0:3]))
+
+        def crf(V, F):  # spatial force cross product V x* F
+            w, u = V[0:3], V[3:6]
+            return ca.vertcat(ca.cross(w, F[0:3]) + ca.cross(u, F[3:6]), ca.cross(w, F[3:6]))
+
+        g = ca.DM(c.gravity)
+        nb = len(c.bodies)
+        Vb, Ab = [None] * nb, [None] * nb
+        cols: list[list[tuple[int, ca.SX]]] = [[] for _ in range(nb)]
+        for i, b in enumerate(c.bodies):
+            V = ca.SX.zeros(6) if b.parent < 0 else Vb[b.parent]
+            A = ca.vertcat(0, 0, 0, -g) if b.parent < 0 else Ab[b.parent]
+            # Walk the body's joints in order, as MuJoCo does: each joint's axis and anchor live in the
+            # frame accumulated before it (a hinge or slide does not move its own axis).
+            T = (ca.SX.eye(4) if b.parent < 0 else W[b.parent]) @ ca.DM(_static(b.pos, b.quat))
+            for ji in b.joints:
+                j = c.joints[ji]
+                R0, p0 = T[:3, :3], T[:3, 3]
+                group = []  # (column, dof, constant-in-time?)
+                if j.type in ("hinge", "slide"):
+                    ax = R0 @ ca.DM(j.axis)
+                    r = R0 @ ca.DM(j.pos) + p0
+                    S = ca.vertcat(ax, ca.cross(r, ax)) if j.type == "hinge" else ca.vertcat(ca.DM.zeros(3), ax)
+                    group.append((S, j.dadr, False))
+                    if j.type == "hinge":
+                        th = q[j.qadr] - j.qpos0[0]
+                        pj = ca.DM(np.asarray(j.pos, float))
+                        T = T @ _H(ca.SX.eye(3), pj) @ _H(_axis_rotation(np.asarray(j.axis, float), th),
+                                                          ca.DM.zeros(3)) @ _H(ca.SX.eye(3), -pj)
+                    else:
+                        T = T @ _H(ca.SX.eye(3), ca.DM(np.asarray(j.axis, float)) * (q[j.qadr] - j.qpos0[0]))
+                elif j.type == "ball":
+                    pj = ca.DM(np.asarray(j.pos, float))
+                    T = T @ _H(ca.SX.eye(3), pj) @ _H(_quat_matrix(q[j.qadr:j.qadr + 4]), ca.DM.zeros(3)) \
+                        @ _H(ca.SX.eye(3), -pj)
+                    R1 = T[:3, :3]
+                    r = R0 @ pj + p0
+                    for k in range(3):
+                        group.append((ca.vertcat(R1[:, k], ca.cross(r, R1[:, k])), j.dadr + k, False))
+                else:  # free: world translation, then rotation about the body origin in the body's axes
+                    T = W[i]
+                    R1, p1 = T[:3, :3], T[:3, 3]
+                    for k in range(3):
+                        e = ca.DM.zeros(3)
+                        e[k] = 1
+                        group.append((ca.vertcat(ca.DM.zeros(3), e), j.dadr + k, True))
+                    for k in range(3):
+                        group.append((ca.vertcat(R1[:, k], ca.cross(p1, R1[:, k])), j.dadr + 3 + k, False))
+                # A joint's columns move with the frame after the whole joint: their rate is V_after x S.
+                for S, k, _ in group:
+                    V = V + S * v[k]
+                for S, k, const in group:
+                    A = A + S * a[k] + (0 if const else crm(V, S) * v[k])
+                cols[i] += [(k, S) for S, k, _ in group]
+            Vb[i], Ab[i] = V, A
+        # Spatial inertias at the world origin and the backward pass.
+        F = [None] * nb
+        for i, b in enumerate(c.bodies):
+            R, p = W[i][:3, :3], W[i][:3, 3]
+            Rc = R @ ca.DM(quat_to_matrix(np.asarray(b.iquat)))
+            Ic = Rc @ ca.DM(np.diag(b.inertia)) @ Rc.T
+            cw = R @ ca.DM(b.com) + p
+            C = _hat(cw)
+            I6 = ca.vertcat(ca.horzcat(Ic + b.mass * (C @ C.T), b.mass * C),
+                            ca.horzcat(b.mass * C.T, b.mass * ca.SX.eye(3)))
+            F[i] = I6 @ Ab[i] + crf(Vb[i], I6 @ Vb[i])
+        tau = [None] * self.nv
+        for i in reversed(range(nb)):
+            for k, S in cols[i]:
+                tau[k] = ca.dot(S, F[i])
+            par = c.bodies[i].parent
+            if par >= 0:
+                F[par] = F[par] + F[i]
+        return ca.vertcat(*tau) + self._passive_and_armature(q, v, a)
+
+    def generalized_force_lagrange(self, q, v, a) -> ca.SX:
         """What the joints must receive for the motion (q, q', q''): M(q) q'' + c(q, q') - passive forces.
 
         Equal to MuJoCo's ``qfrc_inverse`` with contacts and constraints off (checked in the tests).
