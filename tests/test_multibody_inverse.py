@@ -55,13 +55,14 @@ CASES = [
 ]
 
 
+@pytest.mark.parametrize("dynamics", ["lagrange", "newton_euler"])
 @pytest.mark.parametrize("case", range(len(CASES)))
-def test_generalized_force_matches_mj_inverse(case):
+def test_generalized_force_matches_mj_inverse(case, dynamics):
     path_of, strip = CASES[case]
     path = path_of()
     if not path.exists():
         pytest.skip(f"{path.name} not shipped")
-    c = Multibody(path, strip=strip)
+    c = Multibody(path, strip=strip, dynamics=dynamics)
     f = MultibodyModel(c).inverse_function()
     m = c.mj_model
     rng = np.random.default_rng(case)
@@ -77,3 +78,23 @@ def test_unsupported_feature_is_named():
 
     with pytest.raises(SceneError, match="tendon 'left_hipknee'"):
         Multibody(_gym("humanoid.xml"))
+
+
+def test_discrete_residual_is_the_continuous_one_with_central_differences():
+    """The per-sample residual evaluates the continuous dynamics at (q_i, central q', central q'')."""
+    import casadi as ca
+
+    c = Multibody(EXAMPLES / "luxo3d.xml")
+    model = MultibodyModel(c)
+    h = 0.01
+    rng = np.random.default_rng(3)
+    q, v, a = _random_state(c, rng)
+    m = c.mj_model
+    qm, qp = np.zeros(c.nq), np.zeros(c.nq)
+    # neighbours on the manifold: q (+) (+-h v + h^2 a / 2), so central differences give v and a exactly
+    mujoco.mj_integratePos(m, qp := q.copy(), h * v + 0.5 * h * h * a, 1.0)
+    mujoco.mj_integratePos(m, qm := q.copy(), -h * v + 0.5 * h * h * a, 1.0)
+    u = np.zeros(model.nu)
+    r = np.asarray(model.residual(h)(qm, q, qp, u)).ravel()
+    ref = _mj_inverse(m, q, v, a)
+    assert np.max(np.abs(r - ref)) <= 1e-7 * max(1.0, np.max(np.abs(ref)))
