@@ -21,21 +21,24 @@ def _solve(name: str, samples: int | None = None):
 
 
 def test_cartpole_cost_converges_and_replays():
-    costs, errs = [], []
+    costs, errs, errs0 = [], [], []
     for n in (101, 201, 401):
         m = _solve("cartpole", n)
         assert m.ok, m.status
         costs.append(m.objective)
         errs.append(replay(m).final_error)
+        errs0.append(replay(m, from_sample=0).final_error)
         # MuJoCo's inverse dynamics of the motion equals what our actuation applies.
         assert inverse_check(m).max_rel < 1e-9
     d1, d2 = abs(costs[1] - costs[0]), abs(costs[2] - costs[1])
-    assert d2 < 0.7 * d1, costs           # the cost converges as samples are added
-    assert abs(costs[2] - costs[1]) / costs[2] < 0.005, costs
+    assert d2 < 0.35 * d1, costs          # the cost converges at O(h^2) (measured 82.22, 82.34, 82.37)
+    assert d2 / costs[2] < 0.001, costs
     # MuJoCo's forward replay of our forces lands on the plan, closer at O(h^2) as the grid is refined
-    # (an open-loop replay of an unstable upright pole: 0.65, 0.18, 0.045 rad measured)
-    assert errs[1] < errs[0] / 3 and errs[2] < errs[1] / 3, errs
-    assert errs[2] < 0.1, errs
+    # (an open-loop replay of an unstable upright pole), from the first Newtonian sample and from t = 0
+    # (measured 0.64, 0.18, 0.045 and 0.92, 0.26, 0.068 rad).
+    for e in (errs, errs0):
+        assert e[1] < e[0] / 3 and e[2] < e[1] / 3, e
+        assert e[2] < 0.1, e
 
 
 def _refined(name: str, grid: list[int]):

@@ -138,6 +138,8 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
     t = goal.when.time(tr.problem.duration)
     i = int(round(t / tr.h))
     n = tr.n
+    if GHOST_REST and not tr.model.contacts and not goal.dofs and n >= 5 and (i <= 0 or i >= n - 1) and not goal.is_soft:
+        return [_ghost_rest(tr, goal, i <= 0, t)]
     # Second-order differences (one-sided at the ends), the order of the dynamics' central differences.
     if i <= 0:
         a, b, e, st, one_sided = 0, 1, 2, 2, True
@@ -153,6 +155,40 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
     else:
         v = 4 * step(Q[:, a], Q[:, b]) - step(Q[:, a], Q[:, e]) if one_sided else step(Q[:, b], Q[:, e])
     return [_block(goal, v, 0.0, 0.0, [t], [st])]
+
+
+GHOST_REST = True
+
+
+def _ghost_rest(tr: Transcription, goal: Rest, start: bool, t: float) -> _Block:
+    """Rest at an end of the horizon as the Newtonian constraint of that end sample, with a mirrored ghost
+    neighbour (zero central-difference velocity: q_{-1} = q_1, rotations q_{-1} = q_0 q_1^* q_0) and the
+    forces extrapolated linearly from the neighbours (2 u_1 - u_2).
+
+    Why: the one-sided rest condition (-3 q_0 + 4 q_1 - q_2 = 0) adds a spurious boundary condition to the
+    adjoint equations, which puts an O(1) kink into the first and last forces (cart-pole: -9.4 N next to
+    -6.6 N at every grid) and makes cost and replay converge at O(h). With the ghost row (and the
+    trapezoid effort of MultibodyModel.effort_of) the forces are smooth to the ends and the cart-pole's
+    cost (82.22, 82.34, 82.37, 82.37 at 101..801 samples) and MuJoCo replay from t = 0 (0.92, 0.26, 0.068,
+    0.017 rad) converge at O(h^2). Used for contact-free problems; with contacts (the end samples in a
+    contact phase, forces extrapolated into it) it slowed the Luxo solves badly, so they keep the
+    one-sided rows."""
+    model = tr.model
+    n = tr.n
+    if start:
+        q0, q1 = tr.Q[:, 0], tr.Q[:, 1]
+        u = 2 * tr.U[:, 0] - tr.U[:, 1]
+        st = 1
+    else:
+        q0, q1 = tr.Q[:, n - 1], tr.Q[:, n - 2]
+        u = 2 * tr.U[:, n - 3] - tr.U[:, n - 4]
+        st = n - 2
+    ghost = model.mirrored_neighbour(q0, q1)
+    r = model.residual(tr.h)(ghost, q0, q1, u) if start else model.residual(tr.h)(q1, q0, ghost, u)
+    s = tr.h**2
+    b = _block(goal, s * r, 0.0, 0.0, [t], [st])
+    b.scale = s
+    return b
 
 
 def _joint_limits(tr: Transcription, goal: JointLimits) -> list[_Block]:

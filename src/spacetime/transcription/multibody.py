@@ -180,7 +180,7 @@ class MultibodyModel(SymbolicModel):
     def guess(self, problem, times: np.ndarray):
         """q: the poses the problem asks for at instants (``Pose``/``JointValue``), linear in between
         (quaternions normalized), qpos0 elsewhere -- except for underactuated figures fixed to the world,
-        which start from rest at their first pose; forces: the transcription's least squares."""
+        which hold each keyframe until the next; forces: the transcription's least squares."""
         from ..terms.articulated import JointValue, Pose
         from ..terms.timing import At
 
@@ -199,14 +199,19 @@ class MultibodyModel(SymbolicModel):
         Q = np.tile(c.qpos0, (len(times), 1))
         actuated = {c.joints[a.joint].dadr for a in c.actuators}
         underactuated = len(actuated) < c.nv
-        if underactuated and not self.contacts and not any(j.type == "free" for j in c.joints):
-            # An underactuated figure fixed to the world (cart-pole, acrobot): straight lines between
-            # keyframes ask the unactuated joints for forces nobody can give, and IPOPT often gets lost
-            # (acrobot: infeasible). Resting at the start pose obeys Newton exactly; start there.
-            keys = {r: [kv_ for kv_ in kv if kv_[0] == min(t for t, _ in kv)] for r, kv in keys.items()}
+        hold = underactuated and not self.contacts and not any(j.type == "free" for j in c.joints)
+        # An underactuated figure fixed to the world (cart-pole, acrobot): straight lines between keyframes
+        # ask the unactuated joints for forces nobody can give, and IPOPT often gets lost (acrobot: declared
+        # infeasible). Holding each keyframe until the next one obeys Newton everywhere but at the steps;
+        # start there (acrobot: 63.9 at 101 samples, 53.0 at 201).
         for r, kv in keys.items():
             kv.sort()
-            Q[:, r] = np.interp(times, [t for t, _ in kv], [v for _, v in kv])
+            ts, vs = np.array([t for t, _ in kv]), np.array([v for _, v in kv])
+            if hold:
+                k = np.clip(np.searchsorted(ts, times + 1e-9, side="right") - 1, 0, len(ts) - 1)
+                Q[:, r] = vs[k]
+            else:
+                Q[:, r] = np.interp(times, ts, vs)
         for o in self._quat_adrs:
             Q[:, o:o + 4] /= np.linalg.norm(Q[:, o:o + 4], axis=1, keepdims=True)
         return Q, None
@@ -404,7 +409,17 @@ class MultibodyModel(SymbolicModel):
         """Motors: h sum tau^2. Muscles: h sum f^2 of the muscle *forces* f = kp (target - q) - kv q'
         (squaring the targets themselves would pull them to zero, not save effort)."""
         if channel != MUSCLE_CHANNEL:
-            return tr.h * ca.sumsqr(tr.channel(channel, samples))
+            F = tr.channel(channel, samples)
+            idx = list(samples)
+            if len(idx) >= 3 and idx == list(range(1, tr.n - 1)) and not self.contacts:
+                # Trapezoid rule over the whole horizon, the end forces extrapolated linearly. With the
+                # ghost-sample rest conditions (transcription/articulated.py) this makes the cart-pole's
+                # cost and MuJoCo replay converge at O(h^2) instead of O(h). Not used with contacts,
+                # where it made the Luxo solves slower (173 -> 430 iterations).
+                u0 = 2 * F[:, 0] - F[:, 1]
+                ue = 2 * F[:, -1] - F[:, -2]
+                return tr.h * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
+            return tr.h * ca.sumsqr(F)
         c = self.character
         qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
         u = ca.SX.sym("u", self.nu)
@@ -418,6 +433,22 @@ class MultibodyModel(SymbolicModel):
         idx = list(samples)
         return tr.h * ca.sum2(F(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
                                 tr.U[:, [i - 1 for i in idx]]))
+
+    def mirrored_neighbour(self, q0, q1):
+        """The sample that makes the central-difference velocity at q0 zero, given its neighbour q1."""
+        c = self.character
+        parts = []
+        for j in c.joints:
+            if j.type in ("hinge", "slide"):
+                parts.append(q1[j.qadr])
+            else:
+                lin = 3 if j.type == "free" else 0
+                if lin:
+                    parts.append(q1[j.qadr: j.qadr + 3])
+                o = j.qadr + lin
+                a, b = q0[o: o + 4], q1[o: o + 4]
+                parts.append(_qmul(_qmul(a, _qconj(b)), a))
+        return ca.vertcat(*parts)
 
     def residual(self, h: float) -> ca.Function:
         c = self.character
