@@ -117,3 +117,26 @@ def test_luxo_3d_turn_lands_turned_and_validates():
     assert abs(abs(2 * np.arctan2(qz, qw)) - np.pi / 2) < 1e-4    # turned 90 degrees about vertical
     assert np.allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-6)  # on the unit sphere
     assert inverse_check(m).max_rel < 1e-6                        # MuJoCo agrees (free root, quaternions)
+
+
+def test_cli_solve_and_validate(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    d = json.loads((tmp_path / "motion.json").read_text())
+    # the output contract the viewer/exporter reads
+    assert d["model"] == "luxo.xml"
+    assert d["dofs"] == ["root_x", "root_z", "root_pitch", "hip", "elbow", "neck"]
+    assert set(d["bodies"]) == {"base", "lower_arm", "upper_arm", "head"}
+    assert len(d["bodies"]["head"]["orientation"][0]) == 4 and len(d["bodies"]["head"]["position"][0]) == 3
+    assert len(d["generalized_forces"][1]) == 6 and d["generalized_forces"][0] == [None] * 6
+    ct = d["contacts"]["take-off back"]
+    assert ct["body"] == "base" and len(ct["point"][0]) == 3 and len(ct["force"][1]) == 3
+    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 0, v.output
+    assert "ok" in v.output

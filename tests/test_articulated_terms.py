@@ -124,3 +124,24 @@ def test_free_body_flies_ballistically_on_the_quaternion_manifold(tmp_path):
     assert inverse_check(m).max_abs < 1e-8          # torque- and force-free according to MuJoCo
     r = replay(m)
     assert r.max_drift < 5e-3, r
+
+
+def test_mirrored_periodicity_and_soft_bounds():
+    c = _cartpole()
+    p = Problem(c, 1.0, 41)
+    p.add(Pose((0.0, 0.5)).at_start(), Periodic(negate=("hinge",), exclude=("slider",)),
+          TorqueBound(max=5.0).soft(100.0))
+    p.minimize(Effort())
+    m = solve(p)
+    assert m.ok, m.status
+    assert abs(m.q[-1, 1] + 0.5) < 1e-8                                  # mirrored: the pole ends at -0.5
+    assert abs((m.q[-1, 1] - m.q[-2, 1]) + (m.q[1, 1] - m.q[0, 1])) < 1e-8  # and its velocity flips
+    assert "torque_bound" in m.objective_terms                           # a soft bound is a cost
+
+
+def test_unknown_dof_in_periodic_is_named():
+    c = _cartpole()
+    p = Problem(c, 1.0, 11)
+    p.add(Periodic(swap=("slider=nope",)))
+    with pytest.raises(SceneError, match="swap"):
+        solve(p)

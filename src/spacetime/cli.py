@@ -133,9 +133,11 @@ def validate(
               f"at t = {r.worst_time:g} s", highlight=False)
     out.print(f"unactuated dofs   max net force from nowhere = {r.max_unactuated:.3e}", highlight=False)
     if not motion.extra.get("contacts"):
-        rp = replay(motion)
-        out.print(f"forward replay    max drift {rp.max_drift:.3e}, final state error {rp.final_error:.3e}, "
-                  f"final speed {rp.final_velocity:.3e} (mj_step RK4, dt {rp.timestep:g} s)", highlight=False)
+        for k, label in ((1, "from t = h"), (0, "from t = 0")):
+            rp = replay(motion, from_sample=k)
+            out.print(f"forward replay {label}: max drift {rp.max_drift:.3e}, final state error "
+                      f"{rp.final_error:.3e}, final velocity error {rp.final_velocity:.3e} "
+                      f"(mj_step RK4, dt {rp.timestep:g} s)", highlight=False)
     ok = r.max_rel <= tol
     out.print("ok" if ok else "MISMATCH", highlight=False)
     if not ok:
