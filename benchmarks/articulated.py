@@ -1,6 +1,6 @@
 """Build time, solve time and iterations of every articulated example (a benchmark, not a test).
 
-    .venv/bin/python benchmarks/articulated.py [--samples N]
+    .venv/bin/python benchmarks/articulated.py [--samples N] [--dynamics newton_euler] [example ...]
 """
 
 from __future__ import annotations
@@ -19,12 +19,20 @@ ROOT = Path(__file__).resolve().parents[1] / "examples"
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=None)
+    ap.add_argument("--dynamics", choices=["lagrange", "newton_euler"], default=None,
+                    help="override the characters' formulation")
     ap.add_argument("examples", nargs="*", default=EXAMPLES)
     args = ap.parse_args()
     print(f"{'example':18s} {'samples':>7s} {'unknowns':>8s} {'build s':>8s} {'solve s':>8s} {'iters':>6s}  status  objective")
     for name in args.examples:
         sc = load_scene(ROOT / f"{name}.toml")
         p = sc.problem if args.samples is None else sc.problem.with_samples(args.samples)
+        if args.dynamics is not None:
+            from spacetime.character.multibody import Multibody
+
+            c = p.character
+            p = p.with_samples(p.samples)
+            p.character = Multibody(c.path, strip=c.strip, dynamics=args.dynamics)
         t0 = time.perf_counter()
         cp = CompiledProblem(p, sc.solver)
         build = time.perf_counter() - t0
