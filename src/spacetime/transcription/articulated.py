@@ -328,12 +328,36 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         P = _heights(tr, goal.body, goal.point, on)
         blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, 0.0, tr.times[on], on))
         # Sticking: the point does not slide while it touches (consecutive samples of the phase).
+        # Points of one rigid body share its motion: in 3D, once an earlier contact of the problem holds a
+        # point of the same body, this one only needs the row that stops the body turning about it, and a
+        # third point none; the full rows would be linearly dependent (luxo-3d-turn: 451 -> 398 iterations).
         pairs = [k for k in range(1, len(on)) if on[k] == on[k - 1] + 1]
-        if pairs:
+        earlier = [g for g in tr.problem.goals if isinstance(g, Contact) and g.body == goal.body]
+        earlier = earlier[: earlier.index(goal)]
+        held_by = [(g, set(_held(tr, g))) for g in earlier]
+        full, turn = [], []
+        for k in pairs:
+            i, im = on[k], on[k - 1]
+            firsts = [g for g, hs in held_by if i in hs and im in hs]
+            if not firsts or c.is_planar:
+                # planar figures keep the (redundant) full rows: measured better on the Luxo examples
+                # (luxo-jump: 173 iterations and effort 2.38 with them, 831 and 5.95 without)
+                full.append(k)
+            elif len(firsts) == 1:
+                turn.append((k, firsts[0]))
+        if full:
             ax = [0] if c.is_planar else [0, 1]  # a planar figure's y never moves: no empty rows
-            D = P[ax, pairs] - P[ax, [k - 1 for k in pairs]]
-            st = [on[k] for k in pairs]
+            D = P[ax, full] - P[ax, [k - 1 for k in full]]
+            st = [on[k] for k in full]
             blocks.append(_block(goal, ca.vec(D), 0.0, 0.0, tr.times[st], st))
+        for other in {id(g): g for _, g in turn}.values():
+            ks = [k for k, g in turn if g is other]
+            Po = _heights(tr, other.body, other.point, [on[k - 1] for k in ks])
+            dP = P[0:2, ks] - P[0:2, [k - 1 for k in ks]]
+            e = P[0:2, [k - 1 for k in ks]] - Po[0:2, :]
+            row = e[0, :] * dP[1, :] - e[1, :] * dP[0, :]  # no turning about the other point
+            st = [on[k] for k in ks]
+            blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
         if fin:
             F = tr.channel(ch, fin)
             cone = goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2
@@ -342,6 +366,13 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         P = _heights(tr, goal.body, goal.point, off)
         blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
     return blocks
+
+
+def _held(tr: Transcription, goal: Contact) -> list[int]:
+    """Samples on which a contact holds its point: the phase, one sample either side."""
+    on = samples_in(goal.when, tr.times)
+    n = tr.n
+    return sorted(set(on) | {i - 1 for i in on if i > 0} | {i + 1 for i in on if i < n - 1}) if on else []
 
 
 def _no_penetration(tr: Transcription, goal: NoPenetration) -> list[_Block]:
