@@ -145,3 +145,19 @@ def test_unknown_dof_in_periodic_is_named():
     p.add(Periodic(swap=("slider=nope",)))
     with pytest.raises(SceneError, match="swap"):
         solve(p)
+
+
+def test_point_on_a_body_at_a_position():
+    """The particle engine's Position term, with body= and point=, on an articulated figure."""
+    from spacetime.terms.library import Position
+
+    c = _cartpole()
+    p = Problem(c, 1.5, 61)
+    p.add(Pose((0.0, 0.0)).at_start(), Rest().at_start(), TorqueBound(),
+          Position((0.3, 0.0, 0.0), body="pole", point=(0.0, 0.0, -0.5)).at_end())
+    p.minimize(Effort())
+    m = solve(p)
+    assert m.ok, m.status
+    x, th = m.q[-1]
+    tip = np.array([x - 0.5 * np.sin(th), 0.0, -0.5 * np.cos(th)])  # R_y(th) (0, 0, -0.5) + cart
+    assert np.allclose(tip, [0.3, 0.0, 0.0], atol=1e-7)
