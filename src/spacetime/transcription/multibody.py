@@ -384,31 +384,26 @@ class MultibodyModel(SymbolicModel):
         return self._inverse
 
     # -- finite differences on the manifold -------------------------------------------------------------------
-    def steps(self, qm, q, qp) -> tuple[ca.SX, ca.SX]:
-        """d+ and d- (nv each): the steps to the next sample and from the previous one, in the tangent space
-        at the middle sample (rotations: logarithms in its body frame)."""
+    def differences(self, qm, q, qp, h: float) -> tuple[ca.SX, ca.SX]:
+        """q' and q'' (nv each) at the middle sample by central differences (rotations: Cayley steps)."""
         c = self.character
-        dp = [None] * c.nv
-        dm = [None] * c.nv
+        v = [None] * c.nv
+        a = [None] * c.nv
         for j in c.joints:
             lin = 3 if j.type == "free" else (1 if j.type in ("hinge", "slide") else 0)
             for k in range(lin):
-                dp[j.dadr + k] = qp[j.qadr + k] - q[j.qadr + k]
-                dm[j.dadr + k] = q[j.qadr + k] - qm[j.qadr + k]
+                v[j.dadr + k] = (qp[j.qadr + k] - qm[j.qadr + k]) / (2 * h)
+                a[j.dadr + k] = (qp[j.qadr + k] - 2 * q[j.qadr + k] + qm[j.qadr + k]) / h**2
             if j.type in ("ball", "free"):
-                o = j.qadr + lin
-                od = j.dadr + lin
+                o = j.qadr + (3 if j.type == "free" else 0)
+                od = j.dadr + (3 if j.type == "free" else 0)
                 qi = q[o: o + 4]
-                rp = _rotation_log(_qmul(_qconj(qi), qp[o: o + 4]))
-                rm = -_rotation_log(_qmul(_qconj(qi), qm[o: o + 4]))
+                dp = _rotation_log(_qmul(_qconj(qi), qp[o: o + 4]))
+                dm = -_rotation_log(_qmul(_qconj(qi), qm[o: o + 4]))
                 for k in range(3):
-                    dp[od + k], dm[od + k] = rp[k], rm[k]
-        return ca.vertcat(*dp), ca.vertcat(*dm)
-
-    def differences(self, qm, q, qp, h: float) -> tuple[ca.SX, ca.SX]:
-        """q' and q'' (nv each) at the middle sample by central differences (rotations: log steps)."""
-        dp, dm = self.steps(qm, q, qp)
-        return (dp + dm) / (2 * h), (dp - dm) / h**2
+                    v[od + k] = (dp[k] + dm[k]) / (2 * h)
+                    a[od + k] = (dp[k] - dm[k]) / h**2
+        return ca.vertcat(*v), ca.vertcat(*a)
 
     def effort_of(self, tr, channel: str, samples) -> ca.MX:
         """Motors: h sum tau^2. Muscles: h sum f^2 of the muscle *forces* f = kp (target - q) - kv q'
@@ -461,8 +456,7 @@ class MultibodyModel(SymbolicModel):
         qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
         u = ca.SX.sym("u", nu)
         v, a = self.differences(qm, q, qp, h)
-        r = self.generalized_force(q, v, a)
-        r = r - self.actuation(q, v, u) - self.contact_forces(q, u)
+        r = self.generalized_force(q, v, a) - self.actuation(q, v, u) - self.contact_forces(q, u)
         return ca.Function("newton", [qm, q, qp, u], [r], ["q_prev", "q", "q_next", "u"], ["r"])
 
     def sample_constraints(self, q: ca.SX) -> ca.SX | None:
