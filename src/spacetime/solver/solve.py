@@ -94,6 +94,10 @@ class CompiledProblem:
         self._nlp = nlp
         self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
         self._plugin, self._opts = self.options.plugin()
+        if getattr(self.tr.model, "expand", False) and "expand" not in self._opts:
+            # Models made of small SX stage functions (articulated figures) evaluate their derivatives
+            # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
+            self._opts["expand"] = True
         self._plain = None
         self._tap: _IterationTap | None = None
         self._tapped = None
@@ -183,7 +187,7 @@ class CompiledProblem:
             violations=viols[:200],
             solver=info,
             scene=tr.problem.describe(),
-            extra=extra,
+            extra={**tr.model.motion_extra(Q, np.asarray(x, float).ravel()[tr.u_idx], tr.h), **extra},
         )
 
 

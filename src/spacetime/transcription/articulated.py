@@ -1,0 +1,410 @@
+"""Compiling the articulated terms (``spacetime.terms.articulated``) into rows, bounds and costs.
+
+Each compiler returns ``_Block`` rows (which the transcription poses as constraints, or as penalties when
+the goal is soft); bound-like hard goals (joint limits, torque bounds, contact force signs) become simple
+bounds on the unknowns instead, which interior-point solvers treat for free.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..character.multibody import Multibody
+from ..errors import SceneError
+from ..terms.articulated import (Contact, JointLimits, JointValue, MusclePower, NoPenetration, Periodic, Pose,
+                                 Rest, TorqueBound)
+from ..terms.timing import At, instant_weights, samples_in
+from .multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel, _qconj, _qmul, _rotation_log
+from .nlp import Transcription, _Block, register_cost_compiler, register_goal_compiler
+
+
+def _char(tr: Transcription, goal) -> Multibody:
+    c = tr.problem.character
+    if not isinstance(c, Multibody):
+        raise SceneError(f"goal {goal.name!r}", "an articulated (mjcf) character for this term", c.name)
+    return c
+
+
+def _dof(c: Multibody, name: str, key: str) -> int:
+    if name in c.dof_names:
+        return c.dof_index(name)
+    raise SceneError(key, f"one of the character's dofs: {', '.join(c.dof_names)}", name)
+
+
+def _block(goal, expr, lb, ub, times, stages) -> _Block:
+    m = expr.shape[0]
+    times = np.asarray(times, float)
+    rep = m // max(len(times), 1)
+    return _Block(expr, np.broadcast_to(np.asarray(lb, float), (m,)).copy(),
+                  np.broadcast_to(np.asarray(ub, float), (m,)).copy(), goal.name,
+                  np.repeat(times, rep), np.repeat(np.asarray(stages, int), rep))
+
+
+def _values_at(tr: Transcription, goal, rows: list[int]) -> tuple[ca.MX, np.ndarray, np.ndarray]:
+    """q[rows] (len(rows) x k) at the goal's instant (interpolated, k = 1) or on the k samples of its interval."""
+    if isinstance(goal.when, At):
+        t = goal.when.time(tr.problem.duration)
+        wts = instant_weights(t, tr.times)
+        v = sum(w * tr.Q[rows, i] for i, w in wts)
+        return v, np.array([t]), np.array([max(i for i, _ in wts)])
+    idx = samples_in(goal.when, tr.times)
+    return tr.Q[rows, idx], tr.times[idx], np.asarray(idx)
+
+
+def _quaternions(c: Multibody) -> list[int]:
+    return [j.qadr + (3 if j.type == "free" else 0) for j in c.joints if j.type in ("ball", "free")]
+
+
+def _pose_rows(c: Multibody, rows: list[int], target: np.ndarray) -> ca.Function:
+    """Residual of a pose on one sample. A fully named quaternion contributes the 3 rows of the vector part
+    of q_target^* q (zero iff q = +-q_target): with the unit-norm row of the sample, 4 component rows would
+    be one too many (IPOPT: "not enough degrees of freedom")."""
+    x = ca.SX.sym("x", len(rows))
+    pos = {r: k for k, r in enumerate(rows)}
+    out, done = [], set()
+    for o in _quaternions(c):
+        if all(o + k in pos for k in range(4)):
+            ks = [pos[o + k] for k in range(4)]
+            qt = ca.DM(target[ks])
+            out.append(_qmul(_qconj(qt), x[ks])[1:4])
+            done |= set(ks)
+    for k in range(len(rows)):
+        if k not in done:
+            out.append(x[k] - float(target[k]))
+    return ca.Function("pose", [x], [ca.vertcat(*out)])
+
+
+def _pose(tr: Transcription, goal: Pose) -> list[_Block]:
+    c = _char(tr, goal)
+    key = f"goal {goal.name!r}"
+    if goal.dofs:
+        if len(goal.dofs) != len(goal.value):
+            raise SceneError(f"{key}.value", f"{len(goal.dofs)} numbers (one per dof named)", list(goal.value))
+        rows = [_dof(c, d, f"{key}.dofs") for d in goal.dofs]
+    else:
+        if len(goal.value) != c.nq:
+            raise SceneError(f"{key}.value", f"{c.nq} numbers (all of q: {', '.join(c.dof_names)})",
+                             list(goal.value))
+        rows = list(range(c.nq))
+    V, times, stages = _values_at(tr, goal, rows)
+    if not V.shape[1]:
+        return []
+    f = _pose_rows(c, rows, np.asarray(goal.value, float))
+    R = f(V) if V.shape[1] == 1 else f.map(V.shape[1])(V)
+    return [_block(goal, ca.vec(R), 0.0, 0.0, times, stages)]
+
+
+def _joint_value(tr: Transcription, goal: JointValue) -> list[_Block]:
+    c = _char(tr, goal)
+    r = _dof(c, goal.joint, f"goal {goal.name!r}.joint")
+    v, times, stages = _values_at(tr, goal, [r])
+    return [_block(goal, ca.vec(v) - goal.value, 0.0, 0.0, times, stages)] if v.shape[1] else []
+
+
+def _step_function(c: Multibody) -> ca.Function:
+    """step(a, b) in R^nv: b - a for hinges, slides and positions; log(a^* b) (body frame) for rotations."""
+    qa, qb = ca.SX.sym("a", c.nq), ca.SX.sym("b", c.nq)
+    out = [None] * c.nv
+    for j in c.joints:
+        lin = 3 if j.type == "free" else (1 if j.type in ("hinge", "slide") else 0)
+        for k in range(lin):
+            out[j.dadr + k] = qb[j.qadr + k] - qa[j.qadr + k]
+        if j.type in ("ball", "free"):
+            o, od = j.qadr + lin, j.dadr + lin
+            d = _rotation_log(_qmul(_qconj(qa[o:o + 4]), qb[o:o + 4]))
+            for k in range(3):
+                out[od + k] = d[k]
+    return ca.Function("step", [qa, qb], [ca.vertcat(*out)])
+
+
+def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
+    c = _char(tr, goal)
+    rows = [_dof(c, d, f"goal {goal.name!r}.dofs") for d in goal.dofs] or list(range(c.nq))
+    Q = tr.Q
+    # With every dof at rest, velocities are measured on the manifold (nv rows: rotations by their
+    # logarithm), so quaternion components are not over-constrained against their unit-norm rows.
+    step = None if goal.dofs else _step_function(c)
+    if not isinstance(goal.when, At):
+        idx = [i for i in samples_in(goal.when, tr.times) if i > 0]
+        if not idx:
+            return []
+        prev = [i - 1 for i in idx]
+        if step is None:
+            d = ca.vec(Q[rows, idx] - Q[rows, prev])
+        else:
+            d = ca.vec(step.map(len(idx))(Q[:, prev], Q[:, idx]))
+        return [_block(goal, d, 0.0, 0.0, tr.times[idx], idx)]
+    t = goal.when.time(tr.problem.duration)
+    i = int(round(t / tr.h))
+    n = tr.n
+    if GHOST_REST and not tr.model.contacts and not goal.dofs and n >= 5 and (i <= 0 or i >= n - 1) and not goal.is_soft:
+        return [_ghost_rest(tr, goal, i <= 0, t)]
+    # Second-order differences (one-sided at the ends), the order of the dynamics' central differences.
+    if i <= 0:
+        a, b, e, st, one_sided = 0, 1, 2, 2, True
+    elif i >= n - 1:
+        a, b, e, st, one_sided = n - 1, n - 2, n - 3, n - 1, True
+    else:
+        a, b, e, st, one_sided = i, i - 1, i + 1, i + 1, False
+    if step is None:
+        if one_sided:
+            v = -3 * Q[rows, a] + 4 * Q[rows, b] - Q[rows, e]
+        else:
+            v = Q[rows, e] - Q[rows, b]
+    else:
+        v = 4 * step(Q[:, a], Q[:, b]) - step(Q[:, a], Q[:, e]) if one_sided else step(Q[:, b], Q[:, e])
+    return [_block(goal, v, 0.0, 0.0, [t], [st])]
+
+
+GHOST_REST = True
+
+
+def _ghost_rest(tr: Transcription, goal: Rest, start: bool, t: float) -> _Block:
+    """Rest at an end of the horizon as the Newtonian constraint of that end sample, with a mirrored ghost
+    neighbour (zero central-difference velocity: q_{-1} = q_1, rotations q_{-1} = q_0 q_1^* q_0) and the
+    forces extrapolated linearly from the neighbours (2 u_1 - u_2).
+
+    Why: the one-sided rest condition (-3 q_0 + 4 q_1 - q_2 = 0) adds a spurious boundary condition to the
+    adjoint equations, which puts an O(1) kink into the first and last forces (cart-pole: -9.4 N next to
+    -6.6 N at every grid) and makes cost and replay converge at O(h). With the ghost row (and the
+    trapezoid effort of MultibodyModel.effort_of) the forces are smooth to the ends and the cart-pole's
+    cost (82.22, 82.34, 82.37, 82.37 at 101..801 samples) and MuJoCo replay from t = 0 (0.92, 0.26, 0.068,
+    0.017 rad) converge at O(h^2). Used for contact-free problems; with contacts (the end samples in a
+    contact phase, forces extrapolated into it) it slowed the Luxo solves badly, so they keep the
+    one-sided rows."""
+    model = tr.model
+    n = tr.n
+    if start:
+        q0, q1 = tr.Q[:, 0], tr.Q[:, 1]
+        u = 2 * tr.U[:, 0] - tr.U[:, 1]
+        st = 1
+    else:
+        q0, q1 = tr.Q[:, n - 1], tr.Q[:, n - 2]
+        u = 2 * tr.U[:, n - 3] - tr.U[:, n - 4]
+        st = n - 2
+    ghost = model.mirrored_neighbour(q0, q1)
+    r = model.residual(tr.h)(ghost, q0, q1, u) if start else model.residual(tr.h)(q1, q0, ghost, u)
+    s = tr.h**2
+    b = _block(goal, s * r, 0.0, 0.0, [t], [st])
+    b.scale = s
+    return b
+
+
+def _joint_limits(tr: Transcription, goal: JointLimits) -> list[_Block]:
+    c = _char(tr, goal)
+    joints = [c.joint(n) if n in [j.name for j in c.joints] else None for n in goal.joints] or \
+        [j for j in c.joints if j.range is not None]
+    for n, j in zip(goal.joints, joints):
+        if j is None:
+            raise SceneError(f"goal {goal.name!r}.joints", "names of the character's joints", n)
+        if j.range is None:
+            raise SceneError(f"goal {goal.name!r}.joints", "joints with a range in the MJCF file", n)
+    idx = samples_in(goal.when, tr.times)
+    blocks = []
+    for j in joints:
+        if j.type not in ("hinge", "slide"):
+            continue
+        lo, hi = j.range
+        if goal.is_soft:
+            blocks.append(_block(goal, ca.vec(tr.Q[j.qadr, idx]), lo, hi, tr.times[idx], idx))
+        else:
+            ix = tr.q_idx[idx, j.qadr]
+            tr.lbx[ix] = np.maximum(tr.lbx[ix], lo)
+            tr.ubx[ix] = np.minimum(tr.ubx[ix], hi)
+            tr.x_term[ix] = goal.name
+    return blocks
+
+
+def _torque_bound(tr: Transcription, goal: TorqueBound) -> list[_Block]:
+    c = _char(tr, goal)
+    names = list(goal.actuators) or [a.name for a in c.motors]
+    motors = {a.name: a for a in c.motors}
+    idx = samples_in(goal.when, tr.times, 1, tr.n - 2)
+    blocks = []
+    for nm in names:
+        if nm not in motors:
+            raise SceneError(f"goal {goal.name!r}.actuators", f"motors of the character: {', '.join(motors)}", nm)
+        rng = (-goal.max, goal.max) if goal.max is not None else motors[nm].torque_range()
+        if rng is None:
+            if goal.actuators:
+                raise SceneError(f"goal {goal.name!r}.actuators", "motors with a ctrlrange (or give max)", nm)
+            continue
+        if not idx:
+            continue
+        if goal.is_soft:
+            blocks.append(_block(goal, ca.vec(tr.channel(nm, idx)), rng[0], rng[1], tr.times[idx], idx))
+        else:
+            ix = tr.force_unknowns(nm, idx)
+            tr.lbx[ix] = np.maximum(tr.lbx[ix], rng[0])
+            tr.ubx[ix] = np.minimum(tr.ubx[ix], rng[1])
+            tr.x_term[ix] = goal.name
+    return blocks
+
+
+def _periodic(tr: Transcription, goal: Periodic) -> list[_Block]:
+    c = _char(tr, goal)
+    key = f"goal {goal.name!r}"
+    scalar = {j.qadr: j.dadr for j in c.joints if j.type in ("hinge", "slide")}
+
+    def dof(d: str, k: str) -> int:
+        r = _dof(c, d, k)
+        if r not in scalar:
+            raise SceneError(k, "hinge or slide joints (rotations cannot be swapped or negated)", d)
+        return r
+
+    src = list(range(c.nq))
+    for pair in goal.swap:
+        a, _, b = pair.partition("=")
+        ia, ib = dof(a.strip(), f"{key}.swap"), dof(b.strip(), f"{key}.swap")
+        src[ia], src[ib] = ib, ia
+    sign = np.ones(c.nq)
+    for d in goal.negate:
+        sign[dof(d, f"{key}.negate")] = -1.0
+    excl = {_dof(c, d, f"{key}.exclude") for d in goal.exclude}
+    # In velocity space: the same permutation and signs on hinge/slide dofs, identity elsewhere.
+    vsrc = list(range(c.nv))
+    vsign = np.ones(c.nv)
+    for r, dr in scalar.items():
+        vsrc[dr] = scalar[src[r]]
+        vsign[dr] = sign[r]
+    n = tr.n
+    Q = tr.Q
+    q0, q1, qe, qe1 = Q[:, 0], Q[:, 1], Q[:, n - 1], Q[:, n - 2]
+    rows = []
+    quats = _quaternions(c)
+    qcomp = {o + k for o in quats for k in range(4)}
+    for k in range(c.nq):
+        if k in excl or k in qcomp:
+            continue
+        rows.append(qe[k] - sign[k] * q0[src[k]])
+    for o in quats:  # a rotation repeats when q_end = +-q_start: the vector part of q_start^* q_end
+        if not any(o + k in excl for k in range(4)):
+            rows.append(_qmul(_qconj(q0[o:o + 4]), qe[o:o + 4])[1:4])
+    step = _step_function(c)
+    v0, ve = step(q0, q1), step(qe1, qe)
+    rows.append(ve - ca.DM(vsign) * v0[vsrc])
+    R = ca.vertcat(*rows)
+    T = tr.problem.duration
+    return [_block(goal, R, 0.0, 0.0, np.full(R.shape[0], T), np.full(R.shape[0], n - 1))]
+
+
+def _heights(tr: Transcription, body, point, idx) -> ca.MX:
+    return tr.model.points(tr.Q[:, list(idx)], body, point)
+
+
+def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
+    c = _char(tr, goal)
+    if goal.body not in c.body_names:
+        raise SceneError(f"goal {goal.name!r}.body", f"one of the character's bodies: {', '.join(c.body_names)}",
+                         goal.body)
+    if not goal.mu >= 0:
+        raise SceneError(f"goal {goal.name!r}.mu", "a friction coefficient >= 0", goal.mu)
+    n = tr.n
+    on = samples_in(goal.when, tr.times)
+    on_set = set(on)
+    off = [i for i in range(n) if i not in on_set]
+    blocks: list[_Block] = []
+    ch = CONTACT_PREFIX + goal.name
+    # Multiplier forces: zero outside the phase, pushing (F_z >= 0) inside; planar figures get F_y = 0.
+    inner = [i for i in range(1, n - 1)]
+    ix = tr.force_unknowns(ch, inner)
+    for r, i in enumerate(inner):
+        if i in on_set:
+            tr.lbx[ix[r, 2]] = 0.0
+            if c.is_planar:
+                tr.lbx[ix[r, 1]] = tr.ubx[ix[r, 1]] = 0.0
+        else:
+            tr.lbx[ix[r]] = tr.ubx[ix[r]] = 0.0
+        tr.x_term[ix[r]] = goal.name
+    if on:
+        # The floor must do no work: the contact point's central-difference velocity, the one the
+        # dynamics use, is zero on every sample that carries a force. So the point is held (on the floor,
+        # not sliding) from one sample before the phase to one sample after it.
+        held = sorted(set(on) | {i - 1 for i in on if i > 0} | {i + 1 for i in on if i < n - 1})
+        off = [i for i in off if i not in set(held)]
+        fin = [i for i in on if 0 < i < n - 1]
+        on = held
+        P = _heights(tr, goal.body, goal.point, on)
+        blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, 0.0, tr.times[on], on))
+        # Sticking: the point does not slide while it touches (consecutive samples of the phase).
+        # Points of one rigid body share its motion: in 3D, once an earlier contact of the problem holds a
+        # point of the same body, this one only needs the row that stops the body turning about it, and a
+        # third point none; the full rows would be linearly dependent (luxo-3d-turn: 451 -> 398 iterations).
+        pairs = [k for k in range(1, len(on)) if on[k] == on[k - 1] + 1]
+        earlier = [g for g in tr.problem.goals if isinstance(g, Contact) and g.body == goal.body]
+        earlier = earlier[: earlier.index(goal)]
+        held_by = [(g, set(_held(tr, g))) for g in earlier]
+        full, turn = [], []
+        for k in pairs:
+            i, im = on[k], on[k - 1]
+            firsts = [g for g, hs in held_by if i in hs and im in hs]
+            if not firsts or c.is_planar:
+                # planar figures keep the (redundant) full rows: measured better on the Luxo examples
+                # (luxo-jump: 173 iterations and effort 2.38 with them, 831 and 5.95 without)
+                full.append(k)
+            elif len(firsts) == 1:
+                turn.append((k, firsts[0]))
+        if full:
+            ax = [0] if c.is_planar else [0, 1]  # a planar figure's y never moves: no empty rows
+            D = P[ax, full] - P[ax, [k - 1 for k in full]]
+            st = [on[k] for k in full]
+            blocks.append(_block(goal, ca.vec(D), 0.0, 0.0, tr.times[st], st))
+        for other in {id(g): g for _, g in turn}.values():
+            ks = [k for k, g in turn if g is other]
+            Po = _heights(tr, other.body, other.point, [on[k - 1] for k in ks])
+            dP = P[0:2, ks] - P[0:2, [k - 1 for k in ks]]
+            e = P[0:2, [k - 1 for k in ks]] - Po[0:2, :]
+            row = e[0, :] * dP[1, :] - e[1, :] * dP[0, :]  # no turning about the other point
+            st = [on[k] for k in ks]
+            blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
+        if fin:
+            F = tr.channel(ch, fin)
+            cone = goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2
+            blocks.append(_block(goal, cone.T, 0.0, np.inf, tr.times[fin], fin))
+    if off:
+        P = _heights(tr, goal.body, goal.point, off)
+        blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
+    return blocks
+
+
+def _held(tr: Transcription, goal: Contact) -> list[int]:
+    """Samples on which a contact holds its point: the phase, one sample either side."""
+    on = samples_in(goal.when, tr.times)
+    n = tr.n
+    return sorted(set(on) | {i - 1 for i in on if i > 0} | {i + 1 for i in on if i < n - 1}) if on else []
+
+
+def _no_penetration(tr: Transcription, goal: NoPenetration) -> list[_Block]:
+    c = _char(tr, goal)
+    if goal.body not in c.body_names:
+        raise SceneError(f"goal {goal.name!r}.body", f"one of the character's bodies: {', '.join(c.body_names)}",
+                         goal.body)
+    idx = samples_in(goal.when, tr.times)
+    if not idx:
+        return []
+    P = _heights(tr, goal.body, goal.point, idx)
+    return [_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[idx], idx)]
+
+
+def _muscle_power(tr: Transcription, cost: MusclePower) -> ca.MX:
+    model: MultibodyModel = tr.model
+    c = model.character
+    qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
+    u = ca.SX.sym("u", model.nu)
+    v, _ = model.differences(qm, q, qp, tr.h)
+    tau = model.actuation(q, v, u)
+    f = ca.Function("power", [qm, q, qp, u], [ca.sumsqr(tau * v)])
+    idx = samples_in(cost.when, tr.times, 1, tr.n - 2)
+    if not idx:
+        return ca.MX(0)
+    P = f.map(len(idx))(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
+                        tr.U[:, [i - 1 for i in idx]])
+    return tr.h * ca.sum2(P)
+
+
+for _cls, _fn in ((Pose, _pose), (JointValue, _joint_value), (Rest, _rest), (JointLimits, _joint_limits),
+                  (TorqueBound, _torque_bound), (Periodic, _periodic), (Contact, _contact),
+                  (NoPenetration, _no_penetration)):
+    register_goal_compiler(_cls, _fn)
+register_cost_compiler(MusclePower, _muscle_power)

@@ -1,0 +1,142 @@
+"""The articulated examples solve, converge, and survive checks we did not write (MuJoCo)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from spacetime.io.scene import load_scene
+from spacetime.solver import solve
+from spacetime.validate import inverse_check, model_of, replay
+
+EX = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _solve(name: str, samples: int | None = None):
+    p = load_scene(EX / f"{name}.toml").problem
+    return solve(p if samples is None else p.with_samples(samples))
+
+
+def test_cartpole_cost_converges_and_replays():
+    costs, errs, errs0 = [], [], []
+    for n in (101, 201, 401):
+        m = _solve("cartpole", n)
+        assert m.ok, m.status
+        costs.append(m.objective)
+        errs.append(replay(m).final_error)
+        errs0.append(replay(m, from_sample=0).final_error)
+        # MuJoCo's inverse dynamics of the motion equals what our actuation applies.
+        assert inverse_check(m).max_rel < 1e-9
+    d1, d2 = abs(costs[1] - costs[0]), abs(costs[2] - costs[1])
+    assert d2 < 0.35 * d1, costs          # the cost converges at O(h^2) (measured 82.22, 82.34, 82.37)
+    assert d2 / costs[2] < 0.001, costs
+    # MuJoCo's forward replay of our forces lands on the plan, closer at O(h^2) as the grid is refined
+    # (an open-loop replay of an unstable upright pole), from the first Newtonian sample and from t = 0
+    # (measured 0.64, 0.18, 0.045 and 0.92, 0.26, 0.068 rad).
+    for e in (errs, errs0):
+        assert e[1] < e[0] / 3 and e[2] < e[1] / 3, e
+        assert e[2] < 0.1, e
+
+
+def _refined(name: str, grid: list[int]):
+    """Solve on a coarse grid, then on finer ones from the coarse motion (the same local optimum)."""
+    from spacetime.solver import CompiledProblem
+
+    p = load_scene(EX / f"{name}.toml").problem
+    prev, out = None, []
+    for n in grid:
+        cp = CompiledProblem(p.with_samples(n))
+        tr = cp.tr
+        x0 = None
+        if prev is not None:
+            Q = np.column_stack([np.interp(tr.times, prev.times, prev.q[:, j]) for j in range(prev.q.shape[1])])
+            x0 = tr.pack(Q, tr.force_guess(Q))
+        prev = cp.solve(x0=x0)
+        out.append(prev)
+    return out
+
+
+def test_acrobot_cost_converges_under_refinement():
+    ms = _refined("acrobot", [201, 401, 801])
+    assert all(m.ok for m in ms), [m.status for m in ms]
+    c = [m.objective for m in ms]
+    assert abs(c[2] - c[1]) < 0.5 * abs(c[1] - c[0]) + 1e-9, c   # measured 52.66, 53.00, 53.13
+    assert abs(c[2] - c[1]) / c[2] < 0.01, c
+
+
+def test_acrobot_solves_from_default_guess():
+    m = _solve("acrobot")
+    assert m.ok, m.status
+    assert 40 < m.objective < 160, m.objective   # peers: 61-152
+    assert inverse_check(m).max_rel < 1e-9
+    # the shoulder is unactuated: MuJoCo sees no force from nowhere there
+    assert inverse_check(m).max_unactuated < 1e-6
+
+
+def _com_height(m) -> np.ndarray:
+    mm = model_of(m)
+    d = mujoco.MjData(mm)
+    z = []
+    for q in m.q:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(mm, d)
+        mujoco.mj_comPos(mm, d)
+        z.append(d.subtree_com[0][2])
+    return np.array(z)
+
+
+@pytest.mark.parametrize("name", ["luxo-jump", "luxo-heavy-base", "luxo-muscles"])
+def test_luxo_jumps_with_a_crouch(name):
+    m = _solve(name)
+    assert m.ok, m.status
+    assert abs(m.q[-1, 0] - 0.5) < 1e-6          # lands where asked
+    z = _com_height(m)
+    t = m.times
+    takeoff = np.searchsorted(t, 0.35)
+    # anticipation: the centre of mass dips before take-off (nobody asked for it) ...
+    assert z[:takeoff].min() < z[0] - 0.02, z
+    # ... and the lamp really flies: the base leaves the floor between the contact phases
+    fly = (t > 0.4) & (t < 0.6)
+    assert m.q[fly, 1].max() > 0.01
+    # MuJoCo's inverse dynamics agrees with actuation + contact forces; no force from nowhere on the root
+    r = inverse_check(m)
+    assert r.max_unactuated < 1e-5, r
+    for ct in m.extra["contacts"].values():
+        F = np.asarray(ct["force"], float)[1:-1]
+        assert (F[:, 2] >= -1e-8).all()        # the floor pushes, never pulls
+
+
+@pytest.mark.slow
+def test_luxo_3d_turn_lands_turned_and_validates():
+    m = _solve("luxo-3d-turn")
+    assert m.status in ("optimal",), m.status
+    qw, qz = m.q[-1, 3], m.q[-1, 6]
+    assert abs(abs(2 * np.arctan2(qz, qw)) - np.pi / 2) < 1e-4    # turned 90 degrees about vertical
+    assert np.allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-6)  # on the unit sphere
+    assert inverse_check(m).max_rel < 1e-6                        # MuJoCo agrees (free root, quaternions)
+
+
+def test_cli_solve_and_validate(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    d = json.loads((tmp_path / "motion.json").read_text())
+    # the output contract the viewer/exporter reads
+    assert d["model"] == "luxo.xml"
+    assert d["dofs"] == ["root_x", "root_z", "root_pitch", "hip", "elbow", "neck"]
+    assert set(d["bodies"]) == {"base", "lower_arm", "upper_arm", "head"}
+    assert len(d["bodies"]["head"]["orientation"][0]) == 4 and len(d["bodies"]["head"]["position"][0]) == 3
+    assert len(d["generalized_forces"][1]) == 6 and d["generalized_forces"][0] == [None] * 6
+    ct = d["contacts"]["take-off back"]
+    assert ct["body"] == "base" and len(ct["point"][0]) == 3 and len(ct["force"][1]) == 3
+    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 0, v.output
+    assert "ok" in v.output
