@@ -36,7 +36,7 @@ test-slow: setup
 	$(PY) -m pytest -q -m slow
 
 # The README's picture, made by the project itself: solve an example, render a strip of frames.
-PICTURE_SCENE ?= examples/particle-waypoints.toml
+PICTURE_SCENE ?= examples/luxo-jump.toml
 pictures: setup
 	$(VENV)/bin/spacetime solve $(PICTURE_SCENE) --out out/picture --quiet
 	$(VENV)/bin/spacetime render out/picture --strip docs/look-at-it.png --frames 6
