@@ -9,18 +9,19 @@
     motion = st.solve(problem)
 """
 
+from .basis import Basis
 from .character import Character, ForceChannel, Particle
 from .errors import SceneError, SpacetimeError
 from .motion import Motion, Violation
 from .problem import Problem
 from .solver import CompiledProblem, Iterate, SolverOptions, solve
-from .terms import Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
+from .terms import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
 from .terms.timing import At, During
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "At", "Character", "CompiledProblem", "During", "Effort", "ForceBound", "ForceChannel", "Iterate",
+    "At", "Basis", "Character", "CompiledProblem", "Duration", "During", "Effort", "ForceBound", "ForceChannel", "Iterate",
     "KeepOut", "Motion", "Particle", "Position", "Problem", "SceneError", "Smoothness", "SolverOptions",
     "SpacetimeError", "Velocity", "Violation", "solve",
 ]

@@ -7,30 +7,64 @@ from typing import Iterable
 
 import numpy as np
 
+from .basis import SAMPLES, Basis
 from .character.base import Character
 from .errors import SceneError
 from .terms.base import Cost, Goal, Term
 from .terms.library import Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
+from .terms.timing import ALWAYS, At
 
 
 @dataclass
 class Problem:
     """Find the motion of ``character`` over ``duration`` seconds, on ``samples`` equally spaced samples,
-    that satisfies every hard goal and minimizes the weighted sum of costs and soft goals."""
+    that satisfies every hard goal and minimizes the weighted sum of costs and soft goals.
+
+    ``basis`` and ``force_basis`` say how the positions q and the force channels are represented
+    (``spacetime.basis.Basis``; the samples basis by default). ``duration_bounds = (lo, hi)`` lets the
+    duration float between lo and hi (Witkin & Kass's free time): ``duration`` is then only the initial
+    guess, and terms can be timed only at the start, at the end, or always."""
 
     character: Character
     duration: float
     samples: int = 101
     goals: list[Goal] = field(default_factory=list)
     costs: list[Cost] = field(default_factory=list)
+    basis: Basis = SAMPLES
+    force_basis: Basis = SAMPLES
+    duration_bounds: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
+        if self.duration_bounds is not None:
+            b = self.duration_bounds
+            if (len(b) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in b)
+                    or not 0 < b[0] <= b[1]):
+                raise SceneError("time.duration", "bounds {min = lo, max = hi} with 0 < lo <= hi", list(b))
+            self.duration_bounds = (float(b[0]), float(b[1]))
+            if self.duration is None:
+                self.duration = 0.5 * (b[0] + b[1])
+            self.duration = float(min(max(float(self.duration), b[0]), b[1]))
         if not (float(self.duration) > 0):
             raise SceneError("time.duration", "a positive duration in seconds", self.duration)
         self.duration = float(self.duration)
         if not isinstance(self.samples, (int, np.integer)) or isinstance(self.samples, bool) or self.samples < 3:
             raise SceneError("time.samples", "a whole number of samples, at least 3", self.samples)
         self.samples = int(self.samples)
+        for key, b in (("basis", self.basis), ("basis.forces", self.force_basis)):
+            if not isinstance(b, Basis):
+                raise SceneError(key, "a spacetime.basis.Basis", b)
+        for t in self.terms:
+            self._check_free_time(t, f"term {t.name!r}")
+
+    def _check_free_time(self, term: Term, key: str) -> None:
+        if self.duration_bounds is None:
+            return
+        w = term.when
+        if w == ALWAYS or (isinstance(w, At) and w.t in ("start", "end")):
+            return
+        raise SceneError(f"{key}.{'at' if isinstance(w, At) else 'during'}",
+                         "'start', 'end' or always when the duration is free (times in seconds would move "
+                         "with it)", w.describe())
 
     # -- building -------------------------------------------------------------------------------
     def add(self, *goals: Goal, key: str | None = None) -> "Problem":
@@ -40,6 +74,7 @@ class Problem:
                 raise TypeError(f"add() takes goals (Position, Velocity, ...); use minimize() for {g!r}")
             g = self._named(g)
             validate_term(self.character, self.duration, g, key or f"goal {g.name!r}")
+            self._check_free_time(g, key or f"goal {g.name!r}")
             self.goals.append(g)
         return self
 
@@ -51,6 +86,7 @@ class Problem:
             cost = cost.weighted(weight)
         cost = self._named(cost)
         validate_term(self.character, self.duration, cost, key or f"objective {cost.name!r}")
+        self._check_free_time(cost, key or f"objective {cost.name!r}")
         self.costs.append(cost)
         return self
 
@@ -78,17 +114,40 @@ class Problem:
     def times(self) -> np.ndarray:
         return np.linspace(0.0, self.duration, self.samples)
 
+    @property
+    def free_time(self) -> bool:
+        return self.duration_bounds is not None
+
     def with_samples(self, samples: int) -> "Problem":
         """The same problem on another grid (for convergence studies and coarse-to-fine solves)."""
-        return Problem(self.character, self.duration, samples, list(self.goals), list(self.costs))
+        return self.replaced(samples=samples)
+
+    def with_basis(self, basis: Basis | None = None, force_basis: Basis | None = None) -> "Problem":
+        """The same problem with its DOFs (and/or forces) in another basis."""
+        return self.replaced(basis=basis or self.basis, force_basis=force_basis or self.force_basis)
+
+    def replaced(self, **changes) -> "Problem":
+        """A copy with some fields changed (terms are shared: they are immutable)."""
+        kw = dict(character=self.character, duration=self.duration, samples=self.samples,
+                  goals=list(self.goals), costs=list(self.costs), basis=self.basis,
+                  force_basis=self.force_basis, duration_bounds=self.duration_bounds)
+        kw.update(changes)
+        return Problem(**kw)
 
     def describe(self) -> dict:
-        return {
+        time: dict = {"duration": self.duration, "samples": self.samples}
+        if self.duration_bounds is not None:
+            time["duration"] = {"min": self.duration_bounds[0], "max": self.duration_bounds[1],
+                                "guess": self.duration}
+        d = {
             "character": self.character.describe(),
-            "time": {"duration": self.duration, "samples": self.samples},
+            "time": time,
             "constraint": [_describe_term(g) for g in self.goals],
             "objective": [_describe_term(c) for c in self.costs],
         }
+        if not (self.basis.is_samples and self.force_basis.is_samples):
+            d["basis"] = {"q": self.basis.describe(), "forces": self.force_basis.describe()}
+        return d
 
 
 def _describe_term(t: Term) -> dict:

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..motion import Motion, SolverInfo, Violation
 from ..problem import Problem
+from ..transcription.guess import make_guess
 from ..transcription.nlp import Transcription, transcribe
 from .backends import SolverOptions, status_of
 
@@ -97,28 +98,33 @@ class CompiledProblem:
     def problem(self) -> Problem:
         return self.tr.problem
 
-    def _measure(self, x: np.ndarray, g: np.ndarray) -> float:
-        nlp = self._nlp
-        v = 0.0
-        if len(g):
-            v = max(v, float(np.max(np.maximum(nlp["lbg"] - g, g - nlp["ubg"]), initial=0.0)))
-        v = max(v, float(np.max(np.maximum(self.tr.lbx - x, x - self.tr.ubx), initial=0.0)))
-        return v
+    def solve(self, x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None, *,
+              init=None, lbx: np.ndarray | None = None, ubx: np.ndarray | None = None,
+              lbg: np.ndarray | None = None, ubg: np.ndarray | None = None) -> Motion:
+        """Solve from ``x0`` (else from ``init``, see ``transcription.guess.make_guess``; the default initial
+        guess when both are None) and return the Motion.
 
-    def solve(self, x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None) -> Motion:
-        """Solve from ``x0`` (the default initial guess when None) and return the Motion.
-
-        A solve that does not reach an optimum returns the least-violating iterate it visited.
+        ``lbx``/``ubx``/``lbg``/``ubg`` override the bounds for this solve (adaptive refinement fixes
+        coefficients this way). A solve that does not reach an optimum returns the least-violating
+        iterate it visited, with a diagnosis in ``motion.extra``. The raw solution stays in ``self.last``.
         """
         nlp, tap = self._nlp, self._tap
         if x0 is None:
-            x0 = self.tr.initial_guess()
+            x0 = make_guess(self.tr, init)
+        lbx = self.tr.lbx if lbx is None else lbx
+        ubx = self.tr.ubx if ubx is None else ubx
+        lbg = nlp["lbg"] if lbg is None else lbg
+        ubg = nlp["ubg"] if ubg is None else ubg
+        self._bounds = (lbx, ubx, lbg, ubg)
+        x0 = np.clip(np.asarray(x0, float), lbx, ubx)
         tap.k, tap.best, tap.stop, tap.on_iterate = 0, None, False, on_iterate
         t0 = time.perf_counter()
+        lam_g = lam_x = None
         try:
-            sol = self._solver(x0=x0, lbx=self.tr.lbx, ubx=self.tr.ubx, lbg=nlp["lbg"], ubg=nlp["ubg"])
+            sol = self._solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             stats = self._solver.stats()
             x = np.asarray(sol["x"]).ravel()
+            lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
         except RuntimeError as exc:  # a solver that throws still leaves its best iterate behind
             stats = {"return_status": f"error: {exc}", "success": False, "iter_count": tap.k}
             x = tap.best[2] if tap.best else np.asarray(x0, float)
@@ -127,22 +133,46 @@ class CompiledProblem:
         status = status_of(stats, viol, self.options.constr_tol)
         if status != "optimal" and tap.best is not None and tap.best[0] < viol:
             x = tap.best[2]
+        self.last = {"x": x, "lam_g": lam_g, "lam_x": lam_x, "stats": stats}
         iters = int(stats.get("iter_count", tap.k))
         info = SolverInfo(self.options.name, iters, wall, self.build_s, str(stats.get("return_status", "")))
-        return self.motion(x, status, info)
+        m = self.motion(x, status, info)
+        if status != "optimal":
+            from .diagnosis import diagnose
+
+            diag = diagnose(self, x, m, stats)
+            m.extra["diagnosis"] = diag
+            m.extra["hint"] = diag["hint"]
+        return m
+
+    def _measure(self, x: np.ndarray, g: np.ndarray) -> float:
+        lbx, ubx, lbg, ubg = getattr(self, "_bounds", (self.tr.lbx, self.tr.ubx, self._nlp["lbg"], self._nlp["ubg"]))
+        v = 0.0
+        if len(g):
+            v = max(v, float(np.max(np.maximum(lbg - g, g - ubg), initial=0.0)))
+        v = max(v, float(np.max(np.maximum(lbx - x, x - ubx), initial=0.0)))
+        return v
 
     def motion(self, x: np.ndarray, status: str, info: SolverInfo) -> Motion:
         """Turn a vector of unknowns into a Motion with its report."""
         tr, nlp = self.tr, self._nlp
         Q, forces = tr.unpack(x)
         g = np.asarray(self._g(x)).ravel()
-        viols = _violations(g, nlp, x, tr)
+        viols = _violations(g, nlp, x, tr, getattr(self, "_bounds", None))
         max_v = max((v.value for v in viols), default=0.0)
         costs = np.asarray(nlp["costs"](x)).ravel()
         poses = tr.model.body_poses(Q)
+        extra: dict = {}
+        if not (tr.basis_q.is_identity and tr.basis_u.is_identity):
+            rep = tr.basis_report()
+            if not tr.basis_u.is_identity:  # weak Newton: how far from pointwise the motion is
+                rep["pointwise_newton_residual"] = float(np.max(np.abs(tr.pointwise_residual(x)), initial=0.0))
+            extra["basis"] = rep
+        if tr.free_time:
+            extra["duration"] = tr.duration_of(x)
         return Motion(
             status=status,
-            times=tr.times.copy(),
+            times=tr.times_of(x),
             dofs=list(tr.problem.character.dof_names),
             q=Q,
             forces=forces,
@@ -153,19 +183,23 @@ class CompiledProblem:
             violations=[v for v in viols if v.value > REPORT_TOL][:200],
             solver=info,
             scene=tr.problem.describe(),
+            extra=extra,
         )
 
 
-def _violations(g, nlp, x, tr: Transcription) -> list[Violation]:
+def _violations(g, nlp, x, tr: Transcription, bounds=None) -> list[Violation]:
+    lbx, ubx, lbg, ubg = bounds or (tr.lbx, tr.ubx, nlp["lbg"], nlp["ubg"])
     worst: dict[tuple[str, float], float] = {}
+    times = tr.times_of(x)
+    stretch = times[-1] / tr.times[-1]  # instants move with a free duration
     if len(g):
-        row = np.maximum(np.maximum(nlp["lbg"] - g, g - nlp["ubg"]), 0.0) / nlp["g_scale"]
+        row = np.maximum(np.maximum(lbg - g, g - ubg), 0.0) / tr.row_scale(x)
         for k in np.nonzero(row > 0)[0]:
-            key = (str(nlp["g_term"][k]), round(float(nlp["g_time"][k]), 9))
+            key = (str(nlp["g_term"][k]), round(float(nlp["g_time"][k] * stretch), 9))
             worst[key] = max(worst.get(key, 0.0), float(row[k]))
-    xv = np.maximum(np.maximum(tr.lbx - x, x - tr.ubx), 0.0)
+    xv = np.maximum(np.maximum(lbx - x, x - ubx), 0.0)
     for k in np.nonzero(xv > 0)[0]:
-        key = (str(tr.x_term[k]), round(float(tr.times[tr.x_stage[k]]), 9))
+        key = (str(tr.x_term[k]), round(float(times[tr.x_stage[k]]), 9))
         worst[key] = max(worst.get(key, 0.0), float(xv[k]))
     out = [Violation(t, tm, v) for (t, tm), v in worst.items()]
     out.sort(key=lambda v: -v.value)
@@ -173,12 +207,28 @@ def _violations(g, nlp, x, tr: Transcription) -> list[Violation]:
 
 
 def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt", *,
-          x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None,
+          x0: np.ndarray | None = None, init=None, continuation: bool | str = "auto",
+          adaptive: bool = False, on_iterate: Callable[[Iterate], object] | None = None,
           **solver_options) -> Motion:
     """Find the motion. ``solver`` is ``"ipopt"`` (default), ``"sqp"``, or a ``SolverOptions``.
 
-    Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to ``SolverOptions``.
-    ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False`` stops the solve.
+    ``init`` is where to start (``transcription.guess.make_guess``: "linear" (default), "static", a
+    Motion, a motion.json path, {"q", "forces", "times"} arrays); ``x0`` a raw vector of unknowns.
+    ``continuation``: True solves coarse-to-fine (``solver.continuation``), False solves the problem as
+    posed, "auto" (default) does whichever the measurements in docs/bases.md favour for this problem.
+    ``adaptive``: wavelet basis only, start coarse and add detail coefficients where needed
+    (``solver.adaptive``). Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
+    ``SolverOptions``. ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False``
+    stops the solve.
     """
     opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
-    return CompiledProblem(problem, opts).solve(x0=x0, on_iterate=on_iterate)
+    if isinstance(problem, Problem) and x0 is None:
+        if adaptive:
+            from .adaptive import solve_adaptive
+
+            return solve_adaptive(problem, opts, init=init, on_iterate=on_iterate)
+        from .continuation import solve_continuation, use_continuation
+
+        if use_continuation(problem, continuation, init):
+            return solve_continuation(problem, opts, init=init, on_iterate=on_iterate)
+    return CompiledProblem(problem, opts).solve(x0=x0, init=init, on_iterate=on_iterate)

@@ -99,3 +99,13 @@ class Smoothness(Cost):
 
     force: str | None = None
     kind: str = field(default="smoothness", init=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Duration(Cost):
+    """The duration itself, T (seconds): time-optimal alone, effort-plus-time with ``Effort``.
+
+    Only meaningful when the duration is free (``Problem(duration_bounds=...)``); a constant otherwise.
+    """
+
+    kind: str = field(default="time", init=False, repr=False)

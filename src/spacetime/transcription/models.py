@@ -37,13 +37,23 @@ class SymbolicModel:
         """The Newtonian constraint of one sample: f(q_prev, q, q_next, u) -> r (nq), zero on a valid motion."""
         raise NotImplementedError
 
-    def residual_horizon(self, h: float, Qm: ca.MX, Q: ca.MX, Qp: ca.MX, U: ca.MX) -> ca.MX:
+    def residual_h(self) -> ca.Function:
+        """The Newtonian constraint with the step as an input, f(q_prev, q, q_next, u, h) -> r, for free
+        final time. Models that support a floating duration implement it."""
+        raise NotImplementedError(
+            f"{type(self).__name__} has no residual_h(): the duration of {self.character.name!r} cannot float yet")
+
+    def residual_horizon(self, h: float | ca.MX, Qm: ca.MX, Q: ca.MX, Qp: ca.MX, U: ca.MX) -> ca.MX:
         """Residuals of all interior samples at once (nq x n-2): the stage function mapped over time.
 
+        ``h`` is a number, or an MX scalar when the duration is free (then ``residual_h`` is mapped).
         Models whose residual is plain linear algebra may override this with whole-matrix operations,
         which CasADi differentiates faster than a map of a tiny function (measured: 2.5x on nlpsol build).
         """
-        return self.residual(h).map(Q.shape[1])(Qm, Q, Qp, U)
+        N = Q.shape[1]
+        if isinstance(h, (ca.MX, ca.SX)):
+            return self.residual_h().map(N)(Qm, Q, Qp, U, ca.repmat(h, 1, N))
+        return self.residual(h).map(N)(Qm, Q, Qp, U)
 
     def point(self, q: ca.SX, body: str | None, point: tuple[float, ...]) -> ca.SX:
         """World position of ``point`` (body frame) on ``body`` (the root body when None)."""
@@ -80,6 +90,13 @@ class ParticleModel(SymbolicModel):
         g = ca.DM(p.g)
         r = p.mass * (qp - 2 * q + qm) / h**2 - u - p.mass * g
         return ca.Function("newton", [qm, q, qp, u], [r], ["q_prev", "q", "q_next", "u"], ["r"])
+
+    def residual_h(self) -> ca.Function:
+        p = self.character
+        qm, q, qp, u = (ca.SX.sym(s, p.dim) for s in ("q_prev", "q", "q_next", "u"))
+        h = ca.SX.sym("h")
+        r = p.mass * (qp - 2 * q + qm) / h**2 - u - p.mass * ca.DM(p.g)
+        return ca.Function("newton_h", [qm, q, qp, u, h], [r], ["q_prev", "q", "q_next", "u", "h"], ["r"])
 
     def residual_horizon(self, h, Qm, Q, Qp, U):
         p = self.character

@@ -11,6 +11,18 @@ thousands of scalars, which is what makes building the NLP cheap (measured in be
 
 The Newtonian rows are posed multiplied by h^2 (so they are O(1) in metres rather than O(1/h^2) in
 newtons); reported violations are divided back into the seed's units.
+
+Bases (``spacetime.basis``): in the samples basis (the default) the unknowns are the sample values
+themselves, in the stage order above. In any other basis the unknowns are coefficients, w = [c_q, c_u]
+(each coefficient-major: all DOFs of coefficient 0, then of coefficient 1, ...; wavelets coarse levels
+first), and the sample values are Q = C_q B_q^T, U = C_u B_u^T with sparse constant B (the only place the
+basis enters). Every term is still posed on the samples. When the forces are in a reduced basis the
+Newtonian rows cannot all hold pointwise (more rows than force unknowns), so they are posed weakly:
+tested against the force basis functions (Galerkin), R W = 0 with W the column-normalized force basis;
+the pointwise residual is then an error indicator (``pointwise_residual``, adaptive refinement).
+
+Free final time (``Problem.duration_bounds``): the duration T is one more unknown, the last one, and the
+step h = T / (n - 1) is symbolic in the Newtonian rows, velocities and integrals (still scaled by h^2).
 """
 
 from __future__ import annotations
@@ -20,11 +32,13 @@ from typing import Sequence
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
 
 from ..problem import Problem
 from ..terms.base import Cost, Goal, Term
-from ..terms.library import Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
+from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
 from ..terms.timing import At, instant_weights, samples_in
+from .basis import Operator, group_operator, to_dm
 from .models import SymbolicModel, symbolic_model
 
 DYNAMICS = "dynamics"
@@ -39,6 +53,7 @@ class _Block:
     times: np.ndarray
     stages: np.ndarray
     scale: float = 1.0  # rows are posed as scale * residual
+    scale_h2: bool = False  # the scale is h^2 with h free: rescale by (h / h_nominal)^2 when reporting
 
 
 class Transcription:
@@ -56,27 +71,58 @@ class Transcription:
         n, nq, nu = problem.samples, self.model.nq, self.model.nu
         self.n, self.nq, self.nu = n, nq, nu
 
-        # Stage-ordered layout of the unknowns.
-        q_idx = np.zeros((n, nq), dtype=int)
-        u_idx = np.zeros((max(n - 2, 0), nu), dtype=int)
+        self.basis_q: Operator = group_operator(problem.basis, n, interior=False)
+        self.basis_u: Operator = group_operator(problem.force_basis, n, interior=True)
+        self.free_time = problem.duration_bounds is not None
+        mq, mu = self.basis_q.size, self.basis_u.size
+
+        # Layout of the unknowns. q_idx [mq, nq] and u_idx [mu, nu] index the coefficients of each group
+        # in w; in the samples basis a coefficient is a sample value and the order is stage by stage.
+        q_idx = np.zeros((mq, nq), dtype=int)
+        u_idx = np.zeros((mu, nu), dtype=int)
         k = 0
-        for i in range(n):
-            q_idx[i] = np.arange(k, k + nq)
-            k += nq
-            if 0 < i < n - 1:
-                u_idx[i - 1] = np.arange(k, k + nu)
-                k += nu
+        if self.basis_q.is_identity and self.basis_u.is_identity:
+            for i in range(n):
+                q_idx[i] = np.arange(k, k + nq)
+                k += nq
+                if 0 < i < n - 1:
+                    u_idx[i - 1] = np.arange(k, k + nu)
+                    k += nu
+        else:
+            q_idx[:] = np.arange(mq * nq).reshape(mq, nq)
+            k = mq * nq
+            u_idx[:] = k + np.arange(mu * nu).reshape(mu, nu)
+            k += mu * nu
+        self.T_idx = k if self.free_time else None
+        if self.free_time:
+            k += 1
         self.q_idx, self.u_idx, self.nw = q_idx, u_idx, k
         self.w = ca.MX.sym("w", k)
-        self.Q = ca.reshape(self.w[q_idx.ravel().tolist()], nq, n)
-        self.U = ca.reshape(self.w[u_idx.ravel().tolist()], nu, n - 2)
+        Cq = ca.reshape(self.w[q_idx.ravel().tolist()], nq, mq)
+        Cu = ca.reshape(self.w[u_idx.ravel().tolist()], nu, mu)
+        self.Q = Cq if self.basis_q.is_identity else ca.mtimes(Cq, to_dm(self.basis_q.matrix.T))
+        # The step: a number, or (free final time) a symbol of the duration unknown.
+        self.T = self.w[self.T_idx] if self.free_time else problem.duration
+        self.hs = self.T / (n - 1) if self.free_time else self.h
+        if self.basis_u.is_derived:
+            self.U = self._inverse_dynamics()
+        else:
+            self.U = Cu if self.basis_u.is_identity else ca.mtimes(Cu, to_dm(self.basis_u.matrix.T))
+        self._U_fun = None if self.basis_u.is_identity else ca.Function("U", [self.w], [self.U])
         self.x_stage = np.zeros(k, dtype=int)
-        self.x_stage[q_idx] = np.arange(n)[:, None]
-        self.x_stage[u_idx] = np.arange(1, n - 1)[:, None]
+        self.x_stage[q_idx] = self._stage_of(self.basis_q.centers, n - 1)[:, None]
+        self.x_stage[u_idx] = self._stage_of(self.basis_u.centers, n - 1)[:, None] if not self.basis_u.is_identity \
+            else np.arange(1, n - 1)[:, None]
+        if self.free_time:
+            self.x_stage[self.T_idx] = n - 1
 
         self.lbx = np.full(k, -np.inf)
         self.ubx = np.full(k, np.inf)
         self.x_term = np.full(k, None, dtype=object)  # which term bounds each unknown, if any
+        if self.free_time:
+            lo, hi = problem.duration_bounds
+            self.lbx[self.T_idx], self.ubx[self.T_idx] = lo, hi
+            self.x_term[self.T_idx] = "duration"
 
         self._blocks: list[_Block] = []
         self._costs: list[tuple[str, ca.MX]] = []
@@ -93,6 +139,10 @@ class Transcription:
             self._add_cost_term(cost)
         self._nlp: dict | None = None
 
+    @staticmethod
+    def _stage_of(centers: np.ndarray, last: int) -> np.ndarray:
+        return np.clip(np.rint(np.asarray(centers) * last).astype(int), 0, last)
+
     # -- expert API -------------------------------------------------------------------------------
     def add_constraint(self, name: str, expr: ca.MX, lb=0.0, ub=0.0, time: float = 0.0, stage: int | None = None) -> None:
         """Add rows lb <= expr <= ub, reported under ``name`` at ``time``."""
@@ -107,11 +157,11 @@ class Transcription:
         self._nlp = None
 
     # -- helpers ------------------------------------------------------------------------------------
-    def _push(self, expr, lb, ub, term, times, stages, scale: float = 1.0) -> None:
+    def _push(self, expr, lb, ub, term, times, stages, scale: float = 1.0, scale_h2: bool = False) -> None:
         m = expr.shape[0]
         self._blocks.append(_Block(expr, np.broadcast_to(np.asarray(lb, float), (m,)).copy(),
                                    np.broadcast_to(np.asarray(ub, float), (m,)).copy(), term,
-                                   np.asarray(times, float), np.asarray(stages, int), scale))
+                                   np.asarray(times, float), np.asarray(stages, int), scale, scale_h2))
         self._nlp = None
 
     def channel(self, name: str, samples: Sequence[int]) -> ca.MX:
@@ -120,7 +170,8 @@ class Transcription:
         return self.U[cols.tolist(), [i - 1 for i in samples]]
 
     def force_unknowns(self, name: str, samples: Sequence[int]) -> np.ndarray:
-        """Indices into ``w`` of force ``name`` on interior samples: [len(samples), dim]."""
+        """Indices into ``w`` of force ``name`` on interior samples: [len(samples), dim] (samples basis)."""
+        assert self.basis_u.is_identity, "force unknowns are sample values only in the samples basis"
         return self.u_idx[np.asarray(samples, int) - 1][:, self._channel_cols[name]]
 
     def _points(self, body, point, samples: Sequence[int]) -> ca.MX:
@@ -137,15 +188,75 @@ class Transcription:
         i = int(round(s)) if abs(s - round(s)) < 1e-7 else int(np.ceil(s))
         i = min(max(i, 1), self.n - 1)
         p = self._points(body, point, [i - 1, i])
-        return (p[:, 1] - p[:, 0]) / self.h, i
+        return (p[:, 1] - p[:, 0]) / self.hs, i
 
     # -- dynamics -------------------------------------------------------------------------------------
+    def _stage_residual(self) -> ca.Function:
+        """r(q_prev, q, q_next, u, h) of one sample (h an input whether or not the duration floats)."""
+        m = self.model
+        qm, q, qp = (ca.SX.sym(s, self.nq) for s in ("qm", "q", "qp"))
+        u, h = ca.SX.sym("u", self.nu), ca.SX.sym("h")
+        if self.free_time:
+            r = m.residual_h()(qm, q, qp, u, h)
+        else:
+            r = m.residual(self.h)(qm, q, qp, u)
+        return ca.Function("r", [qm, q, qp, u, h], [r])
+
+    def _inverse_dynamics(self) -> ca.MX:
+        """Forces (nu x n-2) that make every sample's Newtonian residual vanish: u = -J^-1 r(q, 0), with
+        J = dr/du; exact for residuals linear in u (every character we know), fully actuated only."""
+        from ..errors import SceneError
+
+        if self.nu != self.nq:
+            raise SceneError("basis.forces", "'derived' only for fully actuated characters (as many force "
+                             f"components as DOFs); {self.problem.character.name!r} has {self.nq} DOFs and "
+                             f"{self.nu} force components", "derived")
+        f = self._stage_residual()
+        qm, q, qp = (ca.SX.sym(s, self.nq) for s in ("qm", "q", "qp"))
+        u, h = ca.SX.sym("u", self.nu), ca.SX.sym("h")
+        r = f(qm, q, qp, u, h)
+        J = ca.substitute(ca.jacobian(r, u), u, ca.DM.zeros(self.nu))
+        r0 = ca.substitute(r, u, ca.DM.zeros(self.nu))
+        if not ca.depends_on(J, ca.vertcat(qm, q, qp, h)):
+            Jn = np.asarray(ca.evalf(J))
+            if np.linalg.matrix_rank(Jn) < self.nu:
+                raise SceneError("basis.forces", "'derived' only when the forces move every DOF", "derived")
+            ustar = -ca.mtimes(ca.DM(np.linalg.inv(Jn)), r0)
+        else:
+            ustar = -ca.solve(J, r0)
+        g = ca.Function("inverse_dynamics", [qm, q, qp, h], [ustar])
+        n = self.n
+        return g.map(n - 2)(self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n],
+                            ca.repmat(self.hs, 1, n - 2))
+
     def _add_dynamics(self) -> None:
         n = self.n
-        R = self.model.residual_horizon(self.h, self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], self.U)
-        stages = np.repeat(np.arange(1, n - 1), self.nq)
+        if self.basis_u.is_derived:
+            return  # the forces satisfy every Newtonian constraint by construction
+        R = self.model.residual_horizon(self.hs, self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], self.U)
         s = self.h**2
-        self._push(s * ca.vec(R), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s)
+        S = self.hs**2  # symbolic when the duration is free: the rows stay polynomial in h
+        if self.basis_u.is_identity:
+            stages = np.repeat(np.arange(1, n - 1), self.nq)
+            self._push(S * ca.vec(R), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s, scale_h2=self.free_time)
+            return
+        # Weak (Galerkin) rows: each is a weighted mean of the residual over one force basis function.
+        W = self.basis_u.matrix.tocsc().astype(float)
+        W = W @ sp.diags(1.0 / np.maximum(np.asarray(W.sum(axis=0)).ravel(), 1e-300))
+        self._W = W
+        Rw = ca.mtimes(S * R, to_dm(W))  # nq x mu
+        st = self.x_stage[self.u_idx[:, 0]]
+        stages = np.repeat(st, self.nq)
+        self._push(ca.vec(Rw), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s, scale_h2=self.free_time)
+
+    def pointwise_residual(self, x: np.ndarray) -> np.ndarray:
+        """The Newtonian residual on every interior sample [n-2, nq], in the seed's units (newtons for a
+        particle). Zero up to tolerance in the samples force basis; the error of the weak form otherwise."""
+        if not hasattr(self, "_pointwise"):
+            n = self.n
+            R = self.model.residual_horizon(self.hs, self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], self.U)
+            self._pointwise = ca.Function("pointwise", [self.w], [R])
+        return np.asarray(self._pointwise(np.asarray(x, float))).T
 
     # -- goals --------------------------------------------------------------------------------------
     def _goal_blocks(self, goal: Goal) -> list[_Block]:
@@ -180,7 +291,7 @@ class Transcription:
                     cols = sorted(set(a) | set(b))
                     P = self._points(goal.body, goal.point, cols)
                     pos = {c: j for j, c in enumerate(cols)}
-                    V = (P[:, [pos[i] for i in b]] - P[:, [pos[i] for i in a]]) / self.h
+                    V = (P[:, [pos[i] for i in b]] - P[:, [pos[i] for i in a]]) / self.hs
                     block(ca.vec(V - ca.repmat(target, 1, len(idx))), 0.0, 0.0, self.times[idx], np.maximum(idx, 1))
                     return blocks
                 P = self._points(goal.body, goal.point, idx)
@@ -209,7 +320,7 @@ class Transcription:
                 self._push(b.expr, b.lb, b.ub, b.term, b.times, b.stages)
             return
         # Instants weigh 1, samples of an interval weigh h: an interval goal is an integral.
-        dt = 1.0 if isinstance(goal.when, At) else self.h
+        dt = 1.0 if isinstance(goal.when, At) else self.hs
         penalty = 0
         for b in blocks:
             eq = b.lb == b.ub
@@ -251,8 +362,15 @@ class Transcription:
         idx = samples_in(goal.when, self.times, 1, self.n - 2)
         if not idx:
             return
+        lo, hi = self._box_of(goal, len(self._channel_cols[goal.force]))
+        if not self.basis_u.is_identity:
+            # Bounds on coefficients are not bounds on values in every basis: pose rows on the samples.
+            Fm = self.channel(goal.force, idx)
+            for j in range(Fm.shape[0]):
+                if np.isfinite(lo[j]) or np.isfinite(hi[j]):
+                    self._push(Fm[j, :].T, lo[j], hi[j], goal.name, self.times[idx], idx)
+            return
         ix = self.force_unknowns(goal.force, idx)
-        lo, hi = self._box_of(goal, ix.shape[1])
         self.lbx[ix] = np.maximum(self.lbx[ix], lo)
         self.ubx[ix] = np.minimum(self.ubx[ix], hi)
         self.x_term[ix] = goal.name
@@ -262,13 +380,15 @@ class Transcription:
         idx = samples_in(cost.when, self.times, 1, self.n - 2)
         names = [cost.force] if cost.force is not None else [c.name for c in self.model.channels]
         if isinstance(cost, Effort):
-            val = sum(self.h * ca.sumsqr(self.channel(nm, idx)) for nm in names) if idx else 0
+            val = sum(self.hs * ca.sumsqr(self.channel(nm, idx)) for nm in names) if idx else 0
         elif isinstance(cost, Smoothness):
             val = 0
             for nm in names:
                 if len(idx) > 1:
                     Fm = self.channel(nm, idx)
-                    val += self.h * ca.sumsqr((Fm[:, 1:] - Fm[:, :-1]) / self.h)
+                    val += self.hs * ca.sumsqr((Fm[:, 1:] - Fm[:, :-1]) / self.hs)
+        elif isinstance(cost, Duration):
+            val = self.T  # time-optimal; with Effort, effort-plus-time (a constant when T is fixed)
         else:
             raise TypeError(f"the transcription does not know costs of kind {cost.kind!r}")
         self.add_cost(cost.name, cost.weight * val)
@@ -294,37 +414,68 @@ class Transcription:
             "lbg": cat([b.lb for b in blocks]), "ubg": cat([b.ub for b in blocks]),
             "g_term": g_term,
             "g_scale": cat([np.full(len(b.lb), b.scale) for b in blocks]), "g_time": cat([b.times for b in blocks]), "g_stage": stages[perm],
+            "g_scale_h2": cat([np.full(len(b.lb), b.scale_h2) for b in blocks]).astype(bool) if blocks else np.zeros(0, bool),
             "cost_names": cost_names,
             "costs": ca.Function("costs", [self.w], [ca.vertcat(*cost_vals) if cost_vals else ca.MX(0, 1)]),
         }
         return self._nlp
 
     # -- numbers ----------------------------------------------------------------------------------------
-    def initial_guess(self) -> np.ndarray:
-        targets = []
-        for g in self.problem.goals:
-            if isinstance(g, Position) and g.body is None and isinstance(g.when, At):
-                targets.append((g.when.time(self.problem.duration), np.asarray(g.value)))
-        Q0, U0 = self.model.default_guess(self.times, targets)
-        return self.pack(Q0, U0)
+    def duration_of(self, x: np.ndarray) -> float:
+        return float(np.asarray(x).ravel()[self.T_idx]) if self.free_time else self.problem.duration
 
-    def pack(self, Q: np.ndarray, U: np.ndarray) -> np.ndarray:
+    def times_of(self, x: np.ndarray) -> np.ndarray:
+        """The sample times of a solution (they stretch with the duration when it is free)."""
+        return np.linspace(0.0, self.duration_of(x), self.n)
+
+    def row_scale(self, x: np.ndarray) -> np.ndarray:
+        """What each constraint row was multiplied by, at ``x`` (h^2 moves with a free duration)."""
+        nlp = self.nlp()
+        sc = nlp["g_scale"].copy()
+        if self.free_time and len(sc):
+            sc[nlp["g_scale_h2"]] *= (self.duration_of(x) / self.problem.duration) ** 2
+        return sc
+
+    def initial_guess(self) -> np.ndarray:
+        """The default start: straight lines between the root's position goals (see ``guess``)."""
+        from .guess import linear
+
+        return linear(self)
+
+    def pack(self, Q: np.ndarray, U: np.ndarray, duration: float | None = None) -> np.ndarray:
+        """Unknowns from sample values: Q [n, nq], U [n-2, nu] (least squares in a reduced basis)."""
         x = np.zeros(self.nw)
-        x[self.q_idx] = Q
-        x[self.u_idx] = U
+        x[self.q_idx] = self.basis_q.fit(Q)
+        x[self.u_idx] = self.basis_u.fit(U)
+        if self.free_time:
+            x[self.T_idx] = self.problem.duration if duration is None else duration
         return np.clip(x, self.lbx, self.ubx)
+
+    def values(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Sample values of ``x``: Q [n, nq] and U [n-2, nu]."""
+        x = np.asarray(x, float).ravel()
+        Q, U = x[self.q_idx], x[self.u_idx]
+        if not self.basis_q.is_identity:
+            Q = self.basis_q.matrix @ Q
+        if self._U_fun is not None:
+            U = np.asarray(self._U_fun(x)).T
+        return Q, U
 
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Positions [n, nq] and forces {name: [n, dim]} (NaN on samples 0 and n-1, which carry none)."""
-        x = np.asarray(x, float).ravel()
-        Q = x[self.q_idx]
-        U = x[self.u_idx]
+        Q, U = self.values(x)
         forces = {}
         for name, cols in self._channel_cols.items():
             F = np.full((self.n, len(cols)), np.nan)
             F[1:-1] = U[:, cols]
             forces[name] = F
         return Q, forces
+
+    def basis_report(self) -> dict:
+        """How the DOFs were represented: basis per group and how many coefficients (unknowns) it took."""
+        return {"q": self.basis_q.basis.describe(), "forces": self.basis_u.basis.describe(),
+                "coefficients": {"q": int(self.q_idx.size), "forces": int(self.u_idx.size)},
+                "unknowns": int(self.nw), "samples": int(self.n)}
 
 
 def transcribe(problem: Problem) -> Transcription:

@@ -1,0 +1,110 @@
+"""Coarse-to-fine continuation: solve a coarse version of the problem, then refine and re-solve from it.
+
+The coarse problems are the same scene with fewer unknowns: fewer samples (samples basis), fewer
+control points (bspline), or fewer wavelet levels on the same samples (wavelet; the coarse solution is
+then exactly a point of the fine space, details zero). Each solution, resampled onto the next grid
+(``transcription.guess.from_motion``), warm-starts the next solve. Coarse problems have few unknowns
+and coarse functions move long stretches of the motion at once, which is what lets a poor start find
+the constraint surface (the seed: "coefficients affect larger time intervals, which leads to faster
+convergence").
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Callable
+
+from ..motion import Motion
+from ..problem import Problem
+from .backends import SolverOptions
+
+MIN_SAMPLES = 21   # coarsest grid of the samples basis
+FACTOR = 4         # each coarser stage has about a quarter of the unknowns
+MAX_STAGES = 3     # including the problem itself
+
+
+def coarser(problem: Problem) -> Problem | None:
+    """The next coarser problem, or None when it would be too coarse."""
+    if not problem.basis.is_samples:
+        bq = problem.basis.coarser(problem.samples)
+        if bq is None:
+            return None
+        bu = problem.force_basis.coarser(problem.samples) if not problem.force_basis.is_samples else None
+        return problem.with_basis(bq, bu)
+    n = (problem.samples - 1) // FACTOR + 1
+    if n < MIN_SAMPLES:
+        return None
+    return problem.with_samples(n)
+
+
+def ladder(problem: Problem, stages: int = MAX_STAGES) -> list[Problem]:
+    """Problems from coarsest to ``problem`` itself."""
+    out = [problem]
+    while len(out) < stages:
+        c = coarser(out[0])
+        if c is None:
+            break
+        out.insert(0, c)
+    return out
+
+
+def use_continuation(problem: Problem, continuation: bool | str, init=None) -> bool:
+    """Whether ``solve(..., continuation=...)`` goes coarse-to-fine.
+
+    "auto" turns it on only where it was measured to help (benchmarks/robustness.py, docs/bases.md):
+    nonconvex scenes (obstacles, nonlinear characters) on fine grids, started from a default guess.
+    On the particle's convex scenes IPOPT needs one or two iterations and continuation only adds builds.
+    """
+    if continuation is True or continuation == "on":
+        return len(ladder(problem)) > 1
+    if continuation is False or continuation == "off":
+        return False
+    if continuation != "auto":
+        raise ValueError(f"continuation must be True, False or 'auto', got {continuation!r}")
+    if init is not None and not isinstance(init, str):
+        return False  # the user's own start: respect it
+    return AUTO_RULE(problem) and len(ladder(problem)) > 1
+
+
+def _auto_rule(problem: Problem) -> bool:
+    from ..terms.library import KeepOut
+
+    nonconvex = any(isinstance(g, KeepOut) for g in problem.goals) or not _is_particle(problem)
+    return nonconvex and problem.samples >= 4 * MIN_SAMPLES
+
+
+def _is_particle(problem: Problem) -> bool:
+    from ..character.particle import Particle
+
+    return isinstance(problem.character, Particle)
+
+
+AUTO_RULE: Callable[[Problem], bool] = _auto_rule
+
+
+def solve_continuation(problem: Problem, options: SolverOptions | None = None, *, init=None,
+                       on_iterate=None, stages: int = MAX_STAGES) -> Motion:
+    """Solve ``problem`` coarse-to-fine. The Motion's extra["continuation"] lists each stage."""
+    from .solve import CompiledProblem
+
+    options = options or SolverOptions()
+    # Coarse stages need not be solved tightly: they only have to land near the fine optimum.
+    coarse_opts = replace(options, tol=max(options.tol, 1e-6), constr_tol=max(options.constr_tol, 1e-6))
+    steps = ladder(problem, stages)
+    log = []
+    guess = init
+    motion = None
+    t_all = time.perf_counter()
+    for k, p in enumerate(steps):
+        last = k == len(steps) - 1
+        cp = CompiledProblem(p, options if last else coarse_opts)
+        motion = cp.solve(init=guess, on_iterate=on_iterate)
+        log.append({"samples": p.samples, "unknowns": cp.tr.nw, "basis": p.basis.resolved(p.samples).describe(),
+                    "status": motion.status, "iterations": motion.solver.iterations,
+                    "objective": motion.objective, "wall_s": motion.solver.wall_s, "build_s": cp.build_s})
+        guess = motion
+    assert motion is not None
+    motion.extra["continuation"] = {"stages": log, "total_s": time.perf_counter() - t_all,
+                                    "iterations": sum(s["iterations"] for s in log)}
+    return motion
