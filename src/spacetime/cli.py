@@ -36,6 +36,12 @@ def solve(
     out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Folder for motion.json, report.txt, plot.png."),
     solver: Optional[str] = typer.Option(None, help="ipopt or sqp (default: the scene's, else ipopt)."),
     samples: Optional[int] = typer.Option(None, help="Override the scene's number of samples."),
+    init: Optional[str] = typer.Option(None, "--init", help="Start from: linear (default), static, or a "
+                                        "previous OUT/motion.json (resampled to this grid)."),
+    continuation: Optional[str] = typer.Option(None, "--continuation", help="Coarse-to-fine: on, off or "
+                                                "auto (default: the scene's, else auto)."),
+    adaptive: Optional[bool] = typer.Option(None, "--adaptive/--no-adaptive", help="Wavelet basis: start "
+                                            "coarse, add detail coefficients where needed."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
 ) -> None:
     """Solve a scene and write OUT/motion.json, OUT/report.txt and OUT/plot.png.
@@ -43,7 +49,7 @@ def solve(
     Exit codes: 0 optimal, 2 bad scene, 3 solved but not optimal (the best iterate is still written).
     """
     from .io.report import report_text, write_outputs
-    from .solver import CompiledProblem, SolverOptions
+    from .solver import SolverOptions
 
     sc = _load(scene)
     problem = sc.problem
@@ -53,12 +59,26 @@ def solve(
         opts = sc.solver
         if solver is not None:
             opts = SolverOptions(**{**opts.__dict__, "name": solver})
+        strategy = dict(sc.strategy)
+        if init is not None:
+            if init not in ("linear", "static") and not Path(init).exists():
+                raise SceneError("--init", "linear, static or an existing motion.json (or its folder)", init)
+            strategy["init"] = init
+        if continuation is not None:
+            if continuation not in ("on", "off", "auto"):
+                raise SceneError("--continuation", "on, off or auto", continuation)
+            strategy["continuation"] = {"on": True, "off": False, "auto": "auto"}[continuation]
+        if adaptive is not None:
+            strategy["adaptive"] = adaptive
     except SceneError as exc:
         err.print(f"[bold red]error:[/] {exc}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None
 
-    compiled = CompiledProblem(problem, opts)
-    motion = _solve_with_progress(compiled, quiet)
+    try:
+        motion = _solve_with_progress(problem, opts, strategy, quiet)
+    except ValueError as exc:  # e.g. an --init motion of another character
+        err.print(f"[bold red]error:[/] {exc}", highlight=False)
+        raise typer.Exit(EXIT_SCENE) from None
     motion.scene = sc.raw
     motion.extra["scene_file"] = str(Path(scene).resolve())
     paths = write_outputs(motion, out_dir, title=str(scene))
@@ -69,20 +89,20 @@ def solve(
         raise typer.Exit(EXIT_NOT_OPTIMAL)
 
 
-def _solve_with_progress(compiled, quiet: bool):
+def _solve_with_progress(problem, opts, strategy: dict, quiet: bool):
+    from .solver import solve as run
+
     if quiet:
-        return compiled.solve()
+        return run(problem, opts, **strategy)
     from rich.live import Live
     from rich.text import Text
 
-    tr = compiled.tr
-    head = (f"solving {tr.n} samples, {tr.nw} unknowns, {len(compiled._nlp['lbg'])} constraints "
-            f"with {compiled.options.name} (built in {compiled.build_s * 1e3:.0f} ms)")
+    head = (f"solving {problem.samples} samples ({problem.basis.type} basis) with {opts.name}")
     with Live(Text(head), console=err, refresh_per_second=12, transient=False) as live:
         def show(it):
             live.update(Text(f"{head}\n  iteration {it.iteration:4d}   objective {it.objective: .6e}   "
                              f"violation {it.violation:.2e}"))
-        return compiled.solve(on_iterate=show)
+        return run(problem, opts, on_iterate=show, **strategy)
 
 
 @app.command()

@@ -1,8 +1,12 @@
 """Scene files (TOML) map one to one onto the Python API.
 
     [character]          type = "particle", mass, dim, gravity   (other types register themselves)
-    [time]               duration (s), samples
-    [solver]             name ("ipopt" | "sqp"), max_iter, tol, constr_tol, options = {...}
+    [time]               duration (s) or duration = {min = .., max = .., guess = ..} (free), samples
+    [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse: the DOFs;
+                         forces = "samples" | "derived" | {type = .., ...}: the force channels
+    [solver]             name ("ipopt" | "sqp"), max_iter, tol, constr_tol, options = {...},
+                         continuation = true | false | "auto", init = "linear" | "static" | "path/motion.json",
+                         adaptive = true (wavelet basis: coarse first, details where needed)
     [[constraint]]       type = "position" | "velocity" | "force_bound" | "keep_out" | ...,
                          name, at = <time> | "start" | "end"  or  during = [t0, t1]  (default: always),
                          weight = <w> makes it soft, then the term's own keys
@@ -21,13 +25,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from ..basis import BASES, SAMPLES, Basis
 from ..character.base import Character
 from ..character.particle import Particle
 from ..errors import SceneError
 from ..problem import Problem
 from ..solver.backends import SOLVERS, SolverOptions
 from ..terms.base import Cost, Goal, Term
-from ..terms.library import Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
+from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
 from ..terms.timing import At, During
 
 # -- registries: later characters and terms add themselves here --------------------------------------
@@ -73,7 +78,7 @@ def kind_of(cls: type[Term]) -> str:
 
 for _cls in (Position, Velocity, ForceBound, KeepOut):
     register_goal(kind_of(_cls), _cls)
-for _cls in (Effort, Smoothness):
+for _cls in (Effort, Smoothness, Duration):
     register_cost(kind_of(_cls), _cls)
 
 
@@ -85,6 +90,7 @@ class Scene:
     solver: SolverOptions
     path: Path | None = None
     raw: dict = field(default_factory=dict)
+    strategy: dict = field(default_factory=dict)  # solve() keywords: continuation, init, adaptive
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -108,22 +114,89 @@ def load_scene(path: str | Path) -> Scene:
 def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     """Build a Scene from an already-parsed table (what ``motion.json`` keeps under ``scene``)."""
     scene_dir = Path(scene_dir)
-    _only(raw, {"character", "time", "solver", "constraint", "objective"}, "")
+    _only(raw, {"character", "time", "basis", "solver", "constraint", "objective"}, "")
     character = _character(_table(raw, "character", required=True), scene_dir)
     time = _table(raw, "time", required=True)
     _only(time, {"duration", "samples"}, "time")
     if "duration" not in time:
         raise SceneError("time.duration", "a positive duration in seconds", None)
-    duration = _number(time["duration"], "time.duration", "a positive duration in seconds")
+    bounds = None
+    if isinstance(time["duration"], dict):
+        d = time["duration"]
+        _only(d, {"min", "max", "guess"}, "time.duration")
+        if "min" not in d or "max" not in d:
+            raise SceneError("time.duration", "a free duration as {min = lo, max = hi} (guess optional)", d)
+        bounds = (_number(d["min"], "time.duration.min", "a positive number of seconds"),
+                  _number(d["max"], "time.duration.max", "a positive number of seconds"))
+        duration = _number(d["guess"], "time.duration.guess", "seconds") if "guess" in d else None
+    else:
+        duration = _number(time["duration"], "time.duration", "a positive duration in seconds")
     samples = time.get("samples", 101)
-    problem = Problem(character, duration, samples)
+    bq, bu = _bases(_table(raw, "basis"))
+    problem = Problem(character, duration, samples, basis=bq, force_basis=bu, duration_bounds=bounds)
     for i, t in enumerate(_array(raw, "constraint")):
         key = f"constraint[{i}]"
         problem.add(_term(t, key, _GOALS, "constraint"), key=key)
     for i, t in enumerate(_array(raw, "objective")):
         key = f"objective[{i}]"
         problem.minimize(_term(t, key, _COSTS, "objective"), key=key)
-    return Scene(problem, _solver(_table(raw, "solver")), None, raw)
+    solver_table = dict(_table(raw, "solver"))
+    strategy = _strategy(solver_table, scene_dir)
+    return Scene(problem, _solver(solver_table), None, raw, strategy)
+
+
+_BASIS_KEYS = {"type": str, "control_points": int, "levels": int, "coarse": int}
+
+
+def _basis(table: Any, key: str) -> Basis:
+    if isinstance(table, str):
+        table = {"type": table}
+    if not isinstance(table, dict):
+        raise SceneError(key, f"a basis name ({', '.join(repr(b) for b in BASES)}) or a table", table)
+    _only(table, set(_BASIS_KEYS), key)
+    kw = {}
+    for k, v in table.items():
+        if _BASIS_KEYS[k] is int and (not isinstance(v, int) or isinstance(v, bool)):
+            raise SceneError(f"{key}.{k}", "a whole number", v)
+        kw[k] = v
+    try:
+        return Basis(**kw)
+    except SceneError as exc:
+        raise SceneError(f"{key}.{exc.key.split('.', 1)[-1]}", exc.expected, exc.got) from None
+
+
+def _bases(table: dict) -> tuple[Basis, Basis]:
+    """[basis]: the DOFs' basis (its own keys, or q = {...}) and the forces' (forces = ...)."""
+    _only(table, set(_BASIS_KEYS) | {"q", "forces"}, "basis")
+    own = {k: v for k, v in table.items() if k in _BASIS_KEYS}
+    if "q" in table and own:
+        raise SceneError("basis", "either q = {...} or the q basis's own keys, not both", None)
+    bq = _basis(table["q"], "basis.q") if "q" in table else (_basis(own, "basis") if own else SAMPLES)
+    if bq.is_derived:
+        raise SceneError("basis.type", "'samples', 'bspline' or 'wavelet' for the DOFs", "derived")
+    bu = _basis(table["forces"], "basis.forces") if "forces" in table else SAMPLES
+    return bq, bu
+
+
+def _strategy(table: dict, scene_dir: Path) -> dict:
+    """Pop the [solver] keys that say how to get to the answer (not which NLP solver to use)."""
+    out: dict[str, Any] = {}
+    if "continuation" in table:
+        v = table.pop("continuation")
+        if v not in (True, False, "auto"):
+            raise SceneError("solver.continuation", "true, false or \"auto\"", v)
+        out["continuation"] = v
+    if "init" in table:
+        v = table.pop("init")
+        if not isinstance(v, str) or not v:
+            raise SceneError("solver.init", "\"linear\", \"static\" or the path of a motion.json", v)
+        out["init"] = v if v in ("linear", "static") else str((scene_dir / v).resolve())
+    if "adaptive" in table:
+        v = table.pop("adaptive")
+        if not isinstance(v, bool):
+            raise SceneError("solver.adaptive", "true or false", v)
+        out["adaptive"] = v
+    return out
 
 
 # -- sections -------------------------------------------------------------------------------------------
@@ -138,7 +211,7 @@ def _character(table: dict, scene_dir: Path) -> Character:
 
 def _solver(table: dict) -> SolverOptions:
     allowed = {"name": str, "max_iter": int, "tol": float, "constr_tol": float, "verbose": bool, "options": dict}
-    _only(table, set(allowed), "solver")
+    _only(table, set(allowed) | {"continuation", "init", "adaptive"}, "solver")
     kw: dict[str, Any] = {}
     for k, v in table.items():
         want = allowed[k]
