@@ -378,7 +378,8 @@ class Transcription:
     # -- costs ------------------------------------------------------------------------------------------
     def _add_cost_term(self, cost: Cost) -> None:
         idx = samples_in(cost.when, self.times, 1, self.n - 2)
-        names = [cost.force] if cost.force is not None else [c.name for c in self.model.channels]
+        force = getattr(cost, "force", None)
+        names = [force] if force is not None else [c.name for c in self.model.channels]
         if isinstance(cost, Effort):
             val = sum(self.hs * ca.sumsqr(self.channel(nm, idx)) for nm in names) if idx else 0
         elif isinstance(cost, Smoothness):

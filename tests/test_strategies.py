@@ -1,0 +1,217 @@
+"""Getting there from a poor start: initial guesses, continuation, adaptive refinement, free final time,
+and failure diagnosis. Checked against analytic optima and against the plain solve, never golden logs."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import spacetime as st
+from spacetime.basis import Basis
+from spacetime.errors import SceneError
+from spacetime.io.scene import load_scene, scene_from_dict
+from spacetime.solver.continuation import ladder, use_continuation
+from spacetime.transcription import transcribe
+from spacetime.transcription.guess import from_motion, make_guess, static
+
+ROOT = Path(__file__).resolve().parents[1]
+G = 9.81
+
+
+def flight(n=101, T=1.0, **kw):
+    p = st.Problem(st.Particle(dim=2, gravity=(0, -G)), T, n, **kw)
+    p.add(st.Position((0, 0)).at_start(), st.Position((1, 0)).at_end(),
+          st.Velocity((0, 0)).at_start(), st.Velocity((0, 0)).at_end())
+    p.minimize(st.Effort("jet"))
+    return p
+
+
+# -- initial guesses -----------------------------------------------------------------------------------
+def test_static_guess_is_hover_thrust_for_the_particle():
+    tr = transcribe(flight())
+    Q, U = tr.values(static(tr))
+    assert np.allclose(U, [0.0, G])  # holds the particle still against gravity: m g upwards
+    assert np.allclose(Q[0], 0) and np.allclose(Q[-1], [1, 0])
+
+
+def test_guess_from_a_motion_resamples_to_the_new_grid():
+    m = st.solve(flight(51), continuation=False)
+    tr = transcribe(flight(201))
+    Q, U = tr.values(from_motion(tr, m))
+    assert np.allclose(Q, m.sample(tr.times), atol=1e-12)
+    fine = st.CompiledProblem(tr).solve(x0=from_motion(tr, m))
+    assert fine.ok and fine.solver.iterations <= 2
+
+
+def test_user_arrays_and_bad_shapes():
+    tr = transcribe(flight(11))
+    x = make_guess(tr, {"q": np.zeros((5, 2))})
+    assert x.shape == (tr.nw,)
+    with pytest.raises(ValueError, match=r"\[samples, 2\]"):
+        make_guess(tr, {"q": np.zeros((5, 3))})
+
+
+def test_every_guess_reaches_the_same_optimum():
+    ref = st.solve(flight(), continuation=False)
+    for init in ("linear", "static", {"q": np.random.default_rng(0).normal(size=(30, 2))}):
+        m = st.solve(flight(), init=init, continuation=False)
+        assert m.ok and m.objective == pytest.approx(ref.objective, rel=1e-8)
+
+
+# -- continuation ------------------------------------------------------------------------------------------
+def test_continuation_agrees_with_the_plain_solve():
+    p = load_scene(ROOT / "examples/particle-waypoints.toml").problem
+    off = st.solve(p, continuation=False)
+    on = st.solve(p, continuation=True)
+    assert off.ok and on.ok
+    assert on.objective == pytest.approx(off.objective, rel=1e-6)
+    stages = on.extra["continuation"]["stages"]
+    assert [s["samples"] for s in stages] == sorted(s["samples"] for s in stages) and stages[-1]["samples"] == 201
+
+
+def test_continuation_ladders_per_basis():
+    assert [p.samples for p in ladder(flight(401))] == [26, 101, 401]
+    w = ladder(flight(401, basis=Basis("wavelet")))
+    assert len({p.samples for p in w}) == 1 and [p.basis.resolved(401).levels for p in w] == [2, 4, 6]
+    assert not use_continuation(flight(401), "auto")  # convex particle: measured not to help
+
+
+def test_continuation_is_on_by_default_where_it_helps():
+    p = load_scene(ROOT / "examples/particle-waypoints.toml").problem.with_samples(801)
+    assert use_continuation(p, "auto")
+    m = st.solve(p, max_iter=200)  # the plain solve needs > 1000 iterations from the straight line here
+    assert m.ok and "continuation" in m.extra
+
+
+# -- adaptive wavelets ----------------------------------------------------------------------------------------
+def test_adaptive_wavelet_uses_few_coefficients_for_the_same_cost():
+    ref = st.solve(flight(401), continuation=False)
+    m = st.solve(flight(401, basis=Basis("wavelet"), force_basis=Basis("derived")), adaptive=True)
+    assert m.ok
+    assert m.objective == pytest.approx(ref.objective, rel=1e-6)
+    used = m.extra["basis"]["unknowns_used"]
+    assert used <= 20 and used * 20 < transcribe(flight(401)).nw
+    assert m.extra["adaptive"]["coefficients_used"] == used
+
+
+def test_adaptive_refines_where_the_motion_needs_it():
+    p = st.Problem(st.Particle(dim=2, gravity=(0, -G)), 4.0, 401, basis=Basis("wavelet", coarse=1),
+                   force_basis=Basis("derived"))
+    p.add(st.Position((0, 0)).at_start(), st.Velocity((0, 0)).at_start(), st.Velocity((0, 0)).at_end(),
+          st.Position((4, 0)).at_end(), st.KeepOut((3.0, 0.0), 0.5).during(2.5, 3.5))
+    p.minimize(st.Effort("jet"))
+    ref = st.solve(p.with_basis(Basis(), Basis()), continuation=False)
+    m = st.solve(p, adaptive=True)
+    assert m.ok and len(m.extra["adaptive"]["rounds"]) > 1
+    assert m.objective == pytest.approx(ref.objective, rel=2e-3)
+
+
+# -- free final time -------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("w", [0.0, 50.0])
+def test_free_time_finds_the_analytic_optimal_duration(w):
+    # E(T) = 12/T^3 + g^2 T (+ w T)  =>  T* = (36 / (g^2 + w))^(1/4)
+    p = flight(201, duration_bounds=(0.2, 5.0))
+    if w:
+        p.minimize(st.Duration(), weight=w)
+    m = st.solve(p, continuation=False)
+    T = (36 / (G**2 + w)) ** 0.25
+    assert m.ok
+    assert m.extra["duration"] == pytest.approx(T, rel=0.01) and m.times[-1] == m.extra["duration"]
+    assert m.objective == pytest.approx(12 / T**3 + (G**2 + w) * T, rel=0.01)
+
+
+def test_free_time_in_the_wavelet_basis_agrees():
+    a = st.solve(flight(201, duration_bounds=(0.2, 5.0)), continuation=False)
+    b = st.solve(flight(201, duration_bounds=(0.2, 5.0), basis=Basis("wavelet"), force_basis=Basis("derived")),
+                 continuation=False)
+    assert b.ok and b.extra["duration"] == pytest.approx(a.extra["duration"], rel=1e-6)
+
+
+def test_free_time_rejects_terms_at_seconds():
+    with pytest.raises(SceneError, match="'start', 'end' or always"):
+        flight(duration_bounds=(0.5, 2.0)).add(st.Position((0.5, 0.5)).at(0.5))
+
+
+# -- scenes ----------------------------------------------------------------------------------------------------
+def _raw(**extra):
+    raw = {"character": {"type": "particle"}, "time": {"duration": 1.0, "samples": 41},
+           "constraint": [{"type": "position", "at": "start", "value": [0, 0]},
+                          {"type": "position", "at": "end", "value": [1, 0]}],
+           "objective": [{"type": "effort"}]}
+    raw.update(extra)
+    return raw
+
+
+def test_scene_basis_and_free_duration():
+    sc = scene_from_dict(_raw(basis={"type": "bspline", "control_points": 9, "forces": "derived"},
+                              time={"duration": {"min": 0.5, "max": 2.0}, "samples": 41},
+                              solver={"continuation": False, "init": "static"}))
+    p = sc.problem
+    assert p.basis == Basis("bspline", control_points=9) and p.force_basis.is_derived
+    assert p.duration_bounds == (0.5, 2.0) and p.duration == 1.25
+    assert sc.strategy == {"continuation": False, "init": "static"}
+    m = st.solve(p, **sc.strategy)
+    assert m.ok and 0.5 <= m.extra["duration"] <= 2.0
+
+
+@pytest.mark.parametrize("basis,key", [({"type": "fourier"}, "basis.type"),
+                                       ({"type": "bspline", "control_points": 2}, "basis.control_points"),
+                                       ({"type": "wavelet", "lvls": 2}, "basis.lvls"),
+                                       ({"forces": {"type": "bspline", "control_points": 1.5}}, "basis.forces.control_points")])
+def test_scene_basis_errors_name_the_key(basis, key):
+    with pytest.raises(SceneError) as e:
+        scene_from_dict(_raw(basis=basis))
+    assert e.value.key == key
+
+
+def test_derived_forces_need_a_fully_actuated_character():
+    from spacetime.character.base import ForceChannel
+    from spacetime.transcription.models import ParticleModel, register_model
+
+    class HalfJet(st.Particle):
+        @property
+        def force_channels(self):
+            return [ForceChannel("jet", 1, ("x",))]
+
+    class HalfModel(ParticleModel):
+        def residual_horizon(self, h, Qm, Q, Qp, U):
+            import casadi as ca
+            return self.character.mass * (Qp - 2 * Q + Qm) / h**2 - ca.vertcat(U, ca.MX.zeros(1, U.shape[1]))
+
+    register_model(HalfJet, HalfModel)
+    p = st.Problem(HalfJet(dim=2), 1.0, 11, force_basis=Basis("derived"))
+    with pytest.raises(SceneError, match="fully actuated"):
+        transcribe(p)
+
+
+# -- failures say why --------------------------------------------------------------------------------------------
+def test_a_failed_solve_says_why_in_the_scenes_terms(tmp_path):
+    p = flight(51)
+    p.add(st.ForceBound("jet", max=5.0).named("thrust limit"))  # cannot even hover (m g = 9.81 N)
+    m = st.solve(p, continuation=False, max_iter=200)
+    assert not m.ok
+    d = m.extra["diagnosis"]
+    assert "thrust limit" in d["active"]
+    assert "thrust limit" in m.extra["hint"] and "duration" in m.extra["hint"]
+    from spacetime.io.report import write_outputs
+
+    paths = write_outputs(m, tmp_path)
+    assert "next thing to try" in paths["report"].read_text()
+    assert json.loads(paths["motion"].read_text())["diagnosis"]["hint"] == m.extra["hint"]
+
+
+def test_cli_init_from_a_previous_motion(tmp_path):
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+
+    r = CliRunner().invoke(app, ["solve", str(ROOT / "examples/particle.toml"), "-o", str(tmp_path / "a"), "-q",
+                                 "--samples", "51"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(app, ["solve", str(ROOT / "examples/particle.toml"), "-o", str(tmp_path / "b"), "-q",
+                                 "--init", str(tmp_path / "a" / "motion.json"), "--continuation", "off"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(app, ["solve", str(ROOT / "examples/particle.toml"), "-o", str(tmp_path / "c"), "-q",
+                                 "--init", str(tmp_path / "nowhere.json")])
+    assert r.exit_code == 2 and "--init" in r.output
