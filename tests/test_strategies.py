@@ -193,7 +193,7 @@ def test_a_failed_solve_says_why_in_the_scenes_terms(tmp_path):
     assert not m.ok
     d = m.extra["diagnosis"]
     assert "thrust limit" in d["active"]
-    assert "thrust limit" in m.extra["hint"] and "duration" in m.extra["hint"]
+    assert "thrust limit" in m.extra["hint"] and "still against gravity" in m.extra["hint"]
     from spacetime.io.report import write_outputs
 
     paths = write_outputs(m, tmp_path)
@@ -215,3 +215,11 @@ def test_cli_init_from_a_previous_motion(tmp_path):
     r = CliRunner().invoke(app, ["solve", str(ROOT / "examples/particle.toml"), "-o", str(tmp_path / "c"), "-q",
                                  "--init", str(tmp_path / "nowhere.json")])
     assert r.exit_code == 2 and "--init" in r.output
+
+
+def test_an_active_limit_suggests_more_time():
+    p = flight(51)
+    p.add(st.ForceBound("jet", max=10.5).named("thrust limit"))  # can hover, cannot fly 1 m in 1 s
+    m = st.solve(p, continuation=False, max_iter=300)
+    assert not m.ok
+    assert "'thrust limit' is active" in m.extra["hint"] and "duration" in m.extra["hint"]

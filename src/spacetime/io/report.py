@@ -28,6 +28,23 @@ def report_text(motion: Motion, title: str = "") -> str:
         f"samples        {len(motion.times)} over {motion.duration:g} s (h = {motion.times[1] - motion.times[0]:.6g} s)",
         f"objective      {motion.objective:.10g}",
     ]
+    b = motion.extra.get("basis")
+    if b:
+        used = b.get("unknowns_used", b.get("unknowns"))
+        lines.append(f"basis          q {b['q']['type']}, forces {b['forces']['type']}: {used} unknowns "
+                     f"(the samples basis would have more), {b['coefficients']['q']} position coefficients")
+        if "pointwise_newton_residual" in b:
+            lines.append(f"               weak Newton: pointwise residual up to {b['pointwise_newton_residual']:.3g}")
+    if "duration" in motion.extra:
+        lines.append(f"duration       {motion.extra['duration']:.6g} s (free)")
+    c = motion.extra.get("continuation")
+    if c:
+        lines.append("continuation   " + " -> ".join(f"{s['samples']} samples/{s['unknowns']} unknowns "
+                                                     f"({s['iterations']} it, {s['status']})" for s in c["stages"]))
+    a = motion.extra.get("adaptive")
+    if a:
+        lines.append(f"adaptive       {len(a['rounds'])} rounds, {a['coefficients_used']} of {a['of']} position "
+                     f"coefficients used")
     for name, v in motion.objective_terms.items():
         lines.append(f"  {name:<20s} {v:.10g}")
     lines.append(f"max violation  {motion.max_violation:.3e}")

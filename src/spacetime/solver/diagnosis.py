@@ -101,7 +101,11 @@ def diagnose(cp: "CompiledProblem", x: np.ndarray, motion: Motion, stats: dict) 
                  for t, d in list(violated.items())[:3]]
         hints.append("still violated: " + "; ".join(parts))
     limits = [t for t, a in active.items() if kinds.get(t) in ("force_bound", "duration")]
-    for t in limits:
+    weak = _too_weak_to_stand(cp)
+    for t in weak:
+        hints.append(f"{t!r} is below the force that merely holds the character still against gravity along "
+                     "the straight-line path: no duration can fix that; raise the limit")
+    for t in [t for t in limits if t not in weak]:
         a = active[t]
         frac = a["count"] / max(a["of"], 1)
         if kinds[t] == "duration":
@@ -128,3 +132,25 @@ def diagnose(cp: "CompiledProblem", x: np.ndarray, motion: Motion, stats: dict) 
         "active": active,
         "hint": ". ".join(h[0].upper() + h[1:] for h in hints) + ".",
     }
+
+
+def _too_weak_to_stand(cp: "CompiledProblem") -> list[str]:
+    """Force limits smaller than the static balancing force on the default poses (cannot even hover)."""
+    from ..terms.library import ForceBound
+    from ..transcription.guess import balancing_forces, root_targets
+
+    tr = cp.tr
+    bounds = [g for g in cp.problem.goals if isinstance(g, ForceBound) and g.max is not None and not g.is_soft]
+    if not bounds:
+        return []
+    try:
+        Q, _ = tr.model.default_guess(tr.times, root_targets(tr))
+        U = balancing_forces(tr, Q)
+    except Exception:  # a model without a usable residual: no opinion
+        return []
+    out = []
+    for g in bounds:
+        cols = tr._channel_cols[g.force]
+        if np.min(np.linalg.norm(U[:, cols], axis=1)) > g.max * (1 + 1e-9):
+            out.append(g.name)
+    return out
