@@ -219,7 +219,7 @@ def test_cli_init_from_a_previous_motion(tmp_path):
 
 def test_an_active_limit_suggests_more_time():
     p = flight(51)
-    p.add(st.ForceBound("jet", max=10.5).named("thrust limit"))  # can hover, cannot fly 1 m in 1 s
+    p.add(st.ForceBound("jet", max=10.0).named("thrust limit"))  # can hover, cannot fly 1 m in 1 s
     m = st.solve(p, continuation=False, max_iter=300)
     assert not m.ok
     assert "'thrust limit' is active" in m.extra["hint"] and "duration" in m.extra["hint"]
