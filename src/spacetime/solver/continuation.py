@@ -12,6 +12,7 @@ convergence").
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from dataclasses import replace
 from typing import Callable
 
@@ -62,8 +63,10 @@ def use_continuation(problem: Problem, continuation: bool | str, init=None) -> b
         return False
     if continuation != "auto":
         raise ValueError(f"continuation must be True, False or 'auto', got {continuation!r}")
-    if init is not None and not isinstance(init, str):
-        return False  # the user's own start: respect it
+    from ..motion import Motion
+
+    if isinstance(init, Motion) or (isinstance(init, (str, Path)) and init not in ("linear", "static")):
+        return False  # a warm start from a previous motion is already close: no coarse solve needed
     return AUTO_RULE(problem) and len(ladder(problem)) > 1
 
 
