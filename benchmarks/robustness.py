@@ -70,8 +70,10 @@ def perturbed_guesses(problem: st.Problem, starts: int, sigma: float) -> list[di
     return out
 
 
-def run(scene_path: Path, starts: int, sigma: float, max_iter: int) -> list[dict]:
+def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int | None = None) -> list[dict]:
     sc = load_scene(scene_path)
+    if samples:
+        sc.problem = sc.problem.with_samples(samples)
     guesses = perturbed_guesses(sc.problem, starts, sigma)
     opts = st.SolverOptions(**{**sc.solver.__dict__, "max_iter": max_iter})
     rows = []
@@ -82,10 +84,10 @@ def run(scene_path: Path, starts: int, sigma: float, max_iter: int) -> list[dict
             m = st.solve(p, opts, init=g, continuation=cont)
             wall = time.perf_counter() - t0
             its = m.extra.get("continuation", {}).get("iterations", m.solver.iterations)
-            rows.append({"scene": scene_path.stem, "config": label, "run": k, "ok": m.ok,
+            rows.append({"scene": f"{scene_path.stem} ({p.samples} samples)", "config": label, "run": k, "ok": m.ok,
                          "cost": m.objective, "iterations": its, "time": wall,
                          "continued": "continuation" in m.extra})
-            print(f"  {scene_path.stem} {label:<13s} run {k:2d} {m.status:<15s} cost {m.objective:12.6f} "
+            print(f"  {scene_path.stem}/{p.samples} {label:<13s} run {k:2d} {m.status:<15s} cost {m.objective:12.6f} "
                   f"it {its:4d} {wall:6.2f}s", file=sys.stderr, flush=True)
     return rows
 
@@ -114,11 +116,12 @@ def main() -> None:
     ap.add_argument("--starts", type=int, default=50)
     ap.add_argument("--sigma", type=float, default=0.5)
     ap.add_argument("--max-iter", type=int, default=500)
+    ap.add_argument("--samples", type=int, default=None, help="override every scene's number of samples")
     a = ap.parse_args()
     scenes = a.scenes or sorted((ROOT / "examples").glob("*.toml"))
     rows = []
     for s in scenes:
-        rows += run(s, a.starts, a.sigma, a.max_iter)
+        rows += run(s, a.starts, a.sigma, a.max_iter, a.samples)
     print(f"robustness: {a.starts} perturbed starts per scene, sigma {a.sigma}, max_iter {a.max_iter}")
     print(summarize(rows))
 

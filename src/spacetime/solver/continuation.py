@@ -23,6 +23,11 @@ from .backends import SolverOptions
 MIN_SAMPLES = 21   # coarsest grid of the samples basis
 FACTOR = 4         # each coarser stage has about a quarter of the unknowns
 MAX_STAGES = 3     # including the problem itself
+COARSE_MAX_ITER = 300  # a coarse stage only has to land near the answer; its best iterate is used anyway
+# IPOPT's adaptive barrier update (Nocedal, Waechter & Waltz 2009) measured better along the ladder:
+# the particle-waypoints scene at 201/1001/4001 samples took 1031/94/1057 iterations with the default
+# monotone update (coarse stages stalling at the iteration limit) and 38/103/78 with the adaptive one.
+STAGE_IPOPT_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
 
 
 def coarser(problem: Problem) -> Problem | None:
@@ -92,8 +97,11 @@ def solve_continuation(problem: Problem, options: SolverOptions | None = None, *
     from .solve import CompiledProblem
 
     options = options or SolverOptions()
+    if options.name == "ipopt":
+        options = replace(options, options={**STAGE_IPOPT_OPTIONS, **options.options})
     # Coarse stages need not be solved tightly: they only have to land near the fine optimum.
-    coarse_opts = replace(options, tol=max(options.tol, 1e-6), constr_tol=max(options.constr_tol, 1e-6))
+    coarse_opts = replace(options, tol=max(options.tol, 1e-6), constr_tol=max(options.constr_tol, 1e-6),
+                          max_iter=min(options.max_iter, COARSE_MAX_ITER))
     steps = ladder(problem, stages)
     log = []
     guess = init
