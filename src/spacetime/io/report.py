@@ -31,8 +31,9 @@ def report_text(motion: Motion, title: str = "") -> str:
     b = motion.extra.get("basis")
     if b:
         used = b.get("unknowns_used", b.get("unknowns"))
-        lines.append(f"basis          q {b['q']['type']}, forces {b['forces']['type']}: {used} unknowns "
-                     f"(the samples basis would have more), {b['coefficients']['q']} position coefficients")
+        lines.append(f"basis          q {b['q']['type']}, forces {b['forces']['type']}: {used} of {b['unknowns']} "
+                     f"unknowns used ({b['coefficients']['q']} position, {b['coefficients']['forces']} force "
+                     f"coefficients)")
         if "pointwise_newton_residual" in b:
             lines.append(f"               weak Newton: pointwise residual up to {b['pointwise_newton_residual']:.3g}")
     if "duration" in motion.extra:
@@ -96,7 +97,11 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
             scale = 0.15 * (np.ptp(q[:, 0]) + np.ptp(q[:, j]) + 1e-9) / (np.nanmax(np.linalg.norm(F, axis=1)) + 1e-9)
             ax.quiver(q[ok][::stride, 0], q[ok][::stride, j], F[ok][::stride, 0], F[ok][::stride, j],
                       angles="xy", scale_units="xy", scale=1 / scale, color="C1", width=0.004, label="jet force")
-        ax.set_aspect("equal", adjustable="datalim")
+        # Frame the path, not the obstacles: a huge keep-out disc (a ground) would shrink it to a dot.
+        pad = 0.25 * max(np.ptp(q[:, 0]), np.ptp(q[:, j]), 1e-3)
+        ax.set_xlim(q[:, 0].min() - pad, q[:, 0].max() + pad)
+        ax.set_ylim(q[:, j].min() - pad, q[:, j].max() + pad)
+        ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel(f"{motion.dofs[0]} (m)")
         ax.set_ylabel(f"{motion.dofs[j]} (m)")
         ax.set_title("path (side view)")

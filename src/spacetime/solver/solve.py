@@ -165,7 +165,7 @@ class CompiledProblem:
         extra: dict = {}
         if not (tr.basis_q.is_identity and tr.basis_u.is_identity):
             rep = tr.basis_report()
-            if not tr.basis_u.is_identity:  # weak Newton: how far from pointwise the motion is
+            if not (tr.basis_u.is_identity or tr.basis_u.is_derived):  # weak Newton: how far from pointwise the motion is
                 rep["pointwise_newton_residual"] = float(np.max(np.abs(tr.pointwise_residual(x)), initial=0.0))
             extra["basis"] = rep
         if tr.free_time:
