@@ -70,7 +70,8 @@ def perturbed_guesses(problem: st.Problem, starts: int, sigma: float) -> list[di
     return out
 
 
-def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int | None = None) -> list[dict]:
+def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int | None = None,
+        configs: list[str] | None = None) -> list[dict]:
     sc = load_scene(scene_path)
     if samples:
         sc.problem = sc.problem.with_samples(samples)
@@ -78,6 +79,8 @@ def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int
     opts = st.SolverOptions(**{**sc.solver.__dict__, "max_iter": max_iter})
     rows = []
     for label, basis, cont in CONFIGS:
+        if configs and label not in configs:
+            continue
         p = sc.problem if basis is None else sc.problem.with_basis(basis, Basis())
         for k, g in enumerate(guesses):
             t0 = time.perf_counter()
@@ -117,11 +120,12 @@ def main() -> None:
     ap.add_argument("--sigma", type=float, default=0.5)
     ap.add_argument("--max-iter", type=int, default=500)
     ap.add_argument("--samples", type=int, default=None, help="override every scene's number of samples")
+    ap.add_argument("--configs", nargs="*", default=None, help=f"subset of {[c[0] for c in CONFIGS]}")
     a = ap.parse_args()
     scenes = a.scenes or sorted((ROOT / "examples").glob("*.toml"))
     rows = []
     for s in scenes:
-        rows += run(s, a.starts, a.sigma, a.max_iter, a.samples)
+        rows += run(s, a.starts, a.sigma, a.max_iter, a.samples, a.configs)
     print(f"robustness: {a.starts} perturbed starts per scene, sigma {a.sigma}, max_iter {a.max_iter}")
     print(summarize(rows))
 

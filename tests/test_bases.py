@@ -95,3 +95,14 @@ def test_bad_basis_is_a_scene_error():
         Basis("fourier")
     with pytest.raises(SceneError, match="control_points"):
         Basis("bspline", control_points=2)
+
+
+@pytest.mark.slow
+def test_weak_newton_in_too_poor_a_force_basis_is_flagged():
+    # Same wavelet basis for positions and forces at 801 samples: the Galerkin rows hold, but the optimizer
+    # finds motions whose pointwise Newtonian residual is huge and whose "cost" is below the true optimum.
+    m = st.solve(flight(801, basis=Basis("wavelet"), forces=Basis("wavelet")), continuation=False)
+    assert m.extra["basis"]["pointwise_newton_residual"] > 1.0
+    assert "only on average" in m.extra["hint"]
+    ok = st.solve(flight(801, basis=Basis("wavelet"), forces=Basis("derived")), continuation=False)
+    assert "hint" not in ok.extra and ok.objective > m.objective

@@ -27,7 +27,10 @@ COARSE_MAX_ITER = 300  # a coarse stage only has to land near the answer; its be
 # IPOPT's adaptive barrier update (Nocedal, Waechter & Waltz 2009) measured better along the ladder:
 # the particle-waypoints scene at 201/1001/4001 samples took 1031/94/1057 iterations with the default
 # monotone update (coarse stages stalling at the iteration limit) and 38/103/78 with the adaptive one.
+# From randomly perturbed starts the picture is mixed (benchmarks/robustness.py): a stage that fails with
+# one barrier update is retried once, from the same start, with the other, and the better result kept.
 STAGE_IPOPT_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
+OTHER_MU = {"adaptive": "monotone", "monotone": "adaptive"}
 
 
 def coarser(problem: Problem) -> Problem | None:
@@ -91,6 +94,11 @@ def _is_particle(problem: Problem) -> bool:
 AUTO_RULE: Callable[[Problem], bool] = _auto_rule
 
 
+def _better(a: Motion, b: Motion) -> bool:
+    """Optimal beats not; then the smaller violation; then the lower cost."""
+    return (not a.ok, round(a.max_violation, 12), a.objective) < (not b.ok, round(b.max_violation, 12), b.objective)
+
+
 def solve_continuation(problem: Problem, options: SolverOptions | None = None, *, init=None,
                        on_iterate=None, stages: int = MAX_STAGES) -> Motion:
     """Solve ``problem`` coarse-to-fine. The Motion's extra["continuation"] lists each stage."""
@@ -109,11 +117,20 @@ def solve_continuation(problem: Problem, options: SolverOptions | None = None, *
     t_all = time.perf_counter()
     for k, p in enumerate(steps):
         last = k == len(steps) - 1
-        cp = CompiledProblem(p, options if last else coarse_opts)
+        o = options if last else coarse_opts
+        cp = CompiledProblem(p, o)
         motion = cp.solve(init=guess, on_iterate=on_iterate)
+        its, wall, retried = motion.solver.iterations, motion.solver.wall_s, False
+        mu = o.options.get("ipopt.mu_strategy")
+        if not motion.ok and o.name == "ipopt" and mu in OTHER_MU:
+            other = CompiledProblem(cp.tr, replace(o, options={**o.options, "ipopt.mu_strategy": OTHER_MU[mu]}))
+            second = other.solve(init=guess, on_iterate=on_iterate)
+            its, wall, retried = its + second.solver.iterations, wall + second.solver.wall_s, True
+            if _better(second, motion):
+                motion = second
         log.append({"samples": p.samples, "unknowns": cp.tr.nw, "basis": p.basis.resolved(p.samples).describe(),
-                    "status": motion.status, "iterations": motion.solver.iterations,
-                    "objective": motion.objective, "wall_s": motion.solver.wall_s, "build_s": cp.build_s})
+                    "status": motion.status, "iterations": its, "retried": retried,
+                    "objective": motion.objective, "wall_s": wall, "build_s": cp.build_s})
         guess = motion
     assert motion is not None
     motion.extra["continuation"] = {"stages": log, "total_s": time.perf_counter() - t_all,

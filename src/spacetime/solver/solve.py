@@ -166,7 +166,13 @@ class CompiledProblem:
         if not (tr.basis_q.is_identity and tr.basis_u.is_identity):
             rep = tr.basis_report()
             if not (tr.basis_u.is_identity or tr.basis_u.is_derived):  # weak Newton: how far from pointwise the motion is
-                rep["pointwise_newton_residual"] = float(np.max(np.abs(tr.pointwise_residual(x)), initial=0.0))
+                r = float(np.max(np.abs(tr.pointwise_residual(x)), initial=0.0))
+                rep["pointwise_newton_residual"] = r
+                F = np.nanmax(np.abs(np.concatenate([f.ravel() for f in tr.unpack(x)[1].values()])), initial=0.0)
+                if r > 1e-3 * max(F, 1.0):
+                    extra["hint"] = (f"the forces' {tr.basis_u.basis.type} basis holds Newton's laws only on "
+                                     f"average: pointwise they are off by up to {r:.3g} (forces reach {F:.3g}); "
+                                     "use [basis] forces = \"samples\" or \"derived\", or a richer force basis")
             extra["basis"] = rep
         if tr.free_time:
             extra["duration"] = tr.duration_of(x)
