@@ -116,7 +116,10 @@ def check(scene: Path = typer.Argument(..., help="Scene file (TOML).")) -> None:
     nlp = tr.nlp()
     out.print(f"{scene}: ok", highlight=False)
     out.print(f"  character  {p.character.name} ({', '.join(p.character.dof_names)})", highlight=False)
-    out.print(f"  horizon    {p.duration:g} s, {p.samples} samples", highlight=False)
+    horizon = (f"free in [{p.duration_bounds[0]:g}, {p.duration_bounds[1]:g}] s (guess {p.duration:g} s)"
+               if p.free_time else f"{p.duration:g} s")
+    out.print(f"  horizon    {horizon}, {p.samples} samples", highlight=False)
+    out.print(f"  basis      q {p.basis.type}, forces {p.force_basis.type}", highlight=False)
     out.print(f"  terms      {', '.join(t.name for t in p.terms)}", highlight=False)
     out.print(f"  NLP        {tr.nw} unknowns, {len(nlp['lbg'])} constraints, solver {sc.solver.name}",
               highlight=False)
