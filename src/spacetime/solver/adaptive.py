@@ -11,14 +11,16 @@ Newtonian residual, an obstacle) is pressing, which is exactly "where the residu
 needs them". A coefficient is switched on when d_k exceeds ``rel_tol`` times the objective; refinement
 goes one level deeper per round and stops when nothing is left to gain.
 
-The NLP is built once with every coefficient; left-out ones are fixed (lbx = ubx = 0), which IPOPT
-removes from its unknowns, so each round costs only a solve. Positions must be in the wavelet basis;
+The NLP holds the levels in use and the next one; left-out coefficients are fixed (lbx = ubx = 0), which
+IPOPT removes from its unknowns, so a round costs a solve, and a rebuild only when refinement reaches the
+deepest level the NLP holds. Positions must be in the wavelet basis;
 the forces in samples (strong Newton) or derived (inverse dynamics).
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -33,10 +35,31 @@ REL_TOL = 1e-5    # switch a detail on when it promises more than this fraction 
 MAX_ROUNDS = 12
 
 
+def _sensitivity(cp) -> ca.Function:
+    """(x, lam_g) -> (grad_x L, diag hess_x L) for the compiled NLP."""
+    nlp = cp._nlp
+    lam = ca.MX.sym("lam", nlp["g"].shape[0])
+    L = nlp["f"] + ca.dot(lam, nlp["g"]) if nlp["g"].shape[0] else nlp["f"]
+    H, grad = ca.hessian(L, nlp["x"])
+    return ca.Function("sens", [nlp["x"], lam], [grad, ca.diag(H)])
+
+
+def _transfer(x_old: np.ndarray, old, new) -> np.ndarray:
+    """Unknowns of a shallower hierarchy in a deeper one: shared functions keep their coefficients
+    (coarse levels first, so they are the leading ones), new details start at zero."""
+    x = new.pack(*old.values(x_old), duration=old.duration_of(x_old) if old.free_time else None)
+    m = old.q_idx.shape[0]
+    x[new.q_idx[:m]] = x_old[old.q_idx]
+    x[new.q_idx[m:]] = 0.0
+    return x
+
+
 def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
                    start_level: int = START_LEVEL, rel_tol: float = REL_TOL, max_rounds: int = MAX_ROUNDS) -> Motion:
     """Solve in the wavelet basis with as few detail coefficients as the motion needs.
 
+    The NLP holds the levels in use plus the next one (it is rebuilt one level deeper when refinement
+    reaches its deepest level), so a long, mostly smooth motion never pays for the levels it does not use.
     The Motion's extra["adaptive"] lists the rounds and extra["basis"]["coefficients_used"] how many
     coefficients (per DOF group) the final motion uses.
     """
@@ -48,28 +71,39 @@ def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, in
     if not (problem.force_basis.is_samples or problem.force_basis.is_derived):
         raise SceneError("basis.forces", "'samples' or 'derived' with adaptive refinement", problem.force_basis.type)
     t_all = time.perf_counter()
-    cp = CompiledProblem(problem, options or SolverOptions())
-    tr, nlp = cp.tr, cp._nlp
-    levels = tr.basis_q.levels
-    idx = tr.q_idx  # [mq, nq]
-    # Start no coarser than the equality goals allow (fewer coefficients than goals is infeasible).
-    n_eq = int(np.sum(nlp["lbg"] == nlp["ubg"]) - np.sum((nlp["g_term"] == "dynamics") & (nlp["lbg"] == nlp["ubg"])))
-    while start_level < levels.max() and (levels <= start_level).sum() * tr.nq < n_eq + tr.nq:
-        start_level += 1
-    active = levels <= start_level
-    lam = ca.MX.sym("lam", nlp["g"].shape[0])
-    L = nlp["f"] + ca.dot(lam, nlp["g"]) if nlp["g"].shape[0] else nlp["f"]
-    H, grad = ca.hessian(L, nlp["x"])
-    sens = ca.Function("sens", [nlp["x"], lam], [grad, ca.diag(H)])
+    options = options or SolverOptions()
+    full = problem.basis.resolved(problem.samples)
+    L_full = full.levels
 
+    def build(level: int):
+        cp = CompiledProblem(problem.with_basis(replace(full, levels=level)), options)
+        return cp, _sensitivity(cp)
+
+    # Start no coarser than the equality goals allow (fewer coefficients than goals is infeasible);
+    # counting them needs only a transcription, not a compiled solver.
+    from ..transcription import transcribe
+
+    probe = transcribe(problem.with_basis(replace(full, levels=0))).nlp()
+    n_eq = int(np.sum((probe["lbg"] == probe["ubg"]) & (probe["g_term"] != "dynamics")))
+    nq = problem.character.nq
+    while start_level < L_full and (full.coarse * 2**start_level + 3) * nq < n_eq + nq:
+        start_level += 1  # level <= l holds coarse * 2**l + 3 functions
+    cp, sens = build(min(start_level + 1, L_full))
+    levels_of = lambda c: c.tr.basis_q.levels  # noqa: E731
+    tr = cp.tr
+    active = levels_of(cp) <= start_level
     x = make_guess(tr, init)
     rounds = []
     motion = None
+    builds = 1
     for r in range(max_rounds):
+        tr, nlp = cp.tr, cp._nlp
+        idx, levels = tr.q_idx, levels_of(cp)
         lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
         off = idx[~active].ravel()
         lbx[off] = ubx[off] = 0.0
-        x = np.where(np.isin(np.arange(tr.nw), off), 0.0, x)
+        x = np.asarray(x, float).copy()
+        x[off] = 0.0
         motion = cp.solve(x0=x, lbx=lbx, ubx=ubx, on_iterate=on_iterate)
         x = cp.last["x"]
         lam_g = cp.last["lam_g"] if cp.last["lam_g"] is not None else np.zeros(len(nlp["lbg"]))
@@ -81,23 +115,33 @@ def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, in
         switch = candidates & (gain > threshold)
         rounds.append({"round": r, "coefficients": int(active.sum()), "status": motion.status,
                        "objective": motion.objective, "iterations": motion.solver.iterations,
+                       "levels_in_nlp": int(levels.max()),
                        "max_gain_left": float(gain[~active].max(initial=0.0)), "added": int(switch.sum())})
         if not switch.any():
-            # Nothing at the next level pays: look one level deeper only if something there is large.
-            deeper = ~active & (gain > threshold)
-            if not deeper.any():
-                break
-            switch = deeper & (levels <= int(levels[deeper].min()))
-            rounds[-1]["added"] = int(switch.sum())
+            break
         active = active | switch
+        deepest = int(levels[active].max())
+        if deepest + 1 > levels.max() and levels.max() < L_full:  # the next level is not in the NLP yet
+            old = cp.tr
+            cp, sens = build(deepest + 1)
+            builds += 1
+            x = _transfer(x, old, cp.tr)
+            grown = np.zeros(cp.tr.q_idx.shape[0], bool)
+            grown[: len(active)] = active
+            active = grown
     assert motion is not None
+    tr = cp.tr
+    full_size = full.size(problem.samples) * tr.nq
     used_q = int(active.sum()) * tr.nq
     used = used_q + int(tr.u_idx.size) + (1 if tr.free_time else 0)
     rep = motion.extra.setdefault("basis", tr.basis_report())
+    rep["q"] = full.describe()
+    rep["coefficients"]["q"] = full_size
+    rep["unknowns"] = full_size + int(tr.u_idx.size) + (1 if tr.free_time else 0)
     rep["coefficients_used"] = {"q": used_q, "forces": int(tr.u_idx.size)}
     rep["unknowns_used"] = used
-    rep["levels_used"] = sorted({int(v) for v in levels[active]})
-    motion.extra["adaptive"] = {"rounds": rounds, "total_s": time.perf_counter() - t_all,
+    rep["levels_used"] = sorted({int(v) for v in levels_of(cp)[active]})
+    motion.extra["adaptive"] = {"rounds": rounds, "total_s": time.perf_counter() - t_all, "builds": builds,
                                 "iterations": sum(r["iterations"] for r in rounds),
-                                "coefficients_used": used_q, "of": int(idx.size)}
+                                "coefficients_used": used_q, "of": full_size}
     return motion
