@@ -40,7 +40,7 @@ CONFIGS = [  # (label, basis of q, continuation)
     ("bspline+cont", Basis("bspline"), True),
     ("wavelet", Basis("wavelet"), False),
     ("wavelet+cont", Basis("wavelet"), True),
-    ("default", None, "auto"),  # the scene as written, solve()'s defaults
+    ("default", None, "auto"),  # the scene as written ([basis], [solver] keys), solve()'s defaults
 ]
 
 
@@ -84,7 +84,10 @@ def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int
         p = sc.problem if basis is None else sc.problem.with_basis(basis, Basis())
         for k, g in enumerate(guesses):
             t0 = time.perf_counter()
-            m = st.solve(p, opts, init=g, continuation=cont)
+            if basis is None:  # our defaults: the scene as a user runs it (its own strategy keys too)
+                m = st.solve(p, opts, **{**sc.strategy, "init": g})
+            else:
+                m = st.solve(p, opts, init=g, continuation=cont)
             wall = time.perf_counter() - t0
             its = m.extra.get("continuation", {}).get("iterations", m.solver.iterations)
             rows.append({"scene": f"{scene_path.stem} ({p.samples} samples)", "config": label, "run": k, "ok": m.ok,
