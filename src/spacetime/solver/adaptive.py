@@ -29,6 +29,7 @@ from ..errors import SceneError
 from ..motion import Motion
 from ..problem import Problem
 from .backends import SolverOptions
+from .continuation import OTHER_MU, _better
 
 START_LEVEL = 1   # levels 0..START_LEVEL are on from the start
 REL_TOL = 1e-5    # switch a detail on when it promises more than this fraction of the objective
@@ -105,8 +106,17 @@ def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, in
         x = np.asarray(x, float).copy()
         x[off] = 0.0
         motion = cp.solve(x0=x, lbx=lbx, ubx=ubx, on_iterate=on_iterate)
-        x = cp.last["x"]
-        lam_g = cp.last["lam_g"] if cp.last["lam_g"] is not None else np.zeros(len(nlp["lbg"]))
+        last = cp.last
+        mu = cp.options.options.get("ipopt.mu_strategy", "monotone")
+        if not motion.ok and cp.options.name == "ipopt" and mu in OTHER_MU:
+            # As in continuation: a round that fails is retried once with the other barrier update.
+            alt = CompiledProblem(cp.tr, replace(cp.options, options={**cp.options.options,
+                                                                      "ipopt.mu_strategy": OTHER_MU[mu]}))
+            second = alt.solve(x0=x, lbx=lbx, ubx=ubx, on_iterate=on_iterate)
+            if _better(second, motion):
+                motion, last = second, alt.last
+        x = last["x"]
+        lam_g = last["lam_g"] if last["lam_g"] is not None else np.zeros(len(nlp["lbg"]))
         g, hd = (np.asarray(a).ravel() for a in sens(x, lam_g))
         gain = np.sum(g[idx] ** 2 / (2 * np.maximum(np.abs(hd[idx]), 1e-12)), axis=1)  # per coefficient
         deepest = int(levels[active].max())
