@@ -223,3 +223,13 @@ def test_an_active_limit_suggests_more_time():
     m = st.solve(p, continuation=False, max_iter=300)
     assert not m.ok
     assert "'thrust limit' is active" in m.extra["hint"] and "duration" in m.extra["hint"]
+
+
+def test_free_time_through_continuation_and_adaptive_refinement():
+    T = (36 / G**2) ** 0.25
+    a = st.solve(flight(401, duration_bounds=(0.2, 5.0)), continuation=True)
+    b = st.solve(flight(401, duration_bounds=(0.2, 5.0), basis=Basis("wavelet"), force_basis=Basis("derived")),
+                 adaptive=True)
+    assert a.ok and b.ok and len(a.extra["continuation"]["stages"]) == 3
+    assert a.extra["duration"] == pytest.approx(T, rel=0.01)
+    assert b.extra["duration"] == pytest.approx(a.extra["duration"], rel=1e-6)
