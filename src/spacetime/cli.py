@@ -19,6 +19,7 @@ out = Console()
 
 EXIT_SCENE = 2
 EXIT_NOT_OPTIMAL = 3
+EXIT_UNDER_RESOLVED = 4
 
 
 def _load(scene: Path):
@@ -287,11 +288,15 @@ def validate(
     """Check a solved articulated motion with MuJoCo, independently of Spacetime's dynamics.
 
     mj_inverse at every sample against actuation + contact forces, the net force on unactuated dofs,
-    and, for contact-free motions, a forward replay of the controls (mj_step). Exit 0 if the dynamics
-    agree within TOL, 3 otherwise, 2 if the motion is not an articulated one.
+    and, for contact-free motions, a forward replay of the controls (mj_step). Then, between the samples:
+    a cubic spline through q in flight and mj_inverse at the interval midpoints, the net force the root
+    would need there (a motion exploiting the coarse grid needs a lot), and the COM acceleration vs gravity.
+    Exit 0 if the dynamics agree within TOL, 3 otherwise, 2 if the motion is not an articulated one. An
+    under-resolved flight (root force above 0.1 x weight between samples) is a warning only; above
+    10 x weight, with the dynamics otherwise in agreement, the exit code is 4.
     """
     from .motion import Motion
-    from .validate import inverse_check, replay
+    from .validate import FLIGHT_FAIL, FLIGHT_WARN, flight_check, inverse_check, replay
 
     try:
         motion = Motion.load(out_dir)
@@ -311,10 +316,34 @@ def validate(
             out.print(f"forward replay {label}: max drift {rp.max_drift:.3e}, final state error "
                       f"{rp.final_error:.3e}, final velocity error {rp.final_velocity:.3e} "
                       f"(mj_step RK4, dt {rp.timestep:g} s)", highlight=False)
+    fl = flight_check(motion)
+    if fl.intervals:
+        out.print(f"between samples   root force at flight midpoints up to {fl.max_force:.3g} N "
+                  f"({fl.max_force / fl.weight:.3g} x weight {fl.weight:.3g} N), torque up to {fl.max_torque:.3g} N m; "
+                  f"worst {fl.max_rel:.3g} x weight at t = {fl.worst_time:.4g} s; "
+                  f"{fl.flagged} of {fl.intervals} intervals above {FLIGHT_WARN:g} x weight", highlight=False)
+    if fl.com_samples:
+        out.print(f"COM in flight     |COM second difference - g| up to {fl.com_error:.3g} m/s^2 "
+                  f"({fl.com_error / fl.gravity:.3g} g) "
+                  f"at t = {fl.com_worst_time:.4g} s", highlight=False)
+    if not fl.intervals:
+        out.print("between samples   no flight interval (contact throughout, or too few samples): not checked",
+                  highlight=False)
+    elif fl.verdict == "ok":
+        out.print(f"between samples: ok (root force below {FLIGHT_WARN:g} x weight in flight)", highlight=False)
+    else:
+        out.print(f"between samples: root force up to {fl.max_force:.3g} N ({fl.max_force / fl.weight:.3g} x weight; "
+                  f"worst of force and torque {fl.max_rel:.3g} x weight) in flight -- "
+                  f"the motion is under-resolved; solve with more samples (e.g. --samples "
+                  f"{2 * (len(motion.times) - 1) + 1} --continuation on)"
+                  + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
+                  highlight=False, markup=False)
     ok = r.max_rel <= tol
     out.print("ok" if ok else "MISMATCH", highlight=False)
     if not ok:
         raise typer.Exit(EXIT_NOT_OPTIMAL)
+    if fl.verdict == "unphysical":
+        raise typer.Exit(EXIT_UNDER_RESOLVED)
 
 
 def main() -> None:  # pragma: no cover - console entry point

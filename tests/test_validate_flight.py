@@ -1,0 +1,132 @@
+"""The between-samples check (validate.flight_check) against motions whose physics we know.
+
+Physical flights come from MuJoCo's own forward simulation (mj_step, RK4, tiny step), not from Spacetime:
+sampled on any grid they must pass, with a residual that shrinks as samples are added. The same flights
+with a sample-to-sample neck zigzag -- what a coarse solve does to hide forces -- must be flagged.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from typer.testing import CliRunner
+
+from spacetime.motion import Motion, SolverInfo
+from spacetime.validate import FLIGHT_WARN, flight_check
+
+EX = Path(__file__).resolve().parents[1] / "examples"
+
+# A free-floating body (quaternion root) with an arm on a hinge and a head on a ball joint: exercises the
+# spline on the manifold. The hinge carries a motor; the root and the ball are unactuated.
+TUMBLER = """
+<mujoco model="tumbler">
+  <option gravity="0 0 -9.81" timestep="0.001"/>
+  <worldbody>
+    <body name="torso">
+      <freejoint name="root"/>
+      <inertial pos="0 0 0" mass="2.0" diaginertia="0.02 0.03 0.04"/>
+      <body name="arm" pos="0.1 0 0">
+        <joint name="shoulder" type="hinge" axis="0 1 0"/>
+        <inertial pos="0.15 0 0" mass="0.5" diaginertia="0.001 0.004 0.004"/>
+        <body name="head" pos="0.3 0 0">
+          <joint name="neck" type="ball"/>
+          <inertial pos="0.05 0.02 0" mass="0.3" diaginertia="0.001 0.002 0.0015"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator><motor name="shoulder" joint="shoulder"/></actuator>
+</mujoco>
+"""
+
+
+def _simulate(m, q0, v0, torque, duration, n, dt=1e-4):
+    """Forward-simulated flight sampled at n points; the motor torque is torque(t) (smooth)."""
+    m.opt.timestep = dt
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
+    # no floor, no joint-limit impulses: a pure flight under gravity and the motor torques
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = q0, v0
+    t = np.linspace(0.0, duration, n)
+    every = int(round((t[1] - t[0]) / dt))
+    Q, G = [d.qpos.copy()], [np.zeros(m.nv)]
+    for _ in range(n - 1):
+        for _ in range(every):
+            d.ctrl[:] = torque(d.time + 0.5 * dt)
+            mujoco.mj_step(m, d)
+        Q.append(d.qpos.copy())
+        mujoco.mj_forward(m, d)
+        G.append(d.qfrc_actuator.copy())
+    return t, np.array(Q), np.array(G)
+
+
+def _motion(m, path: Path, t, Q, G) -> Motion:
+    dofs = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+    return Motion(status="optimal", times=t, dofs=dofs, q=Q, forces={}, bodies={}, objective=0.0,
+                  objective_terms={}, max_violation=0.0, violations=[],
+                  solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene={},
+                  extra={"model": str(path), "generalized_forces": G, "contacts": {}})
+
+
+def _luxo_flight(n):
+    path = EX / "luxo.xml"
+    m = mujoco.MjModel.from_xml_path(str(path))
+    q0 = np.array([0.0, 0.3, 0.0, 0.3, -1.0, 0.9])
+    v0 = np.array([1.0, 1.5, 0.5, 0.0, 0.0, 0.0])
+    t, Q, G = _simulate(m, q0, v0, lambda s: [0.3 * np.sin(8 * s), -0.2 * np.cos(6 * s), 0.05 * np.sin(10 * s)],
+                        0.3, n)
+    return m, path, t, Q, G
+
+
+def test_simulated_planar_flight_passes_and_converges():
+    rels, coms = [], []
+    for n in (16, 31, 61):
+        m, path, t, Q, G = _luxo_flight(n)
+        r = flight_check(_motion(m, path, t, Q, G))
+        assert r.intervals == n - 1 and r.com_samples == n - 2
+        rels.append(r.max_rel)
+        coms.append(r.com_error)
+    assert rels[-1] < FLIGHT_WARN / 10, rels
+    assert rels[0] / rels[-1] > 8, rels        # O(h^2): measured x3.2, x3.8 per halving (worst at an end)
+    assert max(coms) < 1e-6, coms              # in true flight the COM is a parabola: its differences are exact
+
+
+def test_neck_zigzag_between_samples_is_flagged():
+    m, path, t, Q, G = _luxo_flight(31)
+    assert flight_check(_motion(m, path, t, Q, G)).verdict == "ok"
+    Z = Q.copy()
+    Z[:, 5] += 0.15 * (-1.0) ** np.arange(len(t))     # the neck whips from sample to sample
+    r = flight_check(_motion(m, path, t, Z, G))
+    assert r.verdict != "ok" and r.max_rel > 10 * FLIGHT_WARN and r.flagged > len(t) // 2, r
+    assert r.com_error > 5.0
+
+
+def test_free_root_with_ball_joint_on_the_manifold(tmp_path):
+    path = tmp_path / "tumbler.xml"
+    path.write_text(TUMBLER)
+    m = mujoco.MjModel.from_xml_path(str(path))
+    q0 = np.zeros(m.nq)
+    q0[3] = 1.0
+    q0[8] = 1.0                                            # ball joint identity quaternion (after hinge qpos 7)
+    v0 = np.array([0.5, 0.0, 2.0, 3.0, -2.0, 4.0, 1.0, 2.0, -3.0, 1.5])   # tumbles ~3 rad over the 0.6 s
+    rels = []
+    for n in (21, 41, 81):
+        t, Q, G = _simulate(m, q0, v0, lambda s: [0.5 * np.sin(5 * s)], 0.6, n)
+        r = flight_check(_motion(m, path, t, Q, G))
+        rels.append(r.max_rel)
+    assert rels[-1] < FLIGHT_WARN / 10 and rels[0] / rels[-1] > 8, rels
+
+
+def test_cli_validate_warns_on_coarse_luxo_jump(tmp_path):
+    from spacetime.cli import app
+
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 0, v.output                   # a warning, not a failure (below FLIGHT_FAIL)
+    assert "under-resolved" in v.output and "COM in flight" in v.output, v.output
+    r = flight_check(Motion.load(tmp_path))
+    assert r.verdict == "under-resolved" and r.max_rel > 1.0 and r.com_error > 10.0, r
