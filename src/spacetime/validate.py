@@ -231,11 +231,24 @@ class FlightReport:
     com_error: float               # worst |COM second difference - gravity| at flight samples (m/s^2)
     com_worst_time: float
     midpoint_rel: np.ndarray = None  # [intervals] relative root residual per interval (for plots/tests)
+    midpoint_times: np.ndarray = None  # [intervals] their midpoint times
 
     @property
     def flagged(self) -> int:
         """Flight intervals whose midpoint needs more than FLIGHT_WARN x weight."""
         return int(np.sum(self.midpoint_rel > FLIGHT_WARN)) if self.midpoint_rel is not None else 0
+
+    def flagged_spans(self, h: float) -> list[tuple[float, float]]:
+        """Time spans [first, last midpoint] of consecutive flagged intervals (h: the sample spacing)."""
+        if self.midpoint_rel is None:
+            return []
+        out: list[tuple[float, float]] = []
+        for tm in self.midpoint_times[self.midpoint_rel > FLIGHT_WARN]:
+            if out and tm - out[-1][1] < 1.5 * h:
+                out[-1] = (out[-1][0], float(tm))
+            else:
+                out.append((float(tm), float(tm)))
+        return out
 
     @property
     def verdict(self) -> str:
@@ -339,7 +352,7 @@ def flight_check(motion: Motion, m=None) -> FlightReport:
     eps = 1e-3 * h
     dq, v, vm, vp = (np.zeros(m.nv) for _ in range(4))
     qm, q0, qp = (np.zeros(m.nq) for _ in range(3))
-    rel, worst_f, worst_tq, worst_t = [], 0.0, 0.0, float("nan")
+    rel, mids, worst_f, worst_tq, worst_t = [], [], 0.0, 0.0, float("nan")
     for a, b in _runs(fly):
         if b <= a:
             continue
@@ -366,9 +379,10 @@ def flight_check(motion: Motion, m=None) -> FlightReport:
             tq = float(np.max(np.abs(gap[~tr]))) if (~tr).any() else 0.0
             r_ = max(f / weight, tq / (weight * length))
             rel.append(r_)
+            mids.append(tm)
             worst_f, worst_tq = max(worst_f, f), max(worst_tq, tq)
             if r_ >= max(rel):
                 worst_t = tm
     rel = np.asarray(rel)
     return FlightReport(len(rel), weight, g, length, worst_f, worst_tq, float(rel.max()) if len(rel) else 0.0,
-                        worst_t, com_k, com_err, com_t, rel)
+                        worst_t, com_k, com_err, com_t, rel, np.asarray(mids))
