@@ -228,7 +228,8 @@ class FlightReport:
     max_rel: float                 # worst over intervals of max(force / (m g), torque / (m g L))
     worst_time: float              # midpoint time of the worst interval
     com_samples: int               # flight samples where the COM acceleration was differenced
-    com_error: float               # worst |COM second difference - gravity| at flight samples (m/s^2)
+    com_error: float               # worst |COM second difference - gravity| at flight samples (m/s^2), along
+                                   # the directions the world does not hold (none: com_samples = 0)
     com_worst_time: float
     midpoint_rel: np.ndarray = None  # [intervals] relative root residual per interval (for plots/tests)
     midpoint_times: np.ndarray = None  # [intervals] their midpoint times
@@ -339,12 +340,31 @@ def flight_check(motion: Motion, m=None) -> FlightReport:
     length = max(length, 1e-3)
 
     fly = _flight_mask(motion, weight)
-    # COM second difference at flight samples (both neighbours exist), against gravity.
+    # The COM is ballistic only along directions the world does not hold: unactuated slides of bodies hung
+    # on the world (their axes, world = body frame for an unrotated root) or a free joint. A cart-pole's
+    # cart (actuated) or an acrobot's pin (no slide) leave none, and the COM check is skipped.
+    axes = []
+    for j in range(m.njnt):
+        dof = m.jnt_dofadr[j]
+        if m.body_parentid[m.jnt_bodyid[j]] != 0 or actuated[dof]:
+            continue
+        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+            axes += [np.eye(3)[k] for k in range(3)]
+        elif m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+            R = np.zeros(9)
+            mujoco.mju_quat2Mat(R, m.body_quat[m.jnt_bodyid[j]])
+            axes.append(R.reshape(3, 3) @ m.jnt_axis[j])
+    P = np.zeros((3, 3))
+    if axes:
+        U, S, _ = np.linalg.svd(np.array(axes).T, full_matrices=False)
+        U = U[:, S > 1e-9]
+        P = U @ U.T                                    # projector onto the free translation directions
+    # COM second difference at flight samples (both neighbours exist), against gravity, along those.
     com_err, com_t, com_k = 0.0, float("nan"), 0
     for i in range(1, n - 1):
-        if fly[i - 1] and fly[i] and fly[i + 1]:
+        if axes and fly[i - 1] and fly[i] and fly[i + 1]:
             a = (com[i - 1] - 2 * com[i] + com[i + 1]) / h**2
-            e = float(np.linalg.norm(a - m.opt.gravity))
+            e = float(np.linalg.norm(P @ (a - m.opt.gravity)))
             com_k += 1
             if e > com_err:
                 com_err, com_t = e, float(t[i])
