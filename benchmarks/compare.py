@@ -1,0 +1,92 @@
+"""Spacetime against the peers on the particle, the cart-pole, the acrobot and the Luxo jump, in one run.
+
+Every row solves the same NLP on the same samples (see benchmarks/peers.py and benchmarks/particle.py);
+ours and the peers run interleaved (A B C A B C ...) in one process, and the table shows medians over
+the repeats. "max viol" is recomputed independently of both codes (MuJoCo + numpy) from the returned
+trajectory; "ours/peer" is the ratio of total times (build + solve + reading the result).
+
+    python benchmarks/compare.py [--repeats 5] [--only cartpole acrobot luxo-jump particle] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _harness as H  # noqa: E402
+import particle as P  # noqa: E402
+import peers  # noqa: E402
+
+from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
+
+SIZES = {"particle": [101, 1001, 10001], "cartpole": [26, 51, 101, 401], "acrobot": [26, 51, 101, 401],
+         "luxo-jump": [50, 100, 200]}
+# samples = intervals + 1 for the cart-pole and the acrobot (the issue counts intervals there)
+
+
+def ours_run(s: peers.Spec, options: SolverOptions | None = None) -> dict:
+    t0 = time.perf_counter()
+    cp = CompiledProblem(s.problem, options or SolverOptions())
+    m = cp.solve()
+    chans = cp.tr.model.channels
+    U = np.column_stack([m.forces[ch.name][1:-1] for ch in chans])
+    t1 = time.perf_counter()
+    return {"cost": m.objective, "violation": peers.check(s, m.q, U), "iterations": m.solver.iterations,
+            "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": t1 - t0, "ok": m.ok,
+            "status": m.status, "solver": m.solver.name}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--only", nargs="*", default=list(SIZES))
+    ap.add_argument("--samples", type=int, nargs="*", default=None)
+    ap.add_argument("--max-repeats-s", type=float, default=60.0,
+                    help="fewer repeats for a row whose first run takes longer than this (at least 1)")
+    args = ap.parse_args()
+    rows = []
+    for ex in args.only:
+        for n in (args.samples or SIZES[ex]):
+            if ex == "particle":
+                runners = {"spacetime": lambda: P.ours(n), "opti": lambda: P.opti(n), "slsqp": lambda: P.slsqp(n)}
+            else:
+                s = peers.spec_of(ex, n)
+                runners = {"spacetime": lambda: ours_run(s), "opti": lambda: peers.opti_run(s),
+                           "slsqp": lambda: peers.slsqp_run(s)}
+            t = time.perf_counter()
+            runners["spacetime"](), runners["opti"]()  # warm-up: imports, plugin loading
+            reps = args.repeats if time.perf_counter() - t < args.max_repeats_s else 1
+            res = H.interleaved(runners, reps, skip={"slsqp"})
+            base = res["spacetime"]
+            for peer, r in res.items():
+                row = {"problem": ex, "n": n, "peer": peer}
+                if "cost" not in r:
+                    rows.append({**row, "note": "skipped: above the stated size limit"})
+                    continue
+                row.update(r)
+                if peer != "spacetime":
+                    row["ours_over_peer"] = base["total_s"] / r["total_s"]
+                    row["cost_rel_diff"] = abs(r["cost"] - base["cost"]) / max(abs(base["cost"]), 1e-300)
+                bad = r.get("ok") and (r["violation"] > 1e-4 or (peer != "spacetime" and row["cost_rel_diff"] > 1e-3))
+                if bad:
+                    row["note"] = "claims success but is wrong"
+                for k in ("build_s", "solve_s", "total_s"):
+                    row[k.replace("_s", "_ms")] = row[k] * 1e3
+                rows.append(row)
+                print(H.table([row], COLS).splitlines()[-1], flush=True)
+    print(H.table(rows, COLS))
+    print("wrote", H.write("compare", rows, {"repeats": args.repeats}))
+
+
+COLS = [("problem", "problem", ""), ("n", "samples", ""), ("peer", "peer", ""), ("cost", "cost", ".8g"),
+        ("cost_rel_diff", "rel cost diff", ".1e"), ("violation", "max viol", ".1e"), ("iterations", "iters", ".0f"), ("status", "status", ""),
+        ("build_ms", "build ms", ".1f"), ("solve_ms", "solve ms", ".1f"), ("total_ms", "total ms", ".1f"),
+        ("ours_over_peer", "ours/peer", ".3f"), ("note", "note", "")]
+
+if __name__ == "__main__":
+    main()
