@@ -26,6 +26,7 @@ from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
 
 SIZES = {"particle": [101, 1001, 10001], "cartpole": [26, 51, 101, 401], "acrobot": [26, 51, 101, 401],
          "luxo-jump": [50, 100, 200]}
+COMPILED_MAX_SAMPLES = 101  # gcc takes 8 s (cart-pole) to 30 s (acrobot) at 101 samples, minutes beyond
 # samples = intervals + 1 for the cart-pole and the acrobot (the issue counts intervals there)
 
 
@@ -38,7 +39,7 @@ def ours_run(s: peers.Spec, options: SolverOptions | None = None) -> dict:
     t1 = time.perf_counter()
     return {"cost": m.objective, "violation": peers.check(s, m.q, U), "iterations": m.solver.iterations,
             "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": t1 - t0, "ok": m.ok,
-            "status": m.status, "solver": m.solver.name}
+            "status": m.status, "solver": m.solver.name + ("+C" if cp.cache_hit else "")}
 
 
 def main() -> None:
@@ -46,6 +47,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--only", nargs="*", default=list(SIZES))
     ap.add_argument("--samples", type=int, nargs="*", default=None)
+    ap.add_argument("--compiled", action="store_true",
+                    help="also time SolverOptions(compile=True) with a warm cache (cart-pole, acrobot, <= 101 samples)")
     ap.add_argument("--max-repeats-s", type=float, default=60.0,
                     help="fewer repeats for a row whose first run takes longer than this (at least 1)")
     args = ap.parse_args()
@@ -58,6 +61,9 @@ def main() -> None:
                 s = peers.spec_of(ex, n)
                 runners = {"spacetime": lambda: ours_run(s), "opti": lambda: peers.opti_run(s),
                            "slsqp": lambda: peers.slsqp_run(s)}
+                if args.compiled and n <= COMPILED_MAX_SAMPLES:
+                    runners["spacetime+C"] = lambda: ours_run(s, SolverOptions(compile=True))
+                    runners["spacetime+C"]()  # fills the cache (the compile is not timed: see docs/benchmarks.md)
             t = time.perf_counter()
             runners["spacetime"](), runners["opti"]()  # warm-up: imports, plugin loading
             reps = args.repeats if time.perf_counter() - t < args.max_repeats_s else 1

@@ -137,7 +137,8 @@ def _character(table: dict, scene_dir: Path) -> Character:
 
 
 def _solver(table: dict) -> SolverOptions:
-    allowed = {"name": str, "max_iter": int, "tol": float, "constr_tol": float, "verbose": bool, "options": dict}
+    allowed = {"name": str, "max_iter": int, "tol": float, "constr_tol": float, "verbose": bool, "options": dict,
+               "compile": bool}
     _only(table, set(allowed), "solver")
     kw: dict[str, Any] = {}
     for k, v in table.items():

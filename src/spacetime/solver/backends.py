@@ -11,7 +11,10 @@ SOLVERS = ("ipopt", "sqp")
 class SolverOptions:
     """How to solve. ``name``: ``"ipopt"`` (interior point, MUMPS) or ``"sqp"`` (CasADi's sqpmethod with the
     sparse active-set QP solver qrqp: the seed's method, warm-starts well). ``options`` passes raw plugin
-    options through (e.g. ``{"ipopt.linear_solver": "ma27"}``)."""
+    options through (e.g. ``{"ipopt.linear_solver": "ma27"}``). ``compile``: generate C for the NLP's
+    functions and derivatives, compile it with gcc and cache the library on disk by a hash of the NLP
+    (``spacetime.solver.codegen``): the first build pays the compiler, every later build of the same NLP
+    loads it in milliseconds and evaluates several times faster."""
 
     name: str = "ipopt"
     max_iter: int = 1000
@@ -19,6 +22,7 @@ class SolverOptions:
     constr_tol: float = 1e-8
     verbose: bool = False
     options: dict = field(default_factory=dict)
+    compile: bool = False
 
     def __post_init__(self) -> None:
         if self.name not in SOLVERS:

@@ -99,6 +99,8 @@ class CompiledProblem:
             # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
             self._opts["expand"] = True
         self._plain = None
+        self.cache_hit: bool | None = None  # with SolverOptions(compile=True): was the library cached?
+        self.library = None
         self._tap: _IterationTap | None = None
         self._tapped = None
         self._solver_for(with_tap=keep_best)
@@ -114,12 +116,21 @@ class CompiledProblem:
         prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
         if not with_tap:
             if self._plain is None:
-                self._plain = ca.nlpsol("spacetime", self._plugin, prob, self._opts)
+                self._plain = self._nlpsol(prob, self._opts)
             return self._plain
         if self._tapped is None:
             self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
-            self._tapped = ca.nlpsol("spacetime", self._plugin, prob, dict(self._opts, iteration_callback=self._tap))
+            self._tapped = self._nlpsol(prob, dict(self._opts, iteration_callback=self._tap))
         return self._tapped
+
+    def _nlpsol(self, prob: dict, opts: dict) -> ca.Function:
+        if self.options.compile:
+            from . import codegen
+
+            if codegen.available():
+                solver, self.cache_hit, self.library = codegen.compiled_solver("spacetime", self._plugin, prob, opts)
+                return solver
+        return ca.nlpsol("spacetime", self._plugin, prob, opts)
 
     def _measure(self, x: np.ndarray, g: np.ndarray) -> float:
         """Largest violation of the NLP as posed (scaled rows): what the best iterate is chosen by."""

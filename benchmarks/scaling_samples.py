@@ -1,0 +1,110 @@
+"""How build time, time per iteration and memory grow with the number of samples (fitted exponents).
+
+The horizon grows with the samples at a fixed step h (the particle: h = 1 ms, rest to rest from a to b;
+the Luxo jump: h = 25 ms, every instant and phase of the scene stretched with the duration). Each size runs
+in a fresh process, so the peak resident memory is that size's own; the solver stops after a fixed number
+of iterations (time per iteration does not need the optimum). The Luxo jump is built without ``expand``
+here: the expanded SX Hessian is built sample by sample and takes minutes at 10,000 samples (see
+docs/benchmarks.md), while the MX graph of mapped stage functions is built in time independent of n.
+
+    python benchmarks/scaling_samples.py [--sizes 101 316 1001 3162 10001] [--iters 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _harness as H  # noqa: E402
+
+CHILD = r"""
+import json, resource, sys, time
+from dataclasses import replace
+import numpy as np
+import spacetime as st
+from spacetime.solver import CompiledProblem, SolverOptions
+from spacetime.terms.timing import At, During
+problem, n, iters = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+if problem == "particle":
+    h = 1e-3
+    T = (n - 1) * h
+    p = st.Problem(st.Particle(mass=1.0, dim=2, gravity=(0, -9.81)), duration=T, samples=n)
+    p.add(st.Position((0, 0)).at_start(), st.Position((1, 0)).at_end(),
+          st.Velocity((0, 0)).at_start(), st.Velocity((0, 0)).at_end())
+    p.minimize(st.Effort("jet"))
+    opts = SolverOptions(max_iter=iters)
+else:
+    from spacetime.io.scene import load_scene
+    sc = load_scene("examples/luxo-jump.toml")
+    p0 = sc.problem
+    T = (n - 1) * p0.h
+    s = T / p0.duration
+    def stretch(g):
+        w = g.when
+        if isinstance(w, During):
+            return replace(g, when=During(w.t0 * s, w.t1 * s))
+        if isinstance(w, At) and not isinstance(w.t, str):
+            return replace(g, when=At(w.t * s))
+        return g
+    p = st.Problem(p0.character, T, n, [stretch(g) for g in p0.goals], list(p0.costs))
+    opts = SolverOptions(max_iter=iters, options={"expand": False})
+t0 = time.perf_counter()
+cp = CompiledProblem(p, opts)
+build = time.perf_counter() - t0
+m = cp.solve()
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"problem": problem, "n": n, "unknowns": cp.tr.nw, "build_s": build, "solve_s": m.solver.wall_s,
+                  "iterations": m.solver.iterations, "per_iter_ms": 1e3 * m.solver.wall_s / max(m.solver.iterations, 1),
+                  "peak_mb": peak / 1024, "above_import_mb": (peak - base) / 1024}))
+"""
+
+
+def fit(ns, ys) -> float:
+    """Exponent b of y = a n^b (least squares in log-log)."""
+    ns, ys = np.asarray(ns, float), np.asarray(ys, float)
+    ok = ys > 0
+    return float(np.polyfit(np.log(ns[ok]), np.log(ys[ok]), 1)[0])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="*", default=[101, 316, 1001, 3162, 10001])
+    ap.add_argument("--iters", type=int, default=5)
+    ap.add_argument("--only", nargs="*", default=["particle", "luxo-jump"])
+    args = ap.parse_args()
+    root = Path(__file__).resolve().parents[1]
+    rows, fits = [], []
+    for prob in args.only:
+        res = []
+        for n in args.sizes:
+            out = subprocess.run([sys.executable, "-c", CHILD, prob, str(n), str(args.iters)], cwd=root,
+                                 capture_output=True, text=True, check=True)
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+            r["build_ms"], r["solve_ms"] = 1e3 * r["build_s"], 1e3 * r["solve_s"]
+            res.append(r)
+            print(H.table([r], COLS).splitlines()[-1], flush=True)
+        rows += res
+        ns = [r["n"] for r in res]
+        fits.append({"problem": prob, "time_per_iteration": fit(ns, [r["per_iter_ms"] for r in res]),
+                     "memory": fit(ns, [r["above_import_mb"] for r in res]),
+                     "build": fit(ns, [r["build_ms"] for r in res])})
+    print(H.table(rows, COLS))
+    print()
+    print(H.table(fits, [("problem", "problem", ""), ("time_per_iteration", "exponent: time/iteration", ".2f"),
+                         ("memory", "exponent: memory", ".2f"), ("build", "exponent: build", ".2f")]))
+    print("wrote", H.write("scaling_samples", rows + [dict(f, fit=True) for f in fits], {"iters": args.iters}))
+
+
+COLS = [("problem", "problem", ""), ("n", "samples", ""), ("unknowns", "unknowns", ""), ("build_ms", "build ms", ".1f"),
+        ("iterations", "iters", ""), ("per_iter_ms", "ms/iteration", ".2f"), ("above_import_mb", "MB above import", ".1f")]
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,69 @@
+"""Optional C code generation of the NLP's derivative functions, compiled once and cached on disk.
+
+CasADi evaluates its functions in a virtual machine; the same functions as compiled C run several times
+faster, and loading a compiled library skips building the symbolic Jacobian and Hessian altogether (most
+of the build time of an articulated NLP). The library is keyed by a hash of the serialized NLP (its
+structure *and* its numbers: samples, masses, targets), so a re-solve of the same problem, or a sweep
+over initial guesses, pays the compiler once.
+
+The plugin reads the functions it needs (``nlp_f``, ``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g``,
+``nlp_hess_l``) from the library by name (``casadi.nlpsol(name, plugin, "lib.so", opts)``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+CC = os.environ.get("CC", "gcc")
+CFLAGS = ["-O1", "-fPIC", "-shared"]  # -O1: most of -O2's speed at a fraction of its compile time
+
+
+def cache_dir() -> Path:
+    """Where compiled NLPs live: $SPACETIME_CACHE, else ~/.cache/spacetime/nlp."""
+    root = os.environ.get("SPACETIME_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "spacetime" / "nlp"
+
+
+def available() -> bool:
+    return shutil.which(CC) is not None
+
+
+def key_of(nlp: dict, plugin: str, expand: bool) -> str:
+    """A hash of everything the generated code depends on."""
+    f = ca.Function("nlp", [nlp["x"]], [nlp["f"], nlp["g"]])
+    h = hashlib.sha256(f.serialize().encode() if isinstance(f.serialize(), str) else f.serialize())
+    h.update(f"{plugin}|{expand}|{ca.__version__}|{' '.join(CFLAGS)}".encode())
+    return h.hexdigest()[:24]
+
+
+def compiled_solver(name: str, plugin: str, nlp: dict, opts: dict) -> tuple[ca.Function, bool, Path]:
+    """An nlpsol reading its functions from a compiled library; builds and compiles it on a cache miss.
+
+    Returns (solver, cache_hit, library path)."""
+    expand = bool(opts.get("expand", False))
+    lib = cache_dir() / f"{key_of(nlp, plugin, expand)}.so"
+    plain = {k: v for k, v in opts.items() if k != "expand"}
+    if lib.exists():
+        return ca.nlpsol(name, plugin, str(lib), plain), True, lib
+    prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
+    solver = ca.nlpsol(name, plugin, prob, opts)
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)
+            solver.generate_dependencies("nlp.c")
+        finally:
+            os.chdir(cwd)
+        out = Path(tmp) / "nlp.so"
+        subprocess.run([CC, *CFLAGS, str(Path(tmp) / "nlp.c"), "-o", str(out), "-lm"], check=True,
+                       capture_output=True)
+        os.replace(out, lib)  # atomic: a concurrent reader sees the whole library or none
+    return ca.nlpsol(name, plugin, str(lib), plain), False, lib
