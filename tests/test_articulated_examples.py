@@ -21,21 +21,24 @@ def _solve(name: str, samples: int | None = None):
 
 
 def test_cartpole_cost_converges_and_replays():
-    costs, errs = [], []
+    costs, errs, errs0 = [], [], []
     for n in (101, 201, 401):
         m = _solve("cartpole", n)
         assert m.ok, m.status
         costs.append(m.objective)
         errs.append(replay(m).final_error)
+        errs0.append(replay(m, from_sample=0).final_error)
         # MuJoCo's inverse dynamics of the motion equals what our actuation applies.
         assert inverse_check(m).max_rel < 1e-9
     d1, d2 = abs(costs[1] - costs[0]), abs(costs[2] - costs[1])
-    assert d2 < 0.7 * d1, costs           # the cost converges as samples are added
-    assert abs(costs[2] - costs[1]) / costs[2] < 0.005, costs
+    assert d2 < 0.35 * d1, costs          # the cost converges at O(h^2) (measured 82.22, 82.34, 82.37)
+    assert d2 / costs[2] < 0.001, costs
     # MuJoCo's forward replay of our forces lands on the plan, closer at O(h^2) as the grid is refined
-    # (an open-loop replay of an unstable upright pole: 0.65, 0.18, 0.045 rad measured)
-    assert errs[1] < errs[0] / 3 and errs[2] < errs[1] / 3, errs
-    assert errs[2] < 0.1, errs
+    # (an open-loop replay of an unstable upright pole), from the first Newtonian sample and from t = 0
+    # (measured 0.64, 0.18, 0.045 and 0.92, 0.26, 0.068 rad).
+    for e in (errs, errs0):
+        assert e[1] < e[0] / 3 and e[2] < e[1] / 3, e
+        assert e[2] < 0.1, e
 
 
 def _refined(name: str, grid: list[int]):
@@ -85,7 +88,7 @@ def _com_height(m) -> np.ndarray:
     return np.array(z)
 
 
-@pytest.mark.parametrize("name", ["luxo-jump", "luxo-heavy-base"])
+@pytest.mark.parametrize("name", ["luxo-jump", "luxo-heavy-base", "luxo-muscles"])
 def test_luxo_jumps_with_a_crouch(name):
     m = _solve(name)
     assert m.ok, m.status
@@ -114,3 +117,26 @@ def test_luxo_3d_turn_lands_turned_and_validates():
     assert abs(abs(2 * np.arctan2(qz, qw)) - np.pi / 2) < 1e-4    # turned 90 degrees about vertical
     assert np.allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-6)  # on the unit sphere
     assert inverse_check(m).max_rel < 1e-6                        # MuJoCo agrees (free root, quaternions)
+
+
+def test_cli_solve_and_validate(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    d = json.loads((tmp_path / "motion.json").read_text())
+    # the output contract the viewer/exporter reads
+    assert d["model"] == "luxo.xml"
+    assert d["dofs"] == ["root_x", "root_z", "root_pitch", "hip", "elbow", "neck"]
+    assert set(d["bodies"]) == {"base", "lower_arm", "upper_arm", "head"}
+    assert len(d["bodies"]["head"]["orientation"][0]) == 4 and len(d["bodies"]["head"]["position"][0]) == 3
+    assert len(d["generalized_forces"][1]) == 6 and d["generalized_forces"][0] == [None] * 6
+    ct = d["contacts"]["take-off back"]
+    assert ct["body"] == "base" and len(ct["point"][0]) == 3 and len(ct["force"][1]) == 3
+    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 0, v.output
+    assert "ok" in v.output

@@ -180,7 +180,7 @@ class MultibodyModel(SymbolicModel):
     def guess(self, problem, times: np.ndarray):
         """q: the poses the problem asks for at instants (``Pose``/``JointValue``), linear in between
         (quaternions normalized), qpos0 elsewhere -- except for underactuated figures fixed to the world,
-        which start from rest at their first pose; forces: the transcription's least squares."""
+        which hold each keyframe until the next; forces: the transcription's least squares."""
         from ..terms.articulated import JointValue, Pose
         from ..terms.timing import At
 
@@ -199,20 +199,120 @@ class MultibodyModel(SymbolicModel):
         Q = np.tile(c.qpos0, (len(times), 1))
         actuated = {c.joints[a.joint].dadr for a in c.actuators}
         underactuated = len(actuated) < c.nv
-        if underactuated and not self.contacts and not any(j.type == "free" for j in c.joints):
-            # An underactuated figure fixed to the world (cart-pole, acrobot): straight lines between
-            # keyframes ask the unactuated joints for forces nobody can give, and IPOPT often gets lost
-            # (acrobot: infeasible). Resting at the start pose obeys Newton exactly; start there.
-            keys = {r: [kv_ for kv_ in kv if kv_[0] == min(t for t, _ in kv)] for r, kv in keys.items()}
+        hold = underactuated and not self.contacts and not any(j.type == "free" for j in c.joints)
+        # An underactuated figure fixed to the world (cart-pole, acrobot): straight lines between keyframes
+        # ask the unactuated joints for forces nobody can give, and IPOPT often gets lost (acrobot: declared
+        # infeasible). Holding each keyframe until the next one obeys Newton everywhere but at the steps;
+        # start there (acrobot: 63.9 at 101 samples, 53.0 at 201).
         for r, kv in keys.items():
             kv.sort()
-            Q[:, r] = np.interp(times, [t for t, _ in kv], [v for _, v in kv])
+            ts, vs = np.array([t for t, _ in kv]), np.array([v for _, v in kv])
+            if hold:
+                k = np.clip(np.searchsorted(ts, times + 1e-9, side="right") - 1, 0, len(ts) - 1)
+                Q[:, r] = vs[k]
+            else:
+                Q[:, r] = np.interp(times, ts, vs)
         for o in self._quat_adrs:
             Q[:, o:o + 4] /= np.linalg.norm(Q[:, o:o + 4], axis=1, keepdims=True)
         return Q, None
 
     # -- generalized forces -------------------------------------------------------------------------------------
     def generalized_force(self, q, v, a) -> ca.SX:
+        """What the joints must receive for (q, q', q''), by the character's ``dynamics`` formulation."""
+        if getattr(self.character, "dynamics", "lagrange") == "newton_euler":
+            return self.generalized_force_newton_euler(q, v, a)
+        return self.generalized_force_lagrange(q, v, a)
+
+    def generalized_force_newton_euler(self, q, v, a) -> ca.SX:
+        """The same generalized force by the recursive Newton-Euler algorithm (world-frame spatial vectors
+        at the world origin, Featherstone), checked against the Lagrangian form and mj_inverse in tests.
+
+        Columns S of the motion subspace: hinge (a, r x a) at anchor r; slide (0, a); ball and the free
+        joint's rotation: the child frame's axes through the anchor (their rate is V x S); the free joint's
+        translation: world axes (0, e_k), constant in time. Fewer operations than the Lagrangian form for
+        planar chains (luxo: 342 vs 811 per sample), about the same for a free 3D root."""
+        c = self.character
+        W = self._frames(q, ca.DM.zeros(self.nv))
+
+        def crm(V, X):  # spatial motion cross product V x X
+            w, u = V[0:3], V[3:6]
+            return ca.vertcat(ca.cross(w, X[0:3]), ca.cross(w, X[3:6]) + ca.cross(u, X[0:3]))
+
+        def crf(V, F):  # spatial force cross product V x* F
+            w, u = V[0:3], V[3:6]
+            return ca.vertcat(ca.cross(w, F[0:3]) + ca.cross(u, F[3:6]), ca.cross(w, F[3:6]))
+
+        g = ca.DM(c.gravity)
+        nb = len(c.bodies)
+        Vb, Ab = [None] * nb, [None] * nb
+        cols: list[list[tuple[int, ca.SX]]] = [[] for _ in range(nb)]
+        for i, b in enumerate(c.bodies):
+            V = ca.SX.zeros(6) if b.parent < 0 else Vb[b.parent]
+            A = ca.vertcat(0, 0, 0, -g) if b.parent < 0 else Ab[b.parent]
+            # Walk the body's joints in order, as MuJoCo does: each joint's axis and anchor live in the
+            # frame accumulated before it (a hinge or slide does not move its own axis).
+            T = (ca.SX.eye(4) if b.parent < 0 else W[b.parent]) @ ca.DM(_static(b.pos, b.quat))
+            for ji in b.joints:
+                j = c.joints[ji]
+                R0, p0 = T[:3, :3], T[:3, 3]
+                group = []  # (column, dof, constant-in-time?)
+                if j.type in ("hinge", "slide"):
+                    ax = R0 @ ca.DM(j.axis)
+                    r = R0 @ ca.DM(j.pos) + p0
+                    S = ca.vertcat(ax, ca.cross(r, ax)) if j.type == "hinge" else ca.vertcat(ca.DM.zeros(3), ax)
+                    group.append((S, j.dadr, False))
+                    if j.type == "hinge":
+                        th = q[j.qadr] - j.qpos0[0]
+                        pj = ca.DM(np.asarray(j.pos, float))
+                        T = T @ _H(ca.SX.eye(3), pj) @ _H(_axis_rotation(np.asarray(j.axis, float), th),
+                                                          ca.DM.zeros(3)) @ _H(ca.SX.eye(3), -pj)
+                    else:
+                        T = T @ _H(ca.SX.eye(3), ca.DM(np.asarray(j.axis, float)) * (q[j.qadr] - j.qpos0[0]))
+                elif j.type == "ball":
+                    pj = ca.DM(np.asarray(j.pos, float))
+                    T = T @ _H(ca.SX.eye(3), pj) @ _H(_quat_matrix(q[j.qadr:j.qadr + 4]), ca.DM.zeros(3)) \
+                        @ _H(ca.SX.eye(3), -pj)
+                    R1 = T[:3, :3]
+                    r = R0 @ pj + p0
+                    for k in range(3):
+                        group.append((ca.vertcat(R1[:, k], ca.cross(r, R1[:, k])), j.dadr + k, False))
+                else:  # free: world translation, then rotation about the body origin in the body's axes
+                    T = W[i]
+                    R1, p1 = T[:3, :3], T[:3, 3]
+                    for k in range(3):
+                        e = ca.DM.zeros(3)
+                        e[k] = 1
+                        group.append((ca.vertcat(ca.DM.zeros(3), e), j.dadr + k, True))
+                    for k in range(3):
+                        group.append((ca.vertcat(R1[:, k], ca.cross(p1, R1[:, k])), j.dadr + 3 + k, False))
+                # A joint's columns move with the frame after the whole joint: their rate is V_after x S.
+                for S, k, _ in group:
+                    V = V + S * v[k]
+                for S, k, const in group:
+                    A = A + S * a[k] + (0 if const else crm(V, S) * v[k])
+                cols[i] += [(k, S) for S, k, _ in group]
+            Vb[i], Ab[i] = V, A
+        # Spatial inertias at the world origin and the backward pass.
+        F = [None] * nb
+        for i, b in enumerate(c.bodies):
+            R, p = W[i][:3, :3], W[i][:3, 3]
+            Rc = R @ ca.DM(quat_to_matrix(np.asarray(b.iquat)))
+            Ic = Rc @ ca.DM(np.diag(b.inertia)) @ Rc.T
+            cw = R @ ca.DM(b.com) + p
+            C = _hat(cw)
+            I6 = ca.vertcat(ca.horzcat(Ic + b.mass * (C @ C.T), b.mass * C),
+                            ca.horzcat(b.mass * C.T, b.mass * ca.SX.eye(3)))
+            F[i] = I6 @ Ab[i] + crf(Vb[i], I6 @ Vb[i])
+        tau = [None] * self.nv
+        for i in reversed(range(nb)):
+            for k, S in cols[i]:
+                tau[k] = ca.dot(S, F[i])
+            par = c.bodies[i].parent
+            if par >= 0:
+                F[par] = F[par] + F[i]
+        return ca.vertcat(*tau) + self._passive_and_armature(q, v, a)
+
+    def generalized_force_lagrange(self, q, v, a) -> ca.SX:
         """What the joints must receive for the motion (q, q', q''): M(q) q'' + c(q, q') - passive forces.
 
         Equal to MuJoCo's ``qfrc_inverse`` with contacts and constraints off (checked in the tests).
@@ -305,6 +405,51 @@ class MultibodyModel(SymbolicModel):
                     a[od + k] = (dp[k] - dm[k]) / h**2
         return ca.vertcat(*v), ca.vertcat(*a)
 
+    def effort_of(self, tr, channel: str, samples) -> ca.MX:
+        """Motors: h sum tau^2. Muscles: h sum f^2 of the muscle *forces* f = kp (target - q) - kv q'
+        (squaring the targets themselves would pull them to zero, not save effort)."""
+        if channel != MUSCLE_CHANNEL:
+            F = tr.channel(channel, samples)
+            idx = list(samples)
+            if len(idx) >= 3 and idx == list(range(1, tr.n - 1)) and not self.contacts:
+                # Trapezoid rule over the whole horizon, the end forces extrapolated linearly. With the
+                # ghost-sample rest conditions (transcription/articulated.py) this makes the cart-pole's
+                # cost and MuJoCo replay converge at O(h^2) instead of O(h). Not used with contacts,
+                # where it made the Luxo solves slower (173 -> 430 iterations).
+                u0 = 2 * F[:, 0] - F[:, 1]
+                ue = 2 * F[:, -1] - F[:, -2]
+                return tr.h * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
+            return tr.h * ca.sumsqr(F)
+        c = self.character
+        qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
+        u = ca.SX.sym("u", self.nu)
+        v, _ = self.differences(qm, q, qp, tr.h)
+        k0 = sum(ch.dim for ch in c.force_channels if ch.name != MUSCLE_CHANNEL)
+        f = []
+        for k, act in enumerate(c.muscles):
+            j = c.joints[act.joint]
+            f.append(act.kp * (u[k0 + k] - act.gear * q[j.qadr]) - act.kv * act.gear * v[j.dadr])
+        F = ca.Function("muscle_effort", [qm, q, qp, u], [ca.sumsqr(ca.vertcat(*f))]).map(len(samples))
+        idx = list(samples)
+        return tr.h * ca.sum2(F(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
+                                tr.U[:, [i - 1 for i in idx]]))
+
+    def mirrored_neighbour(self, q0, q1):
+        """The sample that makes the central-difference velocity at q0 zero, given its neighbour q1."""
+        c = self.character
+        parts = []
+        for j in c.joints:
+            if j.type in ("hinge", "slide"):
+                parts.append(q1[j.qadr])
+            else:
+                lin = 3 if j.type == "free" else 0
+                if lin:
+                    parts.append(q1[j.qadr: j.qadr + 3])
+                o = j.qadr + lin
+                a, b = q0[o: o + 4], q1[o: o + 4]
+                parts.append(_qmul(_qmul(a, _qconj(b)), a))
+        return ca.vertcat(*parts)
+
     def residual(self, h: float) -> ca.Function:
         c = self.character
         nu = self.nu
@@ -355,6 +500,19 @@ class MultibodyModel(SymbolicModel):
             quat[:, i] = d.xquat[1:]
         return {b: (pos[k], quat[k]) for k, b in enumerate(self.character.body_names)}
 
+    def _com_numeric(self, Q: np.ndarray) -> np.ndarray:
+        import mujoco
+
+        m = self.character.mj_model
+        d = mujoco.MjData(m)
+        out = np.zeros((Q.shape[0], 3))
+        for i in range(Q.shape[0]):
+            d.qpos[:] = Q[i]
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            out[i] = d.subtree_com[0]
+        return out
+
     def default_guess(self, times, targets):
         c = self.character
         Q = np.tile(c.qpos0, (len(times), 1))
@@ -376,7 +534,7 @@ class MultibodyModel(SymbolicModel):
         for i in range(1, n - 1):
             v = np.asarray(fv(Q[i - 1], Q[i], Q[i + 1])).ravel()
             G[i] = np.asarray(fa(Q[i], v, U[i - 1])).ravel()
-        extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names,
+        extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names, "com": self._com_numeric(Q),
                        "model": str(Path(c.path).resolve())}
         if c.muscles:
             k0 = sum(ch.dim for ch in c.force_channels if ch.name != MUSCLE_CHANNEL)
