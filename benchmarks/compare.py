@@ -25,7 +25,8 @@ import peers  # noqa: E402
 from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
 
 SIZES = {"particle": [101, 1001, 10001], "cartpole": [26, 51, 101, 401], "acrobot": [26, 51, 101, 401],
-         "luxo-jump": [50, 100, 200]}
+         "luxo-jump": [50, 100]}  # 200 samples: one solve takes minutes and fails for both (docs/benchmarks.md)
+PARTICLE_SLSQP_MAX_SAMPLES = 101  # at 1001 samples one SLSQP solve takes about a minute (docs/benchmarks.md)
 COMPILED_MAX_SAMPLES = 101  # gcc takes 8 s (cart-pole) to 30 s (acrobot) at 101 samples, minutes beyond
 # samples = intervals + 1 for the cart-pole and the acrobot (the issue counts intervals there)
 
@@ -56,7 +57,9 @@ def main() -> None:
     for ex in args.only:
         for n in (args.samples or SIZES[ex]):
             if ex == "particle":
-                runners = {"spacetime": lambda: P.ours(n), "opti": lambda: P.opti(n), "slsqp": lambda: P.slsqp(n)}
+                runners = {"spacetime": lambda: P.ours(n), "opti": lambda: P.opti(n)}
+                if n <= PARTICLE_SLSQP_MAX_SAMPLES:
+                    runners["slsqp"] = lambda: P.slsqp(n)
             else:
                 s = peers.spec_of(ex, n)
                 runners = {"spacetime": lambda: ours_run(s), "opti": lambda: peers.opti_run(s),

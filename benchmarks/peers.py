@@ -2,7 +2,8 @@
 
 Every peer solves the *same* NLP as Spacetime on the same samples: unknowns q_0..q_{n-1} and the forces on
 the interior samples; the central-difference Newtonian constraint h^2 r(q_{i-1}, q_i, q_{i+1}, u_i) = 0;
-the same boundary poses, second-order one-sided rest conditions, joint and torque bounds, contact rows and
+the same boundary poses, rest conditions (contact-free: Newton on the end samples with a mirrored ghost
+neighbour and extrapolated forces, trapezoid effort; with contacts: second-order one-sided differences), joint and torque bounds, contact rows and
 effort h sum |u|^2; the same initial guess (computed once, outside the timings) and the same IPOPT
 tolerances.
 
@@ -129,8 +130,16 @@ def opti_build(s: Spec) -> tuple:
     o.subject_to(h**2 * R == 0)
     o.subject_to(X[:, 0] == s.q_start)
     o.subject_to(X[:, -1] == s.q_end)
-    o.subject_to(-3 * X[:, 0] + 4 * X[:, 1] - X[:, 2] == 0)
-    o.subject_to(3 * X[:, -1] - 4 * X[:, -2] + X[:, -3] == 0)
+    E = U[s.effort_cols, :]
+    if s.contacts:  # rest at the ends: second-order one-sided differences
+        o.subject_to(-3 * X[:, 0] + 4 * X[:, 1] - X[:, 2] == 0)
+        o.subject_to(3 * X[:, -1] - 4 * X[:, -2] + X[:, -3] == 0)
+        cost = h * ca.sumsqr(E)
+    else:  # rest as Newton on the end samples with a mirrored ghost neighbour, forces extrapolated
+        u0, ue = 2 * U[:, 0] - U[:, 1], 2 * U[:, -1] - U[:, -2]
+        o.subject_to(h**2 * s.residual(X[:, 1], X[:, 0], X[:, 1], u0) == 0)
+        o.subject_to(h**2 * s.residual(X[:, -2], X[:, -1], X[:, -2], ue) == 0)
+        cost = h * (ca.sumsqr(E) + 0.5 * ca.sumsqr(u0[s.effort_cols]) + 0.5 * ca.sumsqr(ue[s.effort_cols]))
     for r, lo, hi in s.q_bounds:
         o.subject_to(o.bounded(lo, X[r, :], hi))
     for k, lo, hi in s.u_bounds:
@@ -159,7 +168,7 @@ def opti_build(s: Spec) -> tuple:
             o.subject_to(pf.map(len(off))(X[:, off])[2, :] >= 0)
     for body, point in s.above:
         o.subject_to(s.point_fn(body, point).map(n)(X)[2, :] >= 0)
-    o.minimize(h * ca.sumsqr(U[s.effort_cols, :]))
+    o.minimize(cost)
     o.set_initial(X, s.Q0.T)
     o.set_initial(U, s.U0.T)
     o.solver("ipopt", {"print_time": False, "expand": True}, dict(IPOPT))
@@ -241,23 +250,25 @@ def check(s: Spec, Q: np.ndarray, U: np.ndarray) -> float:
         return d.xpos[b] + d.xmat[b].reshape(3, 3) @ np.asarray(point), b
 
     jacp = np.zeros((3, m.nv))
-    for i in range(1, n - 1):
-        d.qpos[:] = Q[i]
-        d.qvel[:] = (Q[i + 1] - Q[i - 1]) / (2 * h)  # hinges and slides only (all three examples)
-        d.qacc[:] = (Q[i + 1] - 2 * Q[i] + Q[i - 1]) / h**2
+    ends = [] if s.contacts else [(0, Q[1], Q[0], Q[1], 2 * U[0] - U[1]), (n - 1, Q[-2], Q[-1], Q[-2], 2 * U[-1] - U[-2])]
+    for i, qm, q, qp, u in [(i, Q[i - 1], Q[i], Q[i + 1], U[i - 1]) for i in range(1, n - 1)] + ends:
+        d.qpos[:] = q
+        d.qvel[:] = (qp - qm) / (2 * h)  # hinges and slides only (all three examples)
+        d.qacc[:] = (qp - 2 * q + qm) / h**2
         mujoco.mj_inverse(m, d)
         applied = np.zeros(m.nv)
         for col, dof in s.gear.items():
-            applied[dof] += U[i - 1, col]
+            applied[dof] += u[col]
         for ct in s.contacts:
             p, b = world(ct.body, ct.point, i)
             mujoco.mj_jac(m, d, jacp, None, p, b)
-            applied += jacp.T @ U[i - 1, ct.channel:ct.channel + 3]
+            applied += jacp.T @ u[ct.channel:ct.channel + 3]
         upd(d.qfrc_inverse - applied)
     upd(Q[0] - s.q_start)
     upd(Q[-1] - s.q_end)
-    upd((-3 * Q[0] + 4 * Q[1] - Q[2]) / (2 * h))
-    upd((3 * Q[-1] - 4 * Q[-2] + Q[-3]) / (2 * h))
+    if s.contacts:
+        upd((-3 * Q[0] + 4 * Q[1] - Q[2]) / (2 * h))
+        upd((3 * Q[-1] - 4 * Q[-2] + Q[-3]) / (2 * h))
     for r, lo, hi in s.q_bounds:
         upd(np.maximum(np.maximum(lo - Q[:, r], Q[:, r] - hi), 0))
     for k, lo, hi in s.u_bounds:
