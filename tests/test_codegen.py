@@ -1,0 +1,36 @@
+"""The compiled NLP (SolverOptions(compile=True)) gives the same motion, and a second build hits the cache."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+import spacetime as st
+from spacetime.solver import CompiledProblem, SolverOptions
+
+
+def _problem(n=21):
+    p = st.Problem(st.Particle(mass=1.0, dim=2, gravity=(0, -9.81)), duration=1.0, samples=n)
+    p.add(st.Position((0, 0)).at_start(), st.Position((1, 0)).at_end(),
+          st.Velocity((0, 0)).at_start(), st.Velocity((0, 0)).at_end())
+    p.add(st.KeepOut(center=(0.5, 0.0), radius=0.1).during(0.3, 0.7))  # nonlinear rows, a real Hessian
+    p.minimize(st.Effort("jet"))
+    return p
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_compiled_nlp_matches_and_is_cached(tmp_path, monkeypatch):
+    monkeypatch.setenv("SPACETIME_CACHE", str(tmp_path))
+    ref = CompiledProblem(_problem()).solve()
+    first = CompiledProblem(_problem(), SolverOptions(compile=True))
+    assert first.cache_hit is False
+    m1 = first.solve()
+    second = CompiledProblem(_problem(), SolverOptions(compile=True))
+    assert second.cache_hit is True and second.library == first.library
+    m2 = second.solve()
+    for m in (m1, m2):
+        assert m.status == "optimal"
+        assert abs(m.objective - ref.objective) <= 1e-9 * ref.objective
+        assert np.allclose(m.q, ref.q, atol=1e-7)
+    other = CompiledProblem(_problem(23), SolverOptions(compile=True))  # another NLP, another library
+    assert other.cache_hit is False and other.library != first.library
