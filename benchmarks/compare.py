@@ -20,6 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _harness as H  # noqa: E402
 import particle as P  # noqa: E402
+import drake_peer  # noqa: E402
 import peers  # noqa: E402
 
 from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
@@ -28,6 +29,7 @@ SIZES = {"particle": [101, 1001, 10001], "cartpole": [26, 51, 101, 401], "acrobo
          "luxo-jump": [50, 100]}  # 200 samples: one solve takes minutes and fails for both (docs/benchmarks.md)
 PARTICLE_SLSQP_MAX_SAMPLES = 101  # at 1001 samples one SLSQP solve takes about a minute (docs/benchmarks.md)
 COMPILED_MAX_SAMPLES = 101  # gcc takes 8 s (cart-pole) to 30 s (acrobot) at 101 samples, minutes beyond
+# (and 3.5 minutes for the Luxo jump at 50 samples: not in the table)
 # samples = intervals + 1 for the cart-pole and the acrobot (the issue counts intervals there)
 
 
@@ -60,17 +62,21 @@ def main() -> None:
                 runners = {"spacetime": lambda: P.ours(n), "opti": lambda: P.opti(n)}
                 if n <= PARTICLE_SLSQP_MAX_SAMPLES:
                     runners["slsqp"] = lambda: P.slsqp(n)
+                if drake_peer.available() and n <= drake_peer.DRAKE_MAX_SAMPLES:
+                    runners["drake-snopt"] = lambda: drake_peer.particle(n, "snopt")
+                    if n <= 101:  # Drake's own pick (EqConstrainedQP, dense) takes 410 s at 1001 samples
+                        runners["drake-auto"] = lambda: drake_peer.particle(n, "auto")
             else:
                 s = peers.spec_of(ex, n)
                 runners = {"spacetime": lambda: ours_run(s), "opti": lambda: peers.opti_run(s),
                            "slsqp": lambda: peers.slsqp_run(s)}
-                if args.compiled and n <= COMPILED_MAX_SAMPLES:
+                if args.compiled and n <= COMPILED_MAX_SAMPLES and ex != "luxo-jump":
                     runners["spacetime+C"] = lambda: ours_run(s, SolverOptions(compile=True))
                     runners["spacetime+C"]()  # fills the cache (the compile is not timed: see docs/benchmarks.md)
             t = time.perf_counter()
             runners["spacetime"](), runners["opti"]()  # warm-up: imports, plugin loading
             reps = args.repeats if time.perf_counter() - t < args.max_repeats_s else 1
-            res = H.interleaved(runners, reps, skip={"slsqp"})
+            res = H.interleaved(runners, reps, skip={"slsqp", "drake-auto"})
             base = res["spacetime"]
             for peer, r in res.items():
                 row = {"problem": ex, "n": n, "peer": peer}
@@ -78,12 +84,17 @@ def main() -> None:
                     rows.append({**row, "note": "skipped: above the stated size limit"})
                     continue
                 row.update(r)
-                if peer != "spacetime":
+                if peer.startswith("spacetime+"):  # a variant of ours: its ratio to the hand-written Opti
+                    row["ours_over_peer"] = r["total_s"] / res["opti"]["total_s"]
+                    row["cost_rel_diff"] = abs(r["cost"] - base["cost"]) / max(abs(base["cost"]), 1e-300)
+                elif peer != "spacetime":
                     row["ours_over_peer"] = base["total_s"] / r["total_s"]
                     row["cost_rel_diff"] = abs(r["cost"] - base["cost"]) / max(abs(base["cost"]), 1e-300)
-                bad = r.get("ok") and (r["violation"] > 1e-4 or (peer != "spacetime" and row["cost_rel_diff"] > 1e-3))
-                if bad:
-                    row["note"] = "claims success but is wrong"
+                if r.get("ok") and r["violation"] > 1e-4:
+                    row["note"] = "claims success but violates the constraints"
+                elif r.get("ok") and peer != "spacetime" and row["cost_rel_diff"] > 1e-6 and base.get("ok"):
+                    row["note"] = ("feasible, another local optimum (higher cost)" if r["cost"] > base["cost"]
+                                   else "feasible, lower cost than ours")
                 for k in ("build_s", "solve_s", "total_s"):
                     row[k.replace("_s", "_ms")] = row[k] * 1e3
                 rows.append(row)

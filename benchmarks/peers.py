@@ -171,7 +171,10 @@ def opti_build(s: Spec) -> tuple:
     o.minimize(cost)
     o.set_initial(X, s.Q0.T)
     o.set_initial(U, s.U0.T)
-    o.solver("ipopt", {"print_time": False, "expand": True}, dict(IPOPT))
+    # detect_simple_bounds: rows on a single unknown become bounds, as Spacetime poses them. Without it IPOPT
+    # walks the same feasible set on another path (bounds as rows), and on the acrobot it lands in another
+    # local optimum (101 samples: 101.08 vs 63.95, both feasible).
+    o.solver("ipopt", {"print_time": False, "expand": True, "detect_simple_bounds": True}, dict(IPOPT))
     return o, X, U
 
 

@@ -451,6 +451,14 @@ class MultibodyModel(SymbolicModel):
         return ca.vertcat(*parts)
 
     def residual(self, h: float) -> ca.Function:
+        # Built once per step h: the dynamics, the ghost rest rows and the force guess all ask for it, and
+        # building the symbolic dynamics is most of the transcription's time (cart-pole: 4 x 7 ms).
+        cache = self.__dict__.setdefault("_residuals", {})
+        if h not in cache:
+            cache[h] = self._residual(h)
+        return cache[h]
+
+    def _residual(self, h: float) -> ca.Function:
         c = self.character
         nu = self.nu
         qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
@@ -531,9 +539,9 @@ class MultibodyModel(SymbolicModel):
         vv, _ = self.differences(qm, qs, qp, h)
         fv = ca.Function("vel", [qm, qs, qp], [vv])
         G = np.full((n, c.nv), np.nan)
-        for i in range(1, n - 1):
-            v = np.asarray(fv(Q[i - 1], Q[i], Q[i + 1])).ravel()
-            G[i] = np.asarray(fa(Q[i], v, U[i - 1])).ravel()
+        if n > 2:  # all samples in one mapped call (a Python loop of calls cost 20 ms at 100 samples)
+            V = fv.map(n - 2)(Q[:-2].T, Q[1:-1].T, Q[2:].T)
+            G[1:-1] = np.asarray(fa.map(n - 2)(Q[1:-1].T, V, np.asarray(U, float).T)).T
         extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names, "com": self._com_numeric(Q),
                        "model": str(Path(c.path).resolve())}
         if c.muscles:
@@ -545,7 +553,7 @@ class MultibodyModel(SymbolicModel):
         k = nu_act
         for ct in self.contacts:
             fp = ca.Function("p", [qs], [self.point(qs, ct.body, ct.point)])
-            P = np.array([np.asarray(fp(Q[i])).ravel() for i in range(n)])
+            P = np.asarray(fp.map(n)(Q.T)).T
             F = np.full((n, 3), np.nan)
             F[1:-1] = U[:, k: k + 3]
             contacts[ct.name] = {"body": ct.body, "point": P, "force": F}
