@@ -79,12 +79,15 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="*", default=[101, 316, 1001, 3162, 10001])
     ap.add_argument("--iters", type=int, default=5)
     ap.add_argument("--only", nargs="*", default=["particle", "luxo-jump"])
+    ap.add_argument("--luxo-max", type=int, default=1001,
+                    help="largest Luxo size: beyond, IPOPT's factorizations from the stretched guess dominate "
+                         "(1001 samples: 8 of 10 s in MUMPS, 2 s in our functions) and 3162 takes minutes")
     args = ap.parse_args()
     root = Path(__file__).resolve().parents[1]
     rows, fits = [], []
     for prob in args.only:
         res = []
-        for n in args.sizes:
+        for n in [n for n in args.sizes if prob != "luxo-jump" or n <= args.luxo_max]:
             out = subprocess.run([sys.executable, "-c", CHILD, prob, str(n), str(args.iters)], cwd=root,
                                  capture_output=True, text=True, check=True)
             r = json.loads(out.stdout.strip().splitlines()[-1])
@@ -93,13 +96,19 @@ def main() -> None:
             print(H.table([r], COLS).splitlines()[-1], flush=True)
         rows += res
         ns = [r["n"] for r in res]
+        big = [k for k, n in enumerate(ns) if n >= 1000] if sum(n >= 1000 for n in ns) >= 2 else list(range(len(ns)))
+        sel = lambda key, ks: ([ns[k] for k in ks], [res[k][key] for k in ks])  # noqa: E731
         fits.append({"problem": prob, "time_per_iteration": fit(ns, [r["per_iter_ms"] for r in res]),
                      "memory": fit(ns, [r["above_import_mb"] for r in res]),
-                     "build": fit(ns, [r["build_ms"] for r in res])})
+                     "build": fit(ns, [r["build_ms"] for r in res]),
+                     "time_big": fit(*sel("per_iter_ms", big)), "memory_big": fit(*sel("above_import_mb", big)),
+                     "big_from": ns[big[0]]})
     print(H.table(rows, COLS))
     print()
     print(H.table(fits, [("problem", "problem", ""), ("time_per_iteration", "exponent: time/iteration", ".2f"),
-                         ("memory", "exponent: memory", ".2f"), ("build", "exponent: build", ".2f")]))
+                         ("memory", "exponent: memory", ".2f"), ("build", "exponent: build", ".2f"),
+                         ("big_from", "large n from", ""), ("time_big", "exponent, large n: time/iteration", ".2f"),
+                         ("memory_big", "exponent, large n: memory", ".2f")]))
     print("wrote", H.write("scaling_samples", rows + [dict(f, fit=True) for f in fits], {"iters": args.iters}))
 
 
