@@ -28,8 +28,7 @@ from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
 SIZES = {"particle": [101, 1001, 10001], "cartpole": [26, 51, 101, 401], "acrobot": [26, 51, 101, 401],
          "luxo-jump": [50, 100]}  # 200 samples: one solve takes minutes and fails for both (docs/benchmarks.md)
 PARTICLE_SLSQP_MAX_SAMPLES = 101  # at 1001 samples one SLSQP solve takes about a minute (docs/benchmarks.md)
-COMPILED_MAX_SAMPLES = 101  # gcc takes 8 s (cart-pole) to 30 s (acrobot) at 101 samples, minutes beyond
-# (and 3.5 minutes for the Luxo jump at 50 samples: not in the table)
+COMPILED_MAX_SAMPLES = 101  # the first compile (not timed) takes 1 to 20 s per NLP at <= 101 samples
 # samples = intervals + 1 for the cart-pole and the acrobot (the issue counts intervals there)
 
 
@@ -70,7 +69,7 @@ def main() -> None:
                 s = peers.spec_of(ex, n)
                 runners = {"spacetime": lambda: ours_run(s), "opti": lambda: peers.opti_run(s),
                            "slsqp": lambda: peers.slsqp_run(s)}
-                if args.compiled and n <= COMPILED_MAX_SAMPLES and ex != "luxo-jump":
+                if args.compiled and n <= COMPILED_MAX_SAMPLES:
                     runners["spacetime+C"] = lambda: ours_run(s, SolverOptions(compile=True))
                     runners["spacetime+C"]()  # fills the cache (the compile is not timed: see docs/benchmarks.md)
             t = time.perf_counter()

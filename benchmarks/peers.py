@@ -67,8 +67,8 @@ class Spec:
     gear: dict = field(default_factory=dict)     # U column -> MuJoCo dof index (motors)
     model_path: str = ""
     problem: object = None
-    residual: object = None   # Spacetime's per-sample residual Function (shared: identical NLPs)
-    point_fn: object = None   # (body, point) -> Function q -> world point
+    physics: object = None    # () -> (Spacetime's per-sample residual Function, (body, point) -> point Function)
+    unused: object = None
     Q0: np.ndarray | None = None
     U0: np.ndarray | None = None
 
@@ -106,27 +106,35 @@ def spec_of(example: str, samples: int) -> Spec:
             contacts.append(ContactSpec(off, g.body, tuple(g.point), g.mu, on))
         off += ch.dim
     above = [(g.body, tuple(g.point)) for g in p.goals if isinstance(g, NoPenetration)]
-    qs = ca.SX.sym("q", c.nq)
-    fns = {}
 
-    def point_fn(body, point):
-        key = (body, tuple(point))
-        if key not in fns:
-            fns[key] = ca.Function("pt", [qs], [model.point(qs, body, point)])
-        return fns[key]
+    def physics():
+        """The peer's dynamics and kinematics, built afresh on every run (inside its timing, as ours are):
+        a new model instance (no cached residual), its residual Function and point Functions."""
+        fresh = model.with_contacts(model.contacts)
+        qs = ca.SX.sym("q", c.nq)
+        fns = {}
+
+        def point_fn(body, point):
+            key = (body, tuple(point))
+            if key not in fns:
+                fns[key] = ca.Function("pt", [qs], [fresh.point(qs, body, point)])
+            return fns[key]
+
+        return fresh.residual(h), point_fn
 
     return Spec(example, n, h, c.nq, model.nu, np.asarray(starts[0].value), np.asarray(ends[0].value),
                 q_bounds, u_bounds, [0 + k for k in range(sum(ch.dim for ch in model.effort_channels))],
-                contacts, above, c.is_planar, gear, str(c.path), p, model.residual(h), point_fn, Q0, U0)
+                contacts, above, c.is_planar, gear, str(c.path), p, physics, None, Q0, U0)
 
 
 # -- Opti ------------------------------------------------------------------------------------------------
 def opti_build(s: Spec) -> tuple:
     o = ca.Opti()
     n, h = s.n, s.h
+    residual, point_fn = s.physics()
     X = o.variable(s.nq, n)
     U = o.variable(s.nu, n - 2)
-    R = s.residual.map(n - 2)(X[:, :-2], X[:, 1:-1], X[:, 2:], U)
+    R = residual.map(n - 2)(X[:, :-2], X[:, 1:-1], X[:, 2:], U)
     o.subject_to(h**2 * R == 0)
     o.subject_to(X[:, 0] == s.q_start)
     o.subject_to(X[:, -1] == s.q_end)
@@ -137,8 +145,8 @@ def opti_build(s: Spec) -> tuple:
         cost = h * ca.sumsqr(E)
     else:  # rest as Newton on the end samples with a mirrored ghost neighbour, forces extrapolated
         u0, ue = 2 * U[:, 0] - U[:, 1], 2 * U[:, -1] - U[:, -2]
-        o.subject_to(h**2 * s.residual(X[:, 1], X[:, 0], X[:, 1], u0) == 0)
-        o.subject_to(h**2 * s.residual(X[:, -2], X[:, -1], X[:, -2], ue) == 0)
+        o.subject_to(h**2 * residual(X[:, 1], X[:, 0], X[:, 1], u0) == 0)
+        o.subject_to(h**2 * residual(X[:, -2], X[:, -1], X[:, -2], ue) == 0)
         cost = h * (ca.sumsqr(E) + 0.5 * ca.sumsqr(u0[s.effort_cols]) + 0.5 * ca.sumsqr(ue[s.effort_cols]))
     for r, lo, hi in s.q_bounds:
         o.subject_to(o.bounded(lo, X[r, :], hi))
@@ -151,7 +159,7 @@ def opti_build(s: Spec) -> tuple:
         fin = [i for i in ct.on if 0 < i < n - 1]
         out = [i for i in range(1, n - 1) if i not in on]
         F = U[ct.channel:ct.channel + 3, :]
-        pf = s.point_fn(ct.body, ct.point)
+        pf = point_fn(ct.body, ct.point)
         P = pf.map(len(held))(X[:, held])
         o.subject_to(P[2, :] == 0)
         pairs = [k for k in range(1, len(held)) if held[k] == held[k - 1] + 1]
@@ -167,7 +175,7 @@ def opti_build(s: Spec) -> tuple:
         if off:
             o.subject_to(pf.map(len(off))(X[:, off])[2, :] >= 0)
     for body, point in s.above:
-        o.subject_to(s.point_fn(body, point).map(n)(X)[2, :] >= 0)
+        o.subject_to(point_fn(body, point).map(n)(X)[2, :] >= 0)
     o.minimize(cost)
     o.set_initial(X, s.Q0.T)
     o.set_initial(U, s.U0.T)

@@ -22,7 +22,11 @@ from pathlib import Path
 import casadi as ca
 
 CC = os.environ.get("CC", "gcc")
-CFLAGS = ["-O1", "-fPIC", "-shared"]  # -O1: most of -O2's speed at a fraction of its compile time
+EXPAND_MAX_INSTRUCTIONS = 10_000
+CFLAGS = ["-O1", "-fPIC", "-shared"]
+# Expanded (SX) NLPs above this many dynamics instructions are compiled as MX (loops over stage functions):
+# cart-pole 101 samples = 6 k (expanded: gcc 8 s, solve 63 ms; MX: gcc 1.3 s, solve 115 ms), acrobot 101
+# samples = 25 k (expanded: gcc 30 s), Luxo 100 samples = 90 k (expanded: minutes; MX: 20 s).  # -O1: most of -O2's speed at a fraction of its compile time
 
 
 def cache_dir() -> Path:

@@ -106,6 +106,13 @@ class CompiledProblem:
         self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
 
+    def _expanded_size(self) -> int:
+        """Estimated SX instructions of the expanded dynamics: stage residual size times stages."""
+        try:
+            return int(self.tr.model.residual(self.tr.h).n_instructions()) * max(self.tr.n - 2, 1)
+        except NotImplementedError:
+            return 0
+
     @property
     def problem(self) -> Problem:
         return self.tr.problem
@@ -128,6 +135,11 @@ class CompiledProblem:
             from . import codegen
 
             if codegen.available():
+                if "expand" not in self.options.options and opts.get("expand"):
+                    # Compiled, the MX graph of mapped stage functions becomes loops over small C functions:
+                    # gcc takes seconds (Luxo 100 samples: 20 s), where the expanded SX graph is one long
+                    # straight line (minutes). The expanded code evaluates faster, so small NLPs keep it.
+                    opts = dict(opts, expand=self._expanded_size() <= codegen.EXPAND_MAX_INSTRUCTIONS)
                 solver, self.cache_hit, self.library = codegen.compiled_solver("spacetime", self._plugin, prob, opts)
                 return solver
         return ca.nlpsol("spacetime", self._plugin, prob, opts)
