@@ -34,3 +34,15 @@ def test_compiled_nlp_matches_and_is_cached(tmp_path, monkeypatch):
         assert np.allclose(m.q, ref.q, atol=1e-7)
     other = CompiledProblem(_problem(23), SolverOptions(compile=True))  # another NLP, another library
     assert other.cache_hit is False and other.library != first.library
+
+
+def test_scene_solver_compile_key(tmp_path):
+    from spacetime.errors import SceneError
+    from spacetime.io.scene import load_scene
+
+    base = '[character]\ntype = "particle"\nmass = 1.0\n[time]\nduration = 1.0\nsamples = 11\n[solver]\n'
+    (tmp_path / "a.toml").write_text(base + "compile = true\n")
+    assert load_scene(tmp_path / "a.toml").solver.compile is True
+    (tmp_path / "b.toml").write_text(base + 'compile = "yes"\n')
+    with pytest.raises(SceneError, match="compile"):
+        load_scene(tmp_path / "b.toml")
