@@ -100,10 +100,19 @@ class CompiledProblem:
             # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
             self._opts["expand"] = True
         self._plain = None
+        self.cache_hit: bool | None = None  # with SolverOptions(compile=True): was the library cached?
+        self.library = None
         self._tap: _IterationTap | None = None
         self._tapped = None
         self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
+
+    def _expanded_size(self) -> int:
+        """Estimated SX instructions of the expanded dynamics: stage residual size times stages."""
+        try:
+            return int(self.tr.model.residual(self.tr.h).n_instructions()) * max(self.tr.n - 2, 1)
+        except NotImplementedError:
+            return 0
 
     @property
     def problem(self) -> Problem:
@@ -115,12 +124,26 @@ class CompiledProblem:
         prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
         if not with_tap:
             if self._plain is None:
-                self._plain = ca.nlpsol("spacetime", self._plugin, prob, self._opts)
+                self._plain = self._nlpsol(prob, self._opts)
             return self._plain
         if self._tapped is None:
             self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
-            self._tapped = ca.nlpsol("spacetime", self._plugin, prob, dict(self._opts, iteration_callback=self._tap))
+            self._tapped = self._nlpsol(prob, dict(self._opts, iteration_callback=self._tap))
         return self._tapped
+
+    def _nlpsol(self, prob: dict, opts: dict) -> ca.Function:
+        if self.options.compile:
+            from . import codegen
+
+            if codegen.available():
+                if "expand" not in self.options.options and opts.get("expand"):
+                    # Compiled, the MX graph of mapped stage functions becomes loops over small C functions:
+                    # gcc takes seconds (Luxo 100 samples: 20 s), where the expanded SX graph is one long
+                    # straight line (minutes). The expanded code evaluates faster, so small NLPs keep it.
+                    opts = dict(opts, expand=self._expanded_size() <= codegen.EXPAND_MAX_INSTRUCTIONS)
+                solver, self.cache_hit, self.library = codegen.compiled_solver("spacetime", self._plugin, prob, opts)
+                return solver
+        return ca.nlpsol("spacetime", self._plugin, prob, opts)
 
     def solve(self, x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None, *,
               init=None, lbx: np.ndarray | None = None, ubx: np.ndarray | None = None,

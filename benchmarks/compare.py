@@ -1,0 +1,111 @@
+"""Spacetime against the peers on the particle, the cart-pole, the acrobot and the Luxo jump, in one run.
+
+Every row solves the same NLP on the same samples (see benchmarks/peers.py and benchmarks/particle.py);
+ours and the peers run interleaved (A B C A B C ...) in one process, and the table shows medians over
+the repeats. "max viol" is recomputed independently of both codes (MuJoCo + numpy) from the returned
+trajectory; "ours/peer" is the ratio of total times (build + solve + reading the result).
+
+    python benchmarks/compare.py [--repeats 5] [--only cartpole acrobot luxo-jump particle] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _harness as H  # noqa: E402
+import particle as P  # noqa: E402
+import drake_peer  # noqa: E402
+import peers  # noqa: E402
+
+from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
+
+SIZES = {"particle": [101, 1001, 10001], "cartpole": [26, 51, 101, 401], "acrobot": [26, 51, 101, 401],
+         "luxo-jump": [50, 100]}  # 200 samples: one solve takes minutes and fails for both (docs/benchmarks.md)
+PARTICLE_SLSQP_MAX_SAMPLES = 101  # at 1001 samples one SLSQP solve takes about a minute (docs/benchmarks.md)
+COMPILED_MAX_SAMPLES = 101  # the first compile (not timed) takes 1 to 20 s per NLP at <= 101 samples
+# samples = intervals + 1 for the cart-pole and the acrobot (the issue counts intervals there)
+
+
+def ours_run(s: peers.Spec, options: SolverOptions | None = None) -> dict:
+    t0 = time.perf_counter()
+    cp = CompiledProblem(s.problem, options or SolverOptions())
+    m = cp.solve()
+    chans = cp.tr.model.channels
+    U = np.column_stack([m.forces[ch.name][1:-1] for ch in chans])
+    t1 = time.perf_counter()
+    return {"cost": m.objective, "violation": peers.check(s, m.q, U), "iterations": m.solver.iterations,
+            "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": t1 - t0, "ok": m.ok,
+            "status": m.status, "solver": m.solver.name + ("+C" if cp.cache_hit else "")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--only", nargs="*", default=list(SIZES))
+    ap.add_argument("--samples", type=int, nargs="*", default=None)
+    ap.add_argument("--compiled", action="store_true",
+                    help="also time SolverOptions(compile=True) with a warm cache (cart-pole, acrobot, <= 101 samples)")
+    ap.add_argument("--max-repeats-s", type=float, default=60.0,
+                    help="fewer repeats for a row whose first run takes longer than this (at least 1)")
+    args = ap.parse_args()
+    rows = []
+    for ex in args.only:
+        for n in (args.samples or SIZES[ex]):
+            if ex == "particle":
+                runners = {"spacetime": lambda: P.ours(n), "opti": lambda: P.opti(n)}
+                if n <= PARTICLE_SLSQP_MAX_SAMPLES:
+                    runners["slsqp"] = lambda: P.slsqp(n)
+                if drake_peer.available() and n <= drake_peer.DRAKE_MAX_SAMPLES:
+                    runners["drake-snopt"] = lambda: drake_peer.particle(n, "snopt")
+                    if n <= 101:  # Drake's own pick (EqConstrainedQP, dense) takes 410 s at 1001 samples
+                        runners["drake-auto"] = lambda: drake_peer.particle(n, "auto")
+            else:
+                s = peers.spec_of(ex, n)
+                runners = {"spacetime": lambda: ours_run(s), "opti": lambda: peers.opti_run(s),
+                           "slsqp": lambda: peers.slsqp_run(s)}
+                if args.compiled and n <= COMPILED_MAX_SAMPLES:
+                    runners["spacetime+C"] = lambda: ours_run(s, SolverOptions(compile=True))
+                    runners["spacetime+C"]()  # fills the cache (the compile is not timed: see docs/benchmarks.md)
+            t = time.perf_counter()
+            runners["spacetime"](), runners["opti"]()  # warm-up: imports, plugin loading
+            reps = args.repeats if time.perf_counter() - t < args.max_repeats_s else 1
+            res = H.interleaved(runners, reps, skip={"slsqp", "drake-auto"})
+            base = res["spacetime"]
+            for peer, r in res.items():
+                row = {"problem": ex, "n": n, "peer": peer}
+                if "cost" not in r:
+                    rows.append({**row, "note": "skipped: above the stated size limit"})
+                    continue
+                row.update(r)
+                if peer.startswith("spacetime+"):  # a variant of ours: its ratio to the hand-written Opti
+                    row["ours_over_peer"] = r["total_s"] / res["opti"]["total_s"]
+                    row["cost_rel_diff"] = abs(r["cost"] - base["cost"]) / max(abs(base["cost"]), 1e-300)
+                elif peer != "spacetime":
+                    row["ours_over_peer"] = base["total_s"] / r["total_s"]
+                    row["cost_rel_diff"] = abs(r["cost"] - base["cost"]) / max(abs(base["cost"]), 1e-300)
+                if r.get("ok") and r["violation"] > 1e-4:
+                    row["note"] = "claims success but violates the constraints"
+                elif r.get("ok") and peer != "spacetime" and row["cost_rel_diff"] > 1e-6 and base.get("ok"):
+                    row["note"] = ("feasible, another local optimum (higher cost)" if r["cost"] > base["cost"]
+                                   else "feasible, lower cost than ours")
+                for k in ("build_s", "solve_s", "total_s"):
+                    row[k.replace("_s", "_ms")] = row[k] * 1e3
+                rows.append(row)
+                print(H.table([row], COLS).splitlines()[-1], flush=True)
+    print(H.table(rows, COLS))
+    print("wrote", H.write("compare", rows, {"repeats": args.repeats}))
+
+
+COLS = [("problem", "problem", ""), ("n", "samples", ""), ("peer", "peer", ""), ("cost", "cost", ".8g"),
+        ("cost_rel_diff", "rel cost diff", ".1e"), ("violation", "max viol", ".1e"), ("iterations", "iters", ".0f"), ("status", "status", ""),
+        ("build_ms", "build ms", ".1f"), ("solve_ms", "solve ms", ".1f"), ("total_ms", "total ms", ".1f"),
+        ("ours_over_peer", "ours/peer", ".3f"), ("note", "note", "")]
+
+if __name__ == "__main__":
+    main()
