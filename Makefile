@@ -42,7 +42,7 @@ pictures: setup
 	$(VENV)/bin/spacetime render out/picture --strip docs/look-at-it.png --frames 6
 
 bench: setup
-	$(PY) benchmarks/particle.py
+	$(PY) benchmarks/run.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache node_modules

@@ -3,7 +3,7 @@
 Peers, on the same transcription (the seed's finite differences, same samples):
   opti   the transcription written directly with CasADi Opti + IPOPT (MUMPS), vectorized as an expert
          writes it (whole-matrix slices, no Python loop over samples);
-  slsqp  scipy's SLSQP with exact (dense) gradients and Jacobians; skipped above 4,100 unknowns, where
+  slsqp  scipy's SLSQP with exact (dense) gradients and Jacobians; skipped above 2,000 unknowns, where
          one solve takes minutes (stated limit).
 Total time = build + solve + reading the result back, medians over interleaved repeats.
 
@@ -27,7 +27,7 @@ import spacetime as st  # noqa: E402
 M, T, G = 1.0, 1.0, np.array([0.0, -9.81])
 A, B = np.array([0.0, 0.0]), np.array([1.0, 0.0])
 E_STAR = M**2 * (12 * np.sum((B - A) ** 2) / T**3 + np.sum(G**2) * T)
-SLSQP_MAX_UNKNOWNS = 4100
+SLSQP_MAX_UNKNOWNS = 2000  # measured: n = 1001 (4,000 unknowns) had not finished after 6 min 56 s
 
 
 def ours(n: int) -> dict:
