@@ -46,19 +46,14 @@ class ReplayReport:
 
 def model_of(motion: Motion, base: str | Path | None = None):
     """The compiled MuJoCo model a motion was solved with (``model`` relative to its scene file)."""
-    import mujoco
+    from .character.multibody import compile_mjcf
 
     path = Path(motion.extra["model"])
     if not path.is_absolute():
         root = Path(base) if base is not None else Path(motion.extra.get("scene_file", ".")).parent
         path = root / path
     strip = motion.scene.get("character", {}).get("strip", []) if isinstance(motion.scene, dict) else []
-    if strip:
-        spec = mujoco.MjSpec.from_file(str(path))
-        for t in list(spec.tendons):
-            spec.delete(t)
-        return spec.compile()
-    return mujoco.MjModel.from_xml_path(str(path))
+    return compile_mjcf(path, tuple(strip))
 
 
 def _differences(m, Q: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:

@@ -154,7 +154,7 @@ class Multibody(Character):
         self.path = Path(self.path)
         if not self.name:
             self.name = self.path.stem
-        self._model = _compile(self.path, tuple(self.strip))
+        self._model = compile_mjcf(self.path, tuple(self.strip))
         _check_supported(self._model, str(self.path))
         self._read(self._model)
 
@@ -307,7 +307,8 @@ class Multibody(Character):
 
 
 # -- compiling and checking ---------------------------------------------------------------------------------
-def _compile(path: Path, strip: tuple[str, ...]):
+def compile_mjcf(path: Path, strip: tuple[str, ...] = ()):
+    """The compiled MjModel of an MJCF/URDF file, with the stripped element kinds deleted first."""
     import mujoco
 
     if not path.exists():
