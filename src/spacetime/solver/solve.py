@@ -174,17 +174,19 @@ class CompiledProblem:
         if tap is not None:
             tap.k, tap.best, tap.stop, tap.on_iterate = 0, None, False, on_iterate
         t0 = time.perf_counter()
-        lam_g = lam_x = None
+        lam_g = lam_x = g = None
         try:
             sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             stats = solver.stats()
             x = np.asarray(sol["x"]).ravel()
+            g = np.asarray(sol["g"]).ravel()  # the solver's own g(x): no second evaluation
             lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
         except RuntimeError as exc:  # a solver that throws still leaves its best iterate behind
             stats = {"return_status": f"error: {exc}", "success": False, "iter_count": tap.k if tap else 0}
             x = tap.best[2] if tap is not None and tap.best else np.asarray(x0, float)
         wall = time.perf_counter() - t0
-        g = np.asarray(self._g(x)).ravel()
+        if g is None or g.shape != lbg.shape:
+            g = np.asarray(self._g(x)).ravel()
         status = status_of(stats, self._measure(x, g), self.options.constr_tol)
         if status != "optimal" and tap is not None and tap.best is not None and tap.best[0] < self._measure(x, g):
             x = tap.best[2]
