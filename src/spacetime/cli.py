@@ -78,7 +78,9 @@ def solve(
 
     try:
         motion = _solve_with_progress(problem, opts, strategy, quiet)
-    except ValueError as exc:  # e.g. an --init motion of another character
+    except (ValueError, SceneError) as exc:  # e.g. an --init motion of another character
+        if isinstance(exc, SceneError) and exc.file is None:
+            exc = exc.in_file(str(scene))
         err.print(f"[bold red]error:[/] {exc}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None
     motion.scene = sc.raw

@@ -88,6 +88,11 @@ class Transcription:
         self.basis_q: Operator = group_operator(problem.basis, n, interior=False)
         self.basis_u: Operator = group_operator(problem.force_basis, n, interior=True)
         self.free_time = problem.duration_bounds is not None
+        if self.free_time and type(self.model).residual_h is SymbolicModel.residual_h:
+            from ..errors import SceneError
+
+            raise SceneError("time.duration", f"a number of seconds: the duration of {problem.character.name!r} "
+                             f"({type(problem.character).__name__}) cannot float yet", "{min, max}")
         mq, mu = self.basis_q.size, self.basis_u.size
 
         # Layout of the unknowns. q_idx [mq, nq] and u_idx [mu, nu] index the coefficients of each group
