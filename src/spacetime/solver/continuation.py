@@ -62,7 +62,8 @@ def use_continuation(problem: Problem, continuation: bool | str, init=None) -> b
     """Whether ``solve(..., continuation=...)`` goes coarse-to-fine.
 
     "auto" turns it on only where it was measured to help (benchmarks/robustness.py, docs/bases.md):
-    nonconvex scenes (obstacles, nonlinear characters) on fine grids, started from a default guess.
+    particle scenes with obstacles on fine grids, started from a default guess (not articulated figures:
+    measured to reach worse local optima there, see ``_auto_rule``).
     On the particle's convex scenes IPOPT needs one or two iterations and continuation only adds builds.
     """
     if continuation is True or continuation == "on":
@@ -81,7 +82,10 @@ def use_continuation(problem: Problem, continuation: bool | str, init=None) -> b
 def _auto_rule(problem: Problem) -> bool:
     from ..terms.library import KeepOut
 
-    nonconvex = any(isinstance(g, KeepOut) for g in problem.goals) or not _is_particle(problem)
+    # Measured only where it pays: obstacle scenes of the particle. On articulated figures it is not on by
+    # default: the acrobot at 101 samples lands in a worse local optimum through the coarse stage (cost
+    # 128.59 with it, 63.95 without), the cart-pole gains nothing (82.2218 both ways).
+    nonconvex = any(isinstance(g, KeepOut) for g in problem.goals) and _is_particle(problem)
     return nonconvex and problem.samples >= 4 * MIN_SAMPLES
 
 
