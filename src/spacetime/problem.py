@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable
-
 import numpy as np
 
 from .basis import SAMPLES, Basis
@@ -205,7 +203,3 @@ def validate_term(character: Character, duration: float, term: Term, key: str) -
 def _check_body(character: Character, body: str | None, key: str) -> None:
     if body is not None and body not in character.body_names:
         raise SceneError(key, f"one of the character's bodies: {', '.join(character.body_names)}", body)
-
-
-def all_goals_of(problem: Problem, kind: type) -> Iterable[Goal]:
-    return (g for g in problem.goals if isinstance(g, kind))
