@@ -187,8 +187,9 @@ class CompiledProblem:
         wall = time.perf_counter() - t0
         if g is None or g.shape != lbg.shape:
             g = np.asarray(self._g(x)).ravel()
-        status = status_of(stats, self._measure(x, g), self.options.constr_tol)
-        if status != "optimal" and tap is not None and tap.best is not None and tap.best[0] < self._measure(x, g):
+        violation = self._measure(x, g)
+        status = status_of(stats, violation, self.options.constr_tol)
+        if status != "optimal" and tap is not None and tap.best is not None and tap.best[0] < violation:
             x = tap.best[2]
             g = np.asarray(self._g(x)).ravel()
         self.last = {"x": x, "lam_g": lam_g, "lam_x": lam_x, "stats": stats}
@@ -216,13 +217,14 @@ class CompiledProblem:
     def motion(self, x: np.ndarray, status: str, info: SolverInfo, g: np.ndarray | None = None) -> Motion:
         """Turn a vector of unknowns into a Motion with its report."""
         tr, nlp = self.tr, self._nlp
-        Q, forces = tr.unpack(x)
+        Q, U = tr.values(x)
+        forces = tr.forces_of(U)
         if g is None:
             g = np.asarray(self._g(x)).ravel()
         viols, max_v = _violations(g, nlp, x, tr, getattr(self, "_bounds", None))
         costs = np.asarray(nlp["costs"](x)).ravel()
         poses = tr.model.body_poses(Q)
-        extra: dict = dict(tr.model.motion_extra(Q, tr.values(x)[1], tr.h))
+        extra: dict = dict(tr.model.motion_extra(Q, U, tr.h))
         if status != "optimal":
             extra["active_bounds"] = _active_bounds(g, nlp, x, tr)
         if not (tr.basis_q.is_identity and tr.basis_u.is_identity):

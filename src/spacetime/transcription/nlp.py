@@ -523,12 +523,16 @@ class Transcription:
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Positions [n, nq] and forces {name: [n, dim]} (NaN on samples 0 and n-1, which carry none)."""
         Q, U = self.values(x)
+        return Q, self.forces_of(U)
+
+    def forces_of(self, U: np.ndarray) -> dict[str, np.ndarray]:
+        """Interior force values U [n-2, nu] as channels {name: [n, dim]}, NaN on samples 0 and n-1."""
         forces = {}
         for name, cols in self._channel_cols.items():
             F = np.full((self.n, len(cols)), np.nan)
             F[1:-1] = U[:, cols]
             forces[name] = F
-        return Q, forces
+        return forces
 
     def basis_report(self) -> dict:
         """How the DOFs were represented: basis per group and how many coefficients (unknowns) it took."""
