@@ -4,7 +4,7 @@
     [time]               duration (s) or duration = {min = .., max = .., guess = ..} (free), samples
     [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse: the DOFs;
                          forces = "samples" | "derived" | {type = .., ...}: the force channels
-    [solver]             name ("ipopt" | "sqp"), max_iter, tol, constr_tol, options = {...},
+    [solver]             name ("ipopt" | "sqp"), max_iter, tol, constr_tol, options = {...}, direct = true,
                          continuation = true | false | "auto", init = "linear" | "static" | "path/motion.json",
                          adaptive = true (wavelet basis: coarse first, details where needed)
     [[constraint]]       type = "position" | "velocity" | "force_bound" | "keep_out" | ...,
@@ -211,7 +211,7 @@ def _character(table: dict, scene_dir: Path) -> Character:
 
 def _solver(table: dict) -> SolverOptions:
     allowed = {"name": str, "max_iter": int, "tol": float, "constr_tol": float, "verbose": bool, "options": dict,
-               "compile": bool}
+               "compile": bool, "direct": bool}
     _only(table, set(allowed) | {"continuation", "init", "adaptive"}, "solver")
     kw: dict[str, Any] = {}
     for k, v in table.items():

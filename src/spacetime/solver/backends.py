@@ -14,7 +14,10 @@ class SolverOptions:
     options through (e.g. ``{"ipopt.linear_solver": "ma27"}``). ``compile``: generate C for the NLP's
     functions and derivatives, compile it with gcc and cache the library on disk by a hash of the NLP
     (``spacetime.solver.codegen``): the first build pays the compiler, every later build of the same NLP
-    loads it in milliseconds and evaluates several times faster."""
+    loads it in milliseconds and evaluates several times faster. ``direct``: when the NLP is an
+    equality-constrained convex QP with no bounds (the jet particle's), IPOPT is replaced by one sparse
+    KKT factorization (``spacetime.solver.direct``; the Motion's ``solver.name`` is then ``"kkt"``); any
+    other NLP, or ``direct=False``, goes to the solver named."""
 
     name: str = "ipopt"
     max_iter: int = 1000
@@ -23,6 +26,7 @@ class SolverOptions:
     verbose: bool = False
     options: dict = field(default_factory=dict)
     compile: bool = False
+    direct: bool = True
 
     def __post_init__(self) -> None:
         if self.name not in SOLVERS:

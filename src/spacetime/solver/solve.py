@@ -14,6 +14,7 @@ from ..problem import Problem
 from ..transcription.guess import make_guess
 from ..transcription.nlp import Transcription, transcribe
 from .backends import SolverOptions, status_of
+from . import direct as _direct
 
 REPORT_TOL = 1e-6  # violations above this are listed in the report
 
@@ -104,7 +105,11 @@ class CompiledProblem:
         self.library = None
         self._tap: _IterationTap | None = None
         self._tapped = None
-        self._solver_for(with_tap=keep_best)
+        # Equality-constrained convex QPs (the jet particle) skip IPOPT: one KKT factorization (solver/direct.py).
+        self._direct = _direct.DirectQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self._g) \
+            if _direct.applies(self.options) else None
+        if self._direct is None:
+            self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
 
     def _expanded_size(self) -> int:
@@ -158,13 +163,19 @@ class CompiledProblem:
         The raw solution stays in ``self.last``.
         """
         nlp = self._nlp
-        if x0 is None:
-            x0 = make_guess(self.tr, init)
         lbx = self.tr.lbx if lbx is None else lbx
         ubx = self.tr.ubx if ubx is None else ubx
         lbg = nlp["lbg"] if lbg is None else lbg
         ubg = nlp["ubg"] if ubg is None else ubg
         self._bounds = (lbx, ubx, lbg, ubg)
+        if self._direct is not None:
+            if x0 is None and init is not None:
+                make_guess(self.tr, init)  # the optimum does not depend on it, but a bad init is still an error
+            m = self._solve_direct(on_iterate)
+            if m is not None:
+                return m
+        if x0 is None:
+            x0 = make_guess(self.tr, init)
         x0 = np.clip(np.asarray(x0, float), lbx, ubx)
         with_tap = self.keep_best or on_iterate is not None
         t_b = time.perf_counter()
@@ -203,6 +214,24 @@ class CompiledProblem:
             diag = diagnose(self, x, m, stats)
             m.extra["diagnosis"] = diag
             m.extra["hint"] = diag["hint"]
+        return m
+
+    def _solve_direct(self, on_iterate) -> Motion | None:
+        """The direct KKT path (``solver.direct``); None when it does not apply to these bounds or cannot
+        vouch for its answer, and the named solver takes over."""
+        t0 = time.perf_counter()
+        sol = self._direct.solve(*self._bounds, tol=self.options.tol, constr_tol=self.options.constr_tol)
+        wall = time.perf_counter() - t0
+        if sol is None:
+            return None
+        x, lam_g, g, note = sol
+        violation = self._measure(x, g)
+        stats = {"return_status": _direct.STATUS, "success": True, "iter_count": 1}
+        self.last = {"x": x, "lam_g": lam_g, "lam_x": np.zeros_like(x), "stats": stats}
+        m = self.motion(x, status_of(stats, violation, self.options.constr_tol),
+                        SolverInfo("kkt", 1, wall, self.build_s, note), g)
+        if on_iterate is not None:
+            on_iterate(Iterate(1, m.objective, violation))
         return m
 
     def _measure(self, x: np.ndarray, g: np.ndarray) -> float:

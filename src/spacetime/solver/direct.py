@@ -1,0 +1,183 @@
+"""The direct path: NLPs that are equality-constrained convex QPs are solved by one sparse KKT factorization.
+
+When every constraint row is an equality, no unknown is bounded, every row is linear in the unknowns and
+the objective is quadratic (checked symbolically: ``casadi.is_linear`` / ``casadi.is_quadratic``), the
+optimum and its multipliers solve one linear system,
+
+    [ H  J^T ] [ x   ]   [ -c         ]        g(x) = J x + g0,  f(x) = 1/2 x^T H x + c^T x + f0,
+    [ J   0  ] [ lam ] = [ lbg - g0   ]        lam: CasADi's sign, grad f + J^T lam = 0.
+
+The jet particle of the seed (fuel objective, Newtonian rows, rest and position goals) is such a problem;
+IPOPT solves it in one iteration too, but pays its set-up (nlpsol) and its interior-point machinery.
+
+J and H are read off the NLP's own functions, exactly in the sense of linear algebra: the Jacobian
+pattern of g (and of grad f) is coloured (columns that share no row get one colour), and g and grad f
+are evaluated on one seed per colour (``_affine``). The KKT matrix is reordered by reverse Cuthill-McKee
+(bandwidth 4 on the particle) and factored by LAPACK's banded LU (``gbtrf``, partial pivoting), or by
+SuperLU when the bandwidth is large.
+
+It stays a real solver: the answer is accepted only if the KKT residual, measured with the NLP's own
+g and gradient of the Lagrangian (not with the extracted matrices), is within the solver's tolerances
+(``constr_tol`` on the rows as posed, ``tol`` relative on stationarity), and only when the objective's
+Hessian is certainly positive semidefinite (symmetric and diagonally dominant with a nonnegative
+diagonal: then the KKT point is the global minimum). Anything else -- a bound, an inequality, a nonlinear
+row, a singular or inconsistent system, a Hessian we cannot certify -- goes to IPOPT as before.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+BAND_MAX = 96  # above this (lower + upper) bandwidth after RCM, SuperLU instead of banded LU
+STATUS = "Solve_Succeeded"
+REFINE = 1  # refinement steps always taken
+
+
+def applies(options) -> bool:
+    """Whether the options allow the direct path at all (IPOPT asked for, nothing that needs IPOPT itself)."""
+    return bool(getattr(options, "direct", True)) and options.name == "ipopt" and not options.compile \
+        and not options.verbose
+
+
+def _unbounded(lbx, ubx, lbg, ubg) -> bool:
+    return (not np.isfinite(lbx).any() and not np.isfinite(ubx).any() and np.array_equal(lbg, ubg)
+            and bool(np.isfinite(lbg).all()))
+
+
+def _affine(fun: ca.Function, pattern: ca.Sparsity, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """fun(x) = A x + y0 for an affine ``fun`` whose Jacobian has ``pattern``: (rows, cols, values of A, y0),
+    from fun evaluated at zero and on one seed per colour of the pattern's columns (a colour's columns
+    share no row, so each entry of A is read off exactly one evaluation)."""
+    colors = pattern.uni_coloring()  # n x k: column j of the pattern has colour c where colors[j, c] != 0
+    m = pattern.size1()
+    Y = np.asarray(fun(ca.horzcat(ca.DM.zeros(n, 1), ca.DM(colors, 1.0)))).reshape(m, -1)
+    ccol, crow = colors.get_ccs()
+    color_of = np.zeros(n, dtype=np.intp)
+    color_of[np.asarray(crow, dtype=np.intp)] = np.repeat(np.arange(colors.size2()), np.diff(ccol))
+    colind, row = pattern.get_ccs()
+    row = np.asarray(row, dtype=np.intp)
+    col = np.repeat(np.arange(n), np.diff(colind))
+    return row, col, Y[row, 1 + color_of[col]] - Y[row, 0], Y[:, 0].copy()
+
+
+def _certainly_psd(row: np.ndarray, col: np.ndarray, val: np.ndarray, n: int) -> bool:
+    """Symmetric, nonnegative diagonal, diagonally dominant (Gershgorin): a sufficient test for H >= 0."""
+    if len(val) == 0:
+        return True
+    scale = float(np.abs(val).max())
+    on = row == col
+    if on.all():  # diagonal (the effort objective)
+        return bool(np.all(val >= 0))
+    H = sp.csr_matrix((val, (row, col)), shape=(n, n))
+    if abs(H - H.T).max() > 1e-12 * scale:
+        return False
+    d = np.zeros(n)
+    np.add.at(d, row[on], val[on])
+    off = np.bincount(row[~on], weights=np.abs(val[~on]), minlength=n)
+    return bool(np.all(d >= off - 1e-12 * scale))
+
+
+class _Factor:
+    """A factorization of the (reordered) KKT matrix that can solve again (iterative refinement)."""
+
+    def __init__(self, K: sp.csr_matrix):
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+        N = K.shape[0]
+        self.order = np.asarray(reverse_cuthill_mckee(K, symmetric_mode=True), dtype=np.intp)
+        inv = np.empty(N, dtype=np.intp)
+        inv[self.order] = np.arange(N)
+        Kc = K.tocoo()
+        i, j = inv[Kc.row], inv[Kc.col]
+        kl, ku = int(np.max(i - j, initial=0)), int(np.max(j - i, initial=0))
+        self.band = kl + ku
+        self._splu = None
+        if self.band <= BAND_MAX:
+            ab = np.zeros((2 * kl + ku + 1, N))
+            ab[kl + ku + i - j, j] = Kc.data  # csr entries are unique
+            gbtrf, self._gbtrs = sla.get_lapack_funcs(("gbtrf", "gbtrs"), (ab,))
+            self._lu, self._piv, info = gbtrf(ab, kl, ku, overwrite_ab=True)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"singular KKT matrix (gbtrf info {info})")
+            self._kl, self._ku = kl, ku
+        else:
+            from scipy.sparse.linalg import splu
+
+            self._splu = splu(sp.csc_matrix((Kc.data, (i, j)), shape=K.shape))  # RuntimeError when singular
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        b = rhs[self.order]
+        if self._splu is not None:
+            z = self._splu.solve(b)
+        else:
+            z, info = self._gbtrs(self._lu, self._kl, self._ku, b, self._piv)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"gbtrs info {info}")
+        out = np.empty_like(z)
+        out[self.order] = z
+        return out
+
+
+class DirectQP:
+    """The KKT data of an equality-constrained QP, read once from the NLP; ``solve`` per right-hand side."""
+
+    def __init__(self, x: ca.MX, f: ca.MX, g: ca.MX, g_fun: ca.Function):
+        n = x.shape[0]
+        self.n, self.m = n, g.shape[0]
+        self.g_fun = g_fun
+        lam = ca.MX.sym("lam", self.m)
+        grad = ca.gradient(f, x)
+        self._grad_f = ca.Function("grad_f", [x], [grad])
+        # Stationarity measured with the NLP's own derivatives (reverse mode), not with the extracted J and H.
+        self._grad_L = ca.Function("grad_L", [x, lam], [grad + ca.jtimes(g, x, lam, True)])
+        jr, jc, jv, self.g0 = _affine(g_fun, ca.jacobian_sparsity(g, x), n)
+        hr, hc, hv, self.c = _affine(self._grad_f, ca.jacobian_sparsity(grad, x), n)
+        if not _certainly_psd(hr, hc, hv, n):
+            raise ValueError("the objective's Hessian is not certainly positive semidefinite")
+        # K = [[H, J^T], [J, 0]]
+        N = n + self.m
+        self._K = sp.csr_matrix((np.concatenate([hv, jv, jv]),
+                                 (np.concatenate([hr, jc, n + jr]), np.concatenate([hc, n + jr, jc]))), shape=(N, N))
+        self._factor: _Factor | None = None
+
+    @staticmethod
+    def recognize(nlp: dict, lbx, ubx, g_fun: ca.Function) -> "DirectQP | None":
+        """The direct path for this NLP, or None when it is not an unbounded equality-constrained convex QP."""
+        if not _unbounded(lbx, ubx, nlp["lbg"], nlp["ubg"]) or nlp["g"].shape[0] == 0:
+            return None
+        x, f, g = nlp["x"], nlp["f"], nlp["g"]
+        try:
+            if not (ca.is_linear(g, x) and ca.is_quadratic(f, x)):
+                return None
+            return DirectQP(x, f, g, g_fun)
+        except (RuntimeError, NotImplementedError, ValueError):
+            return None
+
+    def solve(self, lbx, ubx, lbg, ubg, tol: float, constr_tol: float):
+        """(x, lam_g, g(x), note) at the optimum, or None when the direct path cannot vouch for an answer."""
+        if not _unbounded(lbx, ubx, lbg, ubg):
+            return None
+        rhs = np.concatenate([-self.c, np.asarray(lbg, float) - self.g0])
+        try:
+            if self._factor is None:
+                self._factor = _Factor(self._K)
+            z = self._factor.solve(rhs)
+            for _ in range(REFINE):  # iterative refinement: pivoting across rows of scale 1/h and h^2 loses digits
+                z = z + self._factor.solve(rhs - self._K @ z)
+            for _ in range(3):  # check with the NLP's own functions; refine further if needed
+                x, lam = z[: self.n], z[self.n:]
+                g = np.asarray(self.g_fun(x)).ravel()
+                primal = float(np.max(np.abs(g - lbg), initial=0.0))
+                dual = float(np.max(np.abs(np.asarray(self._grad_L(x, lam)).ravel()), initial=0.0))
+                gf = float(np.max(np.abs(np.asarray(self._grad_f(x)).ravel()), initial=0.0))
+                if np.isfinite(primal) and np.isfinite(dual) and primal <= constr_tol and dual <= tol * max(1.0, gf):
+                    note = (f"{STATUS}: direct KKT solve (equality-constrained convex QP; "
+                            f"primal residual {primal:.1e}, dual {dual:.1e})")
+                    return x, lam, g, note
+                z = z + self._factor.solve(rhs - self._K @ z)
+        except (np.linalg.LinAlgError, RuntimeError, ValueError):
+            return None
+        return None
