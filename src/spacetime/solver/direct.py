@@ -17,7 +17,7 @@ are evaluated on one seed per colour (``_affine``). The KKT matrix is reordered 
 SuperLU when the bandwidth is large.
 
 It stays a real solver: the answer is accepted only if the KKT residual, measured with the NLP's own
-g and gradient of the Lagrangian (not with the extracted matrices), is within the solver's tolerances
+g and gradient of f (and the extracted J, exact for an affine g), is within the solver's tolerances
 (``constr_tol`` on the rows as posed, ``tol`` relative on stationarity), and only when the objective's
 Hessian is certainly positive semidefinite (symmetric and diagonally dominant with a nonnegative
 diagonal: then the KKT point is the global minimum). Anything else -- a bound, an inequality, a nonlinear
@@ -47,20 +47,43 @@ def _unbounded(lbx, ubx, lbg, ubg) -> bool:
             and bool(np.isfinite(lbg).all()))
 
 
-def _affine(fun: ca.Function, pattern: ca.Sparsity, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+class _Numeric:
+    """A CasADi Function of one dense vector evaluated straight into numpy memory (``Function.buffer``): no
+    DM round trip, which dominates small evaluations. Falls back to an ordinary call for sparse outputs."""
+
+    def __init__(self, fun: ca.Function):
+        self.fun = fun
+        self.fast = (fun.n_in() == 1 and fun.n_out() == 1 and fun.sparsity_in(0).is_dense()
+                     and fun.sparsity_out(0).is_dense())
+        if self.fast:
+            self._buf, self._run = fun.buffer()
+            self._out = np.zeros(fun.nnz_out(0))
+            self._buf.set_res(0, memoryview(self._out))
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=float)
+        if not self.fast:
+            return np.asarray(self.fun(x), dtype=float).ravel()
+        self._buf.set_arg(0, memoryview(x))
+        self._run()
+        return self._out.copy()
+
+
+def _affine(fun: _Numeric, pattern: ca.Sparsity, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """fun(x) = A x + y0 for an affine ``fun`` whose Jacobian has ``pattern``: (rows, cols, values of A, y0),
     from fun evaluated at zero and on one seed per colour of the pattern's columns (a colour's columns
     share no row, so each entry of A is read off exactly one evaluation)."""
     colors = pattern.uni_coloring()  # n x k: column j of the pattern has colour c where colors[j, c] != 0
-    m = pattern.size1()
-    Y = np.asarray(fun(ca.horzcat(ca.DM.zeros(n, 1), ca.DM(colors, 1.0)))).reshape(m, -1)
     ccol, crow = colors.get_ccs()
     color_of = np.zeros(n, dtype=np.intp)
     color_of[np.asarray(crow, dtype=np.intp)] = np.repeat(np.arange(colors.size2()), np.diff(ccol))
+    y0 = fun(np.zeros(n))
+    Y = np.column_stack([fun((color_of == c).astype(float)) for c in range(colors.size2())]) \
+        if colors.size2() else np.zeros((len(y0), 0))
     colind, row = pattern.get_ccs()
     row = np.asarray(row, dtype=np.intp)
     col = np.repeat(np.arange(n), np.diff(colind))
-    return row, col, Y[row, 1 + color_of[col]] - Y[row, 0], Y[:, 0].copy()
+    return row, col, Y[row, color_of[col]] - y0[row], y0
 
 
 def _certainly_psd(row: np.ndarray, col: np.ndarray, val: np.ndarray, n: int) -> bool:
@@ -96,7 +119,7 @@ class _Factor:
         self.band = kl + ku
         self._splu = None
         if self.band <= BAND_MAX:
-            ab = np.zeros((2 * kl + ku + 1, N))
+            ab = np.zeros((2 * kl + ku + 1, N), order="F")  # LAPACK's layout: no copy on the way in
             ab[kl + ku + i - j, j] = Kc.data  # csr entries are unique
             gbtrf, self._gbtrs = sla.get_lapack_funcs(("gbtrf", "gbtrs"), (ab,))
             self._lu, self._piv, info = gbtrf(ab, kl, ku, overwrite_ab=True)
@@ -127,16 +150,14 @@ class DirectQP:
     def __init__(self, x: ca.MX, f: ca.MX, g: ca.MX, g_fun: ca.Function):
         n = x.shape[0]
         self.n, self.m = n, g.shape[0]
-        self.g_fun = g_fun
-        lam = ca.MX.sym("lam", self.m)
+        self._g = _Numeric(g_fun)
         grad = ca.gradient(f, x)
-        self._grad_f = ca.Function("grad_f", [x], [grad])
-        # Stationarity measured with the NLP's own derivatives (reverse mode), not with the extracted J and H.
-        self._grad_L = ca.Function("grad_L", [x, lam], [grad + ca.jtimes(g, x, lam, True)])
-        jr, jc, jv, self.g0 = _affine(g_fun, ca.jacobian_sparsity(g, x), n)
+        self._grad_f = _Numeric(ca.Function("grad_f", [x], [ca.densify(grad)]))
+        jr, jc, jv, self.g0 = _affine(self._g, ca.jacobian_sparsity(g, x), n)
         hr, hc, hv, self.c = _affine(self._grad_f, ca.jacobian_sparsity(grad, x), n)
         if not _certainly_psd(hr, hc, hv, n):
             raise ValueError("the objective's Hessian is not certainly positive semidefinite")
+        self._J = sp.csr_matrix((jv, (jr, jc)), shape=(self.m, n))
         # K = [[H, J^T], [J, 0]]
         N = n + self.m
         self._K = sp.csr_matrix((np.concatenate([hv, jv, jv]),
@@ -169,10 +190,11 @@ class DirectQP:
                 z = z + self._factor.solve(rhs - self._K @ z)
             for _ in range(3):  # check with the NLP's own functions; refine further if needed
                 x, lam = z[: self.n], z[self.n:]
-                g = np.asarray(self.g_fun(x)).ravel()
+                g = self._g(x)
+                gradf = self._grad_f(x)
                 primal = float(np.max(np.abs(g - lbg), initial=0.0))
-                dual = float(np.max(np.abs(np.asarray(self._grad_L(x, lam)).ravel()), initial=0.0))
-                gf = float(np.max(np.abs(np.asarray(self._grad_f(x)).ravel()), initial=0.0))
+                dual = float(np.max(np.abs(gradf + self._J.T @ lam), initial=0.0))
+                gf = float(np.max(np.abs(gradf), initial=0.0))
                 if np.isfinite(primal) and np.isfinite(dual) and primal <= constr_tol and dual <= tol * max(1.0, gf):
                     note = (f"{STATUS}: direct KKT solve (equality-constrained convex QP; "
                             f"primal residual {primal:.1e}, dual {dual:.1e})")
