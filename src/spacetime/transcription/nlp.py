@@ -198,6 +198,8 @@ class Transcription:
     def _instant(self, body, point, t: float) -> ca.MX:
         wts = instant_weights(t, self.times)
         P = self._points(body, point, [i for i, _ in wts])
+        if len(wts) == 1 and wts[0][1] == 1.0:
+            return P  # on a sample: nothing to interpolate (an MX product costs ~0.1 ms to build)
         return P @ ca.DM([wk for _, wk in wts])
 
     def _velocity_instant(self, body, point, t: float) -> tuple[ca.MX, int]:
@@ -325,7 +327,7 @@ class Transcription:
             if isinstance(goal, KeepOut):
                 block(ca.sum1(D * D).T, goal.radius**2, np.inf, times, stages)
             else:
-                block(ca.vec(D), 0.0, 0.0, times, stages)
+                block(D if D.shape[1] == 1 else ca.vec(D), 0.0, 0.0, times, stages)
         elif isinstance(goal, ForceBound):
             idx = samples_in(goal.when, self.times, 1, self.n - 2)
             if idx and goal.form == "squared" and goal.max is not None:
