@@ -6,8 +6,11 @@ Peers, on the same transcription (the seed's finite differences, same samples):
   slsqp  scipy's SLSQP with exact (dense) gradients and Jacobians; skipped above 2,000 unknowns, where
          one solve takes minutes (stated limit).
 Total time = build + solve + reading the result back, medians over interleaved repeats.
+Ours is ``st.solve`` as a user calls it: on this problem (an equality-constrained convex QP) that is the
+direct KKT path (solver "kkt", ``spacetime.solver.direct``); ``--with-ipopt`` adds ours forced through
+IPOPT (``direct=False``, row "spacetime-ipopt", its ratio is to Opti).
 
-    python benchmarks/particle.py [--repeats 7] [--samples 101 1001 10001]
+    python benchmarks/particle.py [--repeats 7] [--samples 101 1001 10001] [--with-ipopt]
 """
 
 from __future__ import annotations
@@ -30,16 +33,17 @@ E_STAR = M**2 * (12 * np.sum((B - A) ** 2) / T**3 + np.sum(G**2) * T)
 SLSQP_MAX_UNKNOWNS = 2000  # measured: n = 1001 (4,000 unknowns) had not finished after 6 min 56 s
 
 
-def ours(n: int) -> dict:
+def ours(n: int, **options) -> dict:
     def run():
         p = st.Problem(st.Particle(mass=M, dim=2, gravity=G), duration=T, samples=n)
         p.add(st.Position(A).at_start(), st.Position(B).at_end(),
               st.Velocity((0, 0)).at_start(), st.Velocity((0, 0)).at_end())
         p.minimize(st.Effort("jet"))
-        return st.solve(p)
+        return st.solve(p, **options)
     m, total = H.timed(run)
     return {"cost": m.objective, "violation": m.max_violation, "iterations": m.solver.iterations,
-            "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": total, "ok": m.ok}
+            "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": total, "ok": m.ok,
+            "solver": m.solver.name}
 
 
 def opti(n: int) -> dict:
@@ -64,7 +68,7 @@ def opti(n: int) -> dict:
         return float(sol.value(o.f)), float(np.abs(r).max()), sol.stats()["iter_count"], solve_s, sol.stats()["success"]
     (cost, viol, iters, solve_s, ok), total = H.timed(run)
     return {"cost": cost, "violation": viol, "iterations": iters, "build_s": total - solve_s, "solve_s": solve_s,
-            "total_s": total, "ok": ok}
+            "total_s": total, "ok": ok, "solver": "ipopt"}
 
 
 def slsqp(n: int) -> dict:
@@ -100,27 +104,32 @@ def slsqp(n: int) -> dict:
         return res, float(np.abs(Aeq @ res.x - beq).max())
     (res, viol), total = H.timed(run)
     return {"cost": float(res.fun), "violation": viol, "iterations": int(res.nit), "build_s": 0.0, "solve_s": total,
-            "total_s": total, "ok": bool(res.success)}
+            "total_s": total, "ok": bool(res.success), "solver": "slsqp"}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--samples", type=int, nargs="*", default=[101, 1001, 10001])
+    ap.add_argument("--with-ipopt", action="store_true", help="also time ours forced through IPOPT (direct=False)")
     args = ap.parse_args()
     rows = []
     for n in args.samples:
         ours(n), opti(n)  # warm-up: imports, plugin loading
-        res = H.interleaved({"spacetime": lambda: ours(n), "opti": lambda: opti(n), "slsqp": lambda: slsqp(n)},
-                            args.repeats, skip={"slsqp"})
+        runners = {"spacetime": lambda: ours(n), "opti": lambda: opti(n), "slsqp": lambda: slsqp(n)}
+        if args.with_ipopt:
+            runners["spacetime-ipopt"] = lambda: ours(n, direct=False)
+            runners["spacetime-ipopt"]()  # warm-up
+        res = H.interleaved(runners, args.repeats, skip={"slsqp"})
         base = res["spacetime"]["total_s"]
         for peer, r in res.items():
             if "cost" not in r:
                 rows.append({"n": n, "peer": peer, "note": f"skipped: more than {SLSQP_MAX_UNKNOWNS} unknowns"})
                 continue
-            rows.append({"n": n, "peer": peer, **r, "ours_over_peer": base / r["total_s"],
+            ratio = r["total_s"] / res["opti"]["total_s"] if peer == "spacetime-ipopt" else base / r["total_s"]
+            rows.append({"n": n, "peer": peer, **r, "ours_over_peer": ratio,
                          "cost_rel_diff": abs(r["cost"] - res["spacetime"]["cost"]) / res["spacetime"]["cost"]})
-    cols = [("n", "samples", ""), ("peer", "peer", ""), ("cost", "cost", ".8g"), ("violation", "max viol", ".1e"),
+    cols = [("n", "samples", ""), ("peer", "peer", ""), ("solver", "solver", ""), ("cost", "cost", ".8g"), ("violation", "max viol", ".1e"),
             ("iterations", "iters", ".0f"), ("build_s", "build ms", ".1f"), ("solve_s", "solve ms", ".1f"),
             ("total_s", "total ms", ".1f"), ("ours_over_peer", "ours/peer", ".3f"), ("note", "note", "")]
     for r in rows:
