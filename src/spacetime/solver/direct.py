@@ -103,24 +103,41 @@ def _certainly_psd(row: np.ndarray, col: np.ndarray, val: np.ndarray, n: int) ->
     return bool(np.all(d >= off - 1e-12 * scale))
 
 
+class _Triplets:
+    """A sparse matrix as unique (row, col, value) triplets: products without scipy.sparse's per-call overhead,
+    which is most of the cost at the particle's 100 samples."""
+
+    def __init__(self, row: np.ndarray, col: np.ndarray, val: np.ndarray, shape: tuple[int, int]):
+        self.row, self.col, self.val, self.shape = row, col, val, shape
+
+    def __matmul__(self, z: np.ndarray) -> np.ndarray:
+        return np.bincount(self.row, weights=self.val * z[self.col], minlength=self.shape[0])
+
+    def rmatvec(self, y: np.ndarray) -> np.ndarray:
+        """A^T y."""
+        return np.bincount(self.col, weights=self.val * y[self.row], minlength=self.shape[1])
+
+    def csr(self) -> sp.csr_matrix:
+        return sp.csr_matrix((self.val, (self.row, self.col)), shape=self.shape)
+
+
 class _Factor:
     """A factorization of the (reordered) KKT matrix that can solve again (iterative refinement)."""
 
-    def __init__(self, K: sp.csr_matrix):
+    def __init__(self, K: _Triplets):
         from scipy.sparse.csgraph import reverse_cuthill_mckee
 
         N = K.shape[0]
-        self.order = np.asarray(reverse_cuthill_mckee(K, symmetric_mode=True), dtype=np.intp)
+        self.order = np.asarray(reverse_cuthill_mckee(K.csr(), symmetric_mode=True), dtype=np.intp)
         inv = np.empty(N, dtype=np.intp)
         inv[self.order] = np.arange(N)
-        Kc = K.tocoo()
-        i, j = inv[Kc.row], inv[Kc.col]
+        i, j = inv[K.row], inv[K.col]
         kl, ku = int(np.max(i - j, initial=0)), int(np.max(j - i, initial=0))
         self.band = kl + ku
         self._splu = None
         if self.band <= BAND_MAX:
             ab = np.zeros((2 * kl + ku + 1, N), order="F")  # LAPACK's layout: no copy on the way in
-            ab[kl + ku + i - j, j] = Kc.data  # csr entries are unique
+            ab[kl + ku + i - j, j] = K.val  # the triplets are unique
             gbtrf, self._gbtrs = sla.get_lapack_funcs(("gbtrf", "gbtrs"), (ab,))
             self._lu, self._piv, info = gbtrf(ab, kl, ku, overwrite_ab=True)
             if info != 0:
@@ -129,7 +146,7 @@ class _Factor:
         else:
             from scipy.sparse.linalg import splu
 
-            self._splu = splu(sp.csc_matrix((Kc.data, (i, j)), shape=K.shape))  # RuntimeError when singular
+            self._splu = splu(sp.csc_matrix((K.val, (i, j)), shape=K.shape))  # RuntimeError when singular
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         b = rhs[self.order]
@@ -157,11 +174,11 @@ class DirectQP:
         hr, hc, hv, self.c = _affine(self._grad_f, ca.jacobian_sparsity(grad, x), n)
         if not _certainly_psd(hr, hc, hv, n):
             raise ValueError("the objective's Hessian is not certainly positive semidefinite")
-        self._J = sp.csr_matrix((jv, (jr, jc)), shape=(self.m, n))
-        # K = [[H, J^T], [J, 0]]
+        self._J = _Triplets(jr, jc, jv, (self.m, n))
+        # K = [[H, J^T], [J, 0]]: the blocks do not overlap and each pattern entry is unique
         N = n + self.m
-        self._K = sp.csr_matrix((np.concatenate([hv, jv, jv]),
-                                 (np.concatenate([hr, jc, n + jr]), np.concatenate([hc, n + jr, jc]))), shape=(N, N))
+        self._K = _Triplets(np.concatenate([hr, jc, n + jr]), np.concatenate([hc, n + jr, jc]),
+                            np.concatenate([hv, jv, jv]), (N, N))
         self._factor: _Factor | None = None
 
     @staticmethod
@@ -193,7 +210,7 @@ class DirectQP:
                 g = self._g(x)
                 gradf = self._grad_f(x)
                 primal = float(np.max(np.abs(g - lbg), initial=0.0))
-                dual = float(np.max(np.abs(gradf + self._J.T @ lam), initial=0.0))
+                dual = float(np.max(np.abs(gradf + self._J.rmatvec(lam)), initial=0.0))
                 gf = float(np.max(np.abs(gradf), initial=0.0))
                 if np.isfinite(primal) and np.isfinite(dual) and primal <= constr_tol and dual <= tol * max(1.0, gf):
                     note = (f"{STATUS}: direct KKT solve (equality-constrained convex QP; "
