@@ -184,6 +184,9 @@ class Transcription:
     def channel(self, name: str, samples: Sequence[int]) -> ca.MX:
         """Force ``name`` on the given interior samples, as a (dim x len(samples)) matrix."""
         cols = self._channel_cols[name]
+        if len(cols) == self.nu and len(samples) == self.n - 2 and np.array_equal(cols, np.arange(self.nu)) \
+                and np.array_equal(samples, np.arange(1, self.n - 1)):  # all of U (e.g. the particle's jet): no gather
+            return self.U
         return self.U[cols.tolist(), [i - 1 for i in samples]]
 
     def force_unknowns(self, name: str, samples: Sequence[int]) -> np.ndarray:
