@@ -55,6 +55,8 @@ class _Numeric:
         self.fun = fun
         self.fast = (fun.n_in() == 1 and fun.n_out() == 1 and fun.sparsity_in(0).is_dense()
                      and fun.sparsity_out(0).is_dense())
+        if self.fast and not hasattr(fun, "buffer"):  # CasADi without Function.buffer
+            self.fast = False
         if self.fast:
             self._buf, self._run = fun.buffer()
             self._out = np.zeros(fun.nnz_out(0))
@@ -191,8 +193,8 @@ class DirectQP:
             if not (ca.is_linear(g, x) and ca.is_quadratic(f, x)):
                 return None
             return DirectQP(x, f, g, g_fun)
-        except (RuntimeError, NotImplementedError, ValueError):
-            return None
+        except (RuntimeError, NotImplementedError, ValueError, TypeError, AttributeError):
+            return None  # whatever CasADi cannot certify or extract goes to the NLP solver
 
     def solve(self, lbx, ubx, lbg, ubg, tol: float, constr_tol: float):
         """(x, lam_g, g(x), note) at the optimum, or None when the direct path cannot vouch for an answer."""

@@ -160,7 +160,9 @@ class CompiledProblem:
         ``lbx``/``ubx``/``lbg``/``ubg`` override the bounds for this solve (adaptive refinement fixes
         coefficients this way). A solve that does not reach an optimum is returned flagged, with a
         diagnosis in ``motion.extra`` (and, with ``keep_best``, as its least-violating iterate).
-        The raw solution stays in ``self.last``.
+        The raw solution stays in ``self.last``. An equality-constrained convex QP without bounds is solved
+        by one KKT factorization instead (``solver.direct``, ``motion.solver.name == "kkt"``; the start
+        does not matter there); when that path cannot vouch for its answer the named solver runs.
         """
         nlp = self._nlp
         lbx = self.tr.lbx if lbx is None else lbx
