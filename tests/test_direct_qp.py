@@ -130,3 +130,14 @@ force = "jet"
     assert sc.solver.direct is False
     assert st.solve(sc.problem, sc.solver).solver.name == "ipopt"
     assert st.solve(sc.problem).solver.name == "kkt"
+
+
+def test_the_report_says_which_path_solved_it(tmp_path):
+    from spacetime.io.report import report_text
+
+    m = st.solve(rest_to_rest(21))
+    text = report_text(m)
+    assert "kkt" in text and "direct KKT solve" in text
+    d = m.to_dict()
+    assert d["solver"]["name"] == "kkt" and d["solver"]["iterations"] == 1
+    assert "ipopt" in report_text(st.solve(rest_to_rest(21), direct=False))
