@@ -17,7 +17,8 @@ class SolverOptions:
     loads it in milliseconds and evaluates several times faster. ``direct``: when the NLP is an
     equality-constrained convex QP with no bounds (the jet particle's), IPOPT is replaced by one sparse
     KKT factorization (``spacetime.solver.direct``; the Motion's ``solver.name`` is then ``"kkt"``); any
-    other NLP, or ``direct=False``, goes to the solver named."""
+    other NLP, ``direct=False``, ``verbose`` or ``compile`` (which ask for IPOPT itself), and ``"sqp"`` go to
+    the solver named."""
 
     name: str = "ipopt"
     max_iter: int = 1000
