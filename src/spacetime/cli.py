@@ -106,7 +106,10 @@ def _solve_with_progress(problem, opts, strategy: dict, quiet: bool):
     from rich.live import Live
     from rich.text import Text
 
-    head = (f"solving {problem.samples} samples ({problem.basis.type} basis) with {opts.name}")
+    from .solver import direct
+
+    via = f"{opts.name}, or one KKT solve if it is an equality-constrained QP" if direct.applies(opts) else opts.name
+    head = f"solving {problem.samples} samples ({problem.basis.type} basis) with {via}"
     with Live(Text(head), console=err, refresh_per_second=12, transient=False) as live:
         def show(it):
             live.update(Text(f"{head}\n  iteration {it.iteration:4d}   objective {it.objective: .6e}   "
