@@ -10,7 +10,7 @@ import pytest
 
 from spacetime.io.scene import load_scene
 from spacetime.solver import solve
-from spacetime.validate import inverse_check, model_of, replay
+from spacetime.validate import OPEN_LOOP_ILL_CONDITIONED, closed_loop, inverse_check, model_of, replay
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 
@@ -65,6 +65,16 @@ def test_acrobot_cost_converges_under_refinement():
     c = [m.objective for m in ms]
     assert abs(c[2] - c[1]) < 0.5 * abs(c[1] - c[0]) + 1e-9, c   # measured 52.66, 53.00, 53.13
     assert abs(c[2] - c[1]) / c[2] < 0.01, c
+    # The open-loop replay of the swing-up is ill-posed: MuJoCo's linearization along the plan amplifies a
+    # state error by ~2e4 over the 4 s (measured 1.8e4 .. 2.0e4), so the O(h^2) discretization error alone
+    # puts the open-loop end ~1 rad off. Under time-varying LQR feedback the motion is reproduced with a
+    # correction that shrinks at O(h^2) (measured 0.0096, 0.0023, 0.00058 x the feedforward RMS).
+    cl = [closed_loop(m) for m in ms]
+    assert all(r.amplification > 10 * OPEN_LOOP_ILL_CONDITIONED for r in cl), cl
+    assert all(r.ok for r in cl), cl
+    k = [r.correction_ratio for r in cl]
+    assert k[0] < 0.03 and k[1] < k[0] / 3 and k[2] < k[1] / 3, k
+    assert cl[2].final_error < 1e-3, cl[2]
 
 
 def test_acrobot_solves_from_default_guess():

@@ -290,7 +290,10 @@ def validate(
     """Check a solved articulated motion with MuJoCo, independently of Spacetime's dynamics.
 
     mj_inverse at every sample against actuation + contact forces, the net force on unactuated dofs,
-    and, for contact-free motions, a forward replay of the controls (mj_step). Then, between the samples:
+    and, for contact-free motions, forward replays of the controls (mj_step): open loop (judged only when
+    MuJoCo's linearization along the plan amplifies errors by at most 100), and closed loop with time-varying
+    LQR feedback around the plan (feedback RMS at most 0.1 x feedforward, final error at most 0.05; exit 4
+    otherwise). Then, between the samples:
     a cubic spline through q in flight and mj_inverse at the interval midpoints, the net force the root
     would need there (a motion exploiting the coarse grid needs a lot), and the COM acceleration vs gravity.
     Exit 0 if the dynamics agree within TOL, 3 otherwise, 2 if the motion is not an articulated one. An
@@ -298,7 +301,8 @@ def validate(
     10 x weight, with the dynamics otherwise in agreement, the exit code is 4.
     """
     from .motion import Motion
-    from .validate import FLIGHT_FAIL, FLIGHT_WARN, flight_check, inverse_check, replay
+    from .validate import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, FLIGHT_FAIL, FLIGHT_WARN,
+                           OPEN_LOOP_ILL_CONDITIONED, closed_loop, flight_check, inverse_check, replay)
 
     try:
         motion = Motion.load(out_dir)
@@ -312,12 +316,31 @@ def validate(
     out.print(f"inverse dynamics  max |mj_inverse - applied| = {r.max_abs:.3e} (relative {r.max_rel:.3e}) "
               f"at t = {r.worst_time:g} s", highlight=False)
     out.print(f"unactuated dofs   max net force from nowhere = {r.max_unactuated:.3e}", highlight=False)
+    physical_ok = True
     if not motion.extra.get("contacts"):
+        cl = closed_loop(motion)
         for k, label in ((1, "from t = h"), (0, "from t = 0")):
             rp = replay(motion, from_sample=k)
-            out.print(f"forward replay {label}: max drift {rp.max_drift:.3e}, final state error "
+            out.print(f"open-loop replay {label}: max drift {rp.max_drift:.3e}, final state error "
                       f"{rp.final_error:.3e}, final velocity error {rp.final_velocity:.3e} "
                       f"(mj_step RK4, dt {rp.timestep:g} s)", highlight=False)
+        ill = cl.amplification > OPEN_LOOP_ILL_CONDITIONED
+        if ill:
+            out.print(f"open-loop replay: not a verdict -- the motion amplifies state errors by |Phi(T,0)| = "
+                      f"{cl.amplification:.3g} (MuJoCo's linearization along the plan), so discretization error "
+                      f"alone moves the open-loop end", highlight=False)
+        else:
+            physical_ok = rp.final_error <= CLOSED_LOOP_MAX_ERROR
+            out.print(f"open-loop replay: {'ok' if physical_ok else 'FAILED'} (|Phi(T,0)| = {cl.amplification:.3g}, "
+                      f"final error {rp.final_error:.3g} vs {CLOSED_LOOP_MAX_ERROR:g})", highlight=False)
+        out.print(f"closed-loop replay (feedforward + time-varying LQR from mjd_transitionFD): final state error "
+                  f"{cl.final_error:.3e}, final velocity error {cl.final_velocity:.3e}, max drift {cl.max_drift:.3e}; "
+                  f"feedback RMS {cl.correction_ratio:.3g} x feedforward RMS (max {cl.correction_max:.3g} vs "
+                  f"{cl.feedforward_max:.3g})", highlight=False)
+        out.print(f"closed-loop replay: {'ok' if cl.ok else 'FAILED'} (rules: feedback RMS <= "
+                  f"{CLOSED_LOOP_MAX_CORRECTION:g} x feedforward, final error <= {CLOSED_LOOP_MAX_ERROR:g})",
+                  highlight=False)
+        physical_ok = physical_ok and cl.ok
     fl = flight_check(motion)
     if fl.intervals:
         out.print(f"between samples   root force at flight midpoints up to {fl.max_force:.3g} N "
@@ -345,10 +368,13 @@ def validate(
                   + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
                   highlight=False, markup=False)
     ok = r.max_rel <= tol
+    if not physical_ok:
+        out.print("replay: FAILED -- MuJoCo does not reproduce the motion from its actuation (see above)",
+                  highlight=False)
     out.print("ok" if ok else "MISMATCH", highlight=False)
     if not ok:
         raise typer.Exit(EXIT_NOT_OPTIMAL)
-    if fl.verdict == "unphysical":
+    if fl.verdict == "unphysical" or not physical_ok:
         raise typer.Exit(EXIT_UNDER_RESOLVED)
 
 

@@ -191,6 +191,145 @@ def replay(motion: Motion, m=None, timestep: float = 1e-4, from_sample: int = 1)
     return ReplayReport(drift, float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel - v_plan)), timestep)
 
 
+# -- closed loop -------------------------------------------------------------------------------------------------
+# An open-loop replay of a motion that ends balanced on an unstable equilibrium (acrobot, cart-pole upright)
+# amplifies any discrepancy between the discrete dynamics and MuJoCo's continuous ones: the acrobot's
+# linearized state-transition matrix along its 4 s swing-up has norm ~2e4, so an O(h^2) discretization error
+# of 3e-5 lands the replay a radian away (docs/articulated.md). Practitioners validate such a motion the way a
+# controller would run it: feedforward = the planned torques, plus time-varying LQR feedback around the plan.
+# A physically valid plan needs only a small correction, which shrinks like the discretization error (O(h^2))
+# as samples are added; a plan whose torques do not produce its motion needs a correction that does not.
+
+#: Closed-loop replay: the feedback may add at most this fraction of the feedforward (RMS over the samples) ...
+CLOSED_LOOP_MAX_CORRECTION = 0.1
+#: ... and must bring the final configuration within this distance of the planned one (|dq|, rad or m).
+CLOSED_LOOP_MAX_ERROR = 0.05
+#: Open-loop linearized amplification |Phi(T, 0)| above which the open-loop final error is not a verdict
+#: on the motion (reported, not judged): 1e-6 of discretization error would already cost 1e-4.
+OPEN_LOOP_ILL_CONDITIONED = 100.0
+
+
+@dataclass
+class ClosedLoopReport:
+    final_error: float             # |q_sim(T) - q_plan(T)| (tangent space, qpos units)
+    final_velocity: float          # |v_sim(T) - v_plan(T)|
+    max_drift: float               # worst |q_sim - q_plan| over the samples
+    correction_rms: float          # RMS over samples and actuators of the feedback part of ctrl
+    feedforward_rms: float         # RMS of the planned ctrl
+    correction_max: float          # worst |feedback| on any actuator
+    feedforward_max: float         # worst |planned ctrl|
+    amplification: float           # |Phi(T, 0)|_2: the open-loop linearized state-transition matrix along the plan
+    timestep: float
+
+    @property
+    def correction_ratio(self) -> float:
+        return self.correction_rms / max(self.feedforward_rms, 1e-12)
+
+    @property
+    def ok(self) -> bool:
+        return self.correction_ratio <= CLOSED_LOOP_MAX_CORRECTION and self.final_error <= CLOSED_LOOP_MAX_ERROR
+
+
+def plan_velocities(m, Q: np.ndarray, t: np.ndarray, half: int = 3) -> np.ndarray:
+    """v on every sample from the samples alone: a not-a-knot cubic spline through the 2 half + 1 samples
+    around each (fewer at the ends), in MuJoCo's tangent space at that sample (``mj_differentiatePos``, so
+    quaternions are differenced on the manifold), differentiated there. More accurate than the transcription's
+    central differences (O(h^2)), whose error the feedback would otherwise have to fight."""
+    import mujoco
+    from scipy.interpolate import CubicSpline
+
+    n = Q.shape[0]
+    V = np.zeros((n, m.nv))
+    for i in range(n):
+        a, b = max(0, i - half), min(n, i + half + 1)
+        D = np.zeros((b - a, m.nv))
+        for r, k in enumerate(range(a, b)):
+            mujoco.mj_differentiatePos(m, D[r], 1.0, Q[i], Q[k])
+        V[i] = CubicSpline(t[a:b], D, axis=0, bc_type="not-a-knot" if b - a >= 4 else "natural")(t[i], 1)
+    return V
+
+
+def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0.1, v_tol: float = 0.3,
+                u_tol: float = 0.1) -> ClosedLoopReport:
+    """Replay the motion's controls in MuJoCo with time-varying LQR feedback around the planned states.
+
+    Plan states x_k = (q_k, v_k) on every sample (``plan_velocities``: a local spline). MuJoCo's own linearization of one
+    sample interval around each (``mjd_transitionFD``, implicit-fast Euler at <= 1 ms substeps chained over the
+    interval, ctrl held at the interval's mean feedforward) gives A_k, B_k; a backward Riccati recursion with
+    Bryson weights (q_tol, v_tol in qpos/qvel units, u_tol x the largest planned |ctrl| per actuator; terminal
+    weight 100 x Q) gives gains K_k. Then mj_step (RK4, ``timestep``) from x_0 with ctrl = feedforward (linear
+    between samples, as ``replay``) + K_k (x_k - x(t_k)) held over [t_k, t_k+1), clipped to ctrlrange.
+    """
+    import mujoco
+
+    m = model_of(motion) if m is None else m
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    t = np.asarray(motion.times, float)
+    Q = np.asarray(motion.q, float)
+    n, nv, nu = len(t), m.nv, m.nu
+    h = float(t[1] - t[0])
+    C = controls(motion, m)
+    V = plan_velocities(m, Q, t)
+    nsub = max(1, int(np.ceil(h / 1e-3 - 1e-9)))
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+    m.opt.timestep = h / nsub
+    d = mujoco.MjData(m)
+    As, Bs = [], []
+    A, B = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, nu))
+    phi = np.eye(2 * nv)
+    for k in range(n - 1):
+        d.qpos[:], d.qvel[:], d.ctrl[:] = Q[k], V[k], 0.5 * (C[k] + C[k + 1])
+        mujoco.mjd_transitionFD(m, d, 1e-6, 1, A, B, None, None)
+        Ah, Bh = np.eye(2 * nv), np.zeros((2 * nv, nu))
+        for _ in range(nsub):
+            Bh = A @ Bh + B
+            Ah = A @ Ah
+        As.append(Ah)
+        Bs.append(Bh)
+        phi = Ah @ phi
+    u_ref = np.maximum(np.max(np.abs(C), axis=0), 1e-9)
+    Qw = np.diag([1 / q_tol**2] * nv + [1 / v_tol**2] * nv)
+    Rw = np.diag(1 / (u_tol * u_ref) ** 2)
+    P = 100 * Qw
+    K = [None] * (n - 1)
+    for k in range(n - 2, -1, -1):
+        A, B = As[k], Bs[k]
+        K[k] = np.linalg.solve(Rw + B.T @ P @ B, B.T @ P @ A)
+        P = Qw + A.T @ P @ (A - B @ K[k])
+        P = 0.5 * (P + P.T)
+    lo, hi = np.full(nu, -np.inf), np.full(nu, np.inf)
+    lim = m.actuator_ctrllimited.astype(bool)
+    lo[lim], hi[lim] = m.actuator_ctrlrange[lim, 0], m.actuator_ctrlrange[lim, 1]
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
+    m.opt.timestep = timestep
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = Q[0], V[0]
+    every = max(1, int(round(h / timestep)))
+    e, dq = np.zeros(2 * nv), np.zeros(nv)
+    fb, ff = [], []
+    drift = 0.0
+    for k in range(n - 1):
+        mujoco.mj_differentiatePos(m, dq, 1.0, Q[k], d.qpos)
+        e[:nv], e[nv:] = dq, d.qvel - V[k]
+        drift = max(drift, float(np.max(np.abs(dq))))
+        du = -K[k] @ e
+        for s in range(every):
+            ts = t[k] + (s + 0.5) * (h / every)
+            u0 = np.array([np.interp(ts, t, C[:, a]) for a in range(nu)])
+            d.ctrl[:] = np.clip(u0 + du, lo, hi)
+            if s == 0:
+                fb.append(d.ctrl - u0)
+                ff.append(u0)
+            mujoco.mj_step(m, d)
+    mujoco.mj_differentiatePos(m, dq, 1.0, Q[-1], d.qpos)
+    drift = max(drift, float(np.max(np.abs(dq))))
+    fb, ff = np.array(fb), np.array(ff)
+    return ClosedLoopReport(float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel - V[-1])), drift,
+                            float(np.sqrt(np.mean(fb**2))), float(np.sqrt(np.mean(ff**2))),
+                            float(np.max(np.abs(fb))), float(np.max(np.abs(ff))),
+                            float(np.linalg.norm(phi, 2)), timestep)
+
+
 # -- between samples ---------------------------------------------------------------------------------------------
 # The checks above evaluate MuJoCo at the samples with the same central differences the transcription uses, so
 # a motion that satisfies the discrete dynamics passes them however coarse the grid. An optimizer can exploit
