@@ -148,5 +148,7 @@ def test_cli_solve_and_validate(tmp_path):
     ct = d["contacts"]["take-off back"]
     assert ct["body"] == "base" and len(ct["point"][0]) == 3 and len(ct["force"][1]) == 3
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 0, v.output
-    assert "ok" in v.output
+    # MuJoCo's inverse dynamics agrees at the samples, but the 41-sample flight is not one MuJoCo can fly
+    # (docs/articulated.md, "Known limitations"): exit 4
+    assert v.exit_code == 4, v.output
+    assert "MuJoCo cannot fly this flight" in v.output and "MISMATCH" not in v.output, v.output

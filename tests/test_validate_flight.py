@@ -120,13 +120,70 @@ def test_free_root_with_ball_joint_on_the_manifold(tmp_path):
     assert rels[-1] < FLIGHT_WARN / 10 and rels[0] / rels[-1] > 8, rels
 
 
-def test_cli_validate_warns_on_coarse_luxo_jump(tmp_path):
+def test_cli_validate_flags_coarse_luxo_jump(tmp_path):
     from spacetime.cli import app
 
     r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 0, v.output                   # a warning, not a failure (below FLIGHT_FAIL)
+    # between the samples a warning (below FLIGHT_FAIL); MuJoCo's flight replay fails it outright (exit 4)
+    assert v.exit_code == 4, v.output
     assert "under-resolved" in v.output and "COM in flight" in v.output, v.output
+    assert "MuJoCo cannot fly this flight" in v.output, v.output
     r = flight_check(Motion.load(tmp_path))
     assert r.verdict == "under-resolved" and r.max_rel > 1.0 and r.com_error > 10.0, r
+
+
+def _with_contact_phases(m, path, t, Q, G, pad=6):
+    """The simulated flight with a contact phase before and after: there the figure moves at constant
+    velocity (the flight's end velocities, so q is C1 at the switches) while a contact force acts; the
+    acceleration jumps at take-off and landing, as it does when the floor lets go or catches."""
+    h = t[1] - t[0]
+    v0 = (-3 * Q[0] + 4 * Q[1] - Q[2]) / (2 * h)
+    v1 = (3 * Q[-1] - 4 * Q[-2] + Q[-3]) / (2 * h)
+    before = [Q[0] + v0 * (-k * h) for k in range(pad, 0, -1)]
+    after = [Q[-1] + v1 * (k * h) for k in range(1, pad + 1)]
+    QQ = np.vstack([before, Q, after])
+    tt = t[0] + h * (np.arange(len(QQ)) - pad)
+    GG = np.vstack([np.zeros((pad, m.nv)), G, np.zeros((pad, m.nv))])
+    GG[pad] = G[1]                                   # the simulated G[0] is not the torque at t0
+    F = np.zeros((len(QQ), 3))
+    F[:pad, 2] = F[-pad:, 2] = 20.0
+    mo = _motion(m, path, tt, QQ, GG)
+    mo.extra["contacts"] = {"floor": {"body": "base", "point": np.zeros((len(QQ), 3)), "force": F}}
+    for a, nm in enumerate(["hip", "elbow", "neck"]):
+        mo.forces[nm] = GG[:, 3 + a:4 + a].copy()
+    return mo, pad
+
+
+def test_phase_edges_with_acceleration_jumps_are_not_flagged():
+    from spacetime.validate import flight_replays
+
+    m, path, t, Q, G = _luxo_flight(31)
+    mo, pad = _with_contact_phases(m, path, t, Q, G)
+    r = flight_check(mo)
+    assert r.intervals == len(t) - 1 and r.verdict == "ok" and r.max_rel < FLIGHT_WARN / 3, r
+    fr = flight_replays(mo)
+    assert [(f.first, f.last) for f in fr] == [(pad, pad + len(t) - 1)], fr
+    assert fr[0].verdict == "ok" and fr[0].report.max_drift < 1e-2, fr[0]
+    # ... while a motion that kinks at the edge, the neck jumping 0.3 rad on the first flight sample, is caught
+    # by both (the whole phase is one rigid flight: the kink needs a force the root cannot get)
+    Z = mo.q.copy()
+    Z[pad, 5] += 0.3
+    bad = Motion(**{**mo.__dict__, "q": Z})
+    rb = flight_check(bad)
+    assert rb.verdict != "ok" and rb.midpoint_rel[0] > 10 * FLIGHT_WARN, rb
+    assert flight_replays(bad)[0].verdict != "ok"
+
+
+def test_flight_replay_flies_a_simulated_flight_and_not_a_zigzag():
+    from spacetime.validate import flight_replays
+
+    m, path, t, Q, G = _luxo_flight(31)
+    mo, pad = _with_contact_phases(m, path, t, Q, G)
+    good = flight_replays(mo)[0].report
+    assert good.correction_ratio < 0.01 and good.final_error < 1e-2, good
+    Z = mo.q.copy()
+    Z[pad:pad + len(t), 5] += 0.15 * (-1.0) ** np.arange(len(t))
+    f = flight_replays(Motion(**{**mo.__dict__, "q": Z}))[0]
+    assert f.verdict == "unphysical" and f.report.correction_ratio > 1.0, f

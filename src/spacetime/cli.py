@@ -302,7 +302,8 @@ def validate(
     """
     from .motion import Motion
     from .validate import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, FLIGHT_FAIL, FLIGHT_WARN,
-                           OPEN_LOOP_ILL_CONDITIONED, closed_loop, flight_check, inverse_check, replay)
+                           OPEN_LOOP_ILL_CONDITIONED, closed_loop, energy_balance, flight_check, flight_replays,
+                           inverse_check, replay)
 
     try:
         motion = Motion.load(out_dir)
@@ -341,6 +342,18 @@ def validate(
                   f"{CLOSED_LOOP_MAX_CORRECTION:g} x feedforward, final error <= {CLOSED_LOOP_MAX_ERROR:g})",
                   highlight=False)
         physical_ok = physical_ok and cl.ok
+    else:
+        for fr in flight_replays(motion):
+            c = fr.report
+            out.print(f"flight replay     t = {motion.times[fr.first]:.4g}..{motion.times[fr.last]:.4g} s (MuJoCo, contacts "
+                      f"off, feedforward + TVLQR): max drift {c.max_drift:.3g}, final state error {c.final_error:.3g}, "
+                      f"feedback RMS {c.correction_ratio:.3g} x feedforward; open-loop |Phi| {c.amplification:.3g}: "
+                      + {"ok": "ok", "under-resolved": "under-resolved (warning)",
+                         "unphysical": "ERROR: MuJoCo cannot fly this flight"}[fr.verdict], highlight=False)
+            physical_ok = physical_ok and fr.verdict != "unphysical"
+    en = energy_balance(motion)
+    out.print(f"work-energy       worst |dE - dW| over one interval {en.worst_step:.3g} J at t = {en.worst_time:.4g} s "
+              f"(energies span {en.scale:.3g} J), net {en.net:.3g} J", highlight=False)
     fl = flight_check(motion)
     if fl.intervals:
         out.print(f"between samples   root force at flight midpoints up to {fl.max_force:.3g} N "
@@ -368,10 +381,15 @@ def validate(
                   + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
                   highlight=False, markup=False)
     ok = r.max_rel <= tol
-    if not physical_ok:
-        out.print("replay: FAILED -- MuJoCo does not reproduce the motion from its actuation (see above)",
-                  highlight=False)
-    out.print("ok" if ok else "MISMATCH", highlight=False)
+    if not ok:
+        out.print("MISMATCH", highlight=False)
+    elif not physical_ok:
+        out.print("FAILED: MuJoCo's inverse dynamics agrees at the samples, but its forward simulation does not "
+                  "reproduce the motion from its actuation (replay above)", highlight=False)
+    elif fl.verdict == "unphysical":
+        out.print("FAILED: unphysical between the samples (above)", highlight=False)
+    else:
+        out.print("ok", highlight=False)
     if not ok:
         raise typer.Exit(EXIT_NOT_OPTIMAL)
     if fl.verdict == "unphysical" or not physical_ok:

@@ -250,7 +250,7 @@ def plan_velocities(m, Q: np.ndarray, t: np.ndarray, half: int = 3) -> np.ndarra
 
 
 def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0.1, v_tol: float = 0.3,
-                u_tol: float = 0.1) -> ClosedLoopReport:
+                u_tol: float = 0.1, span: tuple[int, int] | None = None) -> ClosedLoopReport:
     """Replay the motion's controls in MuJoCo with time-varying LQR feedback around the planned states.
 
     Plan states x_k = (q_k, v_k) on every sample (``plan_velocities``: a local spline). MuJoCo's own linearization of one
@@ -259,6 +259,7 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     Bryson weights (q_tol, v_tol in qpos/qvel units, u_tol x the largest planned |ctrl| per actuator; terminal
     weight 100 x Q) gives gains K_k. Then mj_step (RK4, ``timestep``) from x_0 with ctrl = feedforward (linear
     between samples, as ``replay``) + K_k (x_k - x(t_k)) held over [t_k, t_k+1), clipped to ctrlrange.
+    ``span = (a, b)``: only samples a..b (a flight phase), as if the motion were those samples alone.
     """
     import mujoco
 
@@ -266,9 +267,11 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
     t = np.asarray(motion.times, float)
     Q = np.asarray(motion.q, float)
+    C = controls(motion, m)
+    if span is not None:
+        t, Q, C = t[span[0]:span[1] + 1], Q[span[0]:span[1] + 1], C[span[0]:span[1] + 1]
     n, nv, nu = len(t), m.nv, m.nu
     h = float(t[1] - t[0])
-    C = controls(motion, m)
     V = plan_velocities(m, Q, t)
     nsub = max(1, int(np.ceil(h / 1e-3 - 1e-9)))
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
@@ -328,6 +331,97 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
                             float(np.sqrt(np.mean(fb**2))), float(np.sqrt(np.mean(ff**2))),
                             float(np.max(np.abs(fb))), float(np.max(np.abs(ff))),
                             float(np.linalg.norm(phi, 2)), timestep)
+
+
+#: Flight replay (closed loop over one flight phase): beyond these the "flight" is not one at all (an error,
+#: ``spacetime validate`` exits 4): the feedback must supply more than the feedforward, or the figure ends
+#: half a radian (or metre) away even under feedback. Between CLOSED_LOOP_* and these: a warning.
+FLIGHT_REPLAY_FAIL_CORRECTION = 1.0
+FLIGHT_REPLAY_FAIL_ERROR = 0.5
+
+
+@dataclass
+class FlightReplay:
+    first: int                     # first and last sample of the flight phase
+    last: int
+    report: ClosedLoopReport
+
+    @property
+    def verdict(self) -> str:
+        r = self.report
+        if r.correction_ratio > FLIGHT_REPLAY_FAIL_CORRECTION or r.max_drift > FLIGHT_REPLAY_FAIL_ERROR:
+            return "unphysical"
+        return "ok" if r.ok and r.max_drift <= CLOSED_LOOP_MAX_ERROR else "under-resolved"
+
+
+def flight_replays(motion: Motion, m=None, min_samples: int = 5) -> list[FlightReplay]:
+    """``closed_loop`` over every flight phase (a run of samples where no contact force acts, as
+    ``flight_check`` finds them) of at least ``min_samples`` samples, contacts off: MuJoCo flies the figure
+    from the phase's first sample with the planned actuation plus TVLQR feedback. The root is unactuated,
+    so feedback on the joints is all that can keep it on the plan: a real flight needs little, a motion that
+    leans on forces the discrete dynamics invent at coarse or violent samples needs a lot."""
+    import mujoco
+
+    m0 = model_of(motion) if m is None else m
+    weight = float(mujoco.mj_getTotalmass(m0)) * float(np.linalg.norm(m0.opt.gravity))
+    out = []
+    for a, b in _runs(_flight_mask(motion, weight)):
+        if b - a + 1 >= min_samples:
+            mm = model_of(motion) if m is None else _copy_model(m)
+            out.append(FlightReplay(a, b, closed_loop(motion, mm, span=(a, b))))
+    return out
+
+
+def _copy_model(m):
+    import copy
+
+    return copy.deepcopy(m)
+
+
+@dataclass
+class EnergyReport:
+    """Discrete work-energy balance on the samples: E_k - E_1 against the work of actuators, contact forces
+    and damping, with velocities by central differences. A motion that obeys its dynamics balances to
+    O(h^2); what does not balance is energy from nowhere."""
+    worst_step: float              # worst |dE - dW| over one interval (J)
+    worst_time: float              # where (the interval's end sample)
+    net: float                     # E_{n-2} - E_1 - W over the whole motion (J)
+    scale: float                   # the largest |E_k - E_1| (J), for a relative reading
+
+
+def energy_balance(motion: Motion, m=None) -> EnergyReport:
+    import mujoco
+
+    m = model_of(motion) if m is None else m
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    d = mujoco.MjData(m)
+    Q = np.asarray(motion.q, float)
+    t = np.asarray(motion.times, float)
+    n = len(t)
+    h = float(t[1] - t[0])
+    G = np.nan_to_num(np.asarray(motion.extra.get("generalized_forces", np.zeros((n, m.nv))), float))
+    contacts = motion.extra.get("contacts", {})
+    E, P = np.zeros(n), np.zeros(n)          # energy and power (x 2h: the work over [k-1, k+1] / 2)
+    a, b = np.zeros(m.nv), np.zeros(m.nv)
+    for k in range(1, n - 1):
+        mujoco.mj_differentiatePos(m, a, 1.0, Q[k - 1], Q[k])
+        mujoco.mj_differentiatePos(m, b, 1.0, Q[k], Q[k + 1])
+        d.qpos[:], d.qvel[:] = Q[k], (a + b) / (2 * h)
+        mujoco.mj_forward(m, d)
+        E[k] = float(d.energy.sum())
+        w = (G[k] + d.qfrc_damper) @ (a + b) / 2
+        for ct in contacts.values():
+            F = np.nan_to_num(np.asarray(ct["force"], float)[k])
+            p = np.asarray(ct["point"], float)
+            w += F @ (p[k + 1] - p[k - 1]) / 2
+        P[k] = w
+    if n < 4:
+        return EnergyReport(0.0, float("nan"), 0.0, 0.0)
+    step = (E[2:n - 1] - E[1:n - 2]) - 0.5 * (P[2:n - 1] + P[1:n - 2])
+    k = int(np.argmax(np.abs(step)))
+    return EnergyReport(float(abs(step[k])), float(t[k + 2]), float(step.sum()),
+                        float(np.max(np.abs(E[1:n - 1] - E[1]))))
 
 
 # -- between samples ---------------------------------------------------------------------------------------------
