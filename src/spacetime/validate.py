@@ -10,6 +10,12 @@ Reads only a ``Motion`` (motion.json) and the MJCF model it names; never imports
 - ``replay``: forward simulation (``mj_step``, RK4, small timestep) of the motion's controls, linearly
   interpolated between samples, from the state at the first sample the dynamics govern; reports the drift
   from the planned trajectory and the final state error. Meaningful for contact-free motions.
+- ``closed_loop``: the same forward simulation with time-varying LQR feedback around the planned states
+  (gains from MuJoCo's own linearization, ``mjd_transitionFD``): the final error and how large the
+  correction had to be relative to the feedforward, plus the open-loop amplification |Phi(T, 0)| that says
+  whether the open-loop replay can be a verdict at all (an unstable swing-up: it cannot).
+- ``flight_replays``: ``closed_loop`` over every flight phase of a motion with contacts.
+- ``energy_balance``: the discrete work-energy balance on the samples (energy from nowhere, and where).
 - ``flight_check``: between the samples. A cubic spline through q in each flight phase (no contact force),
   mj_inverse at every interval's midpoint: the net force the continuous motion needs on the unactuated
   dofs (the root), relative to the figure's weight, plus the COM's second difference against gravity.
