@@ -293,7 +293,8 @@ def validate(
     and, for contact-free motions, forward replays of the controls (mj_step): open loop (judged only when
     MuJoCo's linearization along the plan amplifies errors by at most 100), and closed loop with time-varying
     LQR feedback around the plan (feedback RMS at most 0.1 x feedforward, final error at most 0.05; exit 4
-    otherwise). Then, between the samples:
+    otherwise); for motions with contacts, the closed-loop replay of every flight phase (exit 4 when MuJoCo
+    cannot fly it: feedback above 1 x feedforward or drift above 0.5). Then, between the samples:
     a cubic spline through q in flight and mj_inverse at the interval midpoints, the net force the root
     would need there (a motion exploiting the coarse grid needs a lot), and the COM acceleration vs gravity.
     Exit 0 if the dynamics agree within TOL, 3 otherwise, 2 if the motion is not an articulated one. An
@@ -321,7 +322,7 @@ def validate(
     if not motion.extra.get("contacts"):
         cl = closed_loop(motion)
         for k, label in ((1, "from t = h"), (0, "from t = 0")):
-            rp = replay(motion, from_sample=k)
+            rp = replay(motion, from_sample=k)      # the last one (from t = 0, to T) is the one judged
             out.print(f"open-loop replay {label}: max drift {rp.max_drift:.3e}, final state error "
                       f"{rp.final_error:.3e}, final velocity error {rp.final_velocity:.3e} "
                       f"(mj_step RK4, dt {rp.timestep:g} s)", highlight=False)
