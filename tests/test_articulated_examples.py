@@ -84,6 +84,10 @@ def test_acrobot_solves_from_default_guess():
     assert inverse_check(m).max_rel < 1e-9
     # the shoulder is unactuated: MuJoCo sees no force from nowhere there
     assert inverse_check(m).max_unactuated < 1e-6
+    # MuJoCo flies it under feedback with a small correction (measured 0.056 x feedforward, final 8.7e-3 rad)
+    # although the open loop amplifies state errors ~700-fold (this grid's optimum)
+    cl = closed_loop(m)
+    assert cl.ok and cl.correction_ratio < 0.1 and cl.amplification > OPEN_LOOP_ILL_CONDITIONED, cl
 
 
 def _com_height(m) -> np.ndarray:
