@@ -87,9 +87,9 @@ def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int
             if basis is None:  # our defaults: the scene as a user runs it (its own strategy keys too)
                 m = st.solve(p, opts, **{**sc.strategy, "init": g})
             else:
-                m = st.solve(p, opts, init=g, continuation=cont)
+                m = st.solve(p, opts, init=g, continuation=cont, multistart=False)
             wall = time.perf_counter() - t0
-            its = m.extra.get("continuation", {}).get("iterations", m.solver.iterations)
+            its = (m.extra.get("continuation") or m.extra.get("strategy") or {}).get("iterations", m.solver.iterations)
             rows.append({"scene": f"{scene_path.stem} ({p.samples} samples)", "config": label, "run": k, "ok": m.ok,
                          "cost": m.objective, "iterations": its, "time": wall,
                          "continued": "continuation" in m.extra})

@@ -301,7 +301,8 @@ def _violations(g, nlp, x, tr: Transcription, bounds=None, tol: float = REPORT_T
 
 def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt", *,
           x0: np.ndarray | None = None, init=None, continuation: bool | str = "auto",
-          adaptive: bool = False, on_iterate: Callable[[Iterate], object] | None = None,
+          adaptive: bool = False, multistart: bool | str = "auto",
+          on_iterate: Callable[[Iterate], object] | None = None,
           keep_best: bool = False, **solver_options) -> Motion:
     """Find the motion. ``solver`` is ``"ipopt"`` (default), ``"sqp"``, or a ``SolverOptions``.
 
@@ -310,7 +311,10 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     ``continuation``: True solves coarse-to-fine (``solver.continuation``), False solves the problem as
     posed, "auto" (default) does whichever the measurements in docs/bases.md favour for this problem.
     ``adaptive``: wavelet basis only, start coarse and add detail coefficients where needed
-    (``solver.adaptive``). Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
+    (``solver.adaptive``). ``multistart``: True also solves from the default guess and checks every
+    optimum on a twice finer grid (``solver.multistart``); "auto" (default) does so for articulated
+    figures started from a guess, when continuation is not asked for. ``motion.extra["strategy"]`` (or
+    ``["continuation"]``, ``["adaptive"]``) says what was done. Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
     ``SolverOptions``. ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False``
     stops the solve. ``keep_best`` returns the least-violating iterate of a failed solve (see
     ``CompiledProblem``).
@@ -325,4 +329,10 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
 
         if use_continuation(problem, continuation, init):
             return solve_continuation(problem, opts, init=init, on_iterate=on_iterate)
+        from .multistart import applies, solve_multistart
+
+        if multistart not in (True, False, "auto"):
+            raise ValueError(f"multistart must be True, False or 'auto', got {multistart!r}")
+        if multistart is True or (multistart == "auto" and continuation is not True and applies(problem, init)):
+            return solve_multistart(problem, opts, init=init, on_iterate=on_iterate, keep_best=keep_best)
     return CompiledProblem(problem, opts, keep_best=keep_best).solve(x0=x0, init=init, on_iterate=on_iterate)
