@@ -8,8 +8,8 @@ local optimum alone:
 
 1. candidates: the start asked for (the user's guess, else the default straight-line guess) and, when
    that is not the default guess, the default guess too; each is solved on the problem as posed (one
-   compiled solver, reused);
-2. resolution check ("up and down"): every candidate that solved is refined onto a twice finer grid
+   compiled solver, reused); on figures with contacts a third, structured start (``alternating_guess``);
+2. resolution check ("up and down", contact-free figures, see ``checks_resolution``): every candidate that solved is refined onto a twice finer grid
    (2n - 1 samples), re-solved warm, and brought back onto the problem's own grid, warm. A local
    optimum that exists only because the grid is coarse (one that the finer grid's solve leaves) is
    left this way; the problem's own optimum comes back unchanged in a few iterations (the cart-pole:
@@ -25,12 +25,25 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from ..motion import Motion
 from ..problem import Problem
 from .backends import SolverOptions
 
 UP_MAX_SAMPLES = 1001    # the resolution check refines to 2n - 1 samples only up to this size
-UP_MAX_ITER = 200        # the refined solve starts from a solution: it either lands near it quickly or is dropped
+UP_MAX_ITER = 60         # the refined solve starts from a solution: it lands near it quickly (the acrobot: 37
+                         # iterations, the cart-pole: 5) or is dropped
+
+
+def checks_resolution(problem: Problem) -> bool:
+    """Whether the resolution check runs: contact-free figures only. Measured (docs/bases.md): it takes the
+    acrobot at 101 samples from 63.95 to 51.37 and leaves the cart-pole unchanged (5 + 5 iterations); on the
+    Luxo jump (timed contact phases) the refined solve from the 41-sample optimum does not converge in 200
+    iterations, so there it would only cost a build and a solve of the finer grid."""
+    from ..terms.articulated import Contact
+
+    return not any(isinstance(g, Contact) for g in problem.goals)
 
 
 def applies(problem: Problem, init=None) -> bool:
@@ -47,6 +60,25 @@ def applies(problem: Problem, init=None) -> bool:
     if isinstance(init, _M) or (isinstance(init, (str, Path)) and init not in ("linear", "static")):
         return False
     return True
+
+
+ALT_AMPLITUDE = 0.5   # of each DOF's range along the straight line
+ALT_MODE = 2          # one full sine period over the horizon
+
+
+def alternating_guess(tr) -> np.ndarray:
+    """The straight-line guess plus one slow oscillation, of alternating sign along the DOFs:
+    q_j(t) += 0.5 L_j (-1)^j sin(2 pi t / T), L_j DOF j's range along the line (1 when under 1e-3). On a
+    chain this folds successive joints in opposite directions (a crouch) in the first half of the motion and
+    unfolds them in the second. Measured on the Luxo jump at 41 samples: it reaches 2.1912 where the straight
+    line reaches 2.3763 and 10 perturbed starts 2.2494 at best (docs/bases.md)."""
+    Q, U = tr.values(tr.initial_guess())
+    s = tr.times / tr.times[-1]
+    L = np.ptp(Q, axis=0)
+    L = np.where(L < 1e-3, 1.0, L)
+    sign = np.array([(-1.0) ** j for j in range(Q.shape[1])])
+    Q = Q + np.outer(np.sin(ALT_MODE * np.pi * s), ALT_AMPLITUDE * L * sign)
+    return tr.pack(Q, U)
 
 
 def _is_default(init) -> bool:
@@ -78,15 +110,20 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
     starts = [("given" if not _is_default(init) else "linear", init)]
     if not _is_default(init):
         starts.append(("linear", None))
+    if not checks_resolution(problem):  # figures with contacts: one more, structured, start
+        starts.append(("alternating", alternating_guess(cp.tr)))
     found = []
     for label, start in starts:
-        m = cp.solve(init=start, on_iterate=on_iterate)
+        if isinstance(start, np.ndarray):
+            m = cp.solve(x0=start, on_iterate=on_iterate)
+        else:
+            m = cp.solve(init=start, on_iterate=on_iterate)
         record(label, problem.samples, m, cp.build_s if not log else 0.0)
         found.append((label, m))
 
     up = None
     n_up = 2 * problem.samples - 1
-    if resolution_check and n_up <= UP_MAX_SAMPLES:
+    if resolution_check and n_up <= UP_MAX_SAMPLES and checks_resolution(problem):
         for label, m in list(found):
             if not m.ok:
                 continue
