@@ -4,6 +4,9 @@ Every row solves the same NLP on the same samples (see benchmarks/peers.py and b
 ours and the peers run interleaved (A B C A B C ...) in one process, and the table shows medians over
 the repeats. "max viol" is recomputed independently of both codes (MuJoCo + numpy) from the returned
 trajectory; "ours/peer" is the ratio of total times (build + solve + reading the result).
+"spacetime" is one CompiledProblem(problem).solve() from the straight-line guess (the same NLP and start as
+the peers); "spacetime+solve()" is spacetime.solve(problem) with its default strategy (for articulated
+figures: multi-start and a resolution check, several solves; its ratio is to Opti).
 
     python benchmarks/compare.py [--repeats 5] [--only cartpole acrobot luxo-jump particle] [--quick]
 """
@@ -44,6 +47,23 @@ def ours_run(s: peers.Spec, options: SolverOptions | None = None) -> dict:
             "status": m.status, "solver": m.solver.name + ("+C" if cp.cache_hit else "")}
 
 
+def ours_default_run(s: peers.Spec) -> dict:
+    """Ours through ``spacetime.solve(problem)`` with its default strategy (for articulated figures:
+    multi-start and the resolution check, spacetime/solver/multistart.py): what a user of the library gets."""
+    import spacetime as st
+
+    chans = [ch.name for ch in peers.transcribe(s.problem).model.channels]  # the column order of U (not timed)
+    t0 = time.perf_counter()
+    m = st.solve(s.problem)
+    U = np.column_stack([m.forces[ch][1:-1] for ch in chans])
+    t1 = time.perf_counter()
+    strat = m.extra.get("strategy", {})
+    return {"cost": m.objective, "violation": peers.check(s, m.q, U), "iterations": strat.get("iterations", m.solver.iterations),
+            "build_s": sum(x["build_s"] for x in strat.get("solves", [])) or m.solver.build_s,
+            "solve_s": sum(x["wall_s"] for x in strat.get("solves", [])) or m.solver.wall_s,
+            "total_s": t1 - t0, "ok": m.ok, "status": m.status, "solver": m.solver.name}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -51,6 +71,8 @@ def main() -> None:
     ap.add_argument("--samples", type=int, nargs="*", default=None)
     ap.add_argument("--compiled", action="store_true",
                     help="also time SolverOptions(compile=True) with a warm cache (cart-pole, acrobot, <= 101 samples)")
+    ap.add_argument("--no-default", action="store_true",
+                    help="skip the row 'spacetime+solve()' (spacetime.solve(problem), its default strategy)")
     ap.add_argument("--max-repeats-s", type=float, default=60.0,
                     help="fewer repeats for a row whose first run takes longer than this (at least 1)")
     args = ap.parse_args()
@@ -69,6 +91,8 @@ def main() -> None:
                 s = peers.spec_of(ex, n)
                 runners = {"spacetime": lambda: ours_run(s), "opti": lambda: peers.opti_run(s),
                            "slsqp": lambda: peers.slsqp_run(s)}
+                if not args.no_default:
+                    runners["spacetime+solve()"] = lambda: ours_default_run(s)
                 if args.compiled and n <= COMPILED_MAX_SAMPLES:
                     runners["spacetime+C"] = lambda: ours_run(s, SolverOptions(compile=True))
                     runners["spacetime+C"]()  # fills the cache (the compile is not timed: see docs/benchmarks.md)

@@ -71,6 +71,12 @@ def test_acrobot_solves_from_default_guess():
     m = _solve("acrobot")
     assert m.ok, m.status
     assert 40 < m.objective < 160, m.objective   # peers: 61-152
+    # the default strategy's resolution check (101 -> 201 -> 101 samples) leaves the coarse grid's local
+    # optimum: measured 51.37 against 63.95 for the plain solve from the same straight line
+    solves = {x["candidate"]: x for x in m.extra["strategy"]["solves"]}
+    plain = solves["linear"]  # the plain solve from the straight line, on the problem's own grid
+    assert plain["status"] == "optimal" and m.objective < plain["objective"] - 1.0, (m.objective, plain)
+    assert m.extra["strategy"]["chosen"] == "linear refined, back"
     assert inverse_check(m).max_rel < 1e-9
     # the shoulder is unactuated: MuJoCo sees no force from nowhere there
     assert inverse_check(m).max_unactuated < 1e-6

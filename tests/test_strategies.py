@@ -233,3 +233,34 @@ def test_free_time_through_continuation_and_adaptive_refinement():
     assert a.ok and b.ok and len(a.extra["continuation"]["stages"]) == 3
     assert a.extra["duration"] == pytest.approx(T, rel=0.01)
     assert b.extra["duration"] == pytest.approx(a.extra["duration"], rel=1e-6)
+
+
+# -- multi-start with the resolution check (articulated figures) -----------------------------------------
+def test_multistart_applies_to_articulated_figures_started_from_a_guess():
+    from spacetime.solver.multistart import applies
+
+    cart = load_scene(ROOT / "examples" / "cartpole.toml").problem
+    assert applies(cart) and applies(cart, "static")
+    assert not applies(flight())                                   # the particle: convex or continuation
+    assert not applies(cart.with_basis(Basis("bspline")))          # reduced bases keep their own strategies
+    m = st.solve(cart.with_samples(31), multistart=False)
+    assert not applies(cart, m)                                    # a previous motion is already close
+    with pytest.raises(ValueError, match="multistart"):
+        st.solve(cart, multistart="sometimes")
+
+
+def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve():
+    cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(51)
+    rng = np.random.default_rng(3)
+    tr = transcribe(cart)
+    Q, _ = tr.values(tr.initial_guess())
+    start = {"q": Q + rng.normal(0, 0.3, Q.shape)}
+    plain = st.solve(cart, init=start, multistart=False)
+    m = st.solve(cart, init=start)
+    s = m.extra["strategy"]
+    assert s["name"] == "multistart" and m.ok
+    labels = [x["candidate"] for x in s["solves"]]
+    assert labels[:2] == ["given", "linear"] and "linear refined" in labels   # contact-free: the check runs
+    assert {x["samples"] for x in s["solves"]} == {51, 101}
+    assert s["iterations"] == sum(x["iterations"] for x in s["solves"])
+    assert m.objective <= plain.objective + 1e-9 * abs(plain.objective) or not plain.ok
