@@ -14,7 +14,11 @@ local optimum alone:
    optimum that exists only because the grid is coarse (one that the finer grid's solve leaves) is
    left this way; the problem's own optimum comes back unchanged in a few iterations (the cart-pole:
    5 + 5 iterations, same cost);
-3. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
+3. on a fine grid (contact-free figures, at least 201 samples) steps 1 and 2 run on COARSE_SAMPLES samples
+   and their best motion warm-starts one solve on the problem's grid (the acrobot at 401 samples: 14
+   iterations there, same optimum as the direct solve; the cart-pole at 401: 6 instead of 360); if that
+   solve fails, steps 1 and 2 run on the problem's grid;
+4. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
 
 The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, cost, iterations, time).
 """
@@ -32,6 +36,8 @@ from ..problem import Problem
 from .backends import SolverOptions
 
 UP_MAX_SAMPLES = 1001    # the resolution check refines to 2n - 1 samples only up to this size
+COARSE_SAMPLES = 101     # coarsest grid the contact-free examples solve on from the straight line (the acrobot
+                         # is infeasible at 51, 61 and 71 samples)
 UP_MAX_ITER = 60         # the refined solve starts from a solution: it lands near it quickly (the acrobot: 37
                          # iterations, the cart-pole: 5) or is dropped
 
@@ -94,14 +100,49 @@ def _better(a: Motion, b: Motion | None) -> bool:
     return (a.max_violation, a.objective) < (b.max_violation, b.objective)
 
 
+def coarse_samples(problem: Problem) -> int | None:
+    """The grid the candidates are solved on first when the problem's own is fine: COARSE_SAMPLES, for
+    contact-free figures with at least 2 * COARSE_SAMPLES - 1 samples (None otherwise)."""
+    if checks_resolution(problem) and problem.samples >= 2 * COARSE_SAMPLES - 1:
+        return COARSE_SAMPLES
+    return None
+
+
 def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
                      keep_best: bool = False, resolution_check: bool = True) -> Motion:
     from .solve import CompiledProblem
 
     t_all = time.perf_counter()
     options = options or SolverOptions()
+    nc = None if isinstance(init, np.ndarray) else coarse_samples(problem)  # a raw vector fits this grid only
+    if nc is not None:
+        # Coarse to fine: the candidates and the resolution check on the coarse grid, then one warm solve here.
+        coarse = solve_multistart(problem.with_samples(nc), options, init=init, on_iterate=on_iterate,
+                                  resolution_check=resolution_check)
+        cp = CompiledProblem(problem, options, keep_best=keep_best)
+        m = cp.solve(init=coarse, on_iterate=on_iterate)
+        cs = coarse.extra.pop("strategy")
+        fine = {"candidate": cs["chosen"] + ", fine", "samples": problem.samples, "status": m.status,
+                "objective": m.objective, "iterations": m.solver.iterations, "wall_s": m.solver.wall_s,
+                "build_s": cp.build_s}
+        if m.ok:
+            solves = cs["solves"] + [fine]
+            m.extra["strategy"] = {"name": "multistart", "chosen": fine["candidate"], "coarse_samples": nc,
+                                   "solves": solves, "iterations": sum(x["iterations"] for x in solves),
+                                   "total_s": time.perf_counter() - t_all}
+            return m
+        # the coarse optimum did not carry over: the candidates on this grid (recorded after the coarse solves)
+        m = _solve_here(problem, options, init, on_iterate, keep_best, resolution_check, t_all,
+                        cs["solves"] + [fine])
+        return m
+    return _solve_here(problem, options, init, on_iterate, keep_best, resolution_check, t_all, [])
+
+
+def _solve_here(problem, options, init, on_iterate, keep_best, resolution_check, t_all, log) -> Motion:
+    from .solve import CompiledProblem
+
     cp = CompiledProblem(problem, options, keep_best=keep_best)
-    log: list[dict] = []
+    first = len(log)
 
     def record(label: str, grid: int, m: Motion, build_s: float = 0.0) -> None:
         log.append({"candidate": label, "samples": grid, "status": m.status, "objective": m.objective,
@@ -118,7 +159,7 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
             m = cp.solve(x0=start, on_iterate=on_iterate)
         else:
             m = cp.solve(init=start, on_iterate=on_iterate)
-        record(label, problem.samples, m, cp.build_s if not log else 0.0)
+        record(label, problem.samples, m, cp.build_s if len(log) == first else 0.0)
         found.append((label, m))
 
     up = None
