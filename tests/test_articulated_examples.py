@@ -109,7 +109,10 @@ def test_luxo_jumps_with_a_crouch(name):
     assert m.q[fly, 1].max() > 0.01
     # MuJoCo's inverse dynamics agrees with actuation + contact forces; no force from nowhere on the root
     r = inverse_check(m)
-    assert r.max_unactuated < 1e-5, r
+    # the Newtonian rows are posed times h^2 and solved to constr_viol_tol 1e-8: in newtons that is 1e-8 / h^2
+    # (1.6e-5 N at 41 samples; measured 1.1e-5 N on the 2.19 jump the default strategy finds)
+    h = t[1] - t[0]
+    assert r.max_unactuated < 1e-8 / h**2, r
     for ct in m.extra["contacts"].values():
         F = np.asarray(ct["force"], float)[1:-1]
         assert (F[:, 2] >= -1e-8).all()        # the floor pushes, never pulls
