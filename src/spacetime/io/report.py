@@ -42,6 +42,11 @@ def report_text(motion: Motion, title: str = "") -> str:
     if c:
         lines.append("continuation   " + " -> ".join(f"{s['samples']} samples/{s['unknowns']} unknowns "
                                                      f"({s['iterations']} it, {s['status']})" for s in c["stages"]))
+    ms = motion.extra.get("strategy")
+    if ms:
+        lines.append(f"multistart     chose '{ms['chosen']}' of " + ", ".join(
+            f"{x['candidate']}@{x['samples']}: {x['objective']:.6g} ({x['iterations']} it, {x['status']})"
+            for x in ms["solves"]))
     a = motion.extra.get("adaptive")
     if a:
         lines.append(f"adaptive       {len(a['rounds'])} rounds, {a['coefficients_used']} of {a['of']} position "

@@ -7,6 +7,7 @@
     [solver]             name ("ipopt" | "sqp"), max_iter, tol, constr_tol, options = {...},
                          continuation = true | false | "auto", init = "linear" | "static" | "path/motion.json",
                          adaptive = true (wavelet basis: coarse first, details where needed)
+                         multistart = true | false | "auto" (articulated figures: also solve from the default guess, check on a finer grid)
     [[constraint]]       type = "position" | "velocity" | "force_bound" | "keep_out" | ...,
                          name, at = <time> | "start" | "end"  or  during = [t0, t1]  (default: always),
                          weight = <w> makes it soft, then the term's own keys
@@ -90,7 +91,7 @@ class Scene:
     solver: SolverOptions
     path: Path | None = None
     raw: dict = field(default_factory=dict)
-    strategy: dict = field(default_factory=dict)  # solve() keywords: continuation, init, adaptive
+    strategy: dict = field(default_factory=dict)  # solve() keywords: continuation, init, adaptive, multistart
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -191,6 +192,11 @@ def _strategy(table: dict, scene_dir: Path) -> dict:
         if not isinstance(v, str) or not v:
             raise SceneError("solver.init", "\"linear\", \"static\" or the path of a motion.json", v)
         out["init"] = v if v in ("linear", "static") else str((scene_dir / v).resolve())
+    if "multistart" in table:
+        v = table.pop("multistart")
+        if v not in (True, False, "auto"):
+            raise SceneError("solver.multistart", "true, false or \"auto\"", v)
+        out["multistart"] = v
     if "adaptive" in table:
         v = table.pop("adaptive")
         if not isinstance(v, bool):
@@ -212,7 +218,7 @@ def _character(table: dict, scene_dir: Path) -> Character:
 def _solver(table: dict) -> SolverOptions:
     allowed = {"name": str, "max_iter": int, "tol": float, "constr_tol": float, "verbose": bool, "options": dict,
                "compile": bool}
-    _only(table, set(allowed) | {"continuation", "init", "adaptive"}, "solver")
+    _only(table, set(allowed) | {"continuation", "init", "adaptive", "multistart"}, "solver")
     kw: dict[str, Any] = {}
     for k, v in table.items():
         want = allowed[k]
