@@ -74,7 +74,8 @@ ALT_MODE = 2          # one full sine period over the horizon
 
 def alternating_guess(tr) -> np.ndarray:
     """The straight-line guess plus one slow oscillation, of alternating sign along the DOFs:
-    q_j(t) += 0.5 L_j (-1)^j sin(2 pi t / T), L_j DOF j's range along the line (1 when under 1e-3). On a
+    q_j(t) += 0.5 L_j (-1)^j sin(2 pi t / T), L_j DOF j's range along the line (1 when under 1e-3), on the
+    hinge and slide coordinates (ball and free joints' quaternions keep the line). On a
     chain this folds successive joints in opposite directions (a crouch) in the first half of the motion and
     unfolds them in the second. Measured on the Luxo jump at 41 samples: it reaches 2.1912 where the straight
     line reaches 2.3763 and 10 perturbed starts 2.2494 at best (docs/bases.md)."""
@@ -83,6 +84,13 @@ def alternating_guess(tr) -> np.ndarray:
     L = np.ptp(Q, axis=0)
     L = np.where(L < 1e-3, 1.0, L)
     sign = np.array([(-1.0) ** j for j in range(Q.shape[1])])
+    joints = getattr(tr.problem.character, "joints", None)
+    if joints is not None:  # only scalar coordinates (hinge, slide): a quaternion is not moved off its sphere
+        scalar = np.zeros(Q.shape[1], bool)
+        for jt in joints:
+            if jt.type in ("hinge", "slide"):
+                scalar[jt.qadr] = True
+        sign = np.where(scalar, sign, 0.0)
     Q = Q + np.outer(np.sin(ALT_MODE * np.pi * s), ALT_AMPLITUDE * L * sign)
     return tr.pack(Q, U)
 
