@@ -14,7 +14,8 @@ local optimum alone:
    optimum that exists only because the grid is coarse (one that the finer grid's solve leaves) is
    left this way; the problem's own optimum comes back unchanged in a few iterations (the cart-pole:
    5 + 5 iterations, same cost);
-3. on a fine grid (contact-free figures, at least 201 samples) steps 1 and 2 run on COARSE_SAMPLES samples
+3. on a fine grid (contact-free figures: at least 201 samples; with contacts: at least 81) steps 1 and 2 run
+   on COARSE_SAMPLES (COARSE_SAMPLES_CONTACT) samples
    and their best motion warm-starts one solve on the problem's grid (the acrobot at 401 samples: 14
    iterations there, same optimum as the direct solve; the cart-pole at 401: 6 instead of 360); if that
    solve fails, steps 1 and 2 run on the problem's grid;
@@ -38,6 +39,8 @@ from .backends import SolverOptions
 UP_MAX_SAMPLES = 1001    # the resolution check refines to 2n - 1 samples only up to this size
 COARSE_SAMPLES = 101     # coarsest grid the contact-free examples solve on from the straight line (the acrobot
                          # is infeasible at 51, 61 and 71 samples)
+COARSE_SAMPLES_CONTACT = 41  # with contacts: the Luxo jump's own grid (at 101 samples the direct solves from the
+                             # line and the alternating start both stop at 1000 iterations; warm from 41: optimal)
 UP_MAX_ITER = 60         # the refined solve starts from a solution: it lands near it quickly (the acrobot: 37
                          # iterations, the cart-pole: 5) or is dropped
 
@@ -109,11 +112,11 @@ def _better(a: Motion, b: Motion | None) -> bool:
 
 
 def coarse_samples(problem: Problem) -> int | None:
-    """The grid the candidates are solved on first when the problem's own is fine: COARSE_SAMPLES, for
-    contact-free figures with at least 2 * COARSE_SAMPLES - 1 samples (None otherwise)."""
-    if checks_resolution(problem) and problem.samples >= 2 * COARSE_SAMPLES - 1:
-        return COARSE_SAMPLES
-    return None
+    """The grid the candidates are solved on first when the problem's own is fine: COARSE_SAMPLES for
+    contact-free figures, COARSE_SAMPLES_CONTACT with contacts, when the problem has at least twice as many
+    intervals (None otherwise)."""
+    nc = COARSE_SAMPLES if checks_resolution(problem) else COARSE_SAMPLES_CONTACT
+    return nc if problem.samples >= 2 * nc - 1 else None
 
 
 def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
