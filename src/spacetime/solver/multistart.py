@@ -36,6 +36,7 @@ from ..motion import Motion
 from ..problem import Problem
 from .backends import SolverOptions
 
+SAME_COST = 1e-8         # relative: costs closer than this are the same optimum
 UP_MAX_SAMPLES = 1001    # the resolution check refines to 2n - 1 samples only up to this size
 COARSE_SAMPLES = 101     # coarsest grid the contact-free examples solve on from the straight line (the acrobot
                          # is infeasible at 51, 61 and 71 samples)
@@ -106,8 +107,8 @@ def _better(a: Motion, b: Motion | None) -> bool:
     """Optimal beats not; between optima the lower cost wins; between failures the smaller violation."""
     if b is None or a.ok != b.ok:
         return b is None or a.ok
-    if a.ok:
-        return a.objective < b.objective
+    if a.ok:  # a later solve must be really lower: the same optimum found again keeps the first one's name
+        return a.objective < b.objective - SAME_COST * max(1.0, abs(b.objective))
     return (a.max_violation, a.objective) < (b.max_violation, b.objective)
 
 
