@@ -81,6 +81,12 @@ def test_acrobot_solves_from_default_guess():
     m = _solve("acrobot")
     assert m.ok, m.status
     assert 40 < m.objective < 160, m.objective   # peers: 61-152
+    # the default strategy's resolution check (101 -> 201 -> 101 samples) leaves the coarse grid's local
+    # optimum: measured 51.37 against 63.95 for the plain solve from the same straight line
+    solves = {x["candidate"]: x for x in m.extra["strategy"]["solves"]}
+    plain = solves["linear"]  # the plain solve from the straight line, on the problem's own grid
+    assert plain["status"] == "optimal" and m.objective < plain["objective"] - 1.0, (m.objective, plain)
+    assert m.extra["strategy"]["chosen"] == "linear refined, back"
     assert inverse_check(m).max_rel < 1e-9
     # the shoulder is unactuated: MuJoCo sees no force from nowhere there
     assert inverse_check(m).max_unactuated < 1e-6
@@ -117,7 +123,10 @@ def test_luxo_jumps_with_a_crouch(name):
     assert m.q[fly, 1].max() > 0.01
     # MuJoCo's inverse dynamics agrees with actuation + contact forces; no force from nowhere on the root
     r = inverse_check(m)
-    assert r.max_unactuated < 1e-5, r
+    # the Newtonian rows are posed times h^2 and solved to constr_viol_tol 1e-8: in newtons that is 1e-8 / h^2
+    # (1.6e-5 N at 41 samples; measured 1.1e-5 N on the 2.19 jump the default strategy finds)
+    h = t[1] - t[0]
+    assert r.max_unactuated < 1e-8 / h**2, r
     for ct in m.extra["contacts"].values():
         F = np.asarray(ct["force"], float)[1:-1]
         assert (F[:, 2] >= -1e-8).all()        # the floor pushes, never pulls
