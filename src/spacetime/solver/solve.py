@@ -16,6 +16,7 @@ from ..transcription.nlp import Transcription, transcribe
 from .backends import SolverOptions, status_of
 
 REPORT_TOL = 1e-6  # violations above this are listed in the report
+STAGEWISE = True  # articulated NLPs: stage-by-stage derivatives (transcription/stagewise.py); False: CasADi's
 
 
 @dataclass
@@ -95,10 +96,23 @@ class CompiledProblem:
         self._nlp = nlp
         self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
         self._plugin, self._opts = self.options.plugin()
+        self.stagewise = False  # derivatives assembled per stage (transcription.stagewise)?
+        self._sx_prob = None
         if getattr(self.tr.model, "expand", False) and "expand" not in self._opts:
             # Models made of small SX stage functions (articulated figures) evaluate their derivatives
             # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
             self._opts["expand"] = True
+            if STAGEWISE and self._plugin == "ipopt" and not self.options.compile \
+                    and not {"jac_g", "hess_lag"} & set(self._opts):
+                # ... but deriving the whole expanded graph is most of the build (luxo-jump 200 samples:
+                # 4.5 s): the Newtonian rows are differentiated once per stage instead.
+                fns = self.tr.stagewise_derivatives(expand=True)
+                if fns is not None:
+                    # CasADi's "expand" would also expand these (0.2 s at 100 samples, and no faster):
+                    # only the objective and the constraints are expanded, here, once.
+                    self._opts.update(fns)
+                    del self._opts["expand"]
+                    self.stagewise = True
         self._plain = None
         self.cache_hit: bool | None = None  # with SolverOptions(compile=True): was the library cached?
         self.library = None
@@ -122,6 +136,13 @@ class CompiledProblem:
         """The solver with or without the iteration tap, each built once, on first use."""
         nlp = self._nlp
         prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
+        if self.stagewise:
+            if self._sx_prob is None:
+                F = ca.Function("nlp", [nlp["x"]], [nlp["f"], nlp["g"]]).expand()
+                xs = F.sx_in(0)
+                f, g = F(xs)
+                self._sx_prob = {"x": xs, "f": f, "g": g}
+            prob = self._sx_prob
         if not with_tap:
             if self._plain is None:
                 self._plain = self._nlpsol(prob, self._opts)

@@ -2,7 +2,8 @@
 
 Every term compiles to CasADi expressions whose Jacobians and Hessians CasADi derives; this checks them
 (and so our transcription of every term) against central differences at any point, by the rows and
-columns that are actually nonzero.
+columns that are actually nonzero. Where the solver uses the stage-by-stage Jacobian and Hessian
+(``transcription.stagewise``, articulated figures), those are the ones checked.
 """
 
 from __future__ import annotations
@@ -34,11 +35,12 @@ class DerivativeCheck:
 
 
 def check_derivatives(tr: Transcription, x: np.ndarray | None = None, *, eps: float = 1e-6, seed: int = 0,
-                      max_columns: int = 400) -> DerivativeCheck:
+                      max_columns: int = 400, stagewise: bool = True) -> DerivativeCheck:
     """Compare the NLP's gradient, constraint Jacobian and Lagrangian Hessian with central differences.
 
     ``x`` defaults to the initial guess plus a random perturbation (so no term sits at a kink or a zero).
-    At most ``max_columns`` unknowns (chosen at random) are perturbed.
+    At most ``max_columns`` unknowns (chosen at random) are perturbed. ``stagewise=False`` checks CasADi's
+    derivatives of the whole graph even where the solver would use the stage-by-stage ones.
     """
     rng = np.random.default_rng(seed)
     nlp = tr.nlp()
@@ -53,6 +55,11 @@ def check_derivatives(tr: Transcription, x: np.ndarray | None = None, *, eps: fl
     grad_l = ca.gradient(lagr, w)
     D = ca.Function("d", [w, lam_s], [ca.gradient(f, w), ca.jacobian(g, w), ca.jacobian(grad_l, w), grad_l])
     gf, J, H, _ = (np.asarray(ca.DM(v).full()) for v in D(x, lam))
+    fns = tr.stagewise_derivatives() if stagewise and getattr(tr.model, "expand", False) else None
+    if fns is not None:  # what the solver is handed: jac_g, and the upper triangle of the Hessian
+        J = np.asarray(ca.DM(fns["jac_g"](x, ca.DM(0, 1))[1]).full())
+        Hu = np.asarray(ca.DM(fns["hess_lag"](x, ca.DM(0, 1), 1.0, lam)).full())
+        H = Hu + Hu.T - np.diag(np.diag(Hu))
     GL = ca.Function("gl", [w, lam_s], [grad_l])
 
     cols = np.arange(tr.nw) if tr.nw <= max_columns else np.sort(rng.choice(tr.nw, max_columns, replace=False))

@@ -142,6 +142,7 @@ class Transcription:
             self.x_term[self.T_idx] = "duration"
 
         self._blocks: list[_Block] = []
+        self._stage_block: int | None = None
         self._costs: list[tuple[str, ca.MX]] = []
         self._channel_cols: dict[str, np.ndarray] = {}
         c = 0
@@ -255,6 +256,8 @@ class Transcription:
             nr = self.model.nr
             if self.basis_u.is_identity:
                 stages = np.repeat(np.arange(1, n - 1), nr)
+                if self.basis_q.is_identity and not self.free_time and n > 2:
+                    self._stage_block = len(self._blocks)  # rows s * r(z_i): see stagewise_derivatives()
                 self._push(S * ca.vec(R), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s,
                            scale_h2=self.free_time)
             else:
@@ -446,10 +449,45 @@ class Transcription:
             "g_term": g_term,
             "g_scale": cat([np.full(len(b.lb), b.scale) for b in blocks]), "g_time": cat([b.times for b in blocks]), "g_stage": stages[perm],
             "g_scale_h2": cat([np.full(len(b.lb), b.scale_h2) for b in blocks]).astype(bool) if blocks else np.zeros(0, bool),
-            "cost_names": cost_names,
+            "cost_names": cost_names, "perm": perm,
             "costs": ca.Function("costs", [self.w], [ca.vertcat(*cost_vals) if cost_vals else ca.MX(0, 1)]),
         }
         return self._nlp
+
+    def stagewise_derivatives(self, expand: bool = True) -> dict[str, ca.Function] | None:
+        """``jac_g`` and ``hess_lag`` for ``nlpsol``, the Newtonian rows differentiated once per stage
+        (``transcription.stagewise``); None where that does not apply (reduced bases, free duration)."""
+        if self._stage_block is None:
+            return None
+        nlp = self.nlp()
+        key = ("stagewise", bool(expand))
+        if key not in nlp:  # cached with the NLP (adding rows or costs rebuilds both)
+            nlp[key] = self._stagewise(nlp, expand)
+        return nlp[key]
+
+    def _stagewise(self, nlp: dict, expand: bool) -> dict[str, ca.Function]:
+        from .stagewise import StageRows, derivative_functions
+
+        blocks = self._blocks
+        sizes = [len(b.lb) for b in blocks]
+        start = int(np.sum(sizes[: self._stage_block]))
+        perm = nlp["perm"]
+        where = np.empty(len(perm), int)
+        where[perm] = np.arange(len(perm))  # concatenated row -> row of g
+        n, nq, nr = self.n, self.nq, self.model.nr
+        N = n - 2
+        rows = where[start + np.arange(N * nr)].reshape(N, nr)
+        i = np.arange(1, n - 1)
+        inputs = np.hstack([self.q_idx[i - 1], self.q_idx[i], self.q_idx[i + 1], self.u_idx[i - 1]])
+        # The other rows, in their order in g, built without the Newtonian block.
+        others = [b for k, b in enumerate(blocks) if k != self._stage_block]
+        cat = np.r_[np.arange(start), np.arange(start + N * nr, len(perm))]  # their concatenated rows
+        order = np.argsort(where[cat], kind="stable")
+        rest_rows = where[cat][order]
+        g = nlp["g"]
+        g_rest = ca.vertcat(*[b.expr for b in others])[order.tolist()] if len(cat) else ca.MX(0, 1)
+        stages = StageRows(self.model.residual(self.h), inputs, rows, float(blocks[self._stage_block].scale))
+        return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand)
 
     # -- numbers ----------------------------------------------------------------------------------------
     def duration_of(self, x: np.ndarray) -> float:

@@ -1,0 +1,78 @@
+"""Stage-by-stage derivatives (transcription/stagewise.py): the same Jacobian and Hessian as CasADi's."""
+
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from spacetime.io.scene import load_scene
+from spacetime.solver import CompiledProblem, SolverOptions
+from spacetime.transcription import transcribe
+from spacetime.transcription.derivcheck import check_derivatives
+
+from conftest import EXAMPLES  # noqa: F401  (the examples directory)
+
+
+def _tr(example: str, n: int):
+    return transcribe(load_scene(EXAMPLES / f"{example}.toml").problem.with_samples(n))
+
+
+@pytest.mark.parametrize("example,n", [("cartpole", 21), ("acrobot", 17), ("luxo-jump", 21), ("luxo-3d-turn", 11)])
+def test_stagewise_derivatives_equal_casadis(example, n):
+    tr = _tr(example, n)
+    fns = tr.stagewise_derivatives()
+    assert fns is not None
+    nlp = tr.nlp()
+    w, f, g = nlp["x"], nlp["f"], nlp["g"]
+    rng = np.random.default_rng(1)
+    x = tr.initial_guess() + 0.05 * rng.standard_normal(tr.nw)
+    lam = rng.standard_normal(g.shape[0])
+    L, sf = ca.MX.sym("l", g.shape[0]), ca.MX.sym("sf")
+    ref = ca.Function("ref", [w, sf, L], [ca.jacobian(g, w), ca.triu(ca.hessian(sf * f + ca.dot(L, g), w)[0])])
+    Jr, Hr = (np.asarray(ca.DM(v).full()) for v in ref(x, 0.7, lam))
+    J = np.asarray(ca.DM(fns["jac_g"](x, ca.DM(0, 1))[1]).full())
+    H = np.asarray(ca.DM(fns["hess_lag"](x, ca.DM(0, 1), 0.7, lam)).full())
+    assert np.abs(J - Jr).max() <= 1e-10 * max(1.0, np.abs(Jr).max())
+    assert np.abs(H - Hr).max() <= 1e-10 * max(1.0, np.abs(Hr).max())
+    assert np.abs(np.tril(H, -1)).max() == 0.0  # IPOPT reads the upper triangle
+
+
+def test_derivative_checker_checks_the_stagewise_functions():
+    tr = _tr("luxo-jump", 15)
+    chk = check_derivatives(tr, seed=2)
+    assert chk.ok(1e-5), (str(chk), chk.worst[:3])
+
+
+def test_stagewise_solve_reaches_the_same_optimum():
+    p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(41)
+    S = sys.modules["spacetime.solver.solve"]
+    cp = CompiledProblem(p, SolverOptions())
+    assert cp.stagewise
+    m = cp.solve()
+    old = S.STAGEWISE
+    try:
+        S.STAGEWISE = False
+        ref_cp = CompiledProblem(p, SolverOptions())
+        assert not ref_cp.stagewise
+        ref = ref_cp.solve()
+    finally:
+        S.STAGEWISE = old
+    assert m.ok and ref.ok
+    assert abs(m.objective - ref.objective) <= 1e-8 * abs(ref.objective)
+
+
+def test_reduced_bases_keep_casadis_derivatives_and_the_expert_api_rebuilds_them():
+    from spacetime.basis import Basis
+
+    p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(21)
+    plain = p.replaced(goals=[g for g in p.goals if type(g).__name__ not in ("JointLimits", "TorqueBound")])
+    assert transcribe(plain.with_basis(Basis("bspline", control_points=8))).stagewise_derivatives() is None
+    tr = transcribe(p)
+    before = tr.stagewise_derivatives()
+    tr.add_cost("extra", ca.sumsqr(tr.Q[:, 3]))  # the expert API: the functions are rebuilt with the NLP
+    after = tr.stagewise_derivatives()
+    assert after is not before
+    x = tr.initial_guess()
+    H = np.asarray(ca.DM(after["hess_lag"](x, ca.DM(0, 1), 1.0, np.zeros(tr.nlp()["g"].shape[0]))).full())
+    assert np.allclose(H[tr.q_idx[3], tr.q_idx[3]], 2.0)  # d^2/dq^2 of |q_3|^2, nothing else on q
