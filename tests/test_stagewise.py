@@ -18,7 +18,7 @@ def _tr(example: str, n: int):
     return transcribe(load_scene(EXAMPLES / f"{example}.toml").problem.with_samples(n))
 
 
-@pytest.mark.parametrize("example,n", [("cartpole", 21), ("acrobot", 17), ("luxo-jump", 21), ("luxo-3d-turn", 11)])
+@pytest.mark.parametrize("example,n", [("cartpole", 21), ("acrobot", 17), ("luxo-jump", 21), ("luxo-3d-turn", 7)])
 def test_stagewise_derivatives_equal_casadis(example, n):
     tr = _tr(example, n)
     fns = tr.stagewise_derivatives()

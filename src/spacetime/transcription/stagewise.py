@@ -51,7 +51,7 @@ def _stage_function(r: ca.Function) -> tuple[ca.Function, ca.Function]:
 
 
 def _nz(M: ca.MX) -> ca.MX:
-    return M.nz[:] if M.nnz() else ca.MX(0, 1)
+    return ca.vec(M.nz[:]) if M.nnz() else ca.MX(0, 1)  # (the nonzeros of a row vector come as a row)
 
 
 def _sparsity_triplets(S: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
