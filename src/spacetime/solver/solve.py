@@ -97,7 +97,6 @@ class CompiledProblem:
         self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
         self._plugin, self._opts = self.options.plugin()
         self.stagewise = False  # derivatives assembled per stage (transcription.stagewise)?
-        self._sx_prob = None
         if getattr(self.tr.model, "expand", False) and "expand" not in self._opts:
             # Models made of small SX stage functions (articulated figures) evaluate their derivatives
             # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
@@ -108,8 +107,9 @@ class CompiledProblem:
                 # 4.5 s): the Newtonian rows are differentiated once per stage instead.
                 fns = self.tr.stagewise_derivatives(expand=True)
                 if fns is not None:
-                    # CasADi's "expand" would also expand these (0.2 s at 100 samples, and no faster):
-                    # only the objective and the constraints are expanded, here, once.
+                    # Not expanded: CasADi would expand these functions too (0.2 s at 100 samples, no
+                    # faster), and an expanded oracle costs 1.7 s of nlpsol at 400 samples (its Lagrangian
+                    # gradient); the MX oracle evaluates f and g about as fast.
                     self._opts.update(fns)
                     del self._opts["expand"]
                     self.stagewise = True
@@ -136,13 +136,6 @@ class CompiledProblem:
         """The solver with or without the iteration tap, each built once, on first use."""
         nlp = self._nlp
         prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
-        if self.stagewise:
-            if self._sx_prob is None:
-                F = ca.Function("nlp", [nlp["x"]], [nlp["f"], nlp["g"]]).expand()
-                xs = F.sx_in(0)
-                f, g = F(xs)
-                self._sx_prob = {"x": xs, "f": f, "g": g}
-            prob = self._sx_prob
         if not with_tap:
             if self._plain is None:
                 self._plain = self._nlpsol(prob, self._opts)
