@@ -46,3 +46,23 @@ def test_scene_solver_compile_key(tmp_path):
     (tmp_path / "b.toml").write_text(base + 'compile = "yes"\n')
     with pytest.raises(SceneError, match="compile"):
         load_scene(tmp_path / "b.toml")
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_articulated_compile_compiles_only_the_stage_functions(tmp_path, monkeypatch):
+    from conftest import EXAMPLES
+    from spacetime.io.scene import load_scene
+
+    monkeypatch.setenv("SPACETIME_CACHE", str(tmp_path))
+    p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(31)
+    ref = CompiledProblem(p).solve()
+    first = CompiledProblem(p, SolverOptions(compile=True))
+    assert first.stagewise and first.cache_hit is False
+    assert sorted(f.name.split("-")[1] for f in tmp_path.glob("fn-*.so")) == ["stage_hess", "stage_jac"]
+    m1 = first.solve()
+    second = CompiledProblem(p.with_samples(31), SolverOptions(compile=True))
+    assert second.cache_hit is True and second.library == first.library
+    m2 = second.solve()
+    for m in (m1, m2):
+        assert m.status == "optimal"
+        assert abs(m.objective - ref.objective) <= 1e-9 * ref.objective

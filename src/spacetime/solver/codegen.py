@@ -6,6 +6,12 @@ of the build time of an articulated NLP). The library is keyed by a hash of the 
 structure *and* its numbers: samples, masses, targets), so a re-solve of the same problem, or a sweep
 over initial guesses, pays the compiler once.
 
+Articulated NLPs on the stage-by-stage path (``transcription.stagewise``) compile only the two small stage
+functions (the Jacobian of one sample's Newtonian residual and the Hessian of its Lagrangian,
+``compiled_function``): gcc takes about 3 s once per figure and step h instead of 20 s per NLP, and they
+evaluate about 10x faster than in CasADi's virtual machine (Luxo: stage Hessian mapped over 98 samples
+8.5 -> 0.9 ms); every other row stays in CasADi.
+
 The plugin reads the functions it needs (``nlp_f``, ``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g``,
 ``nlp_hess_l``) from the library by name (``casadi.nlpsol(name, plugin, "lib.so", opts)``).
 """
@@ -71,3 +77,29 @@ def compiled_solver(name: str, plugin: str, nlp: dict, opts: dict) -> tuple[ca.F
                        capture_output=True)
         os.replace(out, lib)  # atomic: a concurrent reader sees the whole library or none
     return ca.nlpsol(name, plugin, str(lib), plain), False, lib
+
+
+def compiled_function(f: ca.Function) -> tuple[ca.Function, bool, Path]:
+    """``f`` as compiled C, loaded from the cache (keyed by a hash of its serialization), compiling it on a
+    miss. Returns (function, cache_hit, library path)."""
+    ser = f.serialize()
+    h = hashlib.sha256(ser.encode() if isinstance(ser, str) else ser)
+    h.update(f"fn|{ca.__version__}|{' '.join(CFLAGS)}".encode())
+    lib = cache_dir() / f"fn-{f.name()}-{h.hexdigest()[:24]}.so"
+    hit = lib.exists()
+    if not hit:
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+            cwd = os.getcwd()
+            try:
+                os.chdir(tmp)
+                cg = ca.CodeGenerator("fn.c")
+                cg.add(f)
+                cg.generate()
+            finally:
+                os.chdir(cwd)
+            out = Path(tmp) / "fn.so"
+            subprocess.run([CC, *CFLAGS, str(Path(tmp) / "fn.c"), "-o", str(out), "-lm"], check=True,
+                           capture_output=True)
+            os.replace(out, lib)
+    return ca.external(f.name(), str(lib)), hit, lib

@@ -97,15 +97,18 @@ class CompiledProblem:
         self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
         self._plugin, self._opts = self.options.plugin()
         self.stagewise = False  # derivatives assembled per stage (transcription.stagewise)?
+        self.cache_hit: bool | None = None  # with SolverOptions(compile=True): was the library cached?
+        self.library = None  # its path (stagewise: the stage Hessian's)
         if getattr(self.tr.model, "expand", False) and "expand" not in self._opts:
             # Models made of small SX stage functions (articulated figures) evaluate their derivatives
             # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
             self._opts["expand"] = True
-            if STAGEWISE and self._plugin == "ipopt" and not self.options.compile \
-                    and not {"jac_g", "hess_lag"} & set(self._opts):
+            if STAGEWISE and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts):
                 # ... but deriving the whole expanded graph is most of the build (luxo-jump 200 samples:
-                # 4.5 s): the Newtonian rows are differentiated once per stage instead.
-                fns = self.tr.stagewise_derivatives(expand=True)
+                # 4.5 s): the Newtonian rows are differentiated once per stage instead. With compile=True
+                # only those two stage functions are compiled (solver.codegen.compiled_function).
+                compile_fn = self._stage_compiler() if self.options.compile else None
+                fns = self.tr.stagewise_derivatives(expand=True, compile_fn=compile_fn)
                 if fns is not None:
                     # Not expanded: CasADi would expand these functions too (0.2 s at 100 samples, no
                     # faster), and an expanded oracle costs 1.7 s of nlpsol at 400 samples (its Lagrangian
@@ -114,12 +117,26 @@ class CompiledProblem:
                     del self._opts["expand"]
                     self.stagewise = True
         self._plain = None
-        self.cache_hit: bool | None = None  # with SolverOptions(compile=True): was the library cached?
-        self.library = None
         self._tap: _IterationTap | None = None
         self._tapped = None
         self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
+
+    def _stage_compiler(self):
+        from . import codegen
+
+        if not codegen.available():
+            return None
+        libs: list = []
+
+        def compile_fn(f: ca.Function) -> ca.Function:
+            fc, hit, lib = codegen.compiled_function(f)
+            libs.append((hit, lib))
+            self.cache_hit = all(h for h, _ in libs)
+            self.library = lib
+            return fc
+
+        return compile_fn
 
     def _expanded_size(self) -> int:
         """Estimated SX instructions of the expanded dynamics: stage residual size times stages."""
@@ -146,7 +163,7 @@ class CompiledProblem:
         return self._tapped
 
     def _nlpsol(self, prob: dict, opts: dict) -> ca.Function:
-        if self.options.compile:
+        if self.options.compile and not self.stagewise:
             from . import codegen
 
             if codegen.available():

@@ -454,18 +454,19 @@ class Transcription:
         }
         return self._nlp
 
-    def stagewise_derivatives(self, expand: bool = True) -> dict[str, ca.Function] | None:
+    def stagewise_derivatives(self, expand: bool = True, compile_fn=None) -> dict[str, ca.Function] | None:
         """``jac_g`` and ``hess_lag`` for ``nlpsol``, the Newtonian rows differentiated once per stage
-        (``transcription.stagewise``); None where that does not apply (reduced bases, free duration)."""
+        (``transcription.stagewise``); None where that does not apply (reduced bases, free duration).
+        ``compile_fn`` turns the two stage functions into compiled ones (``solver.codegen``)."""
         if self._stage_block is None:
             return None
         nlp = self.nlp()
-        key = ("stagewise", bool(expand))
+        key = ("stagewise", bool(expand), compile_fn is not None)
         if key not in nlp:  # cached with the NLP (adding rows or costs rebuilds both)
-            nlp[key] = self._stagewise(nlp, expand)
+            nlp[key] = self._stagewise(nlp, expand, compile_fn)
         return nlp[key]
 
-    def _stagewise(self, nlp: dict, expand: bool) -> dict[str, ca.Function]:
+    def _stagewise(self, nlp: dict, expand: bool, compile_fn=None) -> dict[str, ca.Function]:
         from .stagewise import StageRows, derivative_functions
 
         blocks = self._blocks
@@ -487,7 +488,7 @@ class Transcription:
         g = nlp["g"]
         g_rest = ca.vertcat(*[b.expr for b in others])[order.tolist()] if len(cat) else ca.MX(0, 1)
         stages = StageRows(self.model.residual(self.h), inputs, rows, float(blocks[self._stage_block].scale))
-        return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand)
+        return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
 
     # -- numbers ----------------------------------------------------------------------------------------
     def duration_of(self, x: np.ndarray) -> float:

@@ -60,14 +60,16 @@ def _sparsity_triplets(S: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
 
 
 def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows: np.ndarray, ng: int,
-                         stages: StageRows, expand: bool) -> dict[str, ca.Function]:
+                         stages: StageRows, expand: bool, compile_fn=None) -> dict[str, ca.Function]:
     """``jac_g`` and ``hess_lag`` Functions for ``nlpsol`` (CasADi's signatures), from the stage rows and
-    the remaining rows ``g_rest`` (at ``rest_rows`` of g) and the objective ``f``, all of ``x``."""
+    the remaining rows ``g_rest`` (at ``rest_rows`` of g) and the objective ``f``, all of ``x``.
+    ``compile_fn`` (Function -> Function), if given, replaces the two stage functions (compiled C)."""
     nx = x.shape[0]
     N, nz = stages.inputs.shape
     nr = stages.rows.shape[1]
     Jst, Hst = _stage_function(stages.residual)
     s = float(stages.scale)
+    Jst_eval, Hst_eval = (compile_fn(Jst), compile_fn(Hst)) if compile_fn is not None else (Jst, Hst)
 
     # The remaining rows and the objective: CasADi's derivatives (expanded to SX where the model asks).
     xs = ca.SX.sym("x", nx) if expand else ca.MX.sym("x", nx)
@@ -99,12 +101,12 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     # Jacobian: no duplicates, a permutation of the nonzeros into compressed columns.
     rows, cols = np.concatenate(J_rows), np.concatenate(J_cols)
     Jsp, order = _assemble(rows, cols, ng, nx, sum_duplicates=False)
-    vals = ca.vertcat(s * _nz(Jst.map(N)(Z)), _nz(rest_jac(X)))
+    vals = ca.vertcat(s * _nz(Jst_eval.map(N)(Z)), _nz(rest_jac(X)))
     Jg = ca.MX(Jsp, vals[order.tolist()])
     # Hessian: overlapping stages sum into the same entries.
     rows, cols = np.concatenate(H_rows), np.concatenate(H_cols)
     Hsp, A = _assemble(rows, cols, nx, nx, sum_duplicates=True)
-    vals = ca.vertcat(_nz(Hst.map(N)(Z, Lst)), _nz(rest_hess(X, LF, LG[np.asarray(rest_rows, int).tolist()])))
+    vals = ca.vertcat(_nz(Hst_eval.map(N)(Z, Lst)), _nz(rest_hess(X, LF, LG[np.asarray(rest_rows, int).tolist()])))
     Hl = ca.MX(Hsp, ca.mtimes(A, vals))
     g_all = ca.Function("g", [x], [g])(X)
     return {
