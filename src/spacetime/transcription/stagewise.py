@@ -86,12 +86,13 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
 
     # Global triplets: stage nonzeros first (stage by stage), then the rest's.
     jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
-    J_rows = [stages.rows[:, jr].ravel(), np.asarray(rest_rows, int)[_sparsity_triplets(Jr.sparsity())[0]]]
-    J_cols = [stages.inputs[:, jc].ravel(), _sparsity_triplets(Jr.sparsity())[1]]
+    rjr, rjc = _sparsity_triplets(Jr.sparsity())
+    J_rows = np.r_[stages.rows[:, jr].ravel(), np.asarray(rest_rows, int)[rjr]]
+    J_cols = np.r_[stages.inputs[:, jc].ravel(), rjc]
     hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
-    a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()
-    H_rows = [np.minimum(a, b), *[_sparsity_triplets(Hr.sparsity())[0]]]
-    H_cols = [np.maximum(a, b), _sparsity_triplets(Hr.sparsity())[1]]
+    a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()  # upper in z, not always in x
+    rhr, rhc = _sparsity_triplets(Hr.sparsity())
+    H_rows, H_cols = np.r_[np.minimum(a, b), rhr], np.r_[np.maximum(a, b), rhc]
 
     X, P = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
@@ -99,13 +100,11 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], nr, N)
 
     # Jacobian: no duplicates, a permutation of the nonzeros into compressed columns.
-    rows, cols = np.concatenate(J_rows), np.concatenate(J_cols)
-    Jsp, order = _assemble(rows, cols, ng, nx, sum_duplicates=False)
+    Jsp, order = _permutation(J_rows, J_cols, ng, nx)
     vals = ca.vertcat(s * _nz(Jst_eval.map(N)(Z)), _nz(rest_jac(X)))
     Jg = ca.MX(Jsp, vals[order.tolist()])
-    # Hessian: overlapping stages sum into the same entries.
-    rows, cols = np.concatenate(H_rows), np.concatenate(H_cols)
-    Hsp, A = _assemble(rows, cols, nx, nx, sum_duplicates=True)
+    # Hessian: overlapping stages (and the rest) sum into the same entries.
+    Hsp, A = _summation(H_rows, H_cols, nx, nx)
     vals = ca.vertcat(_nz(Hst_eval.map(N)(Z, Lst)), _nz(rest_hess(X, LF, LG[np.asarray(rest_rows, int).tolist()])))
     Hl = ca.MX(Hsp, ca.mtimes(A, vals))
     g_all = ca.Function("g", [x], [g])(X)
@@ -116,24 +115,24 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     }
 
 
-def _assemble(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int, sum_duplicates: bool):
-    """The compressed-column sparsity of the triplets, and how to get its nonzeros from the triplet values:
-    an index permutation (no duplicates) or a constant 0/1 summation matrix (duplicates summed)."""
+def _permutation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tuple[ca.Sparsity, np.ndarray]:
+    """The compressed-column sparsity of distinct triplets, and which triplet each of its nonzeros is."""
     K = len(rows)
-    M = sp.csc_matrix((np.arange(1, K + 1, dtype=float), (rows, cols)), shape=(nrow, ncol)) if not sum_duplicates \
-        else None
-    if not sum_duplicates:
-        M.sort_indices()
-        if M.nnz != K:
-            raise ValueError("duplicate Jacobian entries")
-        S = ca.Sparsity(nrow, ncol, M.indptr.tolist(), M.indices.tolist())
-        return S, (M.data.astype(int) - 1)
-    # unique entries in column-major order
-    key = cols.astype(np.int64) * nrow + rows
-    uniq, inv = np.unique(key, return_inverse=True)
-    ur, uc = uniq % nrow, uniq // nrow
-    C = sp.csc_matrix((np.ones(len(uniq)), (ur, uc)), shape=(nrow, ncol))
+    M = sp.csc_matrix((np.arange(1, K + 1, dtype=float), (rows, cols)), shape=(nrow, ncol))
+    M.sort_indices()
+    if M.nnz != K:  # scipy summed duplicates
+        raise ValueError("duplicate Jacobian entries")
+    return ca.Sparsity(nrow, ncol, M.indptr.tolist(), M.indices.tolist()), M.data.astype(int) - 1
+
+
+def _summation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tuple[ca.Sparsity, ca.DM]:
+    """The compressed-column sparsity of triplets with repeats, and the constant 0/1 matrix A that sums the
+    triplet values into its nonzeros (nonzeros = A @ values)."""
+    K = len(rows)
+    uniq, inv = np.unique(cols.astype(np.int64) * nrow + rows, return_inverse=True)  # column-major order
+    C = sp.csc_matrix((np.ones(len(uniq)), (uniq % nrow, uniq // nrow)), shape=(nrow, ncol))
     C.sort_indices()
-    S = ca.Sparsity(nrow, ncol, C.indptr.tolist(), C.indices.tolist())
-    A = sp.csc_matrix((np.ones(K), (inv, np.arange(K))), shape=(len(uniq), K))
-    return S, ca.DM(ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist()), A.data.tolist())
+    A = sp.csc_matrix((np.ones(K), (inv.ravel(), np.arange(K))), shape=(len(uniq), K))
+    A.sort_indices()
+    return (ca.Sparsity(nrow, ncol, C.indptr.tolist(), C.indices.tolist()),
+            ca.DM(ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist()), A.data.tolist()))
