@@ -76,3 +76,26 @@ def test_reduced_bases_keep_casadis_derivatives_and_the_expert_api_rebuilds_them
     x = tr.initial_guess()
     H = np.asarray(ca.DM(after["hess_lag"](x, ca.DM(0, 1), 1.0, np.zeros(tr.nlp()["g"].shape[0]))).full())
     assert np.allclose(H[tr.q_idx[3], tr.q_idx[3]], 2.0)  # d^2/dq^2 of |q_3|^2, nothing else on q
+
+
+def test_derived_forces_on_a_fully_actuated_figure_reach_the_samples_optimum():
+    """'derived' forces (u computed from q) on a fully actuated arm: the same optimum as force unknowns.
+    (The default guess used to crash there: derived forces have no unknowns to guess.)"""
+    from pathlib import Path
+
+    import spacetime as st
+    from spacetime.basis import Basis
+    from spacetime.character.multibody import Multibody
+    from spacetime.terms.articulated import Pose, Rest
+
+    c = Multibody(Path(__file__).parent / "fixtures" / "arm2_motors.xml")
+
+    def prob(fb):
+        p = st.Problem(c, 1.0, 41, force_basis=fb)
+        p.add(Pose((0.0, 0.0)).at_start(), Pose((2.0, -1.0)).at_end(), Rest().at_start(), Rest().at_end())
+        return p.minimize(st.Effort())
+
+    a = CompiledProblem(prob(Basis())).solve()
+    b = CompiledProblem(prob(Basis("derived"))).solve()
+    assert a.ok and b.ok
+    assert abs(a.objective - b.objective) <= 1e-6 * a.objective

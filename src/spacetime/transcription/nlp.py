@@ -517,7 +517,7 @@ class Transcription:
         solution of the Newtonian residual, which is linear in the forces, over the unknowns not fixed
         by bounds. With these, a guess is as close to obeying Newton as its positions allow."""
         n, nu = self.n, self.nu
-        if n < 3 or nu == 0:
+        if n < 3 or nu == 0 or self.basis_u.is_derived:  # derived forces are no unknowns: nothing to guess
             return np.zeros((max(n - 2, 0), nu))
         f = self.model.residual(self.h)
         u = ca.SX.sym("u", nu)
