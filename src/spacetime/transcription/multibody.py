@@ -217,9 +217,10 @@ class MultibodyModel(SymbolicModel):
         return Q, None
 
     # -- generalized forces -------------------------------------------------------------------------------------
-    def generalized_force(self, q, v, a) -> ca.SX:
-        """What the joints must receive for (q, q', q''), by the character's ``dynamics`` formulation."""
-        if getattr(self.character, "dynamics", "lagrange") == "newton_euler":
+    def generalized_force(self, q, v, a, dynamics: str | None = None) -> ca.SX:
+        """What the joints must receive for (q, q', q''), by the character's ``dynamics`` formulation
+        (or by ``dynamics`` when given: the two are the same function, written differently)."""
+        if (dynamics or getattr(self.character, "dynamics", "lagrange")) == "newton_euler":
             return self.generalized_force_newton_euler(q, v, a)
         return self.generalized_force_lagrange(q, v, a)
 
@@ -458,13 +459,26 @@ class MultibodyModel(SymbolicModel):
             cache[h] = self._residual(h)
         return cache[h]
 
-    def _residual(self, h: float) -> ca.Function:
+    def residual_for_derivatives(self, h: float) -> ca.Function:
+        """The same residual function as ``residual(h)``, by whichever formulation (Lagrange or
+        Newton-Euler) takes fewer operations: what the stage-by-stage derivatives differentiate
+        (``transcription.stagewise``). Same function, so the same exact derivatives, at about half the
+        cost on planar chains (luxo: stage Hessian 8,729 -> 5,102 instructions; acrobot 1,423 -> 753)."""
+        cache = self.__dict__.setdefault("_dresiduals", {})
+        if h not in cache:
+            own = self.residual(h)
+            mine = getattr(self.character, "dynamics", "lagrange")
+            alt = self._residual(h, "lagrange" if mine == "newton_euler" else "newton_euler")
+            cache[h] = alt if alt.n_instructions() < own.n_instructions() else own
+        return cache[h]
+
+    def _residual(self, h: float, dynamics: str | None = None) -> ca.Function:
         c = self.character
         nu = self.nu
         qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
         u = ca.SX.sym("u", nu)
         v, a = self.differences(qm, q, qp, h)
-        r = self.generalized_force(q, v, a) - self.actuation(q, v, u) - self.contact_forces(q, u)
+        r = self.generalized_force(q, v, a, dynamics) - self.actuation(q, v, u) - self.contact_forces(q, u)
         return ca.Function("newton", [qm, q, qp, u], [r], ["q_prev", "q", "q_next", "u"], ["r"])
 
     def sample_constraints(self, q: ca.SX) -> ca.SX | None:

@@ -487,7 +487,9 @@ class Transcription:
         rest_rows = where[cat][order]
         g = nlp["g"]
         g_rest = ca.vertcat(*[b.expr for b in others])[order.tolist()] if len(cat) else ca.MX(0, 1)
-        stages = StageRows(self.model.residual(self.h), inputs, rows, float(blocks[self._stage_block].scale))
+        model = self.model
+        r = model.residual_for_derivatives(self.h) if hasattr(model, "residual_for_derivatives") else model.residual(self.h)
+        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale))
         return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
 
     # -- numbers ----------------------------------------------------------------------------------------
