@@ -106,7 +106,10 @@ def _solve_with_progress(problem, opts, strategy: dict, quiet: bool):
     from rich.live import Live
     from rich.text import Text
 
-    head = (f"solving {problem.samples} samples ({problem.basis.type} basis) with {opts.name}")
+    from .solver import direct
+
+    via = f"{opts.name}, or one KKT solve if it is an equality-constrained QP" if direct.applies(opts) else opts.name
+    head = f"solving {problem.samples} samples ({problem.basis.type} basis) with {via}"
     with Live(Text(head), console=err, refresh_per_second=12, transient=False) as live:
         def show(it):
             live.update(Text(f"{head}\n  iteration {it.iteration:4d}   objective {it.objective: .6e}   "
@@ -290,7 +293,11 @@ def validate(
     """Check a solved articulated motion with MuJoCo, independently of Spacetime's dynamics.
 
     mj_inverse at every sample against actuation + contact forces, the net force on unactuated dofs,
-    and, for contact-free motions, a forward replay of the controls (mj_step). Then, between the samples:
+    and, for contact-free motions, forward replays of the controls (mj_step): open loop (judged only when
+    MuJoCo's linearization along the plan amplifies errors by at most 100), and closed loop with time-varying
+    LQR feedback around the plan (feedback RMS at most 0.1 x feedforward, final error at most 0.05; exit 4
+    otherwise); for motions with contacts, the closed-loop replay of every flight phase (exit 4 when MuJoCo
+    cannot fly it: feedback above 1 x feedforward or drift above 0.5). Then, between the samples:
     a cubic spline through q in flight and mj_inverse at the interval midpoints, the net force the root
     would need there (a motion exploiting the coarse grid needs a lot), and the COM acceleration vs gravity.
     Exit 0 if the dynamics agree within TOL, 3 otherwise, 2 if the motion is not an articulated one. An
@@ -298,7 +305,9 @@ def validate(
     10 x weight, with the dynamics otherwise in agreement, the exit code is 4.
     """
     from .motion import Motion
-    from .validate import FLIGHT_FAIL, FLIGHT_WARN, flight_check, inverse_check, replay
+    from .validate import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, FLIGHT_FAIL, FLIGHT_WARN,
+                           OPEN_LOOP_ILL_CONDITIONED, closed_loop, energy_balance, flight_check, flight_replays,
+                           inverse_check, replay)
 
     try:
         motion = Motion.load(out_dir)
@@ -312,12 +321,43 @@ def validate(
     out.print(f"inverse dynamics  max |mj_inverse - applied| = {r.max_abs:.3e} (relative {r.max_rel:.3e}) "
               f"at t = {r.worst_time:g} s", highlight=False)
     out.print(f"unactuated dofs   max net force from nowhere = {r.max_unactuated:.3e}", highlight=False)
+    physical_ok = True
     if not motion.extra.get("contacts"):
+        cl = closed_loop(motion)
         for k, label in ((1, "from t = h"), (0, "from t = 0")):
-            rp = replay(motion, from_sample=k)
-            out.print(f"forward replay {label}: max drift {rp.max_drift:.3e}, final state error "
+            rp = replay(motion, from_sample=k)      # the last one (from t = 0, to T) is the one judged
+            out.print(f"open-loop replay {label}: max drift {rp.max_drift:.3e}, final state error "
                       f"{rp.final_error:.3e}, final velocity error {rp.final_velocity:.3e} "
                       f"(mj_step RK4, dt {rp.timestep:g} s)", highlight=False)
+        ill = cl.amplification > OPEN_LOOP_ILL_CONDITIONED
+        if ill:
+            out.print(f"open-loop replay: not a verdict -- the motion amplifies state errors by |Phi(T,0)| = "
+                      f"{cl.amplification:.3g} (MuJoCo's linearization along the plan), so discretization error "
+                      f"alone moves the open-loop end", highlight=False)
+        else:
+            physical_ok = rp.final_error <= CLOSED_LOOP_MAX_ERROR
+            out.print(f"open-loop replay: {'ok' if physical_ok else 'FAILED'} (|Phi(T,0)| = {cl.amplification:.3g}, "
+                      f"final error {rp.final_error:.3g} vs {CLOSED_LOOP_MAX_ERROR:g})", highlight=False)
+        out.print(f"closed-loop replay (feedforward + time-varying LQR from mjd_transitionFD): final state error "
+                  f"{cl.final_error:.3e}, final velocity error {cl.final_velocity:.3e}, max drift {cl.max_drift:.3e}; "
+                  f"feedback RMS {cl.correction_ratio:.3g} x feedforward RMS (max {cl.correction_max:.3g} vs "
+                  f"{cl.feedforward_max:.3g})", highlight=False)
+        out.print(f"closed-loop replay: {'ok' if cl.ok else 'FAILED'} (rules: feedback RMS <= "
+                  f"{CLOSED_LOOP_MAX_CORRECTION:g} x feedforward, final error <= {CLOSED_LOOP_MAX_ERROR:g})",
+                  highlight=False)
+        physical_ok = physical_ok and cl.ok
+    else:
+        for fr in flight_replays(motion):
+            c = fr.report
+            out.print(f"flight replay     t = {motion.times[fr.first]:.4g}..{motion.times[fr.last]:.4g} s (MuJoCo, contacts "
+                      f"off, feedforward + TVLQR): max drift {c.max_drift:.3g}, final state error {c.final_error:.3g}, "
+                      f"feedback RMS {c.correction_ratio:.3g} x feedforward; open-loop |Phi| {c.amplification:.3g}: "
+                      + {"ok": "ok", "under-resolved": "under-resolved (warning)",
+                         "unphysical": "ERROR: MuJoCo cannot fly this flight"}[fr.verdict], highlight=False)
+            physical_ok = physical_ok and fr.verdict != "unphysical"
+    en = energy_balance(motion)
+    out.print(f"work-energy       worst |dE - dW| over one interval {en.worst_step:.3g} J at t = {en.worst_time:.4g} s "
+              f"(energies span {en.scale:.3g} J), net {en.net:.3g} J", highlight=False)
     fl = flight_check(motion)
     if fl.intervals:
         out.print(f"between samples   root force at flight midpoints up to {fl.max_force:.3g} N "
@@ -345,10 +385,18 @@ def validate(
                   + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
                   highlight=False, markup=False)
     ok = r.max_rel <= tol
-    out.print("ok" if ok else "MISMATCH", highlight=False)
+    if not ok:
+        out.print("MISMATCH", highlight=False)
+    elif not physical_ok:
+        out.print("FAILED: MuJoCo's inverse dynamics agrees at the samples, but its forward simulation does not "
+                  "reproduce the motion from its actuation (replay above)", highlight=False)
+    elif fl.verdict == "unphysical":
+        out.print("FAILED: unphysical between the samples (above)", highlight=False)
+    else:
+        out.print("ok", highlight=False)
     if not ok:
         raise typer.Exit(EXIT_NOT_OPTIMAL)
-    if fl.verdict == "unphysical":
+    if fl.verdict == "unphysical" or not physical_ok:
         raise typer.Exit(EXIT_UNDER_RESOLVED)
 
 

@@ -10,6 +10,12 @@ Reads only a ``Motion`` (motion.json) and the MJCF model it names; never imports
 - ``replay``: forward simulation (``mj_step``, RK4, small timestep) of the motion's controls, linearly
   interpolated between samples, from the state at the first sample the dynamics govern; reports the drift
   from the planned trajectory and the final state error. Meaningful for contact-free motions.
+- ``closed_loop``: the same forward simulation with time-varying LQR feedback around the planned states
+  (gains from MuJoCo's own linearization, ``mjd_transitionFD``): the final error and how large the
+  correction had to be relative to the feedforward, plus the open-loop amplification |Phi(T, 0)| that says
+  whether the open-loop replay can be a verdict at all (an unstable swing-up: it cannot).
+- ``flight_replays``: ``closed_loop`` over every flight phase of a motion with contacts.
+- ``energy_balance``: the discrete work-energy balance on the samples (energy from nowhere, and where).
 - ``flight_check``: between the samples. A cubic spline through q in each flight phase (no contact force),
   mj_inverse at every interval's midpoint: the net force the continuous motion needs on the unactuated
   dofs (the root), relative to the figure's weight, plus the COM's second difference against gravity.
@@ -189,6 +195,239 @@ def replay(motion: Motion, m=None, timestep: float = 1e-4, from_sample: int = 1)
         mujoco.mj_differentiatePos(m, d2, 1.0, Q[n - 2], Q[n - 1])
         v_plan = (d1 + d2) / (2 * h)
     return ReplayReport(drift, float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel - v_plan)), timestep)
+
+
+# -- closed loop -------------------------------------------------------------------------------------------------
+# An open-loop replay of a motion that ends balanced on an unstable equilibrium (acrobot, cart-pole upright)
+# amplifies any discrepancy between the discrete dynamics and MuJoCo's continuous ones: the acrobot's
+# linearized state-transition matrix along its 4 s swing-up has norm ~2e4, so an O(h^2) discretization error
+# of 3e-5 lands the replay a radian away (docs/articulated.md). Practitioners validate such a motion the way a
+# controller would run it: feedforward = the planned torques, plus time-varying LQR feedback around the plan.
+# A physically valid plan needs only a small correction, which shrinks like the discretization error (O(h^2))
+# as samples are added; a plan whose torques do not produce its motion needs a correction that does not.
+
+#: Closed-loop replay: the feedback may add at most this fraction of the feedforward (RMS over the samples) ...
+CLOSED_LOOP_MAX_CORRECTION = 0.1
+#: ... and must bring the final configuration within this distance of the planned one (|dq|, rad or m).
+CLOSED_LOOP_MAX_ERROR = 0.05
+#: Open-loop linearized amplification |Phi(T, 0)| above which the open-loop final error is not a verdict
+#: on the motion (reported, not judged): 1e-6 of discretization error would already cost 1e-4.
+OPEN_LOOP_ILL_CONDITIONED = 100.0
+
+
+@dataclass
+class ClosedLoopReport:
+    final_error: float             # |q_sim(T) - q_plan(T)| (tangent space, qpos units)
+    final_velocity: float          # |v_sim(T) - v_plan(T)|
+    max_drift: float               # worst |q_sim - q_plan| over the samples
+    correction_rms: float          # RMS over samples and actuators of the feedback part of ctrl
+    feedforward_rms: float         # RMS of the planned ctrl
+    correction_max: float          # worst |feedback| on any actuator
+    feedforward_max: float         # worst |planned ctrl|
+    amplification: float           # |Phi(T, 0)|_2: the open-loop linearized state-transition matrix along the plan
+    timestep: float
+
+    @property
+    def correction_ratio(self) -> float:
+        return self.correction_rms / max(self.feedforward_rms, 1e-12)
+
+    @property
+    def ok(self) -> bool:
+        return self.correction_ratio <= CLOSED_LOOP_MAX_CORRECTION and self.final_error <= CLOSED_LOOP_MAX_ERROR
+
+
+def plan_velocities(m, Q: np.ndarray, t: np.ndarray, half: int = 3) -> np.ndarray:
+    """v on every sample from the samples alone: a not-a-knot cubic spline through the 2 half + 1 samples
+    around each (fewer at the ends), in MuJoCo's tangent space at that sample (``mj_differentiatePos``, so
+    quaternions are differenced on the manifold), differentiated there. More accurate than the transcription's
+    central differences (O(h^2)), whose error the feedback would otherwise have to fight."""
+    import mujoco
+    from scipy.interpolate import CubicSpline
+
+    n = Q.shape[0]
+    V = np.zeros((n, m.nv))
+    for i in range(n):
+        a, b = max(0, i - half), min(n, i + half + 1)
+        D = np.zeros((b - a, m.nv))
+        for r, k in enumerate(range(a, b)):
+            mujoco.mj_differentiatePos(m, D[r], 1.0, Q[i], Q[k])
+        V[i] = CubicSpline(t[a:b], D, axis=0, bc_type="not-a-knot" if b - a >= 4 else "natural")(t[i], 1)
+    return V
+
+
+def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0.1, v_tol: float = 0.3,
+                u_tol: float = 0.1, span: tuple[int, int] | None = None) -> ClosedLoopReport:
+    """Replay the motion's controls in MuJoCo with time-varying LQR feedback around the planned states.
+
+    Plan states x_k = (q_k, v_k) on every sample (``plan_velocities``: a local spline). MuJoCo's own linearization of one
+    sample interval around each (``mjd_transitionFD``, implicit-fast Euler at <= 1 ms substeps chained over the
+    interval, ctrl held at the interval's mean feedforward) gives A_k, B_k; a backward Riccati recursion with
+    Bryson weights (q_tol, v_tol in qpos/qvel units, u_tol x the largest planned |ctrl| per actuator; terminal
+    weight 100 x Q) gives gains K_k. Then mj_step (RK4, ``timestep``) from x_0 with ctrl = feedforward (linear
+    between samples, as ``replay``) + K_k (x_k - x(t_k)) held over [t_k, t_k+1), clipped to ctrlrange.
+    ``span = (a, b)``: only samples a..b (a flight phase), as if the motion were those samples alone.
+    """
+    import mujoco
+
+    m = model_of(motion) if m is None else m
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    t = np.asarray(motion.times, float)
+    Q = np.asarray(motion.q, float)
+    C = controls(motion, m)
+    if span is not None:
+        t, Q, C = t[span[0]:span[1] + 1], Q[span[0]:span[1] + 1], C[span[0]:span[1] + 1]
+    n, nv, nu = len(t), m.nv, m.nu
+    h = float(t[1] - t[0])
+    V = plan_velocities(m, Q, t)
+    nsub = max(1, int(np.ceil(h / 1e-3 - 1e-9)))
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+    m.opt.timestep = h / nsub
+    d = mujoco.MjData(m)
+    As, Bs = [], []
+    A, B = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, nu))
+    phi = np.eye(2 * nv)
+    for k in range(n - 1):
+        d.qpos[:], d.qvel[:], d.ctrl[:] = Q[k], V[k], 0.5 * (C[k] + C[k + 1])
+        mujoco.mjd_transitionFD(m, d, 1e-6, 1, A, B, None, None)
+        Ah, Bh = np.eye(2 * nv), np.zeros((2 * nv, nu))
+        for _ in range(nsub):
+            Bh = A @ Bh + B
+            Ah = A @ Ah
+        As.append(Ah)
+        Bs.append(Bh)
+        phi = Ah @ phi
+    u_ref = np.maximum(np.max(np.abs(C), axis=0), 1e-9)
+    Qw = np.diag([1 / q_tol**2] * nv + [1 / v_tol**2] * nv)
+    Rw = np.diag(1 / (u_tol * u_ref) ** 2)
+    P = 100 * Qw
+    K = [None] * (n - 1)
+    for k in range(n - 2, -1, -1):
+        A, B = As[k], Bs[k]
+        K[k] = np.linalg.solve(Rw + B.T @ P @ B, B.T @ P @ A)
+        P = Qw + A.T @ P @ (A - B @ K[k])
+        P = 0.5 * (P + P.T)
+    lo, hi = np.full(nu, -np.inf), np.full(nu, np.inf)
+    lim = m.actuator_ctrllimited.astype(bool)
+    lo[lim], hi[lim] = m.actuator_ctrlrange[lim, 0], m.actuator_ctrlrange[lim, 1]
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
+    m.opt.timestep = timestep
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = Q[0], V[0]
+    every = max(1, int(round(h / timestep)))
+    e, dq = np.zeros(2 * nv), np.zeros(nv)
+    fb, ff = [], []
+    drift = 0.0
+    for k in range(n - 1):
+        mujoco.mj_differentiatePos(m, dq, 1.0, Q[k], d.qpos)
+        e[:nv], e[nv:] = dq, d.qvel - V[k]
+        drift = max(drift, float(np.max(np.abs(dq))))
+        du = -K[k] @ e
+        for s in range(every):
+            ts = t[k] + (s + 0.5) * (h / every)
+            u0 = np.array([np.interp(ts, t, C[:, a]) for a in range(nu)])
+            d.ctrl[:] = np.clip(u0 + du, lo, hi)
+            if s == 0:
+                fb.append(d.ctrl - u0)
+                ff.append(u0)
+            mujoco.mj_step(m, d)
+    mujoco.mj_differentiatePos(m, dq, 1.0, Q[-1], d.qpos)
+    drift = max(drift, float(np.max(np.abs(dq))))
+    fb, ff = np.array(fb), np.array(ff)
+    return ClosedLoopReport(float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel - V[-1])), drift,
+                            float(np.sqrt(np.mean(fb**2))), float(np.sqrt(np.mean(ff**2))),
+                            float(np.max(np.abs(fb))), float(np.max(np.abs(ff))),
+                            float(np.linalg.norm(phi, 2)), timestep)
+
+
+#: Flight replay (closed loop over one flight phase): beyond these the "flight" is not one at all (an error,
+#: ``spacetime validate`` exits 4): the feedback must supply more than the feedforward, or the figure ends
+#: half a radian (or metre) away even under feedback. Between CLOSED_LOOP_* and these: a warning.
+FLIGHT_REPLAY_FAIL_CORRECTION = 1.0
+FLIGHT_REPLAY_FAIL_ERROR = 0.5
+
+
+@dataclass
+class FlightReplay:
+    first: int                     # first and last sample of the flight phase
+    last: int
+    report: ClosedLoopReport
+
+    @property
+    def verdict(self) -> str:
+        r = self.report
+        if r.correction_ratio > FLIGHT_REPLAY_FAIL_CORRECTION or r.max_drift > FLIGHT_REPLAY_FAIL_ERROR:
+            return "unphysical"
+        return "ok" if r.ok and r.max_drift <= CLOSED_LOOP_MAX_ERROR else "under-resolved"
+
+
+def flight_replays(motion: Motion, m=None, min_samples: int = 5) -> list[FlightReplay]:
+    """``closed_loop`` over every flight phase (a run of samples where no contact force acts, as
+    ``flight_check`` finds them) of at least ``min_samples`` samples, contacts off: MuJoCo flies the figure
+    from the phase's first sample with the planned actuation plus TVLQR feedback. The root is unactuated,
+    so feedback on the joints is all that can keep it on the plan: a real flight needs little, a motion that
+    leans on forces the discrete dynamics invent at coarse or violent samples needs a lot."""
+    import mujoco
+
+    m0 = model_of(motion) if m is None else m
+    weight = float(mujoco.mj_getTotalmass(m0)) * float(np.linalg.norm(m0.opt.gravity))
+    out = []
+    for a, b in _runs(_flight_mask(motion, weight)):
+        if b - a + 1 >= min_samples:
+            mm = model_of(motion) if m is None else _copy_model(m)
+            out.append(FlightReplay(a, b, closed_loop(motion, mm, span=(a, b))))
+    return out
+
+
+def _copy_model(m):
+    import copy
+
+    return copy.deepcopy(m)
+
+
+@dataclass
+class EnergyReport:
+    """Discrete work-energy balance on the samples: E_k - E_1 against the work of actuators, contact forces
+    and damping, with velocities by central differences. A motion that obeys its dynamics balances to
+    O(h^2); what does not balance is energy from nowhere."""
+    worst_step: float              # worst |dE - dW| over one interval (J)
+    worst_time: float              # where (the interval's end sample)
+    net: float                     # E_{n-2} - E_1 - W over the whole motion (J)
+    scale: float                   # the largest |E_k - E_1| (J), for a relative reading
+
+
+def energy_balance(motion: Motion, m=None) -> EnergyReport:
+    import mujoco
+
+    m = model_of(motion) if m is None else m
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    d = mujoco.MjData(m)
+    Q = np.asarray(motion.q, float)
+    t = np.asarray(motion.times, float)
+    n = len(t)
+    h = float(t[1] - t[0])
+    G = np.nan_to_num(np.asarray(motion.extra.get("generalized_forces", np.zeros((n, m.nv))), float))
+    contacts = motion.extra.get("contacts", {})
+    E, P = np.zeros(n), np.zeros(n)          # energy and power (x 2h: the work over [k-1, k+1] / 2)
+    a, b = np.zeros(m.nv), np.zeros(m.nv)
+    for k in range(1, n - 1):
+        mujoco.mj_differentiatePos(m, a, 1.0, Q[k - 1], Q[k])
+        mujoco.mj_differentiatePos(m, b, 1.0, Q[k], Q[k + 1])
+        d.qpos[:], d.qvel[:] = Q[k], (a + b) / (2 * h)
+        mujoco.mj_forward(m, d)
+        E[k] = float(d.energy.sum())
+        w = (G[k] + d.qfrc_damper) @ (a + b) / 2
+        for ct in contacts.values():
+            F = np.nan_to_num(np.asarray(ct["force"], float)[k])
+            p = np.asarray(ct["point"], float)
+            w += F @ (p[k + 1] - p[k - 1]) / 2
+        P[k] = w
+    if n < 4:
+        return EnergyReport(0.0, float("nan"), 0.0, 0.0)
+    step = (E[2:n - 1] - E[1:n - 2]) - 0.5 * (P[2:n - 1] + P[1:n - 2])
+    k = int(np.argmax(np.abs(step)))
+    return EnergyReport(float(abs(step[k])), float(t[k + 2]), float(step.sum()),
+                        float(np.max(np.abs(E[1:n - 1] - E[1]))))
 
 
 # -- between samples ---------------------------------------------------------------------------------------------

@@ -185,6 +185,9 @@ class Transcription:
     def channel(self, name: str, samples: Sequence[int]) -> ca.MX:
         """Force ``name`` on the given interior samples, as a (dim x len(samples)) matrix."""
         cols = self._channel_cols[name]
+        if len(cols) == self.nu and len(samples) == self.n - 2 and np.array_equal(cols, np.arange(self.nu)) \
+                and np.array_equal(samples, np.arange(1, self.n - 1)):  # all of U (e.g. the particle's jet): no gather
+            return self.U
         return self.U[cols.tolist(), [i - 1 for i in samples]]
 
     def force_unknowns(self, name: str, samples: Sequence[int]) -> np.ndarray:
@@ -199,6 +202,8 @@ class Transcription:
     def _instant(self, body, point, t: float) -> ca.MX:
         wts = instant_weights(t, self.times)
         P = self._points(body, point, [i for i, _ in wts])
+        if len(wts) == 1 and wts[0][1] == 1.0:
+            return P  # on a sample: nothing to interpolate (an MX product costs ~0.1 ms to build)
         return P @ ca.DM([wk for _, wk in wts])
 
     def _velocity_instant(self, body, point, t: float) -> tuple[ca.MX, int]:
@@ -328,7 +333,7 @@ class Transcription:
             if isinstance(goal, KeepOut):
                 block(ca.sum1(D * D).T, goal.radius**2, np.inf, times, stages)
             else:
-                block(ca.vec(D), 0.0, 0.0, times, stages)
+                block(D if D.shape[1] == 1 else ca.vec(D), 0.0, 0.0, times, stages)
         elif isinstance(goal, ForceBound):
             idx = samples_in(goal.when, self.times, 1, self.n - 2)
             if idx and goal.form == "squared" and goal.max is not None:
