@@ -1,0 +1,138 @@
+"""Exact first and second derivatives of the NLP assembled stage by stage.
+
+CasADi derives the Jacobian and the Lagrangian Hessian of a whole NLP by colouring: one sweep of the
+whole graph per colour, a few dozen colours for the banded structure of a multibody transcription. On the
+expanded SX graph that is slow to *build* (luxo-jump, 100 samples: 2 s of ``nlpsol``, 4.5 s at 200) and
+the result is large (1.4 M instructions for 8 k Hessian nonzeros); on the MX graph it is slow to
+*evaluate* (every colour re-evaluates every stage).
+
+The Newtonian rows are one small function r(q_{i-1}, q_i, q_{i+1}, u_i) per interior sample. Here its
+Jacobian and the Hessian of l^T r with respect to its 3 nq + nu inputs are derived once, symbolically, on
+that small function, mapped over the samples, and their nonzeros scattered (summed where neighbouring
+stages overlap) into the global sparsity. Every other row and the objective (boundary poses, contacts,
+costs: few and cheap) keep CasADi's derivatives. The result is handed to ``nlpsol`` as its ``jac_g`` and
+``hess_lag`` functions: the same NLP, exact derivatives, built in milliseconds.
+
+Used for the samples bases with a fixed duration (``Transcription.stagewise``); anything else (reduced
+bases, a free duration, derived forces) keeps CasADi's own derivatives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+
+@dataclass
+class StageRows:
+    """Where the mapped stage residual sits in the NLP: rows ``scale * r(z_i)`` at ``rows[i]`` of g, with
+    z_i = w[inputs[i]] (q_{i-1}, q_i, q_{i+1}, u_i)."""
+
+    residual: ca.Function  # r(qm, q, qp, u) of one stage
+    inputs: np.ndarray  # [N, nz] indices into w
+    rows: np.ndarray  # [N, nr] indices into g
+    scale: float
+
+
+def _stage_function(r: ca.Function) -> tuple[ca.Function, ca.Function]:
+    """Jacobian dr/dz and upper triangle of the Hessian of l^T r(z), z the stacked stage inputs."""
+    zs = [ca.SX.sym(f"z{k}", r.size1_in(k)) for k in range(r.n_in())]
+    z = ca.vertcat(*zs)
+    lam = ca.SX.sym("l", r.size1_out(0))
+    # Common subexpressions merged before and after differentiating: the derivatives of the Lagrangian
+    # dynamics repeat much of their work (luxo: Hessian 15,290 -> 8,729 instructions, 3x faster mapped).
+    R = ca.cse(r(*zs))
+    J = ca.cse(ca.jacobian(R, z))
+    H = ca.cse(ca.triu(ca.jacobian(ca.gradient(ca.dot(lam, R), z), z)))
+    return ca.Function("stage_jac", [z], [J]), ca.Function("stage_hess", [z, lam], [H])
+
+
+def _nz(M: ca.MX) -> ca.MX:
+    return ca.vec(M.nz[:]) if M.nnz() else ca.MX(0, 1)  # (the nonzeros of a row vector come as a row)
+
+
+def _sparsity_triplets(S: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
+    r, c = S.get_triplet()
+    return np.asarray(r, int), np.asarray(c, int)
+
+
+def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows: np.ndarray, ng: int,
+                         stages: StageRows, expand: bool, compile_fn=None) -> dict[str, ca.Function]:
+    """``jac_g`` and ``hess_lag`` Functions for ``nlpsol`` (CasADi's signatures), from the stage rows and
+    the remaining rows ``g_rest`` (at ``rest_rows`` of g) and the objective ``f``, all of ``x``.
+    ``compile_fn`` (Function -> Function), if given, replaces the two stage functions (compiled C)."""
+    nx = x.shape[0]
+    N, nz = stages.inputs.shape
+    nr = stages.rows.shape[1]
+    Jst, Hst = _stage_function(stages.residual)
+    s = float(stages.scale)
+    Jst_eval, Hst_eval = (compile_fn(Jst), compile_fn(Hst)) if compile_fn is not None else (Jst, Hst)
+
+    # The remaining rows and the objective: CasADi's derivatives (expanded to SX where the model asks).
+    xs = ca.SX.sym("x", nx) if expand else ca.MX.sym("x", nx)
+    lam_f = type(xs).sym("lam_f")
+    lam_r = type(xs).sym("lam_r", g_rest.shape[0])
+    rest = ca.Function("rest", [x], [f, g_rest])
+    if expand:
+        rest = rest.expand()
+    fr, gr = rest(xs)
+    Jr = ca.jacobian(gr, xs)
+    Hr = ca.triu(ca.hessian(lam_f * fr + ca.dot(lam_r, gr), xs)[0])
+    rest_jac = ca.Function("rest_jac", [xs], [Jr])
+    rest_hess = ca.Function("rest_hess", [xs, lam_f, lam_r], [Hr])
+
+    # Global triplets: stage nonzeros first (stage by stage), then the rest's.
+    jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
+    rjr, rjc = _sparsity_triplets(Jr.sparsity())
+    J_rows = np.r_[stages.rows[:, jr].ravel(), np.asarray(rest_rows, int)[rjr]]
+    J_cols = np.r_[stages.inputs[:, jc].ravel(), rjc]
+    hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
+    a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()  # upper in z, not always in x
+    rhr, rhc = _sparsity_triplets(Hr.sparsity())
+    H_rows, H_cols = np.r_[np.minimum(a, b), rhr], np.r_[np.maximum(a, b), rhc]
+
+    X, P = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
+    LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    Z = ca.reshape(X[stages.inputs.ravel().tolist()], nz, N)
+    Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], nr, N)
+
+    # Jacobian: no duplicates, a permutation of the nonzeros into compressed columns.
+    Jsp, order = _permutation(J_rows, J_cols, ng, nx)
+    vals = ca.vertcat(s * _nz(Jst_eval.map(N)(Z)), _nz(rest_jac(X)))
+    Jg = ca.MX(Jsp, vals[order.tolist()])
+    # Hessian: overlapping stages (and the rest) sum into the same entries.
+    Hsp, A = _summation(H_rows, H_cols, nx, nx)
+    vals = ca.vertcat(_nz(Hst_eval.map(N)(Z, Lst)), _nz(rest_hess(X, LF, LG[np.asarray(rest_rows, int).tolist()])))
+    Hl = ca.MX(Hsp, ca.mtimes(A, vals))
+    g_all = ca.Function("g", [x], [g])(X)
+    return {
+        "jac_g": ca.Function("nlp_jac_g", [X, P], [g_all, Jg], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function("nlp_hess_l", [X, P, LF, LG], [Hl], ["x", "p", "lam_f", "lam_g"],
+                                ["triu_hess_gamma_x_x"]),
+    }
+
+
+def _permutation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tuple[ca.Sparsity, np.ndarray]:
+    """The compressed-column sparsity of distinct triplets, and which triplet each of its nonzeros is."""
+    K = len(rows)
+    M = sp.csc_matrix((np.arange(1, K + 1, dtype=float), (rows, cols)), shape=(nrow, ncol))
+    M.sort_indices()
+    if M.nnz != K:  # scipy summed duplicates
+        raise ValueError("duplicate Jacobian entries")
+    return ca.Sparsity(nrow, ncol, M.indptr.tolist(), M.indices.tolist()), M.data.astype(int) - 1
+
+
+def _summation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tuple[ca.Sparsity, ca.DM]:
+    """The compressed-column sparsity of triplets with repeats, and the constant 0/1 matrix A that sums the
+    triplet values into its nonzeros (nonzeros = A @ values)."""
+    K = len(rows)
+    uniq, inv = np.unique(cols.astype(np.int64) * nrow + rows, return_inverse=True)  # column-major order
+    C = sp.csc_matrix((np.ones(len(uniq)), (uniq % nrow, uniq // nrow)), shape=(nrow, ncol))
+    C.sort_indices()
+    A = sp.csc_matrix((np.ones(K), (inv.ravel(), np.arange(K))), shape=(len(uniq), K))
+    A.sort_indices()
+    return (ca.Sparsity(nrow, ncol, C.indptr.tolist(), C.indices.tolist()),
+            ca.DM(ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist()), A.data.tolist()))
