@@ -133,7 +133,9 @@ class Multibody(Character):
 
     ``dynamics`` chooses how the transcription writes the Newtonian constraint: ``"lagrange"`` (the seed's
     tr(dW/dq M W''^T) form, the default) or ``"newton_euler"`` (the recursive algorithm, the same forces,
-    checked against the first and mj_inverse). ``strip`` names MJCF sections to delete before compiling (only ``"tendon"`` is allowed): a way to
+    checked against the first and mj_inverse). ``discretization`` chooses how the samples enter it:
+    ``"central"`` (default: central differences for q' and q'') or ``"variational"`` (discrete
+    Euler-Lagrange equations of the midpoint discrete Lagrangian; hinge and slide joints only). ``strip`` names MJCF sections to delete before compiling (only ``"tendon"`` is allowed): a way to
     load a model that uses a feature we do not model, on purpose and visibly (the tests do it for
     gymnasium's humanoid, whose two fixed tendons only carry range limits).
     """
@@ -142,6 +144,7 @@ class Multibody(Character):
     strip: Sequence[str] = ()
     name: str = ""
     dynamics: str = "lagrange"  # or "newton_euler": the same forces by the recursive algorithm (faster)
+    discretization: str = "central"  # or "variational": discrete Euler-Lagrange rows (no quaternions)
     bodies: list[Body] = field(init=False)
     joints: list[Joint] = field(init=False)
     actuators: list[Actuator] = field(init=False)
@@ -157,6 +160,16 @@ class Multibody(Character):
         self._model = compile_mjcf(self.path, tuple(self.strip))
         _check_supported(self._model, str(self.path))
         self._read(self._model)
+        if self.discretization not in ("central", "variational"):
+            raise SceneError("character.discretization", "'central' (default) or 'variational'",
+                             self.discretization)
+        if self.discretization == "variational":
+            quat = [j.name for j in self.joints if j.type in ("ball", "free")]
+            if quat:
+                raise SceneError("character.discretization",
+                                 "'central' for a figure with ball/free joints (the variational rows are "
+                                 f"written for hinge and slide joints only; this one has {', '.join(quat)})",
+                                 self.discretization)
 
     # -- reading the compiled model -------------------------------------------------------------------------
     def _read(self, m) -> None:
@@ -303,6 +316,8 @@ class Multibody(Character):
             d["strip"] = list(self.strip)
         if self.dynamics != "lagrange":
             d["dynamics"] = self.dynamics
+        if self.discretization != "central":
+            d["discretization"] = self.discretization
         return d
 
 

@@ -388,12 +388,17 @@ def _mjcf(table: dict, scene_dir: Path, key: str) -> Character:
     dyn = table.get("dynamics", "lagrange")
     if dyn not in ("lagrange", "newton_euler"):
         raise SceneError(f"{key}.dynamics", "'lagrange' (the seed's) or 'newton_euler'", dyn)
-    return Multibody(scene_dir / table["model"], strip=tuple(strip), dynamics=dyn)
+    disc = table.get("discretization", "central")
+    if disc not in ("central", "variational"):
+        raise SceneError(f"{key}.discretization", "'central' (default) or 'variational'", disc)
+    return Multibody(scene_dir / table["model"], strip=tuple(strip), dynamics=dyn, discretization=disc)
 
 
 register_character("mjcf", _mjcf, {"type": "'mjcf'", "model": "an MJCF file, relative to the scene file",
                                    "strip": "a list of MJCF sections to delete (only 'tendon')",
-                                   "dynamics": "'lagrange' (default) or 'newton_euler'"})
+                                   "dynamics": "'lagrange' (default) or 'newton_euler'",
+                                   "discretization": "'central' (default) or 'variational' (hinge/slide "
+                                                     "joints only)"})
 
 
 def _register_articulated_terms() -> None:
