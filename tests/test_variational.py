@@ -109,3 +109,25 @@ def test_scene_key_and_errors():
     with pytest.raises(SceneError, match=r"character\.discretization.*ball/free joints.*root"):
         scene_from_dict({"character": {"type": "mjcf", "model": "luxo3d.xml", "discretization": "variational"},
                          "time": time}, EX)
+
+
+def test_validate_checks_a_variational_motion_against_its_own_rows():
+    # spacetime validate rebuilds the variational rows from MuJoCo's mass matrix and mj_inverse: a solved
+    # variational motion agrees with them, and disagrees (by the O(h^2) discretization gap) with the
+    # central-difference check that a central motion gets.
+    import dataclasses
+
+    from spacetime.solver import solve
+    from spacetime.validate import inverse_check
+
+    sc = load_scene(EX / "cartpole.toml")
+    problem = sc.problem.with_samples(31).replaced(
+        character=Multibody(EX / "cartpole.xml", discretization="variational"))
+    motion = solve(problem)
+    assert motion.status == "optimal"
+    assert motion.scene["character"]["discretization"] == "variational"
+    own = inverse_check(motion)
+    assert own.max_abs < 1e-6, own.max_abs
+    central = dataclasses.replace(motion, scene={**motion.scene, "character": {
+        k: v for k, v in motion.scene["character"].items() if k != "discretization"}})
+    assert inverse_check(central).max_abs > 1e-3

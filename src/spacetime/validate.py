@@ -78,7 +78,56 @@ def _differences(m, Q: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     return V, A
 
 
+def discretization_of(motion: Motion) -> str:
+    """'central' or 'variational': how the motion's Newtonian rows read the samples (its scene says)."""
+    ch = motion.scene.get("character", {}) if isinstance(motion.scene, dict) else {}
+    return ch.get("discretization", "central") if isinstance(ch, dict) else "central"
+
+
+def _variational_rows(m, d, Q: np.ndarray, h: float, V: np.ndarray) -> np.ndarray:
+    """MuJoCo's side of the variational rows (hinge/slide figures, nq = nv): with the midpoint discrete
+    Lagrangian on each interval k (midpoint c_k, velocity w_k = (q_{k+1} - q_k) / h),
+
+        (M(c_i) w_i - M(c_{i-1}) w_{i-1}) / h - (L_q(c_{i-1}, w_{i-1}) + L_q(c_i, w_i)) / 2 + damping q'_i,
+
+    L_q = dT/dq - dV/dq: dV/dq is mj_inverse at zero velocity and acceleration (gravity and springs),
+    dT/dq = 1/2 w^T dM/dq w by central differences of mj_fullM (step 1e-6: ~1e-10 relative)."""
+    import mujoco
+
+    nv = m.nv
+    Mf = np.zeros((nv, nv))
+
+    def mass(q):
+        d.qpos[:] = q
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fullM(m, d, Mf)
+        return Mf.copy()
+
+    def lq(q, w):
+        d.qpos[:], d.qvel[:], d.qacc[:] = q, 0.0, 0.0
+        mujoco.mj_inverse(m, d)
+        dV = d.qfrc_inverse.copy()
+        dT = np.zeros(nv)
+        eps = 1e-6
+        for k in range(nv):
+            e = np.zeros(nv)
+            e[k] = eps
+            dT[k] = 0.5 * w @ ((mass(q + e) - mass(q - e)) / (2 * eps)) @ w
+        return dT - dV
+
+    n = Q.shape[0]
+    C = 0.5 * (Q[1:] + Q[:-1])
+    W = (Q[1:] - Q[:-1]) / h
+    P = np.array([mass(C[k]) @ W[k] for k in range(n - 1)])
+    LQ = np.array([lq(C[k], W[k]) for k in range(n - 1)])
+    damp = np.asarray(m.dof_damping, float)
+    return (P[1:] - P[:-1]) / h - 0.5 * (LQ[:-1] + LQ[1:]) + damp * V
+
+
 def inverse_check(motion: Motion, m=None) -> InverseReport:
+    """MuJoCo's inverse dynamics at the samples against the motion's applied forces. A motion solved with
+    ``discretization = "variational"`` is checked against the same discrete Euler-Lagrange rows, built
+    from MuJoCo's mass matrix and mj_inverse (``_variational_rows``), not against central differences."""
     import mujoco
 
     m = model_of(motion) if m is None else m
@@ -88,6 +137,8 @@ def inverse_check(motion: Motion, m=None) -> InverseReport:
     n = Q.shape[0]
     h = float(motion.times[1] - motion.times[0])
     V, A = _differences(m, Q, h)
+    rows = _variational_rows(m, mujoco.MjData(m), Q, h, V) \
+        if discretization_of(motion) == "variational" and m.nq == m.nv and n > 2 else None
     G = np.asarray(motion.extra["generalized_forces"], float)
     contacts = motion.extra.get("contacts", {})
     actuated = np.zeros(m.nv, bool)
@@ -105,8 +156,9 @@ def inverse_check(motion: Motion, m=None) -> InverseReport:
             p = np.asarray(ct["point"], float)[i]
             mujoco.mj_jac(m, d, jacp, None, p, b)
             applied += jacp.T @ np.asarray(ct["force"], float)[i]
-        gaps[i - 1] = d.qfrc_inverse - applied
-        ref_scale = max(ref_scale, float(np.max(np.abs(d.qfrc_inverse))))
+        ref = d.qfrc_inverse if rows is None else rows[i - 1]
+        gaps[i - 1] = ref - applied
+        ref_scale = max(ref_scale, float(np.max(np.abs(ref))))
     per = np.max(np.abs(gaps), axis=1) if gaps.size else np.zeros(0)
     k = int(np.argmax(per)) if len(per) else 0
     mx = float(per.max()) if len(per) else 0.0
