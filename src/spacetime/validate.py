@@ -7,6 +7,8 @@ Reads only a ``Motion`` (motion.json) and the MJCF model it names; never imports
   from central differences on the samples, rotations differenced with MuJoCo's own ``mj_differentiatePos``
   -- against what the motion says acts on the figure: actuator generalized forces plus J^T F of every
   contact force (MuJoCo's ``mj_jac``). The gap on unactuated dofs is the "net force from nowhere".
+  A motion solved with ``discretization = "variational"`` is checked against its own discrete
+  Euler-Lagrange rows instead, rebuilt from MuJoCo's mass matrix and ``mj_inverse`` (``_variational_rows``).
 - ``replay``: forward simulation (``mj_step``, RK4, small timestep) of the motion's controls, linearly
   interpolated between samples, from the state at the first sample the dynamics govern; reports the drift
   from the planned trajectory and the final state error. Meaningful for contact-free motions.
