@@ -124,3 +124,15 @@ def mjcf_motion(xml: Path, n: int = 21, duration: float = 1.0, seed: int = 0) ->
         extra={"scene_file": str(xml.parent / "scene.toml"), "model": xml.name,
                "generalized_forces": np.zeros((n, model.nv))},
     )
+
+
+def mj_inverse_free(m, q, v, a):
+    """MuJoCo's inverse dynamics with contacts and constraints switched off: the generalized force that
+    produces acceleration a at (q, v), what our Newtonian rows must equal."""
+    import mujoco
+
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:], d.qacc[:] = q, v, a
+    mujoco.mj_inverse(m, d)
+    return d.qfrc_inverse.copy()

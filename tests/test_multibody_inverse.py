@@ -11,6 +11,7 @@ import pytest
 
 from spacetime.character.multibody import Multibody
 from spacetime.transcription.multibody import MultibodyModel
+from synth import mj_inverse_free
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -31,12 +32,6 @@ def _random_state(c: Multibody, rng):
     return q, rng.standard_normal(c.nv), rng.standard_normal(c.nv)
 
 
-def _mj_inverse(m, q, v, a):
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    d = mujoco.MjData(m)
-    d.qpos[:], d.qvel[:], d.qacc[:] = q, v, a
-    mujoco.mj_inverse(m, d)
-    return d.qfrc_inverse.copy()
 
 
 CASES = [
@@ -57,7 +52,7 @@ CASES = [
 
 @pytest.mark.parametrize("dynamics", ["lagrange", "newton_euler"])
 @pytest.mark.parametrize("case", range(len(CASES)))
-def test_generalized_force_matches_mj_inverse(case, dynamics):
+def test_generalized_force_matchesmj_inverse_free(case, dynamics):
     path_of, strip = CASES[case]
     path = path_of()
     if not path.exists():
@@ -69,7 +64,7 @@ def test_generalized_force_matches_mj_inverse(case, dynamics):
     for _ in range(5):
         q, v, a = _random_state(c, rng)
         ours = np.asarray(f(q, v, a)).ravel()
-        ref = _mj_inverse(m, q, v, a)
+        ref = mj_inverse_free(m, q, v, a)
         assert np.max(np.abs(ours - ref)) <= 1e-8 * max(1.0, np.max(np.abs(ref))), (path.name, ours, ref)
 
 
@@ -96,5 +91,5 @@ def test_discrete_residual_is_the_continuous_one_with_central_differences():
     mujoco.mj_integratePos(m, qm := q.copy(), -h * v + 0.5 * h * h * a, 1.0)
     u = np.zeros(model.nu)
     r = np.asarray(model.residual(h)(qm, q, qp, u)).ravel()
-    ref = _mj_inverse(m, q, v, a)
+    ref = mj_inverse_free(m, q, v, a)
     assert np.max(np.abs(r - ref)) <= 1e-7 * max(1.0, np.max(np.abs(ref)))

@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import casadi as ca
-import mujoco
 import numpy as np
 import pytest
 
@@ -16,16 +15,11 @@ from spacetime.io.scene import load_scene, scene_from_dict
 from spacetime.transcription import transcribe
 from spacetime.transcription.derivcheck import check_derivatives
 from spacetime.transcription.multibody import MultibodyModel
+from synth import mj_inverse_free
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 
 
-def _mj_inverse(m, q, v, a):
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    d = mujoco.MjData(m)
-    d.qpos[:], d.qvel[:], d.qacc[:] = q, v, a
-    mujoco.mj_inverse(m, d)
-    return d.qfrc_inverse.copy()
 
 
 @pytest.mark.parametrize("name", ["cartpole.xml", "acrobot.xml", "luxo.xml", "luxo-muscles.xml"])
@@ -43,7 +37,7 @@ def test_variational_row_converges_to_mj_inverse_at_second_order(name):
     u = rng.standard_normal(model.nu)
     qs, vs, us = ca.SX.sym("q", c.nq), ca.SX.sym("v", c.nv), ca.SX.sym("u", model.nu)
     act = ca.Function("act", [qs, vs, us], [model.actuation(qs, vs, us)])
-    ref = _mj_inverse(c.mj_model, q(t0), v0, a0) - np.asarray(act(q(t0), v0, u)).ravel()
+    ref = mj_inverse_free(c.mj_model, q(t0), v0, a0) - np.asarray(act(q(t0), v0, u)).ravel()
     errs = []
     for h in (0.04, 0.02, 0.01):
         r = np.asarray(model.residual(h)(q(t0 - h), q(t0), q(t0 + h), u)).ravel()
