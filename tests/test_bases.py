@@ -1,6 +1,8 @@
 """Bases: the particle optimum agrees across samples, B-splines and wavelets, and with the analytic
 continuous optimum E = m^2 (12 |b - a|^2 / T^3 + |g|^2 T) within the discretization's own error."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -106,3 +108,21 @@ def test_weak_newton_in_too_poor_a_force_basis_is_flagged():
     assert "only on average" in m.extra["hint"]
     ok = st.solve(flight(801, basis=Basis("wavelet"), forces=Basis("derived")), continuation=False)
     assert "hint" not in ok.extra and ok.objective > m.objective
+
+
+def test_articulated_limits_hold_on_samples_in_reduced_bases():
+    """Joint limits and torque bounds are bounds on unknowns in the samples basis; in a reduced basis a
+    sample is a combination of coefficients, so they become rows on the sample values (and still hold)."""
+    from dataclasses import replace
+
+    from spacetime.io.scene import load_scene
+    from spacetime.terms.articulated import JointLimits, TorqueBound
+
+    p = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem.with_samples(61)
+    goals = [replace(g, max=12.0) if isinstance(g, TorqueBound) else g for g in p.goals]  # active: 16.5 N free
+    p = p.replaced(goals=goals).with_basis(Basis("bspline", control_points=30), Basis("bspline", control_points=30))
+    m = st.solve(p, multistart=False)
+    assert m.ok, m.status
+    u = m.forces["push"][1:-1]
+    assert np.abs(u).max() <= 12.0 + 1e-6 and np.abs(u).max() > 11.9  # the bound is reached and holds
+    assert any(isinstance(g, JointLimits) for g in p.goals) and np.abs(m.q[:, 0]).max() <= 2.0 + 1e-6

@@ -206,7 +206,8 @@ def _joint_limits(tr: Transcription, goal: JointLimits) -> list[_Block]:
         if j.type not in ("hinge", "slide"):
             continue
         lo, hi = j.range
-        if goal.is_soft:
+        if goal.is_soft or not tr.basis_q.is_identity:
+            # in a reduced basis a sample is a combination of coefficients: the limit is a row on it
             blocks.append(_block(goal, ca.vec(tr.Q[j.qadr, idx]), lo, hi, tr.times[idx], idx))
         else:
             ix = tr.q_idx[idx, j.qadr]
@@ -232,7 +233,7 @@ def _torque_bound(tr: Transcription, goal: TorqueBound) -> list[_Block]:
             continue
         if not idx:
             continue
-        if goal.is_soft:
+        if goal.is_soft or not tr.basis_u.is_identity:  # reduced force basis: a row on each sample value
             blocks.append(_block(goal, ca.vec(tr.channel(nm, idx)), rng[0], rng[1], tr.times[idx], idx))
         else:
             ix = tr.force_unknowns(nm, idx)

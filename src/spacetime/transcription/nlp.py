@@ -535,8 +535,12 @@ class Transcription:
         R0, J = np.asarray(R0), np.asarray(J)
         nr = R0.shape[0]
         U = np.zeros((n - 2, nu))
+        sampled = self.basis_u.is_identity  # else the bounds are on coefficients, not on these samples
         for i in range(n - 2):
-            lo, hi = self.lbx[self.u_idx[i]], self.ubx[self.u_idx[i]]
+            if sampled:
+                lo, hi = self.lbx[self.u_idx[i]], self.ubx[self.u_idx[i]]
+            else:
+                lo, hi = np.full(nu, -np.inf), np.full(nu, np.inf)
             free = lo < hi
             A = J[:, i * nu:(i + 1) * nu][:, free]
             if A.size:
