@@ -31,7 +31,7 @@ import numpy as np
 import spacetime as st
 from spacetime.solver import CompiledProblem, SolverOptions
 from spacetime.terms.timing import At, During
-problem, n, iters = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+problem, n, iters, mode = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 if problem == "particle":
     h = 1e-3
@@ -55,13 +55,17 @@ else:
             return replace(g, when=At(w.t * s))
         return g
     p = st.Problem(p0.character, T, n, [stretch(g) for g in p0.goals], list(p0.costs))
-    opts = SolverOptions(max_iter=iters, options={"expand": False})
+    opts = SolverOptions(max_iter=iters, options={"expand": False} if mode == "mx" else {})
+    if mode != "default":
+        from spacetime.basis import Basis
+        if mode in ("bspline", "wavelet"):
+            p = p.with_basis(Basis(mode))
 t0 = time.perf_counter()
 cp = CompiledProblem(p, opts)
 build = time.perf_counter() - t0
 m = cp.solve()
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"problem": problem, "n": n, "unknowns": cp.tr.nw, "build_s": build, "solve_s": m.solver.wall_s,
+print(json.dumps({"problem": problem, "mode": mode, "stagewise": cp.stagewise, "n": n, "unknowns": cp.tr.nw, "build_s": build, "solve_s": m.solver.wall_s,
                   "iterations": m.solver.iterations, "per_iter_ms": 1e3 * m.solver.wall_s / max(m.solver.iterations, 1),
                   "peak_mb": peak / 1024, "above_import_mb": (peak - base) / 1024}))
 """

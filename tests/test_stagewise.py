@@ -18,9 +18,17 @@ def _tr(example: str, n: int):
     return transcribe(load_scene(EXAMPLES / f"{example}.toml").problem.with_samples(n))
 
 
-@pytest.mark.parametrize("example,n", [("cartpole", 21), ("acrobot", 17), ("luxo-jump", 21), ("luxo-3d-turn", 7)])
-def test_stagewise_derivatives_equal_casadis(example, n):
-    tr = _tr(example, n)
+@pytest.mark.parametrize("example,n,basis", [("cartpole", 21, None), ("acrobot", 17, None), ("luxo-jump", 21, None),
+                                             ("luxo-3d-turn", 7, None), ("cartpole", 21, "bspline"),
+                                             ("cartpole", 23, "wavelet"), ("luxo-jump", 31, "bspline"),
+                                             ("luxo-jump", 41, "wavelet")])
+def test_stagewise_derivatives_equal_casadis(example, n, basis):
+    """Samples basis, and reduced position bases (J = J_y B, H = B^T H_y B through the sparse operator)."""
+    from spacetime.basis import Basis
+
+    p = load_scene(EXAMPLES / f"{example}.toml").problem.with_samples(n)
+    tr = transcribe(p.with_basis(Basis(basis)) if basis else p)
+    assert tr.basis_q.is_identity == (basis is None)
     fns = tr.stagewise_derivatives()
     assert fns is not None
     nlp = tr.nlp()
@@ -38,14 +46,36 @@ def test_stagewise_derivatives_equal_casadis(example, n):
     assert np.abs(np.tril(H, -1)).max() == 0.0  # IPOPT reads the upper triangle
 
 
-def test_derivative_checker_checks_the_stagewise_functions():
-    tr = _tr("luxo-jump", 15)
+@pytest.mark.parametrize("basis", [None, "wavelet"])
+def test_derivative_checker_checks_the_stagewise_functions(basis):
+    from spacetime.basis import Basis
+
+    p = load_scene(EXAMPLES / "luxo-jump.toml").problem.with_samples(15 if basis is None else 41)
+    tr = transcribe(p.with_basis(Basis(basis)) if basis else p)
+    assert tr.stagewise_derivatives() is not None
     chk = check_derivatives(tr, seed=2)
     assert chk.ok(1e-5), (str(chk), chk.worst[:3])
 
 
-def test_stagewise_solve_reaches_the_same_optimum():
-    p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(41)
+def _arm(basis):
+    """A fully actuated arm: reduced position bases with sample forces are not overconstrained there (the
+    underactuated examples' Newtonian rows outnumber their unknowns in a reduced position basis)."""
+    from pathlib import Path
+
+    import spacetime as st
+    from spacetime.basis import Basis
+    from spacetime.character.multibody import Multibody
+    from spacetime.terms.articulated import Pose, Rest
+
+    c = Multibody(Path(__file__).parent / "fixtures" / "arm2_motors.xml")
+    p = st.Problem(c, 1.0, 41, basis=Basis(basis))
+    p.add(Pose((0.0, 0.0)).at_start(), Pose((2.0, -1.0)).at_end(), Rest().at_start(), Rest().at_end())
+    return p.minimize(st.Effort())
+
+
+@pytest.mark.parametrize("basis", [None, "bspline", "wavelet"])
+def test_stagewise_solve_reaches_the_same_optimum(basis):
+    p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(41) if basis is None else _arm(basis)
     S = sys.modules["spacetime.solver.solve"]
     cp = CompiledProblem(p, SolverOptions())
     assert cp.stagewise
@@ -67,7 +97,9 @@ def test_reduced_bases_keep_casadis_derivatives_and_the_expert_api_rebuilds_them
 
     p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(21)
     plain = p.replaced(goals=[g for g in p.goals if type(g).__name__ not in ("JointLimits", "TorqueBound")])
-    assert transcribe(plain.with_basis(Basis("bspline", control_points=8))).stagewise_derivatives() is None
+    # a reduced force basis (weak Newtonian rows) keeps CasADi's derivatives; a reduced position basis does not
+    assert transcribe(plain.with_basis(Basis(), Basis("bspline", control_points=8))).stagewise_derivatives() is None
+    assert transcribe(plain.with_basis(Basis("bspline", control_points=8))).stagewise_derivatives() is not None
     tr = transcribe(p)
     before = tr.stagewise_derivatives()
     tr.add_cost("extra", ca.sumsqr(tr.Q[:, 3]))  # the expert API: the functions are rebuilt with the NLP

@@ -261,7 +261,7 @@ class Transcription:
             nr = self.model.nr
             if self.basis_u.is_identity:
                 stages = np.repeat(np.arange(1, n - 1), nr)
-                if self.basis_q.is_identity and not self.free_time and n > 2:
+                if not self.free_time and n > 2:
                     self._stage_block = len(self._blocks)  # rows s * r(z_i): see stagewise_derivatives()
                 self._push(S * ca.vec(R), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s,
                            scale_h2=self.free_time)
@@ -461,7 +461,9 @@ class Transcription:
 
     def stagewise_derivatives(self, expand: bool = True, compile_fn=None) -> dict[str, ca.Function] | None:
         """``jac_g`` and ``hess_lag`` for ``nlpsol``, the Newtonian rows differentiated once per stage
-        (``transcription.stagewise``); None where that does not apply (reduced bases, free duration).
+        (``transcription.stagewise``); None where that does not apply (reduced force bases, derived forces,
+        free duration). Reduced position bases (Q = C B^T) are differentiated per stage in the sample values
+        and mapped to the coefficients through the sparse operator (``stagewise`` module docstring).
         ``compile_fn`` turns the two stage functions into compiled ones (``solver.codegen``)."""
         if self._stage_block is None:
             return None
@@ -484,7 +486,22 @@ class Transcription:
         N = n - 2
         rows = where[start + np.arange(N * nr)].reshape(N, nr)
         i = np.arange(1, n - 1)
-        inputs = np.hstack([self.q_idx[i - 1], self.q_idx[i], self.q_idx[i + 1], self.u_idx[i - 1]])
+        if self.basis_q.is_identity:
+            P, q_of, u_of = None, self.q_idx, self.u_idx
+        else:
+            # Sample values y = P w: y = [vec(Q) (sample by sample), the forces (sample values already)].
+            nu, nw = self.nu, self.nw
+            B = sp.csr_matrix(self.basis_q.matrix).tocoo()  # n x mq (coo_matrix(csr_array) scrambles entries here): Q[d, i] = sum_j B[i, j] w[q_idx[j, d]]
+            d = np.arange(nq)
+            q_rows = (B.row[:, None] * nq + d).ravel()
+            q_cols = self.q_idx[B.col].ravel()
+            q_vals = np.repeat(B.data, nq)
+            u_rows = n * nq + np.arange((n - 2) * nu)
+            P = sp.csr_matrix((np.r_[q_vals, np.ones(len(u_rows))],
+                               (np.r_[q_rows, u_rows], np.r_[q_cols, self.u_idx.ravel()])), shape=(n * nq + (n - 2) * nu, nw))
+            q_of = np.arange(n * nq).reshape(n, nq)
+            u_of = n * nq + np.arange((n - 2) * nu).reshape(n - 2, nu)
+        inputs = np.hstack([q_of[i - 1], q_of[i], q_of[i + 1], u_of[i - 1]])
         # The other rows, in their order in g, built without the Newtonian block.
         others = [b for k, b in enumerate(blocks) if k != self._stage_block]
         cat = np.r_[np.arange(start), np.arange(start + N * nr, len(perm))]  # their concatenated rows
@@ -494,7 +511,7 @@ class Transcription:
         g_rest = ca.vertcat(*[b.expr for b in others])[order.tolist()] if len(cat) else ca.MX(0, 1)
         model = self.model
         r = model.residual_for_derivatives(self.h) if hasattr(model, "residual_for_derivatives") else model.residual(self.h)
-        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale))
+        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P)
         return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
 
     # -- numbers ----------------------------------------------------------------------------------------

@@ -35,6 +35,7 @@ class StageRows:
     inputs: np.ndarray  # [N, nz] indices into w
     rows: np.ndarray  # [N, nr] indices into g
     scale: float
+    operator: sp.spmatrix | None = None  # y = operator @ w: then ``inputs`` index the sample values y
 
 
 def _stage_function(r: ca.Function) -> tuple[ca.Function, ca.Function]:
@@ -96,6 +97,9 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
 
     X, P = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    if stages.operator is not None:
+        return _through_operator(X, P, LF, LG, ca.Function("g", [x], [g])(X), stages, Jst, Hst, Jst_eval, Hst_eval,
+                                 rest_jac, rest_hess, np.asarray(rest_rows, int), ng)
     Z = ca.reshape(X[stages.inputs.ravel().tolist()], nz, N)
     Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], nr, N)
 
@@ -115,6 +119,46 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     }
 
 
+def _through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval, Hst_eval, rest_jac, rest_hess,
+                      rest_rows: np.ndarray, ng: int) -> dict[str, ca.Function]:
+    """A linear basis: the stage inputs are sample values y = B w (B = ``stages.operator``, sparse). The
+    stage derivatives are scattered into the sample-value Jacobian J_y (ng x ny) and the full symmetric
+    Hessian H_y (ny x ny) as above, then mapped exactly by the chain rule: J = J_y B, H = triu(B^T H_y B),
+    two sparse products with constant B (cost ~ nnz(H_y) x the functions per sample, not per stage entry
+    squared)."""
+    nx = X.shape[0]
+    Bs = sp.csc_matrix(stages.operator, dtype=float)
+    ny = Bs.shape[0]
+    N, nz = stages.inputs.shape
+    s = float(stages.scale)
+    from .basis import to_dm
+
+    B, Bt = to_dm(Bs), to_dm(Bs.T)
+    Y = ca.mtimes(B, X)
+    Z = ca.reshape(Y[stages.inputs.ravel().tolist()], nz, N)
+    Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], stages.rows.shape[1], N)
+
+    jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
+    Jsp, order = _permutation(stages.rows[:, jr].ravel(), stages.inputs[:, jc].ravel(), ng, ny)
+    Jy = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
+    K = len(rest_rows)
+    E = to_dm(sp.csc_matrix((np.ones(K), (rest_rows, np.arange(K))), shape=(ng, K)))
+    Jg = ca.mtimes(Jy, B) + ca.mtimes(E, rest_jac(X))
+
+    hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
+    a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()
+    src = np.arange(len(a))
+    off = a != b  # an off-diagonal stage entry stands for both (a, b) and (b, a)
+    Hsp, A = _summation(np.r_[a, b[off]], np.r_[b, a[off]], ny, ny, np.r_[src, src[off]], len(a))
+    Hy = ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst))))
+    Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B))) + rest_hess(X, LF, LG[rest_rows.tolist()])
+    return {
+        "jac_g": ca.Function("nlp_jac_g", [X, P], [g_all, Jg], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function("nlp_hess_l", [X, P, LF, LG], [Hl], ["x", "p", "lam_f", "lam_g"],
+                                ["triu_hess_gamma_x_x"]),
+    }
+
+
 def _permutation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tuple[ca.Sparsity, np.ndarray]:
     """The compressed-column sparsity of distinct triplets, and which triplet each of its nonzeros is."""
     K = len(rows)
@@ -125,14 +169,19 @@ def _permutation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tu
     return ca.Sparsity(nrow, ncol, M.indptr.tolist(), M.indices.tolist()), M.data.astype(int) - 1
 
 
-def _summation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tuple[ca.Sparsity, ca.DM]:
+def _summation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int, source: np.ndarray | None = None,
+               nvalues: int | None = None) -> tuple[ca.Sparsity, ca.DM]:
     """The compressed-column sparsity of triplets with repeats, and the constant 0/1 matrix A that sums the
-    triplet values into its nonzeros (nonzeros = A @ values)."""
+    triplet values into its nonzeros (nonzeros = A @ values); triplet t has value ``values[source[t]]``
+    (default: values[t]) of ``nvalues`` values."""
     K = len(rows)
+    source = np.arange(K) if source is None else np.asarray(source, int)
+    nvalues = K if nvalues is None else nvalues
     uniq, inv = np.unique(cols.astype(np.int64) * nrow + rows, return_inverse=True)  # column-major order
     C = sp.csc_matrix((np.ones(len(uniq)), (uniq % nrow, uniq // nrow)), shape=(nrow, ncol))
     C.sort_indices()
-    A = sp.csc_matrix((np.ones(K), (inv.ravel(), np.arange(K))), shape=(len(uniq), K))
+    A = sp.csc_matrix((np.ones(K), (inv.ravel(), source)), shape=(len(uniq), nvalues))
+    A.sum_duplicates()
     A.sort_indices()
     return (ca.Sparsity(nrow, ncol, C.indptr.tolist(), C.indices.tolist()),
             ca.DM(ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist()), A.data.tolist()))
