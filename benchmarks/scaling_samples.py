@@ -3,9 +3,10 @@
 The horizon grows with the samples at a fixed step h (the particle: h = 1 ms, rest to rest from a to b;
 the Luxo jump: h = 25 ms, every instant and phase of the scene stretched with the duration). Each size runs
 in a fresh process, so the peak resident memory is that size's own; the solver stops after a fixed number
-of iterations (time per iteration does not need the optimum). The Luxo jump is built without ``expand``
-here: the expanded SX Hessian is built sample by sample and takes minutes at 10,000 samples (see
-docs/benchmarks.md), while the MX graph of mapped stage functions is built in time independent of n.
+of iterations (time per iteration does not need the optimum). The Luxo jump is built
+with its default derivatives (stage by stage, transcription/stagewise.py); ``--mode mx`` builds it
+without ``expand`` and with CasADi's derivatives (what was measured before), ``--mode bspline|wavelet``
+puts its positions in a reduced basis.
 
     python benchmarks/scaling_samples.py [--sizes 101 316 1001 3162 10001] [--iters 5]
 """
@@ -83,6 +84,10 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="*", default=[101, 316, 1001, 3162, 10001])
     ap.add_argument("--iters", type=int, default=5)
     ap.add_argument("--only", nargs="*", default=["particle", "luxo-jump"])
+    ap.add_argument("--mode", default="default", choices=["default", "mx", "bspline", "wavelet"],
+                    help="Luxo jump: default (samples, stage-by-stage derivatives), mx (samples, the unexpanded MX "
+                         "graph and CasADi's derivatives: the measurement before stage-by-stage derivatives), or "
+                         "the positions in a bspline / wavelet basis")
     ap.add_argument("--luxo-max", type=int, default=1001,
                     help="largest Luxo size: beyond, IPOPT's factorizations from the stretched guess dominate "
                          "(1001 samples: 8 of 10 s in MUMPS, 2 s in our functions) and 3162 takes minutes")
@@ -92,7 +97,7 @@ def main() -> None:
     for prob in args.only:
         res = []
         for n in [n for n in args.sizes if prob != "luxo-jump" or n <= args.luxo_max]:
-            out = subprocess.run([sys.executable, "-c", CHILD, prob, str(n), str(args.iters)], cwd=root,
+            out = subprocess.run([sys.executable, "-c", CHILD, prob, str(n), str(args.iters), args.mode], cwd=root,
                                  capture_output=True, text=True, check=True)
             r = json.loads(out.stdout.strip().splitlines()[-1])
             r["build_ms"], r["solve_ms"] = 1e3 * r["build_s"], 1e3 * r["solve_s"]

@@ -21,14 +21,18 @@ def _tr(example: str, n: int):
 @pytest.mark.parametrize("example,n,basis", [("cartpole", 21, None), ("acrobot", 17, None), ("luxo-jump", 21, None),
                                              ("luxo-3d-turn", 7, None), ("cartpole", 21, "bspline"),
                                              ("cartpole", 23, "wavelet"), ("luxo-jump", 31, "bspline"),
-                                             ("luxo-jump", 41, "wavelet")])
+                                             ("luxo-jump", 41, "wavelet"), ("cartpole", 23, "wavelet+w")])
 def test_stagewise_derivatives_equal_casadis(example, n, basis):
     """Samples basis, and reduced position bases (J = J_y B, H = B^T H_y B through the sparse operator)."""
     from spacetime.basis import Basis
 
     p = load_scene(EXAMPLES / f"{example}.toml").problem.with_samples(n)
+    expert = basis is not None and basis.endswith("+w")  # a term on the coefficients w: the other rows stay in w
+    basis = basis[:-2] if expert else basis
     tr = transcribe(p.with_basis(Basis(basis)) if basis else p)
     assert tr.basis_q.is_identity == (basis is None)
+    if expert:
+        tr.add_cost("on w", ca.sumsqr(tr.w[:5]))
     fns = tr.stagewise_derivatives()
     assert fns is not None
     nlp = tr.nlp()

@@ -511,7 +511,17 @@ class Transcription:
         g_rest = ca.vertcat(*[b.expr for b in others])[order.tolist()] if len(cat) else ca.MX(0, 1)
         model = self.model
         r = model.residual_for_derivatives(self.h) if hasattr(model, "residual_for_derivatives") else model.residual(self.h)
-        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P)
+        rest_y = None
+        if P is not None:
+            # The other rows and the objective as functions of the sample values too (where they are local:
+            # their derivatives in the coefficients would couple every coefficient a sample touches).
+            Y = ca.MX.sym("y", P.shape[0])
+            Qy = ca.reshape(Y[: n * nq], nq, n)
+            Uy = ca.reshape(Y[n * nq :], self.nu, n - 2)
+            fy, gy = ca.graph_substitute([nlp["f"], g_rest], [self.Q, self.U], [Qy, Uy])
+            if not ca.depends_on(ca.vertcat(fy, gy), self.w):  # else (an expert's term on w) CasADi's on w
+                rest_y = (Y, fy, gy)
+        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P, rest_y)
         return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
 
     # -- numbers ----------------------------------------------------------------------------------------

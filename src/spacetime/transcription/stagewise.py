@@ -36,6 +36,7 @@ class StageRows:
     rows: np.ndarray  # [N, nr] indices into g
     scale: float
     operator: sp.spmatrix | None = None  # y = operator @ w: then ``inputs`` index the sample values y
+    rest_in_y: tuple | None = None  # (y, f(y), g_rest(y)): the other rows and the objective in y, if they can be
 
 
 def _stage_function(r: ca.Function) -> tuple[ca.Function, ca.Function]:
@@ -71,6 +72,12 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     Jst, Hst = _stage_function(stages.residual)
     s = float(stages.scale)
     Jst_eval, Hst_eval = (compile_fn(Jst), compile_fn(Hst)) if compile_fn is not None else (Jst, Hst)
+
+    if stages.operator is not None and stages.rest_in_y is not None:
+        X, P = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
+        LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+        return _all_through_operator(X, P, LF, LG, ca.Function("g", [x], [g])(X), stages, Jst, Hst, Jst_eval,
+                                     Hst_eval, np.asarray(rest_rows, int), ng, expand)
 
     # The remaining rows and the objective: CasADi's derivatives (expanded to SX where the model asks).
     xs = ca.SX.sym("x", nx) if expand else ca.MX.sym("x", nx)
@@ -152,6 +159,53 @@ def _through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval
     Hsp, A = _summation(np.r_[a, b[off]], np.r_[b, a[off]], ny, ny, np.r_[src, src[off]], len(a))
     Hy = ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst))))
     Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B))) + rest_hess(X, LF, LG[rest_rows.tolist()])
+    return {
+        "jac_g": ca.Function("nlp_jac_g", [X, P], [g_all, Jg], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function("nlp_hess_l", [X, P, LF, LG], [Hl], ["x", "p", "lam_f", "lam_g"],
+                                ["triu_hess_gamma_x_x"]),
+    }
+
+
+def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval, Hst_eval,
+                          rest_rows: np.ndarray, ng: int, expand: bool) -> dict[str, ca.Function]:
+    """As ``_through_operator``, with the other rows and the objective differentiated in the sample values
+    y as well (``stages.rest_in_y``): J = (J_y + J_rest,y) B, H = triu(B^T (H_y + H_rest,y) B)."""
+    Bs = sp.csc_matrix(stages.operator, dtype=float)
+    ny = Bs.shape[0]
+    N, nz = stages.inputs.shape
+    s = float(stages.scale)
+    from .basis import to_dm
+
+    B, Bt = to_dm(Bs), to_dm(Bs.T)
+    Yv = ca.mtimes(B, X)
+    Z = ca.reshape(Yv[stages.inputs.ravel().tolist()], nz, N)
+    Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], stages.rows.shape[1], N)
+
+    Ysym, fy, gy = stages.rest_in_y
+    ys = ca.SX.sym("y", ny) if expand else ca.MX.sym("y", ny)
+    lam_f = type(ys).sym("lam_f")
+    lam_r = type(ys).sym("lam_r", gy.shape[0])
+    rest = ca.Function("rest_y", [Ysym], [fy, gy])
+    if expand:
+        rest = rest.expand()
+    fr, gr = rest(ys)
+    rest_jac = ca.Function("rest_jac_y", [ys], [ca.jacobian(gr, ys)])
+    rest_hess = ca.Function("rest_hess_y", [ys, lam_f, lam_r], [ca.hessian(lam_f * fr + ca.dot(lam_r, gr), ys)[0]])
+
+    jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
+    Jsp, order = _permutation(stages.rows[:, jr].ravel(), stages.inputs[:, jc].ravel(), ng, ny)
+    Jy = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
+    K = len(rest_rows)
+    E = to_dm(sp.csc_matrix((np.ones(K), (rest_rows, np.arange(K))), shape=(ng, K)))
+    Jg = ca.mtimes(Jy + ca.mtimes(E, rest_jac(Yv)), B)
+
+    hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
+    a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()
+    src = np.arange(len(a))
+    off = a != b  # an off-diagonal stage entry stands for both (a, b) and (b, a)
+    Hsp, A = _summation(np.r_[a, b[off]], np.r_[b, a[off]], ny, ny, np.r_[src, src[off]], len(a))
+    Hy = ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst)))) + rest_hess(Yv, LF, LG[rest_rows.tolist()])
+    Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B)))
     return {
         "jac_g": ca.Function("nlp_jac_g", [X, P], [g_all, Jg], ["x", "p"], ["g", "jac_g_x"]),
         "hess_lag": ca.Function("nlp_hess_l", [X, P, LF, LG], [Hl], ["x", "p", "lam_f", "lam_g"],
