@@ -32,7 +32,7 @@ import numpy as np
 import spacetime as st
 from spacetime.solver import CompiledProblem, SolverOptions
 from spacetime.terms.timing import At, During
-problem, n, iters, mode = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+problem, n, iters, mode, extra = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], json.loads(sys.argv[5])
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 if problem == "particle":
     h = 1e-3
@@ -56,7 +56,7 @@ else:
             return replace(g, when=At(w.t * s))
         return g
     p = st.Problem(p0.character, T, n, [stretch(g) for g in p0.goals], list(p0.costs))
-    opts = SolverOptions(max_iter=iters, options={"expand": False} if mode == "mx" else {})
+    opts = SolverOptions(max_iter=iters, options=({"expand": False} if mode == "mx" else {}) | extra)
     if mode != "default":
         from spacetime.basis import Basis
         if mode in ("bspline", "wavelet"):
@@ -91,13 +91,14 @@ def main() -> None:
     ap.add_argument("--luxo-max", type=int, default=1001,
                     help="largest Luxo size: beyond, IPOPT's factorizations from the stretched guess dominate "
                          "(1001 samples: 8 of 10 s in MUMPS, 2 s in our functions) and 3162 takes minutes")
+    ap.add_argument("--ipopt", default="{}", help='solver options as JSON, e.g. \'{"ipopt.mumps_permuting_scaling": 0}\'')
     args = ap.parse_args()
     root = Path(__file__).resolve().parents[1]
     rows, fits = [], []
     for prob in args.only:
         res = []
         for n in [n for n in args.sizes if prob != "luxo-jump" or n <= args.luxo_max]:
-            out = subprocess.run([sys.executable, "-c", CHILD, prob, str(n), str(args.iters), args.mode], cwd=root,
+            out = subprocess.run([sys.executable, "-c", CHILD, prob, str(n), str(args.iters), args.mode, args.ipopt], cwd=root,
                                  capture_output=True, text=True, check=True)
             r = json.loads(out.stdout.strip().splitlines()[-1])
             r["build_ms"], r["solve_ms"] = 1e3 * r["build_s"], 1e3 * r["solve_s"]
