@@ -21,7 +21,8 @@ def _tr(example: str, n: int):
 @pytest.mark.parametrize("example,n,basis", [("cartpole", 21, None), ("acrobot", 17, None), ("luxo-jump", 21, None),
                                              ("luxo-3d-turn", 7, None), ("cartpole", 21, "bspline"),
                                              ("cartpole", 23, "wavelet"), ("luxo-jump", 31, "bspline"),
-                                             ("luxo-jump", 41, "wavelet"), ("cartpole", 23, "wavelet+w")])
+                                             ("luxo-jump", 41, "wavelet"), ("cartpole", 23, "wavelet+w"),
+                                             ("cartpole", 21, "forces:bspline"), ("acrobot", 21, "forces:wavelet")])
 def test_stagewise_derivatives_equal_casadis(example, n, basis):
     """Samples basis, and reduced position bases (J = J_y B, H = B^T H_y B through the sparse operator)."""
     from spacetime.basis import Basis
@@ -29,8 +30,13 @@ def test_stagewise_derivatives_equal_casadis(example, n, basis):
     p = load_scene(EXAMPLES / f"{example}.toml").problem.with_samples(n)
     expert = basis is not None and basis.endswith("+w")  # a term on the coefficients w: the other rows stay in w
     basis = basis[:-2] if expert else basis
-    tr = transcribe(p.with_basis(Basis(basis)) if basis else p)
-    assert tr.basis_q.is_identity == (basis is None)
+    forces = basis is not None and basis.startswith("forces:")  # weak Newtonian rows (a reduced force basis)
+    if forces:
+        p = p.with_basis(force_basis=Basis(basis[7:]))
+    elif basis:
+        p = p.with_basis(Basis(basis))
+    tr = transcribe(p)
+    assert tr.basis_q.is_identity == (basis is None or forces) and tr.basis_u.is_identity == (not forces)
     if expert:
         tr.add_cost("on w", ca.sumsqr(tr.w[:5]))
     fns = tr.stagewise_derivatives()
@@ -72,12 +78,13 @@ def _arm(basis):
     from spacetime.terms.articulated import Pose, Rest
 
     c = Multibody(Path(__file__).parent / "fixtures" / "arm2_motors.xml")
-    p = st.Problem(c, 1.0, 41, basis=Basis(basis))
+    q, u = (basis.split("/") + [None])[:2]
+    p = st.Problem(c, 1.0, 41, basis=Basis(q), force_basis=Basis(u) if u else Basis())
     p.add(Pose((0.0, 0.0)).at_start(), Pose((2.0, -1.0)).at_end(), Rest().at_start(), Rest().at_end())
     return p.minimize(st.Effort())
 
 
-@pytest.mark.parametrize("basis", [None, "bspline", "wavelet"])
+@pytest.mark.parametrize("basis", [None, "bspline", "wavelet", "wavelet/bspline"])
 def test_stagewise_solve_reaches_the_same_optimum(basis):
     p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(41) if basis is None else _arm(basis)
     S = sys.modules["spacetime.solver.solve"]
@@ -96,13 +103,13 @@ def test_stagewise_solve_reaches_the_same_optimum(basis):
     assert abs(m.objective - ref.objective) <= 1e-8 * abs(ref.objective)
 
 
-def test_reduced_bases_keep_casadis_derivatives_and_the_expert_api_rebuilds_them():
+def test_reduced_bases_get_stage_derivatives_and_the_expert_api_rebuilds_them():
     from spacetime.basis import Basis
 
     p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(21)
     plain = p.replaced(goals=[g for g in p.goals if type(g).__name__ not in ("JointLimits", "TorqueBound")])
-    # a reduced force basis (weak Newtonian rows) keeps CasADi's derivatives; a reduced position basis does not
-    assert transcribe(plain.with_basis(Basis(), Basis("bspline", control_points=8))).stagewise_derivatives() is None
+    # reduced bases get them too (a free duration and derived forces keep CasADi's)
+    assert transcribe(plain.with_basis(Basis(), Basis("bspline", control_points=8))).stagewise_derivatives() is not None
     assert transcribe(plain.with_basis(Basis("bspline", control_points=8))).stagewise_derivatives() is not None
     tr = transcribe(p)
     before = tr.stagewise_derivatives()

@@ -273,6 +273,8 @@ class Transcription:
                 Rw = ca.mtimes(S * R, to_dm(W))  # nr x mu
                 st = self.x_stage[self.u_idx[:, 0]]
                 stages = np.repeat(st, nr)
+                if not self.free_time and n > 2:
+                    self._stage_block = len(self._blocks)  # rows (W^T x I) s r(z_i): see stagewise_derivatives()
                 self._push(ca.vec(Rw), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s,
                            scale_h2=self.free_time)
         qs = ca.SX.sym("q", self.nq)
@@ -461,9 +463,10 @@ class Transcription:
 
     def stagewise_derivatives(self, expand: bool = True, compile_fn=None) -> dict[str, ca.Function] | None:
         """``jac_g`` and ``hess_lag`` for ``nlpsol``, the Newtonian rows differentiated once per stage
-        (``transcription.stagewise``); None where that does not apply (reduced force bases, derived forces,
-        free duration). Reduced position bases (Q = C B^T) are differentiated per stage in the sample values
-        and mapped to the coefficients through the sparse operator (``stagewise`` module docstring).
+        (``transcription.stagewise``); None where that does not apply (derived forces, free duration). In
+        reduced bases (Q = C_q B_q^T, U = C_u B_u^T; weak Newtonian rows R W for a reduced force basis) the
+        derivatives are taken per stage in the sample values and mapped to the coefficients through the
+        sparse operators (``stagewise`` module docstring).
         ``compile_fn`` turns the two stage functions into compiled ones (``solver.codegen``)."""
         if self._stage_block is None:
             return None
@@ -484,27 +487,32 @@ class Transcription:
         where[perm] = np.arange(len(perm))  # concatenated row -> row of g
         n, nq, nr = self.n, self.nq, self.model.nr
         N = n - 2
-        rows = where[start + np.arange(N * nr)].reshape(N, nr)
+        weak = not self.basis_u.is_identity  # rows vec(s R W): weights (W^T x I) on the stage rows s r(z_i)
+        nblock = len(blocks[self._stage_block].lb)
+        rows = where[start + np.arange(nblock)].reshape(-1, nr)
+        weights = sp.kron(sp.csr_matrix(self._W).T, sp.identity(nr), format="csr") if weak else None
         i = np.arange(1, n - 1)
-        if self.basis_q.is_identity:
+        if self.basis_q.is_identity and not weak:
             P, q_of, u_of = None, self.q_idx, self.u_idx
         else:
-            # Sample values y = P w: y = [vec(Q) (sample by sample), the forces (sample values already)].
+            # Sample values y = P w: y = [vec(Q), vec(U)], sample by sample.
             nu, nw = self.nu, self.nw
-            B = sp.csr_matrix(self.basis_q.matrix).tocoo()  # n x mq (coo_matrix(csr_array) scrambles entries here): Q[d, i] = sum_j B[i, j] w[q_idx[j, d]]
-            d = np.arange(nq)
-            q_rows = (B.row[:, None] * nq + d).ravel()
-            q_cols = self.q_idx[B.col].ravel()
-            q_vals = np.repeat(B.data, nq)
-            u_rows = n * nq + np.arange((n - 2) * nu)
-            P = sp.csr_matrix((np.r_[q_vals, np.ones(len(u_rows))],
-                               (np.r_[q_rows, u_rows], np.r_[q_cols, self.u_idx.ravel()])), shape=(n * nq + (n - 2) * nu, nw))
+
+            def group(op, idx, dim, offset):
+                # (coo_matrix(csr_array) scrambles the entries with this scipy: through csr_matrix)
+                B = sp.csr_matrix(op.matrix).tocoo()  # samples x coefficients: V[d, i] = sum_j B[i, j] w[idx[j, d]]
+                d = np.arange(dim)
+                return ((offset + B.row[:, None] * dim + d).ravel(), idx[B.col].ravel(), np.repeat(B.data, dim))
+
+            qr, qc, qv = group(self.basis_q, self.q_idx, nq, 0)
+            ur, uc, uv = group(self.basis_u, self.u_idx, nu, n * nq)
+            P = sp.csr_matrix((np.r_[qv, uv], (np.r_[qr, ur], np.r_[qc, uc])), shape=(n * nq + (n - 2) * nu, nw))
             q_of = np.arange(n * nq).reshape(n, nq)
             u_of = n * nq + np.arange((n - 2) * nu).reshape(n - 2, nu)
         inputs = np.hstack([q_of[i - 1], q_of[i], q_of[i + 1], u_of[i - 1]])
         # The other rows, in their order in g, built without the Newtonian block.
         others = [b for k, b in enumerate(blocks) if k != self._stage_block]
-        cat = np.r_[np.arange(start), np.arange(start + N * nr, len(perm))]  # their concatenated rows
+        cat = np.r_[np.arange(start), np.arange(start + nblock, len(perm))]  # their concatenated rows
         order = np.argsort(where[cat], kind="stable")
         rest_rows = where[cat][order]
         g = nlp["g"]
@@ -521,7 +529,9 @@ class Transcription:
             fy, gy = ca.graph_substitute([nlp["f"], g_rest], [self.Q, self.U], [Qy, Uy])
             if not ca.depends_on(ca.vertcat(fy, gy), self.w):  # else (an expert's term on w) CasADi's on w
                 rest_y = (Y, fy, gy)
-        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P, rest_y)
+        if weak and rest_y is None:
+            return None  # (the weighted rows are assembled on the sample-value path only)
+        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P, rest_y, weights)
         return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
 
     # -- numbers ----------------------------------------------------------------------------------------

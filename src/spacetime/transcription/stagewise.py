@@ -44,6 +44,7 @@ class StageRows:
     scale: float
     operator: sp.spmatrix | None = None  # y = operator @ w: then ``inputs`` index the sample values y
     rest_in_y: tuple | None = None  # (y, f(y), g_rest(y)): the other rows and the objective in y, if they can be
+    weights: sp.spmatrix | None = None  # weak rows: g[rows.ravel()] = weights @ (scale * r(z_i), stage by stage)
 
 
 def _stage_function(r: ca.Function) -> tuple[ca.Function, ca.Function]:
@@ -186,7 +187,16 @@ def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_
     B, Bt = to_dm(Bs), to_dm(Bs.T)
     Yv = ca.mtimes(B, X)
     Z = ca.reshape(Yv[stages.inputs.ravel().tolist()], nz, N)
-    Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], stages.rows.shape[1], N)
+
+    # Stage rows v = s r(z_i) (stage by stage) land in g through the constant map M: g = M v (+ the rest).
+    nr = Jst.size1_out(0)
+    nv = N * nr
+    Wt = sp.identity(nv, format="csr") if stages.weights is None else sp.csr_matrix(stages.weights)
+    Eb = sp.csr_matrix((np.ones(stages.rows.size), (stages.rows.ravel(), np.arange(stages.rows.size))),
+                       shape=(ng, stages.rows.size))
+    Ms = (Eb @ Wt).tocsc()
+    M = to_dm(Ms)
+    Lst = s * ca.reshape(ca.mtimes(to_dm(Ms.T), LG), nr, N)
 
     Ysym, fy, gy = stages.rest_in_y
     ys = ca.SX.sym("y", ny) if expand else ca.MX.sym("y", ny)
@@ -200,11 +210,12 @@ def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_
     rest_hess = ca.Function("rest_hess_y", [ys, lam_f, lam_r], [ca.hessian(lam_f * fr + ca.dot(lam_r, gr), ys)[0]])
 
     jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
-    Jsp, order = _permutation(stages.rows[:, jr].ravel(), stages.inputs[:, jc].ravel(), ng, ny)
-    Jy = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
+    vrows = np.arange(nv).reshape(N, nr)
+    Jsp, order = _permutation(vrows[:, jr].ravel(), stages.inputs[:, jc].ravel(), nv, ny)
+    Jv = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
     K = len(rest_rows)
     E = to_dm(sp.csc_matrix((np.ones(K), (rest_rows, np.arange(K))), shape=(ng, K)))
-    Jg = ca.mtimes(Jy + ca.mtimes(E, rest_jac(Yv)), B)
+    Jg = ca.mtimes(ca.mtimes(M, Jv) + ca.mtimes(E, rest_jac(Yv)), B)
 
     hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
     a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()
