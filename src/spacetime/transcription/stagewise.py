@@ -13,8 +13,15 @@ stages overlap) into the global sparsity. Every other row and the objective (bou
 costs: few and cheap) keep CasADi's derivatives. The result is handed to ``nlpsol`` as its ``jac_g`` and
 ``hess_lag`` functions: the same NLP, exact derivatives, built in milliseconds.
 
-Used for the samples bases with a fixed duration (``Transcription.stagewise``); anything else (reduced
-bases, a free duration, derived forces) keeps CasADi's own derivatives.
+Used with a fixed duration (``Transcription.stagewise_derivatives``), in the samples basis and in reduced
+position bases (bspline, wavelet) with the forces in samples. There the unknowns w are coefficients and the
+sample values are y = B w with a constant sparse B (``StageRows.operator``): the stage derivatives are
+scattered into the Jacobian J_y and the full symmetric Hessian H_y in y, the other rows and the objective
+are differentiated in y too (where they are local in time; ``StageRows.rest_in_y``), and the chain rule
+gives the exact J = J_y B and H = triu(B^T H_y B), two sparse products whose cost is nnz(H_y) times the
+basis functions per sample, rather than CasADi colouring a graph whose every row touches every coefficient
+of its samples. Anything else (reduced force bases, a free duration, derived forces) keeps CasADi's own
+derivatives.
 """
 
 from __future__ import annotations
@@ -35,6 +42,9 @@ class StageRows:
     inputs: np.ndarray  # [N, nz] indices into w
     rows: np.ndarray  # [N, nr] indices into g
     scale: float
+    operator: sp.spmatrix | None = None  # y = operator @ w: then ``inputs`` index the sample values y
+    rest_in_y: tuple | None = None  # (y, f(y), g_rest(y)): the other rows and the objective in y, if they can be
+    weights: sp.spmatrix | None = None  # weak rows: g[rows.ravel()] = weights @ (scale * r(z_i), stage by stage)
 
 
 def _stage_function(r: ca.Function) -> tuple[ca.Function, ca.Function]:
@@ -71,6 +81,12 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     s = float(stages.scale)
     Jst_eval, Hst_eval = (compile_fn(Jst), compile_fn(Hst)) if compile_fn is not None else (Jst, Hst)
 
+    if stages.operator is not None and stages.rest_in_y is not None:
+        X, P = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
+        LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+        return _all_through_operator(X, P, LF, LG, ca.Function("g", [x], [g])(X), stages, Jst, Hst, Jst_eval,
+                                     Hst_eval, np.asarray(rest_rows, int), ng, expand)
+
     # The remaining rows and the objective: CasADi's derivatives (expanded to SX where the model asks).
     xs = ca.SX.sym("x", nx) if expand else ca.MX.sym("x", nx)
     lam_f = type(xs).sym("lam_f")
@@ -96,6 +112,9 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
 
     X, P = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    if stages.operator is not None:
+        return _through_operator(X, P, LF, LG, ca.Function("g", [x], [g])(X), stages, Jst, Hst, Jst_eval, Hst_eval,
+                                 rest_jac, rest_hess, np.asarray(rest_rows, int), ng)
     Z = ca.reshape(X[stages.inputs.ravel().tolist()], nz, N)
     Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], nr, N)
 
@@ -115,6 +134,103 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     }
 
 
+def _through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval, Hst_eval, rest_jac, rest_hess,
+                      rest_rows: np.ndarray, ng: int) -> dict[str, ca.Function]:
+    """A linear basis: the stage inputs are sample values y = B w (B = ``stages.operator``, sparse). The
+    stage derivatives are scattered into the sample-value Jacobian J_y (ng x ny) and the full symmetric
+    Hessian H_y (ny x ny) as above, then mapped exactly by the chain rule: J = J_y B, H = triu(B^T H_y B),
+    two sparse products with constant B (cost ~ nnz(H_y) x the functions per sample, not per stage entry
+    squared)."""
+    nx = X.shape[0]
+    Bs = sp.csc_matrix(stages.operator, dtype=float)
+    ny = Bs.shape[0]
+    N, nz = stages.inputs.shape
+    s = float(stages.scale)
+    from .basis import to_dm
+
+    B, Bt = to_dm(Bs), to_dm(Bs.T)
+    Y = ca.mtimes(B, X)
+    Z = ca.reshape(Y[stages.inputs.ravel().tolist()], nz, N)
+    Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], stages.rows.shape[1], N)
+
+    jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
+    Jsp, order = _permutation(stages.rows[:, jr].ravel(), stages.inputs[:, jc].ravel(), ng, ny)
+    Jy = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
+    K = len(rest_rows)
+    E = to_dm(sp.csc_matrix((np.ones(K), (rest_rows, np.arange(K))), shape=(ng, K)))
+    Jg = ca.mtimes(Jy, B) + ca.mtimes(E, rest_jac(X))
+
+    hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
+    a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()
+    src = np.arange(len(a))
+    off = a != b  # an off-diagonal stage entry stands for both (a, b) and (b, a)
+    Hsp, A = _summation(np.r_[a, b[off]], np.r_[b, a[off]], ny, ny, np.r_[src, src[off]], len(a))
+    Hy = ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst))))
+    Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B))) + rest_hess(X, LF, LG[rest_rows.tolist()])
+    return {
+        "jac_g": ca.Function("nlp_jac_g", [X, P], [g_all, Jg], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function("nlp_hess_l", [X, P, LF, LG], [Hl], ["x", "p", "lam_f", "lam_g"],
+                                ["triu_hess_gamma_x_x"]),
+    }
+
+
+def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval, Hst_eval,
+                          rest_rows: np.ndarray, ng: int, expand: bool) -> dict[str, ca.Function]:
+    """As ``_through_operator``, with the other rows and the objective differentiated in the sample values
+    y as well (``stages.rest_in_y``): J = (J_y + J_rest,y) B, H = triu(B^T (H_y + H_rest,y) B)."""
+    Bs = sp.csc_matrix(stages.operator, dtype=float)
+    ny = Bs.shape[0]
+    N, nz = stages.inputs.shape
+    s = float(stages.scale)
+    from .basis import to_dm
+
+    B, Bt = to_dm(Bs), to_dm(Bs.T)
+    Yv = ca.mtimes(B, X)
+    Z = ca.reshape(Yv[stages.inputs.ravel().tolist()], nz, N)
+
+    # Stage rows v = s r(z_i) (stage by stage) land in g through the constant map M: g = M v (+ the rest).
+    nr = Jst.size1_out(0)
+    nv = N * nr
+    Wt = sp.identity(nv, format="csr") if stages.weights is None else sp.csr_matrix(stages.weights)
+    Eb = sp.csr_matrix((np.ones(stages.rows.size), (stages.rows.ravel(), np.arange(stages.rows.size))),
+                       shape=(ng, stages.rows.size))
+    Ms = (Eb @ Wt).tocsc()
+    M = to_dm(Ms)
+    Lst = s * ca.reshape(ca.mtimes(to_dm(Ms.T), LG), nr, N)
+
+    Ysym, fy, gy = stages.rest_in_y
+    ys = ca.SX.sym("y", ny) if expand else ca.MX.sym("y", ny)
+    lam_f = type(ys).sym("lam_f")
+    lam_r = type(ys).sym("lam_r", gy.shape[0])
+    rest = ca.Function("rest_y", [Ysym], [fy, gy])
+    if expand:
+        rest = rest.expand()
+    fr, gr = rest(ys)
+    rest_jac = ca.Function("rest_jac_y", [ys], [ca.jacobian(gr, ys)])
+    rest_hess = ca.Function("rest_hess_y", [ys, lam_f, lam_r], [ca.hessian(lam_f * fr + ca.dot(lam_r, gr), ys)[0]])
+
+    jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
+    vrows = np.arange(nv).reshape(N, nr)
+    Jsp, order = _permutation(vrows[:, jr].ravel(), stages.inputs[:, jc].ravel(), nv, ny)
+    Jv = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
+    K = len(rest_rows)
+    E = to_dm(sp.csc_matrix((np.ones(K), (rest_rows, np.arange(K))), shape=(ng, K)))
+    Jg = ca.mtimes(ca.mtimes(M, Jv) + ca.mtimes(E, rest_jac(Yv)), B)
+
+    hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
+    a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()
+    src = np.arange(len(a))
+    off = a != b  # an off-diagonal stage entry stands for both (a, b) and (b, a)
+    Hsp, A = _summation(np.r_[a, b[off]], np.r_[b, a[off]], ny, ny, np.r_[src, src[off]], len(a))
+    Hy = ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst)))) + rest_hess(Yv, LF, LG[rest_rows.tolist()])
+    Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B)))
+    return {
+        "jac_g": ca.Function("nlp_jac_g", [X, P], [g_all, Jg], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function("nlp_hess_l", [X, P, LF, LG], [Hl], ["x", "p", "lam_f", "lam_g"],
+                                ["triu_hess_gamma_x_x"]),
+    }
+
+
 def _permutation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tuple[ca.Sparsity, np.ndarray]:
     """The compressed-column sparsity of distinct triplets, and which triplet each of its nonzeros is."""
     K = len(rows)
@@ -125,14 +241,19 @@ def _permutation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tu
     return ca.Sparsity(nrow, ncol, M.indptr.tolist(), M.indices.tolist()), M.data.astype(int) - 1
 
 
-def _summation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> tuple[ca.Sparsity, ca.DM]:
+def _summation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int, source: np.ndarray | None = None,
+               nvalues: int | None = None) -> tuple[ca.Sparsity, ca.DM]:
     """The compressed-column sparsity of triplets with repeats, and the constant 0/1 matrix A that sums the
-    triplet values into its nonzeros (nonzeros = A @ values)."""
+    triplet values into its nonzeros (nonzeros = A @ values); triplet t has value ``values[source[t]]``
+    (default: values[t]) of ``nvalues`` values."""
     K = len(rows)
+    source = np.arange(K) if source is None else np.asarray(source, int)
+    nvalues = K if nvalues is None else nvalues
     uniq, inv = np.unique(cols.astype(np.int64) * nrow + rows, return_inverse=True)  # column-major order
     C = sp.csc_matrix((np.ones(len(uniq)), (uniq % nrow, uniq // nrow)), shape=(nrow, ncol))
     C.sort_indices()
-    A = sp.csc_matrix((np.ones(K), (inv.ravel(), np.arange(K))), shape=(len(uniq), K))
+    A = sp.csc_matrix((np.ones(K), (inv.ravel(), source)), shape=(len(uniq), nvalues))
+    A.sum_duplicates()
     A.sort_indices()
     return (ca.Sparsity(nrow, ncol, C.indptr.tolist(), C.indices.tolist()),
             ca.DM(ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist()), A.data.tolist()))
