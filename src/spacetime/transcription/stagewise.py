@@ -88,17 +88,7 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
                                      Hst_eval, np.asarray(rest_rows, int), ng, expand)
 
     # The remaining rows and the objective: CasADi's derivatives (expanded to SX where the model asks).
-    xs = ca.SX.sym("x", nx) if expand else ca.MX.sym("x", nx)
-    lam_f = type(xs).sym("lam_f")
-    lam_r = type(xs).sym("lam_r", g_rest.shape[0])
-    rest = ca.Function("rest", [x], [f, g_rest])
-    if expand:
-        rest = rest.expand()
-    fr, gr = rest(xs)
-    Jr = ca.jacobian(gr, xs)
-    Hr = ca.triu(ca.hessian(lam_f * fr + ca.dot(lam_r, gr), xs)[0])
-    rest_jac = ca.Function("rest_jac", [xs], [Jr])
-    rest_hess = ca.Function("rest_hess", [xs, lam_f, lam_r], [Hr])
+    rest_jac, rest_hess, Jr, Hr = _rest_derivatives(x, f, g_rest, expand, "", upper=True)
 
     # Global triplets: stage nonzeros first (stage by stage), then the rest's.
     jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
@@ -134,6 +124,39 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     }
 
 
+def _rest_derivatives(x, f, g, expand: bool, suffix: str, upper: bool):
+    """CasADi's own derivatives of the rows that are not stage rows, and of the objective, in the input x:
+    the Jacobian of g and the Hessian of lam_f f + lam_r^T g (its upper triangle when ``upper``), as
+    Functions, and their expressions (for the sparsity)."""
+    n = x.shape[0]
+    xs = ca.SX.sym("x", n) if expand else ca.MX.sym("x", n)
+    lam_f = type(xs).sym("lam_f")
+    lam_r = type(xs).sym("lam_r", g.shape[0])
+    rest = ca.Function("rest" + suffix, [x], [f, g])
+    if expand:
+        rest = rest.expand()
+    fr, gr = rest(xs)
+    Jr = ca.jacobian(gr, xs)
+    Hr = ca.hessian(lam_f * fr + ca.dot(lam_r, gr), xs)[0]
+    if upper:
+        Hr = ca.triu(Hr)
+    return (ca.Function("rest_jac" + suffix, [xs], [Jr]), ca.Function("rest_hess" + suffix, [xs, lam_f, lam_r], [Hr]),
+            Jr, Hr)
+
+
+def _operator_inputs(X, stages: StageRows):
+    """The constant basis operator B (as DM, and its transpose), the number of sample values ny, the stage
+    count N and width nz, the row scale, and the stage inputs Z (nz x N) read off the sample values B X."""
+    from .basis import to_dm
+
+    Bs = sp.csc_matrix(stages.operator, dtype=float)
+    N, nz = stages.inputs.shape
+    B, Bt = to_dm(Bs), to_dm(Bs.T)
+    Y = ca.mtimes(B, X)
+    Z = ca.reshape(Y[stages.inputs.ravel().tolist()], nz, N)
+    return B, Bt, Bs.shape[0], N, nz, float(stages.scale), Y, Z
+
+
 def _through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval, Hst_eval, rest_jac, rest_hess,
                       rest_rows: np.ndarray, ng: int) -> dict[str, ca.Function]:
     """A linear basis: the stage inputs are sample values y = B w (B = ``stages.operator``, sparse). The
@@ -141,16 +164,8 @@ def _through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval
     Hessian H_y (ny x ny) as above, then mapped exactly by the chain rule: J = J_y B, H = triu(B^T H_y B),
     two sparse products with constant B (cost ~ nnz(H_y) x the functions per sample, not per stage entry
     squared)."""
-    nx = X.shape[0]
-    Bs = sp.csc_matrix(stages.operator, dtype=float)
-    ny = Bs.shape[0]
-    N, nz = stages.inputs.shape
-    s = float(stages.scale)
+    B, Bt, ny, N, nz, s, _, Z = _operator_inputs(X, stages)
     from .basis import to_dm
-
-    B, Bt = to_dm(Bs), to_dm(Bs.T)
-    Y = ca.mtimes(B, X)
-    Z = ca.reshape(Y[stages.inputs.ravel().tolist()], nz, N)
     Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], stages.rows.shape[1], N)
 
     jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
@@ -178,15 +193,8 @@ def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_
                           rest_rows: np.ndarray, ng: int, expand: bool) -> dict[str, ca.Function]:
     """As ``_through_operator``, with the other rows and the objective differentiated in the sample values
     y as well (``stages.rest_in_y``): J = (J_y + J_rest,y) B, H = triu(B^T (H_y + H_rest,y) B)."""
-    Bs = sp.csc_matrix(stages.operator, dtype=float)
-    ny = Bs.shape[0]
-    N, nz = stages.inputs.shape
-    s = float(stages.scale)
+    B, Bt, ny, N, nz, s, Yv, Z = _operator_inputs(X, stages)
     from .basis import to_dm
-
-    B, Bt = to_dm(Bs), to_dm(Bs.T)
-    Yv = ca.mtimes(B, X)
-    Z = ca.reshape(Yv[stages.inputs.ravel().tolist()], nz, N)
 
     # Stage rows v = s r(z_i) (stage by stage) land in g through the constant map M: g = M v (+ the rest).
     nr = Jst.size1_out(0)
@@ -199,15 +207,7 @@ def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_
     Lst = s * ca.reshape(ca.mtimes(to_dm(Ms.T), LG), nr, N)
 
     Ysym, fy, gy = stages.rest_in_y
-    ys = ca.SX.sym("y", ny) if expand else ca.MX.sym("y", ny)
-    lam_f = type(ys).sym("lam_f")
-    lam_r = type(ys).sym("lam_r", gy.shape[0])
-    rest = ca.Function("rest_y", [Ysym], [fy, gy])
-    if expand:
-        rest = rest.expand()
-    fr, gr = rest(ys)
-    rest_jac = ca.Function("rest_jac_y", [ys], [ca.jacobian(gr, ys)])
-    rest_hess = ca.Function("rest_hess_y", [ys, lam_f, lam_r], [ca.hessian(lam_f * fr + ca.dot(lam_r, gr), ys)[0]])
+    rest_jac, rest_hess, _, _ = _rest_derivatives(Ysym, fy, gy, expand, "_y", upper=False)
 
     jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
     vrows = np.arange(nv).reshape(N, nr)
