@@ -91,8 +91,12 @@ class SymbolicModel:
 
     def points(self, Qs: ca.MX, body: str | None, point: tuple[float, ...]) -> ca.MX:
         """World positions of a body point for each column of ``Qs`` (dim x columns)."""
-        qs = ca.SX.sym("q", self.nq)
-        f = ca.Function("point", [qs], [self.point(qs, body, point)])
+        cache = self.__dict__.setdefault("_point_functions", {})
+        key = (body, tuple(float(x) for x in point))
+        if key not in cache:  # one symbol for every point: the model's frames of it are built once
+            qs = self.__dict__.setdefault("_point_q", ca.SX.sym("q", self.nq))
+            cache[key] = ca.Function("point", [qs], [self.point(qs, body, point)])
+        f = cache[key]
         return f(Qs) if Qs.shape[1] == 1 else f.map(Qs.shape[1])(Qs)
 
     def body_poses(self, Q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:

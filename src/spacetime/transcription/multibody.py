@@ -119,6 +119,7 @@ class MultibodyModel(SymbolicModel):
         self.nv = c.nv
         self._q = ca.SX.sym("q", c.nq)
         self._d = ca.SX.sym("d", c.nv)
+        self._zero_d = ca.DM.zeros(c.nv)
         self._W = self._frames(self._q, self._d)
         self._M = [b.mass_moments() for b in c.bodies]
         self._quat_adrs = [j.qadr + (3 if j.type == "free" else 0) for j in c.joints if j.type in ("ball", "free")]
@@ -126,7 +127,16 @@ class MultibodyModel(SymbolicModel):
 
     # -- the hierarchy ----------------------------------------------------------------------------------------
     def _frames(self, q, d) -> list[ca.SX]:
-        """World transforms W_i(q (+) d) of every body (d only ever differentiated at 0)."""
+        """World transforms W_i(q (+) d) of every body (d only ever differentiated at 0). The last result
+        is kept: the contact rows ask for the same symbols' frames once per point (Luxo: 21 times a build)."""
+        last = self.__dict__.get("_last_frames")
+        if last is not None and last[0] is q and last[1] is d:
+            return last[2]
+        W = self._build_frames(q, d)
+        self._last_frames = (q, d, W)
+        return W
+
+    def _build_frames(self, q, d) -> list[ca.SX]:
         c = self.character
         W: list[ca.SX] = []
         for b in c.bodies:
@@ -548,7 +558,7 @@ class MultibodyModel(SymbolicModel):
         return W[:3, :3] @ ca.DM(np.asarray(point, float)) + W[:3, 3]
 
     def point(self, q: ca.SX, body: str | None, point: tuple[float, ...]) -> ca.SX:
-        W = self._frames(q, ca.DM.zeros(self.nv))[self.character.body_index(body)]
+        W = self._frames(q, self._zero_d)[self.character.body_index(body)]
         return W[:3, :3] @ ca.DM(np.asarray(point, float)) + W[:3, 3]
 
     def com(self, q: ca.SX) -> ca.SX:
