@@ -377,8 +377,7 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
         drift = max(drift, float(np.max(np.abs(dq))))
         du = -K[k] @ e
         for s in range(every):
-            ts = t[k] + (s + 0.5) * (h / every)
-            u0 = np.array([np.interp(ts, t, C[:, a]) for a in range(nu)])
+            u0 = C[k] + ((s + 0.5) / every) * (C[k + 1] - C[k])  # linear between the samples, mid-substep
             d.ctrl[:] = np.clip(u0 + du, lo, hi)
             if s == 0:
                 fb.append(d.ctrl - u0)

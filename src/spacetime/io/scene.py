@@ -182,21 +182,17 @@ def _bases(table: dict) -> tuple[Basis, Basis]:
 def _strategy(table: dict, scene_dir: Path) -> dict:
     """Pop the [solver] keys that say how to get to the answer (not which NLP solver to use)."""
     out: dict[str, Any] = {}
-    if "continuation" in table:
-        v = table.pop("continuation")
-        if v not in (True, False, "auto"):
-            raise SceneError("solver.continuation", "true, false or \"auto\"", v)
-        out["continuation"] = v
+    for key in ("continuation", "multistart"):  # tri-state: on, off, or where measured to help
+        if key in table:
+            v = table.pop(key)
+            if v not in (True, False, "auto"):
+                raise SceneError(f"solver.{key}", "true, false or \"auto\"", v)
+            out[key] = v
     if "init" in table:
         v = table.pop("init")
         if not isinstance(v, str) or not v:
             raise SceneError("solver.init", "\"linear\", \"static\" or the path of a motion.json", v)
         out["init"] = v if v in ("linear", "static") else str((scene_dir / v).resolve())
-    if "multistart" in table:
-        v = table.pop("multistart")
-        if v not in (True, False, "auto"):
-            raise SceneError("solver.multistart", "true, false or \"auto\"", v)
-        out["multistart"] = v
     if "adaptive" in table:
         v = table.pop("adaptive")
         if not isinstance(v, bool):

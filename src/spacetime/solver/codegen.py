@@ -64,19 +64,25 @@ def compiled_solver(name: str, plugin: str, nlp: dict, opts: dict) -> tuple[ca.F
         return ca.nlpsol(name, plugin, str(lib), plain), True, lib
     prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
     solver = ca.nlpsol(name, plugin, prob, opts)
+    _compile_into(lib, solver.generate_dependencies)
+    return ca.nlpsol(name, plugin, str(lib), plain), False, lib
+
+
+def _compile_into(lib: Path, generate) -> None:
+    """Run ``generate("code.c")`` in a scratch directory beside ``lib``, compile the C with gcc and move the
+    library into place atomically (a concurrent reader sees the whole library or none)."""
     lib.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
         cwd = os.getcwd()
         try:
-            os.chdir(tmp)
-            solver.generate_dependencies("nlp.c")
+            os.chdir(tmp)  # CasADi writes the C file into the working directory
+            generate("code.c")
         finally:
             os.chdir(cwd)
-        out = Path(tmp) / "nlp.so"
-        subprocess.run([CC, *CFLAGS, str(Path(tmp) / "nlp.c"), "-o", str(out), "-lm"], check=True,
+        out = Path(tmp) / "code.so"
+        subprocess.run([CC, *CFLAGS, str(Path(tmp) / "code.c"), "-o", str(out), "-lm"], check=True,
                        capture_output=True)
-        os.replace(out, lib)  # atomic: a concurrent reader sees the whole library or none
-    return ca.nlpsol(name, plugin, str(lib), plain), False, lib
+        os.replace(out, lib)
 
 
 def compiled_function(f: ca.Function) -> tuple[ca.Function, bool, Path]:
@@ -88,18 +94,10 @@ def compiled_function(f: ca.Function) -> tuple[ca.Function, bool, Path]:
     lib = cache_dir() / f"fn-{f.name()}-{h.hexdigest()[:24]}.so"
     hit = lib.exists()
     if not hit:
-        lib.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-            cwd = os.getcwd()
-            try:
-                os.chdir(tmp)
-                cg = ca.CodeGenerator("fn.c")
-                cg.add(f)
-                cg.generate()
-            finally:
-                os.chdir(cwd)
-            out = Path(tmp) / "fn.so"
-            subprocess.run([CC, *CFLAGS, str(Path(tmp) / "fn.c"), "-o", str(out), "-lm"], check=True,
-                           capture_output=True)
-            os.replace(out, lib)
+        def generate(c_file: str) -> None:
+            cg = ca.CodeGenerator(c_file)
+            cg.add(f)
+            cg.generate()
+
+        _compile_into(lib, generate)
     return ca.external(f.name(), str(lib)), hit, lib

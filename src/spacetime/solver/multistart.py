@@ -61,13 +61,12 @@ def applies(problem: Problem, init=None) -> bool:
     are convex or handled by continuation), positions and forces in the samples basis, started from a guess
     (not from a previous motion, which is already close)."""
     from ..character.particle import Particle
-    from ..motion import Motion as _M
 
     if isinstance(problem.character, Particle):
         return False
     if not (problem.basis.is_samples and problem.force_basis.is_samples):
         return False
-    if isinstance(init, _M) or (isinstance(init, (str, Path)) and init not in ("linear", "static")):
+    if isinstance(init, Motion) or (isinstance(init, (str, Path)) and init not in ("linear", "static")):
         return False
     return True
 

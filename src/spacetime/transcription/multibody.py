@@ -478,16 +478,20 @@ class MultibodyModel(SymbolicModel):
         cache = self.__dict__.setdefault("_dresiduals", {})
         if h not in cache:
             own = self.residual(h)
-            if getattr(self.character, "discretization", "central") == "variational":
-                cache[h] = own
-                return own
-            mine = getattr(self.character, "dynamics", "lagrange")
-            alt = self._residual(h, "lagrange" if mine == "newton_euler" else "newton_euler")
-            cache[h] = alt if alt.n_instructions() < own.n_instructions() else own
+            cache[h] = own
+            if not self._variational:
+                mine = getattr(self.character, "dynamics", "lagrange")
+                alt = self._residual(h, "lagrange" if mine == "newton_euler" else "newton_euler")
+                if alt.n_instructions() < own.n_instructions():
+                    cache[h] = alt
         return cache[h]
 
+    @property
+    def _variational(self) -> bool:
+        return getattr(self.character, "discretization", "central") == "variational"
+
     def _residual(self, h: float, dynamics: str | None = None) -> ca.Function:
-        if getattr(self.character, "discretization", "central") == "variational":
+        if self._variational:
             return self._residual_variational(h)
         c = self.character
         nu = self.nu
