@@ -165,7 +165,7 @@ def _describe_term(t: Term) -> dict:
 
 def validate_term(character: Character, duration: float, term: Term, key: str) -> None:
     """Check a term against its character and horizon; raise SceneError naming ``key`` otherwise."""
-    term.when.check(duration, f"{key}.{'during' if hasattr(term.when, 't0') else 'at'}")
+    term.when.check(duration, f"{key}.{'at' if isinstance(term.when, At) else 'during'}")
     wd = character.world_dim
     if isinstance(term, (Position, Velocity)):
         if len(term.value) != wd:

@@ -9,7 +9,8 @@
                          adaptive = true (wavelet basis: coarse first, details where needed)
                          multistart = true | false | "auto" (articulated figures: also solve from the default guess, check on a finer grid)
     [[constraint]]       type = "position" | "velocity" | "force_bound" | "keep_out" | ...,
-                         name, at = <time> | "start" | "end"  or  during = [t0, t1]  (default: always),
+                         name, at = <time> | "start" | "end"  or  during = [t0, t1] (or phases [[t0, t1], ...])
+                         (default: always),
                          weight = <w> makes it soft, then the term's own keys
     [[objective]]        type = "effort" | "smoothness" | ..., name, weight, during, the term's own keys
 
@@ -268,10 +269,18 @@ def _term(table: Any, key: str, registry: dict[str, type[Term]], section: str) -
         else:
             term = term.at(_number(at, f"{key}.at", "a time in seconds or 'start' / 'end'", positive=False))
     if "during" in table:
-        d = _numbers(table["during"], f"{key}.during", "an interval [t0, t1] in seconds")
-        if len(d) != 2:
-            raise SceneError(f"{key}.during", "an interval [t0, t1] in seconds", table["during"])
-        term = term.during(*d)
+        d = table["during"]
+        if isinstance(d, list) and d and all(isinstance(x, list) for x in d):  # several phases
+            want = "an interval [t0, t1] in seconds, or several: [[t0, t1], [t2, t3], ...]"
+            ivs = [_numbers(x, f"{key}.during", want) for x in d]
+            if any(len(x) != 2 for x in ivs):
+                raise SceneError(f"{key}.during", want, d)
+            term = term.during_phases(*[tuple(x) for x in ivs])
+        else:
+            d = _numbers(d, f"{key}.during", "an interval [t0, t1] in seconds")
+            if len(d) != 2:
+                raise SceneError(f"{key}.during", "an interval [t0, t1] in seconds", table["during"])
+            term = term.during(*d)
     if "weight" in table:
         w = _number(table["weight"], f"{key}.weight", "a positive weight", positive=False)
         term = term.soft(w) if isinstance(term, Goal) else term.weighted(w)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Self
 
-from .timing import ALWAYS, At, During, Timing
+from .timing import ALWAYS, At, During, Phases, Timing
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,10 @@ class Term:
 
     def during(self, t0: float, t1: float) -> Self:
         return replace(self, when=During(float(t0), float(t1)))
+
+    def during_phases(self, *intervals: tuple[float, float]) -> Self:
+        """Applies on every sample of any of the intervals (t0, t1), ... (disjoint, in order)."""
+        return replace(self, when=Phases(tuple(intervals)))
 
     def always(self) -> Self:
         return replace(self, when=ALWAYS)

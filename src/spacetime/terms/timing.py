@@ -70,6 +70,33 @@ class During(Timing):
 
 
 @dataclass(frozen=True)
+class Phases(Timing):
+    """Every sample of any of several intervals [(t0, t1), ...] (disjoint, in order): one term that applies
+    in several phases, e.g. a foot's contact with the floor on every landing of a run of hops, with one
+    force unknown per sample for all of them instead of one channel per phase (``spacetime.hops``)."""
+
+    intervals: tuple[tuple[float, float], ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "intervals", tuple((float(a), float(b)) for a, b in self.intervals))
+
+    def describe(self) -> object:
+        return [[a, b] for a, b in self.intervals]
+
+    def check(self, duration: float, key: str) -> None:
+        from ..errors import SceneError
+
+        prev = -np.inf
+        for a, b in self.intervals:
+            if not (a <= b) or a < prev:
+                raise SceneError(key, "intervals [[t0, t1], ...] with t0 <= t1, in order, not overlapping",
+                                 self.describe())
+            if a < -_EPS or b > duration + _EPS:
+                raise SceneError(key, f"intervals within the horizon [0, {duration:g}] s", self.describe())
+            prev = b
+
+
+@dataclass(frozen=True)
 class Always(Timing):
     def describe(self) -> object:
         return "always"
@@ -102,6 +129,11 @@ def samples_in(timing: Timing, times: np.ndarray, lo: int = 0, hi: int | None = 
     if isinstance(timing, During):
         idx = np.nonzero((times >= timing.t0 - _EPS) & (times <= timing.t1 + _EPS))[0]
         return [int(i) for i in idx if lo <= i <= hi]
+    if isinstance(timing, Phases):
+        inside = np.zeros(len(times), bool)
+        for a, b in timing.intervals:
+            inside |= (times >= a - _EPS) & (times <= b + _EPS)
+        return [int(i) for i in np.nonzero(inside)[0] if lo <= i <= hi]
     if isinstance(timing, At):
         T = times[-1]
         i = int(round(timing.time(T) / (times[1] - times[0])))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
 
 from ..character.multibody import Multibody
 from ..errors import SceneError
@@ -294,6 +295,12 @@ def _heights(tr: Transcription, body, point, idx) -> ca.MX:
     return tr.model.points(tr.Q[:, list(idx)], body, point)
 
 
+#: Planar figures: a second contact point of a body that an earlier contact already holds keeps its own
+#: sticking row (True), although the two points' height rows fix the body's pitch and the first point's
+#: row its x, so that row is linearly dependent on the others at every feasible point.
+PLANAR_REDUNDANT_STICKING = True
+
+
 def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
     c = _char(tr, goal)
     if goal.body not in c.body_names:
@@ -309,15 +316,18 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
     ch = CONTACT_PREFIX + goal.name
     # Multiplier forces: zero outside the phase, pushing (F_z >= 0) inside; planar figures get F_y = 0.
     inner = [i for i in range(1, n - 1)]
-    ix = tr.force_unknowns(ch, inner)
-    for r, i in enumerate(inner):
-        if i in on_set:
-            tr.lbx[ix[r, 2]] = 0.0
-            if c.is_planar:
-                tr.lbx[ix[r, 1]] = tr.ubx[ix[r, 1]] = 0.0
-        else:
-            tr.lbx[ix[r]] = tr.ubx[ix[r]] = 0.0
-        tr.x_term[ix[r]] = goal.name
+    if tr.basis_u.is_identity:
+        ix = tr.force_unknowns(ch, inner)
+        for r, i in enumerate(inner):
+            if i in on_set:
+                tr.lbx[ix[r, 2]] = 0.0
+                if c.is_planar:
+                    tr.lbx[ix[r, 1]] = tr.ubx[ix[r, 1]] = 0.0
+            else:
+                tr.lbx[ix[r]] = tr.ubx[ix[r]] = 0.0
+            tr.x_term[ix[r]] = goal.name
+    else:
+        _reduced_contact_force(tr, goal, ch, np.array([i in on_set for i in inner]), c.is_planar)
     if on:
         # The floor must do no work: the contact point's central-difference velocity, the one the
         # dynamics use, is zero on every sample that carries a force. So the point is held (on the floor,
@@ -340,10 +350,10 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         for k in pairs:
             i, im = on[k], on[k - 1]
             firsts = [g for g, hs in held_by if i in hs and im in hs]
-            if not firsts or c.is_planar:
-                # planar figures keep the (redundant) full rows: measured better on the Luxo examples
-                # (luxo-jump: 173 iterations and effort 2.38 with them, 831 and 5.95 without)
+            if not firsts or (c.is_planar and PLANAR_REDUNDANT_STICKING):
                 full.append(k)
+            elif c.is_planar:
+                continue  # both points' height rows fix the body's pitch, the first one's row its x
             elif len(firsts) == 1:
                 turn.append((k, firsts[0]))
         if full:
@@ -367,6 +377,24 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         P = _heights(tr, goal.body, goal.point, off)
         blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
     return blocks
+
+
+def _reduced_contact_force(tr: Transcription, goal: Contact, ch: str, on: np.ndarray, planar: bool) -> None:
+    """A contact force in a reduced force basis (bspline, wavelet: nonnegative functions), by bounds on its
+    coefficients alone: a function may carry force only if it vanishes on every sample outside the phase
+    (else its coefficients are 0), and c_z >= 0 makes F_z >= 0 on every sample (sufficient, as every
+    function is >= 0); planar figures: F_y = 0. ``on``: which interior samples are in the phase."""
+    B = sp.csc_matrix(tr.basis_u.matrix)
+    ix = tr.u_idx[:, tr._channel_cols[ch]]  # [coefficients, 3]
+    for j in range(B.shape[1]):
+        rows = B.indices[B.indptr[j]:B.indptr[j + 1]][B.data[B.indptr[j]:B.indptr[j + 1]] != 0]
+        if len(rows) and on[rows].all():
+            tr.lbx[ix[j, 2]] = 0.0
+            if planar:
+                tr.lbx[ix[j, 1]] = tr.ubx[ix[j, 1]] = 0.0
+        else:
+            tr.lbx[ix[j]] = tr.ubx[ix[j]] = 0.0
+        tr.x_term[ix[j]] = goal.name
 
 
 def _held(tr: Transcription, goal: Contact) -> list[int]:

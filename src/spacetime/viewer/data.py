@@ -59,14 +59,14 @@ def view_data(motion: Motion, label: str = "") -> dict:
 
     targets = []
     for i, c in enumerate(motion.scene.get("constraint", [])):
-        t0, t1 = _when(c, T)
         name = c.get("name", f"constraint[{i}]")
-        if "center" in c and "radius" in c:
-            targets.append({"name": name, "kind": "sphere", "p": _point(axes, c["center"]),
-                            "r": float(c["radius"]), "t0": t0, "t1": t1, "type": c.get("type", "")})
-        elif "position" in str(c.get("type", "")) and _is_point(c.get("value")):
-            targets.append({"name": name, "kind": "point", "p": _point(axes, c["value"]), "r": 0.0,
-                            "t0": t0, "t1": t1, "type": c.get("type", ""), "body": c.get("body")})
+        for t0, t1 in _when(c, T):
+            if "center" in c and "radius" in c:
+                targets.append({"name": name, "kind": "sphere", "p": _point(axes, c["center"]),
+                                "r": float(c["radius"]), "t0": t0, "t1": t1, "type": c.get("type", "")})
+            elif "position" in str(c.get("type", "")) and _is_point(c.get("value")):
+                targets.append({"name": name, "kind": "point", "p": _point(axes, c["value"]), "r": 0.0,
+                                "t0": t0, "t1": t1, "type": c.get("type", ""), "body": c.get("body")})
 
     contacts = {}
     for name, c in (motion.extra.get("contacts") or {}).items():
@@ -76,9 +76,9 @@ def view_data(motion: Motion, label: str = "") -> dict:
         # a contact constraint's target is its point on the body, held on the ground while it applies
         name = c.get("name", f"constraint[{i}]")
         if "contact" in str(c.get("type", "")) and name in contacts:
-            t0, t1 = _when(c, T)
-            targets.append({"name": name, "kind": "contact", "track": name, "p": contacts[name]["point"][0],
-                            "r": 0.0, "t0": t0, "t1": t1, "type": c.get("type", "")})
+            for t0, t1 in _when(c, T):
+                targets.append({"name": name, "kind": "contact", "track": name, "p": contacts[name]["point"][0],
+                                "r": 0.0, "t0": t0, "t1": t1, "type": c.get("type", "")})
     body_forces = {}
     if geom.kind == "particle" and motion.bodies:
         body = next(iter(motion.bodies))
@@ -130,12 +130,16 @@ def _point(axes, v) -> list[float]:
     return [round(float(x), 6) for x in axes.point(np.array(v[:3]))]
 
 
-def _when(c: dict, T: float) -> tuple[float, float]:
-    """[t0, t1] in which a constraint applies (an instant is [t, t]; no timing: always)."""
-    if isinstance(c.get("during"), list) and len(c["during"]) == 2:
-        return float(c["during"][0]), float(c["during"][1])
+def _when(c: dict, T: float) -> list[tuple[float, float]]:
+    """The intervals [t0, t1] in which a constraint applies (an instant is [t, t]; no timing: always;
+    several phases, ``during = [[t0, t1], ...]``: one interval each)."""
+    d = c.get("during")
+    if isinstance(d, list) and d and all(isinstance(x, list) and len(x) == 2 for x in d):
+        return [(float(a), float(b)) for a, b in d]
+    if isinstance(d, list) and len(d) == 2:
+        return [(float(d[0]), float(d[1]))]
     at = c.get("at")
     if at is not None:
         a = {"start": 0.0, "end": T}.get(at, 0.0) if isinstance(at, str) else float(at)
-        return a, a
-    return 0.0, T
+        return [(a, a)]
+    return [(0.0, T)]

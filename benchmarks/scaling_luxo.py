@@ -1,0 +1,138 @@
+"""Scaling with the duration: the Luxo jump repeated 1x, 4x, 16x (issue 4), for each basis.
+
+The motion is ``spacetime.hops.repeat_hops`` of examples/luxo-jump.toml (read at run time, so a redesign
+of that scene is picked up): K hops end to end, the landing pose of hop k required at the end of hop k
+(shifted K - 1 hop lengths: the scene's own displacement), rest at both ends, each contact point one
+contact over all its phases, samples growing in proportion (the scene's samples per hop). One solve per
+row, from the default guess (``st.solve(p, continuation=False, multistart=False)``: the single solve,
+not the multi-start pipeline), each in a fresh process (peak memory is that row's own).
+
+Configurations:
+  samples            the default NLP (one coefficient per sample)
+  samples, rank-full the same without the planar contact rows that are linearly dependent on the others
+                     (``transcription.articulated.PLANAR_REDUNDANT_STICKING = False``; docs/benchmarks.md)
+  bspline / wavelet  positions *and* forces in that basis (weak Newtonian rows, contact forces by bounds on
+                     their coefficients). With the forces in samples a reduced position basis is
+                     overconstrained (the unactuated root's Newtonian rows on every sample outnumber the
+                     coefficients); derived forces need a fully actuated figure.
+
+Columns: unknowns, iterations, build and solve s, ms per iteration, cost, max violation, status, and
+against the samples row of the same K: relative cost difference and max |q - q_samples| (m or rad); the
+pointwise Newtonian residual (N, N m: the weak rows' error); fitted exponents of solve time and time per
+iteration against the number of samples.
+
+    python benchmarks/scaling_luxo.py [--hops 1 4 16] [--configs samples rank-full bspline wavelet]
+        [--max-iter 3000] [--ipopt '{"ipopt.mumps_permuting_scaling": 0}']
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _harness as H  # noqa: E402
+
+CHILD = r"""
+import json, resource, sys, time
+import numpy as np
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+import spacetime as st
+import spacetime.transcription.articulated as A
+from spacetime.basis import Basis
+from spacetime.hops import repeat_hops
+from spacetime.io.scene import load_scene
+K, config, max_iter, extra, qfile, scene = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), json.loads(sys.argv[4]), sys.argv[5], sys.argv[6]
+A.PLANAR_REDUNDANT_STICKING = config != "rank-full"
+p = repeat_hops(load_scene(scene).problem, K)
+if config in ("bspline", "wavelet"):
+    p = p.with_basis(Basis(config), Basis(config))
+t0 = time.perf_counter()
+m = st.solve(p, st.SolverOptions(max_iter=max_iter, options=extra), continuation=False, multistart=False)
+total = time.perf_counter() - t0
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+np.save(qfile, m.q)
+b = m.extra.get("basis", {})
+from spacetime.transcription import transcribe
+tr = transcribe(p)
+iters = int(m.solver.iterations)
+iters = iters if 0 <= iters <= max_iter else 0  # (IPOPT reports garbage when it refuses to start: too few degrees of freedom)
+it = max(iters, 1)
+print(json.dumps({"hops": K, "config": config, "samples": p.samples, "unknowns": tr.nw, "free": int((tr.lbx < tr.ubx).sum()),
+                  "iterations": iters, "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": total,
+                  "ms_per_iteration": 1e3 * m.solver.wall_s / it if iters else None, "cost": m.objective, "max_violation": m.max_violation,
+                  "status": m.status, "pointwise": b.get("pointwise_newton_residual"), "mb": (peak - base) / 1024}))
+"""
+
+
+def fit(ns, ys) -> float | None:
+    ns, ys = np.asarray(ns, float), np.asarray(ys, float)
+    ok = ys > 0
+    return float(np.polyfit(np.log(ns[ok]), np.log(ys[ok]), 1)[0]) if ok.sum() >= 2 else None
+
+
+COLS = [("hops", "hops", ""), ("samples", "samples", ""), ("config", "basis", ""), ("unknowns", "unknowns", ""), ("free", "free", ""),
+        ("iterations", "iters", ""), ("build_s", "build s", ".2f"), ("solve_s", "solve s", ".2f"),
+        ("ms_per_iteration", "ms/iter", ".1f"), ("mb", "MB", ".0f"), ("cost", "cost", ".6f"),
+        ("max_violation", "max viol", ".1e"), ("status", "status", ""), ("rel_cost", "cost vs samples", ".1e"),
+        ("max_dq", "max |dq|", ".1e"), ("pointwise", "pointwise N", ".1e")]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--hops", type=int, nargs="*", default=[1, 4, 16])
+    ap.add_argument("--configs", nargs="*", default=["samples", "rank-full", "bspline", "wavelet"])
+    ap.add_argument("--max-iter", type=int, default=3000)
+    ap.add_argument("--ipopt", default="{}", help="IPOPT options as JSON")
+    ap.add_argument("--scene", default="examples/luxo-jump.toml")
+    ap.add_argument("--out", default="scaling_luxo")
+    a = ap.parse_args()
+    root = Path(__file__).resolve().parents[1]
+    rows = []
+    print(H.table([], COLS), flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        for K in a.hops:
+            ref_q = ref_cost = None
+            for config in a.configs:
+                qfile = str(Path(tmp) / f"q_{K}_{config}.npy")
+                out = subprocess.run([sys.executable, "-c", CHILD, str(K), config, str(a.max_iter), a.ipopt, qfile, a.scene],
+                                     cwd=root, capture_output=True, text=True)
+                if out.returncode != 0:
+                    print(f"{K} {config}: failed\n{out.stderr[-2000:]}", flush=True)
+                    continue
+                r = json.loads(out.stdout.strip().splitlines()[-1])
+                q = np.load(qfile)
+                if config == "samples":
+                    ref_q, ref_cost = q, r["cost"]
+                if ref_q is not None:
+                    r["rel_cost"] = abs(r["cost"] - ref_cost) / abs(ref_cost)
+                    r["max_dq"] = float(np.abs(q - ref_q).max())
+                rows.append(r)
+                print(H.table([r], COLS).splitlines()[-1], flush=True)
+    print()
+    print(H.table(rows, COLS))
+    fits = []
+    ref = [r for r in rows if r["config"] == "samples"]
+    for config in a.configs:
+        rs = [r for r in rows if r["config"] == config]
+        ns = [r["samples"] for r in rs]
+        fits.append({"config": config, "samples": " ".join(map(str, ns)),
+                     "solve": fit(ns, [r["solve_s"] for r in rs]), "per_iter": fit(ns, [r["ms_per_iteration"] or 0 for r in rs]),
+                     "iterations": fit(ns, [r["iterations"] for r in rs]), "memory": fit(ns, [r["mb"] for r in rs]),
+                     "free_ratio_last": (ref[-1]["free"] / rs[-1]["free"]) if rs and ref else None})
+    print()
+    print(H.table(fits, [("config", "basis", ""), ("samples", "samples", ""), ("solve", "exponent: solve time", ".2f"),
+                         ("per_iter", "exponent: time/iteration", ".2f"), ("iterations", "exponent: iterations", ".2f"),
+                         ("memory", "exponent: memory", ".2f"), ("free_ratio_last", "free unknowns: samples / these (longest)", ".1f")]))
+    print("wrote", H.write(a.out, rows + [dict(f, fit=True) for f in fits], {"hops": a.hops, "ipopt": a.ipopt,
+                                                                          "max_iter": a.max_iter, "scene": a.scene}))
+
+
+if __name__ == "__main__":
+    main()
