@@ -22,7 +22,7 @@ pointwise Newtonian residual (N, N m: the weak rows' error); fitted exponents of
 iteration against the number of samples.
 
     python benchmarks/scaling_luxo.py [--hops 1 4 16] [--configs samples rank-full bspline wavelet]
-        [--max-iter 3000] [--ipopt '{"ipopt.mumps_permuting_scaling": 0}']
+        [--max-iter 3000] [--max-iter-reduced 100] [--ipopt '{"ipopt.mumps_permuting_scaling": 0}']
 """
 
 from __future__ import annotations
@@ -53,21 +53,23 @@ A.PLANAR_REDUNDANT_STICKING = config != "rank-full"
 p = repeat_hops(load_scene(scene).problem, K)
 if config in ("bspline", "wavelet"):
     p = p.with_basis(Basis(config), Basis(config))
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 m = st.solve(p, st.SolverOptions(max_iter=max_iter, options=extra), continuation=False, multistart=False)
-total = time.perf_counter() - t0
+total, cpu = time.perf_counter() - t0, time.process_time() - c0  # CPU: the wall clock counts other jobs too
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 np.save(qfile, m.q)
 b = m.extra.get("basis", {})
 from spacetime.transcription import transcribe
 tr = transcribe(p)
 iters = int(m.solver.iterations)
-iters = iters if 0 <= iters <= max_iter else 0  # (IPOPT reports garbage when it refuses to start: too few degrees of freedom)
+if "Degrees_Of_Freedom" in m.solver.return_status or not 0 <= iters <= max_iter:
+    iters = 0  # IPOPT refused to start (fewer unknowns than equality rows): its iteration count is garbage
 it = max(iters, 1)
 print(json.dumps({"hops": K, "config": config, "samples": p.samples, "unknowns": tr.nw, "free": int((tr.lbx < tr.ubx).sum()),
-                  "iterations": iters, "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": total,
-                  "ms_per_iteration": 1e3 * m.solver.wall_s / it if iters else None, "cost": m.objective, "max_violation": m.max_violation,
-                  "status": m.status, "pointwise": b.get("pointwise_newton_residual"), "mb": (peak - base) / 1024}))
+                  "iterations": iters, "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": total, "cpu_s": cpu,
+                  "ms_per_iteration": 1e3 * m.solver.wall_s / it if iters else None,
+                  "cpu_ms_per_iteration": 1e3 * cpu / it if iters else None, "cost": m.objective, "max_violation": m.max_violation,
+                  "status": m.status if "Degrees_Of_Freedom" not in m.solver.return_status else "too few dof", "pointwise": b.get("pointwise_newton_residual"), "mb": (peak - base) / 1024}))
 """
 
 
@@ -79,7 +81,7 @@ def fit(ns, ys) -> float | None:
 
 COLS = [("hops", "hops", ""), ("samples", "samples", ""), ("config", "basis", ""), ("unknowns", "unknowns", ""), ("free", "free", ""),
         ("iterations", "iters", ""), ("build_s", "build s", ".2f"), ("solve_s", "solve s", ".2f"),
-        ("ms_per_iteration", "ms/iter", ".1f"), ("mb", "MB", ".0f"), ("cost", "cost", ".6f"),
+        ("ms_per_iteration", "ms/iter", ".1f"), ("cpu_s", "CPU s", ".2f"), ("cpu_ms_per_iteration", "CPU ms/iter", ".1f"), ("mb", "MB", ".0f"), ("cost", "cost", ".6f"),
         ("max_violation", "max viol", ".1e"), ("status", "status", ""), ("rel_cost", "cost vs samples", ".1e"),
         ("max_dq", "max |dq|", ".1e"), ("pointwise", "pointwise N", ".1e")]
 
@@ -89,6 +91,9 @@ def main() -> None:
     ap.add_argument("--hops", type=int, nargs="*", default=[1, 4, 16])
     ap.add_argument("--configs", nargs="*", default=["samples", "rank-full", "bspline", "wavelet"])
     ap.add_argument("--max-iter", type=int, default=3000)
+    ap.add_argument("--max-iter-reduced", type=int, default=100,
+                    help="iteration limit of the bspline/wavelet rows (they do not converge on this scene, and the "
+                         "wavelet's iterations are slow: 4 hops, 623 ms each against 46 ms in samples)")
     ap.add_argument("--ipopt", default="{}", help="IPOPT options as JSON")
     ap.add_argument("--scene", default="examples/luxo-jump.toml")
     ap.add_argument("--out", default="scaling_luxo")
@@ -101,7 +106,8 @@ def main() -> None:
             ref_q = ref_cost = None
             for config in a.configs:
                 qfile = str(Path(tmp) / f"q_{K}_{config}.npy")
-                out = subprocess.run([sys.executable, "-c", CHILD, str(K), config, str(a.max_iter), a.ipopt, qfile, a.scene],
+                mi = a.max_iter if config in ("samples", "rank-full") else a.max_iter_reduced
+                out = subprocess.run([sys.executable, "-c", CHILD, str(K), config, str(mi), a.ipopt, qfile, a.scene],
                                      cwd=root, capture_output=True, text=True)
                 if out.returncode != 0:
                     print(f"{K} {config}: failed\n{out.stderr[-2000:]}", flush=True)
@@ -123,15 +129,18 @@ def main() -> None:
         rs = [r for r in rows if r["config"] == config]
         ns = [r["samples"] for r in rs]
         fits.append({"config": config, "samples": " ".join(map(str, ns)),
-                     "solve": fit(ns, [r["solve_s"] for r in rs]), "per_iter": fit(ns, [r["ms_per_iteration"] or 0 for r in rs]),
+                     "solve": fit(ns, [r["solve_s"] for r in rs]), "cpu": fit(ns, [r["cpu_s"] for r in rs]),
+                     "cpu_per_iter": fit(ns, [r["cpu_ms_per_iteration"] or 0 for r in rs]), "per_iter": fit(ns, [r["ms_per_iteration"] or 0 for r in rs]),
                      "iterations": fit(ns, [r["iterations"] for r in rs]), "memory": fit(ns, [r["mb"] for r in rs]),
                      "free_ratio_last": (ref[-1]["free"] / rs[-1]["free"]) if rs and ref else None})
     print()
-    print(H.table(fits, [("config", "basis", ""), ("samples", "samples", ""), ("solve", "exponent: solve time", ".2f"),
+    print(H.table(fits, [("config", "basis", ""), ("samples", "samples", ""), ("solve", "exponent: solve time", ".2f"), ("cpu", "exponent: CPU time", ".2f"),
+                         ("cpu_per_iter", "exponent: CPU/iteration", ".2f"),
                          ("per_iter", "exponent: time/iteration", ".2f"), ("iterations", "exponent: iterations", ".2f"),
                          ("memory", "exponent: memory", ".2f"), ("free_ratio_last", "free unknowns: samples / these (longest)", ".1f")]))
     print("wrote", H.write(a.out, rows + [dict(f, fit=True) for f in fits], {"hops": a.hops, "ipopt": a.ipopt,
-                                                                          "max_iter": a.max_iter, "scene": a.scene}))
+                                                                          "max_iter": a.max_iter, "max_iter_reduced": a.max_iter_reduced,
+                                                                          "scene": a.scene}))
 
 
 if __name__ == "__main__":

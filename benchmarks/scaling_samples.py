@@ -1,7 +1,9 @@
 """How build time, time per iteration and memory grow with the number of samples (fitted exponents).
 
 The horizon grows with the samples at a fixed step h (the particle: h = 1 ms, rest to rest from a to b;
-the Luxo jump: h = 25 ms, every instant and phase of the scene stretched with the duration). Each size runs
+``luxo-hops``, the default Luxo: examples/luxo-jump.toml repeated (samples - 1) / 40 times end to end,
+``spacetime.hops``, so the motion gets longer as a motion does; ``luxo-jump``: one jump, h = 25 ms, every
+instant and phase of the scene stretched with the duration, a 250-s jump at 10,000 samples). Each size runs
 in a fresh process, so the peak resident memory is that size's own; the solver stops after a fixed number
 of iterations (time per iteration does not need the optimum). The Luxo jump is built
 with its default derivatives (stage by stage, transcription/stagewise.py); ``--mode mx`` builds it
@@ -9,6 +11,7 @@ without ``expand`` and with CasADi's derivatives (what was measured before), ``-
 puts its positions in a reduced basis.
 
     python benchmarks/scaling_samples.py [--sizes 101 316 1001 3162 10001] [--iters 5]
+    python benchmarks/scaling_samples.py --only luxo-hops --sizes 41 161 641 2561 10241 --luxo-max 10241
 """
 
 from __future__ import annotations
@@ -46,16 +49,23 @@ else:
     from spacetime.io.scene import load_scene
     sc = load_scene("examples/luxo-jump.toml")
     p0 = sc.problem
-    T = (n - 1) * p0.h
-    s = T / p0.duration
-    def stretch(g):
-        w = g.when
-        if isinstance(w, During):
-            return replace(g, when=During(w.t0 * s, w.t1 * s))
-        if isinstance(w, At) and not isinstance(w.t, str):
-            return replace(g, when=At(w.t * s))
-        return g
-    p = st.Problem(p0.character, T, n, [stretch(g) for g in p0.goals], list(p0.costs))
+    if problem == "luxo-hops":  # n = K (samples per hop - 1) + 1: K hops end to end (spacetime.hops)
+        from spacetime.hops import repeat_hops
+        import spacetime.transcription.articulated as A
+        A.PLANAR_REDUNDANT_STICKING = not extra.pop("rank_full", False)
+        p = repeat_hops(p0, max(1, round((n - 1) / (p0.samples - 1))))
+        n = p.samples
+    else:  # one jump stretched to n samples at the scene's step
+        T = (n - 1) * p0.h
+        s = T / p0.duration
+        def stretch(g):
+            w = g.when
+            if isinstance(w, During):
+                return replace(g, when=During(w.t0 * s, w.t1 * s))
+            if isinstance(w, At) and not isinstance(w.t, str):
+                return replace(g, when=At(w.t * s))
+            return g
+        p = st.Problem(p0.character, T, n, [stretch(g) for g in p0.goals], list(p0.costs))
     opts = SolverOptions(max_iter=iters, options=({"expand": False} if mode == "mx" else {}) | extra)
     if mode != "default":
         from spacetime.basis import Basis
@@ -64,10 +74,14 @@ else:
 t0 = time.perf_counter()
 cp = CompiledProblem(p, opts)
 build = time.perf_counter() - t0
+c0 = time.process_time()
 m = cp.solve()
+cpu = time.process_time() - c0  # CPU seconds: on a shared machine the wall clock counts the others too
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 print(json.dumps({"problem": problem, "mode": mode, "stagewise": cp.stagewise, "n": n, "unknowns": cp.tr.nw, "build_s": build, "solve_s": m.solver.wall_s,
+                  "free": int((cp.tr.lbx < cp.tr.ubx).sum()),
                   "iterations": m.solver.iterations, "per_iter_ms": 1e3 * m.solver.wall_s / max(m.solver.iterations, 1),
+                  "cpu_per_iter_ms": 1e3 * cpu / max(m.solver.iterations, 1),
                   "peak_mb": peak / 1024, "above_import_mb": (peak - base) / 1024}))
 """
 
@@ -83,7 +97,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="*", default=[101, 316, 1001, 3162, 10001])
     ap.add_argument("--iters", type=int, default=5)
-    ap.add_argument("--only", nargs="*", default=["particle", "luxo-jump"])
+    ap.add_argument("--only", nargs="*", default=["particle", "luxo-hops"],
+                    help="particle, luxo-hops (the Luxo jump repeated: samples / 40 hops, spacetime.hops) or "
+                         "luxo-jump (one jump stretched over the samples at the scene's step)")
     ap.add_argument("--mode", default="default", choices=["default", "mx", "bspline", "wavelet"],
                     help="Luxo jump: default (samples, stage-by-stage derivatives), mx (samples, the unexpanded MX "
                          "graph and CasADi's derivatives: the measurement before stage-by-stage derivatives), or "
@@ -91,13 +107,15 @@ def main() -> None:
     ap.add_argument("--luxo-max", type=int, default=1001,
                     help="largest Luxo size: beyond, IPOPT's factorizations from the stretched guess dominate "
                          "(1001 samples: 8 of 10 s in MUMPS, 2 s in our functions) and 3162 takes minutes")
-    ap.add_argument("--ipopt", default="{}", help='solver options as JSON, e.g. \'{"ipopt.mumps_permuting_scaling": 0}\'')
+    ap.add_argument("--ipopt", default="{}", help='solver options as JSON, e.g. \'{"ipopt.mumps_permuting_scaling": 0}\'; '
+                    '"rank_full": true leaves out the planar contact rows that are linearly dependent (luxo-hops)')
+    ap.add_argument("--out", default="scaling_samples", help="name of the JSON file under benchmarks/results/")
     args = ap.parse_args()
     root = Path(__file__).resolve().parents[1]
     rows, fits = [], []
     for prob in args.only:
         res = []
-        for n in [n for n in args.sizes if prob != "luxo-jump" or n <= args.luxo_max]:
+        for n in [n for n in args.sizes if not prob.startswith("luxo") or n <= args.luxo_max]:
             out = subprocess.run([sys.executable, "-c", CHILD, prob, str(n), str(args.iters), args.mode, args.ipopt], cwd=root,
                                  capture_output=True, text=True, check=True)
             r = json.loads(out.stdout.strip().splitlines()[-1])
@@ -109,6 +127,8 @@ def main() -> None:
         big = [k for k, n in enumerate(ns) if n >= 1000] if sum(n >= 1000 for n in ns) >= 2 else list(range(len(ns)))
         sel = lambda key, ks: ([ns[k] for k in ks], [res[k][key] for k in ks])  # noqa: E731
         fits.append({"problem": prob, "time_per_iteration": fit(ns, [r["per_iter_ms"] for r in res]),
+                     "cpu_per_iteration": fit(ns, [r["cpu_per_iter_ms"] for r in res]),
+                     "cpu_big": fit(*sel("cpu_per_iter_ms", big)),
                      "memory": fit(ns, [r["above_import_mb"] for r in res]),
                      "build": fit(ns, [r["build_ms"] for r in res]),
                      "time_big": fit(*sel("per_iter_ms", big)), "memory_big": fit(*sel("above_import_mb", big)),
@@ -116,14 +136,16 @@ def main() -> None:
     print(H.table(rows, COLS))
     print()
     print(H.table(fits, [("problem", "problem", ""), ("time_per_iteration", "exponent: time/iteration", ".2f"),
+                         ("cpu_per_iteration", "exponent: CPU/iteration", ".2f"),
                          ("memory", "exponent: memory", ".2f"), ("build", "exponent: build", ".2f"),
-                         ("big_from", "large n from", ""), ("time_big", "exponent, large n: time/iteration", ".2f"),
+                         ("big_from", "large n from", ""), ("time_big", "exponent, large n: time/iteration", ".2f"), ("cpu_big", "exponent, large n: CPU/iteration", ".2f"),
                          ("memory_big", "exponent, large n: memory", ".2f")]))
-    print("wrote", H.write("scaling_samples", rows + [dict(f, fit=True) for f in fits], {"iters": args.iters}))
+    print("wrote", H.write(args.out, rows + [dict(f, fit=True) for f in fits], {"iters": args.iters, "ipopt": args.ipopt}))
 
 
 COLS = [("problem", "problem", ""), ("n", "samples", ""), ("unknowns", "unknowns", ""), ("build_ms", "build ms", ".1f"),
-        ("iterations", "iters", ""), ("per_iter_ms", "ms/iteration", ".2f"), ("above_import_mb", "MB above import", ".1f")]
+        ("iterations", "iters", ""), ("per_iter_ms", "ms/iteration", ".2f"), ("cpu_per_iter_ms", "CPU ms/iteration", ".2f"),
+        ("above_import_mb", "MB above import", ".1f")]
 
 if __name__ == "__main__":
     main()
