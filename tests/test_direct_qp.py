@@ -99,6 +99,23 @@ def test_a_nonconvex_quadratic_is_left_to_ipopt():
     assert cp.solve().solver.name == "ipopt"
 
 
+def test_an_indefinite_hessian_with_a_positive_diagonal_is_left_to_ipopt():
+    tr = transcribe(rest_to_rest(21))
+    a, b = tr.Q[0, 5], tr.Q[0, 6]
+    tr.add_cost("saddle", a**2 + b**2 + 4 * a * b)  # diagonal 2, 2 and off-diagonal 4: eigenvalue -2
+    cp = CompiledProblem(tr, SolverOptions(max_iter=50))
+    assert cp._direct is None
+
+
+def test_a_gram_hessian_in_a_wavelet_basis_takes_the_direct_path():
+    # derived forces in a wavelet basis: the effort's Hessian is B^T D^T D B, PSD but not diagonally dominant
+    p = rest_to_rest(101).with_basis(st.Basis("wavelet"), st.Basis("derived"))
+    a, b = st.solve(p, continuation=False), st.solve(p, continuation=False, direct=False)
+    assert a.solver.name == "kkt" and b.solver.name == "ipopt" and a.ok and b.ok
+    assert a.objective == pytest.approx(b.objective, rel=1e-8)
+    assert np.allclose(a.q, b.q, atol=1e-7)
+
+
 def test_direct_off_from_a_scene(tmp_path):
     from spacetime.io.scene import load_scene
 

@@ -34,6 +34,7 @@ import scipy.sparse as sp
 BAND_MAX = 96  # above this (lower + upper) bandwidth after RCM, SuperLU instead of banded LU
 STATUS = "Solve_Succeeded"
 REFINE = 1  # refinement steps always taken
+DENSE_PSD_MAX = 2000  # unknowns up to which a dense Cholesky may prove the Hessian PSD (~0.1 s at 2000)
 
 
 def applies(options) -> bool:
@@ -89,7 +90,8 @@ def _affine(fun: _Numeric, pattern: ca.Sparsity, n: int) -> tuple[np.ndarray, np
 
 
 def _certainly_psd(row: np.ndarray, col: np.ndarray, val: np.ndarray, n: int) -> bool:
-    """Symmetric, nonnegative diagonal, diagonally dominant (Gershgorin): a sufficient test for H >= 0."""
+    """A sufficient test for H >= 0: symmetric and diagonally dominant with a nonnegative diagonal
+    (Gershgorin), or else, up to ``DENSE_PSD_MAX`` unknowns, a dense Cholesky factorization of H + delta I."""
     if len(val) == 0:
         return True
     scale = float(np.abs(val).max())
@@ -102,7 +104,18 @@ def _certainly_psd(row: np.ndarray, col: np.ndarray, val: np.ndarray, n: int) ->
     d = np.zeros(n)
     np.add.at(d, row[on], val[on])
     off = np.bincount(row[~on], weights=np.abs(val[~on]), minlength=n)
-    return bool(np.all(d >= off - 1e-12 * scale))
+    if np.all(d >= off - 1e-12 * scale):
+        return True
+    if n > DENSE_PSD_MAX or np.any(d < -1e-12 * scale):
+        return False
+    # Gram matrices such as B^T B (effort in a wavelet or B-spline basis) are PSD without being diagonally
+    # dominant. A Cholesky factorization of H + delta I proves H >= -delta I; delta is far below what moves
+    # the optimum at the solver's tolerances.
+    try:
+        np.linalg.cholesky(H.toarray() + (1e-10 * scale) * np.eye(n))
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 class _Triplets:
