@@ -6,9 +6,11 @@ the repeats. "max viol" is recomputed independently of both codes (MuJoCo + nump
 trajectory; "ours/peer" is the ratio of total times (build + solve + reading the result).
 "spacetime" is one CompiledProblem(problem).solve() from the straight-line guess (the same NLP and start as
 the peers); "spacetime+solve()" is spacetime.solve(problem) with its default strategy (for articulated
-figures: multi-start and a resolution check, several solves; its ratio is to Opti).
+figures: multi-start and a resolution check, several solves; its ratio is to Opti). "spacetime+fatrop"
+(``--fatrop``) is the single solve with ``SolverOptions(name="fatrop")``: CasADi's Fatrop on the stage-ordered
+lifting (spacetime/solver/fatrop.py), its ratio to Opti too.
 
-    python benchmarks/compare.py [--repeats 5] [--only cartpole acrobot luxo-jump particle] [--quick]
+    python benchmarks/compare.py [--repeats 5] [--only cartpole acrobot luxo-jump particle] [--fatrop]
 """
 
 from __future__ import annotations
@@ -71,6 +73,10 @@ def main() -> None:
     ap.add_argument("--samples", type=int, nargs="*", default=None)
     ap.add_argument("--compiled", action="store_true",
                     help="also time SolverOptions(compile=True) with a warm cache (cart-pole, acrobot, <= 101 samples)")
+    ap.add_argument("--fatrop", action="store_true",
+                    help="also time SolverOptions(name='fatrop') (row 'spacetime+fatrop'), articulated figures")
+    ap.add_argument("--name", default="compare", help="results file: benchmarks/results/NAME.json")
+    ap.add_argument("--no-slsqp", action="store_true", help="skip scipy's SLSQP")
     ap.add_argument("--no-default", action="store_true",
                     help="skip the row 'spacetime+solve()' (spacetime.solve(problem), its default strategy)")
     ap.add_argument("--max-repeats-s", type=float, default=60.0,
@@ -91,8 +97,12 @@ def main() -> None:
                 s = peers.spec_of(ex, n)
                 runners = {"spacetime": lambda: ours_run(s), "opti": lambda: peers.opti_run(s),
                            "slsqp": lambda: peers.slsqp_run(s)}
+                if args.no_slsqp:
+                    del runners["slsqp"]
                 if not args.no_default:
                     runners["spacetime+solve()"] = lambda: ours_default_run(s)
+                if args.fatrop:
+                    runners["spacetime+fatrop"] = lambda: ours_run(s, SolverOptions(name="fatrop"))
                 if args.compiled and n <= COMPILED_MAX_SAMPLES:
                     runners["spacetime+C"] = lambda: ours_run(s, SolverOptions(compile=True))
                     runners["spacetime+C"]()  # fills the cache (the compile is not timed: see docs/benchmarks.md)
@@ -123,13 +133,13 @@ def main() -> None:
                 rows.append(row)
                 print(H.table([row], COLS).splitlines()[-1], flush=True)
     print(H.table(rows, COLS))
-    print("wrote", H.write("compare", rows, {"repeats": args.repeats}))
+    print("wrote", H.write(args.name, rows, {"repeats": args.repeats}))
 
 
 COLS = [("problem", "problem", ""), ("n", "samples", ""), ("peer", "peer", ""), ("cost", "cost", ".8g"),
         ("cost_rel_diff", "rel cost diff", ".1e"), ("violation", "max viol", ".1e"), ("iterations", "iters", ".0f"), ("status", "status", ""),
         ("build_ms", "build ms", ".1f"), ("solve_ms", "solve ms", ".1f"), ("total_ms", "total ms", ".1f"),
-        ("ours_over_peer", "ours/peer", ".3f"), ("note", "note", "")]
+        ("ours_over_peer", "ours/peer", ".3f"), ("solver", "solver", ""), ("note", "note", "")]
 
 if __name__ == "__main__":
     main()

@@ -56,7 +56,7 @@ CASES = [
     ("missing time", GOOD.replace("[time]", "[timing]"), "timing: expected one of the known keys"),
     ("interval reversed", GOOD.replace('at = "start"', "during = [0.8, 0.2]"),
      "constraint[0].during: expected an interval [t0, t1] with t0 <= t1, got [0.8, 0.2]"),
-    ("unknown solver", GOOD + '\n[solver]\nname = "snopt"\n', "solver.name: expected one of ipopt, sqp, got 'snopt'"),
+    ("unknown solver", GOOD + '\n[solver]\nname = "snopt"\n', "solver.name: expected one of ipopt, sqp, fatrop, auto, got 'snopt'"),
     ("toml syntax", GOOD.replace("mass = 1.0", "mass = = 1.0"), "(syntax): expected valid TOML"),
     ("duplicate names", GOOD.replace('type = "effort"', 'type = "effort"\nname = "fuel"') + '\n[[objective]]\ntype = "smoothness"\nname = "fuel"\n',
      "term 'fuel': expected a name no other term of the problem has"),

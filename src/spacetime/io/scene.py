@@ -4,7 +4,7 @@
     [time]               duration (s) or duration = {min = .., max = .., guess = ..} (free), samples
     [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse: the DOFs;
                          forces = "samples" | "derived" | {type = .., ...}: the force channels
-    [solver]             name ("ipopt" | "sqp"), max_iter, tol, constr_tol, options = {...}, direct = true,
+    [solver]             name ("ipopt" | "sqp" | "fatrop" | "auto"), max_iter, tol, constr_tol, options = {...}, direct = true,
                          continuation = true | false | "auto", init = "linear" | "static" | "path/motion.json",
                          adaptive = true (wavelet basis: coarse first, details where needed)
                          multistart = true | false | "auto" (articulated figures: also solve from the default guess, check on a finer grid)

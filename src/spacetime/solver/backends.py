@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-SOLVERS = ("ipopt", "sqp")
+SOLVERS = ("ipopt", "sqp", "fatrop", "auto")
 
 
 @dataclass
@@ -18,7 +18,11 @@ class SolverOptions:
     equality-constrained convex QP with no bounds (the jet particle's), IPOPT is replaced by one sparse
     KKT factorization (``spacetime.solver.direct``; the Motion's ``solver.name`` is then ``"kkt"``); any
     other NLP, ``direct=False``, ``verbose`` or ``compile`` (which ask for IPOPT itself), and ``"sqp"`` go to
-    the solver named."""
+    the solver named. ``"fatrop"``: CasADi's Fatrop on the stage-ordered lifting of the NLP
+    (``spacetime.solver.fatrop``), IPOPT where the lifting does not apply (the Motion's ``solver.name`` and
+    ``extra["solver_choice"]`` say which ran and why); ``"auto"``: Fatrop where it was measured to win, IPOPT
+    elsewhere (today IPOPT everywhere: docs/benchmarks.md, "Fatrop"). Fatrop's own options go in
+    ``options`` as ``{"fatrop.mu_init": 0.01}``."""
 
     name: str = "ipopt"
     max_iter: int = 1000
@@ -37,7 +41,7 @@ class SolverOptions:
 
     def plugin(self) -> tuple[str, dict]:
         """CasADi plugin name and its options."""
-        if self.name == "ipopt":
+        if self.name in ("ipopt", "fatrop", "auto"):  # (fatrop, auto: IPOPT is the fallback)
             opts = {
                 "print_time": False,
                 "ipopt.print_level": 5 if self.verbose else 0,
@@ -60,8 +64,8 @@ class SolverOptions:
                 "print_time": False,
                 "error_on_fail": False,
             }
-        opts.update(self.options)
-        return ("ipopt" if self.name == "ipopt" else "sqpmethod"), opts
+        opts.update({k: v for k, v in self.options.items() if not k.startswith("fatrop.")})
+        return ("sqpmethod" if self.name == "sqp" else "ipopt"), opts
 
 
 def status_of(stats: dict, max_violation: float, tol: float) -> str:

@@ -38,7 +38,7 @@ REFINE = 1  # refinement steps always taken
 
 def applies(options) -> bool:
     """Whether the options allow the direct path at all (IPOPT asked for, nothing that needs IPOPT itself)."""
-    return bool(getattr(options, "direct", True)) and options.name == "ipopt" and not options.compile \
+    return bool(getattr(options, "direct", True)) and options.name in ("ipopt", "auto") and not options.compile \
         and not options.verbose
 
 

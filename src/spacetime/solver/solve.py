@@ -123,7 +123,13 @@ class CompiledProblem:
         # Equality-constrained convex QPs (the jet particle) skip IPOPT: one KKT factorization (solver/direct.py).
         self._direct = _direct.DirectQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self._g) \
             if _direct.applies(self.options) else None
-        if self._direct is None:
+        # name "fatrop" / "auto": Fatrop on the stage-ordered lifting where it applies (solver/fatrop.py).
+        self.fatrop, self.solver_choice = None, None
+        if self.options.name in ("fatrop", "auto") and self._direct is None:
+            from . import fatrop as _fatrop
+
+            self.fatrop, self.solver_choice = _fatrop.choose(self.tr, self.options, keep_best)
+        if self._direct is None and self.fatrop is None:
             self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
 
@@ -211,6 +217,21 @@ class CompiledProblem:
             x0 = make_guess(self.tr, init)
         x0 = np.clip(np.asarray(x0, float), lbx, ubx)
         with_tap = self.keep_best or on_iterate is not None
+        if self.fatrop is not None and not with_tap:
+            from . import fatrop as _fatrop
+
+            m, err = _fatrop.solve_motion(self, self.fatrop, x0, self._bounds)
+            if m is not None and (m.ok or self.options.name == "fatrop"):
+                m.extra["solver_choice"] = self.solver_choice
+                if not m.ok:
+                    from .diagnosis import diagnose
+
+                    diag = diagnose(self, self.last["x"], m, self.last["stats"])
+                    m.extra["diagnosis"], m.extra["hint"] = diag, diag["hint"]
+                return m
+            self.solver_choice = f"ipopt: Fatrop failed ({err or m.status}), IPOPT from the same start"
+        elif self.fatrop is not None:
+            self.solver_choice = "ipopt: an iteration callback (keep_best, on_iterate) needs IPOPT"
         t_b = time.perf_counter()
         solver = self._solver_for(with_tap)
         late_build = time.perf_counter() - t_b
@@ -238,9 +259,11 @@ class CompiledProblem:
             g = np.asarray(self._g(x)).ravel()
         self.last = {"x": x, "lam_g": lam_g, "lam_x": lam_x, "stats": stats}
         iters = int(stats.get("iter_count", tap.k if tap else 0))
-        info = SolverInfo(self.options.name, iters, wall, self.build_s + late_build,
+        info = SolverInfo("sqp" if self.options.name == "sqp" else "ipopt", iters, wall, self.build_s + late_build,
                           str(stats.get("return_status", "")))
         m = self.motion(x, status, info, g)
+        if self.solver_choice is not None:
+            m.extra["solver_choice"] = self.solver_choice
         if status != "optimal":
             from .diagnosis import diagnose
 
