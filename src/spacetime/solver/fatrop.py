@@ -22,8 +22,13 @@ derivatives are the stage-by-stage ones (``transcription.stagewise``) of the lif
 rows differentiated once per stage and scattered, the other rows (expanded, copies substituted) and the
 objective by CasADi. Fatrop's ``nlp_hess_l`` is the full symmetric Hessian with the Lagrangian's gradient.
 
-``lift(tr)`` returns the lifted NLP, or a reason why it does not apply: a free duration, reduced bases,
-derived forces, an expert's rows on w, an unknown or row that belongs to no sample.
+``lift(tr)`` returns the lifted NLP, or a reason why it does not apply: a free duration (the step is one
+unknown shared by every stage), reduced bases (a coefficient moves many samples), derived forces, a stage
+with more equality rows than it can carry. An expert's rows and costs (``tr.add_constraint``, ``add_cost``)
+are placed like any other, by the samples they touch.
+
+Measured (docs/benchmarks.md, "Fatrop"): where Fatrop converges it reaches IPOPT's optimum, but it is slower
+than IPOPT on every benchmark problem, so ``SolverOptions(name="auto")`` runs IPOPT (``wins``).
 """
 
 from __future__ import annotations
@@ -122,8 +127,6 @@ def lift(tr) -> Lifted | str:
         np.maximum.at(hi, rr, samp[rc])
         np.minimum.at(lo, rr, samp[rc])
     lo = np.minimum(lo, hi)
-    if tr.free_time or (tr.T_idx is not None):
-        return "free duration"
 
     # The objective's Hessian: connected sets of coupled unknowns, each evaluated at its latest sample.
     Hf = ca.jacobian_sparsity(ca.gradient(f, w), w)
@@ -383,7 +386,11 @@ def solve_motion(cp, path: "FatropPath", x0, bounds):
         r = path.solve(x0, lbx, ubx, lbg, ubg)
     except RuntimeError as exc:  # Fatrop asserts on structure it cannot handle at run time
         return None, f"error: {exc}".splitlines()[0]
-    x, g, stats = r["x"], r["g"], r["stats"]
+    x, g, stats = r["x"], r["g"], dict(r["stats"])
+    if not stats.get("success"):  # Fatrop's return flag is 1 for every failure: say which one we can tell
+        limit = int(stats.get("iter_count", 0)) >= cp.options.max_iter
+        stats["return_status"] = "Maximum_Iterations_Exceeded" if limit else \
+            f"fatrop failed (return flag {stats.get('return_status')}, {stats.get('unified_return_status', '')})"
     violation = cp._measure(x, g)
     status = status_of(stats, violation, cp.options.constr_tol)
     cp.last = {"x": x, "lam_g": r["lam_g"], "lam_x": r["lam_x"], "stats": stats}
