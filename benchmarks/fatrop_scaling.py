@@ -85,7 +85,7 @@ def main() -> None:
                 k = np.polyfit(np.log([x["n"] for x in r]), np.log([x["ms_per_iter"] for x in r]), 1)[0]
                 fits.append({"problem": ex, "solver": name, "exponent": k})
     print(H.table(fits, [("problem", "problem", ""), ("solver", "solver", ""), ("exponent", "exponent: ms/iteration", ".2f")]))
-    print("wrote", H.write("fatrop_scaling", rows + fits, {"iters": args.iters, "repeats": args.repeats}))
+    print("wrote", H.write("fatrop_scaling_" + "_".join(args.only), rows + fits, {"iters": args.iters, "repeats": args.repeats}))
 
 
 COLS = [("problem", "problem", ""), ("n", "samples", ""), ("solver", "solver", ""), ("iters", "iters", ".0f"),

@@ -358,7 +358,9 @@ def wins(tr) -> bool:
     """Whether ``name="auto"`` picks Fatrop for this transcription. Measured (docs/benchmarks.md, "Fatrop"),
     one solve from the same start, Fatrop vs IPOPT: cart-pole 26 samples 97-118 vs 37 iterations, 101
     samples 93 vs 138 iterations but about twice IPOPT's time, 401 samples 433 vs 299 iterations at about
-    twice IPOPT's time per iteration, the Luxo jump not converged: it loses everywhere, so never yet."""
+    twice IPOPT's time per iteration, the acrobot and the Luxo jump not converged from the straight line
+    (time per iteration on the Luxo jump below IPOPT's from 200 samples: 117 vs 134 ms at 201, 702 vs 1523
+    ms at 801): it loses everywhere it converges, so never yet."""
     return False
 
 
