@@ -79,5 +79,8 @@ def test_auto_and_fallbacks_say_which_solver_ran():
     if free.duration_bounds is not None:
         cp = CompiledProblem(free, SolverOptions(name="fatrop"))
         assert cp.fatrop is None and "free duration" in cp.solver_choice
-    m = CompiledProblem(p, SolverOptions(name="fatrop"), keep_best=True).solve()
-    assert m.solver.name == "ipopt" and "callback" in m.extra["solver_choice"]
+    seen = []
+    m = CompiledProblem(p, SolverOptions(name="fatrop"), keep_best=True).solve(on_iterate=seen.append)
+    assert m.solver.name == "fatrop" and m.ok and len(seen) == 1 and seen[0].iteration == m.solver.iterations
+    m = CompiledProblem(p, SolverOptions(name="fatrop", max_iter=3)).solve()  # Fatrop fails: said so, not hidden
+    assert m.solver.name == "fatrop" and m.status == "iteration_limit" and "diagnosis" in m.extra

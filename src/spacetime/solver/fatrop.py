@@ -364,12 +364,12 @@ def wins(tr) -> bool:
     return False
 
 
-def choose(tr, options, needs_callback: bool):
-    """(FatropPath or None, why): what ``CompiledProblem`` runs for ``options.name`` "fatrop" or "auto"."""
+def choose(tr, options):
+    """(FatropPath or None, why): what ``CompiledProblem`` runs for ``options.name`` "fatrop" or "auto".
+    Fatrop has no iteration callback: with ``keep_best`` a failed Fatrop solve returns its last iterate, and
+    ``on_iterate`` hears of the end only."""
     if options.name == "auto" and not wins(tr):
         return None, "ipopt: Fatrop was measured slower on every benchmark problem (docs/benchmarks.md)"
-    if needs_callback:
-        return None, "ipopt: an iteration callback (keep_best, on_iterate) needs IPOPT"
     if options.compile:
         return None, "ipopt: compile=True compiles IPOPT's derivative functions"
     path = FatropPath.build(tr, options)
@@ -389,7 +389,9 @@ def solve_motion(cp, path: "FatropPath", x0, bounds):
     except RuntimeError as exc:  # Fatrop asserts on structure it cannot handle at run time
         return None, f"error: {exc}".splitlines()[0]
     x, g, stats = r["x"], r["g"], dict(r["stats"])
-    if not stats.get("success"):  # Fatrop's return flag is 1 for every failure: say which one we can tell
+    if stats.get("success"):
+        stats["return_status"] = "Solve_Succeeded"
+    else:  # Fatrop's return flag is 1 for every failure: say which one we can tell
         limit = int(stats.get("iter_count", 0)) >= cp.options.max_iter
         stats["return_status"] = "Maximum_Iterations_Exceeded" if limit else \
             f"fatrop failed (return flag {stats.get('return_status')}, {stats.get('unified_return_status', '')})"

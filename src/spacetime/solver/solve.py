@@ -128,7 +128,7 @@ class CompiledProblem:
         if self.options.name in ("fatrop", "auto") and self._direct is None:
             from . import fatrop as _fatrop
 
-            self.fatrop, self.solver_choice = _fatrop.choose(self.tr, self.options, keep_best)
+            self.fatrop, self.solver_choice = _fatrop.choose(self.tr, self.options)
         if self._direct is None and self.fatrop is None:
             self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
@@ -217,12 +217,14 @@ class CompiledProblem:
             x0 = make_guess(self.tr, init)
         x0 = np.clip(np.asarray(x0, float), lbx, ubx)
         with_tap = self.keep_best or on_iterate is not None
-        if self.fatrop is not None and not with_tap:
+        if self.fatrop is not None:  # (no iteration callback in Fatrop: on_iterate hears the end only)
             from . import fatrop as _fatrop
 
             m, err = _fatrop.solve_motion(self, self.fatrop, x0, self._bounds)
             if m is not None and (m.ok or self.options.name == "fatrop"):
                 m.extra["solver_choice"] = self.solver_choice
+                if on_iterate is not None:
+                    on_iterate(Iterate(m.solver.iterations, m.objective, m.max_violation))
                 if not m.ok:
                     from .diagnosis import diagnose
 
@@ -230,8 +232,6 @@ class CompiledProblem:
                     m.extra["diagnosis"], m.extra["hint"] = diag, diag["hint"]
                 return m
             self.solver_choice = f"ipopt: Fatrop failed ({err or m.status}), IPOPT from the same start"
-        elif self.fatrop is not None:
-            self.solver_choice = "ipopt: an iteration callback (keep_best, on_iterate) needs IPOPT"
         t_b = time.perf_counter()
         solver = self._solver_for(with_tap)
         late_build = time.perf_counter() - t_b
