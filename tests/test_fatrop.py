@@ -28,7 +28,7 @@ def _blocks(L):
     return np.array(stage), np.array(state)
 
 
-@pytest.mark.parametrize("example,n", [("cartpole", 21), ("acrobot", 17), ("luxo-jump", 21)])
+@pytest.mark.parametrize("example,n", [("cartpole", 21), ("acrobot", 17), ("luxo-jump", 21), ("luxo-3d-turn", 7)])
 def test_lifting_is_the_same_nlp_with_fatrops_structure(example, n):
     tr = transcribe(_problem(example, n))
     L = F.lift(tr)
@@ -84,3 +84,23 @@ def test_auto_and_fallbacks_say_which_solver_ran():
     assert m.solver.name == "fatrop" and m.ok and len(seen) == 1 and seen[0].iteration == m.solver.iterations
     m = CompiledProblem(p, SolverOptions(name="fatrop", max_iter=3)).solve()  # Fatrop fails: said so, not hidden
     assert m.solver.name == "fatrop" and m.status == "iteration_limit" and "diagnosis" in m.extra
+
+
+def test_an_experts_row_on_w_is_lifted_like_any_other():
+    import spacetime as st
+
+    p = st.Problem(st.Particle(), duration=1.0, samples=21)
+    p.add(st.Position((0, 0)).at_start(), st.Position((1, 0)).at_end())
+    p.minimize(st.Effort())
+    tr = transcribe(p)
+    tr.add_constraint("apex", tr.Q[1, 10] - tr.Q[1, 4], lb=0.3, ub=0.3, time=0.5)  # couples samples 4 and 10
+    L = F.lift(tr)
+    x = np.random.default_rng(1).standard_normal(tr.nw)
+    g = np.asarray(ca.Function("g", [tr.w], [tr.nlp()["g"]])(x)).ravel()
+    gL = np.asarray(ca.Function("g", [L.z], [L.g])(x[L.copies])).ravel()
+    np.testing.assert_allclose(gL[L.row_of], g, atol=1e-12)
+    mi = CompiledProblem(tr, SolverOptions(direct=False)).solve()
+    mf = CompiledProblem(tr, SolverOptions(name="fatrop")).solve()
+    assert mi.ok and mf.ok and mf.solver.name == "fatrop"
+    assert abs(mf.objective - mi.objective) <= 1e-6 * abs(mi.objective)
+    assert abs(mf.q[10, 1] - mf.q[4, 1] - 0.3) < 1e-7
