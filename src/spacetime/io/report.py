@@ -61,6 +61,7 @@ def report_text(motion: Motion, title: str = "") -> str:
             span = f"t = {ts[0]:g}" if len(vs) == 1 else f"{len(vs)} times in [{min(ts):g}, {max(ts):g}] s"
             lines.append(f"  {term:<24s} worst {vs[0].value:.3e} at t = {vs[0].time:g}; {span}")
         lines.append("  (every (term, time) is listed in motion.json under 'violations')")
+    lines += resolution_guards(motion)
     active = motion.extra.get("active_bounds")
     if active:
         lines += ["", "bounds at or within 1% of their limit (often why a problem cannot be met):"]
@@ -70,6 +71,67 @@ def report_text(motion: Motion, title: str = "") -> str:
     if hint:
         lines += ["", f"next thing to try: {hint}"]
     return "\n".join(lines) + "\n"
+
+
+def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
+    """Report lines for the grid-resolution guards (``max_step``, ``com_consistency``) of the scene: how
+    close the motion comes to each and on how many samples it presses against it (within ``rel``). An
+    active guard means the grid shapes the motion: the optimum would change with more samples."""
+    guards = [c for c in motion.scene.get("constraint", []) if c.get("type") in ("max_step", "com_consistency")]
+    path = motion.extra.get("model")
+    if not guards or not path:
+        return []
+    path = Path(path)
+    if not path.is_absolute():
+        path = Path(motion.extra.get("scene_file", ".")).parent / path
+    try:
+        import mujoco
+
+        m = mujoco.MjModel.from_xml_path(str(path))
+    except Exception:  # noqa: BLE001 - the report must not fail on a moved model
+        return []
+    Q = np.asarray(motion.q, float)
+    n, h = len(Q), float(motion.times[1] - motion.times[0])
+    out = []
+    for c in guards:
+        name = c.get("name", c["type"])
+        if c["type"] == "max_step":
+            lim = float(c.get("max", 0.35))
+            joints = set(c.get("joints", []) or [])
+            cols = []
+            for j in range(m.njnt):
+                nm, t, a = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j), m.jnt_type[j], m.jnt_dofadr[j]
+                if joints and nm not in joints:
+                    continue
+                if t == mujoco.mjtJoint.mjJNT_HINGE or (t == mujoco.mjtJoint.mjJNT_SLIDE and joints):
+                    cols.append(a)
+                elif t in (mujoco.mjtJoint.mjJNT_BALL, mujoco.mjtJoint.mjJNT_FREE):
+                    o = a + (3 if t == mujoco.mjtJoint.mjJNT_FREE else 0)
+                    cols += [o, o + 1, o + 2]
+            D = np.zeros((n - 1, m.nv))
+            for i in range(n - 1):
+                mujoco.mj_differentiatePos(m, D[i], 1.0, Q[i], Q[i + 1])
+            val = np.abs(D[:, cols]).max(axis=1) if cols else np.zeros(n - 1)
+            unit = "rad"
+        else:
+            from ..transcription.articulated import free_translations
+            from ..character.multibody import Multibody
+
+            lim = float(c.get("tol", 0.05))
+            A = free_translations(Multibody(path))
+            com = np.asarray(motion.extra.get("com", np.zeros((n, 3))), float)
+            mass, g = float(mujoco.mj_getTotalmass(m)), np.asarray(m.opt.gravity, float)
+            F = np.zeros((n, 3))
+            for ct in (motion.extra.get("contacts") or {}).values():
+                F += np.nan_to_num(np.asarray(ct["force"], float))
+            acc = (com[2:] - 2 * com[1:-1] + com[:-2]) / h**2 - g - F[1:-1] / mass
+            val = np.abs(acc @ A.T).max(axis=1) / max(np.linalg.norm(g), 1e-9) if len(A) else np.zeros(n - 2)
+            unit = "x |g|"
+        hit = int(np.sum(val >= lim * (1 - rel)))
+        state = (f"ACTIVE at {hit} of {len(val)} samples: the grid shapes the motion (more samples would change "
+                 f"it)") if hit else "inactive"
+        out.append(f"guard          {name} ({c['type']}): worst {float(val.max(initial=0.0)):.3g} of {lim:g} {unit}, {state}")
+    return out
 
 
 def _by_term(motion: Motion) -> dict[str, list]:

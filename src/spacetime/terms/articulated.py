@@ -67,6 +67,52 @@ class TorqueBound(Goal):
 
 
 @dataclass(frozen=True)
+class MaxStep(Goal):
+    """A rotation of at most ``max`` radians between consecutive samples, on every rotational dof (hinges,
+    and the rotation vector log(q_i^* q_{i+1}) of ball and free joints, component-wise), or on those of
+    ``joints`` (hinge, ball or free joints; a named slide too, its bound in metres).
+
+    Why: the Newtonian rows differentiate the samples with three-point stencils, which are exact only to
+    O(step^2). For a body turning by theta per step the stencil's centripetal and tangential
+    accelerations are off by the relative factor 1 - 2 (1 - cos theta) / theta^2 ~ theta^2 / 12, so a
+    step of 0.35 rad is good to 1 %, but at 3 rad (a joint's whole range in one step) by 56 %: an
+    optimizer can then gain momentum from nowhere with a one-step whip of a light limb, and the motion
+    does not converge as samples are added. The bound keeps every step where the stencils are accurate;
+    with a resolved motion it is inactive (the report says when it is not)."""
+
+    max: float = 0.35
+    joints: tuple[str, ...] = ()
+    kind: str = field(default="max_step", init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", tuple(str(x) for x in _tup(self.joints)))
+        object.__setattr__(self, "max", float(self.max))
+
+
+@dataclass(frozen=True)
+class ComConsistency(Goal):
+    """Newton's second law for the whole figure, differenced exactly: on every sample with both neighbours,
+    M (c_{i+1} - 2 c_i + c_{i-1}) / h^2 = M g + sum of contact forces, to within ``tol`` x M |g|, along the
+    translations the world does not hold (unactuated, undamped root slides, or a free root). c is the
+    figure's centre of mass at the samples.
+
+    Why: the Newtonian rows (central differences of q fed to Lagrange's equations, the default) say the
+    same to O(h^2) -- and exactly what ``mj_inverse`` says at the samples -- but their error grows with
+    the step's square: a joint swinging a limb through a large angle between two samples (luxo-jump's
+    neck whipping between its limits) makes the rows' COM acceleration differ from the samples' COM by
+    metres per second squared, momentum from nowhere that an optimizer finds and uses. This row is a
+    second discretization of the same law; both must agree, so the motion must be resolved by its grid.
+    It does not replace the Newtonian rows (the inverse-dynamics check at the samples stays exact) and it
+    loosens as O(h^2) with finer grids (a resolved motion never touches it)."""
+
+    tol: float = 0.05
+    kind: str = field(default="com_consistency", init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tol", float(self.tol))
+
+
+@dataclass(frozen=True)
 class Periodic(Goal):
     """The state at the end equals the state at the start (positions and first-difference velocities).
 

@@ -12,8 +12,8 @@ import numpy as np
 
 from ..character.multibody import Multibody
 from ..errors import SceneError
-from ..terms.articulated import (Contact, JointLimits, JointValue, MusclePower, NoPenetration, Periodic, Pose,
-                                 Rest, TorqueBound)
+from ..terms.articulated import (ComConsistency, Contact, JointLimits, JointValue, MaxStep, MusclePower, NoPenetration, Periodic,
+                                 Pose, Rest, TorqueBound)
 from ..terms.timing import At, instant_weights, samples_in
 from .multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel, _qconj, _qmul, _rotation_log
 from .nlp import Transcription, _Block, register_cost_compiler, register_goal_compiler
@@ -243,6 +243,86 @@ def _torque_bound(tr: Transcription, goal: TorqueBound) -> list[_Block]:
     return blocks
 
 
+def _max_step(tr: Transcription, goal: MaxStep) -> list[_Block]:
+    c = _char(tr, goal)
+    key = f"goal {goal.name!r}"
+    if not goal.max > 0:
+        raise SceneError(f"{key}.max", "a positive step (radians per sample; metres for a slide)", goal.max)
+    names = [j.name for j in c.joints]
+    rows: list[int] = []                     # velocity dofs (MuJoCo dof order) bounded
+    for nm in goal.joints:
+        if nm not in names:
+            raise SceneError(f"{key}.joints", f"names of the character's joints: {', '.join(names)}", nm)
+    for j in c.joints:
+        if goal.joints and j.name not in goal.joints:
+            continue
+        if j.type == "hinge" or (j.type == "slide" and goal.joints):
+            rows.append(j.dadr)
+        elif j.type in ("ball", "free"):
+            o = j.dadr + (3 if j.type == "free" else 0)
+            rows += [o, o + 1, o + 2]
+    inside = set(samples_in(goal.when, tr.times))
+    idx = [i for i in range(1, tr.n) if i in inside and i - 1 in inside]   # intervals [i-1, i] of the timing
+    if not rows or not idx:
+        return []
+    step = _step_function(c)
+    D = step.map(len(idx))(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx])[rows, :]
+    return [_block(goal, ca.vec(D), -goal.max, goal.max, tr.times[idx], idx)]
+
+
+def free_translations(c: Multibody) -> np.ndarray:
+    """World directions (rows, orthonormal) along which nothing but gravity and contacts pushes the
+    figure: the axes of unactuated, undamped, spring-free slides of the root body (on the world), or a free
+    root's three. Empty for figures held by the world (a cart-pole's actuated cart, an acrobot's pin)."""
+    from ..character.multibody import quat_to_matrix
+
+    driven = {a.joint for a in c.actuators}
+    axes = []
+    for ji, j in enumerate(c.joints):
+        b = c.bodies[j.body]
+        if b.parent >= 0 or ji in driven or any(j.damping) or j.stiffness or any(j.armature):
+            continue
+        if j.type == "free":
+            axes += list(np.eye(3))
+        elif j.type == "slide":
+            axes.append(quat_to_matrix(np.asarray(b.quat, float)) @ np.asarray(j.axis, float))
+    if not axes:
+        return np.zeros((0, 3))
+    U, S, _ = np.linalg.svd(np.array(axes).T, full_matrices=False)
+    return U[:, S > 1e-9].T
+
+
+def _com_consistency(tr: Transcription, goal: ComConsistency) -> list[_Block]:
+    c = _char(tr, goal)
+    model: MultibodyModel = tr.model
+    if not goal.tol > 0:
+        raise SceneError(f"goal {goal.name!r}.tol", "a positive tolerance (a fraction of |g|)", goal.tol)
+    A = free_translations(c)
+    if not len(A):
+        raise SceneError(f"goal {goal.name!r}", "a figure free to move through space (an unactuated root "
+                         "slide or a free root): this one is held by the world", c.name)
+    idx = samples_in(goal.when, tr.times, 1, tr.n - 2)
+    if not idx:
+        return []
+    mass = sum(b.mass for b in c.bodies)
+    g = np.asarray(c.gravity, float)
+    scale = mass * max(float(np.linalg.norm(g)), 1e-9)
+    qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
+    u = ca.SX.sym("u", model.nu)
+    F = ca.DM.zeros(3)
+    k = sum(ch.dim for ch in c.force_channels)
+    F = 0
+    for _ in model.contacts:
+        F = F + u[k: k + 3]
+        k += 3
+    h = tr.h
+    acc = mass * (model.com(qp) - 2 * model.com(q) + model.com(qm)) / h**2 - mass * ca.DM(g) - F
+    f = ca.Function("com_consistency", [qm, q, qp, u], [ca.DM(A) @ acc / scale])
+    Q, U = tr.Q, tr.U
+    R = f.map(len(idx))(Q[:, [i - 1 for i in idx]], Q[:, idx], Q[:, [i + 1 for i in idx]], U[:, [i - 1 for i in idx]])
+    return [_block(goal, ca.vec(R), -goal.tol, goal.tol, tr.times[idx], idx)]
+
+
 def _periodic(tr: Transcription, goal: Periodic) -> list[_Block]:
     c = _char(tr, goal)
     key = f"goal {goal.name!r}"
@@ -405,7 +485,7 @@ def _muscle_power(tr: Transcription, cost: MusclePower) -> ca.MX:
 
 
 for _cls, _fn in ((Pose, _pose), (JointValue, _joint_value), (Rest, _rest), (JointLimits, _joint_limits),
-                  (TorqueBound, _torque_bound), (Periodic, _periodic), (Contact, _contact),
+                  (TorqueBound, _torque_bound), (MaxStep, _max_step), (ComConsistency, _com_consistency), (Periodic, _periodic), (Contact, _contact),
                   (NoPenetration, _no_penetration)):
     register_goal_compiler(_cls, _fn)
 register_cost_compiler(MusclePower, _muscle_power)
