@@ -165,3 +165,20 @@ def test_cli_solve_and_validate(tmp_path):
     # (docs/articulated.md, "Known limitations"): exit 4
     assert v.exit_code == 4, v.output
     assert "MuJoCo cannot fly this flight" in v.output and "MISMATCH" not in v.output, v.output
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="known limitation (docs/articulated.md): the shipped luxo-jump optimum "
+                                       "whips its neck between two samples; remove this mark when it flies")
+def test_luxo_jump_flies_between_the_samples():
+    """The whip detector: a physical flight keeps the whole figure's COM on a parabola (second difference
+    = g at the flight samples) and balances work and energy; the one-step neck whip does neither."""
+    from spacetime.validate import energy_balance, flight_check, flight_replays
+
+    m = _solve("luxo-jump")
+    assert m.ok, m.status
+    fl = flight_check(m)
+    assert fl.com_samples > 5
+    assert fl.com_error < 0.1 * fl.gravity, fl.com_error                 # measured 23 m/s^2
+    assert energy_balance(m).worst_step < 0.5, energy_balance(m)         # measured 7.1 J in one interval
+    assert all(fr.verdict == "ok" for fr in flight_replays(m))           # measured drift 2.15 rad

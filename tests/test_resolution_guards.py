@@ -22,7 +22,8 @@ N, T = 13, 0.3
 def _scene(extra=()):
     raw = {"character": {"type": "mjcf", "model": "luxo.xml"}, "time": {"duration": T, "samples": N},
            "constraint": [{"name": "step", "type": "max_step", "max": 0.35},
-                          {"name": "com", "type": "com_consistency", "tol": 0.05}, *extra],
+                          {"name": "com", "type": "com_consistency", "tol": 0.05},
+                          {"name": "mid", "type": "midpoint_dynamics", "tol": 0.05}, *extra],
            "objective": [{"type": "effort"}]}
     return scene_from_dict(raw, EX)
 
@@ -50,7 +51,7 @@ def _rows(sc, Q):
     nlp = tr.nlp()
     g = np.asarray(ca.Function("g", [tr.w], [nlp["g"]])(tr.pack(Q, np.zeros((N - 2, tr.nu))))).ravel()
     out = {}
-    for term in ("step", "com"):
+    for term in ("step", "com", "mid"):
         k = nlp["g_term"] == term
         out[term] = (g[k], nlp["lbg"][k], nlp["ubg"][k])
     return out
@@ -62,9 +63,11 @@ def test_guards_are_quiet_on_a_real_flight_and_flag_a_neck_whip():
     rows = _rows(sc, Q)
     assert len(rows["step"][0]) == 4 * (N - 1)            # pitch, hip, elbow, neck on every interval
     assert len(rows["com"][0]) == 2 * (N - 2)             # x and z (the planar root's free slides)
+    assert len(rows["mid"][0]) == 3 * (N - 3)             # root x, z, pitch on every interval with neighbours
     for g, lb, ub in rows.values():
         assert np.all(g >= lb) and np.all(g <= ub)
     assert np.max(np.abs(rows["com"][0])) < 0.01          # two discretizations of Newton agree (O(h^2))
+    assert np.max(np.abs(rows["mid"][0])) < 0.01
     W = Q.copy()
     W[6, 5] -= 3.0                                        # the neck swings 3 rad and back in two steps
     rows = _rows(sc, W)
@@ -72,6 +75,39 @@ def test_guards_are_quiet_on_a_real_flight_and_flag_a_neck_whip():
     assert np.sum((g < lb) | (g > ub)) == 2
     g, lb, ub = rows["com"]
     assert np.max(np.abs(g)) > 10 * ub[0]                  # the samples' COM no longer follows the rows
+    g, lb, ub = rows["mid"]
+    assert np.max(np.abs(g)) > 10 * ub[0]                  # nor do the rows hold between the samples
+
+
+def test_report_says_which_guard_is_active(tmp_path):
+    from spacetime.io.report import resolution_guards
+    from spacetime.motion import Motion, SolverInfo
+
+    sc = _scene()
+    Q = _flight()
+    W = Q.copy()
+    W[6, 5] -= 3.0
+    for q, active in ((Q, False), (W, True)):
+        m = Motion(status="optimal", times=sc.problem.times, dofs=["root_x", "root_z", "root_pitch", "hip",
+                                                                     "elbow", "neck"], q=q, forces={}, bodies={},
+                   objective=0.0, objective_terms={}, max_violation=0.0, violations=[], solver=SolverInfo("test", 0, 0.0, 0.0),
+                   scene=sc.raw, extra={"model": str(EX / "luxo.xml"), "contacts": {},
+                                        "com": _com(q), "generalized_forces": np.zeros((N, 6))})
+        lines = resolution_guards(m)
+        assert len(lines) == 3
+        assert all(("ACTIVE" in ln) == active for ln in lines), lines
+
+
+def _com(Q):
+    m = mujoco.MjModel.from_xml_path(str(EX / "luxo.xml"))
+    d = mujoco.MjData(m)
+    out = []
+    for q in Q:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        out.append(d.subtree_com[0].copy())
+    return np.array(out)
 
 
 def test_com_consistency_needs_a_free_figure():

@@ -77,7 +77,8 @@ def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
     """Report lines for the grid-resolution guards (``max_step``, ``com_consistency``) of the scene: how
     close the motion comes to each and on how many samples it presses against it (within ``rel``). An
     active guard means the grid shapes the motion: the optimum would change with more samples."""
-    guards = [c for c in motion.scene.get("constraint", []) if c.get("type") in ("max_step", "com_consistency")]
+    guards = [c for c in motion.scene.get("constraint", []) if c.get("type") in ("max_step", "com_consistency",
+                                                                               "midpoint_dynamics")]
     path = motion.extra.get("model")
     if not guards or not path:
         return []
@@ -113,6 +114,10 @@ def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
                 mujoco.mj_differentiatePos(m, D[i], 1.0, Q[i], Q[i + 1])
             val = np.abs(D[:, cols]).max(axis=1) if cols else np.zeros(n - 1)
             unit = "rad"
+        elif c["type"] == "midpoint_dynamics":
+            lim = float(c.get("tol", 0.05))
+            val = _midpoint_residuals(motion, m, Q, h)
+            unit = "x weight"
         else:
             from ..transcription.articulated import free_translations
             from ..character.multibody import Multibody
@@ -132,6 +137,46 @@ def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
                  f"it)") if hit else "inactive"
         out.append(f"guard          {name} ({c['type']}): worst {float(val.max(initial=0.0)):.3g} of {lim:g} {unit}, {state}")
     return out
+
+
+def _midpoint_residuals(motion: Motion, m, Q: np.ndarray, h: float) -> np.ndarray:
+    """MuJoCo's inverse dynamics on the unactuated dofs at the linear midpoint of every interval whose two
+    samples carry no contact force (what the ``midpoint_dynamics`` guard bounds), relative to the weight
+    (torques: weight x L)."""
+    import mujoco
+
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    d = mujoco.MjData(m)
+    n = len(Q)
+    G = np.nan_to_num(np.asarray(motion.extra.get("generalized_forces", np.zeros((n, m.nv))), float))
+    busy = np.zeros(n, bool)
+    for ct in (motion.extra.get("contacts") or {}).values():
+        busy |= np.linalg.norm(np.nan_to_num(np.asarray(ct["force"], float)), axis=1) > 0
+    driven = {int(m.jnt_dofadr[m.actuator_trnid[a, 0]]) for a in range(m.nu)}
+    free = [k for k in range(m.nv) if k not in driven]
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    heavy = m.body_mass[1:] > 0
+    L = max(float(np.max(np.linalg.norm(d.xipos[1:][heavy] - d.subtree_com[0], axis=1), initial=0.0)), 1e-3)
+    weight = float(mujoco.mj_getTotalmass(m)) * float(np.linalg.norm(m.opt.gravity))
+    jt = m.jnt_type[m.dof_jntid]
+    lin = (jt == mujoco.mjtJoint.mjJNT_SLIDE) | ((jt == mujoco.mjtJoint.mjJNT_FREE) &
+                                                 (np.arange(m.nv) - m.jnt_dofadr[m.dof_jntid] < 3))
+    scale = np.where(lin, weight, weight * L)[free]
+    step = np.zeros((n - 1, m.nv))
+    for i in range(n - 1):
+        mujoco.mj_differentiatePos(m, step[i], 1.0, Q[i], Q[i + 1])
+    out = []
+    for i in range(1, n - 2):
+        if busy[i] or busy[i + 1] or not free:
+            continue
+        a = ((step[i] - step[i - 1]) + (step[i + 1] - step[i])) / (2 * h**2)
+        d.qpos[:] = Q[i]
+        mujoco.mj_integratePos(m, d.qpos, step[i], 0.5)
+        d.qvel[:], d.qacc[:] = step[i] / h, a
+        mujoco.mj_inverse(m, d)
+        out.append(float(np.max(np.abs((d.qfrc_inverse - 0.5 * (G[i] + G[i + 1]))[free]) / scale)))
+    return np.asarray(out)
 
 
 def _by_term(motion: Motion) -> dict[str, list]:

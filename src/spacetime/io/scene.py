@@ -406,7 +406,8 @@ register_character("mjcf", _mjcf, {"type": "'mjcf'", "model": "an MJCF file, rel
 def _register_articulated_terms() -> None:
     from ..terms import articulated as art
 
-    for cls in (art.Pose, art.JointValue, art.Rest, art.JointLimits, art.TorqueBound, art.MaxStep, art.ComConsistency, art.Periodic,
+    for cls in (art.Pose, art.JointValue, art.Rest, art.JointLimits, art.TorqueBound, art.MaxStep, art.ComConsistency, art.MidpointDynamics,
+                art.Periodic,
                 art.Contact, art.NoPenetration):
         register_goal(kind_of(cls), cls)
     register_cost(kind_of(art.MusclePower), art.MusclePower)

@@ -113,6 +113,28 @@ class ComConsistency(Goal):
 
 
 @dataclass(frozen=True)
+class MidpointDynamics(Goal):
+    """The Newtonian rows of the unactuated dofs also hold, to within ``tol``, at the middle of every
+    interval: q_{i+1/2} = (q_i + q_{i+1}) / 2 (quaternions normalized), q' = (q_{i+1} - q_i) / h, q'' and the
+    forces the average of the two samples'. Forces in units of the figure's weight m |g|, torques of
+    m |g| L (L: the farthest body centre of mass from the figure's, at the reference pose). Intervals whose
+    four-sample stencil touches a contact phase are skipped (the acceleration jumps there).
+
+    Why: the sample rows (what ``mj_inverse`` checks) are exact for the central differences, however
+    violently q changes between samples; a motion that whips a limb between two samples satisfies them
+    with momentum from nowhere. A staggered second discretization of the same equations disagrees with
+    them by O(h^2) on a resolved motion and by O(1) on such a whip, so bounding it keeps the motion
+    resolved by its grid -- linear and angular momentum alike (``spacetime validate``'s between-samples
+    check, made a constraint). It loosens as the grid is refined."""
+
+    tol: float = 0.05
+    kind: str = field(default="midpoint_dynamics", init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tol", float(self.tol))
+
+
+@dataclass(frozen=True)
 class Periodic(Goal):
     """The state at the end equals the state at the start (positions and first-difference velocities).
 

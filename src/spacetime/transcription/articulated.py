@@ -12,7 +12,7 @@ import numpy as np
 
 from ..character.multibody import Multibody
 from ..errors import SceneError
-from ..terms.articulated import (ComConsistency, Contact, JointLimits, JointValue, MaxStep, MusclePower, NoPenetration, Periodic,
+from ..terms.articulated import (ComConsistency, Contact, JointLimits, JointValue, MaxStep, MidpointDynamics, MusclePower, NoPenetration, Periodic,
                                  Pose, Rest, TorqueBound)
 from ..terms.timing import At, instant_weights, samples_in
 from .multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel, _qconj, _qmul, _rotation_log
@@ -323,6 +323,63 @@ def _com_consistency(tr: Transcription, goal: ComConsistency) -> list[_Block]:
     return [_block(goal, ca.vec(R), -goal.tol, goal.tol, tr.times[idx], idx)]
 
 
+def _midpoint_dynamics(tr: Transcription, goal: MidpointDynamics) -> list[_Block]:
+    import mujoco
+
+    c = _char(tr, goal)
+    model: MultibodyModel = tr.model
+    if not goal.tol > 0:
+        raise SceneError(f"goal {goal.name!r}.tol", "a positive tolerance (a fraction of the weight)", goal.tol)
+    driven = {c.joints[a.joint].dadr for a in c.actuators}
+    free = [k for k in range(c.nv) if k not in driven]
+    if not free:
+        return []
+    m = c.mj_model
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    heavy = m.body_mass[1:] > 0
+    L = max(float(np.max(np.linalg.norm(d.xipos[1:][heavy] - d.subtree_com[0], axis=1), initial=0.0)), 1e-3)
+    weight = max(sum(b.mass for b in c.bodies) * float(np.linalg.norm(c.gravity)), 1e-9)
+    scale = np.array([weight if _translational(c, k) else weight * L for k in free])
+    # intervals [i, i+1] whose two samples carry no contact force (their second differences are the sample
+    # rows' own, also on the first and last free sample of a flight)
+    busy = set()
+    for g in tr.problem.goals:
+        if isinstance(g, Contact):
+            busy |= set(samples_in(g.when, tr.times))
+    inside = set(samples_in(goal.when, tr.times))
+    idx = [i for i in range(1, tr.n - 2) if i in inside and i + 1 in inside
+           and not busy & {i, i + 1}]
+    if not idx:
+        return []
+    h = tr.h
+    q0, q1, q2, q3 = (ca.SX.sym(s, c.nq) for s in ("q0", "q1", "q2", "q3"))
+    u1, u2 = ca.SX.sym("u1", model.nu), ca.SX.sym("u2", model.nu)
+    _, a1 = model.differences(q0, q1, q2, h)
+    _, a2 = model.differences(q1, q2, q3, h)
+    qm = (q1 + q2) / 2
+    for o in _quaternions(c):
+        qm[o:o + 4] = qm[o:o + 4] / ca.norm_2(qm[o:o + 4])
+    v = _step_function(c)(q1, q2) / h
+    a = (a1 + a2) / 2
+    u = (u1 + u2) / 2
+    r = model.generalized_force(qm, v, a) - model.actuation(qm, v, u) - model.contact_forces(qm, u)
+    f = ca.Function("midpoint", [q0, q1, q2, q3, u1, u2], [r[free] / ca.DM(scale)])
+    Q, U = tr.Q, tr.U
+    ix = np.asarray(idx)
+    R = f.map(len(idx))(Q[:, (ix - 1).tolist()], Q[:, ix.tolist()], Q[:, (ix + 1).tolist()], Q[:, (ix + 2).tolist()],
+                        U[:, (ix - 1).tolist()], U[:, ix.tolist()])
+    return [_block(goal, ca.vec(R), -goal.tol, goal.tol, tr.times[ix] + h / 2, ix + 1)]
+
+
+def _translational(c: Multibody, k: int) -> bool:
+    for j in c.joints:
+        if j.dadr <= k < j.dadr + j.nv:
+            return j.type == "slide" or (j.type == "free" and k - j.dadr < 3)
+    return False
+
+
 def _periodic(tr: Transcription, goal: Periodic) -> list[_Block]:
     c = _char(tr, goal)
     key = f"goal {goal.name!r}"
@@ -485,7 +542,8 @@ def _muscle_power(tr: Transcription, cost: MusclePower) -> ca.MX:
 
 
 for _cls, _fn in ((Pose, _pose), (JointValue, _joint_value), (Rest, _rest), (JointLimits, _joint_limits),
-                  (TorqueBound, _torque_bound), (MaxStep, _max_step), (ComConsistency, _com_consistency), (Periodic, _periodic), (Contact, _contact),
+                  (TorqueBound, _torque_bound), (MaxStep, _max_step), (ComConsistency, _com_consistency),
+                  (MidpointDynamics, _midpoint_dynamics), (Periodic, _periodic), (Contact, _contact),
                   (NoPenetration, _no_penetration)):
     register_goal_compiler(_cls, _fn)
 register_cost_compiler(MusclePower, _muscle_power)
