@@ -115,3 +115,19 @@ def test_com_consistency_needs_a_free_figure():
            "constraint": [{"type": "com_consistency"}]}
     with pytest.raises(SceneError, match="held by the world"):
         transcribe(scene_from_dict(raw, EX).problem)
+
+
+def test_timescale_makes_the_budget_shrink_with_the_grid():
+    bounds = []
+    for n in (13, 25):
+        raw = {"character": {"type": "mjcf", "model": "luxo.xml"}, "time": {"duration": T, "samples": n},
+               "constraint": [{"name": "com", "type": "com_consistency", "timescale": 0.1},
+                              {"name": "mid", "type": "midpoint_dynamics", "timescale": 0.1}],
+               "objective": [{"type": "effort"}]}
+        nlp = transcribe(scene_from_dict(raw, EX).problem).nlp()
+        h = T / (n - 1)
+        for term in ("com", "mid"):
+            ub = nlp["ubg"][nlp["g_term"] == term]
+            assert np.allclose(ub, (h / 0.1) ** 2)
+        bounds.append(ub[0])
+    assert np.isclose(bounds[1], bounds[0] / 4)          # O(h^2), like the disagreement of a resolved motion

@@ -115,14 +115,14 @@ def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
             val = np.abs(D[:, cols]).max(axis=1) if cols else np.zeros(n - 1)
             unit = "rad"
         elif c["type"] == "midpoint_dynamics":
-            lim = float(c.get("tol", 0.05))
+            lim = _tolerance(c, h)
             val = _midpoint_residuals(motion, m, Q, h)
             unit = "x weight"
         else:
             from ..transcription.articulated import free_translations
             from ..character.multibody import Multibody
 
-            lim = float(c.get("tol", 0.05))
+            lim = _tolerance(c, h)
             A = free_translations(Multibody(path))
             com = np.asarray(motion.extra.get("com", np.zeros((n, 3))), float)
             mass, g = float(mujoco.mj_getTotalmass(m)), np.asarray(m.opt.gravity, float)
@@ -137,6 +137,11 @@ def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
                  f"it)") if hit else "inactive"
         out.append(f"guard          {name} ({c['type']}): worst {float(val.max(initial=0.0)):.3g} of {lim:g} {unit}, {state}")
     return out
+
+
+def _tolerance(c: dict, h: float) -> float:
+    tau = float(c.get("timescale", 0.0))
+    return (h / tau) ** 2 if tau > 0 else float(c.get("tol", 0.05))
 
 
 def _midpoint_residuals(motion: Motion, m, Q: np.ndarray, h: float) -> np.ndarray:

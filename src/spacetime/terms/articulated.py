@@ -106,10 +106,18 @@ class ComConsistency(Goal):
     loosens as O(h^2) with finer grids (a resolved motion never touches it)."""
 
     tol: float = 0.05
+    timescale: float = 0.0
     kind: str = field(default="com_consistency", init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tol", float(self.tol))
+        object.__setattr__(self, "timescale", float(self.timescale))
+
+    def tolerance(self, h: float) -> float:
+        """``tol``, or with ``timescale`` tau > 0 the grid's own (h / tau)^2: a resolved motion's disagreement
+        shrinks as O(h^2), so the budget the optimizer may spend shrinks with it and the guarded optimum
+        converges to the physical one as samples are added."""
+        return (h / self.timescale) ** 2 if self.timescale > 0 else self.tol
 
 
 @dataclass(frozen=True)
@@ -128,10 +136,18 @@ class MidpointDynamics(Goal):
     check, made a constraint). It loosens as the grid is refined."""
 
     tol: float = 0.05
+    timescale: float = 0.0
     kind: str = field(default="midpoint_dynamics", init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tol", float(self.tol))
+        object.__setattr__(self, "timescale", float(self.timescale))
+
+    def tolerance(self, h: float) -> float:
+        """``tol``, or with ``timescale`` tau > 0 the grid's own (h / tau)^2: a resolved motion's disagreement
+        shrinks as O(h^2), so the budget the optimizer may spend shrinks with it and the guarded optimum
+        converges to the physical one as samples are added."""
+        return (h / self.timescale) ** 2 if self.timescale > 0 else self.tol
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,8 @@ import numpy as np
 
 from ..character.multibody import Multibody
 from ..errors import SceneError
-from ..terms.articulated import (ComConsistency, Contact, JointLimits, JointValue, MaxStep, MidpointDynamics, MusclePower, NoPenetration, Periodic,
-                                 Pose, Rest, TorqueBound)
+from ..terms.articulated import (ComConsistency, Contact, JointLimits, JointValue, MaxStep, MidpointDynamics,
+                                 MusclePower, NoPenetration, Periodic, Pose, Rest, TorqueBound)
 from ..terms.timing import At, instant_weights, samples_in
 from .multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel, _qconj, _qmul, _rotation_log
 from .nlp import Transcription, _Block, register_cost_compiler, register_goal_compiler
@@ -295,8 +295,9 @@ def free_translations(c: Multibody) -> np.ndarray:
 def _com_consistency(tr: Transcription, goal: ComConsistency) -> list[_Block]:
     c = _char(tr, goal)
     model: MultibodyModel = tr.model
-    if not goal.tol > 0:
-        raise SceneError(f"goal {goal.name!r}.tol", "a positive tolerance (a fraction of |g|)", goal.tol)
+    if not goal.tol > 0 or goal.timescale < 0:
+        raise SceneError(f"goal {goal.name!r}.tol", "a positive tolerance (a fraction of |g|) and a timescale "
+                         ">= 0 (s)", (goal.tol, goal.timescale))
     A = free_translations(c)
     if not len(A):
         raise SceneError(f"goal {goal.name!r}", "a figure free to move through space (an unactuated root "
@@ -309,8 +310,7 @@ def _com_consistency(tr: Transcription, goal: ComConsistency) -> list[_Block]:
     scale = mass * max(float(np.linalg.norm(g)), 1e-9)
     qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
     u = ca.SX.sym("u", model.nu)
-    F = ca.DM.zeros(3)
-    k = sum(ch.dim for ch in c.force_channels)
+    k = sum(ch.dim for ch in c.force_channels)      # contact multipliers follow the actuators in u
     F = 0
     for _ in model.contacts:
         F = F + u[k: k + 3]
@@ -320,7 +320,7 @@ def _com_consistency(tr: Transcription, goal: ComConsistency) -> list[_Block]:
     f = ca.Function("com_consistency", [qm, q, qp, u], [ca.DM(A) @ acc / scale])
     Q, U = tr.Q, tr.U
     R = f.map(len(idx))(Q[:, [i - 1 for i in idx]], Q[:, idx], Q[:, [i + 1 for i in idx]], U[:, [i - 1 for i in idx]])
-    return [_block(goal, ca.vec(R), -goal.tol, goal.tol, tr.times[idx], idx)]
+    return [_block(goal, ca.vec(R), -goal.tolerance(h), goal.tolerance(h), tr.times[idx], idx)]
 
 
 def _midpoint_dynamics(tr: Transcription, goal: MidpointDynamics) -> list[_Block]:
@@ -328,8 +328,9 @@ def _midpoint_dynamics(tr: Transcription, goal: MidpointDynamics) -> list[_Block
 
     c = _char(tr, goal)
     model: MultibodyModel = tr.model
-    if not goal.tol > 0:
-        raise SceneError(f"goal {goal.name!r}.tol", "a positive tolerance (a fraction of the weight)", goal.tol)
+    if not goal.tol > 0 or goal.timescale < 0:
+        raise SceneError(f"goal {goal.name!r}.tol", "a positive tolerance (a fraction of the weight) and a "
+                         "timescale >= 0 (s)", (goal.tol, goal.timescale))
     driven = {c.joints[a.joint].dadr for a in c.actuators}
     free = [k for k in range(c.nv) if k not in driven]
     if not free:
@@ -370,7 +371,7 @@ def _midpoint_dynamics(tr: Transcription, goal: MidpointDynamics) -> list[_Block
     ix = np.asarray(idx)
     R = f.map(len(idx))(Q[:, (ix - 1).tolist()], Q[:, ix.tolist()], Q[:, (ix + 1).tolist()], Q[:, (ix + 2).tolist()],
                         U[:, (ix - 1).tolist()], U[:, ix.tolist()])
-    return [_block(goal, ca.vec(R), -goal.tol, goal.tol, tr.times[ix] + h / 2, ix + 1)]
+    return [_block(goal, ca.vec(R), -goal.tolerance(h), goal.tolerance(h), tr.times[ix] + h / 2, ix + 1)]
 
 
 def _translational(c: Multibody, k: int) -> bool:
