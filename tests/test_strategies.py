@@ -261,6 +261,24 @@ def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve()
     assert s["name"] == "multistart" and m.ok
     labels = [x["candidate"] for x in s["solves"]]
     assert labels[:2] == ["given", "linear"] and "linear refined" in labels   # contact-free: the check runs
-    assert {x["samples"] for x in s["solves"]} == {51, 101}
+    # 51 samples: the candidates on 26 (about a quarter of the intervals), checked by refining onto 51 itself
+    assert {x["samples"] for x in s["solves"]} == {26, 51} and s["grids"] == [26, 51]
+    assert [x["samples"] for x in s["solves"] if x["candidate"] in ("given", "linear")] == [26, 26]
+    assert s["chosen"].endswith(" refined")
     assert s["iterations"] == sum(x["iterations"] for x in s["solves"])
     assert m.objective <= plain.objective + 1e-9 * abs(plain.objective) or not plain.ok
+
+
+def test_multistart_ladder_and_its_cheap_failure_path():
+    from spacetime.solver.multistart import COARSE_MAX_ITER, coarse_samples
+
+    cart = load_scene(ROOT / "examples" / "cartpole.toml").problem
+    ladder = {n: coarse_samples(cart.with_samples(n)) for n in (26, 50, 51, 101, 201, 401)}
+    assert ladder == {26: None, 50: None, 51: 26, 101: 26, 201: 51, 401: 101}
+    # the acrobot from the line is infeasible on 26 samples: that attempt stops at the coarse limit and the
+    # candidates run on the problem's own grid, with its solver built once
+    acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(51)
+    s = st.solve(acro).extra["strategy"]
+    first, *rest = s["solves"]
+    assert first["samples"] == 26 and first["status"] != "optimal" and first["iterations"] <= COARSE_MAX_ITER
+    assert [x["samples"] for x in rest] == [51] and rest[0]["build_s"] > 0

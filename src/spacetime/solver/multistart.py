@@ -7,18 +7,24 @@ the barrier settings (docs/bases.md, "Multi-start"). So a given start is not all
 local optimum alone:
 
 1. candidates: the start asked for (the user's guess, else the default straight-line guess) and, when
-   that is not the default guess, the default guess too; each is solved on the problem as posed (one
-   compiled solver, reused); on figures with contacts a third, structured start (``alternating_guess``);
-2. resolution check ("up and down", contact-free figures, see ``checks_resolution``): every candidate that solved is refined onto a twice finer grid
-   (2n - 1 samples), re-solved warm, and brought back onto the problem's own grid, warm. A local
-   optimum that exists only because the grid is coarse (one that the finer grid's solve leaves) is
-   left this way; the problem's own optimum comes back unchanged in a few iterations (the cart-pole:
-   5 + 5 iterations, same cost);
-3. on a fine grid (contact-free figures: at least 201 samples; with contacts: at least 81) steps 1 and 2 run
-   on COARSE_SAMPLES (COARSE_SAMPLES_CONTACT) samples
-   and their best motion warm-starts one solve on the problem's grid (the acrobot at 401 samples: 14
-   iterations there, same optimum as the direct solve; the cart-pole at 401: 6 instead of 360); if that
-   solve fails, steps 1 and 2 run on the problem's grid;
+   that is not the default guess, the default guess too; each is solved on one grid (one compiled solver,
+   reused); on figures with contacts a third, structured start (``alternating_guess``);
+2. resolution check (contact-free figures, see ``checks_resolution``): every candidate that solved is
+   refined onto a finer grid and re-solved warm. A local optimum that exists only because the grid is
+   coarse (one that the finer grid's solve leaves) is left this way; the acrobot's straight-line optimum
+   at 101 samples, 63.95, becomes 52.97 at 201 and 51.37 back at 101, where the cart-pole's comes back
+   unchanged (5 + 5 iterations);
+3. a ladder of grids (``coarse_samples``): contact-free figures solve the candidates on about a quarter of
+   the intervals, at least COARSE_MIN_SAMPLES samples, applied again on that grid (401 -> 101 -> 26, 101
+   -> 26, 51 -> 26), capped at COARSE_MAX_ITER iterations there, and the check's finer grid is then the
+   next grid of the ladder itself: the candidates' refined motions are ranked on it and the best is that
+   grid's answer (the cart-pole at 101 samples: 37 iterations on 26, 6 on 101; no way back is needed,
+   the finer grid being the one that is wanted). Each finer grid of the ladder is one warm solve from the
+   one below. On the problem's own grid (no coarser grid, or the coarse grids did not solve: the acrobot
+   from the line is infeasible on 26 to 71 samples) the check goes to 2n - 1 samples and back. With
+   contacts, problems of at least 81 samples solve steps 1 and 2 on COARSE_SAMPLES_CONTACT samples, then
+   warm on their own grid. Whenever a coarse grid yields nothing that solves on the finer one, the
+   candidates run on the finer grid, with the solver already built there;
 4. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
 
 The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, cost, iterations, time).
@@ -27,7 +33,6 @@ The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, c
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -38,8 +43,10 @@ from .backends import SolverOptions
 
 SAME_COST = 1e-8         # relative: costs closer than this are the same optimum
 UP_MAX_SAMPLES = 1001    # the resolution check refines to 2n - 1 samples only up to this size
-COARSE_SAMPLES = 101     # coarsest grid the contact-free examples solve on from the straight line (the acrobot
-                         # is infeasible at 51, 61 and 71 samples)
+COARSE_FACTOR = 4        # contact-free: a coarse grid has about a quarter of the intervals ...
+COARSE_MIN_SAMPLES = 26  # ... and at least this many samples (the cart-pole: 37 iterations from the line at 26,
+                         # 208 at 51, 138 at 101)
+COARSE_MAX_ITER = 60     # the coarsest grid of a ladder gives up after this many iterations (the cart-pole: 37)
 COARSE_SAMPLES_CONTACT = 41  # with contacts: the Luxo jump's own grid (at 101 samples the direct solves from the
                              # line and the alternating start both stop at 1000 iterations; warm from 41: optimal)
 UP_MAX_ITER = 60         # the refined solve starts from a solution: it lands near it quickly (the acrobot: 37
@@ -112,53 +119,83 @@ def _better(a: Motion, b: Motion | None) -> bool:
 
 
 def coarse_samples(problem: Problem) -> int | None:
-    """The grid the candidates are solved on first when the problem's own is fine: COARSE_SAMPLES for
-    contact-free figures, COARSE_SAMPLES_CONTACT with contacts, when the problem has at least twice as many
-    intervals (None otherwise)."""
-    nc = COARSE_SAMPLES if checks_resolution(problem) else COARSE_SAMPLES_CONTACT
-    return nc if problem.samples >= 2 * nc - 1 else None
+    """The grid the candidates are solved on first when the problem's own is fine (None: solve them here).
+
+    Contact-free figures: about a quarter of the intervals, (n - 1) // COARSE_FACTOR + 1 samples, but at
+    least COARSE_MIN_SAMPLES; applied again on that grid, this makes a ladder (401 -> 101 -> 26, 201 -> 51
+    -> 26, 101 -> 26, 51 -> 26) whose coarsest grid holds the candidates and the resolution check and whose
+    finer grids are warm refinements. With contacts: COARSE_SAMPLES_CONTACT. Either only when the problem
+    has at least twice as many intervals."""
+    n = problem.samples
+    if checks_resolution(problem):
+        nc = max(COARSE_MIN_SAMPLES, (n - 1) // COARSE_FACTOR + 1)
+    else:
+        nc = COARSE_SAMPLES_CONTACT
+    return nc if n >= 2 * nc - 1 else None
 
 
 def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
                      keep_best: bool = False, resolution_check: bool = True) -> Motion:
-    from .solve import CompiledProblem
-
     t_all = time.perf_counter()
-    options = options or SolverOptions()
-    nc = None if isinstance(init, np.ndarray) else coarse_samples(problem)  # a raw vector fits this grid only
-    if nc is not None:
-        # Coarse to fine: the candidates and the resolution check on the coarse grid, then one warm solve here.
-        coarse = solve_multistart(problem.with_samples(nc), options, init=init, on_iterate=on_iterate,
-                                  resolution_check=resolution_check)
-        cp = CompiledProblem(problem, options, keep_best=keep_best)
-        m = cp.solve(init=coarse, on_iterate=on_iterate)
-        cs = coarse.extra.pop("strategy")
-        fine = {"candidate": cs["chosen"] + ", fine", "samples": problem.samples, "status": m.status,
-                "objective": m.objective, "iterations": m.solver.iterations, "wall_s": m.solver.wall_s,
-                "build_s": cp.build_s}
-        if m.ok:
-            solves = cs["solves"] + [fine]
-            m.extra["strategy"] = {"name": "multistart", "chosen": fine["candidate"], "coarse_samples": nc,
-                                   "solves": solves, "iterations": sum(x["iterations"] for x in solves),
-                                   "total_s": time.perf_counter() - t_all}
-            return m
-        # the coarse optimum did not carry over: the candidates on this grid (recorded after the coarse solves)
-        m = _solve_here(problem, options, init, on_iterate, keep_best, resolution_check, t_all,
-                        cs["solves"] + [fine])
-        return m
-    return _solve_here(problem, options, init, on_iterate, keep_best, resolution_check, t_all, [])
+    log: list[dict] = []
+    label, m, _, _ = _solve_grid(problem, options or SolverOptions(), init, on_iterate, keep_best, resolution_check,
+                                 log)
+    m.extra["strategy"] = {"name": "multistart", "chosen": label, "solves": log,
+                           "grids": sorted({x["samples"] for x in log}),
+                           "iterations": sum(x["iterations"] for x in log), "total_s": time.perf_counter() - t_all}
+    return m
 
 
-def _solve_here(problem, options, init, on_iterate, keep_best, resolution_check, t_all, log) -> Motion:
+def _solve_grid(problem, options, init, on_iterate, keep_best, resolution_check, log, fine=None):
+    """The best (label, motion) on this grid, and, when ``fine`` (the CompiledProblem of the next finer grid
+    of a ladder) is given and this grid's candidates were checked on it, the best (label, motion) reached
+    there (else None, None). Every solve is appended to ``log``."""
     from .solve import CompiledProblem
 
+    nc = None if isinstance(init, np.ndarray) else coarse_samples(problem)  # a raw vector fits this grid only
+    if nc is None:
+        cap = COARSE_MAX_ITER if fine is not None and checks_resolution(problem) else None
+        return _candidates(problem, options, init, on_iterate, keep_best, resolution_check, log, None, fine, cap)
     cp = CompiledProblem(problem, options, keep_best=keep_best)
-    first = len(log)
+    label, m, fl, fm = _solve_grid(problem.with_samples(nc), options, init, on_iterate, False, resolution_check,
+                                   log, fine=cp)
+    if fm is None and m.ok:  # no check reached this grid: the coarse optimum warm-starts one solve here
+        fl, fm = label + ", fine", cp.solve(init=m, on_iterate=on_iterate)
+        _record(log, fl, problem.samples, fm, cp)
+    if fm is not None and fm.ok:
+        return fl, fm, None, None
+    # No candidate solved on the coarse grid, or its optimum did not carry over: the candidates on this grid,
+    # with the solver already built (recorded after the coarse solves).
+    return _candidates(problem, options, init, on_iterate, keep_best, resolution_check, log, cp, fine, None)
 
-    def record(label: str, grid: int, m: Motion, build_s: float = 0.0) -> None:
-        log.append({"candidate": label, "samples": grid, "status": m.status, "objective": m.objective,
-                    "iterations": m.solver.iterations, "wall_s": m.solver.wall_s, "build_s": build_s})
 
+def _record(log: list, label: str, grid: int, m: Motion, cp) -> None:
+    """One line of ``extra["strategy"]["solves"]``; a solver's build time is counted on its first line."""
+    build_s = 0.0 if getattr(cp, "_logged", False) else cp.build_s
+    cp._logged = True
+    log.append({"candidate": label, "samples": grid, "status": m.status, "objective": m.objective,
+                "iterations": m.solver.iterations, "wall_s": m.solver.wall_s, "build_s": build_s})
+
+
+def _best(found: list[tuple[str, Motion]]) -> tuple[str | None, Motion | None]:
+    best_label, best = None, None
+    for label, m in found:
+        if _better(m, best):
+            best_label, best = label, m
+    return best_label, best
+
+
+def _candidates(problem, options, init, on_iterate, keep_best, resolution_check, log, cp, fine, cap):
+    """Steps 1, 2 and 4 on this grid (see the module's docstring). ``fine``: the next finer grid of a ladder,
+    which is then the resolution check's finer grid: the candidates are refined onto it and ranked there,
+    the best refined motion is returned with the best one here, and no way back is needed. ``cap``: the
+    candidates' iteration limit (COARSE_MAX_ITER on the coarsest grid of a ladder, which only has to be
+    cheap: a start that does not solve there is left to the finer grid; the acrobot at 26 samples is
+    infeasible from the line after 285 iterations)."""
+    from .solve import CompiledProblem
+
+    if cp is None:
+        cp = CompiledProblem(problem, options, keep_best=keep_best)
     starts = [("given" if not _is_default(init) else "linear", init)]
     if not _is_default(init):
         starts.append(("linear", None))
@@ -167,38 +204,36 @@ def _solve_here(problem, options, init, on_iterate, keep_best, resolution_check,
     found = []
     for label, start in starts:
         if isinstance(start, np.ndarray):
-            m = cp.solve(x0=start, on_iterate=on_iterate)
+            m = cp.solve(x0=start, on_iterate=on_iterate, max_iter=cap)
         else:
-            m = cp.solve(init=start, on_iterate=on_iterate)
-        record(label, problem.samples, m, cp.build_s if len(log) == first else 0.0)
+            m = cp.solve(init=start, on_iterate=on_iterate, max_iter=cap)
+        _record(log, label, problem.samples, m, cp)
         found.append((label, m))
 
-    up = None
+    up_iter = min(options.max_iter, UP_MAX_ITER)
+    check = resolution_check and checks_resolution(problem)
+    if check and fine is not None:
+        refined = []
+        for label, m in found:
+            if m.ok:
+                mu = fine.solve(init=m, max_iter=up_iter, on_iterate=on_iterate)
+                _record(log, label + " refined", fine.problem.samples, mu, fine)
+                refined.append((label + " refined", mu))
+        fl, fm = _best([(lb, mu) for lb, mu in refined if mu.ok])
+        return (*_best(found), fl, fm)
     n_up = 2 * problem.samples - 1
-    if resolution_check and n_up <= UP_MAX_SAMPLES and checks_resolution(problem):
+    if check and n_up <= UP_MAX_SAMPLES:
+        up = None
         for label, m in list(found):
             if not m.ok:
                 continue
             if up is None:
-                up = CompiledProblem(problem.with_samples(n_up), replace(options, max_iter=min(options.max_iter,
-                                                                                           UP_MAX_ITER)))
-                up_build = up.build_s
-            else:
-                up_build = 0.0
-            mu = up.solve(init=m)
-            record(label + " refined", n_up, mu, up_build)
+                up = CompiledProblem(problem.with_samples(n_up), options)
+            mu = up.solve(init=m, max_iter=up_iter)
+            _record(log, label + " refined", n_up, mu, up)
             if not mu.ok:
                 continue
             md = cp.solve(init=mu, on_iterate=on_iterate)
-            record(label + " refined, back", problem.samples, md)
+            _record(log, label + " refined, back", problem.samples, md, cp)
             found.append((label + " refined, back", md))
-
-    best_label, best = None, None
-    for label, m in found:
-        if _better(m, best):
-            best_label, best = label, m
-    assert best is not None
-    best.extra["strategy"] = {"name": "multistart", "chosen": best_label, "solves": log,
-                              "iterations": sum(s["iterations"] for s in log),
-                              "total_s": time.perf_counter() - t_all}
-    return best
+    return (*_best(found), None, None)

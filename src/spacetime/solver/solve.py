@@ -154,10 +154,22 @@ class CompiledProblem:
     def problem(self) -> Problem:
         return self.tr.problem
 
-    def _solver_for(self, with_tap: bool):
-        """The solver with or without the iteration tap, each built once, on first use."""
+    def _solver_for(self, with_tap: bool, max_iter: int | None = None):
+        """The solver with or without the iteration tap, each built once, on first use; with ``max_iter``
+        (other than the options'), a variant with that iteration limit, also built once: it shares the
+        derivative functions, so it costs only CasADi's solver set-up (about 3 ms for the cart-pole)."""
         nlp = self._nlp
         prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
+        if max_iter is not None and max_iter != self.options.max_iter:
+            variants = self.__dict__.setdefault("_variants", {})
+            key = (with_tap, int(max_iter))
+            if key not in variants:
+                self._solver_for(with_tap)  # builds the tap when asked for
+                opts = dict(self._opts, **{("ipopt.max_iter" if self._plugin == "ipopt" else "max_iter"): int(max_iter)})
+                if with_tap:
+                    opts["iteration_callback"] = self._tap
+                variants[key] = self._nlpsol(prob, opts)
+            return variants[key]
         if not with_tap:
             if self._plain is None:
                 self._plain = self._nlpsol(prob, self._opts)
@@ -183,14 +195,15 @@ class CompiledProblem:
 
     def solve(self, x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None, *,
               init=None, lbx: np.ndarray | None = None, ubx: np.ndarray | None = None,
-              lbg: np.ndarray | None = None, ubg: np.ndarray | None = None) -> Motion:
+              lbg: np.ndarray | None = None, ubg: np.ndarray | None = None, max_iter: int | None = None) -> Motion:
         """Solve from ``x0`` (else from ``init``, see ``transcription.guess.make_guess``; the default initial
         guess when both are None) and return the Motion.
 
         ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False`` stops the solve.
         ``lbx``/``ubx``/``lbg``/``ubg`` override the bounds for this solve (adaptive refinement fixes
-        coefficients this way). A solve that does not reach an optimum is returned flagged, with a
-        diagnosis in ``motion.extra`` (and, with ``keep_best``, as its least-violating iterate).
+        coefficients this way); ``max_iter`` overrides the iteration limit for this solve. A solve that does
+        not reach an optimum is returned flagged, with a diagnosis in ``motion.extra`` (and, with
+        ``keep_best``, as its least-violating iterate).
         The raw solution stays in ``self.last``. An equality-constrained convex QP without bounds is solved
         by one KKT factorization instead (``solver.direct``, ``motion.solver.name == "kkt"``; the start
         does not matter there); when that path cannot vouch for its answer the named solver runs.
@@ -212,7 +225,7 @@ class CompiledProblem:
         x0 = np.clip(np.asarray(x0, float), lbx, ubx)
         with_tap = self.keep_best or on_iterate is not None
         t_b = time.perf_counter()
-        solver = self._solver_for(with_tap)
+        solver = self._solver_for(with_tap, max_iter)
         late_build = time.perf_counter() - t_b
         tap = self._tap if with_tap else None
         if tap is not None:
