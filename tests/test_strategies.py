@@ -250,6 +250,8 @@ def test_multistart_applies_to_articulated_figures_started_from_a_guess():
 
 
 def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve():
+    from spacetime.solver.multistart import COARSE_MAX_ITER
+
     cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(51)
     rng = np.random.default_rng(3)
     tr = transcribe(cart)
@@ -261,10 +263,13 @@ def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve()
     assert s["name"] == "multistart" and m.ok
     labels = [x["candidate"] for x in s["solves"]]
     assert labels[:2] == ["given", "linear"] and "linear refined" in labels   # contact-free: the check runs
-    # 51 samples: the candidates on 26 (about a quarter of the intervals), checked by refining onto 51 itself
-    assert {x["samples"] for x in s["solves"]} == {26, 51} and s["grids"] == [26, 51]
-    assert [x["samples"] for x in s["solves"] if x["candidate"] in ("given", "linear")] == [26, 26]
-    assert s["chosen"].endswith(" refined")
+    # 51 samples: the candidates on 26 (about a quarter of the intervals), checked by refining onto 51 itself;
+    # this start does not solve on 26 within the coarse limit, so it is solved on 51 too, and checked on 101
+    grid = {(x["candidate"], x["samples"]): x for x in s["solves"]}
+    assert grid["linear", 26]["status"] == "optimal" and grid["linear refined", 51]["status"] == "optimal"
+    assert grid["given", 26]["status"] == "iteration_limit" and grid["given", 26]["iterations"] == COARSE_MAX_ITER
+    assert ("given", 51) in grid and ("given refined", 101) in grid and s["grids"] == [26, 51, 101]
+    assert s["chosen"] == "linear refined"  # the same optimum as "given" on 51: the first one found keeps it
     assert s["iterations"] == sum(x["iterations"] for x in s["solves"])
     assert m.objective <= plain.objective + 1e-9 * abs(plain.objective) or not plain.ok
 

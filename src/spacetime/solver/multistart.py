@@ -136,37 +136,51 @@ def coarse_samples(problem: Problem) -> int | None:
 
 def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
                      keep_best: bool = False, resolution_check: bool = True) -> Motion:
+    from ..transcription.multibody import shared_dynamics
+
     t_all = time.perf_counter()
     log: list[dict] = []
-    label, m, _, _ = _solve_grid(problem, options or SolverOptions(), init, on_iterate, keep_best, resolution_check,
-                                 log)
+    starts = [("given" if not _is_default(init) else "linear", init)]
+    if not _is_default(init):
+        starts.append(("linear", None))
+    if not checks_resolution(problem):  # figures with contacts: one more, structured, start
+        starts.append(("alternating", ALTERNATING))
+    with shared_dynamics():  # the grids' transcriptions build the figure's symbolic dynamics once
+        (label, m), _, _ = _solve_grid(problem, options or SolverOptions(), starts, on_iterate, keep_best,
+                                       resolution_check, log)
     m.extra["strategy"] = {"name": "multistart", "chosen": label, "solves": log,
                            "grids": sorted({x["samples"] for x in log}),
                            "iterations": sum(x["iterations"] for x in log), "total_s": time.perf_counter() - t_all}
     return m
 
 
-def _solve_grid(problem, options, init, on_iterate, keep_best, resolution_check, log, fine=None):
-    """The best (label, motion) on this grid, and, when ``fine`` (the CompiledProblem of the next finer grid
-    of a ladder) is given and this grid's candidates were checked on it, the best (label, motion) reached
-    there (else None, None). Every solve is appended to ``log``."""
+ALTERNATING = object()  # stands for alternating_guess on each grid
+
+
+def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_check, log, fine=None):
+    """Solve on this grid, through the coarser grids of its ladder. Returns the best (label, motion) here,
+    the best (label, motion) reached on ``fine`` (the CompiledProblem of the next finer grid, when this is a
+    coarse stage whose candidates were checked there; else (None, None)), and the starts that did not solve
+    here within the coarsest grid's cap (left to the finer grid). Every solve is appended to ``log``."""
     from .solve import CompiledProblem
 
-    nc = None if isinstance(init, np.ndarray) else coarse_samples(problem)  # a raw vector fits this grid only
+    raw = any(isinstance(st, np.ndarray) for _, st in starts)
+    nc = None if raw else coarse_samples(problem)  # a raw vector fits this grid only
     if nc is None:
         cap = COARSE_MAX_ITER if fine is not None and checks_resolution(problem) else None
-        return _candidates(problem, options, init, on_iterate, keep_best, resolution_check, log, None, fine, cap)
+        return _candidates(problem, options, starts, [], on_iterate, keep_best, resolution_check, log, None, fine,
+                           cap)
     cp = CompiledProblem(problem, options, keep_best=keep_best)
-    label, m, fl, fm = _solve_grid(problem.with_samples(nc), options, init, on_iterate, False, resolution_check,
-                                   log, fine=cp)
-    if fm is None and m.ok:  # no check reached this grid: the coarse optimum warm-starts one solve here
-        fl, fm = label + ", fine", cp.solve(init=m, on_iterate=on_iterate)
+    (cl, cm), (fl, fm), pending = _solve_grid(problem.with_samples(nc), options, starts, on_iterate, False,
+                                              resolution_check, log, fine=cp)
+    if fm is None and cm is not None and cm.ok:  # no check reached this grid: the coarse optimum warm-starts it
+        fl, fm = cl + ", fine", cp.solve(init=cm, on_iterate=on_iterate)
         _record(log, fl, problem.samples, fm, cp)
-    if fm is not None and fm.ok:
-        return fl, fm, None, None
-    # No candidate solved on the coarse grid, or its optimum did not carry over: the candidates on this grid,
-    # with the solver already built (recorded after the coarse solves).
-    return _candidates(problem, options, init, on_iterate, keep_best, resolution_check, log, cp, fine, None)
+    found = [(fl, fm)] if fm is not None and fm.ok else []
+    # the starts that did not solve on the coarse grid (all of them when nothing carried over) run here, with
+    # the solver already built (recorded after the coarse solves)
+    return _candidates(problem, options, pending if found else starts, found, on_iterate, keep_best,
+                       resolution_check, log, cp, fine, None)
 
 
 def _record(log: list, label: str, grid: int, m: Motion, cp) -> None:
@@ -185,30 +199,30 @@ def _best(found: list[tuple[str, Motion]]) -> tuple[str | None, Motion | None]:
     return best_label, best
 
 
-def _candidates(problem, options, init, on_iterate, keep_best, resolution_check, log, cp, fine, cap):
-    """Steps 1, 2 and 4 on this grid (see the module's docstring). ``fine``: the next finer grid of a ladder,
-    which is then the resolution check's finer grid: the candidates are refined onto it and ranked there,
-    the best refined motion is returned with the best one here, and no way back is needed. ``cap``: the
-    candidates' iteration limit (COARSE_MAX_ITER on the coarsest grid of a ladder, which only has to be
-    cheap: a start that does not solve there is left to the finer grid; the acrobot at 26 samples is
-    infeasible from the line after 285 iterations)."""
+def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolution_check, log, cp, fine, cap):
+    """Steps 1, 2 and 4 on this grid (see the module's docstring) for ``starts``, ranked with ``checked``
+    (motions on this grid that already came through a coarser grid's check). ``fine``: the next finer grid
+    of a ladder, which is then the resolution check's finer grid: every motion here is refined onto it and
+    ranked there, the best refined motion is returned with the best one here, and no way back is needed.
+    ``cap``: the candidates' iteration limit (COARSE_MAX_ITER on the coarsest grid of a ladder, which only
+    has to be cheap: a start that does not solve there is returned as pending, for the finer grid; the
+    acrobot from the line is infeasible on 26 samples, after 285 iterations)."""
     from .solve import CompiledProblem
 
     if cp is None:
         cp = CompiledProblem(problem, options, keep_best=keep_best)
-    starts = [("given" if not _is_default(init) else "linear", init)]
-    if not _is_default(init):
-        starts.append(("linear", None))
-    if not checks_resolution(problem):  # figures with contacts: one more, structured, start
-        starts.append(("alternating", alternating_guess(cp.tr)))
-    found = []
+    found, pending = list(checked), []
     for label, start in starts:
-        if isinstance(start, np.ndarray):
+        if start is ALTERNATING:
+            m = cp.solve(x0=alternating_guess(cp.tr), on_iterate=on_iterate, max_iter=cap)
+        elif isinstance(start, np.ndarray):
             m = cp.solve(x0=start, on_iterate=on_iterate, max_iter=cap)
         else:
             m = cp.solve(init=start, on_iterate=on_iterate, max_iter=cap)
         _record(log, label, problem.samples, m, cp)
         found.append((label, m))
+        if not m.ok and cap is not None:
+            pending.append((label, start))
 
     up_iter = min(options.max_iter, UP_MAX_ITER)
     check = resolution_check and checks_resolution(problem)
@@ -218,13 +232,13 @@ def _candidates(problem, options, init, on_iterate, keep_best, resolution_check,
             if m.ok:
                 mu = fine.solve(init=m, max_iter=up_iter, on_iterate=on_iterate)
                 _record(log, label + " refined", fine.problem.samples, mu, fine)
-                refined.append((label + " refined", mu))
-        fl, fm = _best([(lb, mu) for lb, mu in refined if mu.ok])
-        return (*_best(found), fl, fm)
+                if mu.ok:
+                    refined.append((label + " refined", mu))
+        return _best(found), _best(refined), pending
     n_up = 2 * problem.samples - 1
     if check and n_up <= UP_MAX_SAMPLES:
         up = None
-        for label, m in list(found):
+        for label, m in found[len(checked):]:
             if not m.ok:
                 continue
             if up is None:
@@ -236,4 +250,4 @@ def _candidates(problem, options, init, on_iterate, keep_best, resolution_check,
             md = cp.solve(init=mu, on_iterate=on_iterate)
             _record(log, label + " refined, back", problem.samples, md, cp)
             found.append((label + " refined, back", md))
-    return (*_best(found), None, None)
+    return _best(found), (None, None), pending

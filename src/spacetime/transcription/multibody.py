@@ -27,6 +27,7 @@ sample and quaternion (|q|^2 = 1, ``sample_constraints``); the dynamics themselv
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +39,24 @@ from ..character.multibody import MUSCLE_CHANNEL, Multibody, quat_to_matrix
 from .models import SymbolicModel, register_model
 
 CONTACT_PREFIX = "contact:"
+_SHARED: dict | None = None  # inside shared_dynamics(): the h-free dynamics of each character, for every grid
+
+
+@contextmanager
+def shared_dynamics():
+    """Within this block, transcriptions of the same character (and contacts) on different grids share its
+    symbolic dynamics before the finite differences (``MultibodyModel._core``), built once: what a solve on
+    several grids (``solver.multistart``) would otherwise rebuild for every grid. Nothing is kept after the
+    block, so separate solves stay independent."""
+    global _SHARED
+    outer = _SHARED
+    if outer is None:
+        _SHARED = {}
+    try:
+        yield
+    finally:
+        if outer is None:
+            _SHARED = None
 
 
 # -- small SX helpers ------------------------------------------------------------------------------------
@@ -494,12 +513,32 @@ class MultibodyModel(SymbolicModel):
         if self._variational:
             return self._residual_variational(h)
         c = self.character
-        nu = self.nu
         qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
-        u = ca.SX.sym("u", nu)
+        u = ca.SX.sym("u", self.nu)
         v, a = self.differences(qm, q, qp, h)
-        r = self.generalized_force(q, v, a, dynamics) - self.actuation(q, v, u) - self.contact_forces(q, u)
+        r = self._core(dynamics)(q, v, a, u)  # inlined: the same expression as building it on v and a
         return ca.Function("newton", [qm, q, qp, u], [r], ["q_prev", "q", "q_next", "u"], ["r"])
+
+    def _core(self, dynamics: str | None) -> ca.Function:
+        """f(q, v, a, u) = generalized force - actuation - contact forces: the residual before the finite
+        differences, independent of the step h. Built once per model and formulation, and inside
+        ``shared_dynamics()`` once per character, contacts and formulation for all the grids of a solve."""
+        dyn = dynamics or getattr(self.character, "dynamics", "lagrange")
+        cores = self.__dict__.setdefault("_cores", {})
+        if dyn in cores:
+            return cores[dyn]
+        key = (id(self.character), self.contacts, dyn)
+        if _SHARED is not None and key in _SHARED and _SHARED[key][0] is self.character:
+            cores[dyn] = _SHARED[key][1]
+            return cores[dyn]
+        c = self.character
+        q, v, a = ca.SX.sym("q", c.nq), ca.SX.sym("v", c.nv), ca.SX.sym("a", c.nv)
+        u = ca.SX.sym("u", self.nu)
+        r = self.generalized_force(q, v, a, dyn) - self.actuation(q, v, u) - self.contact_forces(q, u)
+        cores[dyn] = ca.Function("newton_core", [q, v, a, u], [r], ["q", "v", "a", "u"], ["r"])
+        if _SHARED is not None:
+            _SHARED[key] = (self.character, cores[dyn])  # the character is held: its id stays its own
+        return cores[dyn]
 
     # -- variational (discrete Euler-Lagrange) rows --------------------------------------------------------------
     def lagrangian(self, q, v) -> ca.SX:
