@@ -33,6 +33,7 @@ The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, c
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -241,9 +242,9 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
         for label, m in found[len(checked):]:
             if not m.ok:
                 continue
-            if up is None:
-                up = CompiledProblem(problem.with_samples(n_up), options)
-            mu = up.solve(init=m, max_iter=up_iter)
+            if up is None:  # built with the limit: one solver set-up, not two
+                up = CompiledProblem(problem.with_samples(n_up), replace(options, max_iter=up_iter))
+            mu = up.solve(init=m)
             _record(log, label + " refined", n_up, mu, up)
             if not mu.ok:
                 continue
