@@ -278,8 +278,8 @@ def test_multistart_ladder_and_its_cheap_failure_path():
     from spacetime.solver.multistart import COARSE_MAX_ITER, coarse_samples
 
     cart = load_scene(ROOT / "examples" / "cartpole.toml").problem
-    ladder = {n: coarse_samples(cart.with_samples(n)) for n in (26, 50, 51, 101, 201, 401)}
-    assert ladder == {26: None, 50: None, 51: 26, 101: 26, 201: 51, 401: 101}
+    ladder = {n: coarse_samples(cart.with_samples(n)) for n in (26, 50, 51, 101, 151, 201, 401, 801)}
+    assert ladder == {26: None, 50: None, 51: 26, 101: 26, 151: 38, 201: 101, 401: 101, 801: 201}
     # the acrobot from the line is infeasible on 26 samples: that attempt stops at the coarse limit and the
     # candidates run on the problem's own grid, with its solver built once
     acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(51)

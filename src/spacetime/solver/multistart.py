@@ -15,8 +15,9 @@ local optimum alone:
    at 101 samples, 63.95, becomes 52.97 at 201 and 51.37 back at 101, where the cart-pole's comes back
    unchanged (5 + 5 iterations);
 3. a ladder of grids (``coarse_samples``): contact-free figures solve the candidates on about a quarter of
-   the intervals, at least COARSE_MIN_SAMPLES samples, applied again on that grid (401 -> 101 -> 26, 101
-   -> 26, 51 -> 26), capped at COARSE_MAX_ITER iterations there, and the check's finer grid is then the
+   the intervals, at least COARSE_MIN_SAMPLES samples (COARSE_FINE_MIN_SAMPLES from 201 samples on),
+   applied again on that grid (401 -> 101 -> 26, 201 -> 101 -> 26, 101 -> 26, 51 -> 26), capped at
+   COARSE_MAX_ITER iterations on the coarsest grid, and the check's finer grid is then the
    next grid of the ladder itself: the candidates' refined motions are ranked on it and the best is that
    grid's answer (the cart-pole at 101 samples: 37 iterations on 26, 6 on 101; no way back is needed,
    the finer grid being the one that is wanted). Each finer grid of the ladder is one warm solve from the
@@ -47,6 +48,10 @@ UP_MAX_SAMPLES = 1001    # the resolution check refines to 2n - 1 samples only u
 COARSE_FACTOR = 4        # contact-free: a coarse grid has about a quarter of the intervals ...
 COARSE_MIN_SAMPLES = 26  # ... and at least this many samples (the cart-pole: 37 iterations from the line at 26,
                          # 208 at 51, 138 at 101)
+COARSE_FINE_MIN_SAMPLES = 101  # ... and at least this many when the problem has twice as many intervals: the
+                               # coarsest grid the acrobot solves on from the line (infeasible on 26 to 71), so
+                               # that a figure that gives up on 26 is not solved on its own fine grid directly
+                               # (the acrobot at 201 samples through 51: 1.28 s, through 101: 0.6 s)
 COARSE_MAX_ITER = 60     # the coarsest grid of a ladder gives up after this many iterations (the cart-pole: 37)
 COARSE_SAMPLES_CONTACT = 41  # with contacts: the Luxo jump's own grid (at 101 samples the direct solves from the
                              # line and the alternating start both stop at 1000 iterations; warm from 41: optimal)
@@ -123,13 +128,15 @@ def coarse_samples(problem: Problem) -> int | None:
     """The grid the candidates are solved on first when the problem's own is fine (None: solve them here).
 
     Contact-free figures: about a quarter of the intervals, (n - 1) // COARSE_FACTOR + 1 samples, but at
-    least COARSE_MIN_SAMPLES; applied again on that grid, this makes a ladder (401 -> 101 -> 26, 201 -> 51
-    -> 26, 101 -> 26, 51 -> 26) whose coarsest grid holds the candidates and the resolution check and whose
-    finer grids are warm refinements. With contacts: COARSE_SAMPLES_CONTACT. Either only when the problem
+    least COARSE_MIN_SAMPLES, and at least COARSE_FINE_MIN_SAMPLES when the problem has twice as many
+    intervals; applied again on that grid, this makes a ladder (801 -> 201 -> 101 -> 26, 401 -> 101 -> 26,
+    201 -> 101 -> 26, 101 -> 26, 51 -> 26) whose coarsest grid holds the candidates and the resolution
+    check and whose finer grids are warm refinements. With contacts: COARSE_SAMPLES_CONTACT. Either only when the problem
     has at least twice as many intervals."""
     n = problem.samples
     if checks_resolution(problem):
-        nc = max(COARSE_MIN_SAMPLES, (n - 1) // COARSE_FACTOR + 1)
+        lowest = COARSE_FINE_MIN_SAMPLES if n >= 2 * COARSE_FINE_MIN_SAMPLES - 1 else COARSE_MIN_SAMPLES
+        nc = max(lowest, (n - 1) // COARSE_FACTOR + 1)
     else:
         nc = COARSE_SAMPLES_CONTACT
     return nc if n >= 2 * nc - 1 else None
