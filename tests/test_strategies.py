@@ -287,3 +287,15 @@ def test_multistart_ladder_and_its_cheap_failure_path():
     first, *rest = s["solves"]
     assert first["samples"] == 26 and first["status"] != "optimal" and first["iterations"] <= COARSE_MAX_ITER
     assert [x["samples"] for x in rest] == [51] and rest[0]["build_s"] > 0
+
+
+def test_compiled_problem_solve_with_another_iteration_limit():
+    from spacetime.solver import CompiledProblem
+
+    cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(26)
+    cp = CompiledProblem(cart, lazy=True, keep_best=True)
+    short = cp.solve(max_iter=3)
+    assert short.status == "iteration_limit" and short.solver.iterations == 3 and short.solver.build_s > cp.build_s
+    full = cp.solve()
+    assert full.ok and full.solver.iterations > 3
+    assert cp.solve(max_iter=3).solver.iterations == 3  # the variant is kept

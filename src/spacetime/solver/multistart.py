@@ -178,7 +178,7 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
         cap = COARSE_MAX_ITER if fine is not None and checks_resolution(problem) else None
         return _candidates(problem, options, starts, [], on_iterate, keep_best, resolution_check, log, None, fine,
                            cap)
-    cp = CompiledProblem(problem, options, keep_best=keep_best)
+    cp = CompiledProblem(problem, options, keep_best=keep_best, lazy=True)
     (cl, cm), (fl, fm), pending = _solve_grid(problem.with_samples(nc), options, starts, on_iterate, False,
                                               resolution_check, log, fine=cp)
     if fm is None and cm is not None and cm.ok:  # no check reached this grid: the coarse optimum warm-starts it
@@ -192,8 +192,9 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
 
 
 def _record(log: list, label: str, grid: int, m: Motion, cp) -> None:
-    """One line of ``extra["strategy"]["solves"]``; a solver's build time is counted on its first line."""
-    build_s = 0.0 if getattr(cp, "_logged", False) else cp.build_s
+    """One line of ``extra["strategy"]["solves"]``; a solver's build time is counted on its first line (and
+    the set-up of a solver with another iteration limit on the line that needed it)."""
+    build_s = m.solver.build_s - (cp.build_s if getattr(cp, "_logged", False) else 0.0)
     cp._logged = True
     log.append({"candidate": label, "samples": grid, "status": m.status, "objective": m.objective,
                 "iterations": m.solver.iterations, "wall_s": m.solver.wall_s, "build_s": build_s})
@@ -218,7 +219,7 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
     from .solve import CompiledProblem
 
     if cp is None:
-        cp = CompiledProblem(problem, options, keep_best=keep_best)
+        cp = CompiledProblem(problem, options, keep_best=keep_best, lazy=True)
     found, pending = list(checked), []
     for label, start in starts:
         if start is ALTERNATING:

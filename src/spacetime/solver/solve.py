@@ -85,10 +85,12 @@ class CompiledProblem:
     ``keep_best``: watch every iteration so that a solve that fails returns the least-violating iterate
     it visited (what the CLI writes), at the price of a Python callback per iteration (about 1 ms per
     iteration at 4,000 unknowns); without it a failed solve returns the solver's last iterate.
+    ``lazy``: set the solver up on the first solve rather than here (its time then counts in that solve's
+    ``build_s``), so that a solver only ever used with another ``max_iter`` is not set up twice.
     """
 
     def __init__(self, problem: Problem | Transcription, options: SolverOptions | None = None,
-                 keep_best: bool = False):
+                 keep_best: bool = False, lazy: bool = False):
         t0 = time.perf_counter()
         self.tr = problem if isinstance(problem, Transcription) else transcribe(problem)
         self.options = options or SolverOptions()
@@ -123,7 +125,7 @@ class CompiledProblem:
         # Equality-constrained convex QPs (the jet particle) skip IPOPT: one KKT factorization (solver/direct.py).
         self._direct = _direct.DirectQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self._g) \
             if _direct.applies(self.options) else None
-        if self._direct is None:
+        if self._direct is None and not lazy:  # lazy: the solver is set up by the first solve, for its limit
             self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
 
@@ -164,9 +166,10 @@ class CompiledProblem:
             variants = self.__dict__.setdefault("_variants", {})
             key = (with_tap, int(max_iter))
             if key not in variants:
-                self._solver_for(with_tap)  # builds the tap when asked for
                 opts = dict(self._opts, **{("ipopt.max_iter" if self._plugin == "ipopt" else "max_iter"): int(max_iter)})
                 if with_tap:
+                    if self._tap is None:
+                        self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
                     opts["iteration_callback"] = self._tap
                 variants[key] = self._nlpsol(prob, opts)
             return variants[key]
@@ -175,7 +178,8 @@ class CompiledProblem:
                 self._plain = self._nlpsol(prob, self._opts)
             return self._plain
         if self._tapped is None:
-            self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
+            if self._tap is None:
+                self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
             self._tapped = self._nlpsol(prob, dict(self._opts, iteration_callback=self._tap))
         return self._tapped
 
