@@ -136,10 +136,8 @@ class MultibodyModel(SymbolicModel):
         self.contacts = tuple(contacts)
         c = character
         self.nv = c.nv
-        self._q = ca.SX.sym("q", c.nq)
         self._d = ca.SX.sym("d", c.nv)
         self._zero_d = ca.DM.zeros(c.nv)
-        self._W = self._frames(self._q, self._d)
         self._M = [b.mass_moments() for b in c.bodies]
         self._quat_adrs = [j.qadr + (3 if j.type == "free" else 0) for j in c.joints if j.type in ("ball", "free")]
         self._inverse: ca.Function | None = None
