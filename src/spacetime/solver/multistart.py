@@ -24,8 +24,10 @@ local optimum alone:
    one below. On the problem's own grid (no coarser grid, or the coarse grids did not solve: the acrobot
    from the line is infeasible on 26 to 71 samples) the check goes to 2n - 1 samples and back. With
    contacts, problems of at least 81 samples solve steps 1 and 2 on COARSE_SAMPLES_CONTACT samples, then
-   warm on their own grid. Whenever a coarse grid yields nothing that solves on the finer one, the
-   candidates run on the finer grid, with the solver already built there;
+   warm on their own grid. A start that does not solve on the coarsest grid within its limit is solved
+   on the next grid too (one perturbed acrobot start solved on 26 samples where the line did not, and its
+   refinement stayed on 128.59: the line's run on 101 finds 51.37); when nothing carried over from a
+   coarse grid, every start runs on the finer one, with the solver already built there;
 4. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
 
 The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, cost, iterations, time).

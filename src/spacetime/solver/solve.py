@@ -391,7 +391,8 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     posed, "auto" (default) does whichever the measurements in docs/bases.md favour for this problem.
     ``adaptive``: wavelet basis only, start coarse and add detail coefficients where needed
     (``solver.adaptive``). ``multistart``: True also solves from the default guess and checks every
-    optimum on a twice finer grid (``solver.multistart``); "auto" (default) does so for articulated
+    optimum on a finer grid, fine grids through coarse ones (``solver.multistart``); "auto" (default)
+    does so for articulated
     figures started from a guess, when continuation is not asked for. ``motion.extra["strategy"]`` (or
     ``["continuation"]``, ``["adaptive"]``) says what was done. Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
     ``SolverOptions``. ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False``
