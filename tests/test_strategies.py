@@ -250,6 +250,8 @@ def test_multistart_applies_to_articulated_figures_started_from_a_guess():
 
 
 def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve():
+    from spacetime.solver.multistart import COARSE_MAX_ITER
+
     cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(51)
     rng = np.random.default_rng(3)
     tr = transcribe(cart)
@@ -261,6 +263,39 @@ def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve()
     assert s["name"] == "multistart" and m.ok
     labels = [x["candidate"] for x in s["solves"]]
     assert labels[:2] == ["given", "linear"] and "linear refined" in labels   # contact-free: the check runs
-    assert {x["samples"] for x in s["solves"]} == {51, 101}
+    # 51 samples: the candidates on 26 (about a quarter of the intervals), checked by refining onto 51 itself;
+    # this start does not solve on 26 within the coarse limit, so it is solved on 51 too, and checked on 101
+    grid = {(x["candidate"], x["samples"]): x for x in s["solves"]}
+    assert grid["linear", 26]["status"] == "optimal" and grid["linear refined", 51]["status"] == "optimal"
+    assert grid["given", 26]["status"] == "iteration_limit" and grid["given", 26]["iterations"] == COARSE_MAX_ITER
+    assert ("given", 51) in grid and ("given refined", 101) in grid and s["grids"] == [26, 51, 101]
+    assert s["chosen"] == "linear refined"  # the same optimum as "given" on 51: the first one found keeps it
     assert s["iterations"] == sum(x["iterations"] for x in s["solves"])
     assert m.objective <= plain.objective + 1e-9 * abs(plain.objective) or not plain.ok
+
+
+def test_multistart_ladder_and_its_cheap_failure_path():
+    from spacetime.solver.multistart import COARSE_MAX_ITER, coarse_samples
+
+    cart = load_scene(ROOT / "examples" / "cartpole.toml").problem
+    ladder = {n: coarse_samples(cart.with_samples(n)) for n in (26, 50, 51, 101, 151, 201, 401, 801)}
+    assert ladder == {26: None, 50: None, 51: 26, 101: 26, 151: 38, 201: 101, 401: 101, 801: 201}
+    # the acrobot from the line is infeasible on 26 samples: that attempt stops at the coarse limit and the
+    # candidates run on the problem's own grid, with its solver built once
+    acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(51)
+    s = st.solve(acro).extra["strategy"]
+    first, *rest = s["solves"]
+    assert first["samples"] == 26 and first["status"] != "optimal" and first["iterations"] <= COARSE_MAX_ITER
+    assert [x["samples"] for x in rest] == [51] and rest[0]["build_s"] > 0
+
+
+def test_compiled_problem_solve_with_another_iteration_limit():
+    from spacetime.solver import CompiledProblem
+
+    cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(26)
+    cp = CompiledProblem(cart, lazy=True, keep_best=True)
+    short = cp.solve(max_iter=3)
+    assert short.status == "iteration_limit" and short.solver.iterations == 3 and short.solver.build_s > cp.build_s
+    full = cp.solve()
+    assert full.ok and full.solver.iterations > 3
+    assert cp.solve(max_iter=3).solver.iterations == 3  # the variant is kept
