@@ -85,10 +85,12 @@ class CompiledProblem:
     ``keep_best``: watch every iteration so that a solve that fails returns the least-violating iterate
     it visited (what the CLI writes), at the price of a Python callback per iteration (about 1 ms per
     iteration at 4,000 unknowns); without it a failed solve returns the solver's last iterate.
+    ``lazy``: set the solver up on the first solve rather than here (its time then counts in that solve's
+    ``build_s``), so that a solver only ever used with another ``max_iter`` is not set up twice.
     """
 
     def __init__(self, problem: Problem | Transcription, options: SolverOptions | None = None,
-                 keep_best: bool = False):
+                 keep_best: bool = False, lazy: bool = False):
         t0 = time.perf_counter()
         self.tr = problem if isinstance(problem, Transcription) else transcribe(problem)
         self.options = options or SolverOptions()
@@ -123,7 +125,13 @@ class CompiledProblem:
         # Equality-constrained convex QPs (the jet particle) skip IPOPT: one KKT factorization (solver/direct.py).
         self._direct = _direct.DirectQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self._g) \
             if _direct.applies(self.options) else None
-        if self._direct is None:
+        # name "fatrop" / "auto": Fatrop on the stage-ordered lifting where it applies (solver/fatrop.py).
+        self.fatrop, self.solver_choice = None, None
+        if self.options.name in ("fatrop", "auto") and self._direct is None:
+            from . import fatrop as _fatrop
+
+            self.fatrop, self.solver_choice = _fatrop.choose(self.tr, self.options)
+        if self._direct is None and self.fatrop is None and not lazy:  # lazy: set up by the first solve
             self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
 
@@ -154,16 +162,30 @@ class CompiledProblem:
     def problem(self) -> Problem:
         return self.tr.problem
 
-    def _solver_for(self, with_tap: bool):
-        """The solver with or without the iteration tap, each built once, on first use."""
+    def _solver_for(self, with_tap: bool, max_iter: int | None = None):
+        """The solver with or without the iteration tap, each built once, on first use; with ``max_iter``
+        (other than the options'), a variant with that iteration limit, also built once: it shares the
+        derivative functions, so it costs only CasADi's solver set-up (about 3 ms for the cart-pole)."""
         nlp = self._nlp
         prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
+        if max_iter is not None and max_iter != self.options.max_iter:
+            variants = self.__dict__.setdefault("_variants", {})
+            key = (with_tap, int(max_iter))
+            if key not in variants:
+                opts = dict(self._opts, **{("ipopt.max_iter" if self._plugin == "ipopt" else "max_iter"): int(max_iter)})
+                if with_tap:
+                    if self._tap is None:
+                        self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
+                    opts["iteration_callback"] = self._tap
+                variants[key] = self._nlpsol(prob, opts)
+            return variants[key]
         if not with_tap:
             if self._plain is None:
                 self._plain = self._nlpsol(prob, self._opts)
             return self._plain
         if self._tapped is None:
-            self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
+            if self._tap is None:
+                self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
             self._tapped = self._nlpsol(prob, dict(self._opts, iteration_callback=self._tap))
         return self._tapped
 
@@ -183,14 +205,15 @@ class CompiledProblem:
 
     def solve(self, x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None, *,
               init=None, lbx: np.ndarray | None = None, ubx: np.ndarray | None = None,
-              lbg: np.ndarray | None = None, ubg: np.ndarray | None = None) -> Motion:
+              lbg: np.ndarray | None = None, ubg: np.ndarray | None = None, max_iter: int | None = None) -> Motion:
         """Solve from ``x0`` (else from ``init``, see ``transcription.guess.make_guess``; the default initial
         guess when both are None) and return the Motion.
 
         ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False`` stops the solve.
         ``lbx``/``ubx``/``lbg``/``ubg`` override the bounds for this solve (adaptive refinement fixes
-        coefficients this way). A solve that does not reach an optimum is returned flagged, with a
-        diagnosis in ``motion.extra`` (and, with ``keep_best``, as its least-violating iterate).
+        coefficients this way); ``max_iter`` overrides the iteration limit for this solve (IPOPT, SQP;
+        Fatrop keeps the options' limit). A solve that does not reach an optimum is returned flagged, with
+        a diagnosis in ``motion.extra`` (and, with ``keep_best``, as its least-violating iterate).
         The raw solution stays in ``self.last``. An equality-constrained convex QP without bounds is solved
         by one KKT factorization instead (``solver.direct``, ``motion.solver.name == "kkt"``; the start
         does not matter there); when that path cannot vouch for its answer the named solver runs.
@@ -211,8 +234,23 @@ class CompiledProblem:
             x0 = make_guess(self.tr, init)
         x0 = np.clip(np.asarray(x0, float), lbx, ubx)
         with_tap = self.keep_best or on_iterate is not None
+        if self.fatrop is not None:  # (no iteration callback in Fatrop: on_iterate hears the end only)
+            from . import fatrop as _fatrop
+
+            m, err = _fatrop.solve_motion(self, self.fatrop, x0, self._bounds)
+            if m is not None and (m.ok or self.options.name == "fatrop"):
+                m.extra["solver_choice"] = self.solver_choice
+                if on_iterate is not None:
+                    on_iterate(Iterate(m.solver.iterations, m.objective, m.max_violation))
+                if not m.ok:
+                    from .diagnosis import diagnose
+
+                    diag = diagnose(self, self.last["x"], m, self.last["stats"])
+                    m.extra["diagnosis"], m.extra["hint"] = diag, diag["hint"]
+                return m
+            self.solver_choice = f"ipopt: Fatrop failed ({err or m.status}), IPOPT from the same start"
         t_b = time.perf_counter()
-        solver = self._solver_for(with_tap)
+        solver = self._solver_for(with_tap, max_iter)
         late_build = time.perf_counter() - t_b
         tap = self._tap if with_tap else None
         if tap is not None:
@@ -238,9 +276,11 @@ class CompiledProblem:
             g = np.asarray(self._g(x)).ravel()
         self.last = {"x": x, "lam_g": lam_g, "lam_x": lam_x, "stats": stats}
         iters = int(stats.get("iter_count", tap.k if tap else 0))
-        info = SolverInfo(self.options.name, iters, wall, self.build_s + late_build,
+        info = SolverInfo("sqp" if self.options.name == "sqp" else "ipopt", iters, wall, self.build_s + late_build,
                           str(stats.get("return_status", "")))
         m = self.motion(x, status, info, g)
+        if self.solver_choice is not None:
+            m.extra["solver_choice"] = self.solver_choice
         if status != "optimal":
             from .diagnosis import diagnose
 
@@ -374,7 +414,8 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     posed, "auto" (default) does whichever the measurements in docs/bases.md favour for this problem.
     ``adaptive``: wavelet basis only, start coarse and add detail coefficients where needed
     (``solver.adaptive``). ``multistart``: True also solves from the default guess and checks every
-    optimum on a twice finer grid (``solver.multistart``); "auto" (default) does so for articulated
+    optimum on a finer grid, fine grids through coarse ones (``solver.multistart``); "auto" (default)
+    does so for articulated
     figures started from a guess, when continuation is not asked for. ``motion.extra["strategy"]`` (or
     ``["continuation"]``, ``["adaptive"]``) says what was done. Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
     ``SolverOptions``. ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False``
