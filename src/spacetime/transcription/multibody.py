@@ -491,17 +491,24 @@ class MultibodyModel(SymbolicModel):
         Newton-Euler) takes fewer operations: what the stage-by-stage derivatives differentiate
         (``transcription.stagewise``). Same function, so the same exact derivatives, at about half the
         cost on planar chains (luxo: stage Hessian 8,729 -> 5,102 instructions; acrobot 1,423 -> 753).
-        Variational rows have one formulation only."""
+        Variational rows have one formulation only; figures with at most one rotational DOF keep the
+        character's own (the Lagrangian form is the smaller there; ``_rotational_dofs``)."""
         cache = self.__dict__.setdefault("_dresiduals", {})
         if h not in cache:
             own = self.residual(h)
             cache[h] = own
-            if not self._variational:
+            if not self._variational and self._rotational_dofs() > 1:
                 mine = getattr(self.character, "dynamics", "lagrange")
                 alt = self._residual(h, "lagrange" if mine == "newton_euler" else "newton_euler")
                 if alt.n_instructions() < own.n_instructions():
                     cache[h] = alt
         return cache[h]
+
+    def _rotational_dofs(self) -> int:
+        """Rotational velocity DOFs (hinges 1, balls and free joints 3). With at most one, the Lagrangian
+        form is the smaller one (cart-pole: 59 instructions against Newton-Euler's 79): the other
+        formulation is then not built just to be counted (4-5 ms of a 17 ms cart-pole build)."""
+        return sum({"hinge": 1, "ball": 3, "free": 3}.get(j.type, 0) for j in self.character.joints)
 
     @property
     def _variational(self) -> bool:

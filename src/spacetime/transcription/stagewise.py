@@ -47,16 +47,22 @@ class StageRows:
     weights: sp.spmatrix | None = None  # weak rows: g[rows.ravel()] = weights @ (scale * r(z_i), stage by stage)
 
 
-def _stage_function(r: ca.Function) -> tuple[ca.Function, ca.Function]:
+CSE_MIN_WORK = 8000  # stages x residual instructions from which the stage functions are put through cse
+
+
+def _stage_function(r: ca.Function, cse: bool = True) -> tuple[ca.Function, ca.Function]:
     """Jacobian dr/dz and upper triangle of the Hessian of l^T r(z), z the stacked stage inputs."""
     zs = [ca.SX.sym(f"z{k}", r.size1_in(k)) for k in range(r.n_in())]
     z = ca.vertcat(*zs)
     lam = ca.SX.sym("l", r.size1_out(0))
     # Common subexpressions merged before and after differentiating: the derivatives of the Lagrangian
     # dynamics repeat much of their work (luxo: Hessian 15,290 -> 8,729 instructions, 3x faster mapped).
-    R = ca.cse(r(*zs))
-    J = ca.cse(ca.jacobian(R, z))
-    H = ca.cse(ca.triu(ca.jacobian(ca.gradient(ca.dot(lam, R), z), z)))
+    # Small NLPs skip it (``CSE_MIN_WORK``): there it costs more build than it saves in the solve
+    # (acrobot: 4.3 -> 1.0 ms of build for 753 -> 801 Hessian instructions, 3 % slower to evaluate).
+    c = ca.cse if cse else (lambda e: e)
+    R = c(r(*zs))
+    J = c(ca.jacobian(R, z))
+    H = c(ca.triu(ca.jacobian(ca.gradient(ca.dot(lam, R), z), z)))
     return ca.Function("stage_jac", [z], [J]), ca.Function("stage_hess", [z, lam], [H])
 
 
@@ -77,7 +83,7 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     nx = x.shape[0]
     N, nz = stages.inputs.shape
     nr = stages.rows.shape[1]
-    Jst, Hst = _stage_function(stages.residual)
+    Jst, Hst = _stage_function(stages.residual, cse=N * stages.residual.n_instructions() >= CSE_MIN_WORK)
     s = float(stages.scale)
     Jst_eval, Hst_eval = (compile_fn(Jst), compile_fn(Hst)) if compile_fn is not None else (Jst, Hst)
 
