@@ -56,6 +56,47 @@ def test_stagewise_derivatives_equal_casadis(example, n, basis):
     assert np.abs(np.tril(H, -1)).max() == 0.0  # IPOPT reads the upper triangle
 
 
+def _max_errors(tr, fns):
+    """Largest differences of the stage-wise Jacobian and Hessian from CasADi's, relative, at a random point."""
+    nlp = tr.nlp()
+    w, f, g = nlp["x"], nlp["f"], nlp["g"]
+    rng = np.random.default_rng(2)
+    x = tr.initial_guess() + 0.05 * rng.standard_normal(tr.nw)
+    lam = rng.standard_normal(g.shape[0])
+    L, sf = ca.MX.sym("l", g.shape[0]), ca.MX.sym("sf")
+    ref = ca.Function("ref", [w, sf, L], [ca.jacobian(g, w), ca.triu(ca.hessian(sf * f + ca.dot(L, g), w)[0])])
+    Jr, Hr = (np.asarray(ca.DM(v).full()) for v in ref(x, 0.7, lam))
+    J = np.asarray(ca.DM(fns["jac_g"](x, ca.DM(0, 1))[1]).full())
+    H = np.asarray(ca.DM(fns["hess_lag"](x, ca.DM(0, 1), 0.7, lam)).full())
+    return np.abs(J - Jr).max() / max(1.0, np.abs(Jr).max()), np.abs(H - Hr).max() / max(1.0, np.abs(Hr).max())
+
+
+@pytest.mark.parametrize("example,grids", [("cartpole", (26, 51, 26)), ("acrobot", (17, 33)),
+                                           ("luxo-jump", (21, 41))])
+def test_grids_of_one_solve_share_the_stage_derivatives(example, grids, monkeypatch):
+    """Inside shared_dynamics() (the grids of one solve) the stage Jacobian and Hessian are derived once,
+    with the step an input, and each grid binds its own h: still CasADi's derivatives on every grid.
+    Outside the block every transcription derives its own."""
+    from spacetime.transcription import stagewise as sw
+    from spacetime.transcription.multibody import shared_dynamics
+
+    calls = []
+    real = sw._stage_function
+    monkeypatch.setattr(sw, "_stage_function", lambda *a, **k: calls.append(1) or real(*a, **k))
+    p = load_scene(EXAMPLES / f"{example}.toml").problem
+    cse = set()
+    with shared_dynamics():
+        for n in grids:
+            tr = transcribe(p.with_samples(n))
+            ej, eh = _max_errors(tr, tr.stagewise_derivatives())
+            assert ej <= 1e-10 and eh <= 1e-10, (n, ej, eh)
+            cse.add((n - 2) * tr.model.residual_for_derivatives_h().n_instructions() >= sw.CSE_MIN_WORK)
+    assert len(calls) == len(cse)  # once per cse choice, not once per grid
+    tr = transcribe(p.with_samples(grids[0]))
+    tr.stagewise_derivatives()
+    assert len(calls) == len(cse) + 1  # outside the block: its own
+
+
 @pytest.mark.parametrize("basis", [None, "wavelet"])
 def test_derivative_checker_checks_the_stagewise_functions(basis):
     from spacetime.basis import Basis

@@ -45,9 +45,10 @@ _SHARED: dict | None = None  # inside shared_dynamics(): the h-free dynamics of 
 @contextmanager
 def shared_dynamics():
     """Within this block, transcriptions of the same character (and contacts) on different grids share its
-    symbolic dynamics before the finite differences (``MultibodyModel._core``), built once: what a solve on
-    several grids (``solver.multistart``) would otherwise rebuild for every grid. Nothing is kept after the
-    block, so separate solves stay independent."""
+    symbolic dynamics before the finite differences (``MultibodyModel._core``) and the stage Jacobian and
+    Hessian with the step h as an input (``residual_for_derivatives_h``, ``transcription.stagewise``), built
+    once: what a solve on several grids (``solver.multistart``) would otherwise rebuild for every grid.
+    Nothing is kept after the block, so separate solves stay independent."""
     global _SHARED
     outer = _SHARED
     if outer is None:
@@ -57,6 +58,21 @@ def shared_dynamics():
     finally:
         if outer is None:
             _SHARED = None
+
+
+def shared(key, build):
+    """``build()`` once per ``key`` inside ``shared_dynamics()`` (for every grid of one solve), else every call.
+    A key holding an ``id`` must come with the object it names: ``build`` may return it alongside."""
+    if _SHARED is None:
+        return build()
+    if key not in _SHARED:
+        _SHARED[key] = build()
+    return _SHARED[key]
+
+
+def sharing() -> bool:
+    """Inside ``shared_dynamics()``?"""
+    return _SHARED is not None
 
 
 # -- small SX helpers ------------------------------------------------------------------------------------
@@ -509,6 +525,28 @@ class MultibodyModel(SymbolicModel):
         form is the smaller one (cart-pole: 59 instructions against Newton-Euler's 79): the other
         formulation is then not built just to be counted (4-5 ms of a 17 ms cart-pole build)."""
         return sum({"hinge": 1, "ball": 3, "free": 3}.get(j.type, 0) for j in self.character.joints)
+
+    def residual_for_derivatives_h(self) -> ca.Function | None:
+        """``residual_for_derivatives`` with the step as a fifth input, r(q_prev, q, q_next, u, h): inside
+        ``shared_dynamics()`` the stage derivatives are then derived once for every grid of a solve
+        (``transcription.stagewise``). None outside that block and for variational rows (one grid, or
+        nothing to share: the numeric-h path)."""
+        if not sharing() or self._variational:
+            return None
+
+        def build():
+            c = self.character
+            qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
+            u, h = ca.SX.sym("u", self.nu), ca.SX.sym("h")
+            v, a = self.differences(qm, q, qp, h)
+            mine = getattr(c, "dynamics", "lagrange")
+            forms = [mine] + (["lagrange" if mine == "newton_euler" else "newton_euler"]
+                              if self._rotational_dofs() > 1 else [])
+            fs = [ca.Function("newton_h", [qm, q, qp, u, h], [self._core(d)(q, v, a, u)],
+                              ["q_prev", "q", "q_next", "u", "h"], ["r"]) for d in forms]
+            return c, min(fs, key=lambda f: f.n_instructions())  # the first (own) on a tie
+
+        return shared((id(self.character), self.contacts, "residual_h"), build)[1]
 
     @property
     def _variational(self) -> bool:

@@ -518,7 +518,11 @@ class Transcription:
         g = nlp["g"]
         g_rest = ca.vertcat(*[b.expr for b in others])[order.tolist()] if len(cat) else ca.MX(0, 1)
         model = self.model
-        r = model.residual_for_derivatives(self.h) if hasattr(model, "residual_for_derivatives") else model.residual(self.h)
+        # Inside shared_dynamics() (the grids of one solve): the residual with the step as an input, whose
+        # stage derivatives are derived once for every grid; else this grid's own.
+        r_h = model.residual_for_derivatives_h() if hasattr(model, "residual_for_derivatives_h") else None
+        r = r_h if r_h is not None else (
+            model.residual_for_derivatives(self.h) if hasattr(model, "residual_for_derivatives") else model.residual(self.h))
         rest_y = None
         if P is not None:
             # The other rows and the objective as functions of the sample values too (where they are local:
@@ -531,7 +535,8 @@ class Transcription:
                 rest_y = (Y, fy, gy)
         if weak and rest_y is None:
             return None  # (the weighted rows are assembled on the sample-value path only)
-        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P, rest_y, weights)
+        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P, rest_y, weights,
+                           step=self.h if r_h is not None else None)
         return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
 
     # -- numbers ----------------------------------------------------------------------------------------

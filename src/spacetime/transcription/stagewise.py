@@ -45,14 +45,18 @@ class StageRows:
     operator: sp.spmatrix | None = None  # y = operator @ w: then ``inputs`` index the sample values y
     rest_in_y: tuple | None = None  # (y, f(y), g_rest(y)): the other rows and the objective in y, if they can be
     weights: sp.spmatrix | None = None  # weak rows: g[rows.ravel()] = weights @ (scale * r(z_i), stage by stage)
+    step: float | None = None  # given: ``residual`` takes the step h as a fifth input, and this is its value
 
 
 CSE_MIN_WORK = 8000  # stages x residual instructions from which the stage functions are put through cse
 
 
-def _stage_function(r: ca.Function, cse: bool = True) -> tuple[ca.Function, ca.Function]:
-    """Jacobian dr/dz and upper triangle of the Hessian of l^T r(z), z the stacked stage inputs."""
-    zs = [ca.SX.sym(f"z{k}", r.size1_in(k)) for k in range(r.n_in())]
+def _stage_function(r: ca.Function, cse: bool = True, params: int = 0) -> tuple[ca.Function, ca.Function]:
+    """Jacobian dr/dz and upper triangle of the Hessian of l^T r(z), z the stacked stage inputs; the last
+    ``params`` inputs of r are not differentiated, they become the last inputs of both functions."""
+    n_z = r.n_in() - params
+    zs = [ca.SX.sym(f"z{k}", r.size1_in(k)) for k in range(n_z)]
+    ps = [ca.SX.sym(f"p{k}", r.size1_in(n_z + k)) for k in range(params)]
     z = ca.vertcat(*zs)
     lam = ca.SX.sym("l", r.size1_out(0))
     # Common subexpressions merged before and after differentiating: the derivatives of the Lagrangian
@@ -60,10 +64,27 @@ def _stage_function(r: ca.Function, cse: bool = True) -> tuple[ca.Function, ca.F
     # Small NLPs skip it (``CSE_MIN_WORK``): there it costs more build than it saves in the solve
     # (acrobot: 4.3 -> 1.0 ms of build for 753 -> 801 Hessian instructions, 3 % slower to evaluate).
     c = ca.cse if cse else (lambda e: e)
-    R = c(r(*zs))
+    R = c(r(*zs, *ps))
     J = c(ca.jacobian(R, z))
     H = c(ca.triu(ca.jacobian(ca.gradient(ca.dot(lam, R), z), z)))
-    return ca.Function("stage_jac", [z], [J]), ca.Function("stage_hess", [z, lam], [H])
+    return ca.Function("stage_jac", [z, *ps], [J]), ca.Function("stage_hess", [z, lam, *ps], [H])
+
+
+def _stage_functions(stages: "StageRows", cse: bool) -> tuple[ca.Function, ca.Function]:
+    """``_stage_function`` of the stage residual. With ``stages.step``, the residual's fifth input is the
+    step: the derivatives are taken with h symbolic, once per residual inside ``shared_dynamics()`` (every
+    grid of a solve), and this grid's h is bound in by one SX call (constants fold: the instructions are
+    those of a derivation at this h)."""
+    r = stages.residual
+    if stages.step is None:
+        return _stage_function(r, cse)
+    from .multibody import shared
+
+    _, Jh, Hh = shared(("stage", id(r), cse), lambda: (r, *_stage_function(r, cse, params=1)))
+    z = ca.SX.sym("z", Jh.size1_in(0))
+    lam = ca.SX.sym("l", Hh.size1_in(1))
+    h = ca.DM(float(stages.step))
+    return ca.Function("stage_jac", [z], [Jh(z, h)]), ca.Function("stage_hess", [z, lam], [Hh(z, lam, h)])
 
 
 def _nz(M: ca.MX) -> ca.MX:
@@ -83,7 +104,7 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     nx = x.shape[0]
     N, nz = stages.inputs.shape
     nr = stages.rows.shape[1]
-    Jst, Hst = _stage_function(stages.residual, cse=N * stages.residual.n_instructions() >= CSE_MIN_WORK)
+    Jst, Hst = _stage_functions(stages, cse=N * stages.residual.n_instructions() >= CSE_MIN_WORK)
     s = float(stages.scale)
     Jst_eval, Hst_eval = (compile_fn(Jst), compile_fn(Hst)) if compile_fn is not None else (Jst, Hst)
 
