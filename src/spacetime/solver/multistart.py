@@ -155,7 +155,12 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
         starts.append(("linear", None))
     if not checks_resolution(problem):  # figures with contacts: one more, structured, start
         starts.append(("alternating", ALTERNATING))
-    with shared_dynamics():  # the grids' transcriptions build the figure's symbolic dynamics once
+    # The grids' transcriptions build the figure's symbolic dynamics once, and, when there is more than one
+    # grid (a ladder, or the resolution check's finer grid), its stage derivatives too.
+    raw = isinstance(init, np.ndarray)
+    grids = not raw and (coarse_samples(problem) is not None or (
+        resolution_check and checks_resolution(problem) and 2 * problem.samples - 1 <= UP_MAX_SAMPLES))
+    with shared_dynamics(stage_derivatives=grids):
         (label, m), _, _ = _solve_grid(problem, options or SolverOptions(), starts, on_iterate, keep_best,
                                        resolution_check, log)
     m.extra["strategy"] = {"name": "multistart", "chosen": label, "solves": log,

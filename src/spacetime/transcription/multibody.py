@@ -43,16 +43,19 @@ _SHARED: dict | None = None  # inside shared_dynamics(): the h-free dynamics of 
 
 
 @contextmanager
-def shared_dynamics():
+def shared_dynamics(stage_derivatives: bool = True):
     """Within this block, transcriptions of the same character (and contacts) on different grids share its
     symbolic dynamics before the finite differences (``MultibodyModel._core``) and the stage Jacobian and
     Hessian with the step h as an input (``residual_for_derivatives_h``, ``transcription.stagewise``), built
     once: what a solve on several grids (``solver.multistart``) would otherwise rebuild for every grid.
-    Nothing is kept after the block, so separate solves stay independent."""
+    Nothing is kept after the block, so separate solves stay independent. ``stage_derivatives=False`` (a
+    solve on one grid only: nothing to share) keeps each grid's own derivation at its numeric h, whose
+    rounding differs from the shared one's (the same derivatives to 1e-16, but a sensitive solve such as
+    the Luxo 3D turn then ends elsewhere)."""
     global _SHARED
     outer = _SHARED
     if outer is None:
-        _SHARED = {}
+        _SHARED = {"__stages__": stage_derivatives}
     try:
         yield
     finally:
@@ -70,9 +73,9 @@ def shared(key, build):
     return _SHARED[key]
 
 
-def sharing() -> bool:
-    """Inside ``shared_dynamics()``?"""
-    return _SHARED is not None
+def sharing_stages() -> bool:
+    """Inside ``shared_dynamics()``, with the stage derivatives shared?"""
+    return _SHARED is not None and _SHARED["__stages__"]
 
 
 # -- small SX helpers ------------------------------------------------------------------------------------
@@ -531,7 +534,7 @@ class MultibodyModel(SymbolicModel):
         ``shared_dynamics()`` the stage derivatives are then derived once for every grid of a solve
         (``transcription.stagewise``). None outside that block and for variational rows (one grid, or
         nothing to share: the numeric-h path)."""
-        if not sharing() or self._variational:
+        if not sharing_stages() or self._variational:
             return None
 
         def build():
