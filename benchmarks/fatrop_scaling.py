@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,25 +24,13 @@ import _harness as H  # noqa: E402
 import spacetime as st  # noqa: E402
 from spacetime.io.scene import load_scene  # noqa: E402
 from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
-from spacetime.terms.timing import At, During  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1] / "examples"
 
 
 def stretched(example: str, n: int):
     p0 = load_scene(ROOT / f"{example}.toml").problem
-    T = (n - 1) * p0.h
-    s = T / p0.duration
-
-    def stretch(g):
-        w = g.when
-        if isinstance(w, During):
-            return replace(g, when=During(w.t0 * s, w.t1 * s))
-        if isinstance(w, At) and not isinstance(w.t, str):
-            return replace(g, when=At(w.t * s))
-        return g
-
-    return st.Problem(p0.character, T, n, [stretch(g) for g in p0.goals], list(p0.costs))
+    return p0.stretched((n - 1) * p0.h, n)
 
 
 def per_iteration(cp: CompiledProblem, x0) -> tuple[float, int]:

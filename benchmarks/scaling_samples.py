@@ -20,7 +20,6 @@ import argparse
 import json
 import subprocess
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -30,11 +29,9 @@ import _harness as H  # noqa: E402
 
 CHILD = r"""
 import json, resource, sys, time
-from dataclasses import replace
 import numpy as np
 import spacetime as st
 from spacetime.solver import CompiledProblem, SolverOptions
-from spacetime.terms.timing import At, During
 problem, n, iters, mode, extra = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], json.loads(sys.argv[5])
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 if problem == "particle":
@@ -56,16 +53,7 @@ else:
         p = repeat_hops(p0, max(1, round((n - 1) / (p0.samples - 1))))
         n = p.samples
     else:  # one jump stretched to n samples at the scene's step
-        T = (n - 1) * p0.h
-        s = T / p0.duration
-        def stretch(g):
-            w = g.when
-            if isinstance(w, During):
-                return replace(g, when=During(w.t0 * s, w.t1 * s))
-            if isinstance(w, At) and not isinstance(w.t, str):
-                return replace(g, when=At(w.t * s))
-            return g
-        p = st.Problem(p0.character, T, n, [stretch(g) for g in p0.goals], list(p0.costs))
+        p = p0.stretched((n - 1) * p0.h, n)
     opts = SolverOptions(max_iter=iters, options=({"expand": False} if mode == "mx" else {}) | extra)
     if mode != "default":
         from spacetime.basis import Basis

@@ -134,3 +134,17 @@ def test_planar_sticking_rows_left_out_were_linearly_dependent(monkeypatch):
 
     (r1, m1), (r0, m0) = rank_and_rows(True), rank_and_rows(False)
     assert m0 < m1 and r0 == r1
+
+
+def test_stretched_scales_every_instant_and_phase():
+    from spacetime.terms.timing import At
+
+    p = load_scene(JUMP).problem
+    q = p.stretched(4 * p.duration)
+    assert q.duration == 4 * p.duration and q.h == pytest.approx(p.h)
+    for a, b in zip(p.goals, q.goals):
+        if isinstance(a.when, During):
+            assert (b.when.t0, b.when.t1) == pytest.approx((4 * a.when.t0, 4 * a.when.t1))
+        elif isinstance(a.when, At):
+            assert b.when.time(q.duration) == pytest.approx(4 * a.when.time(p.duration))
+    assert q.stretched(p.duration, p.samples).describe() == p.describe()

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .basis import SAMPLES, Basis
@@ -123,6 +123,16 @@ class Problem:
     def with_basis(self, basis: Basis | None = None, force_basis: Basis | None = None) -> "Problem":
         """The same problem with its DOFs (and/or forces) in another basis."""
         return self.replaced(basis=basis or self.basis, force_basis=force_basis or self.force_basis)
+
+    def stretched(self, duration: float, samples: int | None = None) -> "Problem":
+        """The same task over ``duration`` seconds: every instant and phase of every term stretched in
+        proportion (on ``samples`` samples; by default as many as keep the step h)."""
+        s = duration / self.duration
+        n = samples if samples is not None else int(round((self.samples - 1) * s)) + 1
+        bounds = None if self.duration_bounds is None else tuple(b * s for b in self.duration_bounds)
+        return self.replaced(duration=duration, samples=n, duration_bounds=bounds,
+                             goals=[replace(g, when=g.when.scaled(s)) for g in self.goals],
+                             costs=[replace(c, when=c.when.scaled(s)) for c in self.costs])
 
     def replaced(self, **changes) -> "Problem":
         """A copy with some fields changed (terms are shared: they are immutable)."""

@@ -90,7 +90,26 @@ class MaxStep(Goal):
 
 
 @dataclass(frozen=True)
-class ComConsistency(Goal):
+class _GridGuard(Goal):
+    """A second discretization of the figure's dynamics that must agree with the Newtonian rows to within
+    ``tol`` (or, with ``timescale`` tau > 0, the grid's own (h / tau)^2)."""
+
+    tol: float = 0.05
+    timescale: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tol", float(self.tol))
+        object.__setattr__(self, "timescale", float(self.timescale))
+
+    def tolerance(self, h: float) -> float:
+        """``tol``, or with ``timescale`` tau > 0 the grid's own (h / tau)^2: a resolved motion's disagreement
+        shrinks as O(h^2), so the budget the optimizer may spend shrinks with it and the guarded optimum
+        converges to the physical one as samples are added."""
+        return (h / self.timescale) ** 2 if self.timescale > 0 else self.tol
+
+
+@dataclass(frozen=True)
+class ComConsistency(_GridGuard):
     """Newton's second law for the whole figure, differenced exactly: on every sample with both neighbours,
     M (c_{i+1} - 2 c_i + c_{i-1}) / h^2 = M g + sum of contact forces, to within ``tol`` x M |g|, along the
     translations the world does not hold (unactuated, undamped root slides, or a free root). c is the
@@ -105,23 +124,11 @@ class ComConsistency(Goal):
     It does not replace the Newtonian rows (the inverse-dynamics check at the samples stays exact) and it
     loosens as O(h^2) with finer grids (a resolved motion never touches it)."""
 
-    tol: float = 0.05
-    timescale: float = 0.0
     kind: str = field(default="com_consistency", init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "tol", float(self.tol))
-        object.__setattr__(self, "timescale", float(self.timescale))
-
-    def tolerance(self, h: float) -> float:
-        """``tol``, or with ``timescale`` tau > 0 the grid's own (h / tau)^2: a resolved motion's disagreement
-        shrinks as O(h^2), so the budget the optimizer may spend shrinks with it and the guarded optimum
-        converges to the physical one as samples are added."""
-        return (h / self.timescale) ** 2 if self.timescale > 0 else self.tol
 
 
 @dataclass(frozen=True)
-class MidpointDynamics(Goal):
+class MidpointDynamics(_GridGuard):
     """The Newtonian rows of the unactuated dofs also hold, to within ``tol``, at the middle of every
     interval: q_{i+1/2} = (q_i + q_{i+1}) / 2 (quaternions normalized), q' = (q_{i+1} - q_i) / h, q'' and the
     forces the average of the two samples'. Forces in units of the figure's weight m |g|, torques of
@@ -135,19 +142,7 @@ class MidpointDynamics(Goal):
     resolved by its grid -- linear and angular momentum alike (``spacetime validate``'s between-samples
     check, made a constraint). It loosens as the grid is refined."""
 
-    tol: float = 0.05
-    timescale: float = 0.0
     kind: str = field(default="midpoint_dynamics", init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "tol", float(self.tol))
-        object.__setattr__(self, "timescale", float(self.timescale))
-
-    def tolerance(self, h: float) -> float:
-        """``tol``, or with ``timescale`` tau > 0 the grid's own (h / tau)^2: a resolved motion's disagreement
-        shrinks as O(h^2), so the budget the optimizer may spend shrinks with it and the guarded optimum
-        converges to the physical one as samples are added."""
-        return (h / self.timescale) ** 2 if self.timescale > 0 else self.tol
 
 
 @dataclass(frozen=True)

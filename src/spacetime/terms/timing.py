@@ -23,6 +23,10 @@ class Timing:
         """Raise a SceneError if the timing lies outside [0, duration]."""
         raise NotImplementedError
 
+    def scaled(self, s: float) -> "Timing":
+        """The same timing on a horizon stretched by ``s`` (every time in seconds times s)."""
+        return self
+
 
 @dataclass(frozen=True)
 class At(Timing):
@@ -39,6 +43,9 @@ class At(Timing):
 
     def describe(self) -> object:
         return self.t
+
+    def scaled(self, s: float) -> "At":
+        return self if isinstance(self.t, str) else At(self.t * s)
 
     def check(self, duration: float, key: str) -> None:
         from ..errors import SceneError
@@ -59,6 +66,9 @@ class During(Timing):
 
     def describe(self) -> object:
         return [self.t0, self.t1]
+
+    def scaled(self, s: float) -> "During":
+        return During(self.t0 * s, self.t1 * s)
 
     def check(self, duration: float, key: str) -> None:
         from ..errors import SceneError
@@ -82,6 +92,9 @@ class Phases(Timing):
 
     def describe(self) -> object:
         return [[a, b] for a, b in self.intervals]
+
+    def scaled(self, s: float) -> "Phases":
+        return Phases(tuple((a * s, b * s) for a, b in self.intervals))
 
     def check(self, duration: float, key: str) -> None:
         from ..errors import SceneError

@@ -293,12 +293,16 @@ def free_translations(c: Multibody) -> np.ndarray:
     return U[:, S > 1e-9].T
 
 
+def _check_guard(goal, unit: str) -> None:
+    if not goal.tol > 0 or goal.timescale < 0:
+        raise SceneError(f"goal {goal.name!r}.tol", f"a positive tolerance ({unit}) and a timescale >= 0 (s)",
+                         (goal.tol, goal.timescale))
+
+
 def _com_consistency(tr: Transcription, goal: ComConsistency) -> list[_Block]:
     c = _char(tr, goal)
     model: MultibodyModel = tr.model
-    if not goal.tol > 0 or goal.timescale < 0:
-        raise SceneError(f"goal {goal.name!r}.tol", "a positive tolerance (a fraction of |g|) and a timescale "
-                         ">= 0 (s)", (goal.tol, goal.timescale))
+    _check_guard(goal, "a fraction of |g|")
     A = free_translations(c)
     if not len(A):
         raise SceneError(f"goal {goal.name!r}", "a figure free to move through space (an unactuated root "
@@ -329,9 +333,7 @@ def _midpoint_dynamics(tr: Transcription, goal: MidpointDynamics) -> list[_Block
 
     c = _char(tr, goal)
     model: MultibodyModel = tr.model
-    if not goal.tol > 0 or goal.timescale < 0:
-        raise SceneError(f"goal {goal.name!r}.tol", "a positive tolerance (a fraction of the weight) and a "
-                         "timescale >= 0 (s)", (goal.tol, goal.timescale))
+    _check_guard(goal, "a fraction of the weight")
     driven = {c.joints[a.joint].dadr for a in c.actuators}
     free = [k for k in range(c.nv) if k not in driven]
     if not free:
