@@ -299,3 +299,16 @@ def test_compiled_problem_solve_with_another_iteration_limit():
     full = cp.solve()
     assert full.ok and full.solver.iterations > 3
     assert cp.solve(max_iter=3).solver.iterations == 3  # the variant is kept
+
+
+def test_returning_false_from_on_iterate_stops_the_whole_multistart():
+    p = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem
+    seen = []
+
+    def stop_at_5(it):
+        seen.append(it.iteration)
+        return len(seen) < 6  # False once, at the sixth iteration the strategy reports
+
+    m = st.solve(p, on_iterate=stop_at_5)
+    assert len(seen) == 6  # later solves of the strategy never reach the user's callback again
+    assert m.extra["strategy"]["iterations"] <= 10 and not m.ok

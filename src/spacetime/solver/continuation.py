@@ -19,6 +19,7 @@ from typing import Callable
 from ..motion import Motion
 from ..problem import Problem
 from .backends import SolverOptions
+from .solve import stop_requested
 
 MIN_SAMPLES = 21   # coarsest grid of the samples basis
 FACTOR = 4         # each coarser stage has about a quarter of the unknowns
@@ -120,6 +121,8 @@ def solve_continuation(problem: Problem, options: SolverOptions | None = None, *
     motion = None
     t_all = time.perf_counter()
     for k, p in enumerate(steps):
+        if stop_requested(on_iterate) and motion is not None:
+            break
         last = k == len(steps) - 1
         o = options if last else coarse_opts
         cp = CompiledProblem(p, o)

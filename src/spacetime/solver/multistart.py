@@ -44,6 +44,7 @@ import numpy as np
 from ..motion import Motion
 from ..problem import Problem
 from .backends import SolverOptions
+from .solve import stop_requested
 
 SAME_COST = 1e-8         # relative: costs closer than this are the same optimum
 UP_MAX_SAMPLES = 1001    # the resolution check refines to 2n - 1 samples only up to this size
@@ -183,6 +184,8 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
     cp = CompiledProblem(problem, options, keep_best=keep_best, lazy=True)
     (cl, cm), (fl, fm), pending = _solve_grid(problem.with_samples(nc), options, starts, on_iterate, False,
                                               resolution_check, log, fine=cp)
+    if stop_requested(on_iterate) and cm is not None:
+        return (cl, cm), (None, None), []
     if fm is None and cm is not None and cm.ok:  # no check reached this grid: the coarse optimum warm-starts it
         fl, fm = cl + ", fine", cp.solve(init=cm, on_iterate=on_iterate)
         _record(log, fl, problem.samples, fm, cp)
@@ -224,6 +227,8 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
         cp = CompiledProblem(problem, options, keep_best=keep_best, lazy=True)
     found, pending = list(checked), []
     for label, start in starts:
+        if stop_requested(on_iterate) and found:
+            break
         if start is ALTERNATING:
             m = cp.solve(x0=alternating_guess(cp.tr), on_iterate=on_iterate, max_iter=cap)
         elif isinstance(start, np.ndarray):

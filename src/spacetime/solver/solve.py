@@ -79,6 +79,32 @@ class _IterationTap(ca.Callback):
         return [1 if self.stop else 0]
 
 
+class StopRequest:
+    """A user's ``on_iterate`` for strategies that run several solves (multistart, continuation, adaptive):
+    once it has returned ``False``, every later solve stops at its first iteration and ``requested`` tells
+    the strategy to start no more solves, so "stop" stops the whole strategy, not one of its solves."""
+
+    def __init__(self, on_iterate: Callable[[Iterate], object]):
+        self.on_iterate = on_iterate
+        self.requested = False
+
+    def __call__(self, it: Iterate) -> object:
+        if self.requested:
+            return False
+        if self.on_iterate(it) is False:
+            self.requested = True
+            return False
+        return None
+
+    @staticmethod
+    def wrap(on_iterate: Callable[[Iterate], object] | None) -> "StopRequest | None":
+        return None if on_iterate is None else StopRequest(on_iterate)
+
+
+def stop_requested(on_iterate) -> bool:
+    return isinstance(on_iterate, StopRequest) and on_iterate.requested
+
+
 class CompiledProblem:
     """A transcription with its solver built: solve it again and again (warm starts, sweeps).
 
@@ -419,11 +445,12 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     figures started from a guess, when continuation is not asked for. ``motion.extra["strategy"]`` (or
     ``["continuation"]``, ``["adaptive"]``) says what was done. Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
     ``SolverOptions``. ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False``
-    stops the solve. ``keep_best`` returns the least-violating iterate of a failed solve (see
+    stops the solve (with a strategy of several solves, all of it: the best motion so far is returned). ``keep_best`` returns the least-violating iterate of a failed solve (see
     ``CompiledProblem``).
     """
     opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
     if isinstance(problem, Problem) and x0 is None:
+        on_iterate = StopRequest.wrap(on_iterate)
         if adaptive:
             from .adaptive import solve_adaptive
 
