@@ -101,13 +101,22 @@ def test_bad_basis_is_a_scene_error():
 
 @pytest.mark.slow
 def test_weak_newton_in_too_poor_a_force_basis_is_flagged():
-    # Same wavelet basis for positions and forces at 801 samples: the Galerkin rows hold, but the optimizer
-    # finds motions whose pointwise Newtonian residual is huge and whose "cost" is below the true optimum.
-    m = st.solve(flight(801, basis=Basis("wavelet"), forces=Basis("wavelet")), continuation=False)
+    # Same wavelet basis for positions and forces at 801 samples: IPOPT stops where the h^2-scaled Galerkin
+    # rows are within its tolerance, on a motion whose pointwise Newtonian residual is huge and whose "cost"
+    # is below the true optimum; the report must flag it.
+    p = flight(801, basis=Basis("wavelet"), forces=Basis("wavelet"))
+    m = st.solve(p, continuation=False, direct=False)
+    assert m.solver.name == "ipopt"
     assert m.extra["basis"]["pointwise_newton_residual"] > 1.0
     assert "only on average" in m.extra["hint"]
     ok = st.solve(flight(801, basis=Basis("wavelet"), forces=Basis("derived")), continuation=False)
     assert "hint" not in ok.extra and ok.objective > m.objective
+    # The same QP solved exactly (one KKT factorization, the default for it) has no such defect: it lands
+    # on the derived-force optimum with Newton holding pointwise.
+    exact = st.solve(p, continuation=False)
+    assert exact.solver.name == "kkt" and "hint" not in exact.extra
+    assert exact.objective == pytest.approx(ok.objective, rel=1e-9)
+    assert exact.extra["basis"]["pointwise_newton_residual"] < 1e-4
 
 
 def test_articulated_limits_hold_on_samples_in_reduced_bases():
