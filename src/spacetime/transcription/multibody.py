@@ -700,16 +700,22 @@ class MultibodyModel(SymbolicModel):
         c = self.character
         n = Q.shape[0]
         nu_act = sum(ch.dim for ch in c.force_channels)
-        qs, us = ca.SX.sym("q", c.nq), ca.SX.sym("u", self.nu)
-        vs = ca.SX.sym("v", c.nv)
-        fa = ca.Function("act", [qs, vs, us], [self.actuation(qs, vs, us)])
-        qm, qp = ca.SX.sym("qm", c.nq), ca.SX.sym("qp", c.nq)
-        vv, _ = self.differences(qm, qs, qp, h)
-        fv = ca.Function("vel", [qm, qs, qp], [vv])
+        qs = ca.SX.sym("q", c.nq)
+        # The mapped functions are kept with the model (one transcription, one grid): a solve that makes
+        # several motions on the grid (the default strategy's candidates) builds them once.
+        fns = self.__dict__.setdefault("_extra_functions", {})
+        if (h, n) not in fns:
+            us, vs = ca.SX.sym("u", self.nu), ca.SX.sym("v", c.nv)
+            fa = ca.Function("act", [qs, vs, us], [self.actuation(qs, vs, us)])
+            qm, qp = ca.SX.sym("qm", c.nq), ca.SX.sym("qp", c.nq)
+            vv, _ = self.differences(qm, qs, qp, h)
+            fv = ca.Function("vel", [qm, qs, qp], [vv])
+            fns[(h, n)] = (fv.map(n - 2), fa.map(n - 2)) if n > 2 else (None, None)
+        fvm, fam = fns[(h, n)]
         G = np.full((n, c.nv), np.nan)
         if n > 2:  # all samples in one mapped call (a Python loop of calls cost 20 ms at 100 samples)
-            V = fv.map(n - 2)(Q[:-2].T, Q[1:-1].T, Q[2:].T)
-            G[1:-1] = np.asarray(fa.map(n - 2)(Q[1:-1].T, V, np.asarray(U, float).T)).T
+            V = fvm(Q[:-2].T, Q[1:-1].T, Q[2:].T)
+            G[1:-1] = np.asarray(fam(Q[1:-1].T, V, np.asarray(U, float).T)).T
         extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names, "com": self._com_numeric(Q),
                        "model": str(Path(c.path).resolve())}
         if c.muscles:
@@ -720,8 +726,9 @@ class MultibodyModel(SymbolicModel):
         contacts = {}
         k = nu_act
         for ct in self.contacts:
-            fp = ca.Function("p", [qs], [self.point(qs, ct.body, ct.point)])
-            P = np.asarray(fp.map(n)(Q.T)).T
+            if (ct, n) not in fns:
+                fns[(ct, n)] = ca.Function("p", [qs], [self.point(qs, ct.body, ct.point)]).map(n)
+            P = np.asarray(fns[(ct, n)](Q.T)).T
             F = np.full((n, 3), np.nan)
             F[1:-1] = U[:, k: k + 3]
             contacts[ct.name] = {"body": ct.body, "point": P, "force": F}
