@@ -41,26 +41,17 @@ def test_stagewise_derivatives_equal_casadis(example, n, basis):
         tr.add_cost("on w", ca.sumsqr(tr.w[:5]))
     fns = tr.stagewise_derivatives()
     assert fns is not None
-    nlp = tr.nlp()
-    w, f, g = nlp["x"], nlp["f"], nlp["g"]
-    rng = np.random.default_rng(1)
-    x = tr.initial_guess() + 0.05 * rng.standard_normal(tr.nw)
-    lam = rng.standard_normal(g.shape[0])
-    L, sf = ca.MX.sym("l", g.shape[0]), ca.MX.sym("sf")
-    ref = ca.Function("ref", [w, sf, L], [ca.jacobian(g, w), ca.triu(ca.hessian(sf * f + ca.dot(L, g), w)[0])])
-    Jr, Hr = (np.asarray(ca.DM(v).full()) for v in ref(x, 0.7, lam))
-    J = np.asarray(ca.DM(fns["jac_g"](x, ca.DM(0, 1))[1]).full())
-    H = np.asarray(ca.DM(fns["hess_lag"](x, ca.DM(0, 1), 0.7, lam)).full())
-    assert np.abs(J - Jr).max() <= 1e-10 * max(1.0, np.abs(Jr).max())
-    assert np.abs(H - Hr).max() <= 1e-10 * max(1.0, np.abs(Hr).max())
+    ej, eh, H = _max_errors(tr, fns, seed=1)
+    assert ej <= 1e-10 and eh <= 1e-10, (ej, eh)
     assert np.abs(np.tril(H, -1)).max() == 0.0  # IPOPT reads the upper triangle
 
 
-def _max_errors(tr, fns):
-    """Largest differences of the stage-wise Jacobian and Hessian from CasADi's, relative, at a random point."""
+def _max_errors(tr, fns, seed: int = 2):
+    """Largest differences of the stage-wise Jacobian and Hessian from CasADi's, relative, at a random point
+    (and the stage-wise Hessian there)."""
     nlp = tr.nlp()
     w, f, g = nlp["x"], nlp["f"], nlp["g"]
-    rng = np.random.default_rng(2)
+    rng = np.random.default_rng(seed)
     x = tr.initial_guess() + 0.05 * rng.standard_normal(tr.nw)
     lam = rng.standard_normal(g.shape[0])
     L, sf = ca.MX.sym("l", g.shape[0]), ca.MX.sym("sf")
@@ -68,7 +59,7 @@ def _max_errors(tr, fns):
     Jr, Hr = (np.asarray(ca.DM(v).full()) for v in ref(x, 0.7, lam))
     J = np.asarray(ca.DM(fns["jac_g"](x, ca.DM(0, 1))[1]).full())
     H = np.asarray(ca.DM(fns["hess_lag"](x, ca.DM(0, 1), 0.7, lam)).full())
-    return np.abs(J - Jr).max() / max(1.0, np.abs(Jr).max()), np.abs(H - Hr).max() / max(1.0, np.abs(Hr).max())
+    return np.abs(J - Jr).max() / max(1.0, np.abs(Jr).max()), np.abs(H - Hr).max() / max(1.0, np.abs(Hr).max()), H
 
 
 @pytest.mark.parametrize("example,grids", [("cartpole", (26, 51, 26)), ("acrobot", (17, 33)),
@@ -88,7 +79,7 @@ def test_grids_of_one_solve_share_the_stage_derivatives(example, grids, monkeypa
     with shared_dynamics():
         for n in grids:
             tr = transcribe(p.with_samples(n))
-            ej, eh = _max_errors(tr, tr.stagewise_derivatives())
+            ej, eh, _ = _max_errors(tr, tr.stagewise_derivatives())
             assert ej <= 1e-10 and eh <= 1e-10, (n, ej, eh)
             cse.add((n - 2) * tr.model.residual_for_derivatives_h().n_instructions() >= sw.CSE_MIN_WORK)
     assert len(calls) == len(cse)  # once per cse choice, not once per grid
