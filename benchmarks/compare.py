@@ -75,13 +75,18 @@ def main() -> None:
                     help="also time SolverOptions(compile=True) with a warm cache (cart-pole, acrobot, <= 101 samples)")
     ap.add_argument("--fatrop", action="store_true",
                     help="also time SolverOptions(name='fatrop') (row 'spacetime+fatrop'), articulated figures")
-    ap.add_argument("--name", default="compare", help="results file: benchmarks/results/NAME.json")
+    ap.add_argument("--name", default=None,
+                    help="results file: benchmarks/results/NAME.json (default: compare for the whole run, "
+                         "compare_partial with --only or --samples, so a partial run never replaces the full one)")
     ap.add_argument("--no-slsqp", action="store_true", help="skip scipy's SLSQP")
     ap.add_argument("--no-default", action="store_true",
                     help="skip the row 'spacetime+solve()' (spacetime.solve(problem), its default strategy)")
     ap.add_argument("--max-repeats-s", type=float, default=60.0,
                     help="fewer repeats for a row whose first run takes longer than this (at least 1)")
     args = ap.parse_args()
+    if args.name is None:
+        partial = args.samples is not None or sorted(args.only) != sorted(SIZES)
+        args.name = "compare_partial" if partial else "compare"
     rows = []
     for ex in args.only:
         for n in (args.samples or SIZES[ex]):
