@@ -148,3 +148,15 @@ def test_stretched_scales_every_instant_and_phase():
         elif isinstance(a.when, At):
             assert b.when.time(q.duration) == pytest.approx(4 * a.when.time(p.duration))
     assert q.stretched(p.duration, p.samples).describe() == p.describe()
+
+
+def test_multi_phase_contacts_are_read_by_the_report_and_the_renderer():
+    # a contact with several phases (during = [[t0, t1], ...]) was read as one [t0, t1] pair there
+    from spacetime.export.render import _active
+    from spacetime.io.report import during_intervals
+
+    two = {"type": "contact", "during": [[0.0, 0.35], [0.65, 1.35]]}
+    five = {"type": "contact", "during": [[0.0, 0.35], [0.65, 1.35], [1.65, 2.35], [2.65, 3.35], [3.65, 4.0]]}
+    assert during_intervals(two) == [(0.0, 0.35), (0.65, 1.35)]
+    assert during_intervals({"during": [0.2, 0.4]}) == [(0.2, 0.4)] and during_intervals({"at": 0.1}) is None
+    assert [_active(five, t, 4.0) for t in (0.2, 0.5, 1.0, 3.9)] == [True, False, True, True]

@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..io.report import during_intervals
 from ..motion import Motion
 from .frames import axes_of
 from .geometry import character_geometry
@@ -249,9 +250,9 @@ def _max_norm(F) -> float:
 
 def _active(c: dict, t: float, tmax: float, tol: float = 1e-6) -> bool:
     """Whether a constraint applies at time t (instants count within a frame's width)."""
-    if "during" in c:
-        t0, t1 = c["during"]
-        return t0 - tol <= t <= t1 + tol
+    intervals = during_intervals(c)
+    if intervals is not None:
+        return any(t0 - tol <= t <= t1 + tol for t0, t1 in intervals)
     if "at" in c:
         at = {"start": 0.0, "end": tmax}.get(c["at"], c["at"]) if isinstance(c["at"], str) else c["at"]
         return abs(float(at) - t) <= max(tol, 0.02 * tmax)

@@ -201,14 +201,24 @@ def is_contact_channel(name: str, contacts: dict) -> bool:
     return name in contacts or (name.startswith("contact:") and name[len("contact:"):] in contacts)
 
 
+def during_intervals(c: dict) -> list[tuple[float, float]] | None:
+    """The intervals of a scene term's ``during``: [t0, t1] or several phases [[t0, t1], ...]; None without."""
+    d = c.get("during")
+    if isinstance(d, list) and d and all(isinstance(x, list) and len(x) == 2 for x in d):
+        return [(float(a), float(b)) for a, b in d]
+    if isinstance(d, list) and len(d) == 2:
+        return [(float(d[0]), float(d[1]))]
+    return None
+
+
 def contact_phases(motion: Motion) -> list[tuple[str, float, float]]:
     """(name, t0, t1) of each contact phase: the scene's contact constraints' ``during`` when it has any,
     else the intervals where a contact in ``motion.extra["contacts"]`` carries force."""
     phases = []
     for i, c in enumerate(motion.scene.get("constraint", [])):
-        if "contact" in str(c.get("type", "")) and isinstance(c.get("during"), list) and len(c["during"]) == 2:
-            phases.append((c.get("name", c.get("body", f"contact {i}")), float(c["during"][0]),
-                           float(c["during"][1])))
+        if "contact" in str(c.get("type", "")):
+            name = c.get("name", c.get("body", f"contact {i}"))
+            phases += [(name, t0, t1) for t0, t1 in during_intervals(c) or []]
     if phases:
         return phases
     t = motion.times

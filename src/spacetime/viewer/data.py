@@ -14,7 +14,7 @@ import numpy as np
 from ..export.frames import axes_of
 from ..export.geometry import character_geometry
 from ..export.gltf import body_tracks
-from ..io.report import contact_phases, is_contact_channel, merged_phases, report_text
+from ..io.report import contact_phases, during_intervals, is_contact_channel, merged_phases, report_text
 from ..motion import Motion
 
 
@@ -133,11 +133,9 @@ def _point(axes, v) -> list[float]:
 def _when(c: dict, T: float) -> list[tuple[float, float]]:
     """The intervals [t0, t1] in which a constraint applies (an instant is [t, t]; no timing: always;
     several phases, ``during = [[t0, t1], ...]``: one interval each)."""
-    d = c.get("during")
-    if isinstance(d, list) and d and all(isinstance(x, list) and len(x) == 2 for x in d):
-        return [(float(a), float(b)) for a, b in d]
-    if isinstance(d, list) and len(d) == 2:
-        return [(float(d[0]), float(d[1]))]
+    intervals = during_intervals(c)
+    if intervals is not None:
+        return intervals
     at = c.get("at")
     if at is not None:
         a = {"start": 0.0, "end": T}.get(at, 0.0) if isinstance(at, str) else float(at)
