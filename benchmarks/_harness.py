@@ -57,3 +57,12 @@ def table(rows: list[dict], cols: list[tuple[str, str, str]]) -> str:
             cells.append(("-" if v is None else format(v, f) if f else str(v)).rjust(len(h)))
         lines.append(" | ".join(cells))
     return "\n".join(lines)
+
+
+def fit(ns, ys) -> float | None:
+    """Exponent b of y = a n^b (least squares in log-log, over the positive ys); None below two points."""
+    import numpy as np
+
+    ns, ys = np.asarray(ns, float), np.asarray(ys, float)
+    ok = ys > 0
+    return float(np.polyfit(np.log(ns[ok]), np.log(ys[ok]), 1)[0]) if ok.sum() >= 2 else None

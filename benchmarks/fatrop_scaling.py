@@ -16,7 +16,6 @@ import statistics
 import sys
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _harness as H  # noqa: E402
@@ -69,7 +68,7 @@ def main() -> None:
         for name in ("ipopt", "fatrop"):
             r = [x for x in rows if x["problem"] == ex and x["solver"] == name]
             if len(r) >= 2:
-                k = np.polyfit(np.log([x["n"] for x in r]), np.log([x["ms_per_iter"] for x in r]), 1)[0]
+                k = H.fit([x["n"] for x in r], [x["ms_per_iter"] for x in r])
                 fits.append({"problem": ex, "solver": name, "exponent": k})
     print(H.table(fits, [("problem", "problem", ""), ("solver", "solver", ""), ("exponent", "exponent: ms/iteration", ".2f")]))
     print("wrote", H.write("fatrop_scaling_" + "_".join(args.only), rows + fits, {"iters": args.iters, "repeats": args.repeats}))

@@ -73,12 +73,6 @@ print(json.dumps({"hops": K, "config": config, "samples": p.samples, "unknowns":
 """
 
 
-def fit(ns, ys) -> float | None:
-    ns, ys = np.asarray(ns, float), np.asarray(ys, float)
-    ok = ys > 0
-    return float(np.polyfit(np.log(ns[ok]), np.log(ys[ok]), 1)[0]) if ok.sum() >= 2 else None
-
-
 COLS = [("hops", "hops", ""), ("samples", "samples", ""), ("config", "basis", ""), ("unknowns", "unknowns", ""), ("free", "free", ""),
         ("iterations", "iters", ""), ("build_s", "build s", ".2f"), ("solve_s", "solve s", ".2f"),
         ("ms_per_iteration", "ms/iter", ".1f"), ("cpu_s", "CPU s", ".2f"), ("cpu_ms_per_iteration", "CPU ms/iter", ".1f"), ("mb", "MB", ".0f"), ("cost", "cost", ".6f"),
@@ -129,9 +123,9 @@ def main() -> None:
         rs = [r for r in rows if r["config"] == config]
         ns = [r["samples"] for r in rs]
         fits.append({"config": config, "samples": " ".join(map(str, ns)),
-                     "solve": fit(ns, [r["solve_s"] for r in rs]), "cpu": fit(ns, [r["cpu_s"] for r in rs]),
-                     "cpu_per_iter": fit(ns, [r["cpu_ms_per_iteration"] or 0 for r in rs]), "per_iter": fit(ns, [r["ms_per_iteration"] or 0 for r in rs]),
-                     "iterations": fit(ns, [r["iterations"] for r in rs]), "memory": fit(ns, [r["mb"] for r in rs]),
+                     "solve": H.fit(ns, [r["solve_s"] for r in rs]), "cpu": H.fit(ns, [r["cpu_s"] for r in rs]),
+                     "cpu_per_iter": H.fit(ns, [r["cpu_ms_per_iteration"] or 0 for r in rs]), "per_iter": H.fit(ns, [r["ms_per_iteration"] or 0 for r in rs]),
+                     "iterations": H.fit(ns, [r["iterations"] for r in rs]), "memory": H.fit(ns, [r["mb"] for r in rs]),
                      "free_ratio_last": (ref[-1]["free"] / rs[-1]["free"]) if rs and ref else None})
     print()
     print(H.table(fits, [("config", "basis", ""), ("samples", "samples", ""), ("solve", "exponent: solve time", ".2f"), ("cpu", "exponent: CPU time", ".2f"),

@@ -22,7 +22,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _harness as H  # noqa: E402
@@ -74,13 +73,6 @@ print(json.dumps({"problem": problem, "mode": mode, "stagewise": cp.stagewise, "
 """
 
 
-def fit(ns, ys) -> float:
-    """Exponent b of y = a n^b (least squares in log-log)."""
-    ns, ys = np.asarray(ns, float), np.asarray(ys, float)
-    ok = ys > 0
-    return float(np.polyfit(np.log(ns[ok]), np.log(ys[ok]), 1)[0])
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="*", default=[101, 316, 1001, 3162, 10001])
@@ -114,12 +106,12 @@ def main() -> None:
         ns = [r["n"] for r in res]
         big = [k for k, n in enumerate(ns) if n >= 1000] if sum(n >= 1000 for n in ns) >= 2 else list(range(len(ns)))
         sel = lambda key, ks: ([ns[k] for k in ks], [res[k][key] for k in ks])  # noqa: E731
-        fits.append({"problem": prob, "time_per_iteration": fit(ns, [r["per_iter_ms"] for r in res]),
-                     "cpu_per_iteration": fit(ns, [r["cpu_per_iter_ms"] for r in res]),
-                     "cpu_big": fit(*sel("cpu_per_iter_ms", big)),
-                     "memory": fit(ns, [r["above_import_mb"] for r in res]),
-                     "build": fit(ns, [r["build_ms"] for r in res]),
-                     "time_big": fit(*sel("per_iter_ms", big)), "memory_big": fit(*sel("above_import_mb", big)),
+        fits.append({"problem": prob, "time_per_iteration": H.fit(ns, [r["per_iter_ms"] for r in res]),
+                     "cpu_per_iteration": H.fit(ns, [r["cpu_per_iter_ms"] for r in res]),
+                     "cpu_big": H.fit(*sel("cpu_per_iter_ms", big)),
+                     "memory": H.fit(ns, [r["above_import_mb"] for r in res]),
+                     "build": H.fit(ns, [r["build_ms"] for r in res]),
+                     "time_big": H.fit(*sel("per_iter_ms", big)), "memory_big": H.fit(*sel("above_import_mb", big)),
                      "big_from": ns[big[0]]})
     print(H.table(rows, COLS))
     print()

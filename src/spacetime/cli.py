@@ -50,7 +50,7 @@ def solve(
 
     Exit codes: 0 optimal, 2 bad scene, 3 solved but not optimal (the best iterate is still written).
     """
-    from .io.report import report_text, write_outputs
+    from .io.report import write_outputs
     from .solver import SolverOptions
 
     sc = _load(scene)
@@ -91,7 +91,7 @@ def solve(
         motion.extra["model"] = os.path.relpath(motion.extra["model"], Path(scene).resolve().parent)
     paths = write_outputs(motion, out_dir, title=str(scene))
     if not quiet:
-        out.print(report_text(motion, str(scene)), highlight=False, markup=False)
+        out.print(paths["report"].read_text(), highlight=False, markup=False)  # not built a second time
     out.print(f"wrote {paths['motion']}, {paths['report'].name}, {paths['plot'].name}", highlight=False)
     if not motion.ok:
         raise typer.Exit(EXIT_NOT_OPTIMAL)

@@ -93,7 +93,7 @@ def repeat_hops(problem: Problem, hops: int, *, pose_between: bool = True, rest_
         raise SceneError("hops", "a whole number of hops, at least 1", hops)
     if problem.free_time:
         raise SceneError("time.duration", "a fixed duration for repeated hops", "{min, max}")
-    d, start_pose, end_pose = hop_displacement(problem)
+    d, _, end_pose = hop_displacement(problem)
     c = problem.character
     T0, K = problem.duration, hops
     T = K * T0

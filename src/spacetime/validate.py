@@ -142,7 +142,8 @@ def inverse_check(motion: Motion, m=None) -> InverseReport:
     rows = _variational_rows(m, mujoco.MjData(m), Q, h, V) \
         if discretization_of(motion) == "variational" and m.nq == m.nv and n > 2 else None
     G = np.asarray(motion.extra["generalized_forces"], float)
-    contacts = motion.extra.get("contacts", {})
+    contacts = [(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ct["body"]), np.asarray(ct["point"], float),
+                 np.asarray(ct["force"], float)) for ct in motion.extra.get("contacts", {}).values()]
     actuated = np.zeros(m.nv, bool)
     for a in range(m.nu):
         actuated[m.jnt_dofadr[m.actuator_trnid[a, 0]]] = True
@@ -153,11 +154,9 @@ def inverse_check(motion: Motion, m=None) -> InverseReport:
         d.qpos[:], d.qvel[:], d.qacc[:] = Q[i], V[i - 1], A[i - 1]
         mujoco.mj_inverse(m, d)
         applied = G[i].copy()
-        for ct in contacts.values():
-            b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ct["body"])
-            p = np.asarray(ct["point"], float)[i]
-            mujoco.mj_jac(m, d, jacp, None, p, b)
-            applied += jacp.T @ np.asarray(ct["force"], float)[i]
+        for b, p, F in contacts:
+            mujoco.mj_jac(m, d, jacp, None, p[i], b)
+            applied += jacp.T @ F[i]
         ref = d.qfrc_inverse if rows is None else rows[i - 1]
         gaps[i - 1] = ref - applied
         ref_scale = max(ref_scale, float(np.max(np.abs(ref))))
@@ -460,7 +459,9 @@ def energy_balance(motion: Motion, m=None) -> EnergyReport:
     n = len(t)
     h = float(t[1] - t[0])
     G = np.nan_to_num(np.asarray(motion.extra.get("generalized_forces", np.zeros((n, m.nv))), float))
-    contacts = motion.extra.get("contacts", {})
+    # force and point arrays once, not per sample (after Motion.load they are JSON lists)
+    contacts = [(np.nan_to_num(np.asarray(ct["force"], float)), np.asarray(ct["point"], float))
+                for ct in motion.extra.get("contacts", {}).values()]
     E, P = np.zeros(n), np.zeros(n)          # energy and power (x 2h: the work over [k-1, k+1] / 2)
     a, b = np.zeros(m.nv), np.zeros(m.nv)
     for k in range(1, n - 1):
@@ -470,10 +471,8 @@ def energy_balance(motion: Motion, m=None) -> EnergyReport:
         mujoco.mj_forward(m, d)
         E[k] = float(d.energy.sum())
         w = (G[k] + d.qfrc_damper) @ (a + b) / 2
-        for ct in contacts.values():
-            F = np.nan_to_num(np.asarray(ct["force"], float)[k])
-            p = np.asarray(ct["point"], float)
-            w += F @ (p[k + 1] - p[k - 1]) / 2
+        for F, p in contacts:
+            w += F[k] @ (p[k + 1] - p[k - 1]) / 2
         P[k] = w
     if n < 4:
         return EnergyReport(0.0, float("nan"), 0.0, 0.0)

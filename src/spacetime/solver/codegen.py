@@ -18,6 +18,7 @@ The plugin reads the functions it needs (``nlp_f``, ``nlp_g``, ``nlp_grad_f``, `
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -45,12 +46,17 @@ def available() -> bool:
     return shutil.which(CC) is not None
 
 
+def _digest(f: ca.Function, tag: str) -> str:
+    """A hash of ``f``'s serialization, the CasADi version, the compiler flags and ``tag``."""
+    ser = f.serialize()
+    h = hashlib.sha256(ser.encode() if isinstance(ser, str) else ser)
+    h.update(f"{tag}|{ca.__version__}|{' '.join(CFLAGS)}".encode())
+    return h.hexdigest()[:24]
+
+
 def key_of(nlp: dict, plugin: str, expand: bool) -> str:
     """A hash of everything the generated code depends on."""
-    f = ca.Function("nlp", [nlp["x"]], [nlp["f"], nlp["g"]])
-    h = hashlib.sha256(f.serialize().encode() if isinstance(f.serialize(), str) else f.serialize())
-    h.update(f"{plugin}|{expand}|{ca.__version__}|{' '.join(CFLAGS)}".encode())
-    return h.hexdigest()[:24]
+    return _digest(ca.Function("nlp", [nlp["x"]], [nlp["f"], nlp["g"]]), f"{plugin}|{expand}")
 
 
 def compiled_solver(name: str, plugin: str, nlp: dict, opts: dict) -> tuple[ca.Function, bool, Path]:
@@ -73,12 +79,8 @@ def _compile_into(lib: Path, generate) -> None:
     library into place atomically (a concurrent reader sees the whole library or none)."""
     lib.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)  # CasADi writes the C file into the working directory
+        with contextlib.chdir(tmp):  # CasADi writes the C file into the working directory
             generate("code.c")
-        finally:
-            os.chdir(cwd)
         out = Path(tmp) / "code.so"
         subprocess.run([CC, *CFLAGS, str(Path(tmp) / "code.c"), "-o", str(out), "-lm"], check=True,
                        capture_output=True)
@@ -88,10 +90,7 @@ def _compile_into(lib: Path, generate) -> None:
 def compiled_function(f: ca.Function) -> tuple[ca.Function, bool, Path]:
     """``f`` as compiled C, loaded from the cache (keyed by a hash of its serialization), compiling it on a
     miss. Returns (function, cache_hit, library path)."""
-    ser = f.serialize()
-    h = hashlib.sha256(ser.encode() if isinstance(ser, str) else ser)
-    h.update(f"fn|{ca.__version__}|{' '.join(CFLAGS)}".encode())
-    lib = cache_dir() / f"fn-{f.name()}-{h.hexdigest()[:24]}.so"
+    lib = cache_dir() / f"fn-{f.name()}-{_digest(f, 'fn')}.so"
     hit = lib.exists()
     if not hit:
         def generate(c_file: str) -> None:

@@ -18,9 +18,9 @@ The lifting (exact: the same NLP after a linear change of unknowns, so the same 
   objective's Hessian is block diagonal too.
 
 Bounds stay on the original unknowns (Fatrop makes them stage inequalities); copies are free. The
-derivatives are the stage-by-stage ones (``transcription.stagewise``) of the lifted NLP: the Newtonian
-rows differentiated once per stage and scattered, the other rows (expanded, copies substituted) and the
-objective by CasADi. Fatrop's ``nlp_hess_l`` is the full symmetric Hessian with the Lagrangian's gradient.
+derivatives are CasADi's own, of the lifted NLP (its Fatrop interface takes no user Jacobian or Hessian):
+the rest rows are expanded with the copies substituted. Fatrop's ``nlp_hess_l`` is the full symmetric
+Hessian with the Lagrangian's gradient.
 
 ``lift(tr)`` returns the lifted NLP, or a reason why it does not apply: a free duration (the step is one
 unknown shared by every stage), reduced bases (a coefficient moves many samples), derived forces, a stage
@@ -33,7 +33,7 @@ than IPOPT on every benchmark problem, so ``SolverOptions(name="auto")`` runs IP
 
 from __future__ import annotations
 
-import os
+import contextlib
 import tempfile
 import time
 from dataclasses import dataclass
@@ -95,8 +95,6 @@ def lift(tr) -> Lifted | str:
     reason = why_not(tr)
     if reason:
         return reason
-    from ..transcription.stagewise import StageRows, derivative_functions
-
     nlp = tr.nlp()
     w, f = tr.w, nlp["f"]
     nw, n, nq, nu_ = tr.nw, tr.n, tr.nq, tr.nu
@@ -251,7 +249,6 @@ def lift(tr) -> Lifted | str:
     pieces = []
     single = np.nonzero((lo == hi0) & (hi == hi0))[0]  # rows of one sample, at its stage: no copies to read
     multi = np.setdiff1d(np.arange(m_rest), single)
-    rest_expr_rows = np.r_[single, multi]
     if len(single):
         pieces.append(ca.substitute(gr[single.tolist()], ws, zs[canon.tolist()]))
     if len(multi):
@@ -260,8 +257,8 @@ def lift(tr) -> Lifted | str:
             sel = np.isin(rr, rows_k)
             vs = np.unique(rc[sel])
             pieces.append(ca.substitute(gr[rows_k.tolist()], ws[vs.tolist()], zs[at(vs, k)]))
-            # (later rows of other stages come after; rest_expr_rows keeps their order)
-        rest_expr_rows = np.r_[single, np.concatenate([multi[hi[multi] == k] for k in np.unique(hi[multi])])]
+    # the rows in the order of ``pieces``: one-sample rows, then the others stage by stage
+    rest_expr_rows = np.r_[single, *[multi[hi[multi] == k] for k in np.unique(hi[multi])]].astype(int)
     rest_L_sx = ca.vertcat(*pieces) if pieces else ca.SX(0, 1)
     rest_L = ca.Function("rest_L", [zs], [rest_L_sx])(z) if m_rest else ca.MX(0, 1)
 
@@ -301,10 +298,8 @@ def lift(tr) -> Lifted | str:
 
 
 class FatropPath:
-    """Solve a transcription with Fatrop on its lifted NLP; ``FatropPath.build(tr, options)`` is None (with
-    ``reason``) when the lifting does not apply."""
-
-    reason: str | None = None
+    """Solve a transcription with Fatrop on its lifted NLP; ``FatropPath.build(tr, options)`` is the reason
+    (a string) when the lifting does not apply."""
 
     def __init__(self, tr, lifted: Lifted, options):
         self.tr, self.L = tr, lifted
@@ -317,13 +312,8 @@ class FatropPath:
         extra = {k[len("fatrop."):]: v for k, v in options.options.items() if k.startswith("fatrop.")}
         opts["fatrop"].update(extra)
         nlp = {"x": lifted.z, "f": lifted.f, "g": lifted.g}
-        cwd = os.getcwd()
-        with tempfile.TemporaryDirectory() as tmp:  # the interface saves nlp_hess_l.casadi into the cwd
-            os.chdir(tmp)
-            try:
-                self.solver = ca.nlpsol("spacetime_fatrop", PLUGIN, nlp, opts)
-            finally:
-                os.chdir(cwd)
+        with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):  # the interface saves
+            self.solver = ca.nlpsol("spacetime_fatrop", PLUGIN, nlp, opts)     # nlp_hess_l.casadi in the cwd
 
     @classmethod
     def build(cls, tr, options) -> "FatropPath | str":
@@ -341,17 +331,15 @@ class FatropPath:
         lbz[L.canon], ubz[L.canon] = lbx, ubx
         lbgL, ubgL = L.lbg.copy(), L.ubg.copy()
         lbgL[L.row_of], ubgL[L.row_of] = lbg, ubg
-        cwd = os.getcwd()
         t0 = time.perf_counter()
         sol = self.solver(x0=z0, lbx=lbz, ubx=ubz, lbg=lbgL, ubg=ubgL)
         wall = time.perf_counter() - t0
-        os.chdir(cwd)
         zs = np.asarray(sol["x"]).ravel()
         gL = np.asarray(sol["g"]).ravel()
         lam = np.asarray(sol["lam_g"]).ravel()
         lamx = np.asarray(sol["lam_x"]).ravel()
         return {"x": zs[L.canon], "g": gL[L.row_of], "lam_g": lam[L.row_of], "lam_x": lamx[L.canon],
-                "stats": self.solver.stats(), "wall": wall, "gap": float(np.max(np.abs(gL[:0]), initial=0.0))}
+                "stats": self.solver.stats(), "wall": wall}
 
 
 def wins(tr) -> bool:

@@ -145,9 +145,8 @@ class CompiledProblem:
                     self._opts.update(fns)
                     del self._opts["expand"]
                     self.stagewise = True
-        self._plain = None
+        self._solvers: dict[tuple[bool, int | None], ca.Function] = {}  # (with the tap, iteration limit)
         self._tap: _IterationTap | None = None
-        self._tapped = None
         # Equality-constrained convex QPs (the jet particle) skip IPOPT: one KKT factorization (solver/direct.py).
         self._direct = _direct.DirectQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self._g) \
             if _direct.applies(self.options) else None
@@ -192,28 +191,19 @@ class CompiledProblem:
         """The solver with or without the iteration tap, each built once, on first use; with ``max_iter``
         (other than the options'), a variant with that iteration limit, also built once: it shares the
         derivative functions, so it costs only CasADi's solver set-up (about 3 ms for the cart-pole)."""
-        nlp = self._nlp
-        prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
-        if max_iter is not None and max_iter != self.options.max_iter:
-            variants = self.__dict__.setdefault("_variants", {})
-            key = (with_tap, int(max_iter))
-            if key not in variants:
-                opts = dict(self._opts, **{("ipopt.max_iter" if self._plugin == "ipopt" else "max_iter"): int(max_iter)})
-                if with_tap:
-                    if self._tap is None:
-                        self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
-                    opts["iteration_callback"] = self._tap
-                variants[key] = self._nlpsol(prob, opts)
-            return variants[key]
-        if not with_tap:
-            if self._plain is None:
-                self._plain = self._nlpsol(prob, self._opts)
-            return self._plain
-        if self._tapped is None:
-            if self._tap is None:
-                self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
-            self._tapped = self._nlpsol(prob, dict(self._opts, iteration_callback=self._tap))
-        return self._tapped
+        limit = None if max_iter is None or max_iter == self.options.max_iter else int(max_iter)
+        key = (with_tap, limit)
+        if key not in self._solvers:
+            nlp = self._nlp
+            opts = dict(self._opts)
+            if limit is not None:
+                opts["ipopt.max_iter" if self._plugin == "ipopt" else "max_iter"] = limit
+            if with_tap:
+                if self._tap is None:
+                    self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
+                opts["iteration_callback"] = self._tap
+            self._solvers[key] = self._nlpsol({"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}, opts)
+        return self._solvers[key]
 
     def _nlpsol(self, prob: dict, opts: dict) -> ca.Function:
         if self.options.compile and not self.stagewise:

@@ -368,7 +368,7 @@ def _midpoint_dynamics(tr: Transcription, goal: MidpointDynamics) -> list[_Block
     v = _step_function(c)(q1, q2) / h
     a = (a1 + a2) / 2
     u = (u1 + u2) / 2
-    r = model.generalized_force(qm, v, a) - model.actuation(qm, v, u) - model.contact_forces(qm, u)
+    r = model._core(None)(qm, v, a, u)  # the figure's dynamics before the finite differences
     f = ca.Function("midpoint", [q0, q1, q2, q3, u1, u2], [r[free] / ca.DM(scale)])
     Q, U = tr.Q, tr.U
     ix = np.asarray(idx)

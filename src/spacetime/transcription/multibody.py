@@ -573,17 +573,15 @@ class MultibodyModel(SymbolicModel):
         cores = self.__dict__.setdefault("_cores", {})
         if dyn in cores:
             return cores[dyn]
-        key = (id(self.character), self.contacts, dyn)
-        if _SHARED is not None and key in _SHARED and _SHARED[key][0] is self.character:
-            cores[dyn] = _SHARED[key][1]
-            return cores[dyn]
-        c = self.character
-        q, v, a = ca.SX.sym("q", c.nq), ca.SX.sym("v", c.nv), ca.SX.sym("a", c.nv)
-        u = ca.SX.sym("u", self.nu)
-        r = self.generalized_force(q, v, a, dyn) - self.actuation(q, v, u) - self.contact_forces(q, u)
-        cores[dyn] = ca.Function("newton_core", [q, v, a, u], [r], ["q", "v", "a", "u"], ["r"])
-        if _SHARED is not None:
-            _SHARED[key] = (self.character, cores[dyn])  # the character is held: its id stays its own
+        def build():
+            c = self.character
+            q, v, a = ca.SX.sym("q", c.nq), ca.SX.sym("v", c.nv), ca.SX.sym("a", c.nv)
+            u = ca.SX.sym("u", self.nu)
+            r = self.generalized_force(q, v, a, dyn) - self.actuation(q, v, u) - self.contact_forces(q, u)
+            # the character is held with it: its id stays its own
+            return c, ca.Function("newton_core", [q, v, a, u], [r], ["q", "v", "a", "u"], ["r"])
+
+        cores[dyn] = shared((id(self.character), self.contacts, dyn), build)[1]
         return cores[dyn]
 
     # -- variational (discrete Euler-Lagrange) rows --------------------------------------------------------------

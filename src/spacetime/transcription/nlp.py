@@ -486,7 +486,6 @@ class Transcription:
         where = np.empty(len(perm), int)
         where[perm] = np.arange(len(perm))  # concatenated row -> row of g
         n, nq, nr = self.n, self.nq, self.model.nr
-        N = n - 2
         weak = not self.basis_u.is_identity  # rows vec(s R W): weights (W^T x I) on the stage rows s r(z_i)
         nblock = len(blocks[self._stage_block].lb)
         rows = where[start + np.arange(nblock)].reshape(-1, nr)

@@ -191,7 +191,7 @@ def _through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval
     Hessian H_y (ny x ny) as above, then mapped exactly by the chain rule: J = J_y B, H = triu(B^T H_y B),
     two sparse products with constant B (cost ~ nnz(H_y) x the functions per sample, not per stage entry
     squared)."""
-    B, Bt, ny, N, nz, s, _, Z = _operator_inputs(X, stages)
+    B, Bt, ny, N, _, s, _, Z = _operator_inputs(X, stages)
     from .basis import to_dm
     Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], stages.rows.shape[1], N)
 
@@ -220,7 +220,7 @@ def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_
                           rest_rows: np.ndarray, ng: int, expand: bool) -> dict[str, ca.Function]:
     """As ``_through_operator``, with the other rows and the objective differentiated in the sample values
     y as well (``stages.rest_in_y``): J = (J_y + J_rest,y) B, H = triu(B^T (H_y + H_rest,y) B)."""
-    B, Bt, ny, N, nz, s, Yv, Z = _operator_inputs(X, stages)
+    B, Bt, ny, N, _, s, Yv, Z = _operator_inputs(X, stages)
     from .basis import to_dm
 
     # Stage rows v = s r(z_i) (stage by stage) land in g through the constant map M: g = M v (+ the rest).
