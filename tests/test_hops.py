@@ -103,7 +103,10 @@ def test_repeat_hops_needs_start_and_landing_poses():
 
 
 def test_contact_forces_in_a_reduced_basis_are_bounds_on_coefficients():
-    p = repeat_hops(load_scene(JUMP).problem, 2).with_basis(Basis("bspline"), Basis("bspline"))
+    # (41 control points on 2 s: the default, one per 4 samples, is too coarse to release the contacts in the
+    # 0.25-s flights: tests/test_weak_kinematics.py)
+    b = Basis("bspline", control_points=41)
+    p = repeat_hops(load_scene(JUMP).problem, 2).with_basis(b, b)
     tr = transcribe(p)
     B = tr.basis_u.matrix.toarray()
     for g in (g for g in p.goals if isinstance(g, Contact)):

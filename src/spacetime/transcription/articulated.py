@@ -42,6 +42,12 @@ def _block(goal, expr, lb, ub, times, stages) -> _Block:
                   np.repeat(times, rep), np.repeat(np.asarray(stages, int), rep))
 
 
+def _weak_block(tr: Transcription, goal, R, samples, differences: bool = False) -> _Block:
+    """Equality rows R = 0 (d x len(samples)) posed weakly for a reduced position basis (``Transcription.weak_rows``)."""
+    expr, times, stages = tr.weak_rows(goal, R, samples, differences)
+    return _block(goal, expr, 0.0, 0.0, times, stages)
+
+
 def _values_at(tr: Transcription, goal, rows: list[int]) -> tuple[ca.MX, np.ndarray, np.ndarray]:
     """q[rows] (len(rows) x k) at the goal's instant (interpolated, k = 1) or on the k samples of its interval."""
     if isinstance(goal.when, At):
@@ -93,6 +99,8 @@ def _pose(tr: Transcription, goal: Pose) -> list[_Block]:
         return []
     f = _pose_rows(c, rows, np.asarray(goal.value, float))
     R = f(V) if V.shape[1] == 1 else f.map(V.shape[1])(V)
+    if not isinstance(goal.when, At) and tr.weak(goal):
+        return [_weak_block(tr, goal, R, stages)]
     return [_block(goal, ca.vec(R), 0.0, 0.0, times, stages)]
 
 
@@ -100,7 +108,11 @@ def _joint_value(tr: Transcription, goal: JointValue) -> list[_Block]:
     c = _char(tr, goal)
     r = _dof(c, goal.joint, f"goal {goal.name!r}.joint")
     v, times, stages = _values_at(tr, goal, [r])
-    return [_block(goal, ca.vec(v) - goal.value, 0.0, 0.0, times, stages)] if v.shape[1] else []
+    if not v.shape[1]:
+        return []
+    if not isinstance(goal.when, At) and tr.weak(goal):
+        return [_weak_block(tr, goal, v - goal.value, stages)]
+    return [_block(goal, ca.vec(v) - goal.value, 0.0, 0.0, times, stages)]
 
 
 def _step_function(c: Multibody) -> ca.Function:
@@ -132,10 +144,12 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
             return []
         prev = [i - 1 for i in idx]
         if step is None:
-            d = ca.vec(Q[rows, idx] - Q[rows, prev])
+            D = Q[rows, idx] - Q[rows, prev]
         else:
-            d = ca.vec(step.map(len(idx))(Q[:, prev], Q[:, idx]))
-        return [_block(goal, d, 0.0, 0.0, tr.times[idx], idx)]
+            D = step.map(len(idx))(Q[:, prev], Q[:, idx])
+        if tr.weak(goal):
+            return [_weak_block(tr, goal, D, idx, differences=True)]
+        return [_block(goal, ca.vec(D), 0.0, 0.0, tr.times[idx], idx)]
     t = goal.when.time(tr.problem.duration)
     i = int(round(t / tr.h))
     n = tr.n
@@ -477,7 +491,11 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         fin = [i for i in on if 0 < i < n - 1]
         on = held
         P = _heights(tr, goal.body, goal.point, on)
-        blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, 0.0, tr.times[on], on))
+        weak = tr.weak(goal)  # a reduced position basis: weak rows, as many as it has coefficients there
+        if weak:
+            blocks.append(_weak_block(tr, goal, P[2, :] - goal.height, on))
+        else:
+            blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, 0.0, tr.times[on], on))
         # Sticking: the point does not slide while it touches (consecutive samples of the phase).
         # Points of one rigid body share its motion: in 3D, once an earlier contact of the problem holds a
         # point of the same body, this one only needs the row that stops the body turning about it, and a
@@ -490,7 +508,7 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         for k in pairs:
             i, im = on[k], on[k - 1]
             firsts = [g for g, hs in held_by if i in hs and im in hs]
-            if not firsts or (c.is_planar and PLANAR_REDUNDANT_STICKING):
+            if not firsts or (c.is_planar and PLANAR_REDUNDANT_STICKING and not weak):
                 full.append(k)
             elif c.is_planar:
                 continue  # both points' height rows fix the body's pitch, the first one's row its x
@@ -500,7 +518,10 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
             ax = [0] if c.is_planar else [0, 1]  # a planar figure's y never moves: no empty rows
             D = P[ax, full] - P[ax, [k - 1 for k in full]]
             st = [on[k] for k in full]
-            blocks.append(_block(goal, ca.vec(D), 0.0, 0.0, tr.times[st], st))
+            if weak:
+                blocks.append(_weak_block(tr, goal, D, st, differences=True))
+            else:
+                blocks.append(_block(goal, ca.vec(D), 0.0, 0.0, tr.times[st], st))
         for other in {id(g): g for _, g in turn}.values():
             ks = [k for k, g in turn if g is other]
             Po = _heights(tr, other.body, other.point, [on[k - 1] for k in ks])
@@ -508,7 +529,10 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
             e = P[0:2, [k - 1 for k in ks]] - Po[0:2, :]
             row = e[0, :] * dP[1, :] - e[1, :] * dP[0, :]  # no turning about the other point
             st = [on[k] for k in ks]
-            blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
+            if weak:
+                blocks.append(_weak_block(tr, goal, row, st, differences=True))
+            else:
+                blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
         if fin:
             F = tr.channel(ch, fin)
             cone = goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2

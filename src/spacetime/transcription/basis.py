@@ -119,3 +119,92 @@ def group_operator(basis: Basis, n: int, interior: bool) -> Operator:
         s = s[1:-1]
     b = basis.resolved(n)
     return operator(b, s)
+
+
+def finest_space(op: Operator, n: int) -> sp.csc_matrix | None:
+    """The local functions that weak kinematic rows are tested against, on all ``n`` samples (n x p), or
+    None in the samples basis. The B-splines of the basis' finest level: a bspline basis is its own; the
+    lazy wavelet hierarchy spans exactly the B-spline space of its finest level (coarse * 2**levels + 3
+    functions), whose functions are local, where the hierarchy's coarse ones span the whole motion."""
+    b = op.basis
+    if b.is_samples or b.is_derived:
+        return None
+    if b.type == "bspline":
+        return sp.csc_matrix(op.matrix)
+    fine = Basis("bspline", control_points=b.coarse * 2 ** b.levels + DEGREE)
+    return sp.csc_matrix(operator(fine, np.linspace(0.0, 1.0, n)).matrix)
+
+
+@dataclass
+class WeakTest:
+    """Weak rows of a block of per-sample rows R (d x m): R @ matrix (d x p). ``stages``: the sample each
+    weak row is reported at (where its test function peaks); ``shared``: test functions of one run that
+    are also active on another run of the same block (the basis cannot tell the runs apart there)."""
+
+    matrix: sp.csr_matrix
+    stages: np.ndarray
+    shared: list
+
+
+def _runs(samples: np.ndarray) -> list[np.ndarray]:
+    cut = np.flatnonzero(np.diff(samples) != 1) + 1
+    return np.split(samples, cut)
+
+
+def weak_test(S: sp.csc_matrix, samples, differences: bool = False, tol: float = 1e-12) -> WeakTest:
+    """Test functions for rows posed on ``samples`` (differences=False: one row set per sample, a function of
+    that sample's q) or on the intervals [i - 1, i], i in ``samples`` (differences=True: a function of
+    q_{i-1} and q_i that vanishes when they are equal, e.g. a contact point not sliding), in the space of
+    ``S`` (``finest_space``: n x p B-splines, a partition of unity).
+
+    Each run of consecutive samples is tested separately. Values: against the B-splines active on the
+    run (nonzero on one of its samples), p_run of them: a residual that is a spline of the space vanishes
+    on the run iff its p_run weighted means do (Schoenberg-Whitney: the restricted functions are
+    independent when there is a sample in every knot span). Differences: the differences of a spline on a
+    run span p_run - 1 dimensions (constants have none), tested against E_j = differences of
+    sum_{i >= j} B_i over the run, j = 2..p_run: nonnegative local bumps (the discrete derivative of a
+    B-spline partial sum, ~ a quadratic B-spline). Columns are normalized to sum 1 (weighted means, in the
+    rows' own units), and a column that adds no rank (too few samples in a knot span) is left out."""
+    samples = np.asarray(samples, int)
+    m = len(samples)
+    rows, cols, vals, stages, owner = [], [], [], [], []
+    pos = 0
+    active_by_run = []
+    for run in _runs(samples) if m else []:
+        pts = np.r_[run[0] - 1, run] if differences else run
+        sub = S[pts, :].toarray()
+        active = np.flatnonzero(np.abs(sub).max(axis=0) > tol)
+        active_by_run.append(set(active.tolist()))
+        A = sub[:, active]
+        if differences:
+            C = np.cumsum(A[:, ::-1], axis=1)[:, ::-1]  # C[:, j] = sum_{i >= j} B_i on the run
+            T = C[1:, 1:] - C[:-1, 1:]
+            Bspan = A[1:] - A[:-1]  # differences of every active function: the space the rows live in
+        else:
+            T, Bspan = A, A
+        keep, rank = [], 0
+        for j in range(T.shape[1]):  # greedy: a test column must add rank against the run's spline space
+            s = T[:, j].sum()
+            if not abs(s) > tol:
+                continue
+            trial = keep + [j]
+            r = np.linalg.matrix_rank(T[:, trial].T @ Bspan, tol=1e-9 * max(1.0, np.abs(Bspan).max()))
+            if r > rank:
+                keep, rank = trial, r
+        for j in keep:
+            t = T[:, j] / T[:, j].sum()
+            nz = np.flatnonzero(np.abs(t) > tol)
+            rows += (pos + nz).tolist()
+            cols += [len(stages)] * len(nz)
+            vals += t[nz].tolist()
+            stages.append(int(run[np.argmax(t)]))
+            owner.append(int(active[j]))
+        pos += len(run)
+    shared = []
+    for a in range(len(active_by_run)):
+        for b in range(a + 1, len(active_by_run)):
+            both = active_by_run[a] & active_by_run[b]
+            if both:
+                shared.append((a, b, sorted(both)))
+    M = sp.csr_matrix((vals, (rows, cols)), shape=(m, len(stages)))
+    return WeakTest(M, np.asarray(stages, int), shared)

@@ -38,7 +38,7 @@ from ..problem import Problem
 from ..terms.base import Cost, Goal, Term
 from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
 from ..terms.timing import At, instant_weights, samples_in
-from .basis import Operator, group_operator, to_dm
+from .basis import Operator, group_operator, finest_space, to_dm, weak_test
 from .models import SymbolicModel, symbolic_model
 
 DYNAMICS = "dynamics"
@@ -213,6 +213,49 @@ class Transcription:
         p = self._points(body, point, [i - 1, i])
         return (p[:, 1] - p[:, 0]) / self.hs, i
 
+    # -- kinematic rows in a reduced basis ------------------------------------------------------------
+    def weak(self, goal: Goal) -> bool:
+        """Whether a hard goal's per-sample rows are posed weakly: positions in a reduced basis (``weak_rows``)."""
+        return not self.basis_q.is_identity and not goal.is_soft
+
+    def _weak_expr(self, goal: Goal, R: ca.MX, samples, differences: bool) -> tuple:
+        expr, times, stages = self.weak_rows(goal, R, samples, differences)
+        m = expr.shape[0]
+        return expr, np.zeros(m), np.zeros(m), goal.name, times, stages
+
+    def weak_rows(self, goal: Goal, R: ca.MX, samples: Sequence[int], differences: bool = False
+                  ) -> tuple[ca.MX, np.ndarray, np.ndarray]:
+        """Rows R (d x m, column k on sample ``samples[k]``; with ``differences`` on the interval
+        [samples[k] - 1, samples[k]]) as weak rows vec(R T) for a reduced position basis: weighted means of
+        the residual against the local B-splines of the basis' finest level active on each run of samples
+        (``basis.weak_test``), as many as the basis has coefficients there (one fewer for differences). A
+        motion of the basis cannot satisfy more independent rows than that: posed on every sample, the
+        contact, pose and rest rows alone outnumbered the coefficients (IPOPT: "too few degrees of
+        freedom"). Returns (rows, times, stages) for ``_block`` (d rows per test function)."""
+        from ..errors import SceneError
+
+        if not hasattr(self, "_test_space"):
+            self._test_space = finest_space(self.basis_q, self.n)
+        wt = weak_test(self._test_space, samples, differences)
+        if wt.shared:
+            samples = np.asarray(samples, int)
+            runs = np.split(samples, np.flatnonzero(np.diff(samples) != 1) + 1)
+            a, b, _ = wt.shared[0]
+            t_end, t_start = self.times[runs[a][-1]], self.times[runs[b][0] - (1 if differences else 0)]
+            gap = max(t_start - t_end, self.h)
+            K = int(np.ceil(4 * self.problem.duration / gap))
+            b0 = self.basis_q.basis
+            need = (f"at least {K + 3} control points" if b0.type == "bspline" else
+                    f"levels >= {int(np.ceil(np.log2(max(K / b0.coarse, 1))))} (coarse = {b0.coarse})")
+            raise SceneError(f"goal {goal.name!r}", f"a position basis fine enough to let the term go between "
+                             f"its phases (it holds on t <= {t_end:g} s and t >= {t_start:g} s: a B-spline of the "
+                             f"finest level spans both, so the basis cannot release it in the {gap:g} s between; "
+                             f"{need})", b0.describe())
+        d = R.shape[0]
+        expr = ca.vec(ca.mtimes(R, to_dm(wt.matrix))) if wt.matrix.shape[1] else ca.MX(0, 1)
+        st = wt.stages
+        return expr, np.repeat(self.times[st], d), np.repeat(st, d)
+
     # -- dynamics -------------------------------------------------------------------------------------
     def _stage_residual(self) -> ca.Function:
         """r(q_prev, q, q_next, u, h) of one sample (h an input whether or not the duration floats)."""
@@ -320,6 +363,13 @@ class Transcription:
                 idx = samples_in(goal.when, self.times)
                 if not idx:
                     return blocks
+                if isinstance(goal, Velocity) and self.weak(goal):
+                    # reduced position basis: weak rows on the intervals [i - 1, i] the velocities are taken on
+                    ends = sorted({max(i, 1) for i in idx})
+                    V = (self._points(goal.body, goal.point, ends)
+                         - self._points(goal.body, goal.point, [e - 1 for e in ends])) / self.hs
+                    blocks.append(_Block(*self._weak_expr(goal, V - ca.repmat(target, 1, len(ends)), ends, True)))
+                    return blocks
                 if isinstance(goal, Velocity):
                     a = np.array([0 if i == 0 else i - 1 for i in idx])
                     b = np.array([1 if i == 0 else i for i in idx])
@@ -334,6 +384,8 @@ class Transcription:
             D = P - ca.repmat(target, 1, len(times))
             if isinstance(goal, KeepOut):
                 block(ca.sum1(D * D).T, goal.radius**2, np.inf, times, stages)
+            elif not isinstance(goal.when, At) and self.weak(goal):
+                blocks.append(_Block(*self._weak_expr(goal, D, stages, False)))
             else:
                 block(D if D.shape[1] == 1 else ca.vec(D), 0.0, 0.0, times, stages)
         elif isinstance(goal, ForceBound):

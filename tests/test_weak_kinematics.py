@@ -1,0 +1,113 @@
+"""Kinematic rows in a reduced position basis (bspline, wavelet) are weak: tested against the local
+B-splines active where the term holds, as many rows as the basis has coefficients there (one fewer for
+differences), so that a reduced basis can satisfy them (IPOPT refused to start on the Luxo jump: "too few
+degrees of freedom"). The samples basis keeps its rows on every sample."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import spacetime as st
+from spacetime.basis import Basis
+from spacetime.errors import SceneError
+from spacetime.hops import repeat_hops
+from spacetime.io.scene import load_scene
+from spacetime.terms.articulated import Contact
+from spacetime.terms.timing import samples_in
+from spacetime.transcription import transcribe
+from spacetime.transcription.basis import group_operator, finest_space, weak_test
+
+JUMP = Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml"
+
+
+@pytest.mark.parametrize("basis", [Basis("bspline", control_points=12), Basis("wavelet", coarse=2, levels=3)])
+def test_weak_values_and_differences_pin_a_spline_on_its_run(basis):
+    n = 61
+    op = group_operator(basis, n, interior=False)
+    S = finest_space(op, n)
+    run = np.arange(10, 31)
+    B = op.matrix.toarray()
+    active = np.flatnonzero(np.abs(S[run].toarray()).max(axis=0) > 1e-12)
+    values, diffs = weak_test(S, run), weak_test(S, run, differences=True)
+    assert values.matrix.shape == (len(run), len(active)) and diffs.matrix.shape == (len(run), len(active) - 1)
+    assert np.allclose(values.matrix.sum(axis=0), 1.0) and not values.shared
+    # A function of the basis whose weak values vanish is zero on the run; one whose weak differences
+    # vanish is constant there: the rows are independent and exactly as many as the freedom they remove.
+    V = values.matrix.T @ B[run]
+    D = diffs.matrix.T @ (B[run] - B[run - 1])
+    for M, want in ((V, len(active)), (D, len(active) - 1)):
+        assert np.linalg.matrix_rank(M) == want == M.shape[0]
+    kernel = np.linalg.svd(V)[2][V.shape[0]:].T          # coefficients with weak values 0
+    assert np.abs(B[run] @ kernel).max() < 1e-9
+    kernel = np.linalg.svd(D)[2][D.shape[0]:].T          # weak differences 0
+    vals = B[run] @ kernel
+    assert np.abs(vals - vals[:1]).max() < 1e-9
+    rng = np.random.default_rng(0)
+    c = rng.normal(size=B.shape[1])                      # a generic motion violates both
+    assert np.abs(values.matrix.T @ (B[run] @ c)).max() > 1e-3 and np.abs(D @ c).max() > 1e-3
+
+
+def test_two_runs_sharing_a_function_are_reported():
+    S = finest_space(group_operator(Basis("bspline", control_points=8), 41, interior=False), 41)
+    assert weak_test(S, np.r_[0:10, 14:20]).shared        # 4-sample gap, knots 8 samples apart
+    assert not weak_test(S, np.r_[0:6, 36:41]).shared       # no B-spline (32 samples wide) reaches both
+
+
+def _equalities(p):
+    tr = transcribe(p)
+    nlp = tr.nlp()
+    eq = nlp["lbg"] == nlp["ubg"]
+    counts = {}
+    for t in nlp["g_term"][eq]:
+        counts[t] = counts.get(t, 0) + 1
+    return tr, counts, int(eq.sum()), int((tr.lbx < tr.ubx).sum())
+
+
+def test_luxo_contact_rows_in_a_bspline_basis_are_as_many_as_its_coefficients():
+    p = repeat_hops(load_scene(JUMP).problem, 1)
+    _, samples, _, _ = _equalities(p)
+    held = {g.name: len(samples_in(g.when, p.times)) for g in p.goals if isinstance(g, Contact)}
+    # samples basis unchanged: heights on every held sample (the phase and one either side), sticking on
+    # every consecutive pair, for both edges
+    assert all(samples[k] == 2 * (held[k] + 2) - 2 for k in held)
+    b = Basis("bspline", control_points=21)
+    tr, weak, neq, free = _equalities(p.with_basis(b, b))
+    S = tr._test_space.toarray()
+    for g in (g for g in p.goals if isinstance(g, Contact)):
+        on = samples_in(g.when, tr.times)
+        h = sorted(set(on) | {i - 1 for i in on if i > 0} | {i + 1 for i in on if i < tr.n - 1})
+        runs = np.split(np.array(h), np.flatnonzero(np.diff(h) != 1) + 1)
+        act = [int((np.abs(S[r]).max(axis=0) > 1e-12).sum()) for r in runs]
+        first = g is next(c for c in p.goals if isinstance(c, Contact))
+        # heights: one per active function; sticking (first edge only: the second one's is dependent) one fewer
+        assert weak[g.name] == sum(act) + (sum(a - 1 for a in act) if first else 0)
+    assert neq < free  # IPOPT can start (it refused with the rows on every sample)
+
+
+def test_too_coarse_a_basis_for_the_contact_phases_says_how_fine_it_must_be():
+    p = repeat_hops(load_scene(JUMP).problem, 1)  # each base edge one contact over both its phases
+    with pytest.raises(SceneError, match="at least 19 control points"):
+        transcribe(p.with_basis(Basis("bspline"), Basis("bspline")))
+    with pytest.raises(SceneError, match="levels >= 3"):
+        transcribe(p.with_basis(Basis("wavelet", levels=2), Basis("wavelet", levels=2)))
+    transcribe(p.with_basis(Basis("bspline", control_points=19), Basis("bspline", control_points=19)))
+
+
+def test_a_held_position_in_a_bspline_basis_holds_on_every_sample():
+    """The particle held at a point during [0.4, 0.6] s: 2 x (active functions) weak rows instead of 2 x 21
+    sample rows, and a constant is in the spline space, so the optimum holds it on every sample."""
+    jet = st.Particle(mass=1.0, dim=2, gravity=(0, -9.81))
+    p = st.Problem(jet, duration=1.0, samples=101, basis=st.Basis("bspline", control_points=30),
+                   force_basis=st.Basis("derived"))
+    p.add(st.Position((0, 0)).at_start(), st.Position((1, 0)).at_end(), st.Velocity((0, 0)).at_start(),
+          st.Velocity((0, 0)).at_end(), st.Position((0.5, 0.3), name="hold").during(0.4, 0.6))
+    p.minimize(st.Effort("jet"))
+    tr = transcribe(p)
+    rows = int((tr.nlp()["g_term"] == "hold").sum())
+    assert 0 < rows < 2 * 21
+    m = st.solve(p, continuation=False)
+    assert m.ok
+    i = (m.times >= 0.4 - 1e-9) & (m.times <= 0.6 + 1e-9)
+    assert np.abs(m.q[i] - [0.5, 0.3]).max() < 1e-6
+    assert np.abs(m.q[~i] - [0.5, 0.3]).max() > 1e-2
