@@ -12,9 +12,12 @@ Configurations:
   samples, rank-full the same without the planar contact rows that are linearly dependent on the others
                      (``transcription.articulated.PLANAR_REDUNDANT_STICKING = False``; docs/benchmarks.md)
   bspline / wavelet  positions *and* forces in that basis (weak Newtonian rows, contact forces by bounds on
-                     their coefficients). With the forces in samples a reduced position basis is
-                     overconstrained (the unactuated root's Newtonian rows on every sample outnumber the
-                     coefficients); derived forces need a fully actuated figure.
+                     their coefficients, weak kinematic rows: docs/bases.md). bspline has as many control
+                     points as the default wavelet basis has functions (the same space: the B-splines of its
+                     finest level); the bspline default, one per 4 samples, is too coarse to let the base go
+                     between its contact phases (a SceneError). With the forces in samples a reduced position
+                     basis is overconstrained (the unactuated root's Newtonian rows on every sample outnumber
+                     the coefficients); derived forces need a fully actuated figure.
 
 Columns: unknowns, iterations, build and solve s, ms per iteration, cost, max violation, status, and
 against the samples row of the same K: relative cost difference and max |q - q_samples| (m or rad); the
@@ -51,8 +54,11 @@ from spacetime.io.scene import load_scene
 K, config, max_iter, extra, qfile, scene = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), json.loads(sys.argv[4]), sys.argv[5], sys.argv[6]
 A.PLANAR_REDUNDANT_STICKING = config != "rank-full"
 p = repeat_hops(load_scene(scene).problem, K)
-if config in ("bspline", "wavelet"):
-    p = p.with_basis(Basis(config), Basis(config))
+if config == "wavelet":
+    p = p.with_basis(Basis("wavelet"), Basis("wavelet"))
+elif config == "bspline":  # the wavelet's space (its finest level): the default, one per 4 samples, cannot release the contacts
+    b = Basis("bspline", control_points=Basis("wavelet").size(p.samples))
+    p = p.with_basis(b, b)
 t0, c0 = time.perf_counter(), time.process_time()
 m = st.solve(p, st.SolverOptions(max_iter=max_iter, options=extra), continuation=False, multistart=False)
 total, cpu = time.perf_counter() - t0, time.process_time() - c0  # CPU: the wall clock counts other jobs too
@@ -65,7 +71,9 @@ iters = int(m.solver.iterations)
 if "Degrees_Of_Freedom" in m.solver.return_status or not 0 <= iters <= max_iter:
     iters = 0  # IPOPT refused to start (fewer unknowns than equality rows): its iteration count is garbage
 it = max(iters, 1)
+nlp = tr.nlp()
 print(json.dumps({"hops": K, "config": config, "samples": p.samples, "unknowns": tr.nw, "free": int((tr.lbx < tr.ubx).sum()),
+                  "equalities": int((nlp["lbg"] == nlp["ubg"]).sum()),
                   "iterations": iters, "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": total, "cpu_s": cpu,
                   "ms_per_iteration": 1e3 * m.solver.wall_s / it if iters else None,
                   "cpu_ms_per_iteration": 1e3 * cpu / it if iters else None, "cost": m.objective, "max_violation": m.max_violation,
@@ -73,7 +81,7 @@ print(json.dumps({"hops": K, "config": config, "samples": p.samples, "unknowns":
 """
 
 
-COLS = [("hops", "hops", ""), ("samples", "samples", ""), ("config", "basis", ""), ("unknowns", "unknowns", ""), ("free", "free", ""),
+COLS = [("hops", "hops", ""), ("samples", "samples", ""), ("config", "basis", ""), ("unknowns", "unknowns", ""), ("free", "free", ""), ("equalities", "eq rows", ""),
         ("iterations", "iters", ""), ("build_s", "build s", ".2f"), ("solve_s", "solve s", ".2f"),
         ("ms_per_iteration", "ms/iter", ".1f"), ("cpu_s", "CPU s", ".2f"), ("cpu_ms_per_iteration", "CPU ms/iter", ".1f"), ("mb", "MB", ".0f"), ("cost", "cost", ".6f"),
         ("max_violation", "max viol", ".1e"), ("status", "status", ""), ("rel_cost", "cost vs samples", ".1e"),

@@ -20,6 +20,10 @@ basis enters). Every term is still posed on the samples. When the forces are in 
 Newtonian rows cannot all hold pointwise (more rows than force unknowns), so they are posed weakly:
 tested against the force basis functions (Galerkin), R W = 0 with W the column-normalized force basis;
 the pointwise residual is then an error indicator (``pointwise_residual``, adaptive refinement).
+In a reduced position basis the hard equality rows posed on every sample of an interval (contacts held
+and not sliding, poses, rest) are weak too (``weak_rows``): tested against the finest-level B-splines
+active on each run of samples, as many rows as the basis has coefficients there, which a reduced basis
+can satisfy (posed on every sample they outnumbered its coefficients).
 
 Free final time (``Problem.duration_bounds``): the duration T is one more unknown, the last one, and the
 step h = T / (n - 1) is symbolic in the Newtonian rows, velocities and integrals (still scaled by h^2).
