@@ -92,6 +92,9 @@ def test_too_coarse_a_basis_for_the_contact_phases_says_how_fine_it_must_be():
     with pytest.raises(SceneError, match="levels >= 3"):
         transcribe(p.with_basis(Basis("wavelet", levels=2), Basis("wavelet", levels=2)))
     transcribe(p.with_basis(Basis("bspline", control_points=19), Basis("bspline", control_points=19)))
+    # the scene as written: a take-off and a landing contact of each edge, checked together
+    with pytest.raises(SceneError, match="at least 19 control points"):
+        transcribe(load_scene(JUMP).problem.with_basis(Basis("bspline"), Basis("bspline")))
 
 
 def test_a_held_position_in_a_bspline_basis_holds_on_every_sample():

@@ -493,6 +493,11 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         P = _heights(tr, goal.body, goal.point, on)
         weak = tr.weak(goal)  # a reduced position basis: weak rows, as many as it has coefficients there
         if weak:
+            # the same point held by other contacts too (a take-off and a landing): the basis must separate them
+            same = [g for g in tr.problem.goals if isinstance(g, Contact) and g.body == goal.body
+                    and np.allclose(g.point, goal.point) and not g.is_soft]
+            if len(same) > 1:
+                tr._weak_test(goal, sorted(set().union(*(_held(tr, g) for g in same))))
             blocks.append(_weak_block(tr, goal, P[2, :] - goal.height, on))
         else:
             blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, 0.0, tr.times[on], on))

@@ -227,15 +227,9 @@ class Transcription:
         m = expr.shape[0]
         return expr, np.zeros(m), np.zeros(m), goal.name, times, stages
 
-    def weak_rows(self, goal: Goal, R: ca.MX, samples: Sequence[int], differences: bool = False
-                  ) -> tuple[ca.MX, np.ndarray, np.ndarray]:
-        """Rows R (d x m, column k on sample ``samples[k]``; with ``differences`` on the interval
-        [samples[k] - 1, samples[k]]) as weak rows vec(R T) for a reduced position basis: weighted means of
-        the residual against the local B-splines of the basis' finest level active on each run of samples
-        (``basis.weak_test``), as many as the basis has coefficients there (one fewer for differences). A
-        motion of the basis cannot satisfy more independent rows than that: posed on every sample, the
-        contact, pose and rest rows alone outnumbered the coefficients (IPOPT: "too few degrees of
-        freedom"). Returns (rows, times, stages) for ``_block`` (d rows per test function)."""
+    def _weak_test(self, goal: Goal, samples: Sequence[int], differences: bool = False):
+        """``basis.weak_test`` on this grid's finest-level B-splines; a SceneError when two runs of ``samples``
+        share one (the basis cannot hold the term on both and release it in between)."""
         from ..errors import SceneError
 
         if not hasattr(self, "_test_space"):
@@ -255,6 +249,18 @@ class Transcription:
                              f"its phases (it holds on t <= {t_end:g} s and t >= {t_start:g} s: a B-spline of the "
                              f"finest level spans both, so the basis cannot release it in the {gap:g} s between; "
                              f"{need})", b0.describe())
+        return wt
+
+    def weak_rows(self, goal: Goal, R: ca.MX, samples: Sequence[int], differences: bool = False
+                  ) -> tuple[ca.MX, np.ndarray, np.ndarray]:
+        """Rows R (d x m, column k on sample ``samples[k]``; with ``differences`` on the interval
+        [samples[k] - 1, samples[k]]) as weak rows vec(R T) for a reduced position basis: weighted means of
+        the residual against the local B-splines of the basis' finest level active on each run of samples
+        (``basis.weak_test``), as many as the basis has coefficients there (one fewer for differences). A
+        motion of the basis cannot satisfy more independent rows than that: posed on every sample, the
+        contact, pose and rest rows alone outnumbered the coefficients (IPOPT: "too few degrees of
+        freedom"). Returns (rows, times, stages) for ``_block`` (d rows per test function)."""
+        wt = self._weak_test(goal, samples, differences)
         d = R.shape[0]
         expr = ca.vec(ca.mtimes(R, to_dm(wt.matrix))) if wt.matrix.shape[1] else ca.MX(0, 1)
         st = wt.stages
