@@ -20,7 +20,7 @@ def _tr(example: str, n: int):
 
 @pytest.mark.parametrize("example,n,basis", [("cartpole", 21, None), ("acrobot", 17, None), ("luxo-jump", 21, None),
                                              ("luxo-3d-turn", 7, None), ("cartpole", 21, "bspline"),
-                                             ("cartpole", 23, "wavelet"), ("luxo-jump", 31, "bspline"),
+                                             ("cartpole", 23, "wavelet"), ("luxo-jump", 31, "bspline:18"),
                                              ("luxo-jump", 41, "wavelet"), ("cartpole", 23, "wavelet+w"),
                                              ("cartpole", 21, "forces:bspline"), ("acrobot", 21, "forces:wavelet")])
 def test_stagewise_derivatives_equal_casadis(example, n, basis):
@@ -33,8 +33,9 @@ def test_stagewise_derivatives_equal_casadis(example, n, basis):
     forces = basis is not None and basis.startswith("forces:")  # weak Newtonian rows (a reduced force basis)
     if forces:
         p = p.with_basis(force_basis=Basis(basis[7:]))
-    elif basis:
-        p = p.with_basis(Basis(basis))
+    elif basis:  # "bspline:18": 18 control points (the default is too coarse for the Luxo's contact phases)
+        kind, _, cp = basis.partition(":")
+        p = p.with_basis(Basis(kind, control_points=int(cp)) if cp else Basis(kind))
     tr = transcribe(p)
     assert tr.basis_q.is_identity == (basis is None or forces) and tr.basis_u.is_identity == (not forces)
     if expert:

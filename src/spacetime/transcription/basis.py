@@ -121,18 +121,28 @@ def group_operator(basis: Basis, n: int, interior: bool) -> Operator:
     return operator(b, s)
 
 
-def finest_space(op: Operator, n: int) -> sp.csc_matrix | None:
-    """The local functions that weak kinematic rows are tested against, on all ``n`` samples (n x p), or
-    None in the samples basis. The B-splines of the basis' finest level: a bspline basis is its own; the
-    lazy wavelet hierarchy spans exactly the B-spline space of its finest level (coarse * 2**levels + 3
-    functions), whose functions are local, where the hierarchy's coarse ones span the whole motion."""
+def finest_space(op: Operator, n: int, interior: bool = False) -> sp.csc_matrix | None:
+    """The local functions that weak rows are tested against, on all ``n`` samples (n x p; ``interior``:
+    on samples 1..n-2, as the forces), or None in the samples basis. The B-splines of the basis' finest
+    level: a bspline basis is its own; the lazy wavelet hierarchy spans exactly the B-spline space of its
+    finest level (coarse * 2**levels + 3 functions), whose functions are local, where the hierarchy's
+    coarse ones span the whole motion (so rows tested against either hold in the same motions)."""
     b = op.basis
     if b.is_samples or b.is_derived:
         return None
     if b.type == "bspline":
         return sp.csc_matrix(op.matrix)
     fine = Basis("bspline", control_points=b.coarse * 2 ** b.levels + DEGREE)
-    return sp.csc_matrix(operator(fine, np.linspace(0.0, 1.0, n)).matrix)
+    s = np.linspace(0.0, 1.0, n)
+    return sp.csc_matrix(operator(fine, s[1:-1] if interior else s).matrix)
+
+
+def finest_centers(op: Operator) -> np.ndarray:
+    """Where each function of ``finest_space`` lives (normalized time: Greville abscissae)."""
+    b = op.basis
+    if b.type == "wavelet":
+        return _bspline_centers(b.coarse * 2 ** b.levels)
+    return op.centers
 
 
 @dataclass

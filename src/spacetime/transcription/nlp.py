@@ -18,7 +18,8 @@ themselves, in the stage order above. In any other basis the unknowns are coeffi
 first), and the sample values are Q = C_q B_q^T, U = C_u B_u^T with sparse constant B (the only place the
 basis enters). Every term is still posed on the samples. When the forces are in a reduced basis the
 Newtonian rows cannot all hold pointwise (more rows than force unknowns), so they are posed weakly:
-tested against the force basis functions (Galerkin), R W = 0 with W the column-normalized force basis;
+tested against the force basis functions (Galerkin), R W = 0 with W the column-normalized force basis
+(wavelets: the B-splines of its finest level, the same span but local);
 the pointwise residual is then an error indicator (``pointwise_residual``, adaptive refinement).
 In a reduced position basis the hard equality rows posed on every sample of an interval (contacts held
 and not sliding, poses, rest) are weak too (``weak_rows``): tested against the finest-level B-splines
@@ -42,10 +43,13 @@ from ..problem import Problem
 from ..terms.base import Cost, Goal, Term
 from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
 from ..terms.timing import At, instant_weights, samples_in
-from .basis import Operator, group_operator, finest_space, to_dm, weak_test
+from .basis import Operator, finest_centers, finest_space, group_operator, to_dm, weak_test
 from .models import SymbolicModel, symbolic_model
 
 DYNAMICS = "dynamics"
+#: Weak Newtonian rows of wavelet forces tested against the B-splines of the finest level (local) rather
+#: than the hierarchy's own functions (the coarse ones span the whole motion); the same motions satisfy both.
+WEAK_NEWTON_FINEST = True
 MANIFOLD = "unit quaternions"
 
 # Later layers teach the transcription new term kinds: fn(transcription, term) -> list[_Block] for goals
@@ -319,12 +323,15 @@ class Transcription:
                 self._push(S * ca.vec(R), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s,
                            scale_h2=self.free_time)
             else:
-                # Weak (Galerkin) rows: each is a weighted mean of the residual over one force basis function.
-                W = self.basis_u.matrix.tocsc().astype(float)
+                # Weak (Galerkin) rows: each is a weighted mean of the residual over one force basis function
+                # (wavelets: over one B-spline of the finest level, which span the same functions: the same
+                # rows up to an invertible combination, but local, where coarse functions span the motion).
+                fine = WEAK_NEWTON_FINEST and self.basis_u.basis.type == "wavelet"
+                W = (finest_space(self.basis_u, n, interior=True) if fine else self.basis_u.matrix).tocsc().astype(float)
                 W = W @ sp.diags(1.0 / np.maximum(np.asarray(W.sum(axis=0)).ravel(), 1e-300))
                 self._W = W
-                Rw = ca.mtimes(S * R, to_dm(W))  # nr x mu
-                st = self.x_stage[self.u_idx[:, 0]]
+                Rw = ca.mtimes(S * R, to_dm(W))  # nr x (test functions)
+                st = self._stage_of(finest_centers(self.basis_u), n - 1) if fine else self.x_stage[self.u_idx[:, 0]]
                 stages = np.repeat(st, nr)
                 if not self.free_time and n > 2:
                     self._stage_block = len(self._blocks)  # rows (W^T x I) s r(z_i): see stagewise_derivatives()
