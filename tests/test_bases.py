@@ -115,7 +115,7 @@ def test_weak_newton_in_too_poor_a_force_basis_is_flagged(monkeypatch):
     assert m.solver.name == "ipopt"
     assert m.extra["basis"]["pointwise_newton_residual"] > 1.0
     assert "only on average" in m.extra["hint"] and ok.objective > m.objective
-    # Tested against the B-splines of the finest level (the default; the same span, local functions) the
+    # Tested against the B-splines of the finest level (opt-in; the same span, local functions) the
     # same IPOPT stop is next to the optimum, Newton pointwise within a fraction of a newton.
     monkeypatch.setattr(N, "WEAK_NEWTON_FINEST", True)
     fine = st.solve(p, continuation=False, direct=False)

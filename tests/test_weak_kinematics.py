@@ -114,3 +114,24 @@ def test_a_held_position_in_a_bspline_basis_holds_on_every_sample():
     i = (m.times >= 0.4 - 1e-9) & (m.times <= 0.6 + 1e-9)
     assert np.abs(m.q[i] - [0.5, 0.3]).max() < 1e-6
     assert np.abs(m.q[~i] - [0.5, 0.3]).max() > 1e-2
+
+
+def test_finest_level_newton_tests_have_exact_stagewise_derivatives(monkeypatch):
+    """WEAK_NEWTON_FINEST (opt-in): wavelet forces' Galerkin rows against the finest-level B-splines, as many
+    rows as before; the stage-wise Jacobian and Hessian still equal CasADi's."""
+    import spacetime.transcription.nlp as N
+    from test_stagewise import EXAMPLES, _max_errors
+
+    p = load_scene(EXAMPLES / "acrobot.toml").problem.with_samples(21).with_basis(force_basis=Basis("wavelet"))
+    rows = {}
+    for flag in (False, True):
+        monkeypatch.setattr(N, "WEAK_NEWTON_FINEST", flag)
+        tr = transcribe(p)
+        rows[flag] = tr._W.toarray()
+        ej, eh, _ = _max_errors(tr, tr.stagewise_derivatives(), seed=1)
+        assert ej <= 1e-10 and eh <= 1e-10, (flag, ej, eh)
+    assert rows[True].shape == rows[False].shape
+    # the same span: each set of test functions is a combination of the other's
+    A, B = rows[True], rows[False]
+    assert np.linalg.matrix_rank(np.hstack([A, B])) == np.linalg.matrix_rank(A) == np.linalg.matrix_rank(B)
+    assert (np.abs(A) > 0).sum() < (np.abs(B) > 0).sum()  # and local
