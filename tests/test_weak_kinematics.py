@@ -135,3 +135,36 @@ def test_finest_level_newton_tests_have_exact_stagewise_derivatives(monkeypatch)
     A, B = rows[True], rows[False]
     assert np.linalg.matrix_rank(np.hstack([A, B])) == np.linalg.matrix_rank(A) == np.linalg.matrix_rank(B)
     assert (np.abs(A) > 0).sum() < (np.abs(B) > 0).sum()  # and local
+
+
+def test_phase_knots_are_the_contacts_lift_off_and_touch_down():
+    p = load_scene(JUMP).problem
+    tr = transcribe(p.with_basis(Basis("bspline", phase_knots=True), Basis("bspline", phase_knots=True)))
+    assert np.allclose(tr.phase_knots(), [15 / 40, 25 / 40])  # the held samples end at 0.375 s, begin at 0.625 s
+    assert tr.basis_q.size == tr.basis_u.size == 13 + 2 * 3  # a triple knot each
+    B = tr.basis_q.matrix.toarray()
+    assert np.allclose(B.sum(axis=1), 1.0)
+    # C^0 there: a motion at rest until lift-off that then moves linearly is in the space exactly
+    t = np.linspace(0, 1, 41)
+    x = np.maximum(t - 0.375, 0.0)
+    c = np.linalg.lstsq(B, x, rcond=None)[0]
+    assert np.abs(B @ c - x).max() < 1e-12
+    B0 = transcribe(p.with_basis(Basis("bspline", control_points=19), Basis("bspline", control_points=19))).basis_q.matrix.toarray()
+    assert np.abs(B0 @ np.linalg.lstsq(B0, x, rcond=None)[0] - x).max() > 1e-3  # uniform knots cannot
+    with pytest.raises(SceneError, match="phase_knots"):
+        Basis("wavelet", phase_knots=True)
+
+
+def test_luxo_hop_solves_in_a_bspline_basis_with_phase_knots():
+    """With triple knots at lift-off and touch-down the reduced basis solves the jump (uniform knots: it
+    does not, docs/bases.md), with 219 free unknowns against 475 and a cost close to the samples basis's."""
+    p = repeat_hops(load_scene(JUMP).problem, 1)
+    ref = st.solve(p, continuation=False, multistart=False)
+    b = Basis("bspline", phase_knots=True)
+    m = st.solve(p.with_basis(b, b), continuation=False, multistart=False)
+    assert ref.ok and m.ok, (ref.status, m.status)
+    assert m.extra["basis"]["unknowns"] < transcribe(p).nw / 2  # 285 against 597
+    assert abs(m.objective / ref.objective - 1) < 0.01
+    for c in (g for g in p.goals if isinstance(g, Contact)):  # the base stays on the floor on every phase sample
+        on = samples_in(c.when, p.times)
+        assert np.abs(m.q[on, 1]).max() < 1e-4 and np.abs(m.q[on, 2]).max() < 1e-4  # root z and pitch

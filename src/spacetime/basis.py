@@ -41,6 +41,9 @@ class Basis:
     """A basis for one DOF group. ``Basis()`` is the samples basis.
 
     ``control_points`` (bspline): number of coefficients per DOF, at least 4; default: one per 4 samples.
+    ``phase_knots`` (bspline): also a triple knot where a contact point leaves the floor and where it lands
+    (the ends of its held samples), so the motion may turn there with a jump in velocity and a contact force
+    may stop there: 3 more coefficients per knot (the transcription reads the knots from the contacts).
     ``coarse`` (wavelet): uniform intervals of level 0 (coarse + 3 functions); ``levels``: detail levels
     on top of it (default: as many as keep the finest knot spacing at least two samples wide).
     """
@@ -49,6 +52,7 @@ class Basis:
     control_points: int | None = None
     levels: int | None = None
     coarse: int = 2
+    phase_knots: bool = False
 
     def __post_init__(self) -> None:
         if self.type not in BASES:
@@ -64,6 +68,11 @@ class Basis:
             raise SceneError("basis.levels", "0 or more detail levels", self.levels)
         if self.coarse < 1:
             raise SceneError("basis.coarse", "at least 1 interval on the coarsest level", self.coarse)
+        if not isinstance(self.phase_knots, bool):
+            raise SceneError("basis.phase_knots", "true or false", self.phase_knots)
+        if self.phase_knots and self.type != "bspline":
+            raise SceneError("basis.phase_knots", "a bspline basis (phase knots are not in the wavelet hierarchy "
+                             "yet)", self.type)
 
     @property
     def is_samples(self) -> bool:
@@ -112,6 +121,8 @@ class Basis:
         d: dict = {"type": self.type}
         if self.type == "bspline" and self.control_points is not None:
             d["control_points"] = self.control_points
+        if self.phase_knots:
+            d["phase_knots"] = True
         if self.type == "wavelet":
             d["coarse"] = self.coarse
             if self.levels is not None:

@@ -147,7 +147,7 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     return Scene(problem, _solver(solver_table), None, raw, strategy)
 
 
-_BASIS_KEYS = {"type": str, "control_points": int, "levels": int, "coarse": int}
+_BASIS_KEYS = {"type": str, "control_points": int, "levels": int, "coarse": int, "phase_knots": bool}
 
 
 def _basis(table: Any, key: str) -> Basis:

@@ -66,24 +66,28 @@ def to_dm(mat: sp.spmatrix) -> "ca.DM":
     return ca.DM(sparsity, c.data.tolist())
 
 
-def clamped_knots(intervals: int) -> np.ndarray:
-    """Knot vector of the clamped uniform cubic B-splines on [0, 1] with ``intervals`` pieces."""
+def clamped_knots(intervals: int, extra=()) -> np.ndarray:
+    """Knot vector of the clamped uniform cubic B-splines on [0, 1] with ``intervals`` pieces, plus each
+    of ``extra`` (normalized times inside (0, 1)) as a knot of multiplicity 3 (C^0 there: phase knots)."""
     inner = np.linspace(0.0, 1.0, intervals + 1)
+    if len(extra):
+        inner = np.sort(np.concatenate([inner, np.repeat(np.asarray(extra, float), DEGREE)]))
     return np.concatenate([np.zeros(DEGREE), inner, np.ones(DEGREE)])
 
 
-def _bsplines(s: np.ndarray, intervals: int) -> sp.csr_matrix:
-    t = clamped_knots(intervals)
+def _bsplines(s: np.ndarray, intervals: int, extra=()) -> sp.csr_matrix:
+    t = clamped_knots(intervals, extra)
     return BSpline.design_matrix(np.clip(s, 0.0, 1.0), t, DEGREE).tocsr()
 
 
-def _bspline_centers(intervals: int) -> np.ndarray:
-    t = clamped_knots(intervals)
-    return np.array([t[i + 1 : i + DEGREE + 1].mean() for i in range(intervals + DEGREE)])  # Greville abscissae
+def _bspline_centers(intervals: int, extra=()) -> np.ndarray:
+    t = clamped_knots(intervals, extra)
+    return np.array([t[i + 1 : i + DEGREE + 1].mean() for i in range(len(t) - DEGREE - 1)])  # Greville abscissae
 
 
-def operator(basis: Basis, s: np.ndarray) -> Operator:
-    """The sparse operator of ``basis`` (resolved for a grid of ``len(s)`` points spanning [0, 1])."""
+def operator(basis: Basis, s: np.ndarray, knots=()) -> Operator:
+    """The sparse operator of ``basis`` (resolved for a grid of ``len(s)`` points spanning [0, 1]);
+    ``knots``: phase knots (normalized times) of a bspline basis with ``phase_knots``."""
     s = np.asarray(s, float)
     m = len(s)
     if basis.is_samples:
@@ -94,7 +98,9 @@ def operator(basis: Basis, s: np.ndarray) -> Operator:
         cp = basis.control_points
         assert cp is not None, "resolve the basis first (Basis.resolved)"
         K = cp - DEGREE
-        return Operator(basis, _bsplines(s, K), _bspline_centers(K), np.zeros(cp, int))
+        extra = knots if basis.phase_knots else ()
+        c = _bspline_centers(K, extra)
+        return Operator(basis, _bsplines(s, K, extra), c, np.zeros(len(c), int))
     # Hierarchical (lazy) cubic B-spline wavelets: all of level 0, then at each finer level the
     # B-splines centred on the knots that level adds, coarse levels first.
     assert basis.levels is not None, "resolve the basis first (Basis.resolved)"
@@ -111,14 +117,14 @@ def operator(basis: Basis, s: np.ndarray) -> Operator:
     return Operator(basis, sp.hstack(cols, format="csr"), np.concatenate(centers), np.concatenate(levels))
 
 
-def group_operator(basis: Basis, n: int, interior: bool) -> Operator:
+def group_operator(basis: Basis, n: int, interior: bool, knots=()) -> Operator:
     """The operator of a DOF group on a grid of ``n`` samples: all samples (positions) or the interior
     samples 1..n-2 (forces, which only the Newtonian constraint of an interior sample carries)."""
     s = np.linspace(0.0, 1.0, n)
     if interior:
         s = s[1:-1]
     b = basis.resolved(n)
-    return operator(b, s)
+    return operator(b, s, knots)
 
 
 def finest_space(op: Operator, n: int, interior: bool = False) -> sp.csc_matrix | None:

@@ -95,8 +95,9 @@ class Transcription:
         n, nq, nu = problem.samples, self.model.nq, self.model.nu
         self.n, self.nq, self.nu = n, nq, nu
 
-        self.basis_q: Operator = group_operator(problem.basis, n, interior=False)
-        self.basis_u: Operator = group_operator(problem.force_basis, n, interior=True)
+        knots = self.phase_knots() if problem.basis.phase_knots or problem.force_basis.phase_knots else ()
+        self.basis_q: Operator = group_operator(problem.basis, n, interior=False, knots=knots)
+        self.basis_u: Operator = group_operator(problem.force_basis, n, interior=True, knots=knots)
         self.free_time = problem.duration_bounds is not None
         if self.free_time and type(self.model).residual_h is SymbolicModel.residual_h:
             from ..errors import SceneError
@@ -166,6 +167,22 @@ class Transcription:
         for cost in problem.costs:
             self._add_cost_term(cost)
         self._nlp: dict | None = None
+
+    def phase_knots(self) -> np.ndarray:
+        """Normalized times where a hard contact's held samples (its phases and one sample either side) end
+        or begin inside the horizon: lift-off and touch-down, the knots of ``Basis(phase_knots=True)``."""
+        from ..terms.articulated import Contact
+
+        n, out = self.n, set()
+        for g in self.problem.goals:
+            if not isinstance(g, Contact) or g.is_soft:
+                continue
+            on = samples_in(g.when, self.times)
+            held = np.array(sorted(set(on) | {i - 1 for i in on if i > 0} | {i + 1 for i in on if i < n - 1}), int)
+            for run in np.split(held, np.flatnonzero(np.diff(held) != 1) + 1) if len(held) else []:
+                out |= {int(run[0])} if run[0] > 0 else set()
+                out |= {int(run[-1])} if run[-1] < n - 1 else set()
+        return np.array(sorted(out), float) / (n - 1)
 
     @staticmethod
     def _stage_of(centers: np.ndarray, last: int) -> np.ndarray:
