@@ -2,7 +2,7 @@
 
     [character]          type = "particle", mass, dim, gravity   (other types register themselves)
     [time]               duration (s) or duration = {min = .., max = .., guess = ..} (free), samples
-    [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse: the DOFs;
+    [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse, phase_knots (bspline): the DOFs;
                          forces = "samples" | "derived" | {type = .., ...}: the force channels
     [solver]             name ("ipopt" | "sqp" | "fatrop" | "auto"), max_iter, tol, constr_tol, options = {...}, direct = true,
                          continuation = true | false | "auto", init = "linear" | "static" | "path/motion.json",
