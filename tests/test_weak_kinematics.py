@@ -153,6 +153,14 @@ def test_phase_knots_are_the_contacts_lift_off_and_touch_down():
     assert np.abs(B0 @ np.linalg.lstsq(B0, x, rcond=None)[0] - x).max() > 1e-3  # uniform knots cannot
     with pytest.raises(SceneError, match="phase_knots"):
         Basis("wavelet", phase_knots=True)
+    # a phase knot on a uniform knot (3/8 with 8 intervals) stays triple: the basis stays continuous
+    from spacetime.transcription.basis import clamped_knots, operator
+
+    t = clamped_knots(8, [0.375])
+    assert (np.abs(t - 0.375) < 1e-12).sum() == 3
+    s = np.linspace(0, 1, 401)
+    op = operator(Basis("bspline", control_points=11, phase_knots=True), s, knots=[0.375])
+    assert op.size == 11 + 2 and np.abs(np.diff(op.matrix.toarray(), axis=0)).max() < 0.1  # no jump (4-fold: 1)
 
 
 def test_luxo_hop_solves_in_a_bspline_basis_with_phase_knots():

@@ -71,7 +71,10 @@ def clamped_knots(intervals: int, extra=()) -> np.ndarray:
     of ``extra`` (normalized times inside (0, 1)) as a knot of multiplicity 3 (C^0 there: phase knots)."""
     inner = np.linspace(0.0, 1.0, intervals + 1)
     if len(extra):
-        inner = np.sort(np.concatenate([inner, np.repeat(np.asarray(extra, float), DEGREE)]))
+        extra = np.asarray(extra, float)
+        # a uniform knot on a phase knot would make it 4-fold (a discontinuous basis): it is the phase knot
+        inner = inner[np.all(np.abs(inner[:, None] - extra[None, :]) > 1e-12, axis=1)]
+        inner = np.sort(np.concatenate([inner, np.repeat(extra, DEGREE)]))
     return np.concatenate([np.zeros(DEGREE), inner, np.ones(DEGREE)])
 
 
