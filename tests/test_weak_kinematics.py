@@ -152,7 +152,7 @@ def test_phase_knots_are_the_contacts_lift_off_and_touch_down():
     B0 = transcribe(p.with_basis(Basis("bspline", control_points=19), Basis("bspline", control_points=19))).basis_q.matrix.toarray()
     assert np.abs(B0 @ np.linalg.lstsq(B0, x, rcond=None)[0] - x).max() > 1e-3  # uniform knots cannot
     with pytest.raises(SceneError, match="phase_knots"):
-        Basis("wavelet", phase_knots=True)
+        Basis("samples", phase_knots=True)
     # a phase knot on a uniform knot (3/8 with 8 intervals) stays triple: the basis stays continuous
     from spacetime.transcription.basis import clamped_knots, operator
 
@@ -176,3 +176,15 @@ def test_luxo_hop_solves_in_a_bspline_basis_with_phase_knots():
     for c in (g for g in p.goals if isinstance(g, Contact)):  # the base stays on the floor on every phase sample
         on = samples_in(c.when, p.times)
         assert np.abs(m.q[on, 1]).max() < 1e-4 and np.abs(m.q[on, 2]).max() < 1e-4  # root z and pitch
+
+
+@pytest.mark.parametrize("knots", [[0.375, 0.625], [0.3, 0.375, 0.5], [0.1234]])
+def test_wavelets_with_phase_knots_span_the_phase_knot_bsplines_of_their_finest_level(knots):
+    from spacetime.transcription.basis import operator
+
+    s = np.linspace(0, 1, 801)
+    for lv in (2, 3):
+        w = operator(Basis("wavelet", coarse=2, levels=lv, phase_knots=True), s, knots).matrix.toarray()
+        b = operator(Basis("bspline", control_points=2 * 2**lv + 3, phase_knots=True), s, knots).matrix.toarray()
+        assert w.shape == b.shape
+        assert np.linalg.matrix_rank(w) == np.linalg.matrix_rank(np.hstack([w, b])) == b.shape[1]

@@ -70,9 +70,8 @@ class Basis:
             raise SceneError("basis.coarse", "at least 1 interval on the coarsest level", self.coarse)
         if not isinstance(self.phase_knots, bool):
             raise SceneError("basis.phase_knots", "true or false", self.phase_knots)
-        if self.phase_knots and self.type != "bspline":
-            raise SceneError("basis.phase_knots", "a bspline basis (phase knots are not in the wavelet hierarchy "
-                             "yet)", self.type)
+        if self.phase_knots and self.type not in ("bspline", "wavelet"):
+            raise SceneError("basis.phase_knots", "a bspline or wavelet basis", self.type)
 
     @property
     def is_samples(self) -> bool:
@@ -121,7 +120,7 @@ class Basis:
         d: dict = {"type": self.type}
         if self.type == "bspline" and self.control_points is not None:
             d["control_points"] = self.control_points
-        if self.phase_knots:
+        if self.phase_knots and self.type in ("bspline", "wavelet"):
             d["phase_knots"] = True
         if self.type == "wavelet":
             d["coarse"] = self.coarse

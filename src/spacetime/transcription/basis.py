@@ -108,14 +108,24 @@ def operator(basis: Basis, s: np.ndarray, knots=()) -> Operator:
     # B-splines centred on the knots that level adds, coarse levels first.
     assert basis.levels is not None, "resolve the basis first (Basis.resolved)"
     K0 = basis.coarse
-    cols = [_bsplines(s, K0)]
-    centers = [_bspline_centers(K0)]
-    levels = [np.zeros(K0 + DEGREE, int)]
+    extra = np.asarray(knots if basis.phase_knots else (), float)
+    cols = [_bsplines(s, K0, extra)]
+    centers = [_bspline_centers(K0, extra)]
+    levels = [np.zeros(cols[0].shape[1], int)]
     for j in range(1, basis.levels + 1):
         K = K0 * 2**j
-        new = np.arange(2, K + 1, 2)  # B-spline i is centred on knot (i - 1) / K: the odd knots are new
-        cols.append(_bsplines(s, K)[:, new])
-        centers.append(_bspline_centers(K)[new])
+        if len(extra):
+            # with phase knots (every level has them, triple): the B-splines of this level's knot vector
+            # whose middle knot is one this level adds (an odd uniform knot that is not a phase knot)
+            t = clamped_knots(K, extra)
+            odd = np.arange(1, K, 2) / K
+            odd = odd[np.all(np.abs(odd[:, None] - extra[None, :]) > 1e-12, axis=1)]
+            mid = t[2:len(t) - DEGREE - 1 + 2]  # middle knot of B-spline i: t[i + 2]
+            new = np.flatnonzero(np.any(np.abs(mid[:, None] - odd[None, :]) < 1e-12, axis=1))
+        else:
+            new = np.arange(2, K + 1, 2)  # B-spline i is centred on knot (i - 1) / K: the odd knots are new
+        cols.append(_bsplines(s, K, extra)[:, new])
+        centers.append(_bspline_centers(K, extra)[new])
         levels.append(np.full(len(new), j))
     return Operator(basis, sp.hstack(cols, format="csr"), np.concatenate(centers), np.concatenate(levels))
 
@@ -130,7 +140,7 @@ def group_operator(basis: Basis, n: int, interior: bool, knots=()) -> Operator:
     return operator(b, s, knots)
 
 
-def finest_space(op: Operator, n: int, interior: bool = False) -> sp.csc_matrix | None:
+def finest_space(op: Operator, n: int, interior: bool = False, knots=()) -> sp.csc_matrix | None:
     """The local functions that weak rows are tested against, on all ``n`` samples (n x p; ``interior``:
     on samples 1..n-2, as the forces), or None in the samples basis. The B-splines of the basis' finest
     level: a bspline basis is its own; the lazy wavelet hierarchy spans exactly the B-spline space of its
@@ -141,16 +151,16 @@ def finest_space(op: Operator, n: int, interior: bool = False) -> sp.csc_matrix 
         return None
     if b.type == "bspline":
         return sp.csc_matrix(op.matrix)
-    fine = Basis("bspline", control_points=b.coarse * 2 ** b.levels + DEGREE)
+    fine = Basis("bspline", control_points=b.coarse * 2 ** b.levels + DEGREE, phase_knots=b.phase_knots)
     s = np.linspace(0.0, 1.0, n)
-    return sp.csc_matrix(operator(fine, s[1:-1] if interior else s).matrix)
+    return sp.csc_matrix(operator(fine, s[1:-1] if interior else s, knots).matrix)
 
 
-def finest_centers(op: Operator) -> np.ndarray:
+def finest_centers(op: Operator, knots=()) -> np.ndarray:
     """Where each function of ``finest_space`` lives (normalized time: Greville abscissae)."""
     b = op.basis
     if b.type == "wavelet":
-        return _bspline_centers(b.coarse * 2 ** b.levels)
+        return _bspline_centers(b.coarse * 2 ** b.levels, knots if b.phase_knots else ())
     return op.centers
 
 

@@ -97,6 +97,7 @@ class Transcription:
 
         knots = self.phase_knots() if problem.basis.phase_knots or problem.force_basis.phase_knots else ()
         self.basis_q: Operator = group_operator(problem.basis, n, interior=False, knots=knots)
+        self._knots = knots
         self.basis_u: Operator = group_operator(problem.force_basis, n, interior=True, knots=knots)
         self.free_time = problem.duration_bounds is not None
         if self.free_time and type(self.model).residual_h is SymbolicModel.residual_h:
@@ -256,7 +257,7 @@ class Transcription:
         from ..errors import SceneError
 
         if not hasattr(self, "_test_space"):
-            self._test_space = finest_space(self.basis_q, self.n)
+            self._test_space = finest_space(self.basis_q, self.n, knots=self._knots)
         wt = weak_test(self._test_space, samples, differences)
         if wt.shared:
             samples = np.asarray(samples, int)
@@ -346,11 +347,11 @@ class Transcription:
                 # (wavelets: over one B-spline of the finest level, which span the same functions: the same
                 # rows up to an invertible combination, but local, where coarse functions span the motion).
                 fine = WEAK_NEWTON_FINEST and self.basis_u.basis.type == "wavelet"
-                W = (finest_space(self.basis_u, n, interior=True) if fine else self.basis_u.matrix).tocsc().astype(float)
+                W = (finest_space(self.basis_u, n, interior=True, knots=self._knots) if fine else self.basis_u.matrix).tocsc().astype(float)
                 W = W @ sp.diags(1.0 / np.maximum(np.asarray(W.sum(axis=0)).ravel(), 1e-300))
                 self._W = W
                 Rw = ca.mtimes(S * R, to_dm(W))  # nr x (test functions)
-                st = self._stage_of(finest_centers(self.basis_u), n - 1) if fine else self.x_stage[self.u_idx[:, 0]]
+                st = self._stage_of(finest_centers(self.basis_u, self._knots), n - 1) if fine else self.x_stage[self.u_idx[:, 0]]
                 stages = np.repeat(st, nr)
                 if not self.free_time and n > 2:
                     self._stage_block = len(self._blocks)  # rows (W^T x I) s r(z_i): see stagewise_derivatives()
