@@ -19,7 +19,8 @@ Configurations:
                      basis is overconstrained (the unactuated root's Newtonian rows on every sample outnumber
                      the coefficients); derived forces need a fully actuated figure.
   bspline-phase      positions and forces in the default bspline basis with ``phase_knots`` (a triple knot
-                     at every lift-off and touch-down of a contact): the reduced basis that solves the jump.
+  wavelet-phase      at every lift-off and touch-down of a contact; the wavelet hierarchy with them in every
+                     level): the reduced bases that solve the jump.
 
 Columns: unknowns, iterations, build and solve s, ms per iteration, cost, max violation, status, and
 against the samples row of the same K: relative cost difference and max |q - q_samples| (m or rad); the
@@ -58,8 +59,8 @@ A.PLANAR_REDUNDANT_STICKING = config != "rank-full"
 p = repeat_hops(load_scene(scene).problem, K)
 if config == "wavelet":
     p = p.with_basis(Basis("wavelet"), Basis("wavelet"))
-elif config == "bspline-phase":  # the default control points (one per 4 samples) plus triple knots at lift-off and touch-down
-    b = Basis("bspline", phase_knots=True)
+elif config in ("bspline-phase", "wavelet-phase"):  # plus triple knots at lift-off and touch-down
+    b = Basis(config.split("-")[0], phase_knots=True)
     p = p.with_basis(b, b)
 elif config == "bspline":  # the wavelet's space (its finest level): the default, one per 4 samples, cannot release the contacts
     b = Basis("bspline", control_points=Basis("wavelet").size(p.samples))
@@ -113,7 +114,7 @@ def main() -> None:
             ref_q = ref_cost = None
             for config in a.configs:
                 qfile = str(Path(tmp) / f"q_{K}_{config}.npy")
-                mi = a.max_iter if config in ("samples", "rank-full", "bspline-phase") else a.max_iter_reduced
+                mi = a.max_iter if config in ("samples", "rank-full", "bspline-phase", "wavelet-phase") else a.max_iter_reduced
                 out = subprocess.run([sys.executable, "-c", CHILD, str(K), config, str(mi), a.ipopt, qfile, a.scene],
                                      cwd=root, capture_output=True, text=True)
                 if out.returncode != 0:
