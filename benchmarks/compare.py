@@ -5,10 +5,15 @@ ours and the peers run interleaved (A B C A B C ...) in one process, and the tab
 the repeats. "max viol" is recomputed independently of both codes (MuJoCo + numpy) from the returned
 trajectory; "ours/peer" is the ratio of total times (build + solve + reading the result).
 "spacetime" is one CompiledProblem(problem).solve() from the straight-line guess (the same NLP and start as
-the peers); "spacetime+solve()" is spacetime.solve(problem) with its default strategy (for articulated
+the peers); "drake-dircol" (when ``drake`` is installed, contact-free figures) is Drake's DirectCollocation
++ SNOPT on the same MJCF model, duration, knots and bounds, its own Hermite-Simpson discretization (run once
+per row, not repeated); "spacetime+solve()" is spacetime.solve(problem) with its default strategy (for articulated
 figures: multi-start and a resolution check, several solves; its ratio is to Opti). "spacetime+fatrop"
 (``--fatrop``) is the single solve with ``SolverOptions(name="fatrop")``: CasADi's Fatrop on the stage-ordered
 lifting (spacetime/solver/fatrop.py), its ratio to Opti too.
+Where Opti and our single solve both succeed on different costs, Opti is started again at our optimum
+(untimed; "cross_check" in the JSON): on the same NLP it stays there, so the two costs are two local optima
+of one NLP, not two NLPs.
 
     python benchmarks/compare.py [--repeats 5] [--only cartpole acrobot luxo-jump particle] [--fatrop]
 """
@@ -47,6 +52,17 @@ def ours_run(s: peers.Spec, options: SolverOptions | None = None) -> dict:
     return {"cost": m.objective, "violation": peers.check(s, m.q, U), "iterations": m.solver.iterations,
             "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": t1 - t0, "ok": m.ok,
             "status": m.status, "solver": m.solver.name + ("+C" if cp.cache_hit else "")}
+
+
+def opti_from_ours(s: peers.Spec) -> str:
+    """Identical NLPs, different local optima? Start Opti from our single solve's optimum (untimed): on the
+    same NLP it must stay there (same cost to 1e-6, a handful of iterations)."""
+    cp = CompiledProblem(s.problem, SolverOptions())
+    m = cp.solve()
+    U = np.column_stack([m.forces[ch.name][1:-1] for ch in cp.tr.model.channels])
+    r = peers.opti_run(s, init=(m.q, U))
+    return (f"Opti started at our optimum: {r['cost']:.10g} (rel diff {abs(r['cost'] - m.objective) / abs(m.objective):.1e}) "
+            f"after {r['iterations']} iterations, {r['status']}")
 
 
 def ours_default_run(s: peers.Spec) -> dict:
@@ -108,13 +124,15 @@ def main() -> None:
                     runners["spacetime+solve()"] = lambda: ours_default_run(s)
                 if args.fatrop:
                     runners["spacetime+fatrop"] = lambda: ours_run(s, SolverOptions(name="fatrop"))
+                if drake_peer.available() and not s.contacts and n <= drake_peer.DIRCOL_MAX_SAMPLES:
+                    runners["drake-dircol"] = lambda: drake_peer.dircol(s)
                 if args.compiled and n <= COMPILED_MAX_SAMPLES:
                     runners["spacetime+C"] = lambda: ours_run(s, SolverOptions(compile=True))
                     runners["spacetime+C"]()  # fills the cache (the compile is not timed: see docs/benchmarks.md)
             t = time.perf_counter()
             runners["spacetime"](), runners["opti"]()  # warm-up: imports, plugin loading
             reps = args.repeats if time.perf_counter() - t < args.max_repeats_s else 1
-            res = H.interleaved(runners, reps, skip={"slsqp", "drake-auto"})
+            res = H.interleaved(runners, reps, skip={"slsqp", "drake-auto", "drake-dircol"})
             base = res["spacetime"]
             for peer, r in res.items():
                 row = {"problem": ex, "n": n, "peer": peer}
@@ -128,16 +146,23 @@ def main() -> None:
                 elif peer != "spacetime":
                     row["ours_over_peer"] = base["total_s"] / r["total_s"]
                     row["cost_rel_diff"] = abs(r["cost"] - base["cost"]) / max(abs(base["cost"]), 1e-300)
-                if r.get("ok") and r["violation"] > 1e-4:
+                if peer == "drake-dircol":
+                    row["note"] = "its own discretization (Hermite-Simpson): cost not comparable at 1e-6"
+                elif r.get("ok") and r["violation"] > 1e-4:
                     row["note"] = "claims success but violates the constraints"
                 elif r.get("ok") and peer != "spacetime" and row["cost_rel_diff"] > 1e-6 and base.get("ok"):
                     row["note"] = ("feasible, another local optimum (higher cost)" if r["cost"] > base["cost"]
                                    else "feasible, lower cost than ours")
                 for k in ("build_s", "solve_s", "total_s"):
                     row[k.replace("_s", "_ms")] = row[k] * 1e3
+                if peer == "opti" and r.get("ok") and base.get("ok") and row["cost_rel_diff"] > 1e-6:
+                    row["cross_check"] = opti_from_ours(s)
                 rows.append(row)
                 print(H.table([row], COLS).splitlines()[-1], flush=True)
     print(H.table(rows, COLS))
+    for row in rows:
+        if "cross_check" in row:
+            print(f"{row['problem']} {row['n']}: {row['cross_check']}")
     print("wrote", H.write(args.name, rows, {"repeats": args.repeats}))
 
 

@@ -67,3 +67,57 @@ def particle(n: int, solver: str = "snopt") -> dict:
     return {"cost": cost, "violation": viol, "iterations": -1, "build_s": t1 - t0, "solve_s": t2 - t1,
             "total_s": t2 - t0, "ok": bool(res.is_success()), "status": f"{res.get_solver_id().name()}: "
             f"{res.get_solution_result()}".replace("SolutionResult.", "")}
+
+
+# -- DirectCollocation on the articulated figures ------------------------------------------------------------
+DIRCOL_MAX_SAMPLES = 101  # at 400 intervals one SNOPT solve takes about 100 s (the issue's measurement)
+
+
+def dircol(s) -> dict:
+    """Drake's ``DirectCollocation`` (Hermite-Simpson on a continuous ``MultibodyPlant`` parsed from the same
+    MJCF file) with SNOPT, started from the straight line between the end states, as a Drake user would pose
+    the swing-up: same model, duration, knots (= our samples), end states, joint and force bounds and cost
+    integral of u^2. It is *not* the same NLP as ours (its own discretization and quadrature), so its cost
+    agrees with ours only to the discretizations' error and its violation is of its own rows.
+    Figures without contacts only (``s.contacts`` empty)."""
+    if s.contacts or s.n > DIRCOL_MAX_SAMPLES:
+        return {}
+    from pydrake.all import DirectCollocation, MultibodyPlant, Parser, PiecewisePolynomial, SnoptSolver
+
+    t0 = time.perf_counter()
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(s.model_path)
+    plant.Finalize()
+    T = s.h * (s.n - 1)
+    dc = DirectCollocation(plant, plant.CreateDefaultContext(), num_time_samples=s.n,
+                           minimum_time_step=s.h, maximum_time_step=s.h,
+                           input_port_index=plant.get_actuation_input_port().get_index())
+    prog = dc.prog()
+    dc.AddEqualTimeIntervalsConstraints()
+    nv = plant.num_velocities()
+    x0 = np.concatenate([s.q_start, np.zeros(nv)])
+    xf = np.concatenate([s.q_end, np.zeros(nv)])
+    prog.AddBoundingBoxConstraint(x0, x0, dc.initial_state())
+    prog.AddBoundingBoxConstraint(xf, xf, dc.final_state())
+    x, u = dc.state(), dc.input()
+    for r, lo, hi in s.q_bounds:
+        dc.AddConstraintToAllKnotPoints(x[r] >= lo)
+        dc.AddConstraintToAllKnotPoints(x[r] <= hi)
+    for k, lo, hi in s.u_bounds:
+        dc.AddConstraintToAllKnotPoints(u[k] >= lo)
+        dc.AddConstraintToAllKnotPoints(u[k] <= hi)
+    dc.AddRunningCost(sum(u[k] ** 2 for k in s.effort_cols))
+    dc.SetInitialTrajectory(PiecewisePolynomial(),
+                            PiecewisePolynomial.FirstOrderHold([0.0, T], np.column_stack([x0, xf])))
+    t1 = time.perf_counter()
+    res = SnoptSolver().Solve(prog)
+    t2 = time.perf_counter()
+    z = res.GetSolution(prog.decision_variables())
+    viol = 0.0
+    for b in prog.GetAllConstraints():
+        val = np.atleast_1d(prog.EvalBinding(b, z))
+        lo, hi = b.evaluator().lower_bound(), b.evaluator().upper_bound()
+        viol = max(viol, float(np.max(np.maximum(lo - val, val - hi), initial=0.0)))
+    return {"cost": float(res.get_optimal_cost()), "violation": viol, "iterations": -1,
+            "build_s": t1 - t0, "solve_s": t2 - t1, "total_s": t2 - t0, "ok": bool(res.is_success()),
+            "status": f"snopt: {res.get_solution_result()}".replace("SolutionResult.", "")}

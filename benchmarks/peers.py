@@ -128,7 +128,7 @@ def spec_of(example: str, samples: int) -> Spec:
 
 
 # -- Opti ------------------------------------------------------------------------------------------------
-def opti_build(s: Spec) -> tuple:
+def opti_build(s: Spec, init: tuple[np.ndarray, np.ndarray] | None = None) -> tuple:
     o = ca.Opti()
     n, h = s.n, s.h
     residual, point_fn = s.physics()
@@ -177,8 +177,9 @@ def opti_build(s: Spec) -> tuple:
     for body, point in s.above:
         o.subject_to(point_fn(body, point).map(n)(X)[2, :] >= 0)
     o.minimize(cost)
-    o.set_initial(X, s.Q0.T)
-    o.set_initial(U, s.U0.T)
+    Q0, U0 = init if init is not None else (s.Q0, s.U0)
+    o.set_initial(X, Q0.T)
+    o.set_initial(U, U0.T)
     # detect_simple_bounds: rows on a single unknown become bounds, as Spacetime poses them. Without it IPOPT
     # walks the same feasible set on another path (bounds as rows), and on the acrobot it lands in another
     # local optimum (101 samples: 101.08 vs 63.95, both feasible).
@@ -186,9 +187,10 @@ def opti_build(s: Spec) -> tuple:
     return o, X, U
 
 
-def opti_run(s: Spec) -> dict:
+def opti_run(s: Spec, init: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+    """One Opti + IPOPT solve from the benchmark's guess, or from ``init`` = (Q [n][nq], U [n-2][nu])."""
     t0 = time.perf_counter()
-    o, X, U = opti_build(s)
+    o, X, U = opti_build(s, init)
     t1 = time.perf_counter()
     try:
         sol = o.solve()
