@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-EXTRAS := export,video,test
+EXTRAS := export,video,sweep,test
 
 .PHONY: setup demo test test-slow bench pictures clean
 

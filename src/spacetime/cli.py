@@ -400,6 +400,52 @@ def validate(
         raise typer.Exit(EXIT_UNDER_RESOLVED)
 
 
+@app.command()
+def sweep(
+    scene: Path = typer.Argument(..., help="Scene file (TOML)."),
+    vary: list[str] = typer.Option(..., "--vary", "-v", help="KEY=VALUES, repeatable: lo:hi:n, a,b,c or a JSON "
+                                   "array; KEY like time.duration or constraint[NAME].value[0]."),
+    out_dir: Path = typer.Option(Path("out/sweep"), "--out", "-o", help="Folder for NNNN/ per variant, sweep.json, sweep.csv."),
+    workers: Optional[int] = typer.Option(None, help="Parallel solves (default: the machine's cores)."),
+    backend: str = typer.Option("process", help="process (local pool), ray (the sweep extra; RAY_ADDRESS or a local Ray) or serial."),
+    warm: bool = typer.Option(True, "--warm/--cold", help="Start each variant from its neighbour's optimum."),
+    plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write plot.png per variant (about 0.5 s each)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
+) -> None:
+    """Solve every variant of a scene (the product of the --vary values), in parallel.
+
+    Every variant is checked before anything is solved. Exit codes: 0 every variant optimal, 2 bad scene or
+    --vary, 3 some variant not optimal (its best iterate and report are still written).
+    """
+    from rich.markup import escape
+
+    from . import sweep as sw
+
+    try:
+        table = dict(sw.parse_vary(v) for v in vary)
+        total = 1
+        for v in table.values():
+            total *= len(v)
+
+        def show(row, done, n):
+            if not quiet:
+                tag = "ok" if row.get("ok") else row.get("status", "?")
+                cost = f"{row['cost']:.6g}" if "cost" in row else row.get("error", "")
+                warm_tag = ", warm" if row.get("warm") and not row.get("retried_cold") else ""
+                err.print(escape(f"[{done}/{n}] variant {row['index']}: {tag} {cost} ({row['wall_s']:.2f} s{warm_tag})"),
+                          highlight=False)
+
+        res = sw.run(scene, table, out_dir, workers=workers, backend=backend, warm=warm, plots=plots, progress=show)
+    except SceneError as exc:
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
+        raise typer.Exit(EXIT_SCENE) from None
+    n_ok = sum(bool(r.get("ok")) for r in res.rows)
+    out.print(f"{n_ok} of {len(res.rows)} variants optimal in {res.wall_s:.1f} s; wrote {res.out / 'sweep.json'}, "
+              f"sweep.csv and {len(res.rows)} folders", highlight=False)
+    if n_ok < len(res.rows):
+        raise typer.Exit(EXIT_NOT_OPTIMAL)
+
+
 def main() -> None:  # pragma: no cover - console entry point
     sys.exit(app())
 

@@ -1,0 +1,62 @@
+"""Sweeps: serial against a process pool, cold starts against warm starts from the neighbouring variant.
+
+The cart-pole swing-up (examples/cartpole.toml) with its upright goal moved along the rail: N variants of
+x_end in [0.5, 1.5] m, solved (a) one after the other, each from the scene's own strategy (cold), (b) one after
+the other, each from its neighbour's optimum (warm, the default), (c) on a process pool of all cores, warm
+within each chain. Reports total wall time, median iterations and the costs' agreement; ratios to (a).
+
+    python benchmarks/sweep.py [--variants 24] [--samples 101] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _harness as H  # noqa: E402
+
+from spacetime import sweep  # noqa: E402
+
+SCENE = Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", type=int, default=24)
+    ap.add_argument("--samples", type=int, default=101)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    vary = {"time.samples": [args.samples], "constraint[upright].value[0]": f"0.5:1.5:{args.variants}"}
+    vary["constraint[upright].value[0]"] = sweep.parse_vary("k=" + vary["constraint[upright].value[0]"])[1]
+    configs = {"serial, cold": dict(backend="serial", warm=False),
+               "serial, warm": dict(backend="serial", warm=True),
+               f"process x{args.workers}, warm": dict(backend="process", warm=True, workers=args.workers)}
+    rows, base = [], None
+    for name, kw in configs.items():
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            res = sweep.run(SCENE, vary, tmp, **kw)
+            wall = time.perf_counter() - t
+        costs = [r["cost"] for r in res.rows]
+        base = base or (wall, costs)
+        rows.append({"config": name, "variants": len(res.rows), "optimal": sum(bool(r["ok"]) for r in res.rows),
+                     "wall_s": wall, "per_variant_ms": 1e3 * wall / len(res.rows),
+                     "median_it": statistics.median(r["iterations"] for r in res.rows),
+                     "max_cost_rel_diff": max(abs(a - b) / abs(b) for a, b in zip(costs, base[1])),
+                     "over_serial_cold": wall / base[0]})
+        print(H.table([rows[-1]], COLS).splitlines()[-1], flush=True)
+    print(H.table(rows, COLS))
+    print("wrote", H.write("sweep", rows, {"variants": args.variants, "samples": args.samples, "workers": args.workers}))
+
+
+COLS = [("config", "config", ""), ("variants", "variants", ""), ("optimal", "optimal", ""), ("wall_s", "wall s", ".2f"),
+        ("per_variant_ms", "ms / variant", ".0f"), ("median_it", "median it", ".0f"),
+        ("max_cost_rel_diff", "max rel cost diff to cold", ".1e"), ("over_serial_cold", "time / serial cold", ".2f")]
+
+if __name__ == "__main__":
+    main()

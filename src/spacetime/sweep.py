@@ -1,0 +1,434 @@
+"""Sweeps: solve many variants of one scene, on a process pool or on Ray.
+
+A variant is the scene with some of its values replaced (``time.duration = 1.2``, ``constraint[b].value[0] =
+0.5``). The variants are the Cartesian product of the values given for each key, in order (the last key
+varies fastest). Every variant is parsed and checked *before* anything is solved, so a bad value is an error
+naming the variant and the key, and nothing is computed or written.
+
+Neighbouring variants are usually close motions, so by default each variant is started from the previous
+one's optimum (Witkin & Kass's "edit and re-solve"): the variants are cut into as many contiguous chains as
+there are workers, each chain solved in order, every solve warm-started from the one before it when that
+one succeeded (the first of a chain, and any variant after a failure, start from the scene's own strategy).
+A warm start that does not reach an optimum is retried from the scene's own strategy before giving up.
+
+Workers only compute: they return the motion, the report and the plot as text/bytes and the parent writes
+them (each file atomically, so an interrupted sweep leaves only whole files) under ``OUT/NNNN/``, and
+rewrites ``OUT/sweep.json`` and ``OUT/sweep.csv`` after every variant. That also makes the Ray backend work
+on a cluster whose nodes do not share a disk. Backends: ``"process"`` (a local pool of spawned processes,
+the default), ``"ray"`` (the ``sweep`` extra; connects to ``RAY_ADDRESS`` when set, else starts a local
+Ray), ``"serial"`` (in this process, for debugging).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import itertools
+import json
+import os
+import re
+import tempfile
+import time
+import traceback
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .errors import SceneError
+
+BACKENDS = ("process", "ray", "serial")
+_SEGMENT = re.compile(r"([A-Za-z_][\w-]*)((?:\[[^\]]*\])*)$")
+
+
+# -- what to vary ---------------------------------------------------------------------------------------------
+def parse_vary(spec: str) -> tuple[str, list]:
+    """``KEY=VALUES`` from the command line. VALUES: ``lo:hi:n`` (n evenly spaced numbers, both ends
+    included), a comma-separated list (``0.8,1.0,1.2``; words stay strings), or a JSON array of values
+    (``[[0.5, 0], [1.0, 0]]`` for vector values)."""
+    if "=" not in spec:
+        raise SceneError("--vary", "KEY=VALUES, e.g. time.duration=0.8,1.0 or constraint[b].value[0]=0.5:1.5:5", spec)
+    key, text = (s.strip() for s in spec.split("=", 1))
+    split_key(key)  # a malformed key is an error now, not after the first solves
+    if not text:
+        raise SceneError(f"--vary {key}", "at least one value", text)
+    if text.startswith("["):
+        try:
+            values = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise SceneError(f"--vary {key}", f"a JSON array of values ({exc})", text) from None
+        if not isinstance(values, list) or not values:
+            raise SceneError(f"--vary {key}", "a non-empty JSON array of values", text)
+        return key, values
+    parts = text.split(":")
+    if len(parts) == 3:
+        try:
+            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+        except ValueError:
+            raise SceneError(f"--vary {key}", "lo:hi:n with numbers lo, hi and a whole count n", text) from None
+        if n < 1:
+            raise SceneError(f"--vary {key}", "lo:hi:n with n >= 1", text)
+        return key, [float(v) for v in np.linspace(lo, hi, n)]
+    return key, [_scalar(v.strip()) for v in text.split(",")]
+
+
+def _scalar(text: str) -> Any:
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text.lower(), text)
+
+
+def split_key(key: str) -> list[str | int]:
+    """``constraint[landing pose].value[0]`` -> ["constraint", "landing pose", "value", 0]: table keys, the
+    name (or index) of an entry of an array of tables, list indices."""
+    out: list[str | int] = []
+    for seg in _segments(key):
+        m = _SEGMENT.match(seg)
+        if not m:
+            raise SceneError(f"--vary {key}", "dotted keys with optional [name] or [index] selectors, e.g. "
+                             "constraint[b].value[0]", seg)
+        out.append(m.group(1))
+        for sel in re.findall(r"\[([^\]]*)\]", m.group(2)):
+            out.append(int(sel) if re.fullmatch(r"-?\d+", sel.strip()) else sel)
+    return out
+
+
+def _segments(key: str) -> list[str]:
+    segs, depth, cur = [], 0, ""
+    for ch in key:  # dots inside [...] belong to a name
+        depth += ch == "["
+        depth -= ch == "]"
+        if ch == "." and depth == 0:
+            segs.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    segs.append(cur)
+    return segs
+
+
+def set_value(raw: dict, key: str, value: Any) -> None:
+    """Replace the value at ``key`` in a parsed scene table (in place). Arrays and their entries must exist;
+    missing tables and keys are added (the scene parser then says whether they are allowed)."""
+    path = split_key(key)
+    node: Any = raw
+    for i, step in enumerate(path):
+        last = i == len(path) - 1
+        where = key if last else f"{key} (at {step!r})"
+        if isinstance(node, dict) and isinstance(step, str):
+            if last:
+                node[step] = value
+                return
+            if step not in node:
+                if not isinstance(path[i + 1], str):
+                    raise SceneError(where, f"an existing array; the scene has {sorted(node)}", None)
+                node[step] = {}  # a table the scene left out ([solver]); the parser says if it may exist
+            node = node[step]
+        elif isinstance(node, list) and isinstance(step, int):
+            if not -len(node) <= step < len(node):
+                raise SceneError(where, f"an index below {len(node)}", step)
+            if last:
+                node[step] = value
+                return
+            node = node[step]
+        elif isinstance(node, list) and isinstance(step, str):
+            named = [e for e in node if isinstance(e, dict) and e.get("name") == step]
+            if len(named) != 1:
+                names = [e.get("name") for e in node if isinstance(e, dict)]
+                raise SceneError(where, f"the name of exactly one entry; the entries are {names}", step)
+            if last:
+                raise SceneError(key, "a key inside the entry, e.g. [name].value", None)
+            node = named[0]
+        else:
+            raise SceneError(where, "a table key after a table, an index or a name after an array", step)
+
+
+@dataclass
+class Variant:
+    index: int
+    values: dict[str, Any]
+    raw: dict = field(repr=False)
+
+
+def variants(raw: dict, vary: dict[str, list], scene_dir: Path | str = ".",
+             scene_file: str | None = None) -> list[Variant]:
+    """Every variant of the scene table ``raw``, each parsed and transcribed (what ``spacetime check`` does, short
+    of building the NLP) so that a bad one is a ``SceneError`` naming the variant, the key and the file."""
+    from .io.scene import scene_from_dict
+    from .transcription import transcribe
+
+    keys = list(vary)
+    for k in keys:
+        if not isinstance(vary[k], (list, tuple)) or not vary[k]:
+            raise SceneError(f"--vary {k}", "a non-empty list of values", vary[k])
+    out = []
+    for i, combo in enumerate(itertools.product(*(vary[k] for k in keys))):
+        values = dict(zip(keys, combo))
+        r = copy.deepcopy(raw)
+        label = ", ".join(f"{k}={v!r}" for k, v in values.items())
+        try:
+            for k, v in values.items():
+                set_value(r, k, v)
+            transcribe(scene_from_dict(r, scene_dir).problem)  # terms against the character: 3-30 ms a variant
+        except SceneError as exc:
+            exc = SceneError(f"variant {i} ({label}): {exc.key}", exc.expected, exc.got, file=scene_file or exc.file)
+            raise exc from None
+        out.append(Variant(i, values, r))
+    return out
+
+
+# -- solving one variant (in a worker) -----------------------------------------------------------------------
+def solve_variant(job: dict) -> dict:
+    """Solve one variant and return what the parent writes: never raises (an error is part of the result)."""
+    t0 = time.perf_counter()
+    result: dict[str, Any] = {"index": job["index"], "values": job["values"], "warm": False, "retried_cold": False}
+    try:
+        from .io.report import plot_motion, report_text
+        from .io.scene import scene_from_dict
+        from .motion import Motion
+        from .solver import solve
+
+        sc = scene_from_dict(job["raw"], job["scene_dir"])
+        motion = None
+        if job.get("init_json") is not None:
+            result["warm"] = True
+            strategy = {k: v for k, v in sc.strategy.items() if k not in ("init", "multistart", "continuation")}
+            start = Motion.from_dict(json.loads(job["init_json"]))
+            motion = solve(sc.problem, sc.solver, init=start, keep_best=True, continuation=False, **strategy)
+            if not motion.ok:
+                result["retried_cold"] = True
+                motion = None
+        if motion is None:
+            motion = solve(sc.problem, sc.solver, keep_best=True, **sc.strategy)
+        motion.scene = job["raw"]
+        if job.get("scene_file"):
+            motion.extra["scene_file"] = job["scene_file"]
+            if "model" in motion.extra:
+                motion.extra["model"] = os.path.relpath(motion.extra["model"], Path(job["scene_file"]).parent)
+        title = f"{job.get('scene_file') or 'scene'} variant {job['index']}: " + \
+            ", ".join(f"{k}={v!r}" for k, v in job["values"].items())
+        result.update(motion=motion.to_json(), report=report_text(motion, title), ok=motion.ok,
+                      status=motion.status, cost=float(motion.objective), violation=float(motion.max_violation),
+                      iterations=int(motion.solver.iterations) if motion.solver else -1)
+        if job.get("plots", True):
+            with tempfile.TemporaryDirectory() as tmp:
+                result["plot"] = plot_motion(motion, Path(tmp) / "plot.png").read_bytes()
+    except Exception as exc:  # noqa: BLE001 -- a variant's failure is reported, the sweep goes on
+        result.update(ok=False, status="error", error=f"{type(exc).__name__}: {exc}",
+                      traceback=traceback.format_exc(limit=8))
+    result["wall_s"] = time.perf_counter() - t0
+    return result
+
+
+# -- the sweep ---------------------------------------------------------------------------------------------
+@dataclass
+class SweepResult:
+    out: Path
+    rows: list[dict]
+    wall_s: float
+
+    @property
+    def ok(self) -> bool:
+        return all(r.get("ok") for r in self.rows)
+
+    def table(self) -> list[dict]:
+        return self.rows
+
+
+def _chains(n: int, k: int) -> list[list[int]]:
+    k = max(1, min(k, n))
+    bounds = np.linspace(0, n, k + 1).round().astype(int)
+    return [list(range(bounds[i], bounds[i + 1])) for i in range(k) if bounds[i + 1] > bounds[i]]
+
+
+class _Backend:
+    def submit(self, fn: Callable[[dict], dict], job: dict) -> Future: ...  # pragma: no cover
+
+    def close(self) -> None:
+        pass
+
+
+class _Serial(_Backend):
+    def submit(self, fn, job):
+        f: Future = Future()
+        f.set_result(fn(job))
+        return f
+
+
+class _Processes(_Backend):
+    def __init__(self, workers: int):
+        import multiprocessing
+
+        # One BLAS/OpenMP thread per worker: the workers are the parallelism. Spawned children read the
+        # environment at start-up, so set it around the pool's creation only.
+        self._saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+        for k, v in self._saved.items():
+            if v is None:
+                os.environ[k] = "1"
+        # spawn, not fork: the parent may hold threads (the CLI's live display, BLAS pools) that a forked
+        # child would inherit half-way. The price is Python's rule for spawned pools: a script that starts
+        # a sweep must guard its top level with `if __name__ == "__main__":`.
+        self.context = multiprocessing.get_context("spawn")
+        self.workers = workers
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=self.context)
+
+    def submit(self, fn, job):
+        try:
+            return self.pool.submit(fn, job)
+        except BrokenProcessPool:  # a worker died (a crash, out of memory): a fresh pool for the rest
+            self.pool.shutdown(wait=False, cancel_futures=True)
+            self.pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self.context)
+            return self.pool.submit(fn, job)
+
+    def close(self):
+        self.pool.shutdown(wait=True, cancel_futures=True)
+        for k, v in self._saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+
+
+class _Ray(_Backend):
+    def __init__(self, workers: int):
+        try:
+            import ray
+        except ImportError:
+            raise SceneError("--backend", "ray installed (pip install 'spacetime[sweep]')", "ray") from None
+        self.ray = ray
+        self.started = False
+        if not ray.is_initialized():
+            address = os.environ.get("RAY_ADDRESS")
+            if address:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            self.started = True
+        self.remote = ray.remote(num_cpus=1)(solve_variant)
+
+    def submit(self, fn, job):
+        return self.remote.remote(job).future()
+
+    def close(self):
+        if self.started:
+            self.ray.shutdown()
+
+
+def _backend(name: str, workers: int) -> _Backend:
+    if name == "serial":
+        return _Serial()
+    if name == "process":
+        return _Processes(workers)
+    if name == "ray":
+        return _Ray(workers)
+    raise SceneError("--backend", f"one of {', '.join(BACKENDS)}", name)
+
+
+CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "warm", "retried_cold", "dir", "error"]
+
+
+def _write_summary(out: Path, meta: dict, rows: list[dict]) -> None:
+    from .io.files import write_atomic
+
+    done = sorted(rows, key=lambda r: r["index"])
+    summary = dict(meta, solved=len(done), optimal=sum(bool(r.get("ok")) for r in done), variants=done)
+    write_atomic(out / "sweep.json", json.dumps(summary, indent=1, default=float))
+    keys = meta["vary"]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["index", *keys, *CSV_FIELDS[1:]])
+    for r in done:
+        vals = [json.dumps(r["values"][k]) if isinstance(r["values"][k], (list, dict)) else r["values"][k] for k in keys]
+        w.writerow([r["index"], *vals, *(r.get(f, "") for f in CSV_FIELDS[1:])])
+    write_atomic(out / "sweep.csv", buf.getvalue())
+
+
+def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: int | None = None,
+        backend: str = "process", warm: bool = True, plots: bool = False,
+        progress: Callable[[dict, int, int], object] | None = None) -> SweepResult:
+    """Solve every variant of the scene file ``scene`` (``vary``: key -> values, see ``parse_vary`` and
+    ``set_value``) and write ``OUT/NNNN/{motion.json, report.txt, plot.png}``, ``OUT/sweep.json`` and
+    ``OUT/sweep.csv``. ``progress(row, done, total)`` is called in this process after each variant."""
+    import tomllib
+
+    from .io.files import write_atomic
+
+    scene = Path(scene)
+    try:
+        raw = tomllib.loads(scene.read_text())
+    except FileNotFoundError:
+        raise SceneError("(file)", "an existing scene file", str(scene)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError("(syntax)", f"valid TOML ({exc})", None, file=str(scene)) from None
+    plan = variants(raw, vary, scene.parent, scene_file=str(scene))
+    if backend not in BACKENDS:
+        raise SceneError("--backend", f"one of {', '.join(BACKENDS)}", backend)
+    workers = max(1, workers or os.cpu_count() or 1)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    width = max(4, len(str(len(plan) - 1)))
+    meta = {"scene": str(scene.resolve()), "vary": {k: list(v) for k, v in vary.items()}, "backend": backend,
+            "workers": workers, "warm": warm, "total": len(plan)}
+    t0 = time.perf_counter()
+
+    def job(i: int, init_json: str | None) -> dict:
+        v = plan[i]
+        return {"index": i, "values": v.values, "raw": v.raw, "scene_dir": str(scene.parent.resolve()),
+                "scene_file": str(scene.resolve()), "init_json": init_json if warm else None, "plots": plots}
+
+    rows: list[dict] = []
+    be = _backend(backend, workers)
+    try:
+        chains = _chains(len(plan), workers if backend != "serial" else 1)
+        running: dict[Future, tuple[int, int, str | None, int]] = {}  # -> chain, position, init, attempt
+
+        def start(c: int, pos: int, init: str | None, attempt: int = 0) -> None:
+            running[be.submit(solve_variant, job(chains[c][pos], init))] = (c, pos, init, attempt)
+
+        for c in range(len(chains)):
+            start(c, 0, None)
+        while running:
+            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for f in finished:
+                c, pos, init, attempt = running.pop(f)
+                try:
+                    r = f.result()
+                except BrokenProcessPool:
+                    if attempt == 0 and backend == "process":  # maybe another variant's crash: once more
+                        start(c, pos, init, 1)
+                        continue
+                    r = {"index": chains[c][pos], "values": plan[chains[c][pos]].values, "ok": False,
+                         "status": "error", "error": "the worker process died (a crash or out of memory); "
+                         "scripts that sweep on the process backend need `if __name__ == '__main__':`"}
+                except Exception as exc:  # noqa: BLE001 -- e.g. a Ray task lost with its node
+                    r = {"index": chains[c][pos], "values": plan[chains[c][pos]].values, "ok": False,
+                         "status": "error", "error": f"{type(exc).__name__}: {exc}"}
+                folder = out / f"{r['index']:0{width}d}"
+                folder.mkdir(exist_ok=True)
+                if "motion" in r:
+                    write_atomic(folder / "motion.json", r["motion"])
+                    write_atomic(folder / "report.txt", r.pop("report"))
+                    if "plot" in r:
+                        write_atomic(folder / "plot.png", r.pop("plot"))
+                else:
+                    write_atomic(folder / "error.txt", r.get("traceback", r.get("error", "")))
+                if pos + 1 < len(chains[c]):  # the chain goes on, warm from this optimum if there is one
+                    start(c, pos + 1, r.get("motion") if r.get("ok") else None)
+                r.pop("motion", None)
+                r.pop("traceback", None)
+                r["dir"] = folder.name
+                rows.append(r)
+                _write_summary(out, meta, rows)
+                if progress is not None:
+                    progress(r, len(rows), len(plan))
+    finally:
+        be.close()
+    wall = time.perf_counter() - t0
+    meta["wall_s"] = wall
+    _write_summary(out, meta, rows)
+    return SweepResult(out, sorted(rows, key=lambda r: r["index"]), wall)

@@ -1,0 +1,111 @@
+"""Sweeps: variants of a scene solved on a pool, checked against the particle's analytic optimum."""
+
+import csv
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from spacetime import SceneError, sweep
+from spacetime.cli import app
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+G = 9.81
+
+
+def analytic_fuel(d: float, T: float) -> float:
+    """Rest-to-rest flight of a unit-mass jet particle over distance d in time T under gravity: the least
+    integral of |f|^2 is 12 d^2 / T^3 + g^2 T (the thrust also carries the weight; the cross term vanishes)."""
+    return 12 * d**2 / T**3 + G**2 * T
+
+
+def test_parse_vary_forms():
+    assert sweep.parse_vary("time.duration=0.5:1.5:3") == ("time.duration", [0.5, 1.0, 1.5])
+    assert sweep.parse_vary("solver.name=ipopt,sqp") == ("solver.name", ["ipopt", "sqp"])
+    assert sweep.parse_vary("time.samples=51,101") == ("time.samples", [51, 101])
+    assert sweep.parse_vary("constraint[b].value=[[1, 0], [2, 0.5]]") == ("constraint[b].value", [[1, 0], [2, 0.5]])
+    for bad in ("time.duration", "time.duration=", "time.duration=1:2:x", "time.duration=[1,", "time..x=1"):
+        with pytest.raises(SceneError):
+            sweep.parse_vary(bad)
+
+
+def test_set_value_by_name_index_and_new_table():
+    raw = tomllib.loads((EXAMPLES / "particle.toml").read_text())
+    sweep.set_value(raw, "constraint[b].value[0]", 2.5)
+    sweep.set_value(raw, "constraint[3].value", [0.1, 0.0])
+    sweep.set_value(raw, "solver.max_iter", 7)
+    assert raw["constraint"][1]["value"] == [2.5, 0.0]
+    assert raw["constraint"][3]["value"] == [0.1, 0.0]
+    assert raw["solver"] == {"max_iter": 7}
+    with pytest.raises(SceneError, match=r"the entries are \['a', 'b'"):
+        sweep.set_value(raw, "constraint[c].value", [0, 0])
+    with pytest.raises(SceneError, match="an index below 4"):
+        sweep.set_value(raw, "constraint[9].value", [0, 0])
+
+
+def test_a_bad_variant_is_named_before_anything_is_solved(tmp_path):
+    out = tmp_path / "sweep"
+    with pytest.raises(SceneError) as e:
+        sweep.run(EXAMPLES / "particle.toml", {"time.duration": [1.0, 0.5, -1.0]}, out, backend="serial")
+    msg = str(e.value)
+    assert "particle.toml" in msg and "variant 2 (time.duration=-1.0)" in msg and "positive duration" in msg
+    assert not out.exists()
+    # errors only the character can reveal (a pose of the wrong length) are found before solving too
+    with pytest.raises(SceneError, match=r"variant 1 .*expected 2 numbers"):
+        sweep.run(EXAMPLES / "cartpole.toml", {"constraint[upright].value": [[1.0, 3.14], [2.0]]}, out,
+                  backend="serial")
+    assert not out.exists()
+
+
+def test_serial_sweep_matches_the_analytic_optimum_and_warm_starts(tmp_path):
+    vary = {"time.samples": [201], "constraint[b].value[0]": [0.5, 1.0, 1.5], "time.duration": [0.8, 1.2]}
+    res = sweep.run(EXAMPLES / "particle.toml", vary, tmp_path, backend="serial", plots=True)
+    assert res.ok and len(res.rows) == 6
+    for r in res.rows:
+        d, T = r["values"]["constraint[b].value[0]"], r["values"]["time.duration"]
+        # the transcription's error is O(h) (its rest rows): 0.55 % at 101 samples, 0.055 % at 1001 on the
+        # shipped scene; neighbouring variants differ by 10 % and more, so a mixed-up variant cannot pass
+        assert r["cost"] == pytest.approx(analytic_fuel(d, T), rel=1e-2)
+        folder = tmp_path / r["dir"]
+        assert {p.name for p in folder.iterdir()} == {"motion.json", "report.txt", "plot.png"}
+        assert json.loads((folder / "motion.json").read_text())["objective"] == pytest.approx(r["cost"])
+    assert [r["warm"] for r in res.rows] == [False] + [True] * 5  # one chain in serial: each from the last
+    summary = json.loads((tmp_path / "sweep.json").read_text())
+    assert summary["total"] == summary["solved"] == summary["optimal"] == 6
+    rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))
+    assert [float(r["time.duration"]) for r in rows] == [0.8, 1.2] * 3
+
+
+def test_process_pool_gives_the_serial_optima(tmp_path):
+    vary = {"constraint[b].value[0]": [0.5, 1.0, 1.5, 2.0]}
+    serial = sweep.run(EXAMPLES / "particle.toml", vary, tmp_path / "serial", backend="serial")
+    pool = sweep.run(EXAMPLES / "particle.toml", vary, tmp_path / "pool", backend="process", workers=2)
+    assert pool.ok
+    assert [r["cost"] for r in pool.rows] == pytest.approx([r["cost"] for r in serial.rows], rel=1e-9)
+    assert [r["warm"] for r in pool.rows] == [False, True, False, True]  # two chains: [0, 1] and [2, 3]
+
+
+def test_a_failed_variant_keeps_its_best_iterate_and_the_sweep_goes_on(tmp_path):
+    runner = CliRunner()
+    res = runner.invoke(app, ["sweep", str(EXAMPLES / "cartpole.toml"), "--vary", "solver.max_iter=2,500",
+                              "--vary", "time.samples=26", "--out", str(tmp_path), "--backend", "serial"])
+    assert res.exit_code == 3, res.output
+    rows = json.loads((tmp_path / "sweep.json").read_text())["variants"]
+    assert [r["ok"] for r in rows] == [False, True]
+    assert rows[0]["status"] != "optimal" and rows[0]["iterations"] == 2
+    assert (tmp_path / "0000" / "motion.json").exists()
+    assert rows[0]["status"] in (tmp_path / "0000" / "report.txt").read_text()
+    assert rows[1]["warm"] is False  # after a failure the next variant starts from the scene's own strategy
+
+
+@pytest.mark.slow
+def test_ray_backend_gives_the_serial_optima(tmp_path):
+    pytest.importorskip("ray")
+    vary = {"constraint[b].value[0]": [0.5, 1.5], "time.duration": [1.0]}
+    serial = sweep.run(EXAMPLES / "particle.toml", vary, tmp_path / "serial", backend="serial")
+    on_ray = sweep.run(EXAMPLES / "particle.toml", vary, tmp_path / "ray", backend="ray", workers=2)
+    assert on_ray.ok
+    assert [r["cost"] for r in on_ray.rows] == pytest.approx([r["cost"] for r in serial.rows], rel=1e-9)
+    assert (tmp_path / "ray" / "0001" / "motion.json").exists()
