@@ -383,9 +383,7 @@ def solve_motion(cp, path: "FatropPath", x0, bounds):
         limit = int(stats.get("iter_count", 0)) >= cp.options.max_iter
         stats["return_status"] = "Maximum_Iterations_Exceeded" if limit else \
             f"fatrop failed (return flag {stats.get('return_status')}, {stats.get('unified_return_status', '')})"
-    violation = cp._measure(x, g)
-    status = status_of(stats, violation, cp.options.constr_tol)
-    cp.last = {"x": x, "lam_g": r["lam_g"], "lam_x": r["lam_x"], "stats": stats}
+    status = status_of(stats, cp._measure(x, g), cp.options.constr_tol)
     info = SolverInfo("fatrop", int(stats.get("iter_count", 0)), r["wall"], cp.build_s,
                       str(stats.get("return_status", "")))
-    return cp.motion(x, status, info, g), None
+    return cp.finish(x, g, status, stats, r["lam_g"], r["lam_x"], info), None

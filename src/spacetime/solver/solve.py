@@ -156,6 +156,7 @@ class CompiledProblem:
             from . import fatrop as _fatrop
 
             self.fatrop, self.solver_choice = _fatrop.choose(self.tr, self.options)
+        self._chosen = self.solver_choice  # what was chosen at build; a solve's fallback note does not stick
         if self._direct is None and self.fatrop is None and not lazy:  # lazy: set up by the first solve
             self._solver_for(with_tap=keep_best)
         self.build_s = time.perf_counter() - t0
@@ -250,19 +251,14 @@ class CompiledProblem:
             x0 = make_guess(self.tr, init)
         x0 = np.clip(np.asarray(x0, float), lbx, ubx)
         with_tap = self.keep_best or on_iterate is not None
+        self.solver_choice = self._chosen
         if self.fatrop is not None:  # (no iteration callback in Fatrop: on_iterate hears the end only)
             from . import fatrop as _fatrop
 
             m, err = _fatrop.solve_motion(self, self.fatrop, x0, self._bounds)
             if m is not None and (m.ok or self.options.name == "fatrop"):
-                m.extra["solver_choice"] = self.solver_choice
                 if on_iterate is not None:
                     on_iterate(Iterate(m.solver.iterations, m.objective, m.max_violation))
-                if not m.ok:
-                    from .diagnosis import diagnose
-
-                    diag = diagnose(self, self.last["x"], m, self.last["stats"])
-                    m.extra["diagnosis"], m.extra["hint"] = diag, diag["hint"]
                 return m
             self.solver_choice = f"ipopt: Fatrop failed ({err or m.status}), IPOPT from the same start"
         t_b = time.perf_counter()
@@ -290,10 +286,16 @@ class CompiledProblem:
         if status != "optimal" and tap is not None and tap.best is not None and tap.best[0] < violation:
             x = tap.best[2]
             g = np.asarray(self._g(x)).ravel()
-        self.last = {"x": x, "lam_g": lam_g, "lam_x": lam_x, "stats": stats}
         iters = int(stats.get("iter_count", tap.k if tap else 0))
         info = SolverInfo("sqp" if self.options.name == "sqp" else "ipopt", iters, wall, self.build_s + late_build,
                           str(stats.get("return_status", "")))
+        return self.finish(x, g, status, stats, lam_g, lam_x, info)
+
+    def finish(self, x: np.ndarray, g: np.ndarray, status: str, stats: dict, lam_g, lam_x,
+               info: SolverInfo) -> Motion:
+        """What every solver path ends with: keep the raw solution in ``self.last``, build the Motion, say
+        which solver was chosen and, when it is not optimal, why (``diagnosis``, ``hint``)."""
+        self.last = {"x": x, "lam_g": lam_g, "lam_x": lam_x, "stats": stats}
         m = self.motion(x, status, info, g)
         if self.solver_choice is not None:
             m.extra["solver_choice"] = self.solver_choice
@@ -316,9 +318,8 @@ class CompiledProblem:
         x, lam_g, g, note = sol
         violation = self._measure(x, g)
         stats = {"return_status": _direct.STATUS, "success": True, "iter_count": 1}
-        self.last = {"x": x, "lam_g": lam_g, "lam_x": np.zeros_like(x), "stats": stats}
-        m = self.motion(x, status_of(stats, violation, self.options.constr_tol),
-                        SolverInfo("kkt", 1, wall, self.build_s, note), g)
+        m = self.finish(x, g, status_of(stats, violation, self.options.constr_tol), stats, lam_g, np.zeros_like(x),
+                        SolverInfo("kkt", 1, wall, self.build_s, note))
         if on_iterate is not None:
             on_iterate(Iterate(1, m.objective, violation))
         return m
