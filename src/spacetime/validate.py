@@ -425,7 +425,7 @@ def flight_replays(motion: Motion, m=None, min_samples: int = 5) -> list[FlightR
     out = []
     for a, b in _runs(_flight_mask(motion, weight)):
         if b - a + 1 >= min_samples:
-            mm = model_of(motion) if m is None else _copy_model(m)
+            mm = _copy_model(m0)  # closed_loop changes the model's options; one compile serves every phase
             out.append(FlightReplay(a, b, closed_loop(motion, mm, span=(a, b))))
     return out
 
