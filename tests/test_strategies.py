@@ -289,6 +289,28 @@ def test_multistart_ladder_and_its_cheap_failure_path():
     assert [x["samples"] for x in rest] == [51] and rest[0]["build_s"] > 0
 
 
+def test_multistart_on_the_coarsest_grid_starts_with_the_single_solve_and_trusts_quick_optima():
+    from spacetime.solver import CompiledProblem
+    from spacetime.solver.multistart import TRUSTED_MAX_ITER
+
+    # no coarser grid: the first attempt is the single solve's NLP, bit for bit (the stage derivatives shared
+    # with the check's grid, h an input, round differently: from the line the acrobot then ended infeasible)
+    acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(26)
+    single = CompiledProblem(acro).solve()
+    m = st.solve(acro)
+    first, *rest = m.extra["strategy"]["solves"]
+    assert (first["objective"], first["iterations"], first["status"]) == (single.objective, single.solver.iterations,
+                                                                          single.status)
+    assert not m.ok < single.ok and (not single.ok or m.objective <= single.objective)
+    # a long solve is checked on 2n - 1 samples and back; a quick one is trusted (one solve, one grid)
+    assert first["iterations"] > TRUSTED_MAX_ITER and "check" not in first
+    assert [x["samples"] for x in rest] == [51, 26]
+    cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(26)
+    s = st.solve(cart).extra["strategy"]
+    assert len(s["solves"]) == 1 and s["grids"] == [26] and s["solves"][0]["iterations"] <= TRUSTED_MAX_ITER
+    assert s["solves"][0]["check"].startswith("skipped")
+
+
 def test_compiled_problem_solve_with_another_iteration_limit():
     from spacetime.solver import CompiledProblem
 

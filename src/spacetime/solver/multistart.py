@@ -56,6 +56,8 @@ COARSE_FINE_MIN_SAMPLES = 101  # ... and at least this many when the problem has
                                # that a figure that gives up on 26 is not solved on its own fine grid directly
                                # (the acrobot at 201 samples through 51: 1.28 s, through 101: 0.6 s)
 COARSE_MAX_ITER = 60     # the coarsest grid of a ladder gives up after this many iterations (the cart-pole: 37)
+TRUSTED_MAX_ITER = COARSE_MAX_ITER  # a candidate optimal within this many iterations on the problem's own grid is not
+                                    # checked on 2n - 1 samples (``trusted``): the budget a coarse grid's solve has
 COARSE_SAMPLES_CONTACT = 41  # with contacts: the Luxo jump's own grid (at 101 samples the direct solves from the
                              # line and the alternating start both stop at 1000 iterations; warm from 41: optimal)
 UP_MAX_ITER = 60         # the refined solve starts from a solution: it lands near it quickly (the acrobot: 37
@@ -156,12 +158,9 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
         starts.append(("linear", None))
     if not checks_resolution(problem):  # figures with contacts: one more, structured, start
         starts.append(("alternating", ALTERNATING))
-    # The grids' transcriptions build the figure's symbolic dynamics once, and, when there is more than one
-    # grid (a ladder, or the resolution check's finer grid), its stage derivatives too.
-    raw = isinstance(init, np.ndarray)
-    grids = not raw and (coarse_samples(problem) is not None or (
-        resolution_check and checks_resolution(problem) and 2 * problem.samples - 1 <= UP_MAX_SAMPLES))
-    with shared_dynamics(stage_derivatives=grids):
+    # The grids' transcriptions build the figure's symbolic dynamics once, and those reached warm from a
+    # coarser grid (the ladder's finer grids, the resolution check's) its stage derivatives too (_Grid).
+    with shared_dynamics():
         (label, m), _, _ = _solve_grid(problem, options or SolverOptions(), starts, on_iterate, keep_best,
                                        resolution_check, log)
     m.extra["strategy"] = {"name": "multistart", "chosen": label, "solves": log,
@@ -173,41 +172,64 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
 ALTERNATING = object()  # stands for alternating_guess on each grid
 
 
+class _Grid:
+    """One grid of the strategy and its CompiledProblem, built on first use. A grid first used for direct
+    attempts from the starts (the problem's own grid when it has no coarser one, or when nothing carried over
+    from the coarser grids) is built as a single solve builds it, with its own stage derivatives at its h:
+    the same NLP bit for bit, so such an attempt ends where ``CompiledProblem(problem).solve()`` ends (the
+    shared derivatives, with h an input, round differently: the acrobot at 26 samples ended infeasible with
+    them, optimal at 80.41 with its own). A grid first reached warm from a coarser one shares the stage
+    derivatives of the solve's grids (``transcription.multibody.shared_dynamics``)."""
+
+    def __init__(self, problem: Problem, options: SolverOptions, keep_best: bool):
+        self.problem, self.options, self.keep_best = problem, options, keep_best
+        self.cp = None
+
+    def get(self, direct: bool = False):
+        if self.cp is None:
+            from ..transcription.multibody import stage_sharing
+            from .solve import CompiledProblem
+
+            with stage_sharing(not direct):
+                self.cp = CompiledProblem(self.problem, self.options, keep_best=self.keep_best, lazy=True)
+        return self.cp
+
+
 def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_check, log, fine=None):
     """Solve on this grid, through the coarser grids of its ladder. Returns the best (label, motion) here,
-    the best (label, motion) reached on ``fine`` (the CompiledProblem of the next finer grid, when this is a
-    coarse stage whose candidates were checked there; else (None, None)), and the starts that did not solve
+    the best (label, motion) reached on ``fine`` (the _Grid of the next finer grid, when this is a coarse
+    stage whose candidates were checked there; else (None, None)), and the starts that did not solve
     here within the coarsest grid's cap (left to the finer grid). Every solve is appended to ``log``."""
-    from .solve import CompiledProblem
-
     raw = any(isinstance(st, np.ndarray) for _, st in starts)
     nc = None if raw else coarse_samples(problem)  # a raw vector fits this grid only
     if nc is None:
         cap = COARSE_MAX_ITER if fine is not None and checks_resolution(problem) else None
         return _candidates(problem, options, starts, [], on_iterate, keep_best, resolution_check, log, None, fine,
                            cap)
-    cp = CompiledProblem(problem, options, keep_best=keep_best, lazy=True)
+    grid = _Grid(problem, options, keep_best)
     (cl, cm), (fl, fm), pending = _solve_grid(problem.with_samples(nc), options, starts, on_iterate, False,
-                                              resolution_check, log, fine=cp)
+                                              resolution_check, log, fine=grid)
     if stop_requested(on_iterate) and cm is not None:
         return (cl, cm), (None, None), []
     if fm is None and cm is not None and cm.ok:  # no check reached this grid: the coarse optimum warm-starts it
+        cp = grid.get()
         fl, fm = cl + ", fine", cp.solve(init=cm, on_iterate=on_iterate)
         _record(log, fl, problem.samples, fm, cp)
     found = [(fl, fm)] if fm is not None and fm.ok else []
     # the starts that did not solve on the coarse grid (all of them when nothing carried over) run here, with
     # the solver already built (recorded after the coarse solves)
     return _candidates(problem, options, pending if found else starts, found, on_iterate, keep_best,
-                       resolution_check, log, cp, fine, None)
+                       resolution_check, log, grid, fine, None)
 
 
-def _record(log: list, label: str, grid: int, m: Motion, cp) -> None:
+def _record(log: list, label: str, grid: int, m: Motion, cp) -> dict:
     """One line of ``extra["strategy"]["solves"]``; a solver's build time is counted on its first line (and
     the set-up of a solver with another iteration limit on the line that needed it)."""
     build_s = m.solver.build_s - (cp.build_s if getattr(cp, "_logged", False) else 0.0)
     cp._logged = True
     log.append({"candidate": label, "samples": grid, "status": m.status, "objective": m.objective,
                 "iterations": m.solver.iterations, "wall_s": m.solver.wall_s, "build_s": build_s})
+    return log[-1]
 
 
 def _best(found: list[tuple[str, Motion]]) -> tuple[str | None, Motion | None]:
@@ -218,19 +240,30 @@ def _best(found: list[tuple[str, Motion]]) -> tuple[str | None, Motion | None]:
     return best_label, best
 
 
-def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolution_check, log, cp, fine, cap):
+def trusted(m: Motion) -> bool:
+    """Whether a candidate solved on the problem's own grid skips the resolution check (2n - 1 and back): it
+    converged within TRUSTED_MAX_ITER iterations of its start. Measured (docs/bases.md, "Multi-start"): the
+    check changed the optimum only after long direct solves (the cart-pole at 21 samples: 206 iterations,
+    88.43 -> 78.91; the acrobot at 26: 281, 80.41 -> 76.13; at 101: 199, 63.95 -> 51.37), and returned it
+    unchanged after the quick ones (the cart-pole at 26: 37 iterations; at 31 to 46: 106 to 145), where it
+    cost a second grid's build and two solves for nothing."""
+    return m.ok and m.solver.iterations <= TRUSTED_MAX_ITER
+
+
+def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolution_check, log, grid, fine, cap):
     """Steps 1, 2 and 4 on this grid (see the module's docstring) for ``starts``, ranked with ``checked``
-    (motions on this grid that already came through a coarser grid's check). ``fine``: the next finer grid
-    of a ladder, which is then the resolution check's finer grid: every motion here is refined onto it and
-    ranked there, the best refined motion is returned with the best one here, and no way back is needed.
-    ``cap``: the candidates' iteration limit (COARSE_MAX_ITER on the coarsest grid of a ladder, which only
-    has to be cheap: a start that does not solve there is returned as pending, for the finer grid; the
-    acrobot from the line is infeasible on 26 samples, after 285 iterations)."""
+    (motions on this grid that already came through a coarser grid's check). ``grid``: this grid's _Grid
+    (None: a new one). ``fine``: the next finer grid of a ladder, which is then the resolution check's finer
+    grid: every motion here is refined onto it and ranked there, the best refined motion is returned with
+    the best one here, and no way back is needed. ``cap``: the candidates' iteration limit (COARSE_MAX_ITER
+    on the coarsest grid of a ladder, which only has to be cheap: a start that does not solve there is
+    returned as pending, for the finer grid; the acrobot from the line is infeasible on 26 samples, after
+    285 iterations)."""
     from .solve import CompiledProblem
 
-    if cp is None:
-        cp = CompiledProblem(problem, options, keep_best=keep_best, lazy=True)
-    found, pending = list(checked), []
+    grid = grid or _Grid(problem, options, keep_best)
+    cp = grid.get(direct=bool(starts))
+    found, pending, lines = list(checked), [], {}
     for label, start in starts:
         if stop_requested(on_iterate) and found:
             break
@@ -240,7 +273,7 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
             m = cp.solve(x0=start, on_iterate=on_iterate, max_iter=cap)
         else:
             m = cp.solve(init=start, on_iterate=on_iterate, max_iter=cap)
-        _record(log, label, problem.samples, m, cp)
+        lines[id(m)] = _record(log, label, problem.samples, m, cp)
         found.append((label, m))
         if not m.ok and cap is not None:
             pending.append((label, start))
@@ -251,8 +284,9 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
         refined = []
         for label, m in found:
             if m.ok:
-                mu = fine.solve(init=m, max_iter=up_iter, on_iterate=on_iterate)
-                _record(log, label + " refined", fine.problem.samples, mu, fine)
+                fcp = fine.get()
+                mu = fcp.solve(init=m, max_iter=up_iter, on_iterate=on_iterate)
+                _record(log, label + " refined", fine.problem.samples, mu, fcp)
                 if mu.ok:
                     refined.append((label + " refined", mu))
         return _best(found), _best(refined), pending
@@ -262,6 +296,11 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
         for label, m in found[len(checked):]:
             if not m.ok:
                 continue
+            if trusted(m):
+                lines[id(m)]["check"] = f"skipped: optimal in {m.solver.iterations} <= {TRUSTED_MAX_ITER} iterations"
+                continue
+            if stop_requested(on_iterate):
+                break
             if up is None:  # built with the limit: one solver set-up, not two
                 up = CompiledProblem(problem.with_samples(n_up), replace(options, max_iter=up_iter))
             mu = up.solve(init=m)

@@ -63,6 +63,23 @@ def shared_dynamics(stage_derivatives: bool = True):
             _SHARED = None
 
 
+@contextmanager
+def stage_sharing(on: bool):
+    """Inside ``shared_dynamics()``: whether the transcriptions built within this block take the shared stage
+    derivatives (``on``) or derive their own at their numeric h, as a solve on one grid does (``solver.multistart``:
+    a direct attempt on the problem's own grid is then the very NLP a single solve builds). Outside
+    ``shared_dynamics()`` it does nothing."""
+    if _SHARED is None:
+        yield
+        return
+    before = _SHARED["__stages__"]
+    _SHARED["__stages__"] = on
+    try:
+        yield
+    finally:
+        _SHARED["__stages__"] = before
+
+
 def shared(key, build):
     """``build()`` once per ``key`` inside ``shared_dynamics()`` (for every grid of one solve), else every call.
     A key holding an ``id`` must come with the object it names: ``build`` may return it alongside."""
