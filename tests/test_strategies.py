@@ -308,7 +308,7 @@ def test_multistart_on_the_coarsest_grid_starts_with_the_single_solve_and_trusts
     cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(26)
     s = st.solve(cart).extra["strategy"]
     assert len(s["solves"]) == 1 and s["grids"] == [26] and s["solves"][0]["iterations"] <= TRUSTED_MAX_ITER
-    assert s["solves"][0]["check"].startswith("skipped")
+    assert s["solves"][0]["check"].startswith("resolution check skipped")
 
 
 def test_compiled_problem_solve_with_another_iteration_limit():

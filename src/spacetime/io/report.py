@@ -45,7 +45,8 @@ def report_text(motion: Motion, title: str = "") -> str:
     ms = motion.extra.get("strategy")
     if ms:
         lines.append(f"multistart     chose '{ms['chosen']}' of " + ", ".join(
-            f"{x['candidate']}@{x['samples']}: {x['objective']:.6g} ({x['iterations']} it, {x['status']})"
+            f"{x['candidate']}@{x['samples']}: {x['objective']:.6g} ({x['iterations']} it, {x['status']}"
+            + (f"; {x['check']})" if x.get("check") else ")")
             for x in ms["solves"]))
     a = motion.extra.get("adaptive")
     if a:

@@ -13,7 +13,9 @@ local optimum alone:
    refined onto a finer grid and re-solved warm. A local optimum that exists only because the grid is
    coarse (one that the finer grid's solve leaves) is left this way; the acrobot's straight-line optimum
    at 101 samples, 63.95, becomes 52.97 at 201 and 51.37 back at 101, where the cart-pole's comes back
-   unchanged (5 + 5 iterations);
+   unchanged (5 + 5 iterations). On the problem's own grid a candidate that converged within
+   TRUSTED_MAX_ITER iterations of its start skips it (``trusted``: the cart-pole at 26 samples is then one
+   solve on one grid, as a single solve);
 3. a ladder of grids (``coarse_samples``): contact-free figures solve the candidates on about a quarter of
    the intervals, at least COARSE_MIN_SAMPLES samples (COARSE_FINE_MIN_SAMPLES from 201 samples on),
    applied again on that grid (401 -> 101 -> 26, 201 -> 101 -> 26, 101 -> 26, 51 -> 26), capped at
@@ -27,7 +29,11 @@ local optimum alone:
    warm on their own grid. A start that does not solve on the coarsest grid within its limit is solved
    on the next grid too (one perturbed acrobot start solved on 26 samples where the line did not, and its
    refinement stayed on 128.59: the line's run on 101 finds 51.37); when nothing carried over from a
-   coarse grid, every start runs on the finer one, with the solver already built there;
+   coarse grid, every start runs on the finer one, with the solver already built there. A grid whose first
+   use is such a direct attempt (the problem's own grid without a coarser one, or when nothing carried over)
+   is built exactly as a single solve builds it (``_Grid``), so a direct attempt from the default guess
+   ends where ``CompiledProblem(problem).solve()`` ends, and a strategy that makes one (keeping the best)
+   never ends worse than that single solve;
 4. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
 
 The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, cost, iterations, time).
@@ -297,7 +303,7 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
             if not m.ok:
                 continue
             if trusted(m):
-                lines[id(m)]["check"] = f"skipped: optimal in {m.solver.iterations} <= {TRUSTED_MAX_ITER} iterations"
+                lines[id(m)]["check"] = f"resolution check skipped: optimal within {TRUSTED_MAX_ITER} iterations"
                 continue
             if stop_requested(on_iterate):
                 break
