@@ -49,12 +49,18 @@ def ours_run(s: peers.Spec, options: SolverOptions | None = None) -> dict:
             "status": m.status, "solver": m.solver.name + ("+C" if cp.cache_hit else "")}
 
 
-def ours_default_run(s: peers.Spec) -> dict:
+def channel_order(s: peers.Spec) -> list[str]:
+    """The column order of U in ``peers.check`` (a transcription: not part of any timing)."""
+    return [ch.name for ch in peers.transcribe(s.problem).model.channels]
+
+
+def ours_default_run(s: peers.Spec, chans: list[str] | None = None) -> dict:
     """Ours through ``spacetime.solve(problem)`` with its default strategy (for articulated figures:
-    multi-start and the resolution check, spacetime/solver/multistart.py): what a user of the library gets."""
+    multi-start and the resolution check, spacetime/solver/multistart.py): what a user of the library gets.
+    ``chans``: ``channel_order(s)``, computed here when not given (outside the timed span either way)."""
     import spacetime as st
 
-    chans = [ch.name for ch in peers.transcribe(s.problem).model.channels]  # the column order of U (not timed)
+    chans = chans or channel_order(s)
     t0 = time.perf_counter()
     m = st.solve(s.problem)
     U = np.column_stack([m.forces[ch][1:-1] for ch in chans])

@@ -21,8 +21,9 @@ def main() -> None:
     for arg in sys.argv[2:]:
         ex, n = arg.split(":")
         s = peers.spec_of(ex, int(n))
+        chans = compare.channel_order(s)  # (else solve()'s CPU time would include this transcription)
         run = {"ours": lambda: compare.ours_run(s), "opti": lambda: peers.opti_run(s),
-               "solve()": lambda: compare.ours_default_run(s)}
+               "solve()": lambda: compare.ours_default_run(s, chans)}
         for f in run.values():  # warm-up
             f()
         T = {k: [] for k in run}
