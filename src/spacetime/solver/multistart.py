@@ -29,11 +29,11 @@ local optimum alone:
    warm on their own grid. A start that does not solve on the coarsest grid within its limit is solved
    on the next grid too (one perturbed acrobot start solved on 26 samples where the line did not, and its
    refinement stayed on 128.59: the line's run on 101 finds 51.37); when nothing carried over from a
-   coarse grid, every start runs on the finer one, with the solver already built there. A grid whose first
-   use is such a direct attempt (the problem's own grid without a coarser one, or when nothing carried over)
-   is built exactly as a single solve builds it (``_Grid``), so a direct attempt from the default guess
-   ends where ``CompiledProblem(problem).solve()`` ends, and a strategy that makes one (keeping the best)
-   never ends worse than that single solve;
+   coarse grid, every start runs on the finer one, with the solver already built there. The problem's own
+   grid, when its first use is such a direct attempt (it has no coarser grid, or nothing carried over), is
+   built exactly as a single solve builds it (``_Grid``), so a direct attempt from the default guess ends
+   where ``CompiledProblem(problem).solve()`` ends, and a strategy that makes one (keeping the best) never
+   ends worse than that single solve;
 4. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
 
 The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, cost, iterations, time).
@@ -179,16 +179,17 @@ ALTERNATING = object()  # stands for alternating_guess on each grid
 
 
 class _Grid:
-    """One grid of the strategy and its CompiledProblem, built on first use. A grid first used for direct
-    attempts from the starts (the problem's own grid when it has no coarser one, or when nothing carried over
-    from the coarser grids) is built as a single solve builds it, with its own stage derivatives at its h:
-    the same NLP bit for bit, so such an attempt ends where ``CompiledProblem(problem).solve()`` ends (the
-    shared derivatives, with h an input, round differently: the acrobot at 26 samples ended infeasible with
-    them, optimal at 80.41 with its own). A grid first reached warm from a coarser one shares the stage
-    derivatives of the solve's grids (``transcription.multibody.shared_dynamics``)."""
+    """One grid of the strategy and its CompiledProblem, built on first use. The problem's own grid (``own``),
+    when first used for direct attempts from the starts (it has no coarser grid, or nothing carried over
+    from them), is built as a single solve builds it, with its own stage derivatives at its h: the same NLP
+    bit for bit, so such an attempt ends where ``CompiledProblem(problem).solve()`` ends (the shared
+    derivatives, with h an input, round differently: the acrobot at 26 samples ended infeasible with them,
+    optimal at 80.41 with its own). Every other grid (a ladder's coarser grids, a grid reached warm, the
+    check's finer grid) shares the stage derivatives of the solve's grids
+    (``transcription.multibody.shared_dynamics``)."""
 
-    def __init__(self, problem: Problem, options: SolverOptions, keep_best: bool):
-        self.problem, self.options, self.keep_best = problem, options, keep_best
+    def __init__(self, problem: Problem, options: SolverOptions, keep_best: bool, own: bool):
+        self.problem, self.options, self.keep_best, self.own = problem, options, keep_best, own
         self.cp = None
 
     def get(self, direct: bool = False):
@@ -196,7 +197,7 @@ class _Grid:
             from ..transcription.multibody import stage_sharing
             from .solve import CompiledProblem
 
-            with stage_sharing(not direct):
+            with stage_sharing(not (direct and self.own)):
                 self.cp = CompiledProblem(self.problem, self.options, keep_best=self.keep_best, lazy=True)
         return self.cp
 
@@ -212,7 +213,7 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
         cap = COARSE_MAX_ITER if fine is not None and checks_resolution(problem) else None
         return _candidates(problem, options, starts, [], on_iterate, keep_best, resolution_check, log, None, fine,
                            cap)
-    grid = _Grid(problem, options, keep_best)
+    grid = _Grid(problem, options, keep_best, own=fine is None)
     (cl, cm), (fl, fm), pending = _solve_grid(problem.with_samples(nc), options, starts, on_iterate, False,
                                               resolution_check, log, fine=grid)
     if stop_requested(on_iterate) and cm is not None:
@@ -267,7 +268,7 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
     285 iterations)."""
     from .solve import CompiledProblem
 
-    grid = grid or _Grid(problem, options, keep_best)
+    grid = grid or _Grid(problem, options, keep_best, own=fine is None)
     cp = grid.get(direct=bool(starts))
     found, pending, lines = list(checked), [], {}
     for label, start in starts:
