@@ -251,7 +251,7 @@ def trusted(m: Motion) -> bool:
     """Whether a candidate solved on the problem's own grid skips the resolution check (2n - 1 and back): it
     converged within TRUSTED_MAX_ITER iterations of its start. Measured (docs/bases.md, "Multi-start"): the
     check changed the optimum only after long direct solves (the cart-pole at 21 samples: 206 iterations,
-    88.43 -> 78.91; the acrobot at 26: 281, 80.41 -> 76.13; at 101: 199, 63.95 -> 51.37), and returned it
+    88.43 -> 78.91; the acrobot at 26: 281, 80.41 -> 76.13; at 101: 200, 63.95 -> 51.37), and returned it
     unchanged after the quick ones (the cart-pole at 26: 37 iterations; at 31 to 46: 106 to 145), where it
     cost a second grid's build and two solves for nothing."""
     return m.ok and m.solver.iterations <= TRUSTED_MAX_ITER
