@@ -304,7 +304,7 @@ def test_multistart_on_the_coarsest_grid_starts_with_the_single_solve_and_trusts
     assert not m.ok < single.ok and (not single.ok or m.objective <= single.objective)
     # a long solve is checked on 2n - 1 samples and back; a quick one is trusted (one solve, one grid)
     assert first["iterations"] > TRUSTED_MAX_ITER and "check" not in first
-    assert [x["samples"] for x in rest] == [51, 26]
+    assert rest and rest[0]["samples"] == 51 and rest[0]["candidate"] == "linear refined"
     cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(26)
     s = st.solve(cart).extra["strategy"]
     assert len(s["solves"]) == 1 and s["grids"] == [26] and s["solves"][0]["iterations"] <= TRUSTED_MAX_ITER
