@@ -8,9 +8,12 @@ row, from the default guess (``st.solve(p, continuation=False, multistart=False)
 not the multi-start pipeline), each in a fresh process (peak memory is that row's own).
 
 Configurations:
-  samples            the default NLP (one coefficient per sample)
-  samples, rank-full the same without the planar contact rows that are linearly dependent on the others
-                     (``transcription.articulated.PLANAR_REDUNDANT_STICKING = False``; docs/benchmarks.md)
+  samples            the default NLP (one coefficient per sample; the planar contact rows that are linearly
+                     dependent on the others kept up to 400 samples, left out beyond:
+                     ``transcription.articulated.PLANAR_REDUNDANT_STICKING = "auto"``; docs/benchmarks.md)
+  kept               the same with those rows always kept (``PLANAR_REDUNDANT_STICKING = True``, the
+                     default before)
+  rank-full          the same with those rows always left out (``PLANAR_REDUNDANT_STICKING = False``)
   bspline / wavelet  positions *and* forces in that basis (weak Newtonian rows, contact forces by bounds on
                      their coefficients). With the forces in samples a reduced position basis is
                      overconstrained (the unactuated root's Newtonian rows on every sample outnumber the
@@ -21,7 +24,7 @@ against the samples row of the same K: relative cost difference and max |q - q_s
 pointwise Newtonian residual (N, N m: the weak rows' error); fitted exponents of solve time and time per
 iteration against the number of samples.
 
-    python benchmarks/scaling_luxo.py [--hops 1 4 16] [--configs samples rank-full bspline wavelet]
+    python benchmarks/scaling_luxo.py [--hops 1 4 16] [--configs samples kept rank-full bspline wavelet]
         [--max-iter 3000] [--max-iter-reduced 100] [--ipopt '{"ipopt.mumps_permuting_scaling": 0}']
 """
 
@@ -49,7 +52,7 @@ from spacetime.basis import Basis
 from spacetime.hops import repeat_hops
 from spacetime.io.scene import load_scene
 K, config, max_iter, extra, qfile, scene = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), json.loads(sys.argv[4]), sys.argv[5], sys.argv[6]
-A.PLANAR_REDUNDANT_STICKING = config != "rank-full"
+A.PLANAR_REDUNDANT_STICKING = {"rank-full": False, "kept": True}.get(config, "auto")
 p = repeat_hops(load_scene(scene).problem, K)
 if config in ("bspline", "wavelet"):
     p = p.with_basis(Basis(config), Basis(config))
@@ -83,7 +86,7 @@ COLS = [("hops", "hops", ""), ("samples", "samples", ""), ("config", "basis", ""
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hops", type=int, nargs="*", default=[1, 4, 16])
-    ap.add_argument("--configs", nargs="*", default=["samples", "rank-full", "bspline", "wavelet"])
+    ap.add_argument("--configs", nargs="*", default=["samples", "kept", "rank-full", "bspline", "wavelet"])
     ap.add_argument("--max-iter", type=int, default=3000)
     ap.add_argument("--max-iter-reduced", type=int, default=100,
                     help="iteration limit of the bspline/wavelet rows (they do not converge on this scene, and the "
@@ -100,7 +103,7 @@ def main() -> None:
             ref_q = ref_cost = None
             for config in a.configs:
                 qfile = str(Path(tmp) / f"q_{K}_{config}.npy")
-                mi = a.max_iter if config in ("samples", "rank-full") else a.max_iter_reduced
+                mi = a.max_iter if config in ("samples", "kept", "rank-full") else a.max_iter_reduced
                 out = subprocess.run([sys.executable, "-c", CHILD, str(K), config, str(mi), a.ipopt, qfile, a.scene],
                                      cwd=root, capture_output=True, text=True)
                 if out.returncode != 0:

@@ -48,7 +48,7 @@ else:
     if problem == "luxo-hops":  # n = K (samples per hop - 1) + 1: K hops end to end (spacetime.hops)
         from spacetime.hops import repeat_hops
         import spacetime.transcription.articulated as A
-        A.PLANAR_REDUNDANT_STICKING = not extra.pop("rank_full", False)
+        A.PLANAR_REDUNDANT_STICKING = False if extra.pop("rank_full", False) else extra.pop("redundant_sticking", "auto")
         p = repeat_hops(p0, max(1, round((n - 1) / (p0.samples - 1))))
         n = p.samples
     else:  # one jump stretched to n samples at the scene's step
@@ -88,7 +88,8 @@ def main() -> None:
                     help="largest Luxo size: beyond, IPOPT's factorizations from the stretched guess dominate "
                          "(1001 samples: 8 of 10 s in MUMPS, 2 s in our functions) and 3162 takes minutes")
     ap.add_argument("--ipopt", default="{}", help='solver options as JSON, e.g. \'{"ipopt.mumps_permuting_scaling": 0}\'; '
-                    '"rank_full": true leaves out the planar contact rows that are linearly dependent (luxo-hops)')
+                    '"rank_full": true always leaves out the planar contact rows that are linearly dependent, '
+                    '"redundant_sticking": true always keeps them (luxo-hops; default "auto": kept up to 400 samples)')
     ap.add_argument("--out", default="scaling_samples", help="name of the JSON file under benchmarks/results/")
     args = ap.parse_args()
     root = Path(__file__).resolve().parents[1]

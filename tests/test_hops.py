@@ -136,6 +136,34 @@ def test_planar_sticking_rows_left_out_were_linearly_dependent(monkeypatch):
     assert m0 < m1 and r0 == r1
 
 
+def test_planar_sticking_rows_auto_keeps_them_on_short_nlps_only(monkeypatch):
+    """The default ("auto") keeps the dependent sticking rows on NLPs of at most REDUNDANT_STICKING_MAX_SAMPLES
+    samples and leaves them out on longer ones, where the equality Jacobian keeps the rank it has with them
+    (the same feasible set: the rows left out are exactly dependent ones)."""
+    import casadi as ca
+
+    import spacetime.transcription.articulated as A
+
+    def equalities(p, flag, rank=False):
+        monkeypatch.setattr(A, "PLANAR_REDUNDANT_STICKING", flag)
+        tr = transcribe(p)
+        nlp = tr.nlp()
+        eq = nlp["lbg"] == nlp["ubg"]
+        if not rank:
+            return int(eq.sum())
+        J = np.asarray(ca.Function("J", [tr.w], [ca.jacobian(nlp["g"], tr.w)])(tr.initial_guess()))
+        Je = J[eq][:, tr.lbx < tr.ubx]
+        return int(eq.sum()), np.linalg.matrix_rank(Je, tol=1e-9 * np.linalg.norm(Je, 2))
+
+    assert A.PLANAR_REDUNDANT_STICKING == "auto"
+    monkeypatch.setattr(A, "REDUNDANT_STICKING_MAX_SAMPLES", 60)  # 1 hop (41 samples) keeps, 2 hops (81) leave out
+    short = load_scene(JUMP).problem
+    assert equalities(short, "auto") == equalities(short, True) > equalities(short, False)
+    (m_auto, r_auto), (m_kept, r_kept) = equalities(repeat_hops(short, 2), "auto", True), equalities(repeat_hops(short, 2), True, True)
+    assert m_auto < m_kept and r_auto == r_kept
+    assert m_auto == equalities(repeat_hops(short, 2), False)
+
+
 def test_stretched_scales_every_instant_and_phase():
     from spacetime.terms.timing import At
 

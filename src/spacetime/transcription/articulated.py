@@ -435,10 +435,24 @@ def _heights(tr: Transcription, body, point, idx) -> ca.MX:
     return tr.model.points(tr.Q[:, list(idx)], body, point)
 
 
-#: Planar figures: a second contact point of a body that an earlier contact already holds keeps its own
-#: sticking row (True), although the two points' height rows fix the body's pitch and the first point's
-#: row its x, so that row is linearly dependent on the others at every feasible point.
-PLANAR_REDUNDANT_STICKING = True
+#: Planar figures: whether a second contact point of a body that an earlier contact already holds keeps
+#: its own sticking row, although the two points' height rows fix the body's pitch and the first point's
+#: row its x, so that row is linearly dependent on the others at every feasible point (the same feasible
+#: set either way; tested by the Jacobian's rank). True: kept; False: left out; "auto" (the default): kept
+#: on NLPs of at most REDUNDANT_STICKING_MAX_SAMPLES samples, left out on longer ones. Kept, the rank-
+#: deficient KKT matrix makes IPOPT shift its Hessian more (which, on the short Luxo jumps, lands on lower
+#: optima in fewer iterations) and MUMPS's time per iteration grow superlinearly with the contact samples
+#: (exponent 1.43 on luxo-hops; left out: 0.99). docs/benchmarks.md, "Why the Luxo's time per iteration
+#: grew faster than the samples".
+PLANAR_REDUNDANT_STICKING: bool | str = "auto"
+REDUNDANT_STICKING_MAX_SAMPLES = 400
+
+
+def keeps_redundant_sticking(samples: int) -> bool:
+    """Whether a planar NLP of this many samples keeps the dependent sticking rows (PLANAR_REDUNDANT_STICKING)."""
+    if PLANAR_REDUNDANT_STICKING == "auto":
+        return samples <= REDUNDANT_STICKING_MAX_SAMPLES
+    return bool(PLANAR_REDUNDANT_STICKING)
 
 
 def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
@@ -487,10 +501,11 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         earlier = earlier[: earlier.index(goal)]
         held_by = [(g, set(_held(tr, g))) for g in earlier]
         full, turn = [], []
+        redundant = c.is_planar and keeps_redundant_sticking(n)
         for k in pairs:
             i, im = on[k], on[k - 1]
             firsts = [g for g, hs in held_by if i in hs and im in hs]
-            if not firsts or (c.is_planar and PLANAR_REDUNDANT_STICKING):
+            if not firsts or redundant:
                 full.append(k)
             elif c.is_planar:
                 continue  # both points' height rows fix the body's pitch, the first one's row its x
