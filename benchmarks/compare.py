@@ -31,7 +31,7 @@ import peers  # noqa: E402
 from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
 
 SIZES = {"particle": [101, 1001, 10001], "cartpole": [26, 51, 101, 401], "acrobot": [26, 51, 101, 401],
-         "luxo-jump": [50, 100]}  # 200 samples: one solve takes minutes and fails for both (docs/benchmarks.md)
+         "luxo-jump": [50, 100, 200]}  # 200: single solves stop at the iteration limit (minutes; docs/benchmarks.md)
 PARTICLE_SLSQP_MAX_SAMPLES = 101  # at 1001 samples one SLSQP solve takes about a minute (docs/benchmarks.md)
 COMPILED_MAX_SAMPLES = 101  # the first compile (not timed) takes 1 to 20 s per NLP at <= 101 samples
 # samples = intervals + 1 for the cart-pole and the acrobot (the issue counts intervals there)
