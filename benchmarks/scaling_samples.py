@@ -43,12 +43,12 @@ if problem == "particle":
     opts = SolverOptions(max_iter=iters)
 else:
     from spacetime.io.scene import load_scene
+    import spacetime.transcription.articulated as A
+    A.PLANAR_REDUNDANT_STICKING = False if extra.pop("rank_full", False) else extra.pop("redundant_sticking", "auto")
     sc = load_scene("examples/luxo-jump.toml")
     p0 = sc.problem
     if problem == "luxo-hops":  # n = K (samples per hop - 1) + 1: K hops end to end (spacetime.hops)
         from spacetime.hops import repeat_hops
-        import spacetime.transcription.articulated as A
-        A.PLANAR_REDUNDANT_STICKING = False if extra.pop("rank_full", False) else extra.pop("redundant_sticking", "auto")
         p = repeat_hops(p0, max(1, round((n - 1) / (p0.samples - 1))))
         n = p.samples
     else:  # one jump stretched to n samples at the scene's step
@@ -89,7 +89,7 @@ def main() -> None:
                          "(1001 samples: 8 of 10 s in MUMPS, 2 s in our functions) and 3162 takes minutes")
     ap.add_argument("--ipopt", default="{}", help='solver options as JSON, e.g. \'{"ipopt.mumps_permuting_scaling": 0}\'; '
                     '"rank_full": true always leaves out the planar contact rows that are linearly dependent, '
-                    '"redundant_sticking": true always keeps them (luxo-hops; default "auto": kept up to 400 samples)')
+                    '"redundant_sticking": true always keeps them (the Luxo; default "auto": kept up to 400 samples)')
     ap.add_argument("--out", default="scaling_samples", help="name of the JSON file under benchmarks/results/")
     args = ap.parse_args()
     root = Path(__file__).resolve().parents[1]
