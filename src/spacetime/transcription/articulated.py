@@ -452,7 +452,9 @@ def keeps_redundant_sticking(samples: int) -> bool:
     """Whether a planar NLP of this many samples keeps the dependent sticking rows (PLANAR_REDUNDANT_STICKING)."""
     if PLANAR_REDUNDANT_STICKING == "auto":
         return samples <= REDUNDANT_STICKING_MAX_SAMPLES
-    return bool(PLANAR_REDUNDANT_STICKING)
+    if not isinstance(PLANAR_REDUNDANT_STICKING, bool):
+        raise ValueError(f"PLANAR_REDUNDANT_STICKING: True, False or 'auto', not {PLANAR_REDUNDANT_STICKING!r}")
+    return PLANAR_REDUNDANT_STICKING
 
 
 def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
