@@ -334,3 +334,15 @@ def test_returning_false_from_on_iterate_stops_the_whole_multistart():
     m = st.solve(p, on_iterate=stop_at_5)
     assert len(seen) == 6  # later solves of the strategy never reach the user's callback again
     assert m.extra["strategy"]["iterations"] <= 10 and not m.ok
+
+
+def test_contact_coarse_grid_resolves_the_shortest_phase():
+    from spacetime.hops import repeat_hops
+    from spacetime.solver.multistart import coarse_samples, contact_coarse_samples
+
+    jump = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem
+    assert contact_coarse_samples(jump) == 41  # 0.35 / 0.3 / 0.35 s phases: 14, 12, 14 intervals
+    assert coarse_samples(jump.with_samples(201)) == 41
+    hops = repeat_hops(jump, 16)  # 641 samples: a 41-sample grid would squeeze 48 phases into 40 intervals
+    assert contact_coarse_samples(hops) == 641 and coarse_samples(hops) is None
+    assert coarse_samples(hops.with_samples(1281)) == 641

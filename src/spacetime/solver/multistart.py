@@ -25,7 +25,7 @@ local optimum alone:
    the finer grid being the one that is wanted). Each finer grid of the ladder is one warm solve from the
    one below. On the problem's own grid (no coarser grid, or the coarse grids did not solve: the acrobot
    from the line is infeasible on 26 to 71 samples) the check goes to 2n - 1 samples and back. With
-   contacts, problems of at least 81 samples solve steps 1 and 2 on COARSE_SAMPLES_CONTACT samples, then
+   contacts, problems of at least twice ``contact_coarse_samples`` (41 for the Luxo jump) solve steps 1 and 2 there, then
    warm on their own grid. A start that does not solve on the coarsest grid within its limit is solved
    on the next grid too (one perturbed acrobot start solved on 26 samples where the line did not, and its
    refinement stayed on 128.59: the line's run on 101 finds 51.37); when nothing carried over from a
@@ -66,6 +66,7 @@ TRUSTED_MAX_ITER = COARSE_MAX_ITER  # a candidate optimal within this many itera
                                     # checked on 2n - 1 samples (``trusted``): the budget a coarse grid's solve has
 COARSE_SAMPLES_CONTACT = 41  # with contacts: the Luxo jump's own grid (at 101 samples the direct solves from the
                              # line and the alternating start both stop at 1000 iterations; warm from 41: optimal)
+CONTACT_INTERVALS_PER_PHASE = 12  # the Luxo jump on 41 samples: 14, 12 and 14 intervals in its three phases
 UP_MAX_ITER = 60         # the refined solve starts from a solution: it lands near it quickly (the acrobot: 37
                          # iterations, the cart-pole: 5) or is dropped
 
@@ -142,15 +143,39 @@ def coarse_samples(problem: Problem) -> int | None:
     least COARSE_MIN_SAMPLES, and at least COARSE_FINE_MIN_SAMPLES when the problem has twice as many
     intervals; applied again on that grid, this makes a ladder (801 -> 201 -> 101 -> 26, 401 -> 101 -> 26,
     201 -> 101 -> 26, 101 -> 26, 51 -> 26) whose coarsest grid holds the candidates and the resolution
-    check and whose finer grids are warm refinements. With contacts: COARSE_SAMPLES_CONTACT. Either only when the problem
+    check and whose finer grids are warm refinements. With contacts: ``contact_coarse_samples``. Either only when the problem
     has at least twice as many intervals."""
     n = problem.samples
     if checks_resolution(problem):
         lowest = COARSE_FINE_MIN_SAMPLES if n >= 2 * COARSE_FINE_MIN_SAMPLES - 1 else COARSE_MIN_SAMPLES
         nc = max(lowest, (n - 1) // COARSE_FACTOR + 1)
     else:
-        nc = COARSE_SAMPLES_CONTACT
+        nc = contact_coarse_samples(problem)
     return nc if n >= 2 * nc - 1 else None
+
+
+def contact_coarse_samples(problem: Problem) -> int:
+    """The coarse grid of a problem with timed contacts: COARSE_SAMPLES_CONTACT, or more when the contact
+    phases need them, so that the shortest stretch between two contact switches keeps as many intervals as
+    the Luxo jump's shortest (its 0.3-s flight: 12 of its 40). A fixed 41 samples over 16 hops (641 samples)
+    left 652 equality rows for 597 unknowns: both coarse candidates ended infeasible."""
+    from ..terms.articulated import Contact
+    from ..terms.timing import During, Phases
+
+    T = problem.duration
+    switches = {0.0, T}
+    for t in problem.goals:
+        if isinstance(t, Contact):
+            spans = t.when.intervals if isinstance(t.when, Phases) else \
+                [(t.when.t0, t.when.t1)] if isinstance(t.when, During) else []
+            for a, b in spans:
+                switches.update((float(a), float(b)))
+    times = sorted(switches)
+    gaps = [b - a for a, b in zip(times, times[1:]) if b - a > 1e-9 * max(T, 1.0)]
+    if not gaps:
+        return COARSE_SAMPLES_CONTACT
+    h = min(gaps) / CONTACT_INTERVALS_PER_PHASE
+    return max(COARSE_SAMPLES_CONTACT, int(np.ceil(T / h - 1e-9)) + 1)
 
 
 def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
