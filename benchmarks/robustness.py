@@ -1,7 +1,8 @@
 """Robustness: how often does a solve succeed from a poor start?
 
 For each scene, N randomly perturbed initial guesses (fixed seeds), solved in every basis with and
-without coarse-to-fine continuation, plus our default settings. Reports success rate (status optimal
+without coarse-to-fine continuation, plus our default settings. In a reduced basis the forces of an
+articulated figure take the same basis (weak Newtonian rows); the particle's stay on the samples. Reports success rate (status optimal
 AND cost within 1% of the best cost any run on that scene found), median cost, iterations and time.
 
 Perturbation (documented, reproducible): start from the default straight-line guess on the scene's
@@ -81,7 +82,11 @@ def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int
     for label, basis, cont in CONFIGS:
         if configs and label not in configs:
             continue
-        p = sc.problem if basis is None else sc.problem.with_basis(basis, Basis())
+        # Articulated figures have DOFs no force drives: positions in a reduced basis with forces on the
+        # samples over-determine their Newtonian rows, so there forces take the same basis (weak rows,
+        # docs/bases.md); the particle's forces stay on the samples.
+        forces = Basis() if basis is None or isinstance(sc.problem.character, st.Particle) else basis
+        p = sc.problem if basis is None else sc.problem.with_basis(basis, forces)
         for k, g in enumerate(guesses):
             t0 = time.perf_counter()
             if basis is None:  # our defaults: the scene as a user runs it (its own strategy keys too)

@@ -346,3 +346,16 @@ def test_contact_coarse_grid_resolves_the_shortest_phase():
     hops = repeat_hops(jump, 16)  # 641 samples: a 41-sample grid would squeeze 48 phases into 40 intervals
     assert contact_coarse_samples(hops) == 641 and coarse_samples(hops) is None
     assert coarse_samples(hops.with_samples(1281)) == 641
+
+
+def test_an_over_determined_nlp_is_named_with_its_rows_and_the_basis_fix():
+    """Cart-pole positions in a B-spline basis with forces on the samples: the unactuated hinge keeps a
+    Newtonian row per sample, more rows than unknowns. The hint counts them and names the pairing to use;
+    with forces in the same basis the same scene solves."""
+    cartpole = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem  # 101 samples
+    m = st.solve(cartpole.with_basis(Basis("bspline")), multistart=False)
+    assert not m.ok
+    hint = m.extra["hint"]
+    assert "equality rows for" in hint and "'dynamics'" in hint and 'forces = "bspline"' in hint
+    paired = st.solve(cartpole.with_basis(Basis("bspline"), Basis("bspline")), multistart=False)
+    assert paired.ok and paired.objective == pytest.approx(82.2218, rel=0.03)  # samples basis: 82.2218 (83.105)

@@ -86,6 +86,9 @@ def diagnose(cp: "CompiledProblem", x: np.ndarray, motion: Motion, stats: dict) 
     kinds["duration"] = "duration"
 
     hints: list[str] = []
+    overdetermined = _too_few_degrees_of_freedom(cp)
+    if overdetermined:
+        hints.append(overdetermined)
     if motion.status == "iteration_limit":
         hints.append(f"the solver stopped after {motion.solver.iterations} iterations while still improving: "
                      "raise [solver] max_iter, or start closer to the answer (--continuation on, or "
@@ -124,6 +127,8 @@ def diagnose(cp: "CompiledProblem", x: np.ndarray, motion: Motion, stats: dict) 
                      "the given time, or try --continuation on / --init static")
     if not hints:
         hints.append(f"the solver returned {rs!r}; try --continuation on, another --init, or --solver sqp")
+    elif overdetermined:  # the other hints describe a solve that could not have succeeded anyway
+        hints = [overdetermined]
     return {
         "status": motion.status,
         "return_status": rs,
@@ -132,6 +137,30 @@ def diagnose(cp: "CompiledProblem", x: np.ndarray, motion: Motion, stats: dict) 
         "active": active,
         "hint": ". ".join(h[0].upper() + h[1:] for h in hints) + ".",
     }
+
+
+def _too_few_degrees_of_freedom(cp: "CompiledProblem") -> str | None:
+    """More equality rows than free unknowns: no solver can meet them (IPOPT stops at once with
+    Not_Enough_Degrees_Of_Freedom). Says which terms hold the rows and, in a reduced basis, what to change."""
+    tr, nlp = cp.tr, cp._nlp
+    lbx, ubx, lbg, ubg = getattr(cp, "_bounds", (tr.lbx, tr.ubx, nlp["lbg"], nlp["ubg"]))
+    eq = np.asarray(lbg) == np.asarray(ubg)
+    free = int(np.sum(np.asarray(lbx) < np.asarray(ubx)))
+    if int(eq.sum()) <= free:
+        return None
+    terms, counts = np.unique(np.asarray(nlp["g_term"])[eq].astype(str), return_counts=True)
+    top = ", ".join(f"'{t}' {c}" for c, t in sorted(zip(counts.tolist(), terms.tolist()), reverse=True)[:3])
+    msg = (f"the NLP has {int(eq.sum())} equality rows for {free} free unknowns ({top} rows): it is "
+           "over-determined before any solver runs")
+    bq, bu = tr.basis_q, tr.basis_u
+    if not bq.is_identity and bu.is_identity:
+        msg += (f"; positions in the {bq.basis.type} basis ({bq.size} coefficients per DOF) with forces on the samples "
+                "keep every sample's Newtonian rows of the DOFs no force drives: pose the forces in the same "
+                f"basis ([basis] forces = \"{bq.basis.type}\", weak Newtonian rows), or use more "
+                "coefficients, or the samples basis")
+    elif not bq.is_identity:
+        msg += f"; use more coefficients in the {bq.basis.type} basis, or the samples basis"
+    return msg
 
 
 def _too_weak_to_stand(cp: "CompiledProblem") -> list[str]:
