@@ -6,6 +6,7 @@ the other, each from its neighbour's optimum (warm, the default), (c) on a proce
 within each chain. Reports total wall time, median iterations and the costs' agreement; ratios to (a).
 
     python benchmarks/sweep.py [--variants 24] [--samples 101] [--workers 2]
+    python benchmarks/sweep.py --scene examples/acrobot.toml --vary time.duration=3.5:4.5:16
 """
 
 from __future__ import annotations
@@ -30,9 +31,11 @@ def main() -> None:
     ap.add_argument("--variants", type=int, default=24)
     ap.add_argument("--samples", type=int, default=101)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--scene", type=Path, default=SCENE)
+    ap.add_argument("--vary", default=None, help="KEY=VALUES (spacetime sweep's syntax) instead of the cart-pole's goal")
     args = ap.parse_args()
-    vary = {"time.samples": [args.samples], "constraint[upright].value[0]": f"0.5:1.5:{args.variants}"}
-    vary["constraint[upright].value[0]"] = sweep.parse_vary("k=" + vary["constraint[upright].value[0]"])[1]
+    key, values = sweep.parse_vary(args.vary or f"constraint[upright].value[0]=0.5:1.5:{args.variants}")
+    vary = {"time.samples": [args.samples], key: values}
     configs = {"serial, cold": dict(backend="serial", warm=False),
                "serial, warm": dict(backend="serial", warm=True),
                f"process x{args.workers}, warm": dict(backend="process", warm=True, workers=args.workers)}
@@ -40,7 +43,7 @@ def main() -> None:
     for name, kw in configs.items():
         with tempfile.TemporaryDirectory() as tmp:
             t = time.perf_counter()
-            res = sweep.run(SCENE, vary, tmp, **kw)
+            res = sweep.run(args.scene, vary, tmp, **kw)
             wall = time.perf_counter() - t
         costs = [r["cost"] for r in res.rows]
         base = base or (wall, costs)
@@ -51,7 +54,8 @@ def main() -> None:
                      "over_serial_cold": wall / base[0]})
         print(H.table([rows[-1]], COLS).splitlines()[-1], flush=True)
     print(H.table(rows, COLS))
-    print("wrote", H.write("sweep", rows, {"variants": args.variants, "samples": args.samples, "workers": args.workers}))
+    print("wrote", H.write("sweep", rows, {"scene": str(args.scene), "vary": {key: values}, "samples": args.samples,
+                                           "workers": args.workers}))
 
 
 COLS = [("config", "config", ""), ("variants", "variants", ""), ("optimal", "optimal", ""), ("wall_s", "wall s", ".2f"),

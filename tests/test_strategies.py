@@ -354,7 +354,7 @@ def test_an_over_determined_nlp_is_named_with_its_rows_and_the_basis_fix():
     with forces in the same basis the same scene solves."""
     cartpole = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem  # 101 samples
     m = st.solve(cartpole.with_basis(Basis("bspline")), multistart=False)
-    assert not m.ok
+    assert not m.ok and m.solver.iterations == 0  # IPOPT never iterated (its own counter is then garbage)
     hint = m.extra["hint"]
     assert "equality rows for" in hint and "'dynamics'" in hint and 'forces = "bspline"' in hint
     paired = st.solve(cartpole.with_basis(Basis("bspline"), Basis("bspline")), multistart=False)

@@ -20,6 +20,11 @@ REPORT_TOL = 1e-6  # violations above this are listed in the report
 STAGEWISE = True  # articulated NLPs: stage-by-stage derivatives (transcription/stagewise.py); False: CasADi's
 
 
+# IPOPT return statuses of a solve that never iterated (its iter_count is then uninitialized memory).
+NOT_STARTED = {"Not_Enough_Degrees_Of_Freedom", "Invalid_Problem_Definition", "Invalid_Option",
+               "Unrecoverable_Exception", "Insufficient_Memory"}
+
+
 @dataclass
 class Iterate:
     """What a solver iteration looks like from outside; streamed to ``on_iterate``."""
@@ -287,6 +292,9 @@ class CompiledProblem:
             x = tap.best[2]
             g = np.asarray(self._g(x)).ravel()
         iters = int(stats.get("iter_count", tap.k if tap else 0))
+        limit = max_iter if max_iter is not None else self.options.max_iter
+        if not 0 <= iters <= limit or str(stats.get("return_status")) in NOT_STARTED:
+            iters = tap.k if tap is not None else 0  # IPOPT that stops before iterating leaves iter_count unset
         info = SolverInfo("sqp" if self.options.name == "sqp" else "ipopt", iters, wall, self.build_s + late_build,
                           str(stats.get("return_status", "")))
         return self.finish(x, g, status, stats, lam_g, lam_x, info)
