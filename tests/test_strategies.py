@@ -289,6 +289,28 @@ def test_multistart_ladder_and_its_cheap_failure_path():
     assert [x["samples"] for x in rest] == [51] and rest[0]["build_s"] > 0
 
 
+def test_multistart_on_the_coarsest_grid_starts_with_the_single_solve_and_trusts_quick_optima():
+    from spacetime.solver import CompiledProblem
+    from spacetime.solver.multistart import TRUSTED_MAX_ITER
+
+    # no coarser grid: the first attempt is the single solve's NLP, bit for bit (the stage derivatives shared
+    # with the check's grid, h an input, round differently: from the line the acrobot then ended infeasible)
+    acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(26)
+    single = CompiledProblem(acro).solve()
+    m = st.solve(acro)
+    first, *rest = m.extra["strategy"]["solves"]
+    assert (first["objective"], first["iterations"], first["status"]) == (single.objective, single.solver.iterations,
+                                                                          single.status)
+    assert not m.ok < single.ok and (not single.ok or m.objective <= single.objective)
+    # a long solve is checked on 2n - 1 samples and back; a quick one is trusted (one solve, one grid)
+    assert first["iterations"] > TRUSTED_MAX_ITER and "check" not in first
+    assert rest and rest[0]["samples"] == 51 and rest[0]["candidate"] == "linear refined"
+    cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(26)
+    s = st.solve(cart).extra["strategy"]
+    assert len(s["solves"]) == 1 and s["grids"] == [26] and s["solves"][0]["iterations"] <= TRUSTED_MAX_ITER
+    assert s["solves"][0]["check"].startswith("resolution check skipped")
+
+
 def test_compiled_problem_solve_with_another_iteration_limit():
     from spacetime.solver import CompiledProblem
 
@@ -312,3 +334,28 @@ def test_returning_false_from_on_iterate_stops_the_whole_multistart():
     m = st.solve(p, on_iterate=stop_at_5)
     assert len(seen) == 6  # later solves of the strategy never reach the user's callback again
     assert m.extra["strategy"]["iterations"] <= 10 and not m.ok
+
+
+def test_contact_coarse_grid_resolves_the_shortest_phase():
+    from spacetime.hops import repeat_hops
+    from spacetime.solver.multistart import coarse_samples, contact_coarse_samples
+
+    jump = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem
+    assert contact_coarse_samples(jump) == 41  # 0.35 / 0.3 / 0.35 s phases: 14, 12, 14 intervals
+    assert coarse_samples(jump.with_samples(201)) == 41
+    hops = repeat_hops(jump, 16)  # 641 samples: a 41-sample grid would squeeze 48 phases into 40 intervals
+    assert contact_coarse_samples(hops) == 641 and coarse_samples(hops) is None
+    assert coarse_samples(hops.with_samples(1281)) == 641
+
+
+def test_an_over_determined_nlp_is_named_with_its_rows_and_the_basis_fix():
+    """Cart-pole positions in a B-spline basis with forces on the samples: the unactuated hinge keeps a
+    Newtonian row per sample, more rows than unknowns. The hint counts them and names the pairing to use;
+    with forces in the same basis the same scene solves."""
+    cartpole = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem  # 101 samples
+    m = st.solve(cartpole.with_basis(Basis("bspline")), multistart=False)
+    assert not m.ok and m.solver.iterations == 0  # IPOPT never iterated (its own counter is then garbage)
+    hint = m.extra["hint"]
+    assert "equality rows for" in hint and "'dynamics'" in hint and 'forces = "bspline"' in hint
+    paired = st.solve(cartpole.with_basis(Basis("bspline"), Basis("bspline")), multistart=False)
+    assert paired.ok and paired.objective == pytest.approx(82.2218, rel=0.03)  # samples basis: 82.2218 (83.105)
