@@ -2,8 +2,9 @@
 
 For each scene, N randomly perturbed initial guesses (fixed seeds), solved in every basis with and
 without coarse-to-fine continuation, plus our default settings. In a reduced basis the forces of an
-articulated figure take the same basis (weak Newtonian rows); the particle's stay on the samples. Reports success rate (status optimal
-AND cost within 1% of the best cost any run on that scene found), median cost, iterations and time.
+articulated figure take the same basis (weak Newtonian rows); the particle's stay on the samples. Reports
+success rate (status optimal AND cost within 1% of the best cost any run of the same basis found: a reduced
+basis is another discretization), median cost, iterations and time.
 
 Perturbation (documented, reproducible): start from the default straight-line guess on the scene's
 sample grid, then for run k (seed = SEED + k) add to every DOF j a smooth random curve
@@ -87,6 +88,11 @@ def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int
         # docs/bases.md); the particle's forces stay on the samples.
         forces = Basis() if basis is None or isinstance(sc.problem.character, st.Particle) else basis
         p = sc.problem if basis is None else sc.problem.with_basis(basis, forces)
+        try:
+            transcribe(p)
+        except st.SceneError as exc:  # e.g. a basis too coarse for the contact phases: say so, go on
+            print(f"  {scene_path.stem}: {label} not posed: {exc}", file=sys.stderr)
+            continue
         for k, g in enumerate(guesses):
             t0 = time.perf_counter()
             if basis is None:  # our defaults: the scene as a user runs it (its own strategy keys too)
@@ -97,7 +103,7 @@ def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int
             its = (m.extra.get("continuation") or m.extra.get("strategy") or {}).get("iterations", m.solver.iterations)
             rows.append({"scene": f"{scene_path.stem} ({p.samples} samples)", "config": label, "run": k, "ok": m.ok,
                          "cost": m.objective, "iterations": its, "time": wall,
-                         "continued": "continuation" in m.extra})
+                         "continued": "continuation" in m.extra, "basis": p.basis.type})
             print(f"  {scene_path.stem}/{p.samples} {label:<13s} run {k:2d} {m.status:<15s} cost {m.objective:12.6f} "
                   f"it {its:4d} {wall:6.2f}s", file=sys.stderr, flush=True)
     return rows
@@ -107,13 +113,18 @@ def summarize(rows: list[dict]) -> str:
     lines = []
     for scene in dict.fromkeys(r["scene"] for r in rows):
         rs = [r for r in rows if r["scene"] == scene]
-        best = min(r["cost"] for r in rs if r["ok"]) if any(r["ok"] for r in rs) else float("nan")
-        lines.append(f"\n{scene}: best cost found {best:.6f}  (success = optimal and within 1% of it)")
+        # A reduced basis is another discretization (weak Newtonian rows hold only on average, and may cost
+        # less): each run is judged against the best of its own basis.
+        best_of = {b: min((r["cost"] for r in rs if r["ok"] and r["basis"] == b), default=float("nan"))
+                   for b in dict.fromkeys(r["basis"] for r in rs)}
+        found = ", ".join(f"{b} {v:.6f}" for b, v in best_of.items())
+        lines.append(f"\n{scene}: best cost found per basis: {found}  (success = optimal and within 1% of "
+                     "the best of its basis)")
         lines.append(f"  {'config':<14s} {'success':>8s} {'optimal':>8s} {'median cost':>13s} {'med it':>7s} "
                      f"{'med time':>9s} {'max time':>9s}")
         for cfg in dict.fromkeys(r["config"] for r in rs):
             c = [r for r in rs if r["config"] == cfg]
-            succ = [r["ok"] and r["cost"] <= best * 1.01 + 1e-9 for r in c]
+            succ = [r["ok"] and r["cost"] <= best_of[r["basis"]] * 1.01 + 1e-9 for r in c]
             lines.append(f"  {cfg:<14s} {100 * np.mean(succ):7.0f}% {100 * np.mean([r['ok'] for r in c]):7.0f}% "
                          f"{statistics.median(r['cost'] for r in c):13.6f} "
                          f"{statistics.median(r['iterations'] for r in c):7.0f} "
