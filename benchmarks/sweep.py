@@ -51,6 +51,9 @@ def main() -> None:
                      "wall_s": wall, "per_variant_ms": 1e3 * wall / len(res.rows),
                      "median_it": statistics.median(r["iterations"] for r in res.rows),
                      "max_cost_rel_diff": max(abs(a - b) / abs(b) for a, b in zip(costs, base[1])),
+                     "lower": sum(a < b * (1 - 1e-6) for a, b in zip(costs, base[1])),
+                     "higher": sum(a > b * (1 + 1e-6) for a, b in zip(costs, base[1])),
+                     "mean_cost": statistics.fmean(costs),
                      "over_serial_cold": wall / base[0]})
         print(H.table([rows[-1]], COLS).splitlines()[-1], flush=True)
     print(H.table(rows, COLS))
@@ -60,7 +63,8 @@ def main() -> None:
 
 COLS = [("config", "config", ""), ("variants", "variants", ""), ("optimal", "optimal", ""), ("wall_s", "wall s", ".2f"),
         ("per_variant_ms", "ms / variant", ".0f"), ("median_it", "median it", ".0f"),
-        ("max_cost_rel_diff", "max rel cost diff to cold", ".1e"), ("over_serial_cold", "time / serial cold", ".2f")]
+        ("max_cost_rel_diff", "max rel cost diff to cold", ".1e"), ("lower", "lower than cold", ""),
+        ("higher", "higher than cold", ""), ("mean_cost", "mean cost", ".4f"), ("over_serial_cold", "time / serial cold", ".2f")]
 
 if __name__ == "__main__":
     main()
