@@ -284,9 +284,13 @@ def test_multistart_ladder_and_its_cheap_failure_path():
     # candidates run on the problem's own grid, with its solver built once
     acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(51)
     s = st.solve(acro).extra["strategy"]
-    first, *rest = s["solves"]
+    line = [x for x in s["solves"] if x["candidate"] == "linear"]
+    first, *rest = line
     assert first["samples"] == 26 and first["status"] != "optimal" and first["iterations"] <= COARSE_MAX_ITER
     assert [x["samples"] for x in rest] == [51] and rest[0]["build_s"] > 0
+    # nothing ended optimal there (51 samples is infeasible from the line for every solver): the static
+    # guess is then tried through the same grids
+    assert [x["candidate"] for x in s["solves"][len(line):]] == ["static", "static"]
 
 
 def test_multistart_on_the_coarsest_grid_starts_with_the_single_solve_and_trusts_quick_optima():
@@ -359,3 +363,14 @@ def test_an_over_determined_nlp_is_named_with_its_rows_and_the_basis_fix():
     assert "equality rows for" in hint and "'dynamics'" in hint and 'forces = "bspline"' in hint
     paired = st.solve(cartpole.with_basis(Basis("bspline"), Basis("bspline")), multistart=False)
     assert paired.ok and paired.objective == pytest.approx(82.2218, rel=0.03)  # samples basis: 82.2218 (83.105)
+
+
+def test_when_every_start_fails_the_static_guess_is_solved_too():
+    """The acrobot swing-up in 4.294 s: from the straight line the default strategy ends infeasible on both
+    its grids; the statically balanced pose sequence then solves (a swing-up that obeys its rows)."""
+    acrobot = load_scene(Path(__file__).resolve().parents[1] / "examples" / "acrobot.toml").problem
+    m = st.solve(acrobot.stretched(4.2936507936507935, 101))
+    solves = m.extra["strategy"]["solves"]
+    assert solves[0]["candidate"] == "linear" and not any(s["status"] == "optimal" for s in solves if s["candidate"] == "linear")
+    assert m.ok and m.extra["strategy"]["chosen"].startswith("static")
+    assert m.max_violation < 1e-6

@@ -34,7 +34,8 @@ local optimum alone:
    built exactly as a single solve builds it (``_Grid``), so a direct attempt from the default guess ends
    where ``CompiledProblem(problem).solve()`` ends, and a strategy that makes one (keeping the best) never
    ends worse than that single solve;
-4. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
+4. when no start ended optimal, the statically balanced pose sequence ("static") is solved the same way;
+5. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
 
 The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, cost, iterations, time).
 """
@@ -194,6 +195,13 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
     with shared_dynamics():
         (label, m), _, _ = _solve_grid(problem, options or SolverOptions(), starts, on_iterate, keep_best,
                                        resolution_check, log)
+        if not m.ok and not stop_requested(on_iterate):
+            # Every start failed: one more, the statically balanced pose sequence, through the same grids. The
+            # acrobot over 64 durations in 3.5..4.5 s failed from the line on 5; from here all 5 solve.
+            (fb_label, fb), _, _ = _solve_grid(problem, options or SolverOptions(), [("static", "static")],
+                                               on_iterate, keep_best, resolution_check, log)
+            if _better(fb, m):
+                label, m = fb_label, fb
     m.extra["strategy"] = {"name": "multistart", "chosen": label, "solves": log,
                            "grids": sorted({x["samples"] for x in log}),
                            "iterations": sum(x["iterations"] for x in log), "total_s": time.perf_counter() - t_all}
