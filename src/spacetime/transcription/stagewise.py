@@ -144,11 +144,7 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     vals = ca.vertcat(_nz(Hst_eval.map(N)(Z, Lst)), _nz(rest_hess(X, LF, LG[np.asarray(rest_rows, int).tolist()])))
     Hl = ca.MX(Hsp, ca.mtimes(A, vals))
     g_all = ca.Function("g", [x], [g])(X)
-    return {
-        "jac_g": ca.Function("nlp_jac_g", [X, P], [g_all, Jg], ["x", "p"], ["g", "jac_g_x"]),
-        "hess_lag": ca.Function("nlp_hess_l", [X, P, LF, LG], [Hl], ["x", "p", "lam_f", "lam_g"],
-                                ["triu_hess_gamma_x_x"]),
-    }
+    return _nlp_functions(X, P, LF, LG, g_all, Jg, Hl)
 
 
 def _rest_derivatives(x, f, g, expand: bool, suffix: str, upper: bool):
@@ -192,28 +188,15 @@ def _through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval
     two sparse products with constant B (cost ~ nnz(H_y) x the functions per sample, not per stage entry
     squared)."""
     B, Bt, ny, N, _, s, _, Z = _operator_inputs(X, stages)
-    from .basis import to_dm
     Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], stages.rows.shape[1], N)
 
     jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
     Jsp, order = _permutation(stages.rows[:, jr].ravel(), stages.inputs[:, jc].ravel(), ng, ny)
     Jy = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
-    K = len(rest_rows)
-    E = to_dm(sp.csc_matrix((np.ones(K), (rest_rows, np.arange(K))), shape=(ng, K)))
-    Jg = ca.mtimes(Jy, B) + ca.mtimes(E, rest_jac(X))
-
-    hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
-    a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()
-    src = np.arange(len(a))
-    off = a != b  # an off-diagonal stage entry stands for both (a, b) and (b, a)
-    Hsp, A = _summation(np.r_[a, b[off]], np.r_[b, a[off]], ny, ny, np.r_[src, src[off]], len(a))
-    Hy = ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst))))
+    Jg = ca.mtimes(Jy, B) + ca.mtimes(_selector(rest_rows, ng), rest_jac(X))
+    Hy = _stage_hessian_y(Hst, Hst_eval, stages, Z, Lst, ny, N)
     Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B))) + rest_hess(X, LF, LG[rest_rows.tolist()])
-    return {
-        "jac_g": ca.Function("nlp_jac_g", [X, P], [g_all, Jg], ["x", "p"], ["g", "jac_g_x"]),
-        "hess_lag": ca.Function("nlp_hess_l", [X, P, LF, LG], [Hl], ["x", "p", "lam_f", "lam_g"],
-                                ["triu_hess_gamma_x_x"]),
-    }
+    return _nlp_functions(X, P, LF, LG, g_all, Jg, Hl)
 
 
 def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval, Hst_eval,
@@ -240,17 +223,33 @@ def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_
     vrows = np.arange(nv).reshape(N, nr)
     Jsp, order = _permutation(vrows[:, jr].ravel(), stages.inputs[:, jc].ravel(), nv, ny)
     Jv = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
-    K = len(rest_rows)
-    E = to_dm(sp.csc_matrix((np.ones(K), (rest_rows, np.arange(K))), shape=(ng, K)))
-    Jg = ca.mtimes(ca.mtimes(M, Jv) + ca.mtimes(E, rest_jac(Yv)), B)
+    Jg = ca.mtimes(ca.mtimes(M, Jv) + ca.mtimes(_selector(rest_rows, ng), rest_jac(Yv)), B)
+    Hy = _stage_hessian_y(Hst, Hst_eval, stages, Z, Lst, ny, N) + rest_hess(Yv, LF, LG[rest_rows.tolist()])
+    Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B)))
+    return _nlp_functions(X, P, LF, LG, g_all, Jg, Hl)
 
+
+def _selector(rows: np.ndarray, ng: int) -> ca.DM:
+    """The constant ng x K matrix that puts K rows computed apart (the non-stage rows) at their places in g."""
+    from .basis import to_dm
+
+    K = len(rows)
+    return to_dm(sp.csc_matrix((np.ones(K), (rows, np.arange(K))), shape=(ng, K)))
+
+
+def _stage_hessian_y(Hst, Hst_eval, stages: StageRows, Z, Lst, ny: int, N: int) -> ca.MX:
+    """The stage Hessians (weighted by their multipliers ``Lst``) summed into the full symmetric Hessian in
+    the sample values y (ny x ny)."""
     hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
     a, b = stages.inputs[:, hr].ravel(), stages.inputs[:, hc].ravel()
     src = np.arange(len(a))
     off = a != b  # an off-diagonal stage entry stands for both (a, b) and (b, a)
     Hsp, A = _summation(np.r_[a, b[off]], np.r_[b, a[off]], ny, ny, np.r_[src, src[off]], len(a))
-    Hy = ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst)))) + rest_hess(Yv, LF, LG[rest_rows.tolist()])
-    Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B)))
+    return ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst))))
+
+
+def _nlp_functions(X, P, LF, LG, g_all, Jg, Hl) -> dict[str, ca.Function]:
+    """IPOPT's two derivative callbacks, named as CasADi's nlpsol expects them."""
     return {
         "jac_g": ca.Function("nlp_jac_g", [X, P], [g_all, Jg], ["x", "p"], ["g", "jac_g_x"]),
         "hess_lag": ca.Function("nlp_hess_l", [X, P, LF, LG], [Hl], ["x", "p", "lam_f", "lam_g"],
