@@ -109,3 +109,27 @@ def test_ray_backend_gives_the_serial_optima(tmp_path):
     assert on_ray.ok
     assert [r["cost"] for r in on_ray.rows] == pytest.approx([r["cost"] for r in serial.rows], rel=1e-9)
     assert (tmp_path / "ray" / "0001" / "motion.json").exists()
+
+
+def test_resume_keeps_what_an_interrupted_sweep_solved(tmp_path):
+    vary = {"constraint[b].value[0]": [0.5, 1.0, 1.5]}
+    first = sweep.run(EXAMPLES / "particle.toml", vary, tmp_path, backend="serial")
+    # an interruption after two variants: the summary lists two, the third's folder is not there
+    summary = json.loads((tmp_path / "sweep.json").read_text())
+    summary["variants"] = summary["variants"][:2]
+    (tmp_path / "sweep.json").write_text(json.dumps(summary))
+    for f in (tmp_path / "0002").iterdir():
+        f.unlink()
+    (tmp_path / "0002").rmdir()
+    kept = (tmp_path / "0000" / "motion.json").stat().st_mtime_ns
+    again = sweep.run(EXAMPLES / "particle.toml", vary, tmp_path, backend="serial", resume=True)
+    assert [r.get("resumed", False) for r in again.rows] == [True, True, False]
+    assert again.rows[2]["warm"]  # warm from the kept variant 1
+    assert [r["cost"] for r in again.rows] == pytest.approx([r["cost"] for r in first.rows], rel=1e-9)
+    assert (tmp_path / "0000" / "motion.json").stat().st_mtime_ns == kept
+    assert json.loads((tmp_path / "sweep.json").read_text())["optimal"] == 3
+    # a variant is kept only where its index holds the same values: 0.6 is another problem, 1.0 and 1.5 not
+    other = sweep.run(EXAMPLES / "particle.toml", {"constraint[b].value[0]": [0.6, 1.0, 1.5]}, tmp_path,
+                      backend="serial", resume=True)
+    assert [r.get("resumed", False) for r in other.rows] == [False, True, True]
+    assert other.rows[0]["cost"] != pytest.approx(first.rows[0]["cost"], rel=1e-3)

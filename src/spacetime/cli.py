@@ -410,6 +410,7 @@ def sweep(
     backend: str = typer.Option("process", help="process (local pool), ray (the sweep extra; RAY_ADDRESS or a local Ray) or serial."),
     warm: bool = typer.Option(True, "--warm/--cold", help="Start each variant from its neighbour's optimum."),
     plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write plot.png per variant (about 0.5 s each)."),
+    resume: bool = typer.Option(False, "--resume", help="Keep the variants OUT/sweep.json already lists as optimal."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
 ) -> None:
     """Solve every variant of a scene (the product of the --vary values), in parallel.
@@ -431,11 +432,13 @@ def sweep(
             if not quiet:
                 tag = "ok" if row.get("ok") else row.get("status", "?")
                 cost = f"{row['cost']:.6g}" if "cost" in row else row.get("error", "")
-                warm_tag = ", warm" if row.get("warm") and not row.get("retried_cold") else ""
+                warm_tag = ", kept from the earlier run" if row.get("resumed") else \
+                    ", warm" if row.get("warm") and not row.get("retried_cold") else ""
                 err.print(escape(f"[{done}/{n}] variant {row['index']}: {tag} {cost} ({row['wall_s']:.2f} s{warm_tag})"),
                           highlight=False)
 
-        res = sw.run(scene, table, out_dir, workers=workers, backend=backend, warm=warm, plots=plots, progress=show)
+        res = sw.run(scene, table, out_dir, workers=workers, backend=backend, warm=warm, plots=plots,
+                     resume=resume, progress=show)
     except SceneError as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None

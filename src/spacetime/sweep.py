@@ -329,7 +329,28 @@ def _backend(name: str, workers: int) -> _Backend:
     raise SceneError("--backend", f"one of {', '.join(BACKENDS)}", name)
 
 
-CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "warm", "retried_cold", "dir", "error"]
+def _solved_before(out: Path, plan: list[Variant]) -> dict[int, tuple[dict, str]]:
+    """index -> (its row, its motion.json text) for the variants an earlier run of this sweep solved."""
+    try:
+        earlier = json.loads((out / "sweep.json").read_text())["variants"]
+    except (OSError, ValueError, KeyError):
+        return {}
+    found = {}
+    for row in earlier:
+        i = row.get("index")
+        if not isinstance(i, int) or not 0 <= i < len(plan) or not row.get("ok"):
+            continue
+        if json.loads(json.dumps(plan[i].values, default=float)) != row.get("values"):
+            continue  # the same index of another sweep
+        try:
+            found[i] = (dict(row, resumed=True), (out / str(row.get("dir", "")) / "motion.json").read_text())
+        except OSError:
+            continue
+    return found
+
+
+CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "warm", "retried_cold", "resumed", "dir",
+              "error"]
 
 
 def _write_summary(out: Path, meta: dict, rows: list[dict]) -> None:
@@ -349,11 +370,13 @@ def _write_summary(out: Path, meta: dict, rows: list[dict]) -> None:
 
 
 def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: int | None = None,
-        backend: str = "process", warm: bool = True, plots: bool = False,
+        backend: str = "process", warm: bool = True, plots: bool = False, resume: bool = False,
         progress: Callable[[dict, int, int], object] | None = None) -> SweepResult:
     """Solve every variant of the scene file ``scene`` (``vary``: key -> values, see ``parse_vary`` and
     ``set_value``) and write ``OUT/NNNN/{motion.json, report.txt, plot.png}``, ``OUT/sweep.json`` and
-    ``OUT/sweep.csv``. ``progress(row, done, total)`` is called in this process after each variant."""
+    ``OUT/sweep.csv``. ``progress(row, done, total)`` is called in this process after each variant.
+    ``resume``: variants that ``OUT/sweep.json`` already lists as optimal, with the same values and their
+    motion.json in place, are kept as they are (and still warm-start their chain's next variant)."""
     import tomllib
 
     from .io.files import write_atomic
@@ -382,13 +405,21 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                 "scene_file": str(scene.resolve()), "init_json": init_json if warm else None, "plots": plots}
 
     rows: list[dict] = []
+    done = _solved_before(out, plan) if resume else {}
     be = _backend(backend, workers)
     try:
         chains = _chains(len(plan), workers if backend != "serial" else 1)
         running: dict[Future, tuple[int, int, str | None, int]] = {}  # -> chain, position, init, attempt
 
         def start(c: int, pos: int, init: str | None, attempt: int = 0) -> None:
-            running[be.submit(solve_variant, job(chains[c][pos], init))] = (c, pos, init, attempt)
+            while pos < len(chains[c]) and chains[c][pos] in done:  # solved by an earlier run: kept
+                row, init = done.pop(chains[c][pos])
+                rows.append(row)
+                if progress is not None:
+                    progress(row, len(rows), len(plan))
+                pos += 1
+            if pos < len(chains[c]):
+                running[be.submit(solve_variant, job(chains[c][pos], init))] = (c, pos, init, attempt)
 
         for c in range(len(chains)):
             start(c, 0, None)
