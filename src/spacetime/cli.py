@@ -51,6 +51,7 @@ def solve(
     Exit codes: 0 optimal, 2 bad scene, 3 solved but not optimal (the best iterate is still written).
     """
     from .io.report import write_outputs
+    from .io.scene import attach_scene
     from .solver import SolverOptions
 
     sc = _load(scene)
@@ -83,12 +84,7 @@ def solve(
             exc = exc.in_file(str(scene))
         err.print(f"[bold red]error:[/] {exc}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None
-    motion.scene = sc.raw
-    motion.extra["scene_file"] = str(Path(scene).resolve())
-    if "model" in motion.extra:  # the MJCF file, relative to the scene file (the output contract)
-        import os
-
-        motion.extra["model"] = os.path.relpath(motion.extra["model"], Path(scene).resolve().parent)
+    attach_scene(motion, sc.raw, scene)
     paths = write_outputs(motion, out_dir, title=str(scene))
     if not quiet:
         out.print(paths["report"].read_text(), highlight=False, markup=False)  # not built a second time

@@ -31,7 +31,7 @@ import numpy as np
 from .errors import SceneError
 from .problem import Problem
 from .terms.base import Term
-from .terms.timing import ALWAYS, At, During, Phases, Timing
+from .terms.timing import ALWAYS, At, During, Phases, Timing, intervals_of
 
 _EPS = 1e-9
 
@@ -71,14 +71,6 @@ def _merge(intervals: list[tuple[float, float]]) -> tuple[tuple[float, float], .
         else:
             out.append([a, b])
     return tuple((float(a), float(b)) for a, b in out)
-
-
-def _intervals(w: Timing) -> list[tuple[float, float]]:
-    if isinstance(w, During):
-        return [(w.t0, w.t1)]
-    if isinstance(w, Phases):
-        return list(w.intervals)
-    raise TypeError(w)
 
 
 def _timing(ivs: tuple[tuple[float, float], ...]) -> Timing:
@@ -131,7 +123,7 @@ def repeat_hops(problem: Problem, hops: int, *, pose_between: bool = True, rest_
                     goals.append(replace(shifted(g, k), when=At(k * T0 + t),
                                          name=g.name if K == 1 else f"{g.name} (hop {k + 1})"))
         else:
-            ivs = [(k * T0 + a, k * T0 + b) for k in range(K) for a, b in _intervals(w)]
+            ivs = [(k * T0 + a, k * T0 + b) for k in range(K) for a, b in intervals_of(w)]
             key = ("contact", g.body, g.point, g.mu, g.height, g.weight) if isinstance(g, Contact) else id(g)
             entry = phased.setdefault(key, [g, [], []])
             entry[1].append(g.name)
@@ -155,7 +147,7 @@ def repeat_hops(problem: Problem, hops: int, *, pose_between: bool = True, rest_
                              w.describe())
         else:
             costs.append(replace(cst, when=_timing(_merge([(k * T0 + a, k * T0 + b) for k in range(K)
-                                                             for a, b in _intervals(w)]))))
+                                                             for a, b in intervals_of(w)]))))
     p = Problem(c, T, K * (problem.samples - 1) + 1, basis=problem.basis, force_basis=problem.force_basis)
     for g in out:
         p.add(g)

@@ -13,7 +13,7 @@ A warm start that does not reach an optimum is retried from the scene's own stra
 
 Workers only compute: they return the motion, the report and the plot as text/bytes and the parent writes
 them (each file atomically, so an interrupted sweep leaves only whole files) under ``OUT/NNNN/``, and
-rewrites ``OUT/sweep.json`` and ``OUT/sweep.csv`` after every variant. That also makes the Ray backend work
+rewrites ``OUT/sweep.json`` and ``OUT/sweep.csv`` as variants finish (at most once a second, and at the end). That also makes the Ray backend work
 on a cluster whose nodes do not share a disk. Backends: ``"process"`` (a local pool of spawned processes,
 the default), ``"ray"`` (the ``sweep`` extra; connects to ``RAY_ADDRESS`` when set, else starts a local
 Ray), ``"serial"`` (in this process, for debugging).
@@ -172,16 +172,20 @@ def variants(raw: dict, vary: dict[str, list], scene_dir: Path | str = ".",
     for i, combo in enumerate(itertools.product(*(vary[k] for k in keys))):
         values = dict(zip(keys, combo))
         r = copy.deepcopy(raw)
-        label = ", ".join(f"{k}={v!r}" for k, v in values.items())
         try:
             for k, v in values.items():
                 set_value(r, k, v)
             transcribe(scene_from_dict(r, scene_dir).problem)  # terms against the character: 3-30 ms a variant
         except SceneError as exc:
-            exc = SceneError(f"variant {i} ({label}): {exc.key}", exc.expected, exc.got, file=scene_file or exc.file)
+            exc = SceneError(f"variant {i} ({_label(values)}): {exc.key}", exc.expected, exc.got,
+                             file=scene_file or exc.file)
             raise exc from None
         out.append(Variant(i, values, r))
     return out
+
+
+def _label(values: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in values.items())
 
 
 # -- solving one variant (in a worker) -----------------------------------------------------------------------
@@ -191,7 +195,7 @@ def solve_variant(job: dict) -> dict:
     result: dict[str, Any] = {"index": job["index"], "values": job["values"], "warm": False, "retried_cold": False}
     try:
         from .io.report import plot_motion, report_text
-        from .io.scene import scene_from_dict
+        from .io.scene import attach_scene, scene_from_dict
         from .motion import Motion
         from .solver import solve
 
@@ -207,17 +211,12 @@ def solve_variant(job: dict) -> dict:
                 motion = None
         if motion is None:
             motion = solve(sc.problem, sc.solver, keep_best=True, **sc.strategy)
-        motion.scene = job["raw"]
-        if job.get("scene_file"):
-            motion.extra["scene_file"] = job["scene_file"]
-            if "model" in motion.extra:
-                motion.extra["model"] = os.path.relpath(motion.extra["model"], Path(job["scene_file"]).parent)
-        title = f"{job.get('scene_file') or 'scene'} variant {job['index']}: " + \
-            ", ".join(f"{k}={v!r}" for k, v in job["values"].items())
+        attach_scene(motion, job["raw"], job["scene_file"])
+        title = f"{job['scene_file']} variant {job['index']}: {_label(job['values'])}"
         result.update(motion=motion.to_json(), report=report_text(motion, title), ok=motion.ok,
                       status=motion.status, cost=float(motion.objective), violation=float(motion.max_violation),
                       iterations=int(motion.solver.iterations) if motion.solver else -1)
-        if job.get("plots", True):
+        if job["plots"]:
             with tempfile.TemporaryDirectory() as tmp:
                 result["plot"] = plot_motion(motion, Path(tmp) / "plot.png").read_bytes()
     except Exception as exc:  # noqa: BLE001 -- a variant's failure is reported, the sweep goes on
@@ -238,9 +237,6 @@ class SweepResult:
     def ok(self) -> bool:
         return all(r.get("ok") for r in self.rows)
 
-    def table(self) -> list[dict]:
-        return self.rows
-
 
 def _chains(n: int, k: int) -> list[list[int]]:
     k = max(1, min(k, n))
@@ -249,16 +245,18 @@ def _chains(n: int, k: int) -> list[list[int]]:
 
 
 class _Backend:
-    def submit(self, fn: Callable[[dict], dict], job: dict) -> Future: ...  # pragma: no cover
+    """Runs ``solve_variant`` on a job somewhere and hands back a Future of its result."""
+
+    def submit(self, job: dict) -> Future: ...  # pragma: no cover
 
     def close(self) -> None:
         pass
 
 
 class _Serial(_Backend):
-    def submit(self, fn, job):
+    def submit(self, job):
         f: Future = Future()
-        f.set_result(fn(job))
+        f.set_result(solve_variant(job))
         return f
 
 
@@ -279,13 +277,13 @@ class _Processes(_Backend):
         self.workers = workers
         self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=self.context)
 
-    def submit(self, fn, job):
+    def submit(self, job):
         try:
-            return self.pool.submit(fn, job)
+            return self.pool.submit(solve_variant, job)
         except BrokenProcessPool:  # a worker died (a crash, out of memory): a fresh pool for the rest
             self.pool.shutdown(wait=False, cancel_futures=True)
             self.pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self.context)
-            return self.pool.submit(fn, job)
+            return self.pool.submit(solve_variant, job)
 
     def close(self):
         self.pool.shutdown(wait=True, cancel_futures=True)
@@ -311,7 +309,7 @@ class _Ray(_Backend):
             self.started = True
         self.remote = ray.remote(num_cpus=1)(solve_variant)
 
-    def submit(self, fn, job):
+    def submit(self, job):
         return self.remote.remote(job).future()
 
     def close(self):
@@ -349,6 +347,7 @@ def _solved_before(out: Path, plan: list[Variant]) -> dict[int, tuple[dict, str]
     return found
 
 
+SUMMARY_EVERY_S = 1.0  # sweep.json / sweep.csv are rewritten at most this often while a sweep runs, and at its end
 CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "warm", "retried_cold", "resumed", "dir",
               "error"]
 
@@ -377,18 +376,11 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     ``OUT/sweep.csv``. ``progress(row, done, total)`` is called in this process after each variant.
     ``resume``: variants that ``OUT/sweep.json`` already lists as optimal, with the same values and their
     motion.json in place, are kept as they are (and still warm-start their chain's next variant)."""
-    import tomllib
-
     from .io.files import write_atomic
+    from .io.scene import load_scene
 
     scene = Path(scene)
-    try:
-        raw = tomllib.loads(scene.read_text())
-    except FileNotFoundError:
-        raise SceneError("(file)", "an existing scene file", str(scene)) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError("(syntax)", f"valid TOML ({exc})", None, file=str(scene)) from None
-    plan = variants(raw, vary, scene.parent, scene_file=str(scene))
+    plan = variants(load_scene(scene).raw, vary, scene.parent, scene_file=str(scene))
     if backend not in BACKENDS:
         raise SceneError("--backend", f"one of {', '.join(BACKENDS)}", backend)
     workers = max(1, workers or os.cpu_count() or 1)
@@ -405,6 +397,7 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                 "scene_file": str(scene.resolve()), "init_json": init_json if warm else None, "plots": plots}
 
     rows: list[dict] = []
+    written = 0.0  # when the summaries were last rewritten: at most once a second (each rewrite is O(rows))
     done = _solved_before(out, plan) if resume else {}
     be = _backend(backend, workers)
     try:
@@ -419,7 +412,7 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                     progress(row, len(rows), len(plan))
                 pos += 1
             if pos < len(chains[c]):
-                running[be.submit(solve_variant, job(chains[c][pos], init))] = (c, pos, init, attempt)
+                running[be.submit(job(chains[c][pos], init))] = (c, pos, init, attempt)
 
         for c in range(len(chains)):
             start(c, 0, None)
@@ -454,7 +447,9 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                 r.pop("traceback", None)
                 r["dir"] = folder.name
                 rows.append(r)
-                _write_summary(out, meta, rows)
+                if time.perf_counter() - written >= SUMMARY_EVERY_S:
+                    _write_summary(out, meta, rows)
+                    written = time.perf_counter()
                 if progress is not None:
                     progress(r, len(rows), len(plan))
     finally:

@@ -95,6 +95,18 @@ class Scene:
     strategy: dict = field(default_factory=dict)  # solve() keywords: continuation, init, adaptive, multistart
 
 
+def attach_scene(motion, raw: dict, scene_file: str | Path) -> None:
+    """Record in a solved Motion the scene it came from (the output contract): the scene's table, the scene
+    file, and an MJCF model path relative to the scene file."""
+    import os
+
+    scene_file = Path(scene_file).resolve()
+    motion.scene = raw
+    motion.extra["scene_file"] = str(scene_file)
+    if "model" in motion.extra:
+        motion.extra["model"] = os.path.relpath(motion.extra["model"], scene_file.parent)
+
+
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene file. Raises SceneError naming the file on any mistake."""
     path = Path(path)

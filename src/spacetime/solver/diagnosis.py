@@ -44,7 +44,7 @@ def _fmt_spans(spans: list[list[float]]) -> str:
 def active_constraints(cp: "CompiledProblem", x: np.ndarray) -> dict[str, dict]:
     """Bounds and inequality rows at their limit at ``x``: term -> {count, of, spans}."""
     tr, nlp = cp.tr, cp._nlp
-    lbx, ubx, lbg, ubg = getattr(cp, "_bounds", (tr.lbx, tr.ubx, nlp["lbg"], nlp["ubg"]))
+    lbx, ubx, lbg, ubg = cp.current_bounds()
     times = tr.times_of(x)
     found: dict[str, list[float]] = {}
     total: dict[str, int] = {}
@@ -143,7 +143,7 @@ def _too_few_degrees_of_freedom(cp: "CompiledProblem") -> str | None:
     """More equality rows than free unknowns: no solver can meet them (IPOPT stops at once with
     Not_Enough_Degrees_Of_Freedom). Says which terms hold the rows and, in a reduced basis, what to change."""
     tr, nlp = cp.tr, cp._nlp
-    lbx, ubx, lbg, ubg = getattr(cp, "_bounds", (tr.lbx, tr.ubx, nlp["lbg"], nlp["ubg"]))
+    lbx, ubx, lbg, ubg = cp.current_bounds()
     eq = np.asarray(lbg) == np.asarray(ubg)
     free = int(np.sum(np.asarray(lbx) < np.asarray(ubx)))
     if int(eq.sum()) <= free:

@@ -161,15 +161,13 @@ def contact_coarse_samples(problem: Problem) -> int:
     the Luxo jump's shortest (its 0.3-s flight: 12 of its 40). A fixed 41 samples over 16 hops (641 samples)
     left 652 equality rows for 597 unknowns: both coarse candidates ended infeasible."""
     from ..terms.articulated import Contact
-    from ..terms.timing import During, Phases
+    from ..terms.timing import During, Phases, intervals_of
 
     T = problem.duration
     switches = {0.0, T}
     for t in problem.goals:
-        if isinstance(t, Contact):
-            spans = t.when.intervals if isinstance(t.when, Phases) else \
-                [(t.when.t0, t.when.t1)] if isinstance(t.when, During) else []
-            for a, b in spans:
+        if isinstance(t, Contact) and isinstance(t.when, (During, Phases)):  # (always in contact: no switch)
+            for a, b in intervals_of(t.when):
                 switches.update((float(a), float(b)))
     times = sorted(switches)
     gaps = [b - a for a, b in zip(times, times[1:]) if b - a > 1e-9 * max(T, 1.0)]

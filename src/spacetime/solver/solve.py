@@ -332,9 +332,13 @@ class CompiledProblem:
             on_iterate(Iterate(1, m.objective, violation))
         return m
 
+    def current_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lbx, ubx, lbg, ubg) of the last solve (a solve may override them), else the NLP's own."""
+        return getattr(self, "_bounds", (self.tr.lbx, self.tr.ubx, self._nlp["lbg"], self._nlp["ubg"]))
+
     def _measure(self, x: np.ndarray, g: np.ndarray) -> float:
         """Largest violation of the NLP as posed (scaled rows): what the best iterate is chosen by."""
-        lbx, ubx, lbg, ubg = getattr(self, "_bounds", (self.tr.lbx, self.tr.ubx, self._nlp["lbg"], self._nlp["ubg"]))
+        lbx, ubx, lbg, ubg = self.current_bounds()
         v = 0.0
         if len(g):
             v = max(v, float(np.max(np.maximum(lbg - g, g - ubg), initial=0.0)))

@@ -121,6 +121,15 @@ class Always(Timing):
 ALWAYS = Always()
 
 
+def intervals_of(timing: Timing) -> list[tuple[float, float]]:
+    """The [t0, t1] intervals of a During or Phases timing."""
+    if isinstance(timing, During):
+        return [(timing.t0, timing.t1)]
+    if isinstance(timing, Phases):
+        return list(timing.intervals)
+    raise TypeError(timing)
+
+
 def instant_weights(t: float, times: np.ndarray) -> list[tuple[int, float]]:
     """Samples and weights whose combination is the value at time ``t`` (linear interpolation)."""
     n = len(times)
