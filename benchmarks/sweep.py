@@ -3,7 +3,8 @@
 The cart-pole swing-up (examples/cartpole.toml) with its upright goal moved along the rail: N variants of
 x_end in [0.5, 1.5] m, solved (a) one after the other, each from the scene's own strategy (cold), (b) one after
 the other, each from its neighbour's optimum (warm, the default), (c) on a process pool of all cores, warm
-within each chain. Reports total wall time, median iterations and the costs' agreement; ratios to (a).
+within each chain, with and without the seam repair (the default: each chain's head again from the chain
+before it, on while that lands lower). Reports total wall time, median iterations and the costs' agreement; ratios to (a).
 
     python benchmarks/sweep.py [--variants 24] [--samples 101] [--workers 2]
     python benchmarks/sweep.py --scene examples/acrobot.toml --vary time.duration=3.5:4.5:16
@@ -38,6 +39,8 @@ def main() -> None:
     vary = {"time.samples": [args.samples], key: values}
     configs = {"serial, cold": dict(backend="serial", warm=False),
                "serial, warm": dict(backend="serial", warm=True),
+               f"process x{args.workers}, warm, no repair": dict(backend="process", warm=True, workers=args.workers,
+                                                                  repair=False),
                f"process x{args.workers}, warm": dict(backend="process", warm=True, workers=args.workers)}
     rows, base = [], None
     for name, kw in configs.items():

@@ -133,3 +133,41 @@ def test_resume_keeps_what_an_interrupted_sweep_solved(tmp_path):
                       backend="serial", resume=True)
     assert [r.get("resumed", False) for r in other.rows] == [False, True, True]
     assert other.rows[0]["cost"] != pytest.approx(first.rows[0]["cost"], rel=1e-3)
+
+
+def test_the_seam_repair_resolves_a_failed_chain_head_from_the_chain_before(tmp_path, monkeypatch):
+    """Chains [0] and [1, 2], the cold solves of 1 and 2 cut to one iteration (so they fail): the repair
+    solves 1 from 0's optimum, then 2 from the repaired 1, and the files and summaries say so."""
+    monkeypatch.setattr(sweep, "_chains", lambda n, k: [[0], [1, 2]])
+    solve_variant = sweep.solve_variant
+
+    def cold_fails(job):
+        if job["index"] > 0 and job["init_json"] is None:
+            job = dict(job, raw=dict(job["raw"], solver={"max_iter": 1}))
+        return solve_variant(job)
+
+    monkeypatch.setattr(sweep, "solve_variant", cold_fails)
+    vary = {"constraint[upright].value[0]": [1.0, 1.05, 1.1]}
+    out = tmp_path / "sweep"
+    seen = []
+    res = sweep.run(EXAMPLES / "cartpole.toml", vary, out, backend="serial",
+                    progress=lambda row, done, total: seen.append((row["index"], bool(row.get("repaired")))))
+    rows = res.rows
+    assert [r["ok"] for r in rows] == [True, True, True], [r.get("status") for r in rows]
+    assert not rows[0].get("repaired") and rows[1]["repaired"] and rows[2]["repaired"]
+    assert rows[1]["warm"] and rows[1]["cost_before"] is not None
+    assert sorted(seen[:3]) == [(0, False), (1, False), (2, False)] and seen[3:] == [(1, True), (2, True)]
+    for r in rows:  # the files are the repaired motions, and the summaries say so
+        m = json.loads((out / r["dir"] / "motion.json").read_text())
+        assert m["status"] == "optimal" and abs(m["objective"] - r["cost"]) < 1e-9
+        assert not (out / r["dir"] / "error.txt").exists()
+    summary = json.loads((out / "sweep.json").read_text())
+    assert summary["optimal"] == 3 and [v.get("repaired", False) for v in summary["variants"]] == [False, True, True]
+    with open(out / "sweep.csv") as f:
+        assert [row["repaired"] for row in csv.DictReader(f)] == ["", "True", "True"]
+    # the same optimum as a warm chain over all three
+    ref = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "ref", backend="serial", repair=False)
+    monkeypatch.setattr(sweep, "_chains", lambda n, k: [[0, 1, 2]])
+    assert [r["ok"] for r in ref.rows] == [True, False, False]  # (still two chains here: no repair)
+    one = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "one", backend="serial")
+    assert all(abs(a["cost"] - b["cost"]) < 1e-6 * b["cost"] for a, b in zip(rows, one.rows))

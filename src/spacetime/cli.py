@@ -407,6 +407,8 @@ def sweep(
     warm: bool = typer.Option(True, "--warm/--cold", help="Start each variant from its neighbour's optimum."),
     plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write plot.png per variant (about 0.5 s each)."),
     resume: bool = typer.Option(False, "--resume", help="Keep the variants OUT/sweep.json already lists as optimal."),
+    repair: bool = typer.Option(True, "--repair/--no-repair", help="Once every chain is done, re-solve each chain's "
+                                "first variant from the chain before it, and on while that lands lower."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
 ) -> None:
     """Solve every variant of a scene (the product of the --vary values), in parallel.
@@ -429,12 +431,14 @@ def sweep(
                 tag = "ok" if row.get("ok") else row.get("status", "?")
                 cost = f"{row['cost']:.6g}" if "cost" in row else row.get("error", "")
                 warm_tag = ", kept from the earlier run" if row.get("resumed") else \
+                    f", repaired from {row['cost_before']:.6g}" if row.get("repaired") and row.get("cost_before") is not None else \
+                    ", repaired" if row.get("repaired") else \
                     ", warm" if row.get("warm") and not row.get("retried_cold") else ""
                 err.print(escape(f"[{done}/{n}] variant {row['index']}: {tag} {cost} ({row['wall_s']:.2f} s{warm_tag})"),
                           highlight=False)
 
         res = sw.run(scene, table, out_dir, workers=workers, backend=backend, warm=warm, plots=plots,
-                     resume=resume, progress=show)
+                     resume=resume, repair=repair, progress=show)
     except SceneError as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None

@@ -10,6 +10,11 @@ one's optimum (Witkin & Kass's "edit and re-solve"): the variants are cut into a
 there are workers, each chain solved in order, every solve warm-started from the one before it when that
 one succeeded (the first of a chain, and any variant after a failure, start from the scene's own strategy).
 A warm start that does not reach an optimum is retried from the scene's own strategy before giving up.
+The head of every chain but the first starts cold and may land on another local optimum than its
+neighbour's; so once every chain is done (``repair``, on by default with warm starts and several chains),
+each head is solved again from the last optimum of the chain before it, and where that lands lower the new
+motion replaces the old one and the repair walks on down the chain, until a re-solve no longer improves
+(the chains' repairs run in parallel; rows so replaced say ``repaired`` and keep ``cost_before``).
 
 Workers only compute: they return the motion, the report and the plot as text/bytes and the parent writes
 them (each file atomically, so an interrupted sweep leaves only whole files) under ``OUT/NNNN/``, and
@@ -206,7 +211,7 @@ def solve_variant(job: dict) -> dict:
             strategy = {k: v for k, v in sc.strategy.items() if k not in ("init", "multistart", "continuation")}
             start = Motion.from_dict(json.loads(job["init_json"]))
             motion = solve(sc.problem, sc.solver, init=start, keep_best=True, continuation=False, **strategy)
-            if not motion.ok:
+            if not motion.ok and job.get("cold_retry", True):
                 result["retried_cold"] = True
                 motion = None
         if motion is None:
@@ -348,8 +353,10 @@ def _solved_before(out: Path, plan: list[Variant]) -> dict[int, tuple[dict, str]
 
 
 SUMMARY_EVERY_S = 1.0  # sweep.json / sweep.csv are rewritten at most this often while a sweep runs, and at its end
-CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "warm", "retried_cold", "resumed", "dir",
-              "error"]
+CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "warm", "retried_cold", "resumed",
+              "repaired", "cost_before", "dir", "error"]
+#: A repair re-solve replaces a variant's motion only when it is optimal and lower by this relative margin.
+REPAIR_GAIN = 1e-6
 
 
 def _write_summary(out: Path, meta: dict, rows: list[dict]) -> None:
@@ -368,15 +375,87 @@ def _write_summary(out: Path, meta: dict, rows: list[dict]) -> None:
     write_atomic(out / "sweep.csv", buf.getvalue())
 
 
+def _write_variant(out: Path, width: int, r: dict) -> Path:
+    """Write one solved variant's files (each atomically) and return its folder."""
+    from .io.files import write_atomic
+
+    folder = out / f"{r['index']:0{width}d}"
+    folder.mkdir(exist_ok=True)
+    if "motion" in r:
+        files = {"motion.json": r["motion"], "report.txt": r.pop("report")}
+        if "plot" in r:
+            files["plot.png"] = r.pop("plot")
+    else:
+        files = {"error.txt": r.get("traceback", r.get("error", ""))}
+    for name, data in files.items():
+        write_atomic(folder / name, data)
+    for stale in {"motion.json", "report.txt", "plot.png", "error.txt"} - set(files):  # an earlier result's
+        (folder / stale).unlink(missing_ok=True)
+    return folder
+
+
+def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job: Callable[[int, str], dict],
+                  out: Path, width: int, progress, total: int) -> None:
+    """The seam pass (module docstring): chain c's head again from chain c-1's last optimum, and on down
+    chain c while the re-solves land lower; the chains in parallel. Replaced rows are rewritten in place."""
+    by_index = {r["index"]: k for k, r in enumerate(rows)}
+
+    def motion_of(i: int) -> str | None:
+        r = rows[by_index[i]] if i in by_index else None
+        if not (r and r.get("ok")):
+            return None
+        try:
+            return (out / r["dir"] / "motion.json").read_text()
+        except (OSError, KeyError):
+            return None
+
+    def submit(c: int, pos: int, init: str) -> None:
+        running[be.submit(dict(job(chains[c][pos], init), cold_retry=False))] = (c, pos)
+
+    running: dict[Future, tuple[int, int]] = {}  # -> chain, position
+    for c in range(1, len(chains)):
+        init = motion_of(chains[c - 1][-1])
+        if init is not None:
+            submit(c, 0, init)
+    while running:
+        finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+        for f in finished:
+            c, pos = running.pop(f)
+            i = chains[c][pos]
+            try:
+                r = f.result()
+            except Exception:  # noqa: BLE001 -- a lost repair keeps the variant as it was
+                continue
+            old = rows[by_index[i]] if i in by_index else {}
+            better = r.get("ok") and (not old.get("ok") or
+                                      r["cost"] < old["cost"] - REPAIR_GAIN * max(abs(old["cost"]), 1.0))
+            if not better:
+                continue
+            r.pop("traceback", None)
+            r["dir"] = _write_variant(out, width, r).name
+            if pos + 1 < len(chains[c]):
+                submit(c, pos + 1, r["motion"])
+            r.pop("motion", None)
+            r.update(repaired=True, cost_before=old.get("cost"))
+            if i in by_index:
+                rows[by_index[i]] = r
+            else:
+                by_index[i] = len(rows)
+                rows.append(r)
+            if progress is not None:
+                progress(r, len(rows), total)
+
+
 def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: int | None = None,
         backend: str = "process", warm: bool = True, plots: bool = False, resume: bool = False,
-        progress: Callable[[dict, int, int], object] | None = None) -> SweepResult:
+        repair: bool = True, progress: Callable[[dict, int, int], object] | None = None) -> SweepResult:
     """Solve every variant of the scene file ``scene`` (``vary``: key -> values, see ``parse_vary`` and
     ``set_value``) and write ``OUT/NNNN/{motion.json, report.txt, plot.png}``, ``OUT/sweep.json`` and
     ``OUT/sweep.csv``. ``progress(row, done, total)`` is called in this process after each variant.
     ``resume``: variants that ``OUT/sweep.json`` already lists as optimal, with the same values and their
-    motion.json in place, are kept as they are (and still warm-start their chain's next variant)."""
-    from .io.files import write_atomic
+    motion.json in place, are kept as they are (and still warm-start their chain's next variant).
+    ``repair`` (with ``warm`` and more than one chain): the seam pass of the module docstring; ``progress``
+    is called for each row it replaces too."""
     from .io.scene import load_scene
 
     scene = Path(scene)
@@ -432,15 +511,7 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                 except Exception as exc:  # noqa: BLE001 -- e.g. a Ray task lost with its node
                     r = {"index": chains[c][pos], "values": plan[chains[c][pos]].values, "ok": False,
                          "status": "error", "error": f"{type(exc).__name__}: {exc}"}
-                folder = out / f"{r['index']:0{width}d}"
-                folder.mkdir(exist_ok=True)
-                if "motion" in r:
-                    write_atomic(folder / "motion.json", r["motion"])
-                    write_atomic(folder / "report.txt", r.pop("report"))
-                    if "plot" in r:
-                        write_atomic(folder / "plot.png", r.pop("plot"))
-                else:
-                    write_atomic(folder / "error.txt", r.get("traceback", r.get("error", "")))
+                folder = _write_variant(out, width, r)
                 if pos + 1 < len(chains[c]):  # the chain goes on, warm from this optimum if there is one
                     start(c, pos + 1, r.get("motion") if r.get("ok") else None)
                 r.pop("motion", None)
@@ -452,6 +523,8 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                     written = time.perf_counter()
                 if progress is not None:
                     progress(r, len(rows), len(plan))
+        if repair and warm and len(chains) > 1:
+            _repair_seams(be, chains, rows, job, out, width, progress, len(plan))
     finally:
         be.close()
     wall = time.perf_counter() - t0
