@@ -395,9 +395,10 @@ def _write_variant(out: Path, width: int, r: dict) -> Path:
 
 
 def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job: Callable[[int, str], dict],
-                  out: Path, width: int, progress, total: int) -> None:
+                  out: Path, width: int, on_row: Callable[[dict], object]) -> None:
     """The seam pass (module docstring): chain c's head again from chain c-1's last optimum, and on down
-    chain c while the re-solves land lower; the chains in parallel. Replaced rows are rewritten in place."""
+    chain c while the re-solves land lower; the chains in parallel. Replaced rows are rewritten in place
+    and passed to ``on_row``."""
     by_index = {r["index"]: k for k, r in enumerate(rows)}
 
     def motion_of(i: int) -> str | None:
@@ -442,8 +443,7 @@ def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job
             else:
                 by_index[i] = len(rows)
                 rows.append(r)
-            if progress is not None:
-                progress(r, len(rows), total)
+            on_row(r)
 
 
 def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: int | None = None,
@@ -524,7 +524,15 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                 if progress is not None:
                     progress(r, len(rows), len(plan))
         if repair and warm and len(chains) > 1:
-            _repair_seams(be, chains, rows, job, out, width, progress, len(plan))
+            def repaired(r: dict) -> None:
+                nonlocal written
+                if time.perf_counter() - written >= SUMMARY_EVERY_S:
+                    _write_summary(out, meta, rows)
+                    written = time.perf_counter()
+                if progress is not None:
+                    progress(r, len(rows), len(plan))
+
+            _repair_seams(be, chains, rows, job, out, width, repaired)
     finally:
         be.close()
     wall = time.perf_counter() - t0
