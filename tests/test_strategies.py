@@ -352,6 +352,41 @@ def test_contact_coarse_grid_resolves_the_shortest_phase():
     assert coarse_samples(hops.with_samples(1281)) == 641
 
 
+def test_contact_fine_grids_from_four_times_the_coarse_intervals_solve_from_the_ranked_start():
+    from spacetime.solver.multistart import from_start
+
+    jump = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem
+    assert not from_start(jump.with_samples(81), 41) and not from_start(jump.with_samples(160), 41)
+    assert from_start(jump.with_samples(161), 41) and from_start(jump.with_samples(200), 41)
+    cart = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem
+    assert not from_start(cart.with_samples(401), 101)  # contact-free: the ladder's warm refinements
+
+
+@pytest.mark.slow
+def test_luxo_fine_grid_solves_directly_from_the_start_the_coarse_grid_ranked_best(monkeypatch):
+    """The rule on a small case: coarse grid 21 samples (phases of 6 intervals), the jump on 41 samples with the
+    factor lowered to 2. The coarse grid ranks the starts; the fine grid is then one direct solve from the best
+    start (no warm solve from the coarse optimum), and that solve is the single solve of the problem from that
+    start, iteration for iteration."""
+    import spacetime.solver.multistart as M
+
+    monkeypatch.setattr(M, "COARSE_SAMPLES_CONTACT", 21)
+    monkeypatch.setattr(M, "CONTACT_INTERVALS_PER_PHASE", 6)
+    monkeypatch.setattr(M, "FINE_FROM_START_FACTOR", 2)
+    p = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem.with_samples(41)
+    m = st.solve(p)
+    solves = m.extra["strategy"]["solves"]
+    coarse = [x for x in solves if x["samples"] == 21]
+    fine = [x for x in solves if x["samples"] == 41]
+    assert [x["candidate"] for x in coarse] == ["linear", "alternating"] and all(x["status"] == "optimal" for x in coarse)
+    best = min(coarse, key=lambda x: x["objective"])["candidate"]
+    assert [x["candidate"] for x in fine] == [best] and m.ok and m.extra["strategy"]["chosen"] == best
+    cp = st.CompiledProblem(p)
+    single = cp.solve() if best == "linear" else cp.solve(x0=M.alternating_guess(cp.tr))
+    assert single.solver.iterations == fine[0]["iterations"]
+    assert abs(single.objective - m.objective) <= 1e-10 * abs(m.objective)
+
+
 def test_an_over_determined_nlp_is_named_with_its_rows_and_the_basis_fix():
     """Cart-pole positions in a B-spline basis with forces on the samples: the unactuated hinge keeps a
     Newtonian row per sample, more rows than unknowns. The hint counts them and names the pairing to use;

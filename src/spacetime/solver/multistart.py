@@ -68,6 +68,8 @@ TRUSTED_MAX_ITER = COARSE_MAX_ITER  # a candidate optimal within this many itera
 COARSE_SAMPLES_CONTACT = 41  # with contacts: the Luxo jump's own grid (at 101 samples the direct solves from the
                              # line and the alternating start both stop at 1000 iterations; warm from 41: optimal)
 CONTACT_INTERVALS_PER_PHASE = 12  # the Luxo jump on 41 samples: 14, 12 and 14 intervals in its three phases
+FINE_FROM_START_FACTOR = 4  # with contacts, a problem of at least this many times the coarse grid's intervals is solved
+                            # from the start the coarse grid ranked best, not warm from its optimum (``_solve_grid``)
 UP_MAX_ITER = 60         # the refined solve starts from a solution: it lands near it quickly (the acrobot: 37
                          # iterations, the cart-pole: 5) or is dropped
 
@@ -249,6 +251,20 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
                                               resolution_check, log, fine=grid)
     if stop_requested(on_iterate) and cm is not None:
         return (cl, cm), (None, None), []
+    tried: list[tuple[str, Motion]] = []
+    if fm is None and cm is not None and cm.ok and from_start(problem, nc):
+        # Timed contacts: the coarse optimum is a poor start on a fine grid (it rides impulses the fine grid
+        # resolves; docs/benchmarks.md, "The Luxo jump on fine grids"), so the coarse grid only ranks the starts
+        # and the fine grid solves from the best-ranked start itself, directly (the single solve's NLP).
+        picked = [(lb, st) for lb, st in starts if lb == cl]
+        if picked:
+            (bl, bm), _, _ = _candidates(problem, options, picked, [], on_iterate, keep_best, resolution_check,
+                                         log, grid, fine, None)
+            if bm is not None and (bm.ok or stop_requested(on_iterate)):
+                return (bl, bm), (None, None), []
+            tried = [(bl, bm)] if bm is not None else []
+            starts = [(lb, st) for lb, st in starts if lb != cl]
+            pending = [(lb, st) for lb, st in pending if lb != cl]
     if fm is None and cm is not None and cm.ok:  # no check reached this grid: the coarse optimum warm-starts it
         cp = grid.get()
         fl, fm = cl + ", fine", cp.solve(init=cm, on_iterate=on_iterate)
@@ -256,8 +272,19 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
     found = [(fl, fm)] if fm is not None and fm.ok else []
     # the starts that did not solve on the coarse grid (all of them when nothing carried over) run here, with
     # the solver already built (recorded after the coarse solves)
-    return _candidates(problem, options, pending if found else starts, found, on_iterate, keep_best,
+    return _candidates(problem, options, pending if found else starts, found + tried, on_iterate, keep_best,
                        resolution_check, log, grid, fine, None)
+
+
+def from_start(problem: Problem, nc: int) -> bool:
+    """Whether the fine grid of a problem with timed contacts, reached from a coarse grid of ``nc`` samples, is
+    solved from the start the coarse grid ranked best (directly: the single solve's NLP from that start)
+    rather than warm from the coarse optimum: when it has at least FINE_FROM_START_FACTOR times the coarse
+    intervals. Measured on the Luxo jump (docs/benchmarks.md, "The Luxo jump on fine grids"): warm from the
+    41-sample optimum, 81 and 100 samples are optimal in 200 and 149 iterations, but 200 samples ends
+    infeasible after 650 (so does every warm chain tried: 100 -> 200, 81 -> 161); from the alternating
+    start itself, 200 samples is optimal in 425."""
+    return not checks_resolution(problem) and problem.samples - 1 >= FINE_FROM_START_FACTOR * (nc - 1)
 
 
 def _record(log: list, label: str, grid: int, m: Motion, cp) -> dict:
