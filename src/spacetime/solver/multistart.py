@@ -26,7 +26,9 @@ local optimum alone:
    one below. On the problem's own grid (no coarser grid, or the coarse grids did not solve: the acrobot
    from the line is infeasible on 26 to 71 samples) the check goes to 2n - 1 samples and back. With
    contacts, problems of at least twice ``contact_coarse_samples`` (41 for the Luxo jump) solve steps 1 and 2 there, then
-   warm on their own grid. A start that does not solve on the coarsest grid within its limit is solved
+   warm on their own grid from the best coarse optimum; from FINE_FROM_START_FACTOR times the coarse intervals on
+   (``from_start``: 161 samples for the Luxo jump) the coarse grid only ranks the starts and the fine grid solves
+   directly from the best-ranked start itself (the coarse optimum, warm, is the fallback). A start that does not solve on the coarsest grid within its limit is solved
    on the next grid too (one perturbed acrobot start solved on 26 samples where the line did not, and its
    refinement stayed on 128.59: the line's run on 101 finds 51.37); when nothing carried over from a
    coarse grid, every start runs on the finer one, with the solver already built there. The problem's own
