@@ -29,6 +29,7 @@ SETTINGS = {
     "noscale": {"ipopt.nlp_scaling_method": "none"},
     "perm0": {"ipopt.mumps_permuting_scaling": 0},
     "pcd": {"ipopt.perturb_always_cd": "yes"},
+    "piv8": {"ipopt.mumps_pivtol": 1e-8},
     "lbfgs": {"ipopt.hessian_approximation": "limited-memory"},
 }
 

@@ -353,13 +353,17 @@ def test_contact_coarse_grid_resolves_the_shortest_phase():
 
 
 def test_contact_fine_grids_from_four_times_the_coarse_intervals_solve_from_the_ranked_start():
-    from spacetime.solver.multistart import from_start
+    from spacetime.solver.multistart import fine_options, from_start
 
     jump = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem
     assert not from_start(jump.with_samples(81), 41) and not from_start(jump.with_samples(160), 41)
     assert from_start(jump.with_samples(161), 41) and from_start(jump.with_samples(200), 41)
     cart = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem
     assert not from_start(cart.with_samples(401), 101)  # contact-free: the ladder's warm refinements
+    opts = st.SolverOptions(options={"ipopt.mumps_pivtol": 1e-6})
+    assert fine_options(jump.with_samples(200), 41, opts).options == {"ipopt.mumps_pivtol": 1e-6}  # the user's wins
+    assert fine_options(jump.with_samples(200), 41, st.SolverOptions()).options["ipopt.mumps_pivtol"] == 1e-8
+    assert fine_options(jump.with_samples(100), 41, opts) is opts
 
 
 @pytest.mark.slow
@@ -367,7 +371,7 @@ def test_luxo_fine_grid_solves_directly_from_the_start_the_coarse_grid_ranked_be
     """The rule on a small case: coarse grid 21 samples (phases of 6 intervals), the jump on 41 samples with the
     factor lowered to 2. The coarse grid ranks the starts; the fine grid is then one direct solve from the best
     start (no warm solve from the coarse optimum), and that solve is the single solve of the problem from that
-    start, iteration for iteration."""
+    start with ``fine_options``, iteration for iteration."""
     import spacetime.solver.multistart as M
 
     monkeypatch.setattr(M, "COARSE_SAMPLES_CONTACT", 21)
@@ -381,7 +385,9 @@ def test_luxo_fine_grid_solves_directly_from_the_start_the_coarse_grid_ranked_be
     assert [x["candidate"] for x in coarse] == ["linear", "alternating"] and all(x["status"] == "optimal" for x in coarse)
     best = min(coarse, key=lambda x: x["objective"])["candidate"]
     assert [x["candidate"] for x in fine] == [best] and m.ok and m.extra["strategy"]["chosen"] == best
-    cp = st.CompiledProblem(p)
+    opts = M.fine_options(p, 21, st.SolverOptions())
+    assert opts.options == M.FINE_IPOPT_OPTIONS
+    cp = st.CompiledProblem(p, opts)
     single = cp.solve() if best == "linear" else cp.solve(x0=M.alternating_guess(cp.tr))
     assert single.solver.iterations == fine[0]["iterations"]
     assert abs(single.objective - m.objective) <= 1e-10 * abs(m.objective)

@@ -28,7 +28,7 @@ local optimum alone:
    contacts, problems of at least twice ``contact_coarse_samples`` (41 for the Luxo jump) solve steps 1 and 2 there, then
    warm on their own grid from the best coarse optimum; from FINE_FROM_START_FACTOR times the coarse intervals on
    (``from_start``: 161 samples for the Luxo jump) the coarse grid only ranks the starts and the fine grid solves
-   directly from the best-ranked start itself (the coarse optimum, warm, is the fallback). A start that does not solve on the coarsest grid within its limit is solved
+   directly from the best-ranked start itself (the coarse optimum, warm, is the fallback), with ``fine_options``. A start that does not solve on the coarsest grid within its limit is solved
    on the next grid too (one perturbed acrobot start solved on 26 samples where the line did not, and its
    refinement stayed on 128.59: the line's run on 101 finds 51.37); when nothing carried over from a
    coarse grid, every start runs on the finer one, with the solver already built there. The problem's own
@@ -72,6 +72,10 @@ COARSE_SAMPLES_CONTACT = 41  # with contacts: the Luxo jump's own grid (at 101 s
 CONTACT_INTERVALS_PER_PHASE = 12  # the Luxo jump on 41 samples: 14, 12 and 14 intervals in its three phases
 FINE_FROM_START_FACTOR = 4  # with contacts, a problem of at least this many times the coarse grid's intervals is solved
                             # from the start the coarse grid ranked best, not warm from its optimum (``_solve_grid``)
+# ... with MUMPS's relative pivot threshold lowered from IPOPT's 1e-6: the KKT matrices of these NLPs are rank-deficient
+# (the dependent contact rows), and at 161 to 301 Luxo samples an iteration costs 2-2.6x less (the Luxo jump at 200
+# samples from the alternating start: the same 425 iterations and optimum, 6.9 s against 25 s; docs/benchmarks.md)
+FINE_IPOPT_OPTIONS = {"ipopt.mumps_pivtol": 1e-8}
 UP_MAX_ITER = 60         # the refined solve starts from a solution: it lands near it quickly (the acrobot: 37
                          # iterations, the cart-pole: 5) or is dropped
 
@@ -248,7 +252,7 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
         cap = COARSE_MAX_ITER if fine is not None and checks_resolution(problem) else None
         return _candidates(problem, options, starts, [], on_iterate, keep_best, resolution_check, log, None, fine,
                            cap)
-    grid = _Grid(problem, options, keep_best, own=fine is None)
+    grid = _Grid(problem, fine_options(problem, nc, options), keep_best, own=fine is None)
     (cl, cm), (fl, fm), pending = _solve_grid(problem.with_samples(nc), options, starts, on_iterate, False,
                                               resolution_check, log, fine=grid)
     if stop_requested(on_iterate) and cm is not None:
@@ -285,8 +289,16 @@ def from_start(problem: Problem, nc: int) -> bool:
     intervals. Measured on the Luxo jump (docs/benchmarks.md, "The Luxo jump on fine grids"): warm from the
     41-sample optimum, 81 and 100 samples are optimal in 200 and 149 iterations, but 200 samples ends
     infeasible after 650 (so does every warm chain tried: 100 -> 200, 81 -> 161); from the alternating
-    start itself, 200 samples is optimal in 425."""
+    start itself, 200 samples is optimal in 425. That grid's solves use ``fine_options``."""
     return not checks_resolution(problem) and problem.samples - 1 >= FINE_FROM_START_FACTOR * (nc - 1)
+
+
+def fine_options(problem: Problem, nc: int, options: SolverOptions) -> SolverOptions:
+    """The options of a fine grid reached from a coarse grid of ``nc`` samples: FINE_IPOPT_OPTIONS added (under
+    the user's own) where ``from_start`` applies and IPOPT solves, else ``options`` unchanged."""
+    if options.name != "ipopt" or not from_start(problem, nc):
+        return options
+    return replace(options, options={**FINE_IPOPT_OPTIONS, **options.options})
 
 
 def _record(log: list, label: str, grid: int, m: Motion, cp) -> dict:
