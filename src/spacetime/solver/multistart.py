@@ -26,9 +26,10 @@ local optimum alone:
    one below. On the problem's own grid (no coarser grid, or the coarse grids did not solve: the acrobot
    from the line is infeasible on 26 to 71 samples) the check goes to 2n - 1 samples and back. With
    contacts, problems of at least twice ``contact_coarse_samples`` (41 for the Luxo jump) solve steps 1 and 2 there, then
-   warm on their own grid from the best coarse optimum; from FINE_FROM_START_FACTOR times the coarse intervals on
-   (``from_start``: 161 samples for the Luxo jump) the coarse grid only ranks the starts and the fine grid solves
-   directly from the best-ranked start itself (the coarse optimum, warm, is the fallback), with ``fine_options``. A start that does not solve on the coarsest grid within its limit is solved
+   warm on their own grid from the best coarse optimum; from FINE_FROM_START_FACTOR times the coarse intervals
+   on (``from_start``: 161 samples for the Luxo jump) the coarse grid only ranks the starts and the fine grid
+   solves directly from the best-ranked start itself (the coarse optimum, warm, is the fallback), with
+   ``fine_options``. A start that does not solve on the coarsest grid within its limit is solved
    on the next grid too (one perturbed acrobot start solved on 26 samples where the line did not, and its
    refinement stayed on 128.59: the line's run on 101 finds 51.37); when nothing carried over from a
    coarse grid, every start runs on the finer one, with the solver already built there. The problem's own
@@ -261,7 +262,8 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
     if fm is None and cm is not None and cm.ok and from_start(problem, nc):
         # Timed contacts: the coarse optimum is a poor start on a fine grid (it rides impulses the fine grid
         # resolves; docs/benchmarks.md, "The Luxo jump on fine grids"), so the coarse grid only ranks the starts
-        # and the fine grid solves from the best-ranked start itself, directly (the single solve's NLP).
+        # and the fine grid solves from the best-ranked start itself, directly (the single solve's NLP, with
+        # fine_options).
         picked = [(lb, st) for lb, st in starts if lb == cl]
         if picked:
             (bl, bm), _, _ = _candidates(problem, options, picked, [], on_iterate, keep_best, resolution_check,
