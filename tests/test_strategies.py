@@ -415,3 +415,21 @@ def test_when_every_start_fails_the_static_guess_is_solved_too():
     assert solves[0]["candidate"] == "linear" and not any(s["status"] == "optimal" for s in solves if s["candidate"] == "linear")
     assert m.ok and m.extra["strategy"]["chosen"].startswith("static")
     assert m.max_violation < 1e-6
+
+
+def test_when_the_static_guess_fails_too_a_finer_grid_solves_and_hands_back():
+    """The acrobot on 51 samples: every start and the static one end infeasible there (as for Opti and
+    Drake's SNOPT from the line); the same strategy on 101 samples solves, and 51 warm from it is optimal."""
+    acrobot = load_scene(Path(__file__).resolve().parents[1] / "examples" / "acrobot.toml").problem
+    m = st.solve(acrobot.with_samples(51))
+    solves = m.extra["strategy"]["solves"]
+    here = [s for s in solves if s["samples"] == 51 and not s["candidate"].startswith("finer")]
+    assert here and not any(s["status"] == "optimal" for s in here)
+    assert any(s["candidate"].startswith("finer: ") and s["samples"] == 101 and s["status"] == "optimal" for s in solves)
+    assert m.ok and m.extra["strategy"]["chosen"] == "finer, back" and m.max_violation < 1e-6
+    assert len(m.times) == 51
+    # without the rescue the strategy still reports the failure
+    from spacetime.solver.multistart import solve_multistart
+
+    off = solve_multistart(acrobot.with_samples(51), finer_rescue=0)
+    assert not off.ok

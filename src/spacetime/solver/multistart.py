@@ -38,6 +38,10 @@ local optimum alone:
    where ``CompiledProblem(problem).solve()`` ends, and a strategy that makes one (keeping the best) never
    ends worse than that single solve;
 4. when no start ended optimal, the statically balanced pose sequence ("static") is solved the same way;
+   and when that fails too on a contact-free figure, the problem on 2n - 1 samples by this same strategy
+   (which may hand it on once more, FINER_RESCUES), and this grid warm from its optimum ("finer, back"):
+   from the line the acrobot was infeasible for every start on 31 to 71 samples, while 101 solves, and
+   warm from there 51 does (33.74 in 34 iterations);
 5. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
 
 The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, cost, iterations, time).
@@ -77,6 +81,8 @@ FINE_FROM_START_FACTOR = 4  # with contacts, a problem of at least this many tim
 # (the dependent contact rows), and at 161 to 301 Luxo samples an iteration costs 2-2.6x less (the Luxo jump at 200
 # samples from the alternating start: the same 425 iterations and optimum, 6.9 s against 25 s; docs/benchmarks.md)
 FINE_IPOPT_OPTIONS = {"ipopt.mumps_pivtol": 1e-8}
+FINER_RESCUES = 2        # step 4: how many times a failing grid may hand the problem to one twice as fine (the
+                         # acrobot from the line: 31 -> 61 -> 121 samples, and back)
 UP_MAX_ITER = 60         # the refined solve starts from a solution: it lands near it quickly (the acrobot: 37
                          # iterations, the cart-pole: 5) or is dropped
 
@@ -187,7 +193,7 @@ def contact_coarse_samples(problem: Problem) -> int:
 
 
 def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
-                     keep_best: bool = False, resolution_check: bool = True) -> Motion:
+                     keep_best: bool = False, resolution_check: bool = True, finer_rescue: int = FINER_RESCUES) -> Motion:
     from ..transcription.multibody import shared_dynamics
 
     t_all = time.perf_counter()
@@ -209,6 +215,11 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
                                                on_iterate, keep_best, resolution_check, log)
             if _better(fb, m):
                 label, m = fb_label, fb
+        if not m.ok and finer_rescue > 0 and not stop_requested(on_iterate):
+            (up_label, up) = _finer_rescue(problem, options or SolverOptions(), init, on_iterate, keep_best,
+                                           resolution_check, log, finer_rescue)
+            if up is not None and _better(up, m):
+                label, m = up_label, up
     m.extra["strategy"] = {"name": "multistart", "chosen": label, "solves": log,
                            "grids": sorted({x["samples"] for x in log}),
                            "iterations": sum(x["iterations"] for x in log), "total_s": time.perf_counter() - t_all}
@@ -216,6 +227,29 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
 
 
 ALTERNATING = object()  # stands for alternating_guess on each grid
+
+
+def _finer_rescue(problem, options, init, on_iterate, keep_best, resolution_check, log, depth: int):
+    """Step 4's last resort (module docstring): the problem on 2n - 1 samples by this strategy (with
+    ``depth - 1`` rescues of its own), then this grid warm from its optimum. (None, None) when it does not
+    apply (figures with contacts, whose fine grids are the hard ones; beyond UP_MAX_SAMPLES) or the finer
+    grid fails too."""
+    from .solve import CompiledProblem
+
+    n_up = 2 * problem.samples - 1
+    if not checks_resolution(problem) or n_up > UP_MAX_SAMPLES:
+        return None, None
+    start = init if _is_default(init) or init == "static" else None  # a raw guess fits its own grid only
+    up = solve_multistart(problem.with_samples(n_up), options, init=start, on_iterate=on_iterate, keep_best=False,
+                          resolution_check=resolution_check, finer_rescue=depth - 1)
+    for line in up.extra["strategy"]["solves"]:
+        log.append(dict(line, candidate="finer: " + line["candidate"]))
+    if not up.ok or stop_requested(on_iterate):
+        return None, None
+    cp = CompiledProblem(problem, options, keep_best=keep_best)
+    back = cp.solve(init=up, on_iterate=on_iterate)
+    _record(log, "finer, back", problem.samples, back, cp)
+    return "finer, back", back
 
 
 class _Grid:
