@@ -607,6 +607,37 @@ def solve(scene_path, substeps, samples=None, prev=None, max_iter=3000, verbose=
     return m, info
 
 
+def mujoco_intervals(mo: Motion) -> tuple[float, float, list[tuple[int, float]]]:
+    """MuJoCo's forward simulation (RK4, 0.1 ms, contacts off) of every interval that is not held (flight,
+    take-off, landing) from the motion's own state (q_k, v_k) with its torques (linear between samples),
+    against (q_k+1, v_k+1): is the transcription's interval map MuJoCo's? Returns max |dq|, max |dv| and
+    |dq| per interval."""
+    import mujoco
+
+    from spacetime.validate import controls, model_of
+
+    m = model_of(mo)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
+    m.opt.timestep = dt = 1e-4
+    d = mujoco.MjData(m)
+    Q, V, t = mo.q, np.asarray(mo.extra["velocity"]), mo.times
+    C = controls(mo, m)
+    every = int(round((t[1] - t[0]) / dt))
+    F = sum(np.linalg.norm(np.nan_to_num(np.asarray(c["force"], float)), axis=1) for c in mo.extra["contacts"].values())
+    per, dv = [], 0.0
+    for k in range(len(t) - 1):
+        if F[k] > 1e-6 and F[k + 1] > 1e-6:
+            continue  # held interval: the root is fixed by the floor, which this replay has switched off
+        d.qpos[:], d.qvel[:] = Q[k], V[k]
+        for s in range(every):
+            d.ctrl[:] = C[k] + (s + 0.5) / every * (C[k + 1] - C[k])
+            mujoco.mj_step(m, d)
+        per.append((k, float(np.max(np.abs(d.qpos - Q[k + 1])))))
+        dv = max(dv, float(np.max(np.abs(d.qvel - V[k + 1]))))
+    return max(e for _, e in per), dv, per
+
+
 def report(m: Motion, info) -> dict:
     from spacetime.validate import energy_balance, flight_check, flight_replays, inverse_check
 
@@ -628,6 +659,10 @@ def report(m: Motion, info) -> dict:
                            for fr_ in fr],
         "inverse_max_rel": ic.max_rel, "inverse_max_abs": ic.max_abs,
     }
+    dq, dv, per = mujoco_intervals(m)
+    out["mujoco_interval_dq"], out["mujoco_interval_dv"] = dq, dv
+    out["mujoco_interval_dq_per"] = " ".join(f"{k}:{e:.1e}" for k, e in per)
+    out["max_joint_speed"] = float(np.max(np.abs(np.asarray(m.extra["velocity"]))))
     return out
 
 
@@ -639,9 +674,11 @@ def main(argv=None):
     ap.add_argument("--coarse", type=int, default=None, help="solve on this many samples first, then warm-start")
     ap.add_argument("--init", type=Path, default=None, help="start from this motion directory (e.g. the central optimum)")
     ap.add_argument("--max-iter", type=int, default=3000)
-    ap.add_argument("--form", choices=["rk4", "collocation"], default="rk4")
+    ap.add_argument("--form", choices=["rk4", "collocation"], default="collocation")
     ap.add_argument("--distances", type=str, default=None,
                     help="continuation in the landing root_x, e.g. 0,0.25,0.5 (each solve warm from the last)")
+    ap.add_argument("--distance", type=float, default=None, help="the final solve's landing root_x (default: the scene's)")
+    ap.add_argument("--report-all", action="store_true", help="validate checks after every continuation step")
     ap.add_argument("--adaptive", action="store_true", help="IPOPT mu_strategy adaptive")
     ap.add_argument("--no-lift", action="store_true", help="one constraint per interval (all substeps inside)")
     ap.add_argument("--out", type=Path, default=Path("out/luxo-shooting"))
@@ -659,9 +696,13 @@ def main(argv=None):
             prev, _ = solve(a.scene, a.substeps, a.samples, prev=prev, distance=dist, **kw)
             total_it += prev.solver.iterations
             total_s += prev.solver.wall_s
+            write_outputs(prev, a.out / f"distance-{dist:g}", f"luxo-jump, multiple shooting, landing x {dist:g}")
             print(f"distance {dist}: {prev.status} cost {prev.objective:.4g} it {prev.solver.iterations} "
                   f"{prev.solver.wall_s:.1f} s", flush=True)
-    m, info = solve(a.scene, a.substeps, a.samples, prev=prev, **kw)
+            if a.report_all:
+                for k_, v_ in report(prev, _).items():
+                    print(f"    {k_:24s} {v_}", flush=True)
+    m, info = solve(a.scene, a.substeps, a.samples, prev=prev, distance=a.distance, **kw)
     print(f"continuation total: {total_it + m.solver.iterations} iterations, {total_s + m.solver.wall_s:.1f} s")
     write_outputs(m, a.out, "luxo-jump, multiple shooting")
     r = report(m, info)
