@@ -576,9 +576,15 @@ def to_motion(x, info, stats, build_s, solve_s) -> Motion:
 
 
 def solve(scene_path, substeps, samples=None, prev=None, max_iter=3000, verbose=False, lift=True, form="rk4",
-          distance=None, ipopt=None):
+          distance=None, ipopt=None, max_speed=None):
     t0 = time.perf_counter()
     nlp, lbw, ubw, lbg, ubg, info = build(scene_path, substeps, samples, lift, form, distance)
+    if max_speed:  # not a scene term: |joint speed| <= max_speed on every state node (an experiment)
+        nv = info["problem"].character.nv
+        for i in range(info["nf"]):
+            for r in info["act"]:
+                lbw[i * 2 * nv + nv + r] = max(lbw[i * 2 * nv + nv + r], -max_speed)
+                ubw[i * 2 * nv + nv + r] = min(ubw[i * 2 * nv + nv + r], max_speed)
     info["substeps"] = substeps
     opts = {"ipopt.max_iter": max_iter, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-8,
             "ipopt.print_level": 5 if verbose else 0, "print_time": False, "expand": EXPAND, **(ipopt or {})}
@@ -678,6 +684,8 @@ def main(argv=None):
     ap.add_argument("--distances", type=str, default=None,
                     help="continuation in the landing root_x, e.g. 0,0.25,0.5 (each solve warm from the last)")
     ap.add_argument("--distance", type=float, default=None, help="the final solve's landing root_x (default: the scene's)")
+    ap.add_argument("--max-speed", type=float, default=None,
+                    help="bound |joint speed| (rad/s) on every state node: not a scene term, an experiment")
     ap.add_argument("--report-all", action="store_true", help="validate checks after every continuation step")
     ap.add_argument("--adaptive", action="store_true", help="IPOPT mu_strategy adaptive")
     ap.add_argument("--no-lift", action="store_true", help="one constraint per interval (all substeps inside)")
@@ -689,7 +697,7 @@ def main(argv=None):
         prev, _ = solve(a.scene, a.substeps, a.coarse, prev=prev, max_iter=a.max_iter, verbose=a.verbose, lift=not a.no_lift, form=a.form)
         print(f"coarse {a.coarse}: {prev.status} cost {prev.objective:.4g} it {prev.solver.iterations}")
     ip = {"ipopt.mu_strategy": "adaptive"} if a.adaptive else {}
-    kw = dict(max_iter=a.max_iter, verbose=a.verbose, lift=not a.no_lift, form=a.form, ipopt=ip)
+    kw = dict(max_speed=a.max_speed, max_iter=a.max_iter, verbose=a.verbose, lift=not a.no_lift, form=a.form, ipopt=ip)
     total_it, total_s = 0, 0.0
     if a.distances:
         for dist in [float(x) for x in a.distances.split(",")][:-1]:
