@@ -614,7 +614,7 @@ def solve(scene_path, substeps, samples=None, prev=None, max_iter=3000, verbose=
 
 
 def mujoco_intervals(mo: Motion) -> tuple[float, float, list[tuple[int, float]]]:
-    """MuJoCo's forward simulation (RK4, 0.1 ms, contacts off) of every interval that is not held (flight,
+    """MuJoCo's forward simulation (RK4, <= 0.1 ms, contacts off) of every interval that is not held (flight,
     take-off, landing) from the motion's own state (q_k, v_k) with its torques (linear between samples),
     against (q_k+1, v_k+1): is the transcription's interval map MuJoCo's? Returns max |dq|, max |dv| and
     |dq| per interval."""
@@ -625,11 +625,11 @@ def mujoco_intervals(mo: Motion) -> tuple[float, float, list[tuple[int, float]]]
     m = model_of(mo)
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
-    m.opt.timestep = dt = 1e-4
-    d = mujoco.MjData(m)
     Q, V, t = mo.q, np.asarray(mo.extra["velocity"]), mo.times
+    every = int(np.ceil((t[1] - t[0]) / 1e-4 - 1e-9))  # a whole number of steps of at most 0.1 ms
+    m.opt.timestep = (t[1] - t[0]) / every
+    d = mujoco.MjData(m)
     C = controls(mo, m)
-    every = int(round((t[1] - t[0]) / dt))
     F = sum(np.linalg.norm(np.nan_to_num(np.asarray(c["force"], float)), axis=1) for c in mo.extra["contacts"].values())
     per, dv = [], 0.0
     for k in range(len(t) - 1):
@@ -644,6 +644,87 @@ def mujoco_intervals(mo: Motion) -> tuple[float, float, list[tuple[int, float]]]
     return max(e for _, e in per), dv, per
 
 
+def refine(mo: Motion, scene_path: Path, substeps: int) -> Motion:
+    """The same motion written at every RK4 substep (``substeps`` per sample interval): each interval
+    integrated again from the motion's own state with its torques (free, or with the root held where both
+    samples are contact samples), torques linear, floor forces at held nodes from the root rows (least
+    squares: the 4 unknowns of 2 points for 3 rows; the generalized force J^T F is what validate uses).
+    For an RK4 (lifted) optimum with the same substeps these are its own state nodes, to the solver's
+    tolerance. Lets validate's sample-based checks see what happens between the 41 samples."""
+    import copy
+
+    _, _, _, _, _, info = build(scene_path, substeps, len(mo.times), form="rk4")
+    c, model = info["problem"].character, info["model"]
+    nv, act, root, on = c.nv, info["act"], info["root"], info["on"]
+    h, n = info["h"], info["n"]
+    Q, V = np.asarray(mo.q, float), np.asarray(mo.extra["velocity"], float)
+    G = np.asarray(mo.extra["generalized_forces"], float)
+    U = G[:, act]
+    dt = h / substeps
+    fd_free, fd_held = info["fd_free"], info["fd_held"]
+
+    def rhs(x, tau, held):
+        q_, v_ = x[:nv].copy(), x[nv:].copy()
+        if held:
+            v_[root] = 0.0
+            aa = np.zeros(nv)
+            aa[act] = np.asarray(fd_held(q_, v_, tau)).ravel()
+            return np.concatenate([v_, aa])
+        return np.concatenate([v_, np.asarray(fd_free(q_, v_, tau)).ravel()])
+
+    Xs, Us, held_node = [np.concatenate([Q[0], V[0]])], [U[0]], [bool(on[0])]
+    for k in range(n - 1):
+        held = bool(on[k] and on[k + 1])
+        x = np.concatenate([Q[k], V[k]])
+        for s_ in range(substeps):
+            ta = U[k] + s_ / substeps * (U[k + 1] - U[k])
+            tm = U[k] + (s_ + 0.5) / substeps * (U[k + 1] - U[k])
+            tb = U[k] + (s_ + 1) / substeps * (U[k + 1] - U[k])
+            k1 = rhs(x, ta, held)
+            k2 = rhs(x + 0.5 * dt * k1, tm, held)
+            k3 = rhs(x + 0.5 * dt * k2, tm, held)
+            k4 = rhs(x + dt * k3, tb, held)
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            if s_ == substeps - 1:
+                x = np.concatenate([Q[k + 1], V[k + 1]])  # the motion's own sample (continuity of the file)
+            Xs.append(x)
+            Us.append(tb)
+            held_node.append(held or (s_ == substeps - 1 and bool(on[k + 1])))
+    X, Uf = np.array(Xs), np.array(Us)
+    nf = len(X)
+    rr = info["root_rows"]
+    nF = info["nF"]
+    Ff = np.zeros((nf, nF))
+    for i in range(nf):
+        if held_node[i]:
+            r0 = np.asarray(rr(X[i, :nv], X[i, nv:], Uf[i], np.zeros(nF))).ravel()
+            Jm = np.column_stack([np.asarray(rr(X[i, :nv], X[i, nv:], Uf[i], e)).ravel() - r0 for e in np.eye(nF)])
+            Ff[i] = np.linalg.lstsq(Jm, -r0, rcond=None)[0]
+    out = copy.deepcopy(mo)
+    out.times = np.linspace(mo.times[0], mo.times[-1], nf)
+    out.q = X[:, :nv]
+    Gf = np.zeros((nf, nv))
+    Gf[:, act] = Uf
+    out.forces = {am.name: Uf[:, [i]] for i, am in enumerate(c.motors)}
+    qs = ca.SX.sym("q", c.nq)
+    contacts = {}
+    for i, g in enumerate(info["contacts"]):
+        pf = ca.Function("p", [qs], [model.point(qs, g.body, g.point)])
+        P = np.array([np.asarray(pf(X[k, :nv])).ravel() for k in range(nf)])
+        Fw = np.zeros((nf, 3))
+        Fw[:, 0], Fw[:, 2] = Ff[:, 2 * i], Ff[:, 2 * i + 1]
+        contacts[g.name] = {"body": g.body, "point": P, "force": Fw}
+        out.forces[CONTACT_PREFIX + g.name] = Fw.copy()
+    poses = model.body_poses(out.q)
+    out.bodies = {b: {"position": pos, "orientation": quat} for b, (pos, quat) in poses.items()}
+    out.extra.update({"generalized_forces": Gf, "velocity": X[:, nv:], "contacts": contacts,
+                      "com": model._com_numeric(out.q)})
+    out.extra["shooting"] = dict(out.extra.get("shooting", {}), refined_from=len(mo.times), substeps=substeps)
+    out.scene = copy.deepcopy(mo.scene)
+    out.scene.setdefault("time", {})["samples"] = nf
+    return out
+
+
 def report(m: Motion, info) -> dict:
     from spacetime.validate import energy_balance, flight_check, flight_replays, inverse_check
 
@@ -651,8 +732,9 @@ def report(m: Motion, info) -> dict:
     en = energy_balance(m)
     fr = flight_replays(m)
     ic = inverse_check(m)
-    on = info["on"]
-    first_flight = int(np.argmax(~on))
+    F = sum(np.linalg.norm(np.nan_to_num(np.asarray(c_["force"], float)), axis=1)
+            for c_ in m.extra["contacts"].values())
+    first_flight = int(np.argmax(F < 1e-9))  # the first sample no contact force acts on
     com = np.asarray(m.extra["com"])
     out = {
         "status": m.status, "iterations": m.solver.iterations, "cost": m.objective,
@@ -691,7 +773,18 @@ def main(argv=None):
     ap.add_argument("--no-lift", action="store_true", help="one constraint per interval (all substeps inside)")
     ap.add_argument("--out", type=Path, default=Path("out/luxo-shooting"))
     ap.add_argument("--verbose", action="store_true")
+    ap.add_argument("--refine", type=Path, default=None,
+                    help="write this motion directory's motion at every RK4 substep into --out, and check it")
     a = ap.parse_args(argv)
+    if a.refine:
+        fine = refine(Motion.load(a.refine), a.scene, a.substeps)
+        write_outputs(fine, a.out, "luxo-jump, multiple shooting, written at every substep")
+        n0 = fine.extra["shooting"]["refined_from"]
+        r = report(fine, None)
+        for k, v in r.items():
+            print(f"{k:24s} {v}")
+        print(f"wrote {a.out} ({len(fine.times)} samples from {n0})")
+        return
     prev = Motion.load(a.init) if a.init else None
     if a.coarse:
         prev, _ = solve(a.scene, a.substeps, a.coarse, prev=prev, max_iter=a.max_iter, verbose=a.verbose, lift=not a.no_lift, form=a.form)

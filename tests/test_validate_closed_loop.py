@@ -68,3 +68,14 @@ def test_wrong_torques_need_a_large_correction():
     # the open loop drifts away too: here the hanging swing is well conditioned, so that is a verdict
     assert r.amplification < OPEN_LOOP_ILL_CONDITIONED, r
     assert replay(bad, mujoco.MjModel.from_xml_path(mo.extra["model"])).final_error > 0.1
+
+
+def test_sample_spacing_not_a_multiple_of_the_replay_step():
+    """h = 3 s / 160 = 18.75 ms is 187.5 replay steps of 0.1 ms: the replay must still span each interval
+    exactly (it ran 188 steps, 18.8 ms, per interval: the simulated clock ran ahead of the plan's)."""
+    n = 161
+    h = 3.0 / (n - 1)
+    mo, m = _acrobot_motion(n, dt=h / 188)
+    r = closed_loop(mo, m)
+    assert r.ok and r.final_error < 1e-3, r
+    assert r.correction_ratio < 0.01 * CLOSED_LOOP_MAX_CORRECTION, r

@@ -316,7 +316,7 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     sample interval around each (``mjd_transitionFD``, implicit-fast Euler at <= 1 ms substeps chained over the
     interval, ctrl held at the interval's mean feedforward) gives A_k, B_k; a backward Riccati recursion with
     Bryson weights (q_tol, v_tol in qpos/qvel units, u_tol x the largest planned |ctrl| per actuator; terminal
-    weight 100 x Q) gives gains K_k. Then mj_step (RK4, ``timestep``) from x_0 with ctrl = feedforward (linear
+    weight 100 x Q) gives gains K_k. Then mj_step (RK4, at most ``timestep``, a whole number of steps per interval) from x_0 with ctrl = feedforward (linear
     between samples, as ``replay``) + K_k (x_k - x(t_k)) held over [t_k, t_k+1), clipped to ctrlrange.
     ``span = (a, b)``: only samples a..b (a flight phase), as if the motion were those samples alone.
     """
@@ -363,10 +363,12 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     lim = m.actuator_ctrllimited.astype(bool)
     lo[lim], hi[lim] = m.actuator_ctrlrange[lim, 0], m.actuator_ctrlrange[lim, 1]
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
-    m.opt.timestep = timestep
+    # a whole number of steps per interval, none longer than ``timestep`` (h = 6.25 ms is 62.5 steps of
+    # 0.1 ms: rounding to 62 ran each interval 0.8 % short and the replay's clock ahead of the plan's)
+    every = max(1, int(np.ceil(h / timestep - 1e-9)))
+    m.opt.timestep = h / every
     d = mujoco.MjData(m)
     d.qpos[:], d.qvel[:] = Q[0], V[0]
-    every = max(1, int(round(h / timestep)))
     e, dq = np.zeros(2 * nv), np.zeros(nv)
     fb, ff = [], []
     drift = 0.0
@@ -388,7 +390,7 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     return ClosedLoopReport(float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel - V[-1])), drift,
                             float(np.sqrt(np.mean(fb**2))), float(np.sqrt(np.mean(ff**2))),
                             float(np.max(np.abs(fb))), float(np.max(np.abs(ff))),
-                            float(np.linalg.norm(phi, 2)), timestep)
+                            float(np.linalg.norm(phi, 2)), float(m.opt.timestep))
 
 
 #: Flight replay (closed loop over one flight phase): beyond these the "flight" is not one at all (an error,
