@@ -5,28 +5,35 @@ samples let the optimizer hide a violent transient between two samples; a transc
 the dynamics over each interval cannot harvest energy from the discretization.
 
 Transcription (built here with CasADi, same scene goals as examples/luxo-jump.toml):
-- unknowns on every sample k: q_k, v_k (6 + 6), the three joint torques tau_k, and on contact samples the
-  floor forces of the base's two contact points (F_x, F_z each);
-- every interval [t_k, t_k+1] is integrated by RK4 with ``--substeps`` steps, the torques linear between
-  the samples (what ``spacetime validate``'s replays feed MuJoCo: ``validate.controls`` interpolates
-  linearly), forward dynamics a = M(q)^-1 (tau - f(q, v, 0)) with M = df/da of ``inverse_function()``;
+- unknowns: the state (q, v) at every sample (and, lifted, at every substep node), the three joint
+  torques at every sample (linear between the samples: what ``spacetime validate``'s replays feed MuJoCo,
+  ``validate.controls``), and floor forces (F_x, F_z of the base's two points) where the floor holds it;
+- ``--form rk4``: every interval integrated by RK4 with ``--substeps`` steps, forward dynamics
+  a = M(q)^-1 (tau - f(q, v, 0)) with M = df/da of ``inverse_function()``; lifted (default: a state node
+  per substep, one RK4 step per constraint; ``--no-lift``: one constraint per interval, the same solution);
+- ``--form collocation`` (default, it converges from the straight line with ``--distances``): q, v, a at
+  every substep node, the inverse-dynamics rows f(q, v, a) = B tau + J^T F there, and per substep the
+  update exact for an acceleration linear in the substep (second order);
 - contact phases (both base points held: the planar root x, z, pitch is fixed): the arm is integrated with
-  the root held, root velocity zero at every contact sample, and the floor force is recovered from the root
-  rows f_root(q, v, a) = (J^T F)_root at the samples (4 unknowns, 3 rows: F stays an unknown), F_z >= 0,
-  |F_x| <= mu F_z. The take-off leaves with the state the base has (continuous); the landing is a soft
-  touchdown: the base arrives on the floor with zero velocity at the first landing sample (the scene asks
-  for rest at the end anyway; a plastic impact would put an impulse in the motion that neither motion.json
+  the root held, root velocity zero, and the floor force an unknown fixed by the root rows
+  f_root(q, v, a) = (J^T F)_root (4 unknowns, 3 rows), F_z >= 0, |F_x| <= mu F_z. The take-off leaves with
+  the state the base has (continuous); the landing is a soft touchdown: the base on the floor at rest at
+  the first landing sample (a plastic impact would put an impulse in the motion that neither motion.json
   nor validate's samples can represent);
-- the other goals as in the scene: start / landing poses, rest at both ends (v = 0), joint limits and
-  torque limits at the samples, head above the floor at the samples (and the base points in flight);
-  effort = integral of the piecewise-linear torques squared (also reported as h sum tau_k^2 over 1..n-2,
-  the central transcription's effort).
+- the other goals as in the scene: start / landing poses, rest at both ends (v = 0), joint limits and the
+  head above the floor on every state node (the base points above it in flight), torque limits; effort =
+  the integral of the piecewise-linear torques squared (also reported as h sum tau_k^2 over 1..n-2, the
+  central transcription's effort).
 
-Writes a spacetime motion directory (motion.json through spacetime's Motion and io, plot, report) and runs
-the validate checks on it. Usage:
+Writes a spacetime motion directory (motion.json through spacetime's Motion and io, with the state's own
+``velocity``; plot, report) and prints validate's checks plus a MuJoCo replay of every interval from the
+motion's own state. The measured table is in docs/articulated.md (Known limitations). Usage:
 
-    PYTHONPATH=src python benchmarks/luxo_shooting.py --substeps 4 --out /tmp/shoot/s4
-    spacetime validate /tmp/shoot/s4
+    PYTHONPATH=src python benchmarks/luxo_shooting.py --form collocation --substeps 4 \
+        --distances 0,0.1,0.2,0.3,0.35,0.4,0.45,0.5 --out OUT      # OUT/distance-X per step
+    PYTHONPATH=src python benchmarks/luxo_shooting.py --form rk4 --substeps 4 --init OUT/distance-0.45 --out OUT/rk4
+    PYTHONPATH=src python benchmarks/luxo_shooting.py --refine OUT/rk4 --substeps 4 --out OUT/fine
+    spacetime validate OUT/rk4
 """
 
 from __future__ import annotations
