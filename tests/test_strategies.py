@@ -289,8 +289,10 @@ def test_multistart_ladder_and_its_cheap_failure_path():
     assert first["samples"] == 26 and first["status"] != "optimal" and first["iterations"] <= COARSE_MAX_ITER
     assert [x["samples"] for x in rest] == [51] and rest[0]["build_s"] > 0
     # nothing ended optimal there (51 samples is infeasible from the line for every solver): the static
-    # guess is then tried through the same grids
-    assert [x["candidate"] for x in s["solves"][len(line):]] == ["static", "static"]
+    # guess is then tried through the same grids, and then the problem on 101 samples and back
+    after = [x["candidate"] for x in s["solves"][len(line):]]
+    assert after[:2] == ["static", "static"] and after[-1] == "finer, back"
+    assert all(c.startswith("finer: ") for c in after[2:-1]) and len(after) > 3
 
 
 def test_multistart_on_the_coarsest_grid_starts_with_the_single_solve_and_trusts_quick_optima():
