@@ -58,6 +58,33 @@ from spacetime.terms.timing import samples_in  # noqa: E402
 from spacetime.transcription.multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel  # noqa: E402
 
 
+
+def _poses_limits_effort(p, c, nf: int, n: int, ixX, ixU, lbw: list, ubw: list, U, h: float):
+    """What both forms share: end poses and rest, joint limits and torque bounds as bounds on the unknowns
+    (``lbw``/``ubw``, in place), and the effort, the integral of the piecewise-linear torques squared."""
+    T, nq, nv = p.duration, c.nq, c.nv
+    for g in p.goals:
+        if isinstance(g, Pose):
+            k = 0 if g.when.time(T) < T / 2 else nf - 1
+            rows = [c.dof_index(d) for d in g.dofs] if g.dofs else list(range(nq))
+            for r, val in zip(rows, g.value):
+                lbw[ixX(r, k)] = ubw[ixX(r, k)] = val
+    for k in (0, nf - 1):
+        for r in range(nv):
+            lbw[ixX(nv + r, k)] = ubw[ixX(nv + r, k)] = 0.0
+    for j in c.joints:
+        if j.range is not None and j.type in ("hinge", "slide"):
+            for k in range(nf):
+                lbw[ixX(j.qadr, k)] = max(lbw[ixX(j.qadr, k)], j.range[0])
+                ubw[ixX(j.qadr, k)] = min(ubw[ixX(j.qadr, k)], j.range[1])
+    for i, am in enumerate(c.motors):
+        rng = am.torque_range()
+        if rng is not None:
+            for k in range(n):
+                lbw[ixU(i, k)], ubw[ixU(i, k)] = rng
+    U0, U1 = U[:, :-1], U[:, 1:]
+    return h / 3 * ca.sum1(ca.sum2(U0**2 + U0 * U1 + U1**2))
+
 def build(scene_path: Path, substeps: int, samples: int | None = None, lift: bool = True, form: str = "rk4",
           distance: float | None = None):
     import dataclasses
@@ -275,29 +302,7 @@ def build(scene_path: Path, substeps: int, samples: int | None = None, lift: boo
         add(g.mu * Fz + Fx, 0, np.inf, f"{g.name} (friction)")
     if nopen:
         add(head.map(nf)(Xq), 0, np.inf, "head above floor")
-    # poses, rest, limits
-    for g in p.goals:
-        if isinstance(g, Pose):
-            k = 0 if g.when.time(T) < T / 2 else nf - 1
-            rows = [c.dof_index(d) for d in g.dofs] if g.dofs else list(range(nq))
-            for r, val in zip(rows, g.value):
-                lbw[ixX(r, k)] = ubw[ixX(r, k)] = val
-    for k in (0, nf - 1):
-        for r in range(nv):
-            lbw[ixX(nv + r, k)] = ubw[ixX(nv + r, k)] = 0.0
-    for j in c.joints:
-        if j.range is not None and j.type in ("hinge", "slide"):
-            for k in range(nf):
-                lbw[ixX(j.qadr, k)] = max(lbw[ixX(j.qadr, k)], j.range[0])
-                ubw[ixX(j.qadr, k)] = min(ubw[ixX(j.qadr, k)], j.range[1])
-    for i, am in enumerate(c.motors):
-        rng = am.torque_range()
-        if rng is not None:
-            for k in range(n):
-                lbw[ixU(i, k)], ubw[ixU(i, k)] = rng
-    # effort: integral of the piecewise-linear torques squared
-    U0, U1 = U[:, :-1], U[:, 1:]
-    J = h / 3 * ca.sum1(ca.sum2(U0**2 + U0 * U1 + U1**2))
+    J = _poses_limits_effort(p, c, nf, n, ixX, ixU, lbw, ubw, U, h)
     G = ca.vertcat(*g_list)
     info = dict(problem=p, scene=scene, model=model, n=n, h=h, times=times, act=act, root=root, on=on,
                 csamp=csamp, contacts=contacts, off=off, L=L, nf=nf, nF=nF, fd_free=fd_free, fd_held=fd_held,
@@ -466,27 +471,7 @@ def _collocation(e):
         add(g.mu * Fz + Fx, 0, np.inf, f"{g.name} (friction)")
     if nopen:
         add(head.map(nf)(Xq), 0, np.inf, "head above floor")
-    for g in p.goals:
-        if isinstance(g, Pose):
-            k = 0 if g.when.time(T) < T / 2 else nf - 1
-            rows = [c.dof_index(d) for d in g.dofs] if g.dofs else list(range(nq))
-            for r_, val in zip(rows, g.value):
-                lbw[ixX(r_, k)] = ubw[ixX(r_, k)] = val
-    for k in (0, nf - 1):
-        for r_ in range(nv):
-            lbw[ixX(nv + r_, k)] = ubw[ixX(nv + r_, k)] = 0.0
-    for j in c.joints:
-        if j.range is not None and j.type in ("hinge", "slide"):
-            for k in range(nf):
-                lbw[ixX(j.qadr, k)] = max(lbw[ixX(j.qadr, k)], j.range[0])
-                ubw[ixX(j.qadr, k)] = min(ubw[ixX(j.qadr, k)], j.range[1])
-    for i, am in enumerate(c.motors):
-        rng = am.torque_range()
-        if rng is not None:
-            for k in range(n):
-                lbw[ixU(i, k)], ubw[ixU(i, k)] = rng
-    U0, U1 = U[:, :-1], U[:, 1:]
-    J = h / 3 * ca.sum1(ca.sum2(U0**2 + U0 * U1 + U1**2))
+    J = _poses_limits_effort(p, c, nf, n, ixX, ixU, lbw, ubw, U, h)
     G = ca.vertcat(*g_list)
     info = dict(problem=p, scene=e["scene"], model=model, n=n, h=h, times=e["times"], act=act, root=root, on=on,
                 csamp=csamp, contacts=contacts, off=off, L=L, nf=nf, nF=nF, fd_free=e["fd_free"],
