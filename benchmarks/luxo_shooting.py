@@ -59,6 +59,62 @@ from spacetime.transcription.multibody import CONTACT_PREFIX, ContactPoint, Mult
 
 
 
+
+def _adder(g_list: list, lbg: list, ubg: list, gnames: list):
+    """add(expr, lo, hi, name): a named block of constraint rows, appended to the four lists."""
+    def add(expr, lo, hi, name):
+        expr = ca.vec(expr)
+        g_list.append(expr)
+        lbg.extend(np.broadcast_to(lo, expr.shape[0]).tolist())
+        ubg.extend(np.broadcast_to(hi, expr.shape[0]).tolist())
+        gnames.extend([name] * expr.shape[0])
+    return add
+
+
+def _indexers(off: dict, nv: int, na: int, nF: int):
+    """Where state row ``row`` of node ``node``, torque ``row`` of sample ``k`` and force ``row`` of column
+    ``col`` sit in the unknowns (the state nodes first, then the torques, then the forces at ``off``)."""
+    return (lambda row, node: node * 2 * nv + row, lambda row, k: off["U"] + k * na + row,
+            lambda row, col: off["F"] + col * nF + row)
+
+
+def _fixed_root(p, c, root: list[int], n: int) -> np.ndarray:
+    """Samples (the ends) where a pose fixes every root coordinate."""
+    T, fixed = p.duration, np.zeros(n, bool)
+    for g in p.goals:
+        if isinstance(g, Pose):
+            rows = [c.dof_index(d) for d in g.dofs] if g.dofs else list(range(c.nq))
+            if set(root) <= set(rows):
+                fixed[0 if g.when.time(T) < T / 2 else n - 1] = True
+    return fixed
+
+
+def _floor_rows(add, g, zs, runs, fixed_root: np.ndarray, L: int, node_on: np.ndarray) -> None:
+    """A contact point's heights ``zs`` (one per node): on the floor at the first sample of each phase (the
+    held rows carry it through the phase), except where a pose already fixes the root inside the phase (a
+    row on fixed unknowns, or a dependent one, makes the constraint Jacobian rank-deficient); above it at
+    the nodes of no held interval."""
+    held_k = [a_ * L for a_, b_ in runs if not any(fixed_root[k] for k in range(a_, b_ + 1))]
+    if held_k:
+        add(zs[:, held_k] - g.height, 0, 0, f"{g.name} (on floor)")
+    flight_k = [i_ for i_ in range(len(node_on)) if not node_on[i_]]
+    if flight_k:
+        add(zs[:, flight_k] - g.height, 0, np.inf, f"{g.name} (above floor)")
+
+
+def _friction_rows(add, g, Fx, Fz) -> None:
+    """The planar friction cone |F_x| <= mu F_z, as two linear rows."""
+    add(g.mu * Fz - Fx, 0, np.inf, f"{g.name} (friction)")
+    add(g.mu * Fz + Fx, 0, np.inf, f"{g.name} (friction)")
+
+
+def _force_bounds(lbw: list, ubw: list, fx: int, fz: int, on: bool) -> None:
+    """A contact force's bounds: pushing (F_z >= 0) where the point touches, zero elsewhere."""
+    if on:
+        lbw[fz] = 0.0
+    else:
+        lbw[fx] = ubw[fx] = lbw[fz] = ubw[fz] = 0.0
+
 def _poses_limits_effort(p, c, nf: int, n: int, ixX, ixU, lbw: list, ubw: list, U, h: float):
     """What both forms share: end poses and rest, joint limits and torque bounds as bounds on the unknowns
     (``lbw``/``ubw``, in place), and the effort, the integral of the piecewise-linear torques squared."""
@@ -218,23 +274,10 @@ def build(scene_path: Path, substeps: int, samples: int | None = None, lift: boo
     lbw, ubw = -np.inf * np.ones(w.shape[0]), np.inf * np.ones(w.shape[0])
     off = {"X": 0, "U": 2 * nv * nf, "F": 2 * nv * nf + na * n}
 
-    def ixX(row, node):
-        return node * 2 * nv + row
-
-    def ixU(row, k):
-        return off["U"] + k * na + row
-
-    def ixF(row, j):
-        return off["F"] + j * nF + row
+    ixX, ixU, ixF = _indexers(off, nv, na, nF)
 
     g_list, lbg, ubg, gnames = [], [], [], []
-
-    def add(expr, lo, hi, name):
-        expr = ca.vec(expr)
-        g_list.append(expr)
-        lbg.extend(np.broadcast_to(lo, expr.shape[0]).tolist())
-        ubg.extend(np.broadcast_to(hi, expr.shape[0]).tolist())
-        gnames.extend([name] * expr.shape[0])
+    add = _adder(g_list, lbg, ubg, gnames)
 
     step_free = rk4(fd_free, False, 1 if lift else substeps, h / L)
     step_held = rk4(fd_held, True, 1 if lift else substeps, h / L)
@@ -272,35 +315,16 @@ def build(scene_path: Path, substeps: int, samples: int | None = None, lift: boo
     RR = root_rows.map(len(csamp))(Q[:, csamp], V[:, csamp], U[:, csamp], Fm)
     add(RR, 0, 0, "contact (floor force)")
     Xq = X[:nv, :]
-    fixed_root = np.zeros(n, bool)
-    for g in p.goals:
-        if isinstance(g, Pose):
-            rows = [c.dof_index(d) for d in g.dofs] if g.dofs else list(range(nq))
-            if set(root) <= set(rows):
-                fixed_root[0 if g.when.time(T) < T / 2 else n - 1] = True
+    fixed_root = _fixed_root(p, c, root, n)
     P = pts.map(nf)(Xq)  # [3, npts * nf]
     npt = len(contacts)
     for i, g in enumerate(contacts):
-        zs = ca.horzcat(*[P[2, k * npt + i] for k in range(nf)])
-        # On the floor at the first sample of each phase; the held rows carry it through the phase. Not where
-        # a pose already fixes the root inside the phase (a row on fixed unknowns, or a dependent one, makes
-        # the constraint Jacobian rank-deficient).
-        held_k = [a_ * L for a_, b_ in runs if not any(fixed_root[k] for k in range(a_, b_ + 1))]
-        if held_k:
-            add(zs[:, held_k] - g.height, 0, 0, f"{g.name} (on floor)")
-        flight_k = [i_ for i_ in range(nf) if not node_on[i_]]
-        if flight_k:
-            add(zs[:, flight_k] - g.height, 0, np.inf, f"{g.name} (above floor)")
+        _floor_rows(add, g, ca.horzcat(*[P[2, k * npt + i] for k in range(nf)]), runs, fixed_root, L, node_on)
         for j, k in enumerate(csamp):
             fx, fz = ixF(2 * i, j), ixF(2 * i + 1, j)
-            if k in act_on[g.name]:
-                lbw[fz] = 0.0
-            else:
-                lbw[fx] = ubw[fx] = lbw[fz] = ubw[fz] = 0.0
-        Fx, Fz = Fm[2 * i, :], Fm[2 * i + 1, :]
-        add(g.mu * Fz - Fx, 0, np.inf, f"{g.name} (friction)")
-        add(g.mu * Fz + Fx, 0, np.inf, f"{g.name} (friction)")
-    if nopen:
+            _force_bounds(lbw, ubw, fx, fz, k in act_on[g.name])
+        _friction_rows(add, g, Fm[2 * i, :], Fm[2 * i + 1, :])
+    if nopen:  # the head above the floor at every node
         add(head.map(nf)(Xq), 0, np.inf, "head above floor")
     J = _poses_limits_effort(p, c, nf, n, ixX, ixU, lbw, ubw, U, h)
     G = ca.vertcat(*g_list)
@@ -370,26 +394,13 @@ def _collocation(e):
     off = {"X": 0, "U": 2 * nv * nf, "F": 2 * nv * nf + na * n}
     off["A"] = off["F"] + nF * Fm.shape[1]
 
-    def ixX(row, node):
-        return node * 2 * nv + row
-
-    def ixU(row, k):
-        return off["U"] + k * na + row
-
-    def ixF(row, col):
-        return off["F"] + col * nF + row
+    ixX, ixU, ixF = _indexers(off, nv, na, nF)
 
     def ixA(row, j):
         return off["A"] + j * nv + row
 
     g_list, lbg, ubg, gnames = [], [], [], []
-
-    def add(expr, lo, hi, name):
-        expr = ca.vec(expr)
-        g_list.append(expr)
-        lbg.extend(np.broadcast_to(lo, expr.shape[0]).tolist())
-        ubg.extend(np.broadcast_to(hi, expr.shape[0]).tolist())
-        gnames.extend([name] * expr.shape[0])
+    add = _adder(g_list, lbg, ubg, gnames)
 
     def tau_at(nodes):
         ks = [min(i // L, n - 2) for i in nodes]
@@ -438,22 +449,11 @@ def _collocation(e):
         for r_ in root:
             lbw[ixX(nv + r_, i)] = ubw[ixX(nv + r_, i)] = 0.0
     Xq = X[:nv, :]
-    fixed_root = np.zeros(n, bool)
-    for g in p.goals:
-        if isinstance(g, Pose):
-            rows = [c.dof_index(d) for d in g.dofs] if g.dofs else list(range(nq))
-            if set(root) <= set(rows):
-                fixed_root[0 if g.when.time(T) < T / 2 else n - 1] = True
+    fixed_root = _fixed_root(p, c, root, n)
     P = pts.map(nf)(Xq)
     npt = len(contacts)
     for i, g in enumerate(contacts):
-        zs = ca.horzcat(*[P[2, k * npt + i] for k in range(nf)])
-        held_k = [a_ * L for a_, b_ in runs if not any(fixed_root[k] for k in range(a_, b_ + 1))]
-        if held_k:
-            add(zs[:, held_k] - g.height, 0, 0, f"{g.name} (on floor)")
-        flight_k = [i_ for i_ in range(nf) if not node_on[i_]]
-        if flight_k:
-            add(zs[:, flight_k] - g.height, 0, np.inf, f"{g.name} (above floor)")
+        _floor_rows(add, g, ca.horzcat(*[P[2, k * npt + i] for k in range(nf)]), runs, fixed_root, L, node_on)
         on_nodes = {k * L for k in act_on[g.name]}
         for j in held_acc:
             col = fcol[j]
@@ -462,13 +462,8 @@ def _collocation(e):
             # a held node inside the phase (or its sample) carries this point's force
             inside = any(k * L <= node <= (k + 1) * L for k in act_on[g.name] if k + 1 in act_on[g.name]) \
                 or node in on_nodes
-            if inside:
-                lbw[fz] = 0.0
-            else:
-                lbw[fx] = ubw[fx] = lbw[fz] = ubw[fz] = 0.0
-        Fx, Fz = Fm[2 * i, :], Fm[2 * i + 1, :]
-        add(g.mu * Fz - Fx, 0, np.inf, f"{g.name} (friction)")
-        add(g.mu * Fz + Fx, 0, np.inf, f"{g.name} (friction)")
+            _force_bounds(lbw, ubw, fx, fz, inside)
+        _friction_rows(add, g, Fm[2 * i, :], Fm[2 * i + 1, :])
     if nopen:
         add(head.map(nf)(Xq), 0, np.inf, "head above floor")
     J = _poses_limits_effort(p, c, nf, n, ixX, ixU, lbw, ubw, U, h)
