@@ -40,7 +40,7 @@ local optimum alone:
 4. when no start ended optimal, the statically balanced pose sequence ("static") is solved the same way;
    and when that fails too on a contact-free figure, the problem on 2n - 1 samples by this same strategy
    (which may hand it on once more, FINER_RESCUES), and this grid warm from its optimum ("finer, back"):
-   from the line the acrobot was infeasible for every start on 31 to 71 samples, while 101 solves, and
+   from the line the acrobot was infeasible for every start on 21 to 71 samples, while 101 solves, and
    warm from there 51 does (33.74 in 34 iterations);
 5. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
 
