@@ -135,6 +135,19 @@ def test_resume_keeps_what_an_interrupted_sweep_solved(tmp_path):
     assert other.rows[0]["cost"] != pytest.approx(first.rows[0]["cost"], rel=1e-3)
 
 
+def test_the_workers_check_every_variant_before_anything_is_solved(tmp_path):
+    """More variants than sweep.CHECK_LOCALLY: the pool checks them in batches, and the lowest-index bad
+    variant is the error, with nothing written."""
+    durations = [1.0 + 0.05 * k for k in range(20)]
+    durations[13] = -1.0
+    durations[17] = 0.0
+    out = tmp_path / "sweep"
+    with pytest.raises(SceneError) as e:
+        sweep.run(EXAMPLES / "particle.toml", {"time.duration": durations}, out, backend="process", workers=2)
+    assert "variant 13 (time.duration=-1.0)" in str(e.value) and "particle.toml" in str(e.value)
+    assert not out.exists()
+
+
 def test_the_seam_repair_resolves_a_failed_chain_head_from_the_chain_before(tmp_path, monkeypatch):
     """Chains [0] and [1, 2], the cold solves of 1 and 2 cut to one iteration (so they fail): the repair
     solves 1 from 0's optimum, then 2 from the repaired 1, and the files and summaries say so."""

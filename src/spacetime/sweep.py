@@ -163,12 +163,11 @@ class Variant:
 
 
 def variants(raw: dict, vary: dict[str, list], scene_dir: Path | str = ".",
-             scene_file: str | None = None) -> list[Variant]:
-    """Every variant of the scene table ``raw``, each parsed and transcribed (what ``spacetime check`` does, short
-    of building the NLP) so that a bad one is a ``SceneError`` naming the variant, the key and the file."""
-    from .io.scene import scene_from_dict
-    from .transcription import transcribe
-
+             scene_file: str | None = None, check: bool = True) -> list[Variant]:
+    """Every variant of the scene table ``raw``, each with its keys set and (``check``) parsed and transcribed
+    (what ``spacetime check`` does, short of building the NLP) so that a bad one is a ``SceneError`` naming
+    the variant, the key and the file. ``check=False``: only the keys are set (``run`` then checks the
+    variants on its workers, ``check_variants``)."""
     keys = list(vary)
     for k in keys:
         if not isinstance(vary[k], (list, tuple)) or not vary[k]:
@@ -180,13 +179,65 @@ def variants(raw: dict, vary: dict[str, list], scene_dir: Path | str = ".",
         try:
             for k, v in values.items():
                 set_value(r, k, v)
-            transcribe(scene_from_dict(r, scene_dir).problem)  # terms against the character: 3-30 ms a variant
         except SceneError as exc:
-            exc = SceneError(f"variant {i} ({_label(values)}): {exc.key}", exc.expected, exc.got,
-                             file=scene_file or exc.file)
-            raise exc from None
+            raise _in_variant(exc, i, values, scene_file) from None
         out.append(Variant(i, values, r))
+    if check:
+        bad = check_variants({"variants": [(v.index, v.values, v.raw) for v in out], "scene_dir": str(scene_dir),
+                              "scene_file": scene_file})
+        if bad is not None:
+            raise SceneError(**bad)
     return out
+
+
+def _in_variant(exc: SceneError, i: int, values: dict, scene_file: str | None) -> SceneError:
+    return SceneError(f"variant {i} ({_label(values)}): {exc.key}", exc.expected, exc.got,
+                      file=scene_file or exc.file)
+
+
+def check_variants(job: dict) -> dict | None:
+    """Parse and transcribe each of ``job["variants"]`` ((index, values, raw) triples) in order: None when
+    every one is sound, else the first bad one's SceneError as keywords (picklable, for a worker)."""
+    from .io.scene import scene_from_dict
+    from .transcription import transcribe
+
+    for i, values, raw in job["variants"]:
+        try:
+            transcribe(scene_from_dict(raw, job["scene_dir"]).problem)  # terms against the character: 3-30 ms
+        except SceneError as exc:
+            e = _in_variant(exc, i, values, job["scene_file"])
+            return {"key": e.key, "expected": e.expected, "got": e.got, "file": e.file}
+    return None
+
+
+def _work(job: dict) -> dict | None:
+    """What a worker runs: a batch of checks or one variant's solve."""
+    return check_variants(job) if "variants" in job else solve_variant(job)
+
+
+#: The variants are checked on the workers in about this many batches per worker (fewer round trips than one
+#: per variant, and still a balanced load); sweeps of at most CHECK_LOCALLY variants are checked in place.
+CHECK_BATCHES_PER_WORKER = 4
+CHECK_LOCALLY = 16
+
+
+def _check_on(be: "_Backend", plan: list[Variant], workers: int, scene_dir: str, scene_file: str) -> None:
+    """``check_variants`` over the plan on the backend's workers; raises the lowest-index bad variant's error."""
+    def batch(part: list[Variant]) -> dict:
+        return {"variants": [(v.index, v.values, v.raw) for v in part], "scene_dir": scene_dir,
+                "scene_file": scene_file}
+
+    if isinstance(be, _Serial) or len(plan) <= CHECK_LOCALLY:
+        bad = check_variants(batch(plan))
+    else:
+        k = min(len(plan), workers * CHECK_BATCHES_PER_WORKER)
+        bounds = np.linspace(0, len(plan), k + 1).round().astype(int)
+        futures = [be.submit(batch(plan[bounds[j]:bounds[j + 1]])) for j in range(k)]
+        wait(futures)
+        bads = [f.result() for f in futures]  # in plan order: the first bad batch has the lowest index
+        bad = next((b for b in bads if b is not None), None)
+    if bad is not None:
+        raise SceneError(**bad)
 
 
 def _label(values: dict[str, Any]) -> str:
@@ -261,7 +312,7 @@ class _Backend:
 class _Serial(_Backend):
     def submit(self, job):
         f: Future = Future()
-        f.set_result(solve_variant(job))
+        f.set_result(_work(job))
         return f
 
 
@@ -284,11 +335,11 @@ class _Processes(_Backend):
 
     def submit(self, job):
         try:
-            return self.pool.submit(solve_variant, job)
+            return self.pool.submit(_work, job)
         except BrokenProcessPool:  # a worker died (a crash, out of memory): a fresh pool for the rest
             self.pool.shutdown(wait=False, cancel_futures=True)
             self.pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self.context)
-            return self.pool.submit(solve_variant, job)
+            return self.pool.submit(_work, job)
 
     def close(self):
         self.pool.shutdown(wait=True, cancel_futures=True)
@@ -312,7 +363,7 @@ class _Ray(_Backend):
             else:
                 ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
             self.started = True
-        self.remote = ray.remote(num_cpus=1)(solve_variant)
+        self.remote = ray.remote(num_cpus=1)(_work)
 
     def submit(self, job):
         return self.remote.remote(job).future()
@@ -459,10 +510,16 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     from .io.scene import load_scene
 
     scene = Path(scene)
-    plan = variants(load_scene(scene).raw, vary, scene.parent, scene_file=str(scene))
+    plan = variants(load_scene(scene).raw, vary, scene.parent, scene_file=str(scene), check=False)
     if backend not in BACKENDS:
         raise SceneError("--backend", f"one of {', '.join(BACKENDS)}", backend)
     workers = max(1, workers or os.cpu_count() or 1)
+    be = _backend(backend, workers)
+    try:
+        _check_on(be, plan, workers, str(scene.parent.resolve()), str(scene))  # every variant, before anything is written
+    except BaseException:
+        be.close()
+        raise
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     width = max(4, len(str(len(plan) - 1)))
@@ -478,7 +535,6 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     rows: list[dict] = []
     written = 0.0  # when the summaries were last rewritten: at most once a second (each rewrite is O(rows))
     done = _solved_before(out, plan) if resume else {}
-    be = _backend(backend, workers)
     try:
         chains = _chains(len(plan), workers if backend != "serial" else 1)
         running: dict[Future, tuple[int, int, str | None, int]] = {}  # -> chain, position, init, attempt
