@@ -168,8 +168,8 @@ def test_cli_solve_and_validate(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known limitation (docs/articulated.md): the shipped luxo-jump optimum "
-                                       "whips its neck between two samples; remove this mark when it flies")
+@pytest.mark.xfail(strict=True, reason="known limitation (docs/articulated.md): the luxo-jump optimum whips the "
+                                       "head in ~30 ms, which 41 samples fake; remove this mark when it flies")
 def test_luxo_jump_flies_between_the_samples():
     """The whip detector: a physical flight keeps the whole figure's COM on a parabola (second difference
     = g at the flight samples) and balances work and energy; the one-step neck whip does neither."""
