@@ -183,10 +183,7 @@ def variants(raw: dict, vary: dict[str, list], scene_dir: Path | str = ".",
             raise _in_variant(exc, i, values, scene_file) from None
         out.append(Variant(i, values, r))
     if check:
-        bad = check_variants({"variants": [(v.index, v.values, v.raw) for v in out], "scene_dir": str(scene_dir),
-                              "scene_file": scene_file})
-        if bad is not None:
-            raise SceneError(**bad)
+        _check_on(_Serial(), out, 1, str(scene_dir), scene_file)
     return out
 
 
@@ -221,21 +218,16 @@ CHECK_BATCHES_PER_WORKER = 4
 CHECK_LOCALLY = 16
 
 
-def _check_on(be: "_Backend", plan: list[Variant], workers: int, scene_dir: str, scene_file: str) -> None:
-    """``check_variants`` over the plan on the backend's workers; raises the lowest-index bad variant's error."""
-    def batch(part: list[Variant]) -> dict:
-        return {"variants": [(v.index, v.values, v.raw) for v in part], "scene_dir": scene_dir,
-                "scene_file": scene_file}
-
-    if isinstance(be, _Serial) or len(plan) <= CHECK_LOCALLY:
-        bad = check_variants(batch(plan))
-    else:
-        k = min(len(plan), workers * CHECK_BATCHES_PER_WORKER)
-        bounds = np.linspace(0, len(plan), k + 1).round().astype(int)
-        futures = [be.submit(batch(plan[bounds[j]:bounds[j + 1]])) for j in range(k)]
-        wait(futures)
-        bads = [f.result() for f in futures]  # in plan order: the first bad batch has the lowest index
-        bad = next((b for b in bads if b is not None), None)
+def _check_on(be: "_Backend", plan: list[Variant], workers: int, scene_dir: str, scene_file: str | None) -> None:
+    """``check_variants`` over the plan on the backend's workers (in place on the serial backend and for
+    small plans), in contiguous batches; raises the lowest-index bad variant's error."""
+    local = isinstance(be, _Serial) or len(plan) <= CHECK_LOCALLY
+    batches = [list(range(len(plan)))] if local else _chains(len(plan), workers * CHECK_BATCHES_PER_WORKER)
+    jobs = [{"variants": [(plan[i].index, plan[i].values, plan[i].raw) for i in b], "scene_dir": scene_dir,
+             "scene_file": scene_file} for b in batches]
+    futures = [be.submit(j) for j in jobs]  # the serial backend runs each at once
+    wait(futures)
+    bad = next((b for b in (f.result() for f in futures) if b is not None), None)  # batches in plan order
     if bad is not None:
         raise SceneError(**bad)
 
@@ -301,7 +293,8 @@ def _chains(n: int, k: int) -> list[list[int]]:
 
 
 class _Backend:
-    """Runs ``solve_variant`` on a job somewhere and hands back a Future of its result."""
+    """Runs a job somewhere (``_work``: a batch of checks or one variant's solve) and hands back a Future of
+    its result."""
 
     def submit(self, job: dict) -> Future: ...  # pragma: no cover
 
@@ -514,14 +507,7 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     if backend not in BACKENDS:
         raise SceneError("--backend", f"one of {', '.join(BACKENDS)}", backend)
     workers = max(1, workers or os.cpu_count() or 1)
-    be = _backend(backend, workers)
-    try:
-        _check_on(be, plan, workers, str(scene.parent.resolve()), str(scene))  # every variant, before anything is written
-    except BaseException:
-        be.close()
-        raise
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     width = max(4, len(str(len(plan) - 1)))
     meta = {"scene": str(scene.resolve()), "vary": {k: list(v) for k, v in vary.items()}, "backend": backend,
             "workers": workers, "warm": warm, "total": len(plan)}
@@ -534,8 +520,21 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
 
     rows: list[dict] = []
     written = 0.0  # when the summaries were last rewritten: at most once a second (each rewrite is O(rows))
-    done = _solved_before(out, plan) if resume else {}
+
+    def record(r: dict) -> None:
+        """A row is in (new or replaced): the summaries when a second has passed, and the caller's progress."""
+        nonlocal written
+        if time.perf_counter() - written >= SUMMARY_EVERY_S:
+            _write_summary(out, meta, rows)
+            written = time.perf_counter()
+        if progress is not None:
+            progress(r, len(rows), len(plan))
+
+    be = _backend(backend, workers)
     try:
+        _check_on(be, plan, workers, str(scene.parent.resolve()), str(scene))  # every variant, before anything is written
+        out.mkdir(parents=True, exist_ok=True)
+        done = _solved_before(out, plan) if resume else {}
         chains = _chains(len(plan), workers if backend != "serial" else 1)
         running: dict[Future, tuple[int, int, str | None, int]] = {}  # -> chain, position, init, attempt
 
@@ -574,21 +573,9 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                 r.pop("traceback", None)
                 r["dir"] = folder.name
                 rows.append(r)
-                if time.perf_counter() - written >= SUMMARY_EVERY_S:
-                    _write_summary(out, meta, rows)
-                    written = time.perf_counter()
-                if progress is not None:
-                    progress(r, len(rows), len(plan))
+                record(r)
         if repair and warm and len(chains) > 1:
-            def repaired(r: dict) -> None:
-                nonlocal written
-                if time.perf_counter() - written >= SUMMARY_EVERY_S:
-                    _write_summary(out, meta, rows)
-                    written = time.perf_counter()
-                if progress is not None:
-                    progress(r, len(rows), len(plan))
-
-            _repair_seams(be, chains, rows, job, out, width, repaired)
+            _repair_seams(be, chains, rows, job, out, width, record)
     finally:
         be.close()
     wall = time.perf_counter() - t0

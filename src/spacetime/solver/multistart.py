@@ -197,6 +197,7 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
     from ..transcription.multibody import shared_dynamics
 
     t_all = time.perf_counter()
+    options = options or SolverOptions()
     log: list[dict] = []
     starts = [("given" if not _is_default(init) else "linear", init)]
     if not _is_default(init):
@@ -206,17 +207,17 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
     # The grids' transcriptions build the figure's symbolic dynamics once, and those reached warm from a
     # coarser grid (the ladder's finer grids, the resolution check's) its stage derivatives too (_Grid).
     with shared_dynamics():
-        (label, m), _, _ = _solve_grid(problem, options or SolverOptions(), starts, on_iterate, keep_best,
+        (label, m), _, _ = _solve_grid(problem, options, starts, on_iterate, keep_best,
                                        resolution_check, log)
         if not m.ok and not stop_requested(on_iterate):
             # Every start failed: one more, the statically balanced pose sequence, through the same grids. The
             # acrobot over 64 durations in 3.5..4.5 s failed from the line on 5; from here all 5 solve.
-            (fb_label, fb), _, _ = _solve_grid(problem, options or SolverOptions(), [("static", "static")],
+            (fb_label, fb), _, _ = _solve_grid(problem, options, [("static", "static")],
                                                on_iterate, keep_best, resolution_check, log)
             if _better(fb, m):
                 label, m = fb_label, fb
         if not m.ok and finer_rescue > 0 and not stop_requested(on_iterate):
-            (up_label, up) = _finer_rescue(problem, options or SolverOptions(), init, on_iterate, keep_best,
+            (up_label, up) = _finer_rescue(problem, options, init, on_iterate, keep_best,
                                            resolution_check, log, finer_rescue)
             if up is not None and _better(up, m):
                 label, m = up_label, up
