@@ -557,12 +557,26 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
                 blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
         if fin:
             F = tr.channel(ch, fin)
-            cone = goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2
-            blocks.append(_block(goal, cone.T, 0.0, np.inf, tr.times[fin], fin))
+            if c.is_planar and LINEAR_PLANAR_CONE:
+                cone = ca.vertcat(goal.mu * F[2, :] - F[0, :], goal.mu * F[2, :] + F[0, :])
+                blocks.append(_block(goal, ca.vec(cone), 0.0, np.inf, tr.times[fin], fin))
+            else:
+                cone = goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2
+                blocks.append(_block(goal, cone.T, 0.0, np.inf, tr.times[fin], fin))
     if off:
         P = _heights(tr, goal.body, goal.point, off)
         blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
     return blocks
+
+
+# A planar figure's friction cone as the two linear rows mu F_z -+ F_x >= 0 (True, the default) instead of
+# mu^2 F_z^2 - F_x^2 >= 0 (False): the same set (F_z >= 0 is a bound), but the quadratic row's gradient
+# vanishes at F = 0, where every contact force goes at a take-off, so the Jacobian loses rank on the
+# active set there and IPOPT's steps degrade. Measured on luxo-jump from the straight line (docs/articulated.md,
+# "Friction cone rows"): at 161 / 200 samples infeasible / at the iteration limit with the quadratic row,
+# optimal in 476 / 412 iterations with the linear ones (401: 282). 3D figures keep the quadratic cone (an
+# inscribed 8-facet pyramid was not faster on luxo-3d-turn: 594 against 710 iterations, 12.2 s against 13.5 s).
+LINEAR_PLANAR_CONE = True
 
 
 def _reduced_contact_force(tr: Transcription, goal: Contact, ch: str, on: np.ndarray, planar: bool) -> None:
