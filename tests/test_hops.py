@@ -191,3 +191,10 @@ def test_multi_phase_contacts_are_read_by_the_report_and_the_renderer():
     assert during_intervals(two) == [(0.0, 0.35), (0.65, 1.35)]
     assert during_intervals({"during": [0.2, 0.4]}) == [(0.2, 0.4)] and during_intervals({"at": 0.1}) is None
     assert [_active(five, t, 4.0) for t in (0.2, 0.5, 1.0, 3.9)] == [True, False, True, True]
+
+
+def test_hops_cli_takes_the_samples_of_one_hop(tmp_path):
+    out = tmp_path / "two.toml"
+    hops_main([str(JUMP), "2", "--samples", "21", "-o", str(out)])
+    assert load_scene(out).problem.samples == 2 * 20 + 1
+    assert "--samples 21" in out.read_text()  # the header says how to regenerate it

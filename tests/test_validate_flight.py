@@ -126,12 +126,12 @@ def test_cli_validate_flags_coarse_luxo_jump(tmp_path):
     r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    # between the samples far above FLIGHT_WARN (19 x weight, measured); MuJoCo's flight replay fails it (exit 4)
+    # between the samples a warning (below FLIGHT_FAIL); MuJoCo's flight replay fails it outright (exit 4)
     assert v.exit_code == 4, v.output
     assert "under-resolved" in v.output and "COM in flight" in v.output, v.output
     assert "MuJoCo cannot fly this flight" in v.output, v.output
     r = flight_check(Motion.load(tmp_path))
-    assert r.verdict in ("under-resolved", "unphysical") and r.max_rel > 1.0 and r.com_error > 10.0, r
+    assert r.verdict == "under-resolved" and r.max_rel > 1.0 and r.com_error > 10.0, r
 
 
 def _with_contact_phases(m, path, t, Q, G, pad=6):

@@ -165,15 +165,14 @@ def test_phase_knots_are_the_contacts_lift_off_and_touch_down():
 
 def test_luxo_hop_solves_in_a_bspline_basis_with_phase_knots():
     """With triple knots at lift-off and touch-down the reduced basis solves the jump (uniform knots: it
-    does not, docs/bases.md), with 219 free unknowns against 475. Its cost is not compared: at 41 samples
-    each basis lands on its own grid-dependent optimum (samples 4.19, this basis 11.63 since the linear
-    friction cone; docs/articulated.md, "Friction cone rows")."""
+    does not, docs/bases.md), with 219 free unknowns against 475 and a cost close to the samples basis's."""
     p = repeat_hops(load_scene(JUMP).problem, 1)
     ref = st.solve(p, continuation=False, multistart=False)
     b = Basis("bspline", phase_knots=True)
     m = st.solve(p.with_basis(b, b), continuation=False, multistart=False)
     assert ref.ok and m.ok, (ref.status, m.status)
     assert m.extra["basis"]["unknowns"] < transcribe(p).nw / 2  # 285 against 597
+    assert abs(m.objective / ref.objective - 1) < 0.01
     for c in (g for g in p.goals if isinstance(g, Contact)):  # the base stays on the floor on every phase sample
         on = samples_in(c.when, p.times)
         assert np.abs(m.q[on, 1]).max() < 1e-4 and np.abs(m.q[on, 2]).max() < 1e-4  # root z and pitch

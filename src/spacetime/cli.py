@@ -377,7 +377,7 @@ def validate(
         out.print(f"between samples: root force up to {fl.max_force:.3g} N ({fl.max_force / fl.weight:.3g} x weight; "
                   f"worst of force and torque {fl.max_rel:.3g} x weight) in flight -- "
                   f"the motion is under-resolved; solve with more samples (e.g. --samples "
-                  f"{2 * (len(motion.times) - 1) + 1} --continuation on)"
+                  f"{2 * (len(motion.times) - 1) + 1})"
                   + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
                   highlight=False, markup=False)
     ok = r.max_rel <= tol

@@ -200,11 +200,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("hops", type=int)
     ap.add_argument("-o", "--out", help="scene file to write (default: print it)")
     ap.add_argument("--rest-between", action="store_true")
+    ap.add_argument("--samples", type=int, help="samples of one hop (default: the scene's)")
     a = ap.parse_args(argv)
-    p = repeat_hops(load_scene(a.scene).problem, a.hops, rest_between=a.rest_between)
+    one = load_scene(a.scene).problem
+    p = repeat_hops(one if a.samples is None else one.with_samples(a.samples), a.hops, rest_between=a.rest_between)
     out = Path(a.out) if a.out else None
     header = (f"{a.hops} hops of {Path(a.scene).name}, end to end (made by `python -m spacetime.hops "
               f"{a.scene} {a.hops}{' --rest-between' if a.rest_between else ''}"
+              f"{f' --samples {a.samples}' if a.samples is not None else ''}"
               f"{' -o ' + a.out if a.out else ''}`: regenerate it when that scene changes).\n"
               "Each contact point is one contact over every phase in which it touches the floor: the landing of\n"
               "hop k and the take-off of hop k + 1 are one phase.")

@@ -557,7 +557,7 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
                 blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
         if fin:
             F = tr.channel(ch, fin)
-            if c.is_planar and LINEAR_PLANAR_CONE:
+            if c.is_planar and linear_planar_cone(tr.h):
                 cone = ca.vertcat(goal.mu * F[2, :] - F[0, :], goal.mu * F[2, :] + F[0, :])
                 blocks.append(_block(goal, ca.vec(cone), 0.0, np.inf, tr.times[fin], fin))
             else:
@@ -569,14 +569,28 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
     return blocks
 
 
-# A planar figure's friction cone as the two linear rows mu F_z -+ F_x >= 0 (True, the default) instead of
-# mu^2 F_z^2 - F_x^2 >= 0 (False): the same set (F_z >= 0 is a bound), but the quadratic row's gradient
-# vanishes at F = 0, where every contact force goes at a take-off, so the Jacobian loses rank on the
-# active set there and IPOPT's steps degrade. Measured on luxo-jump from the straight line (docs/articulated.md,
-# "Friction cone rows"): at 161 / 200 samples infeasible / at the iteration limit with the quadratic row,
-# optimal in 476 / 412 iterations with the linear ones (401: 282). 3D figures keep the quadratic cone (an
-# inscribed 8-facet pyramid was not faster on luxo-3d-turn: 594 against 710 iterations, 12.2 s against 13.5 s).
-LINEAR_PLANAR_CONE = True
+# A planar figure's friction cone: the two linear rows mu F_z -+ F_x >= 0, or the one row
+# mu^2 F_z^2 - F_x^2 >= 0. With F_z >= 0 as a bound both describe the same set, but the quadratic row's
+# gradient is zero at F = 0, where every contact force goes at a take-off: on fine grids many samples sit
+# there, the Jacobian of the active rows loses rank and IPOPT's steps degrade. "auto" (the default) takes
+# the linear rows on steps of at most LINEAR_CONE_MAX_STEP seconds and the quadratic row on coarser ones.
+# Measured on luxo-jump (docs/articulated.md, "Friction cone rows"): from the straight line at 161 / 200
+# samples the quadratic row ends infeasible / at the iteration limit, the linear rows optimal in 476 / 412
+# iterations (401: 282); but at 41 samples (25 ms) the linear rows send 48 of 50 perturbed starts of the
+# default strategy to other local optima (robustness 2 % against 100 %). True / False: always linear /
+# always quadratic. 3D figures keep the quadratic cone (an inscribed 8-facet pyramid was not faster on
+# luxo-3d-turn: 594 against 710 iterations, 12.2 s against 13.5 s).
+LINEAR_PLANAR_CONE: bool | str = "auto"
+LINEAR_CONE_MAX_STEP = 0.008
+
+
+def linear_planar_cone(h: float) -> bool:
+    """Whether a planar NLP with sample step h (s) takes the linear friction rows (LINEAR_PLANAR_CONE)."""
+    if LINEAR_PLANAR_CONE == "auto":
+        return h <= LINEAR_CONE_MAX_STEP
+    if not isinstance(LINEAR_PLANAR_CONE, bool):
+        raise ValueError(f"LINEAR_PLANAR_CONE: True, False or 'auto', not {LINEAR_PLANAR_CONE!r}")
+    return LINEAR_PLANAR_CONE
 
 
 def _reduced_contact_force(tr: Transcription, goal: Contact, ch: str, on: np.ndarray, planar: bool) -> None:
