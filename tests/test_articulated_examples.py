@@ -182,3 +182,28 @@ def test_luxo_jump_flies_between_the_samples():
     assert fl.com_error < 0.1 * fl.gravity, fl.com_error                 # measured 23 m/s^2
     assert energy_balance(m).worst_step < 0.5, energy_balance(m)         # measured 7.1 J in one interval
     assert all(fr.verdict == "ok" for fr in flight_replays(m))           # measured drift 2.15 rad
+
+
+@pytest.mark.slow
+def test_luxo_jump_on_a_2_5_ms_grid_converges_and_validates(tmp_path):
+    """The resolved luxo-jump (docs/articulated.md, "Friction cone rows"): at 401 samples the default
+    strategy converges from the straight line to the grid-converged optimum (8.369; 8.294 at 601), with a
+    crouch, and MuJoCo passes it: inverse dynamics at the samples, and the flight replay, energy balance and
+    between-samples checks at most warn (measured drift 0.21, 0.72 J, 4.5 x weight at the switches)."""
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+    from spacetime.motion import Motion
+    from spacetime.validate import energy_balance, flight_replays
+
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--samples", "401", "--out", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    m = Motion.load(tmp_path)
+    assert m.ok and abs(m.objective / 8.3689 - 1) < 0.01, (m.status, m.objective)
+    z = _com_height(m)
+    assert z[m.times < 0.35].min() < z[0] - 0.04, z.min()                 # the crouch (0.130 -> 0.07 m)
+    assert abs(m.q[-1, 0] - 0.5) < 1e-6
+    assert all(fr.verdict != "unphysical" for fr in flight_replays(m))
+    assert energy_balance(m).worst_step < 1.0
+    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
