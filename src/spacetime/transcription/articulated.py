@@ -462,13 +462,18 @@ PLANAR_REDUNDANT_STICKING: bool | str = "auto"
 REDUNDANT_STICKING_MAX_SAMPLES = 400
 
 
+def _switch(name: str, value: bool | str, auto: bool) -> bool:
+    """A module switch that is True, False or "auto" (then ``auto``)."""
+    if value == "auto":
+        return auto
+    if not isinstance(value, bool):
+        raise ValueError(f"{name}: True, False or 'auto', not {value!r}")
+    return value
+
+
 def keeps_redundant_sticking(samples: int) -> bool:
     """Whether a planar NLP of this many samples keeps the dependent sticking rows (PLANAR_REDUNDANT_STICKING)."""
-    if PLANAR_REDUNDANT_STICKING == "auto":
-        return samples <= REDUNDANT_STICKING_MAX_SAMPLES
-    if not isinstance(PLANAR_REDUNDANT_STICKING, bool):
-        raise ValueError(f"PLANAR_REDUNDANT_STICKING: True, False or 'auto', not {PLANAR_REDUNDANT_STICKING!r}")
-    return PLANAR_REDUNDANT_STICKING
+    return _switch("PLANAR_REDUNDANT_STICKING", PLANAR_REDUNDANT_STICKING, samples <= REDUNDANT_STICKING_MAX_SAMPLES)
 
 
 def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
@@ -586,11 +591,7 @@ LINEAR_CONE_MAX_STEP = 0.008
 
 def linear_planar_cone(h: float) -> bool:
     """Whether a planar NLP with sample step h (s) takes the linear friction rows (LINEAR_PLANAR_CONE)."""
-    if LINEAR_PLANAR_CONE == "auto":
-        return h <= LINEAR_CONE_MAX_STEP
-    if not isinstance(LINEAR_PLANAR_CONE, bool):
-        raise ValueError(f"LINEAR_PLANAR_CONE: True, False or 'auto', not {LINEAR_PLANAR_CONE!r}")
-    return LINEAR_PLANAR_CONE
+    return _switch("LINEAR_PLANAR_CONE", LINEAR_PLANAR_CONE, h <= LINEAR_CONE_MAX_STEP)
 
 
 def _reduced_contact_force(tr: Transcription, goal: Contact, ch: str, on: np.ndarray, planar: bool) -> None:
