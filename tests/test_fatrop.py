@@ -28,7 +28,8 @@ def _blocks(L):
     return np.array(stage), np.array(state)
 
 
-@pytest.mark.parametrize("example,n", [("cartpole", 21), ("acrobot", 17), ("luxo-jump", 21), ("luxo-3d-turn", 7)])
+@pytest.mark.parametrize("example,n", [("cartpole", 21), ("acrobot", 17), ("luxo-jump", 21), ("luxo-jump", 131),
+                                       ("luxo-3d-turn", 7)])  # luxo-jump 131: h < 8 ms, the linear friction rows
 def test_lifting_is_the_same_nlp_with_fatrops_structure(example, n):
     tr = transcribe(_problem(example, n))
     L = F.lift(tr)
