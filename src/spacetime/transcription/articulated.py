@@ -476,6 +476,26 @@ def keeps_redundant_sticking(samples: int) -> bool:
     return _switch("PLANAR_REDUNDANT_STICKING", PLANAR_REDUNDANT_STICKING, samples <= REDUNDANT_STICKING_MAX_SAMPLES)
 
 
+#: A planar figure's friction cone: the two linear rows mu F_z -+ F_x >= 0, or the one row
+#: mu^2 F_z^2 - F_x^2 >= 0. With F_z >= 0 as a bound both describe the same set, but the quadratic row's
+#: gradient is zero at F = 0, where every contact force goes at a take-off: on fine grids many samples sit
+#: there, the Jacobian of the active rows loses rank and IPOPT's steps degrade. "auto" (the default) takes
+#: the linear rows on steps of at most LINEAR_CONE_MAX_STEP seconds and the quadratic row on coarser ones.
+#: Measured on luxo-jump (docs/articulated.md, "Friction cone rows"): from the straight line at 161 / 200
+#: samples the quadratic row ends infeasible / at the iteration limit, the linear rows optimal in 476 / 412
+#: iterations (401: 282); but at 41 samples (25 ms) the linear rows send 49 of 50 perturbed starts of the
+#: default strategy to other local optima (robustness 2 % against 100 %). True / False: always linear /
+#: always quadratic. 3D figures keep the quadratic cone (an inscribed 8-facet pyramid was not faster on
+#: luxo-3d-turn: 594 against 710 iterations, 12.2 s against 13.5 s).
+LINEAR_PLANAR_CONE: bool | str = "auto"
+LINEAR_CONE_MAX_STEP = 0.008
+
+
+def linear_planar_cone(h: float) -> bool:
+    """Whether a planar NLP with sample step h (s) takes the linear friction rows (LINEAR_PLANAR_CONE)."""
+    return _switch("LINEAR_PLANAR_CONE", LINEAR_PLANAR_CONE, h <= LINEAR_CONE_MAX_STEP)
+
+
 def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
     c = _char(tr, goal)
     if goal.body not in c.body_names:
@@ -572,26 +592,6 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         P = _heights(tr, goal.body, goal.point, off)
         blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
     return blocks
-
-
-# A planar figure's friction cone: the two linear rows mu F_z -+ F_x >= 0, or the one row
-# mu^2 F_z^2 - F_x^2 >= 0. With F_z >= 0 as a bound both describe the same set, but the quadratic row's
-# gradient is zero at F = 0, where every contact force goes at a take-off: on fine grids many samples sit
-# there, the Jacobian of the active rows loses rank and IPOPT's steps degrade. "auto" (the default) takes
-# the linear rows on steps of at most LINEAR_CONE_MAX_STEP seconds and the quadratic row on coarser ones.
-# Measured on luxo-jump (docs/articulated.md, "Friction cone rows"): from the straight line at 161 / 200
-# samples the quadratic row ends infeasible / at the iteration limit, the linear rows optimal in 476 / 412
-# iterations (401: 282); but at 41 samples (25 ms) the linear rows send 48 of 50 perturbed starts of the
-# default strategy to other local optima (robustness 2 % against 100 %). True / False: always linear /
-# always quadratic. 3D figures keep the quadratic cone (an inscribed 8-facet pyramid was not faster on
-# luxo-3d-turn: 594 against 710 iterations, 12.2 s against 13.5 s).
-LINEAR_PLANAR_CONE: bool | str = "auto"
-LINEAR_CONE_MAX_STEP = 0.008
-
-
-def linear_planar_cone(h: float) -> bool:
-    """Whether a planar NLP with sample step h (s) takes the linear friction rows (LINEAR_PLANAR_CONE)."""
-    return _switch("LINEAR_PLANAR_CONE", LINEAR_PLANAR_CONE, h <= LINEAR_CONE_MAX_STEP)
 
 
 def _reduced_contact_force(tr: Transcription, goal: Contact, ch: str, on: np.ndarray, planar: bool) -> None:
