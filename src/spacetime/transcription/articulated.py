@@ -476,24 +476,27 @@ def keeps_redundant_sticking(samples: int) -> bool:
     return _switch("PLANAR_REDUNDANT_STICKING", PLANAR_REDUNDANT_STICKING, samples <= REDUNDANT_STICKING_MAX_SAMPLES)
 
 
-#: A planar figure's friction cone: the two linear rows mu F_z -+ F_x >= 0, or the one row
-#: mu^2 F_z^2 - F_x^2 >= 0. With F_z >= 0 as a bound both describe the same set, but the quadratic row's
-#: gradient is zero at F = 0, where every contact force goes at a take-off: on fine grids many samples sit
-#: there, the Jacobian of the active rows loses rank and IPOPT's steps degrade. "auto" (the default) takes
-#: the linear rows on steps of at most LINEAR_CONE_MAX_STEP seconds and the quadratic row on coarser ones.
-#: Measured on luxo-jump (docs/articulated.md, "Friction cone rows"): from the straight line at 161 / 200
-#: samples the quadratic row ends infeasible / at the iteration limit, the linear rows optimal in 476 / 412
-#: iterations (401: 282); but at 41 samples (25 ms) the linear rows send 49 of 50 perturbed starts of the
-#: default strategy to other local optima (robustness 2 % against 100 %). True / False: always linear /
-#: always quadratic. 3D figures keep the quadratic cone (an inscribed 8-facet pyramid was not faster on
-#: luxo-3d-turn: 594 against 710 iterations, 12.2 s against 13.5 s).
-LINEAR_PLANAR_CONE: bool | str = "auto"
+#: The friction cone's rows. Linear: a planar figure's two rows mu F_z -+ F_x >= 0 (the cone itself), a 3D
+#: figure's CONE_FACETS rows of the pyramid inscribed in the cone (inside it, so every force it allows is
+#: physical; the friction reaches mu cos(pi / CONE_FACETS) = 0.92 mu in the worst direction). Quadratic: the
+#: one row mu^2 F_z^2 - F_x^2 - F_y^2 >= 0, whose gradient is zero at F = 0, where every contact force goes at
+#: a take-off: on fine grids many samples sit there, the Jacobian of the active rows loses rank and IPOPT's
+#: steps degrade. "auto" (the default) takes the linear rows on steps of at most LINEAR_CONE_MAX_STEP
+#: seconds and the quadratic row on coarser ones; True / False: always linear / always quadratic. Measured
+#: (docs/articulated.md, "Friction cone rows"), single solves from the straight line: luxo-jump at 161 / 200
+#: samples infeasible / at the iteration limit with the quadratic row, optimal in 476 / 412 iterations with
+#: the linear ones (401: 282); luxo-3d-turn at 161 samples the iteration limit (10.03) against optimal 6.002
+#: in 493 iterations. But at 41 samples (25 ms) the linear rows send 49 of 50 perturbed luxo-jump starts of
+#: the default strategy to other local optima (robustness 2 % against 100 %), and the pyramid is not faster
+#: on luxo-3d-turn (594 against 710 iterations, 12.2 s against 13.5 s).
+LINEAR_CONE: bool | str = "auto"
 LINEAR_CONE_MAX_STEP = 0.008
+CONE_FACETS = 8
 
 
-def linear_planar_cone(h: float) -> bool:
-    """Whether a planar NLP with sample step h (s) takes the linear friction rows (LINEAR_PLANAR_CONE)."""
-    return _switch("LINEAR_PLANAR_CONE", LINEAR_PLANAR_CONE, h <= LINEAR_CONE_MAX_STEP)
+def linear_cone(h: float) -> bool:
+    """Whether an NLP with sample step h (s) takes the linear friction rows (LINEAR_CONE)."""
+    return _switch("LINEAR_CONE", LINEAR_CONE, h <= LINEAR_CONE_MAX_STEP)
 
 
 def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
@@ -582,8 +585,13 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
                 blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
         if fin:
             F = tr.channel(ch, fin)
-            if c.is_planar and linear_planar_cone(tr.h):
+            if linear_cone(tr.h) and c.is_planar:
                 cone = ca.vertcat(goal.mu * F[2, :] - F[0, :], goal.mu * F[2, :] + F[0, :])
+                blocks.append(_block(goal, ca.vec(cone), 0.0, np.inf, tr.times[fin], fin))
+            elif linear_cone(tr.h):
+                th = np.pi * (2 * np.arange(CONE_FACETS) + 1) / CONE_FACETS  # facet normals in the x-y plane
+                N = ca.DM(np.column_stack([np.cos(th), np.sin(th)]))
+                cone = goal.mu * np.cos(np.pi / CONE_FACETS) * ca.repmat(F[2, :], CONE_FACETS, 1) - ca.mtimes(N, F[0:2, :])
                 blocks.append(_block(goal, ca.vec(cone), 0.0, np.inf, tr.times[fin], fin))
             else:
                 cone = goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2
