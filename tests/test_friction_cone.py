@@ -44,7 +44,8 @@ def test_auto_takes_the_linear_rows_on_fine_steps_only():
 
 
 def test_both_rows_describe_the_same_set():
-    """On random forces with F_z >= 0 and F_y = 0 (bounds of a planar figure), every linear row is >= 0 exactly when the quadratic one is."""
+    """On random forces with F_z >= 0 and F_y = 0 (bounds of a planar figure), both linear rows are >= 0
+    exactly when the quadratic one is."""
     p = load_scene(JUMP).problem.with_samples(21)
     tr_l, lin, nl = _cone_rows(p, True)
     tr_q, quad, nq = _cone_rows(p, False)
@@ -87,17 +88,14 @@ def test_3d_pyramid_is_inside_the_cone_and_nearly_fills_it():
 
 
 @pytest.mark.slow
-def test_fine_luxo_grid_converges_from_the_line_with_linear_rows_only():
+def test_fine_luxo_grid_converges_from_the_line_with_linear_rows_only(monkeypatch):
     """luxo-jump at 161 samples from the straight line: optimal with the linear rows (measured 9.19 in 476
     iterations), not with the quadratic row (measured: locally infeasible after 516)."""
     p = load_scene(JUMP).problem.with_samples(161)
     m = solve(p, multistart=False, continuation=False)
     assert m.ok and m.objective < 10.0, (m.status, m.objective)
-    art.LINEAR_CONE = False
-    try:
-        m = solve(p, multistart=False, continuation=False)
-    finally:
-        art.LINEAR_CONE = "auto"
+    monkeypatch.setattr(art, "LINEAR_CONE", False)
+    m = solve(p, multistart=False, continuation=False)
     assert not m.ok, m.status
 
 
