@@ -39,7 +39,7 @@ from spacetime.motion import Motion, SolverInfo  # noqa: E402
 from spacetime.solver import solve  # noqa: E402
 from spacetime.solver.solve import CompiledProblem  # noqa: E402
 from spacetime.terms.articulated import Contact, JointLimits, NoPenetration, Pose, Rest, TorqueBound  # noqa: E402
-from spacetime.transcription.articulated import linear_cone  # noqa: E402
+from spacetime.transcription.articulated import friction_rows  # noqa: E402
 from spacetime.transcription.guess import from_motion  # noqa: E402
 from spacetime.transcription.nlp import Transcription  # noqa: E402
 from spacetime.validate import energy_balance, flight_check, flight_replays  # noqa: E402
@@ -94,7 +94,7 @@ def solve_refined(problem, t: np.ndarray, init: Motion, max_iter: int) -> tuple[
         ubg.extend([hi] * e.shape[0])
 
     hm, hp = np.diff(t)[:-1], np.diff(t)[1:]
-    linear_rows = linear_cone(float(np.diff(t).min()))
+    h_min = float(np.diff(t).min())
     qm, q, qp = (ca.SX.sym(s, nq) for s in ("qm", "q", "qp"))
     u, a_, b_ = ca.SX.sym("u", nu), ca.SX.sym("hm"), ca.SX.sym("hp")
     v = ((qp - q) / b_ * a_ + (q - qm) / a_ * b_) / (a_ + b_)
@@ -132,11 +132,7 @@ def solve_refined(problem, t: np.ndarray, init: Motion, max_iter: int) -> tuple[
             add(P[2, :] - goal.height, 0.0, 0.0)
             add(P[0, 1:] - P[0, :-1], 0.0, 0.0)
             F = U[o:o + 3, [i - 1 for i in on if 0 < i < n - 1]]
-            if linear_rows:  # as the transcription does on fine steps (articulated.LINEAR_CONE)
-                add(goal.mu * F[2, :] - F[0, :], 0.0, np.inf)
-                add(goal.mu * F[2, :] + F[0, :], 0.0, np.inf)
-            else:
-                add(goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2, 0.0, np.inf)
+            add(friction_rows(F, goal.mu, True, h_min), 0.0, np.inf)  # the transcription's rows for this step
             off = [i for i in range(n) if i not in set(held)]
             add(m.points(Q[:, off], goal.body, goal.point)[2, :] - goal.height, 0.0, np.inf)
         elif isinstance(goal, NoPenetration):

@@ -499,6 +499,18 @@ def linear_cone(h: float) -> bool:
     return _switch("LINEAR_CONE", LINEAR_CONE, h <= LINEAR_CONE_MAX_STEP)
 
 
+def friction_rows(F, mu: float, planar: bool, h: float):
+    """The friction cone of the forces F (3 x k, one column per sample) as rows that must be >= 0, sample by
+    sample (LINEAR_CONE decides their form for the step h)."""
+    if not linear_cone(h):
+        return (mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2).T
+    if planar:
+        return ca.vec(ca.vertcat(mu * F[2, :] - F[0, :], mu * F[2, :] + F[0, :]))
+    th = np.pi * (2 * np.arange(CONE_FACETS) + 1) / CONE_FACETS  # facet normals in the x-y plane
+    N = ca.DM(np.column_stack([np.cos(th), np.sin(th)]))
+    return ca.vec(mu * np.cos(np.pi / CONE_FACETS) * ca.repmat(F[2, :], CONE_FACETS, 1) - ca.mtimes(N, F[0:2, :]))
+
+
 def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
     c = _char(tr, goal)
     if goal.body not in c.body_names:
@@ -585,17 +597,7 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
                 blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
         if fin:
             F = tr.channel(ch, fin)
-            if linear_cone(tr.h) and c.is_planar:
-                cone = ca.vertcat(goal.mu * F[2, :] - F[0, :], goal.mu * F[2, :] + F[0, :])
-                blocks.append(_block(goal, ca.vec(cone), 0.0, np.inf, tr.times[fin], fin))
-            elif linear_cone(tr.h):
-                th = np.pi * (2 * np.arange(CONE_FACETS) + 1) / CONE_FACETS  # facet normals in the x-y plane
-                N = ca.DM(np.column_stack([np.cos(th), np.sin(th)]))
-                cone = goal.mu * np.cos(np.pi / CONE_FACETS) * ca.repmat(F[2, :], CONE_FACETS, 1) - ca.mtimes(N, F[0:2, :])
-                blocks.append(_block(goal, ca.vec(cone), 0.0, np.inf, tr.times[fin], fin))
-            else:
-                cone = goal.mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2
-                blocks.append(_block(goal, cone.T, 0.0, np.inf, tr.times[fin], fin))
+            blocks.append(_block(goal, friction_rows(F, goal.mu, c.is_planar, tr.h), 0.0, np.inf, tr.times[fin], fin))
     if off:
         P = _heights(tr, goal.body, goal.point, off)
         blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
