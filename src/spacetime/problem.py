@@ -13,10 +13,29 @@ from .terms.library import Effort, ForceBound, KeepOut, Position, Smoothness, Ve
 from .terms.timing import ALWAYS, At
 
 
+@dataclass(frozen=True)
+class Refine:
+    """A finer stretch of the time grid: every interval of the base grid that overlaps [t0, t1] is split
+    into ``factor`` equal steps (e.g. a jump's flight, whose fast swings the stance's steps cannot resolve).
+    The stretch's ends are graded: the base intervals next to it are split too, so that neighbouring steps
+    never differ by more than 2x (factor 10: ... 1, 2, 3, 5, 10, ..., 10, 5, 3, 2, 1 ...)."""
+
+    t0: float
+    t1: float
+    factor: int
+
+    def describe(self) -> dict:
+        return {"during": [self.t0, self.t1], "factor": self.factor}
+
+
 @dataclass
 class Problem:
     """Find the motion of ``character`` over ``duration`` seconds, on ``samples`` equally spaced samples,
     that satisfies every hard goal and minimizes the weighted sum of costs and soft goals.
+
+    ``refine`` makes the grid non-uniform: each ``Refine`` splits the base grid's intervals that overlap
+    its stretch into ``factor`` equal steps (``times`` is then the refined grid, ``n`` its size, ``h`` the
+    base step; ``samples`` stays the base grid's size).
 
     ``basis`` and ``force_basis`` say how the positions q and the force channels are represented
     (``spacetime.basis.Basis``; the samples basis by default). ``duration_bounds = (lo, hi)`` lets the
@@ -31,6 +50,7 @@ class Problem:
     basis: Basis = SAMPLES
     force_basis: Basis = SAMPLES
     duration_bounds: tuple[float, float] | None = None
+    refine: tuple[Refine, ...] = ()
 
     def __post_init__(self) -> None:
         if self.duration_bounds is not None:
@@ -51,6 +71,19 @@ class Problem:
         for key, b in (("basis", self.basis), ("basis.forces", self.force_basis)):
             if not isinstance(b, Basis):
                 raise SceneError(key, "a spacetime.basis.Basis", b)
+        self.refine = tuple(self.refine)
+        for k, r in enumerate(self.refine):
+            key = f"time.refine[{k}]"
+            if not isinstance(r, Refine):
+                raise SceneError(key, "a spacetime.problem.Refine", r)
+            if isinstance(r.factor, bool) or not isinstance(r.factor, (int, np.integer)) or r.factor < 1:
+                raise SceneError(f"{key}.factor", "a whole number of steps per base interval, at least 1", r.factor)
+            if not (0.0 <= r.t0 < r.t1 <= self.duration + 1e-9):
+                raise SceneError(f"{key}.during", f"an interval [t0, t1], t0 < t1, within the horizon "
+                                 f"[0, {self.duration:g}] s", [r.t0, r.t1])
+        if self.refine and self.duration_bounds is not None:
+            raise SceneError("time.refine", "no refinement when the duration is free (the refined stretch "
+                             "would move with it): a fixed duration", [r.describe() for r in self.refine])
         for t in self.terms:
             self._check_free_time(t, f"term {t.name!r}")
 
@@ -106,18 +139,48 @@ class Problem:
 
     @property
     def h(self) -> float:
+        """The base grid's step (the step of every interval when the grid is not refined)."""
         return self.duration / (self.samples - 1)
 
     @property
     def times(self) -> np.ndarray:
-        return np.linspace(0.0, self.duration, self.samples)
+        base = np.linspace(0.0, self.duration, self.samples)
+        if not self.refine:
+            return base
+        eps = 1e-9 * max(self.duration, 1.0)
+        f = np.array([max([int(r.factor) for r in self.refine if b > r.t0 + eps and a < r.t1 - eps], default=1)
+                      for a, b in zip(base[:-1], base[1:])])
+        # Graded ends: neighbouring steps differ by at most 2x (a base interval next to one split in f gets
+        # at least ceil(f / 2) steps), as abrupt step changes are what the first-order q'' at them pays for.
+        while True:
+            need = np.maximum(np.r_[1, -(-f[:-1] // 2)], np.r_[-(-f[1:] // 2), 1])
+            if (f >= need).all():
+                break
+            f = np.maximum(f, need)
+        parts = [base[:1]]
+        for a, b, k in zip(base[:-1], base[1:], f):
+            parts.append(a + (b - a) * np.arange(1, k + 1) / k)
+        t = np.concatenate(parts)
+        t[-1] = self.duration
+        return t
+
+    @property
+    def n(self) -> int:
+        """Samples of the grid, refined stretches included."""
+        return len(self.times) if self.refine else self.samples
+
+    @property
+    def uniform(self) -> bool:
+        """Whether every interval has the same step h (no stretch is refined)."""
+        return all(int(r.factor) == 1 for r in self.refine)
 
     @property
     def free_time(self) -> bool:
         return self.duration_bounds is not None
 
     def with_samples(self, samples: int) -> "Problem":
-        """The same problem on another grid (for convergence studies and coarse-to-fine solves)."""
+        """The same problem on another grid (for convergence studies and coarse-to-fine solves); refined
+        stretches keep their factor, so their steps scale with the base step."""
         return self.replaced(samples=samples)
 
     def with_basis(self, basis: Basis | None = None, force_basis: Basis | None = None) -> "Problem":
@@ -130,7 +193,8 @@ class Problem:
         s = duration / self.duration
         n = samples if samples is not None else int(round((self.samples - 1) * s)) + 1
         bounds = None if self.duration_bounds is None else tuple(b * s for b in self.duration_bounds)
-        return self.replaced(duration=duration, samples=n, duration_bounds=bounds,
+        refine = tuple(Refine(r.t0 * s, r.t1 * s, r.factor) for r in self.refine)
+        return self.replaced(duration=duration, samples=n, duration_bounds=bounds, refine=refine,
                              goals=[replace(g, when=g.when.scaled(s)) for g in self.goals],
                              costs=[replace(c, when=c.when.scaled(s)) for c in self.costs])
 
@@ -138,12 +202,14 @@ class Problem:
         """A copy with some fields changed (terms are shared: they are immutable)."""
         kw = dict(character=self.character, duration=self.duration, samples=self.samples,
                   goals=list(self.goals), costs=list(self.costs), basis=self.basis,
-                  force_basis=self.force_basis, duration_bounds=self.duration_bounds)
+                  force_basis=self.force_basis, duration_bounds=self.duration_bounds, refine=self.refine)
         kw.update(changes)
         return Problem(**kw)
 
     def describe(self) -> dict:
         time: dict = {"duration": self.duration, "samples": self.samples}
+        if self.refine:
+            time["refine"] = [r.describe() for r in self.refine]
         if self.duration_bounds is not None:
             time["duration"] = {"min": self.duration_bounds[0], "max": self.duration_bounds[1],
                                 "guess": self.duration}

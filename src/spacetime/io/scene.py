@@ -1,7 +1,8 @@
 """Scene files (TOML) map one to one onto the Python API.
 
     [character]          type = "particle", mass, dim, gravity   (other types register themselves)
-    [time]               duration (s) or duration = {min = .., max = .., guess = ..} (free), samples
+    [time]               duration (s) or duration = {min = .., max = .., guess = ..} (free), samples,
+                         refine = [{during = [t0, t1], factor = k}] (finer stretches of the grid)
     [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse, phase_knots (bspline): the DOFs;
                          forces = "samples" | "derived" | {type = .., ...}: the force channels
     [solver]             name ("ipopt" | "sqp" | "fatrop" | "auto"), max_iter, tol, constr_tol, options = {...}, direct = true,
@@ -131,7 +132,7 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     _only(raw, {"character", "time", "basis", "solver", "constraint", "objective"}, "")
     character = _character(_table(raw, "character", required=True), scene_dir)
     time = _table(raw, "time", required=True)
-    _only(time, {"duration", "samples"}, "time")
+    _only(time, {"duration", "samples", "refine"}, "time")
     if "duration" not in time:
         raise SceneError("time.duration", "a positive duration in seconds", None)
     bounds = None
@@ -147,7 +148,8 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
         duration = _number(time["duration"], "time.duration", "a positive duration in seconds")
     samples = time.get("samples", 101)
     bq, bu = _bases(_table(raw, "basis"))
-    problem = Problem(character, duration, samples, basis=bq, force_basis=bu, duration_bounds=bounds)
+    problem = Problem(character, duration, samples, basis=bq, force_basis=bu, duration_bounds=bounds,
+                      refine=_refine(time.get("refine", [])))
     for i, t in enumerate(_array(raw, "constraint")):
         key = f"constraint[{i}]"
         problem.add(_term(t, key, _GOALS, "constraint"), key=key)
@@ -383,6 +385,31 @@ def _list(v: Any, key: str, expected: str) -> list:
     if not isinstance(v, list):
         raise SceneError(key, expected, v)
     return v
+
+
+def _refine(v: Any) -> tuple:
+    """``[time] refine = [{during = [t0, t1], factor = k}, ...]``: finer stretches of the grid."""
+    from ..problem import Refine
+
+    if not isinstance(v, list):
+        raise SceneError("time.refine", "a list of {during = [t0, t1], factor = k} tables", v)
+    out = []
+    for k, r in enumerate(v):
+        key = f"time.refine[{k}]"
+        if not isinstance(r, dict):
+            raise SceneError(key, "a table {during = [t0, t1], factor = k}", r)
+        _only(r, {"during", "factor"}, key)
+        if "during" not in r or "factor" not in r:
+            raise SceneError(key, "both 'during' = [t0, t1] and 'factor' = a whole number of steps per base "
+                             "interval", r)
+        during = _numbers(r["during"], f"{key}.during", "an interval [t0, t1] in seconds")
+        if len(during) != 2:
+            raise SceneError(f"{key}.during", "an interval [t0, t1] in seconds", r["during"])
+        f = r["factor"]
+        if isinstance(f, bool) or not isinstance(f, int):
+            raise SceneError(f"{key}.factor", "a whole number of steps per base interval, at least 1", f)
+        out.append(Refine(during[0], during[1], f))
+    return tuple(out)
 
 
 def _number(v: Any, key: str, expected: str, positive: bool = False) -> float:

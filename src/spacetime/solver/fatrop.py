@@ -87,6 +87,8 @@ def why_not(tr) -> str | None:
         return "derived forces"
     if tr._stage_block is None:
         return "no Newtonian stage rows"
+    if not tr.uniform:
+        return "refined grid (the lifting's stage rows take one step h)"
     return None
 
 

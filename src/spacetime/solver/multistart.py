@@ -170,6 +170,15 @@ def coarse_samples(problem: Problem) -> int | None:
     return nc if n >= 2 * nc - 1 else None
 
 
+def coarse_problem(problem: Problem) -> Problem | None:
+    """The problem on the grid the candidates are solved on first, or None (solve them on its own grid). A
+    refined grid's is its base grid (the refinement dropped), else ``coarse_samples``."""
+    if not problem.uniform:
+        return problem.replaced(refine=())
+    nc = coarse_samples(problem)
+    return None if nc is None else problem.with_samples(nc)
+
+
 def contact_coarse_samples(problem: Problem) -> int:
     """The coarse grid of a problem with timed contacts: COARSE_SAMPLES_CONTACT, or more when the contact
     phases need them, so that the shortest stretch between two contact switches keeps as many intervals as
@@ -249,7 +258,7 @@ def _finer_rescue(problem, options, init, on_iterate, keep_best, resolution_chec
         return None, None
     cp = CompiledProblem(problem, options, keep_best=keep_best)
     back = cp.solve(init=up, on_iterate=on_iterate)
-    _record(log, "finer, back", problem.samples, back, cp)
+    _record(log, "finer, back", problem.n, back, cp)
     return "finer, back", back
 
 
@@ -283,13 +292,14 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
     stage whose candidates were checked there; else (None, None)), and the starts that did not solve
     here within the coarsest grid's cap (left to the finer grid). Every solve is appended to ``log``."""
     raw = any(isinstance(st, np.ndarray) for _, st in starts)
-    nc = None if raw else coarse_samples(problem)  # a raw vector fits this grid only
+    coarse = None if raw else coarse_problem(problem)  # a raw vector fits this grid only
+    nc = None if coarse is None else coarse.n
     if nc is None:
         cap = COARSE_MAX_ITER if fine is not None and checks_resolution(problem) else None
         return _candidates(problem, options, starts, [], on_iterate, keep_best, resolution_check, log, None, fine,
                            cap)
     grid = _Grid(problem, fine_options(problem, nc, options), keep_best, own=fine is None)
-    (cl, cm), (fl, fm), pending = _solve_grid(problem.with_samples(nc), options, starts, on_iterate, False,
+    (cl, cm), (fl, fm), pending = _solve_grid(coarse, options, starts, on_iterate, False,
                                               resolution_check, log, fine=grid)
     if stop_requested(on_iterate) and cm is not None:
         return (cl, cm), (None, None), []
@@ -311,7 +321,7 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
     if fm is None and cm is not None and cm.ok:  # no check reached this grid: the coarse optimum warm-starts it
         cp = grid.get()
         fl, fm = cl + ", fine", cp.solve(init=cm, on_iterate=on_iterate)
-        _record(log, fl, problem.samples, fm, cp)
+        _record(log, fl, problem.n, fm, cp)
     found = [(fl, fm)] if fm is not None and fm.ok else []
     # the starts that did not solve on the coarse grid (all of them when nothing carried over) run here, with
     # the solver already built (recorded after the coarse solves)
@@ -327,7 +337,7 @@ def from_start(problem: Problem, nc: int) -> bool:
     41-sample optimum, 81 and 100 samples are optimal in 200 and 149 iterations, but 200 samples ends
     infeasible after 650 (so does every warm chain tried: 100 -> 200, 81 -> 161); from the alternating
     start itself, 200 samples is optimal in 425. That grid's solves use ``fine_options``."""
-    return not checks_resolution(problem) and problem.samples - 1 >= FINE_FROM_START_FACTOR * (nc - 1)
+    return not checks_resolution(problem) and problem.n - 1 >= FINE_FROM_START_FACTOR * (nc - 1)
 
 
 def fine_options(problem: Problem, nc: int, options: SolverOptions) -> SolverOptions:
@@ -389,7 +399,7 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
             m = cp.solve(x0=start, on_iterate=on_iterate, max_iter=cap)
         else:
             m = cp.solve(init=start, on_iterate=on_iterate, max_iter=cap)
-        lines[id(m)] = _record(log, label, problem.samples, m, cp)
+        lines[id(m)] = _record(log, label, problem.n, m, cp)
         found.append((label, m))
         if not m.ok and cap is not None:
             pending.append((label, start))
@@ -402,7 +412,7 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
             if m.ok:
                 fcp = fine.get()
                 mu = fcp.solve(init=m, max_iter=up_iter, on_iterate=on_iterate)
-                _record(log, label + " refined", fine.problem.samples, mu, fcp)
+                _record(log, label + " refined", fine.problem.n, mu, fcp)
                 if mu.ok:
                     refined.append((label + " refined", mu))
         return _best(found), _best(refined), pending
@@ -424,6 +434,6 @@ def _candidates(problem, options, starts, checked, on_iterate, keep_best, resolu
             if not mu.ok:
                 continue
             md = cp.solve(init=mu, on_iterate=on_iterate)
-            _record(log, label + " refined, back", problem.samples, md, cp)
+            _record(log, label + " refined, back", problem.n, md, cp)
             found.append((label + " refined, back", md))
     return _best(found), (None, None), pending

@@ -355,7 +355,7 @@ class CompiledProblem:
         viols, max_v = _violations(g, nlp, x, tr, getattr(self, "_bounds", None))
         costs = np.asarray(nlp["costs"](x)).ravel()
         poses = tr.model.body_poses(Q)
-        extra: dict = dict(tr.model.motion_extra(Q, U, tr.h))
+        extra: dict = dict(tr.model.motion_extra(Q, U, tr.times_of(x)))
         if status != "optimal":
             extra["active_bounds"] = _active_bounds(g, nlp, x, tr)
         if not (tr.basis_q.is_identity and tr.basis_u.is_identity):

@@ -1,8 +1,8 @@
 """When a term applies: at one instant, during an interval, or always.
 
-Timings are resolved against the sample grid t_i = i h, h = T / (n - 1). An instant between two samples
-is the linear interpolation of its neighbours, which is exactly how the samples basis reads a motion
-between samples.
+Timings are resolved against the sample grid t_0 < t_1 < ... < t_{n-1} (t_i = i h, h = T / (n - 1),
+unless stretches of it are refined). An instant between two samples is the linear interpolation of its
+neighbours, which is exactly how the samples basis reads a motion between samples.
 """
 
 from __future__ import annotations
@@ -133,14 +133,19 @@ def intervals_of(timing: Timing) -> list[tuple[float, float]]:
 def instant_weights(t: float, times: np.ndarray) -> list[tuple[int, float]]:
     """Samples and weights whose combination is the value at time ``t`` (linear interpolation)."""
     n = len(times)
-    h = times[1] - times[0]
-    s = t / h
-    i = int(round(s))
-    if abs(s - i) < 1e-7 or n == 1:
-        return [(min(max(i, 0), n - 1), 1.0)]
-    i0 = min(max(int(np.floor(s)), 0), n - 2)
-    w1 = float(s - i0)
-    return [(i0, 1.0 - w1), (i0 + 1, w1)]
+    if n == 1:
+        return [(0, 1.0)]
+    i0 = min(max(int(np.searchsorted(times, t, side="right")) - 1, 0), n - 2)
+    s = (t - times[i0]) / (times[i0 + 1] - times[i0])  # position in the interval [t_i0, t_i0+1]
+    if abs(s) < 1e-7 or abs(s - 1) < 1e-7 or s < 0 or s > 1:
+        i = i0 + int(round(min(max(s, 0.0), 1.0)))
+        return [(i, 1.0)]
+    return [(i0, 1.0 - float(s)), (i0 + 1, float(s))]
+
+
+def nearest_sample(t: float, times: np.ndarray) -> int:
+    """The index of the sample nearest to time ``t``."""
+    return int(np.argmin(np.abs(np.asarray(times) - t)))
 
 
 def samples_in(timing: Timing, times: np.ndarray, lo: int = 0, hi: int | None = None) -> list[int]:
@@ -157,7 +162,6 @@ def samples_in(timing: Timing, times: np.ndarray, lo: int = 0, hi: int | None = 
             inside |= (times >= a - _EPS) & (times <= b + _EPS)
         return [int(i) for i in np.nonzero(inside)[0] if lo <= i <= hi]
     if isinstance(timing, At):
-        T = times[-1]
-        i = int(round(timing.time(T) / (times[1] - times[0])))
+        i = nearest_sample(timing.time(times[-1]), times)
         return [i] if lo <= i <= hi else []
     raise TypeError(f"unknown timing {timing!r}")

@@ -15,7 +15,7 @@ from ..character.multibody import Multibody
 from ..errors import SceneError
 from ..terms.articulated import (ComConsistency, Contact, JointLimits, JointValue, MaxStep, MidpointDynamics,
                                  MusclePower, NoPenetration, Periodic, Pose, Rest, TorqueBound)
-from ..terms.timing import At, instant_weights, samples_in
+from ..terms.timing import At, instant_weights, nearest_sample, samples_in
 from .multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel, _qconj, _qmul, _rotation_log
 from .nlp import Transcription, _Block, register_cost_compiler, register_goal_compiler
 
@@ -151,7 +151,7 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
             return [_weak_block(tr, goal, D, idx, differences=True)]
         return [_block(goal, ca.vec(D), 0.0, 0.0, tr.times[idx], idx)]
     t = goal.when.time(tr.problem.duration)
-    i = int(round(t / tr.h))
+    i = nearest_sample(t, tr.times)
     n = tr.n
     if GHOST_REST and not tr.model.contacts and not goal.dofs and n >= 5 and (i <= 0 or i >= n - 1) and not goal.is_soft:
         return [_ghost_rest(tr, goal, i <= 0, t)]
@@ -162,6 +162,16 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
         a, b, e, st, one_sided = n - 1, n - 2, n - 3, n - 1, True
     else:
         a, b, e, st, one_sided = i, i - 1, i + 1, i + 1, False
+    h1, h2 = abs(tr.times[b] - tr.times[a]), abs(tr.times[e] - tr.times[b])
+    if not tr.uniform and abs(h1 - h2) > 1e-9 * h1:
+        # Steps that differ (a refined grid): the second-order velocity of the non-uniform stencil,
+        # scaled as the uniform rows are (one-sided: 2 h1 v; central: h- v / h+ ... both O(1) in length).
+        d = (lambda x, y: Q[rows, y] - Q[rows, x]) if step is None else (lambda x, y: step(Q[:, x], Q[:, y]))
+        if one_sided:
+            v = 2 * (h1 + h2) / h2 * d(a, b) - 2 * h1**2 / (h2 * (h1 + h2)) * d(a, e)
+        else:  # b = i - 1 (h- = h1), e = i + 1 (h+ = h2)
+            v = (h1 / h2) * d(a, e) + (h2 / h1) * d(b, a)
+        return [_block(goal, v, 0.0, 0.0, [t], [st])]
     if step is None:
         if one_sided:
             v = -3 * Q[rows, a] + 4 * Q[rows, b] - Q[rows, e]
@@ -199,8 +209,12 @@ def _ghost_rest(tr: Transcription, goal: Rest, start: bool, t: float) -> _Block:
         u = 2 * tr.U[:, n - 3] - tr.U[:, n - 4]
         st = n - 2
     ghost = model.mirrored_neighbour(q0, q1)
-    r = model.residual(tr.h)(ghost, q0, q1, u) if start else model.residual(tr.h)(q1, q0, ghost, u)
-    s = tr.h**2
+    h = tr.h if tr.uniform else float(tr.steps[0] if start else tr.steps[-1])  # the end interval's step
+    if not tr.uniform:  # the forces' linear extrapolation to the end sample, on its steps
+        k = (0, 1) if start else (n - 3, n - 4)
+        u = tr.U[:, k[0]] + (tr.U[:, k[0]] - tr.U[:, k[1]]) * (h / float(tr.steps[1] if start else tr.steps[-2]))
+    r = model.residual(h)(ghost, q0, q1, u) if start else model.residual(h)(q1, q0, ghost, u)
+    s = h**2
     b = _block(goal, s * r, 0.0, 0.0, [t], [st])
     b.scale = s
     return b
@@ -321,6 +335,7 @@ def _com_consistency(tr: Transcription, goal: ComConsistency) -> list[_Block]:
     if not len(A):
         raise SceneError(f"goal {goal.name!r}", "a figure free to move through space (an unactuated root "
                          "slide or a free root): this one is held by the world", c.name)
+    _uniform_only(tr, goal)
     idx = samples_in(goal.when, tr.times, 1, tr.n - 2)
     if not idx:
         return []
@@ -348,6 +363,7 @@ def _midpoint_dynamics(tr: Transcription, goal: MidpointDynamics) -> list[_Block
     c = _char(tr, goal)
     model: MultibodyModel = tr.model
     _check_guard(goal, "a fraction of the weight")
+    _uniform_only(tr, goal)
     driven = {c.joints[a.joint].dadr for a in c.actuators}
     free = [k for k in range(c.nv) if k not in driven]
     if not free:
@@ -389,6 +405,12 @@ def _midpoint_dynamics(tr: Transcription, goal: MidpointDynamics) -> list[_Block
     R = f.map(len(idx))(Q[:, (ix - 1).tolist()], Q[:, ix.tolist()], Q[:, (ix + 1).tolist()], Q[:, (ix + 2).tolist()],
                         U[:, (ix - 1).tolist()], U[:, ix.tolist()])
     return [_block(goal, ca.vec(R), -goal.tolerance(h), goal.tolerance(h), tr.times[ix] + h / 2, ix + 1)]
+
+
+def _uniform_only(tr: Transcription, goal) -> None:
+    if not tr.uniform:
+        raise SceneError(f"goal {goal.name!r}", "a uniform grid: this resolution guard's tolerance is posed on "
+                         "one step h (no time.refine)", goal.kind)
 
 
 def _translational(c: Multibody, k: int) -> bool:
@@ -597,7 +619,9 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
                 blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
         if fin:
             F = tr.channel(ch, fin)
-            blocks.append(_block(goal, friction_rows(F, goal.mu, c.is_planar, tr.h), 0.0, np.inf, tr.times[fin], fin))
+            # a refined grid takes the rows of its finest step (its flight is what the rows must let go of)
+            h = tr.h if tr.uniform else float(tr.steps.min())
+            blocks.append(_block(goal, friction_rows(F, goal.mu, c.is_planar, h), 0.0, np.inf, tr.times[fin], fin))
     if off:
         P = _heights(tr, goal.body, goal.point, off)
         blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
@@ -646,15 +670,17 @@ def _muscle_power(tr: Transcription, cost: MusclePower) -> ca.MX:
     c = model.character
     qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
     u = ca.SX.sym("u", model.nu)
-    v, _ = model.differences(qm, q, qp, tr.h)
+    hm, hp = ca.SX.sym("hm"), ca.SX.sym("hp")
+    v, _ = model.differences(qm, q, qp, tr.h) if tr.uniform else model.differences(qm, q, qp, hm, hp)
     tau = model.actuation(q, v, u)
-    f = ca.Function("power", [qm, q, qp, u], [ca.sumsqr(tau * v)])
+    f = ca.Function("power", [qm, q, qp, u, hm, hp], [ca.sumsqr(tau * v)])
     idx = samples_in(cost.when, tr.times, 1, tr.n - 2)
     if not idx:
         return ca.MX(0)
+    Hm, Hp = tr.interior_steps(idx)
     P = f.map(len(idx))(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
-                        tr.U[:, [i - 1 for i in idx]])
-    return tr.h * ca.sum2(P)
+                        tr.U[:, [i - 1 for i in idx]], ca.DM(Hm).T, ca.DM(Hp).T)
+    return tr.h * ca.sum2(P) if tr.uniform else tr.integral(P, idx)
 
 
 for _cls, _fn in ((Pose, _pose), (JointValue, _joint_value), (Rest, _rest), (JointLimits, _joint_limits),

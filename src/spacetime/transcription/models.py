@@ -45,7 +45,7 @@ class SymbolicModel:
 
     def effort_of(self, tr, channel: str, samples) -> ca.MX:
         """h * sum of the squared actuation of ``channel`` on ``samples`` (the ``Effort`` cost)."""
-        return tr.hs * ca.sumsqr(tr.channel(channel, samples))  # hs: symbolic when the duration floats
+        return tr.integral_sumsqr(tr.channel(channel, samples), samples)  # symbolic when the duration floats
 
     def for_problem(self, problem) -> "SymbolicModel":
         """The model specialised to a problem (e.g. with the contact multipliers its terms ask for)."""
@@ -59,8 +59,8 @@ class SymbolicModel:
         """A problem-aware initial guess, or None for ``default_guess`` from root position targets."""
         return None
 
-    def motion_extra(self, Q: np.ndarray, U: np.ndarray, h: float) -> dict:
-        """Extra fields of the Motion (``Motion.extra``) this character adds."""
+    def motion_extra(self, Q: np.ndarray, U: np.ndarray, times: np.ndarray) -> dict:
+        """Extra fields of the Motion (``Motion.extra``) this character adds (``times``: the samples')."""
         return {}
 
     def residual(self, h: float) -> ca.Function:
@@ -72,6 +72,15 @@ class SymbolicModel:
         final time. Models that support a floating duration implement it."""
         raise NotImplementedError(
             f"{type(self).__name__} has no residual_h(): the duration of {self.character.name!r} cannot float yet")
+
+    def residual_steps(self) -> ca.Function:
+        """The Newtonian constraint on a refined grid, f(q_prev, q, q_next, u, h_prev, h_next) -> r, with the
+        steps to the previous and the next sample as inputs (``transcription.nlp``: the non-uniform
+        differences). Models that support refined grids implement it."""
+        from ..errors import SceneError
+
+        raise SceneError("time.refine", f"a uniform grid: {type(self).__name__} has no dynamics on a refined "
+                         "grid yet", "refine")
 
     def residual_horizon(self, h: float | ca.MX, Qm: ca.MX, Q: ca.MX, Qp: ca.MX, U: ca.MX) -> ca.MX:
         """Residuals of all interior samples at once (nq x n-2): the stage function mapped over time.
@@ -131,6 +140,15 @@ class ParticleModel(SymbolicModel):
         h = ca.SX.sym("h")
         r = p.mass * (qp - 2 * q + qm) / h**2 - u - p.mass * ca.DM(p.g)
         return ca.Function("newton_h", [qm, q, qp, u, h], [r], ["q_prev", "q", "q_next", "u", "h"], ["r"])
+
+    def residual_steps(self) -> ca.Function:
+        p = self.character
+        qm, q, qp, u = (ca.SX.sym(s, p.dim) for s in ("q_prev", "q", "q_next", "u"))
+        hm, hp = ca.SX.sym("h_prev"), ca.SX.sym("h_next")
+        a = 2 * ((qp - q) / hp - (q - qm) / hm) / (hm + hp)
+        r = p.mass * a - u - p.mass * ca.DM(p.g)
+        return ca.Function("newton_steps", [qm, q, qp, u, hm, hp], [r],
+                           ["q_prev", "q", "q_next", "u", "h_prev", "h_next"], ["r"])
 
     def residual_horizon(self, h, Qm, Q, Qp, U):
         p = self.character

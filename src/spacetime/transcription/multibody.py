@@ -448,16 +448,29 @@ class MultibodyModel(SymbolicModel):
         return self._inverse
 
     # -- finite differences on the manifold -------------------------------------------------------------------
-    def differences(self, qm, q, qp, h: float) -> tuple[ca.SX, ca.SX]:
-        """q' and q'' (nv each) at the middle sample by central differences (rotations: Cayley steps)."""
+    def differences(self, qm, q, qp, h, h_next=None) -> tuple[ca.SX, ca.SX]:
+        """q' and q'' (nv each) at the middle sample by central differences (rotations: Cayley steps).
+        With ``h_next``, ``h`` is the step to the previous sample and ``h_next`` to the next one (a refined
+        grid): the non-uniform differences of ``transcription.nlp``, which equal the central ones when the
+        two steps do."""
         c = self.character
         v = [None] * c.nv
         a = [None] * c.nv
+
+        def diff(dp, dm):  # dp = q_{i+1} - q_i, dm = q_i - q_{i-1}
+            if h_next is None:
+                return (dp + dm) / (2 * h), (dp - dm) / h**2
+            hm, hp = h, h_next
+            return ((hm**2 * dp + hp**2 * dm) / (hm * hp * (hm + hp)), 2 * (dp / hp - dm / hm) / (hm + hp))
+
         for j in c.joints:
             lin = 3 if j.type == "free" else (1 if j.type in ("hinge", "slide") else 0)
             for k in range(lin):
-                v[j.dadr + k] = (qp[j.qadr + k] - qm[j.qadr + k]) / (2 * h)
-                a[j.dadr + k] = (qp[j.qadr + k] - 2 * q[j.qadr + k] + qm[j.qadr + k]) / h**2
+                if h_next is None:  # (the uniform expressions as they always were: the same rounding)
+                    v[j.dadr + k] = (qp[j.qadr + k] - qm[j.qadr + k]) / (2 * h)
+                    a[j.dadr + k] = (qp[j.qadr + k] - 2 * q[j.qadr + k] + qm[j.qadr + k]) / h**2
+                else:
+                    v[j.dadr + k], a[j.dadr + k] = diff(qp[j.qadr + k] - q[j.qadr + k], q[j.qadr + k] - qm[j.qadr + k])
             if j.type in ("ball", "free"):
                 o = j.qadr + (3 if j.type == "free" else 0)
                 od = j.dadr + (3 if j.type == "free" else 0)
@@ -465,8 +478,7 @@ class MultibodyModel(SymbolicModel):
                 dp = _rotation_log(_qmul(_qconj(qi), qp[o: o + 4]))
                 dm = -_rotation_log(_qmul(_qconj(qi), qm[o: o + 4]))
                 for k in range(3):
-                    v[od + k] = (dp[k] + dm[k]) / (2 * h)
-                    a[od + k] = (dp[k] - dm[k]) / h**2
+                    v[od + k], a[od + k] = diff(dp[k], dm[k])
         return ca.vertcat(*v), ca.vertcat(*a)
 
     def effort_of(self, tr, channel: str, samples) -> ca.MX:
@@ -480,23 +492,31 @@ class MultibodyModel(SymbolicModel):
                 # ghost-sample rest conditions (transcription/articulated.py) this makes the cart-pole's
                 # cost and MuJoCo replay converge at O(h^2) instead of O(h). Not used with contacts,
                 # where it made the Luxo solves slower (173 -> 430 iterations).
-                u0 = 2 * F[:, 0] - F[:, 1]
-                ue = 2 * F[:, -1] - F[:, -2]
-                return tr.h * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
-            return tr.h * ca.sumsqr(F)
+                if tr.uniform:
+                    u0 = 2 * F[:, 0] - F[:, 1]
+                    ue = 2 * F[:, -1] - F[:, -2]
+                    return tr.h * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
+                st = tr.steps
+                u0 = F[:, 0] + (F[:, 0] - F[:, 1]) * (st[0] / st[1])
+                ue = F[:, -1] + (F[:, -1] - F[:, -2]) * (st[-1] / st[-2])
+                return (tr.integral_sumsqr(F, idx) + 0.5 * st[0] * ca.sumsqr(u0) + 0.5 * st[-1] * ca.sumsqr(ue))
+            return tr.integral_sumsqr(F, idx)
         c = self.character
         qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
         u = ca.SX.sym("u", self.nu)
-        v, _ = self.differences(qm, q, qp, tr.h)
+        hm, hp = ca.SX.sym("hm"), ca.SX.sym("hp")
+        v, _ = self.differences(qm, q, qp, tr.h) if tr.uniform else self.differences(qm, q, qp, hm, hp)
         k0 = sum(ch.dim for ch in c.force_channels if ch.name != MUSCLE_CHANNEL)
         f = []
         for k, act in enumerate(c.muscles):
             j = c.joints[act.joint]
             f.append(act.kp * (u[k0 + k] - act.gear * q[j.qadr]) - act.kv * act.gear * v[j.dadr])
-        F = ca.Function("muscle_effort", [qm, q, qp, u], [ca.sumsqr(ca.vertcat(*f))]).map(len(samples))
+        F = ca.Function("muscle_effort", [qm, q, qp, u, hm, hp], [ca.sumsqr(ca.vertcat(*f))]).map(len(samples))
         idx = list(samples)
-        return tr.h * ca.sum2(F(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
-                                tr.U[:, [i - 1 for i in idx]]))
+        Hm, Hp = tr.interior_steps(idx)
+        row = F(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
+                tr.U[:, [i - 1 for i in idx]], ca.DM(Hm).T, ca.DM(Hp).T)
+        return tr.h * ca.sum2(row) if tr.uniform else tr.integral(row, idx)
 
     def mirrored_neighbour(self, q0, q1):
         """The sample that makes the central-difference velocity at q0 zero, given its neighbour q1."""
@@ -571,6 +591,24 @@ class MultibodyModel(SymbolicModel):
     @property
     def _variational(self) -> bool:
         return getattr(self.character, "discretization", "central") == "variational"
+
+    def residual_steps(self) -> ca.Function:
+        """r(q_prev, q, q_next, u, h_prev, h_next): the Newtonian row on a refined grid (central rows only)."""
+        if self._variational:
+            from ..errors import SceneError
+
+            raise SceneError("time.refine", "a uniform grid with variational rows (character.discretization = "
+                             "'variational'), or the central rows on a refined grid", "refine")
+        cache = self.__dict__.setdefault("_residuals", {})
+        if "steps" not in cache:
+            c = self.character
+            qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
+            u, hm, hp = ca.SX.sym("u", self.nu), ca.SX.sym("h_prev"), ca.SX.sym("h_next")
+            v, a = self.differences(qm, q, qp, hm, hp)
+            r = self._core(None)(q, v, a, u)
+            cache["steps"] = ca.Function("newton_steps", [qm, q, qp, u, hm, hp], [r],
+                                         ["q_prev", "q", "q_next", "u", "h_prev", "h_next"], ["r"])
+        return cache["steps"]
 
     def _residual(self, h: float, dynamics: str | None = None) -> ca.Function:
         if self._variational:
@@ -710,10 +748,12 @@ class MultibodyModel(SymbolicModel):
         return Q, np.zeros((len(times) - 2, self.nu))
 
     # -- outputs ------------------------------------------------------------------------------------------------
-    def motion_extra(self, Q: np.ndarray, U: np.ndarray, h: float) -> dict:
+    def motion_extra(self, Q: np.ndarray, U: np.ndarray, times: np.ndarray) -> dict:
         """Extra motion.json fields: generalized forces, contact forces and points, muscle targets."""
         c = self.character
         n = Q.shape[0]
+        steps = np.diff(np.asarray(times, float))
+        h = float(steps[0]) if np.allclose(steps, steps[0], rtol=1e-9, atol=0) else None  # None: refined
         nu_act = sum(ch.dim for ch in c.force_channels)
         qs = ca.SX.sym("q", c.nq)
         # The mapped functions are kept with the model (one transcription, one grid): a solve that makes
@@ -723,13 +763,14 @@ class MultibodyModel(SymbolicModel):
             us, vs = ca.SX.sym("u", self.nu), ca.SX.sym("v", c.nv)
             fa = ca.Function("act", [qs, vs, us], [self.actuation(qs, vs, us)])
             qm, qp = ca.SX.sym("qm", c.nq), ca.SX.sym("qp", c.nq)
-            vv, _ = self.differences(qm, qs, qp, h)
-            fv = ca.Function("vel", [qm, qs, qp], [vv])
+            hm, hp = ca.SX.sym("hm"), ca.SX.sym("hp")
+            vv, _ = self.differences(qm, qs, qp, h) if h is not None else self.differences(qm, qs, qp, hm, hp)
+            fv = ca.Function("vel", [qm, qs, qp, hm, hp], [vv])
             fns[(h, n)] = (fv.map(n - 2), fa.map(n - 2)) if n > 2 else (None, None)
         fvm, fam = fns[(h, n)]
         G = np.full((n, c.nv), np.nan)
         if n > 2:  # all samples in one mapped call (a Python loop of calls cost 20 ms at 100 samples)
-            V = fvm(Q[:-2].T, Q[1:-1].T, Q[2:].T)
+            V = fvm(Q[:-2].T, Q[1:-1].T, Q[2:].T, steps[None, :-1], steps[None, 1:])
             G[1:-1] = np.asarray(fam(Q[1:-1].T, V, np.asarray(U, float).T)).T
         extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names, "com": self._com_numeric(Q),
                        "model": str(Path(c.path).resolve())}

@@ -28,6 +28,14 @@ can satisfy (posed on every sample they outnumbered its coefficients).
 
 Free final time (``Problem.duration_bounds``): the duration T is one more unknown, the last one, and the
 step h = T / (n - 1) is symbolic in the Newtonian rows, velocities and integrals (still scaled by h^2).
+
+Refined grids (``Problem.refine``): the steps differ from interval to interval. Sample i's Newtonian row
+then takes the non-uniform three-point differences with h- = t_i - t_{i-1} and h+ = t_{i+1} - t_i,
+  q'_i = (h-^2 (q_{i+1} - q_i) + h+^2 (q_i - q_{i-1})) / (h- h+ (h- + h+)),
+  q''_i = 2 ((q_{i+1} - q_i) / h+ - (q_i - q_{i-1}) / h-) / (h- + h+)
+(second order for q', first order for q'' where the step changes, second order elsewhere), is posed
+multiplied by the base grid's h^2 (``_refined_row_scale``), and integrals weigh sample i by
+(h- + h+) / 2. Samples basis only.
 """
 
 from __future__ import annotations
@@ -42,7 +50,7 @@ import scipy.sparse as sp
 from ..problem import Problem
 from ..terms.base import Cost, Goal, Term
 from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
-from ..terms.timing import At, instant_weights, samples_in
+from ..terms.timing import At, instant_weights, nearest_sample, samples_in
 from .basis import Operator, finest_centers, finest_space, group_operator, to_dm, weak_test
 from .models import SymbolicModel, symbolic_model
 
@@ -76,7 +84,7 @@ class _Block:
     term: str
     times: np.ndarray
     stages: np.ndarray
-    scale: float = 1.0  # rows are posed as scale * residual
+    scale: float | np.ndarray = 1.0  # rows are posed as scale * residual (per row on a refined grid)
     scale_h2: bool = False  # the scale is h^2 with h free: rescale by (h / h_nominal)^2 when reporting
 
 
@@ -91,9 +99,17 @@ class Transcription:
         self.problem = problem
         self.model = (model or symbolic_model(problem.character)).for_problem(problem)
         self.times = problem.times
-        self.h = problem.h
-        n, nq, nu = problem.samples, self.model.nq, self.model.nu
+        self.h = problem.h  # the base step: every interval's unless the grid is refined (``steps``)
+        self.uniform = problem.uniform
+        self.steps = np.diff(self.times)  # of every interval [t_i, t_{i+1}]
+        n, nq, nu = len(self.times), self.model.nq, self.model.nu
         self.n, self.nq, self.nu = n, nq, nu
+        if not self.uniform and not (problem.basis.is_samples and problem.force_basis.is_samples):
+            from ..errors import SceneError
+
+            raise SceneError("time.refine", "the samples basis for positions and forces when stretches of the "
+                             "grid are refined (a basis lives on the base grid)",
+                             [r.describe() for r in problem.refine])
 
         knots = self.phase_knots() if problem.basis.phase_knots or problem.force_basis.phase_knots else ()
         self.basis_q: Operator = group_operator(problem.basis, n, interior=False, knots=knots)
@@ -194,7 +210,7 @@ class Transcription:
         """Add rows lb <= expr <= ub, reported under ``name`` at ``time``."""
         expr = ca.vec(expr)
         m = expr.shape[0]
-        st = int(round(time / self.h)) if stage is None else stage
+        st = nearest_sample(time, self.times) if stage is None else stage
         self._push(expr, lb, ub, name, np.full(m, float(time)), np.full(m, st))
 
     def add_cost(self, name: str, expr: ca.MX) -> None:
@@ -235,11 +251,50 @@ class Transcription:
         return P @ ca.DM([wk for _, wk in wts])
 
     def _velocity_instant(self, body, point, t: float) -> tuple[ca.MX, int]:
-        s = t / self.h
-        i = int(round(s)) if abs(s - round(s)) < 1e-7 else int(np.ceil(s))
+        if self.uniform:
+            s = t / self.h
+            i = int(round(s)) if abs(s - round(s)) < 1e-7 else int(np.ceil(s))
+        else:
+            j = nearest_sample(t, self.times)
+            i = j if abs(t - self.times[j]) < 1e-7 * self.steps.min() else int(np.searchsorted(self.times, t))
         i = min(max(i, 1), self.n - 1)
         p = self._points(body, point, [i - 1, i])
-        return (p[:, 1] - p[:, 0]) / self.hs, i
+        return (p[:, 1] - p[:, 0]) / self.step_of(i - 1), i
+
+    # -- the grid's steps ------------------------------------------------------------------------------
+    def step_of(self, interval: int):
+        """The step of interval [t_k, t_{k+1}]: a number, or MX when the duration floats."""
+        return self.hs if self.uniform else float(self.steps[interval])
+
+    def divided(self, D: ca.MX, intervals: Sequence[int]) -> ca.MX:
+        """Columns of D (differences over the given intervals [t_k, t_{k+1}]) divided by their steps."""
+        if self.uniform:
+            return D / self.hs
+        return D * ca.repmat(ca.DM(1.0 / self.steps[np.asarray(intervals, int)]).T, D.shape[0], 1)
+
+    def weights(self, samples: Sequence[int]) -> np.ndarray:
+        """Quadrature weights of samples (h on a uniform grid; (h- + h+) / 2 on a refined one; the end
+        samples their one half-step)."""
+        i = np.asarray(samples, int)
+        pad = np.r_[0.0, self.steps, 0.0]
+        return 0.5 * (pad[i] + pad[i + 1])
+
+    def integral_sumsqr(self, X: ca.MX, samples: Sequence[int]) -> ca.MX:
+        """The quadrature of |X[:, k]|^2 over ``samples`` (X's columns): h sum |X|^2 on a uniform grid."""
+        if self.uniform:
+            return self.hs * ca.sumsqr(X)
+        return ca.mtimes(ca.sum1(X * X), ca.DM(self.weights(samples)))
+
+    def integral(self, row: ca.MX, samples: Sequence[int]) -> ca.MX:
+        """The quadrature of a 1 x len(samples) row over ``samples``: h sum on a uniform grid."""
+        if self.uniform:
+            return self.hs * ca.sum2(row)
+        return ca.mtimes(row, ca.DM(self.weights(samples)))
+
+    def interior_steps(self, samples: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(h-, h+) of interior samples (all of them by default)."""
+        i = np.arange(1, self.n - 1) if samples is None else np.asarray(samples, int)
+        return self.steps[i - 1], self.steps[i]
 
     # -- kinematic rows in a reduced basis ------------------------------------------------------------
     def weak(self, goal: Goal) -> bool:
@@ -329,9 +384,37 @@ class Transcription:
         return g.map(n - 2)(self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n],
                             ca.repmat(self.hs, 1, n - 2))
 
+    def _residuals(self) -> ca.MX:
+        """The Newtonian residuals of all interior samples (nr x n-2)."""
+        n = self.n
+        Qm, Q, Qp = self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n]
+        if self.uniform:
+            return self.model.residual_horizon(self.hs, Qm, Q, Qp, self.U)
+        hm, hp = self.interior_steps()
+        return self.model.residual_steps().map(n - 2)(Qm, Q, Qp, self.U, ca.DM(hm).T, ca.DM(hp).T)
+
+    def _refined_row_scale(self) -> np.ndarray:
+        """What each interior sample's Newtonian rows are multiplied by on a refined grid: the base grid's
+        h^2 on every sample, the scale they have without the refinement. Scaled by their own h- h+, the
+        rows of a 10x refined stretch were 100x smaller than the others, and IPOPT took 948 iterations
+        (21 s) on the Luxo jump with its flight refined where it takes 3.8 s with h^2 (docs/articulated.md,
+        "Refined grids")."""
+        return np.full(self.n - 2, self.h**2)
+
     def _add_dynamics(self) -> None:
         n = self.n
-        if not self.basis_u.is_derived:  # derived forces satisfy every Newtonian row by construction
+        if not self.basis_u.is_derived and not self.uniform:
+            # A refined grid: each row scaled by its own h- h+ (samples basis only, fixed duration)
+            nr = self.model.nr
+            hm, hp = self.interior_steps()
+            stages = np.repeat(np.arange(1, n - 1), nr)
+            sc = self._refined_row_scale()
+            R = self._residuals()
+            if n > 2:
+                self._stage_block = len(self._blocks)  # rows sc_i r(z_i): see stagewise_derivatives()
+            self._push(ca.vec(R * ca.repmat(ca.DM(sc).T, nr, 1)), 0.0, 0.0, DYNAMICS, self.times[stages],
+                       stages, scale=np.repeat(sc, nr))
+        elif not self.basis_u.is_derived:  # derived forces satisfy every Newtonian row by construction
             R = self.model.residual_horizon(self.hs, self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], self.U)
             s = self.h**2
             S = self.hs**2  # symbolic when the duration is free: the rows stay polynomial in h
@@ -368,8 +451,7 @@ class Transcription:
         """The Newtonian residual on every interior sample [n-2, nr], in the seed's units (newtons for a
         particle). Zero up to tolerance in the samples force basis; the error of the weak form otherwise."""
         if not hasattr(self, "_pointwise"):
-            n = self.n
-            R = self.model.residual_horizon(self.hs, self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], self.U)
+            R = self._residuals()
             self._pointwise = ca.Function("pointwise", [self.w], [R])
         return np.asarray(self._pointwise(np.asarray(x, float))).T
 
@@ -403,8 +485,8 @@ class Transcription:
                 if isinstance(goal, Velocity) and self.weak(goal):
                     # reduced position basis: weak rows on the intervals [i - 1, i] the velocities are taken on
                     ends = sorted({max(i, 1) for i in idx})
-                    V = (self._points(goal.body, goal.point, ends)
-                         - self._points(goal.body, goal.point, [e - 1 for e in ends])) / self.hs
+                    V = self.divided(self._points(goal.body, goal.point, ends)
+                                     - self._points(goal.body, goal.point, [e - 1 for e in ends]), [e - 1 for e in ends])
                     blocks.append(_Block(*self._weak_expr(goal, V - ca.repmat(target, 1, len(ends)), ends, True)))
                     return blocks
                 if isinstance(goal, Velocity):
@@ -413,7 +495,7 @@ class Transcription:
                     cols = sorted(set(a) | set(b))
                     P = self._points(goal.body, goal.point, cols)
                     pos = {c: j for j, c in enumerate(cols)}
-                    V = (P[:, [pos[i] for i in b]] - P[:, [pos[i] for i in a]]) / self.hs
+                    V = self.divided(P[:, [pos[i] for i in b]] - P[:, [pos[i] for i in a]], a)
                     block(ca.vec(V - ca.repmat(target, 1, len(idx))), 0.0, 0.0, self.times[idx], np.maximum(idx, 1))
                     return blocks
                 P = self._points(goal.body, goal.point, idx)
@@ -445,14 +527,19 @@ class Transcription:
             for b in blocks:
                 self._push(b.expr, b.lb, b.ub, b.term, b.times, b.stages)
             return
-        # Instants weigh 1, samples of an interval weigh h: an interval goal is an integral.
-        dt = 1.0 if isinstance(goal.when, At) else self.hs
+        # Instants weigh 1, samples of an interval weigh h: an interval goal is an integral. (On a refined
+        # grid each row weighs its sample's step: sqrt of it on the residual, before squaring.)
+        dt = 1.0 if isinstance(goal.when, At) or not self.uniform else self.hs
         penalty = 0
         for b in blocks:
             eq = b.lb == b.ub
             lo = np.isfinite(b.lb) & ~eq
             hi = np.isfinite(b.ub) & ~eq
             e = b.expr
+            if not self.uniform and not isinstance(goal.when, At):
+                wr = np.sqrt(self.weights(np.asarray(b.stages, int)))
+                e = e * ca.DM(wr)
+                b = _Block(e, b.lb * wr, b.ub * wr, b.term, b.times, b.stages)
             penalty += ca.sumsqr(ca.DM(eq.astype(float)) * (e - ca.DM(np.where(eq, b.lb, 0.0))))
             if lo.any():
                 penalty += ca.sumsqr(ca.DM(lo.astype(float)) * ca.fmax(ca.DM(np.where(lo, b.lb, 0.0)) - e, 0))
@@ -468,12 +555,19 @@ class Transcription:
             return 0
         Fm = self.channel(goal.force, idx)
         lo, hi = self._box_of(goal, Fm.shape[0])
+        if not self.uniform:  # each sample weighs its step (the caller's dt is 1 on a refined grid)
+            wr = ca.DM(np.sqrt(self.weights(idx))).T
+            Fm = Fm * ca.repmat(wr, Fm.shape[0], 1)
+            lo_row = [lo[j] * wr for j in range(Fm.shape[0])]
+            hi_row = [hi[j] * wr for j in range(Fm.shape[0])]
+        else:
+            lo_row, hi_row = list(lo), list(hi)
         pen = 0
         for j in range(Fm.shape[0]):
             if np.isfinite(lo[j]):
-                pen += ca.sumsqr(ca.fmax(lo[j] - Fm[j, :], 0))
+                pen += ca.sumsqr(ca.fmax(lo_row[j] - Fm[j, :], 0))
             if np.isfinite(hi[j]):
-                pen += ca.sumsqr(ca.fmax(Fm[j, :] - hi[j], 0))
+                pen += ca.sumsqr(ca.fmax(Fm[j, :] - hi_row[j], 0))
         return pen
 
     @staticmethod
@@ -516,7 +610,12 @@ class Transcription:
             for nm in names:
                 if len(idx) > 1:
                     Fm = self.channel(nm, idx)
-                    val += self.hs * ca.sumsqr((Fm[:, 1:] - Fm[:, :-1]) / self.hs)
+                    if self.uniform:
+                        val += self.hs * ca.sumsqr((Fm[:, 1:] - Fm[:, :-1]) / self.hs)
+                    else:  # sum over consecutive samples of |dF|^2 / (t_b - t_a)
+                        dtab = self.times[np.asarray(idx[1:])] - self.times[np.asarray(idx[:-1])]
+                        D = Fm[:, 1:] - Fm[:, :-1]
+                        val += ca.mtimes(ca.sum1(D * D), ca.DM(1.0 / dtab))
         elif isinstance(cost, Duration):
             val = self.T  # time-optimal; with Effort, effort-plus-time (a constant when T is fixed)
         else:
@@ -543,7 +642,7 @@ class Transcription:
             "x": self.w, "f": f, "g": g,
             "lbg": cat([b.lb for b in blocks]), "ubg": cat([b.ub for b in blocks]),
             "g_term": g_term,
-            "g_scale": cat([np.full(len(b.lb), b.scale) for b in blocks]), "g_time": cat([b.times for b in blocks]), "g_stage": stages[perm],
+            "g_scale": cat([np.broadcast_to(np.asarray(b.scale, float), (len(b.lb),)) for b in blocks]), "g_time": cat([b.times for b in blocks]), "g_stage": stages[perm],
             "g_scale_h2": cat([np.full(len(b.lb), b.scale_h2) for b in blocks]).astype(bool) if blocks else np.zeros(0, bool),
             "cost_names": cost_names, "perm": perm,
             "costs": ca.Function("costs", [self.w], [ca.vertcat(*cost_vals) if cost_vals else ca.MX(0, 1)]),
@@ -611,6 +710,13 @@ class Transcription:
         r_h = model.residual_for_derivatives_h() if hasattr(model, "residual_for_derivatives_h") else None
         r = r_h if r_h is not None else (
             model.residual_for_derivatives(self.h) if hasattr(model, "residual_for_derivatives") else model.residual(self.h))
+        params = None
+        if not self.uniform:  # a refined grid: the scaled residual h- h+ r(z, h-, h+), the steps per stage
+            r_s = model.residual_steps()
+            qm_, q_, qp_ = (ca.SX.sym(k, self.nq) for k in ("qm", "q", "qp"))
+            u_, a_, b_, c_ = ca.SX.sym("u", self.nu), ca.SX.sym("hm"), ca.SX.sym("hp"), ca.SX.sym("scale")
+            r = ca.Function("newton_scaled", [qm_, q_, qp_, u_, a_, b_, c_], [c_ * r_s(qm_, q_, qp_, u_, a_, b_)])
+            r_h, params = None, np.column_stack([*self.interior_steps(), self._refined_row_scale()])
         rest_y = None
         if P is not None:
             # The other rows and the objective as functions of the sample values too (where they are local:
@@ -623,8 +729,9 @@ class Transcription:
                 rest_y = (Y, fy, gy)
         if weak and rest_y is None:
             return None  # (the weighted rows are assembled on the sample-value path only)
-        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P, rest_y, weights,
-                           step=self.h if r_h is not None else None)
+        scale = 1.0 if params is not None else float(blocks[self._stage_block].scale)
+        stages = StageRows(r, inputs, rows, scale, P, rest_y, weights,
+                           step=self.h if r_h is not None else None, params=params)
         return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
 
     # -- numbers ----------------------------------------------------------------------------------------
@@ -633,6 +740,8 @@ class Transcription:
 
     def times_of(self, x: np.ndarray) -> np.ndarray:
         """The sample times of a solution (they stretch with the duration when it is free)."""
+        if not self.uniform:
+            return self.times.copy()
         return np.linspace(0.0, self.duration_of(x), self.n)
 
     def row_scale(self, x: np.ndarray) -> np.ndarray:
@@ -656,12 +765,18 @@ class Transcription:
         n, nu = self.n, self.nu
         if n < 3 or nu == 0 or self.basis_u.is_derived:  # derived forces are no unknowns: nothing to guess
             return np.zeros((max(n - 2, 0), nu))
-        f = self.model.residual(self.h)
         u = ca.SX.sym("u", nu)
         qs = [ca.SX.sym(k, self.nq) for k in ("qm", "q", "qp")]
-        r = f(*qs, u)
-        lin = ca.Function("lin", qs, [ca.substitute(r, u, ca.DM.zeros(nu)), ca.jacobian(r, u)]).map(n - 2)
-        R0, J = lin(Q[:-2].T, Q[1:-1].T, Q[2:].T)
+        if self.uniform:
+            r = self.model.residual(self.h)(*qs, u)
+            lin = ca.Function("lin", qs, [ca.substitute(r, u, ca.DM.zeros(nu)), ca.jacobian(r, u)]).map(n - 2)
+            R0, J = lin(Q[:-2].T, Q[1:-1].T, Q[2:].T)
+        else:
+            hs = [ca.SX.sym("hm"), ca.SX.sym("hp")]
+            r = self.model.residual_steps()(*qs, u, *hs)
+            lin = ca.Function("lin", qs + hs, [ca.substitute(r, u, ca.DM.zeros(nu)), ca.jacobian(r, u)]).map(n - 2)
+            hm, hp = self.interior_steps()
+            R0, J = lin(Q[:-2].T, Q[1:-1].T, Q[2:].T, hm[None, :], hp[None, :])
         R0, J = np.asarray(R0), np.asarray(J)
         nr = R0.shape[0]
         U = np.zeros((n - 2, nu))

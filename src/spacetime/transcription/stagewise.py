@@ -46,6 +46,8 @@ class StageRows:
     rest_in_y: tuple | None = None  # (y, f(y), g_rest(y)): the other rows and the objective in y, if they can be
     weights: sp.spmatrix | None = None  # weak rows: g[rows.ravel()] = weights @ (scale * r(z_i), stage by stage)
     step: float | None = None  # given: ``residual`` takes the step h as a fifth input, and this is its value
+    params: np.ndarray | None = None  # [N, k] given: ``residual``'s last k inputs, constants per stage (a refined
+                                      # grid's steps h-, h+), not differentiated (samples basis only)
 
 
 CSE_MIN_WORK = 8000  # stages x residual instructions from which the stage functions are put through cse
@@ -76,6 +78,8 @@ def _stage_functions(stages: "StageRows", cse: bool) -> tuple[ca.Function, ca.Fu
     grid of a solve), and this grid's h is bound in by one SX call (constants fold: the instructions are
     those of a derivation at this h)."""
     r = stages.residual
+    if stages.params is not None:
+        return _stage_function(r, cse, params=stages.params.shape[1])
     if stages.step is None:
         return _stage_function(r, cse)
     from .multibody import shared
@@ -107,6 +111,9 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     Jst, Hst = _stage_functions(stages, cse=N * stages.residual.n_instructions() >= CSE_MIN_WORK)
     s = float(stages.scale)
     Jst_eval, Hst_eval = (compile_fn(Jst), compile_fn(Hst)) if compile_fn is not None else (Jst, Hst)
+    Pst = [] if stages.params is None else [ca.DM(c).T for c in np.asarray(stages.params, float).T]  # per stage
+    if Pst and stages.operator is not None:
+        raise ValueError("stage parameters are for the samples basis only")
 
     if stages.operator is not None and stages.rest_in_y is not None:
         X, P = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
@@ -137,11 +144,11 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
 
     # Jacobian: no duplicates, a permutation of the nonzeros into compressed columns.
     Jsp, order = _permutation(J_rows, J_cols, ng, nx)
-    vals = ca.vertcat(s * _nz(Jst_eval.map(N)(Z)), _nz(rest_jac(X)))
+    vals = ca.vertcat(s * _nz(Jst_eval.map(N)(Z, *Pst)), _nz(rest_jac(X)))
     Jg = ca.MX(Jsp, vals[order.tolist()])
     # Hessian: overlapping stages (and the rest) sum into the same entries.
     Hsp, A = _summation(H_rows, H_cols, nx, nx)
-    vals = ca.vertcat(_nz(Hst_eval.map(N)(Z, Lst)), _nz(rest_hess(X, LF, LG[np.asarray(rest_rows, int).tolist()])))
+    vals = ca.vertcat(_nz(Hst_eval.map(N)(Z, Lst, *Pst)), _nz(rest_hess(X, LF, LG[np.asarray(rest_rows, int).tolist()])))
     Hl = ca.MX(Hsp, ca.mtimes(A, vals))
     g_all = ca.Function("g", [x], [g])(X)
     return _nlp_functions(X, P, LF, LG, g_all, Jg, Hl)
