@@ -360,7 +360,7 @@ def validate(
                   f"({fl.max_force / fl.weight:.3g} x weight {fl.weight:.3g} N), torque up to {fl.max_torque:.3g} N m; "
                   f"worst {fl.max_rel:.3g} x weight at t = {fl.worst_time:.4g} s; "
                   f"{fl.flagged} of {fl.intervals} intervals above {FLIGHT_WARN:g} x weight", highlight=False)
-        spans = fl.flagged_spans(float(motion.times[1] - motion.times[0]))
+        spans = fl.flagged_spans()
         if spans:
             out.print("                  flagged at t = " + ", ".join(f"{a:.4g}" if a == b else f"{a:.4g}..{b:.4g}"
                                                             for a, b in spans) + " s", highlight=False)

@@ -1,6 +1,9 @@
 """Check a solved articulated motion with MuJoCo, independently of Spacetime's own dynamics.
 
 Reads only a ``Motion`` (motion.json) and the MJCF model it names; never imports the solver or CasADi.
+Every check reads the motion's own ``times``: on a non-uniform grid the differences are the Newtonian
+rows' non-uniform ones (``central``), replays and interpolation follow the sample times, and each interval
+gets its own substeps; a grid uniform to rounding reads exactly as before (``spacings``).
 
 - ``inverse_check``: at every interior sample, MuJoCo's inverse dynamics (``mj_inverse`` with contacts and
   constraints off, so passive forces are MuJoCo's) of (q, q', q'') -- the velocities and accelerations
@@ -64,19 +67,51 @@ def model_of(motion: Motion, base: str | Path | None = None):
     return compile_mjcf(path, tuple(strip))
 
 
-def _differences(m, Q: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+def spacings(t: np.ndarray) -> np.ndarray:
+    """The sample spacings h_k = t_{k+1} - t_k [n-1]. A grid uniform to rounding (``np.linspace``: the
+    spacings differ in their last bits) gets the one step t_1 - t_0 everywhere, as every check read it
+    before grids could be non-uniform, so a uniform motion's numbers do not change."""
+    dt = np.diff(np.asarray(t, float))
+    if len(dt) and np.ptp(dt) <= 1e-9 * abs(dt[0]):
+        dt = np.full_like(dt, dt[0])
+    return dt
+
+
+def central(dm, dp, hm: float, hp: float):
+    """Velocity and acceleration at sample i from the steps dm = q_i - q_{i-1} over h- = t_i - t_{i-1} and
+    dp = q_{i+1} - q_i over h+ (tangent space: ``mj_differentiatePos``), second order on any grid -- the
+    differences of the Newtonian rows:
+
+        v = (h-^2 dp + h+^2 dm) / (h- h+ (h- + h+)),   a = 2 (dp / h+ - dm / h-) / (h- + h+).
+
+    Written as the uniform (dp + dm) / 2h and (dp - dm) / h^2 plus terms in (h- - h+), so that on equal
+    steps they are those to the last bit."""
+    s = hm + hp
+    v = (dp + dm) / s + (hm - hp) / s * (dp / hp - dm / hm)
+    a = (dp - dm) / (hm * hp) + (hm - hp) * (dp + dm) / (hm * hp * s)
+    return v, a
+
+
+def one_sided(d1, d2, h1: float, h2: float):
+    """Second-order one-sided velocity at sample 0 from d1 = q_1 - q_0 and d2 = q_2 - q_0 (both in the
+    tangent space at q_0), h1 = t_1 - t_0, h2 = t_2 - t_1: (H^2 d1 - h1^2 d2) / (h1 h2 H), H = h1 + h2;
+    on equal steps exactly the uniform (4 d1 - d2) / 2h."""
+    H = h1 + h2
+    return (4 * d1 - d2) / (2 * h1) + (h1 - h2) / (h1 * h2) * (d1 - (h2 + 2 * h1) / (2 * H) * d2)
+
+
+def _differences(m, Q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     import mujoco
 
     n = Q.shape[0]
+    dt = spacings(t)
     V = np.zeros((n - 2, m.nv))
     A = np.zeros((n - 2, m.nv))
     dp, dm = np.zeros(m.nv), np.zeros(m.nv)
     for i in range(1, n - 1):
         mujoco.mj_differentiatePos(m, dp, 1.0, Q[i], Q[i + 1])
         mujoco.mj_differentiatePos(m, dm, 1.0, Q[i], Q[i - 1])
-        dm_ = -dm
-        V[i - 1] = (dp + dm_) / (2 * h)
-        A[i - 1] = (dp - dm_) / h**2
+        V[i - 1], A[i - 1] = central(-dm, dp, dt[i - 1], dt[i])
     return V, A
 
 
@@ -86,11 +121,15 @@ def discretization_of(motion: Motion) -> str:
     return ch.get("discretization", "central") if isinstance(ch, dict) else "central"
 
 
-def _variational_rows(m, d, Q: np.ndarray, h: float, V: np.ndarray) -> np.ndarray:
+def _variational_rows(m, d, Q: np.ndarray, t: np.ndarray, V: np.ndarray) -> np.ndarray:
     """MuJoCo's side of the variational rows (hinge/slide figures, nq = nv): with the midpoint discrete
-    Lagrangian on each interval k (midpoint c_k, velocity w_k = (q_{k+1} - q_k) / h),
+    Lagrangian h_k L(c_k, w_k) on each interval k (midpoint c_k, velocity w_k = (q_{k+1} - q_k) / h_k),
+    -(D2 L_d(q_{i-1}, q_i) + D1 L_d(q_i, q_{i+1})) / hbar_i with hbar_i = (h_{i-1} + h_i) / 2:
 
-        (M(c_i) w_i - M(c_{i-1}) w_{i-1}) / h - (L_q(c_{i-1}, w_{i-1}) + L_q(c_i, w_i)) / 2 + damping q'_i,
+        (M(c_i) w_i - M(c_{i-1}) w_{i-1}) / hbar - (h_{i-1} L_q(c_{i-1}, w_{i-1}) + h_i L_q(c_i, w_i)) / 2 hbar
+        + damping q'_i
+
+    (on a uniform grid: ... / h - (L_q(c_{i-1}, w_{i-1}) + L_q(c_i, w_i)) / 2 + damping q'_i),
 
     L_q = dT/dq - dV/dq: dV/dq is mj_inverse at zero velocity and acceleration (gravity and springs),
     dT/dq = 1/2 w^T dM/dq w by central differences of mj_fullM (step 1e-6: ~1e-10 relative)."""
@@ -118,12 +157,15 @@ def _variational_rows(m, d, Q: np.ndarray, h: float, V: np.ndarray) -> np.ndarra
         return dT - dV
 
     n = Q.shape[0]
+    dt = spacings(t)
     C = 0.5 * (Q[1:] + Q[:-1])
-    W = (Q[1:] - Q[:-1]) / h
+    W = (Q[1:] - Q[:-1]) / dt[:, None]
     P = np.array([mass(C[k]) @ W[k] for k in range(n - 1)])
     LQ = np.array([lq(C[k], W[k]) for k in range(n - 1)])
     damp = np.asarray(m.dof_damping, float)
-    return (P[1:] - P[:-1]) / h - 0.5 * (LQ[:-1] + LQ[1:]) + damp * V
+    hm, hp = dt[:-1, None], dt[1:, None]
+    wm, wp = hm / (hm + hp), hp / (hm + hp)     # 1/2 each on equal steps (then exactly the uniform row)
+    return (P[1:] - P[:-1]) / ((hm + hp) / 2) - (wm * LQ[:-1] + wp * LQ[1:]) + damp * V
 
 
 def inverse_check(motion: Motion, m=None) -> InverseReport:
@@ -137,9 +179,9 @@ def inverse_check(motion: Motion, m=None) -> InverseReport:
     d = mujoco.MjData(m)
     Q = np.asarray(motion.q, float)
     n = Q.shape[0]
-    h = float(motion.times[1] - motion.times[0])
-    V, A = _differences(m, Q, h)
-    rows = _variational_rows(m, mujoco.MjData(m), Q, h, V) \
+    t = np.asarray(motion.times, float)
+    V, A = _differences(m, Q, t)
+    rows = _variational_rows(m, mujoco.MjData(m), Q, t, V) \
         if discretization_of(motion) == "variational" and m.nq == m.nv and n > 2 else None
     G = np.asarray(motion.extra["generalized_forces"], float)
     contacts = [(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ct["body"]), np.asarray(ct["point"], float),
@@ -173,6 +215,7 @@ def controls(motion: Motion, m) -> np.ndarray:
 
     n = len(motion.times)
     C = np.zeros((n, m.nu))
+    dt = spacings(motion.times)
     targets = motion.extra.get("muscle_targets")
     for a in range(m.nu):
         name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
@@ -184,11 +227,12 @@ def controls(motion: Motion, m) -> np.ndarray:
             continue
         ok = ~np.isnan(col)
         C[:, a] = np.interp(motion.times, motion.times[ok], col[ok])
-        # The ends carry no force of their own: extrapolate linearly from their neighbours.
+        # The ends carry no force of their own: extrapolate linearly from their neighbours (in time: the
+        # second term vanishes on equal steps).
         if not ok[0] and n > 3:
-            C[0, a] = 2 * C[1, a] - C[2, a]
+            C[0, a] = 2 * C[1, a] - C[2, a] + (dt[0] / dt[1] - 1) * (C[1, a] - C[2, a])
         if not ok[-1] and n > 3:
-            C[-1, a] = 2 * C[-2, a] - C[-3, a]
+            C[-1, a] = 2 * C[-2, a] - C[-3, a] + (dt[-1] / dt[-2] - 1) * (C[-2, a] - C[-3, a])
     return C
 
 
@@ -210,7 +254,7 @@ def replay(motion: Motion, m=None, timestep: float = 1e-4, from_sample: int = 1)
     d = mujoco.MjData(m)
     Q = np.asarray(motion.q, float)
     t = np.asarray(motion.times, float)
-    h = float(t[1] - t[0])
+    dt = spacings(t)
     n = len(t)
     C = controls(motion, m)
     k0 = 1 if from_sample >= 1 else 0
@@ -221,12 +265,12 @@ def replay(motion: Motion, m=None, timestep: float = 1e-4, from_sample: int = 1)
         mujoco.mj_differentiatePos(m, d1, 1.0, Q[0], Q[1])
         mujoco.mj_differentiatePos(m, d2, 1.0, Q[1], Q[2])
         # central difference at sample 1 (as the dynamics see it): (q2 - q0) / 2h through q1
-        d.qvel[:] = (d1 + d2) / (2 * h)
+        d.qvel[:] = central(d1, d2, dt[0], dt[1])[0]
     else:
         # Second-order one-sided start velocity, as the rest terms pose it.
         mujoco.mj_differentiatePos(m, d1, 1.0, Q[0], Q[1])
         mujoco.mj_differentiatePos(m, d2, 1.0, Q[0], Q[2])
-        d.qvel[:] = (4 * d1 - d2) / (2 * h)
+        d.qvel[:] = one_sided(d1, d2, dt[0], dt[1])
     drift = 0.0
     k = k0
     steps = int(round((t[k1] - t[k0]) / timestep))
@@ -246,7 +290,7 @@ def replay(motion: Motion, m=None, timestep: float = 1e-4, from_sample: int = 1)
     if k1 == n - 2:
         mujoco.mj_differentiatePos(m, d1, 1.0, Q[n - 3], Q[n - 2])
         mujoco.mj_differentiatePos(m, d2, 1.0, Q[n - 2], Q[n - 1])
-        v_plan = (d1 + d2) / (2 * h)
+        v_plan = central(d1, d2, dt[n - 3], dt[n - 2])[0]
     return ReplayReport(drift, float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel - v_plan)), timestep)
 
 
@@ -278,7 +322,7 @@ class ClosedLoopReport:
     correction_max: float          # worst |feedback| on any actuator
     feedforward_max: float         # worst |planned ctrl|
     amplification: float           # |Phi(T, 0)|_2: the open-loop linearized state-transition matrix along the plan
-    timestep: float
+    timestep: float                # the replay's (longest) RK4 step
 
     @property
     def correction_ratio(self) -> float:
@@ -330,16 +374,16 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     if span is not None:
         t, Q, C = t[span[0]:span[1] + 1], Q[span[0]:span[1] + 1], C[span[0]:span[1] + 1]
     n, nv, nu = len(t), m.nv, m.nu
-    h = float(t[1] - t[0])
+    dt = spacings(t)          # each interval has its own substeps (a non-uniform grid: its own length)
     V = plan_velocities(m, Q, t)
-    nsub = max(1, int(np.ceil(h / 1e-3 - 1e-9)))
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
-    m.opt.timestep = h / nsub
     d = mujoco.MjData(m)
     As, Bs = [], []
     A, B = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, nu))
     phi = np.eye(2 * nv)
     for k in range(n - 1):
+        nsub = max(1, int(np.ceil(dt[k] / 1e-3 - 1e-9)))
+        m.opt.timestep = dt[k] / nsub
         d.qpos[:], d.qvel[:], d.ctrl[:] = Q[k], V[k], 0.5 * (C[k] + C[k + 1])
         mujoco.mjd_transitionFD(m, d, 1e-6, 1, A, B, None, None)
         Ah, Bh = np.eye(2 * nv), np.zeros((2 * nv, nu))
@@ -365,14 +409,15 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
     # a whole number of steps per interval, none longer than ``timestep`` (h = 6.25 ms is 62.5 steps of
     # 0.1 ms: rounding to 62 ran each interval 0.8 % short and the replay's clock ahead of the plan's)
-    every = max(1, int(np.ceil(h / timestep - 1e-9)))
-    m.opt.timestep = h / every
     d = mujoco.MjData(m)
     d.qpos[:], d.qvel[:] = Q[0], V[0]
     e, dq = np.zeros(2 * nv), np.zeros(nv)
     fb, ff = [], []
-    drift = 0.0
+    drift, substep = 0.0, 0.0
     for k in range(n - 1):
+        every = max(1, int(np.ceil(dt[k] / timestep - 1e-9)))
+        m.opt.timestep = dt[k] / every
+        substep = max(substep, float(m.opt.timestep))
         mujoco.mj_differentiatePos(m, dq, 1.0, Q[k], d.qpos)
         e[:nv], e[nv:] = dq, d.qvel - V[k]
         drift = max(drift, float(np.max(np.abs(dq))))
@@ -390,7 +435,7 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     return ClosedLoopReport(float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel - V[-1])), drift,
                             float(np.sqrt(np.mean(fb**2))), float(np.sqrt(np.mean(ff**2))),
                             float(np.max(np.abs(fb))), float(np.max(np.abs(ff))),
-                            float(np.linalg.norm(phi, 2)), float(m.opt.timestep))
+                            float(np.linalg.norm(phi, 2)), substep)
 
 
 #: Flight replay (closed loop over one flight phase): beyond these the "flight" is not one at all (an error,
@@ -441,8 +486,8 @@ def _copy_model(m):
 @dataclass
 class EnergyReport:
     """Discrete work-energy balance on the samples: E_k - E_1 against the work of actuators, contact forces
-    and damping, with velocities by central differences. A motion that obeys its dynamics balances to
-    O(h^2); what does not balance is energy from nowhere."""
+    and damping (trapezoid rule over each interval), with velocities by central differences. A motion that
+    obeys its dynamics balances to O(h^2); what does not balance is energy from nowhere."""
     worst_step: float              # worst |dE - dW| over one interval (J)
     worst_time: float              # where (the interval's end sample)
     net: float                     # E_{n-2} - E_1 - W over the whole motion (J)
@@ -459,26 +504,27 @@ def energy_balance(motion: Motion, m=None) -> EnergyReport:
     Q = np.asarray(motion.q, float)
     t = np.asarray(motion.times, float)
     n = len(t)
-    h = float(t[1] - t[0])
+    dt = spacings(t)
     G = np.nan_to_num(np.asarray(motion.extra.get("generalized_forces", np.zeros((n, m.nv))), float))
     # force and point arrays once, not per sample (after Motion.load they are JSON lists)
     contacts = [(np.nan_to_num(np.asarray(ct["force"], float)), np.asarray(ct["point"], float))
                 for ct in motion.extra.get("contacts", {}).values()]
-    E, P = np.zeros(n), np.zeros(n)          # energy and power (x 2h: the work over [k-1, k+1] / 2)
+    E, P = np.zeros(n), np.zeros(n)          # energy and power at the samples (velocities: ``central``)
     a, b = np.zeros(m.nv), np.zeros(m.nv)
     for k in range(1, n - 1):
         mujoco.mj_differentiatePos(m, a, 1.0, Q[k - 1], Q[k])
         mujoco.mj_differentiatePos(m, b, 1.0, Q[k], Q[k + 1])
-        d.qpos[:], d.qvel[:] = Q[k], (a + b) / (2 * h)
+        d.qpos[:], d.qvel[:] = Q[k], central(a, b, dt[k - 1], dt[k])[0]
         mujoco.mj_forward(m, d)
         E[k] = float(d.energy.sum())
-        w = (G[k] + d.qfrc_damper) @ (a + b) / 2
+        w = (G[k] + d.qfrc_damper) @ d.qvel
         for F, p in contacts:
-            w += F[k] @ (p[k + 1] - p[k - 1]) / 2
+            w += F[k] @ central(p[k] - p[k - 1], p[k + 1] - p[k], dt[k - 1], dt[k])[0]
         P[k] = w
     if n < 4:
         return EnergyReport(0.0, float("nan"), 0.0, 0.0)
-    step = (E[2:n - 1] - E[1:n - 2]) - 0.5 * (P[2:n - 1] + P[1:n - 2])
+    # the work over [t_k, t_{k+1}] by the trapezoid rule
+    step = (E[2:n - 1] - E[1:n - 2]) - 0.5 * dt[1:n - 2] * (P[2:n - 1] + P[1:n - 2])
     k = int(np.argmax(np.abs(step)))
     return EnergyReport(float(abs(step[k])), float(t[k + 2]), float(step.sum()),
                         float(np.max(np.abs(E[1:n - 1] - E[1]))))
@@ -521,22 +567,29 @@ class FlightReport:
     com_worst_time: float
     midpoint_rel: np.ndarray = None  # [intervals] relative root residual per interval (for plots/tests)
     midpoint_times: np.ndarray = None  # [intervals] their midpoint times
+    midpoint_index: np.ndarray = None  # [intervals] i of each interval [t_i, t_{i+1}]
 
     @property
     def flagged(self) -> int:
         """Flight intervals whose midpoint needs more than FLIGHT_WARN x weight."""
         return int(np.sum(self.midpoint_rel > FLIGHT_WARN)) if self.midpoint_rel is not None else 0
 
-    def flagged_spans(self, h: float) -> list[tuple[float, float]]:
-        """Time spans [first, last midpoint] of consecutive flagged intervals (h: the sample spacing)."""
+    def flagged_spans(self, h: float | None = None) -> list[tuple[float, float]]:
+        """Time spans [first, last midpoint] of consecutive flagged intervals: adjacent intervals (any grid),
+        or, given the sample spacing h of a uniform grid, midpoints less than 1.5 h apart."""
         if self.midpoint_rel is None:
             return []
         out: list[tuple[float, float]] = []
-        for tm in self.midpoint_times[self.midpoint_rel > FLIGHT_WARN]:
-            if out and tm - out[-1][1] < 1.5 * h:
+        flagged = self.midpoint_rel > FLIGHT_WARN
+        index = self.midpoint_index if self.midpoint_index is not None and h is None \
+            else np.arange(len(flagged))
+        last = -2
+        for tm, i in zip(self.midpoint_times[flagged], index[flagged]):
+            if out and ((tm - out[-1][1] < 1.5 * h) if h is not None else i == last + 1):
                 out[-1] = (out[-1][0], float(tm))
             else:
                 out.append((float(tm), float(tm)))
+            last = i
         return out
 
     @property
@@ -590,7 +643,8 @@ def flight_check(motion: Motion, m=None) -> FlightReport:
     so quaternions need no special formulas), then ``mj_inverse`` (contacts and constraints off) gives the
     generalized force the continuous motion needs; on unactuated dofs in flight the answer should be zero.
     The COM error uses MuJoCo's whole-figure COM (``subtree_com`` of the world) at flight samples whose
-    neighbours are in flight too: (c_{i-1} - 2 c_i + c_{i+1}) / h^2 against gravity.
+    neighbours are in flight too: its second difference (c_{i-1} - 2 c_i + c_{i+1}) / h^2 (on a non-uniform
+    grid the Newtonian rows' a_i, ``central``) against gravity.
     """
     import mujoco
     from scipy.interpolate import CubicSpline
@@ -601,7 +655,7 @@ def flight_check(motion: Motion, m=None) -> FlightReport:
     Q = np.asarray(motion.q, float)
     t = np.asarray(motion.times, float)
     n = len(t)
-    h = float(t[1] - t[0])
+    dt = spacings(t)
     G = np.asarray(motion.extra.get("generalized_forces", np.zeros((n, m.nv))), float)
     g = float(np.linalg.norm(m.opt.gravity))
     mass = float(mujoco.mj_getTotalmass(m))
@@ -651,16 +705,15 @@ def flight_check(motion: Motion, m=None) -> FlightReport:
     com_err, com_t, com_k = 0.0, float("nan"), 0
     for i in range(1, n - 1):
         if axes and fly[i - 1] and fly[i] and fly[i + 1]:
-            a = (com[i - 1] - 2 * com[i] + com[i + 1]) / h**2
+            a = central(com[i] - com[i - 1], com[i + 1] - com[i], dt[i - 1], dt[i])[1]
             e = float(np.linalg.norm(P @ (a - m.opt.gravity)))
             com_k += 1
             if e > com_err:
                 com_err, com_t = e, float(t[i])
 
-    eps = 1e-3 * h
     dq, v, vm, vp = (np.zeros(m.nv) for _ in range(4))
     qm, q0, qp = (np.zeros(m.nq) for _ in range(3))
-    rel, mids, worst_f, worst_tq, worst_t = [], [], 0.0, 0.0, float("nan")
+    rel, mids, index, worst_f, worst_tq, worst_t = [], [], [], 0.0, 0.0, float("nan")
     for a, b in _runs(fly):
         if b <= a:
             continue
@@ -671,6 +724,7 @@ def flight_check(motion: Motion, m=None) -> FlightReport:
                 mujoco.mj_differentiatePos(m, D[r], 1.0, Q[i], Q[k])
             spline = CubicSpline(t[ks], D, axis=0, bc_type="not-a-knot" if len(ks) >= 4 else "natural")
             tm = 0.5 * (t[i] + t[i + 1])
+            eps = 1e-3 * dt[i]
             for tt, out in ((tm - eps, qm), (tm, q0), (tm + eps, qp)):
                 out[:] = Q[i]
                 mujoco.mj_integratePos(m, out, spline(tt), 1.0)
@@ -688,9 +742,10 @@ def flight_check(motion: Motion, m=None) -> FlightReport:
             r_ = max(f / weight, tq / (weight * length))
             rel.append(r_)
             mids.append(tm)
+            index.append(i)
             worst_f, worst_tq = max(worst_f, f), max(worst_tq, tq)
             if r_ >= max(rel):
                 worst_t = tm
     rel = np.asarray(rel)
     return FlightReport(len(rel), weight, g, length, worst_f, worst_tq, float(rel.max()) if len(rel) else 0.0,
-                        worst_t, com_k, com_err, com_t, rel, np.asarray(mids))
+                        worst_t, com_k, com_err, com_t, rel, np.asarray(mids), np.asarray(index, int))
