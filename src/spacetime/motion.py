@@ -73,6 +73,12 @@ class Motion:
     def duration(self) -> float:
         return float(self.times[-1] - self.times[0])
 
+    @property
+    def uniform(self) -> bool:
+        """Whether the samples are equally spaced (to rounding; see ``spacings``)."""
+        dt = spacings(self.times)
+        return bool(len(dt) == 0 or np.all(dt == dt[0]))
+
     def sample(self, t: float | np.ndarray) -> np.ndarray:
         """q at time(s) ``t``, interpolated the way the samples basis reads a motion (piecewise linear)."""
         t = np.asarray(t, float)
@@ -148,6 +154,16 @@ class Motion:
             path = path / "motion.json"
         with open(path) as f:
             return cls.from_dict(json.load(f))
+
+
+def spacings(t: np.ndarray) -> np.ndarray:
+    """The sample spacings h_k = t_{k+1} - t_k [n-1]. A grid uniform to rounding (``np.linspace``: the
+    spacings differ in their last bits) gets the one step t_1 - t_0 everywhere, as ``validate`` and the
+    exporters read a motion before grids could be non-uniform, so a uniform motion's numbers do not change."""
+    dt = np.diff(np.asarray(t, float))
+    if len(dt) and np.ptp(dt) <= 1e-9 * abs(dt[0]):
+        dt = np.full_like(dt, dt[0])
+    return dt
 
 
 def _arr(v) -> np.ndarray:

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .motion import Motion
+from .motion import Motion, spacings
 
 
 @dataclass
@@ -65,16 +65,6 @@ def model_of(motion: Motion, base: str | Path | None = None):
         path = root / path
     strip = motion.scene.get("character", {}).get("strip", []) if isinstance(motion.scene, dict) else []
     return compile_mjcf(path, tuple(strip))
-
-
-def spacings(t: np.ndarray) -> np.ndarray:
-    """The sample spacings h_k = t_{k+1} - t_k [n-1]. A grid uniform to rounding (``np.linspace``: the
-    spacings differ in their last bits) gets the one step t_1 - t_0 everywhere, as every check read it
-    before grids could be non-uniform, so a uniform motion's numbers do not change."""
-    dt = np.diff(np.asarray(t, float))
-    if len(dt) and np.ptp(dt) <= 1e-9 * abs(dt[0]):
-        dt = np.full_like(dt, dt[0])
-    return dt
 
 
 def central(dm, dp, hm: float, hp: float):

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..motion import Motion
+from ..motion import Motion, spacings
+from ..validate import central
 from .files import write_atomic_with
 
 _STATUS_WORDS = {
@@ -25,7 +26,7 @@ def report_text(motion: Motion, title: str = "") -> str:
         f"status         {motion.status} ({_STATUS_WORDS.get(motion.status, motion.status)})",
         f"solver         {s.name} ({s.return_status}), {s.iterations} iterations",
         f"time           build {s.build_s * 1e3:.1f} ms, solve {s.wall_s * 1e3:.1f} ms",
-        f"samples        {len(motion.times)} over {motion.duration:g} s (h = {motion.times[1] - motion.times[0]:.6g} s)",
+        f"samples        {len(motion.times)} over {motion.duration:g} s ({_steps_text(motion)})",
         f"objective      {motion.objective:.10g}",
     ]
     b = motion.extra.get("basis")
@@ -74,6 +75,16 @@ def report_text(motion: Motion, title: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+def _steps_text(motion: Motion) -> str:
+    """'h = 0.025 s', or on a non-uniform grid 'h = 0.0025 .. 0.025 s, non-uniform'."""
+    dt = spacings(motion.times)
+    if len(dt) == 0:
+        return "one sample"
+    if motion.uniform:
+        return f"h = {dt[0]:.6g} s"
+    return f"h = {dt.min():.6g} .. {dt.max():.6g} s, non-uniform"
+
+
 def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
     """Report lines for the grid-resolution guards (``max_step``, ``com_consistency``) of the scene: how
     close the motion comes to each and on how many samples it presses against it (within ``rel``). An
@@ -93,7 +104,7 @@ def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
     except Exception:  # noqa: BLE001 - the report must not fail on a moved model
         return []
     Q = np.asarray(motion.q, float)
-    n, h = len(Q), float(motion.times[1] - motion.times[0])
+    n, dt = len(Q), spacings(motion.times)
     out = []
     for c in guards:
         name = c.get("name", c["type"])
@@ -116,39 +127,44 @@ def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
             val = np.abs(D[:, cols]).max(axis=1) if cols else np.zeros(n - 1)
             unit = "rad"
         elif c["type"] == "midpoint_dynamics":
-            lim = _tolerance(c, h)
-            val = _midpoint_residuals(motion, m, Q, h)
+            val, at = _midpoint_residuals(motion, m, Q, dt)
+            lim = _tolerance(c, dt[at])                       # each interval's own step
             unit = "x weight"
         else:
             from ..transcription.articulated import free_translations
             from ..character.multibody import Multibody
 
-            lim = _tolerance(c, h)
+            lim = _tolerance(c, np.maximum(dt[:-1], dt[1:]))  # each sample's longer step
             A = free_translations(Multibody(path))
             com = np.asarray(motion.extra.get("com", np.zeros((n, 3))), float)
             mass, g = float(mujoco.mj_getTotalmass(m)), np.asarray(m.opt.gravity, float)
             F = np.zeros((n, 3))
             for ct in (motion.extra.get("contacts") or {}).values():
                 F += np.nan_to_num(np.asarray(ct["force"], float))
-            acc = (com[2:] - 2 * com[1:-1] + com[:-2]) / h**2 - g - F[1:-1] / mass
+            acc = central(com[1:-1] - com[:-2], com[2:] - com[1:-1], dt[:-1, None], dt[1:, None])[1] \
+                - g - F[1:-1] / mass
             val = np.abs(acc @ A.T).max(axis=1) / max(np.linalg.norm(g), 1e-9) if len(A) else np.zeros(n - 2)
             unit = "x |g|"
+        lim = np.broadcast_to(np.asarray(lim, float), val.shape) if len(val) else np.asarray([_tolerance(c, dt[0])])
         hit = int(np.sum(val >= lim * (1 - rel)))
         state = (f"ACTIVE at {hit} of {len(val)} samples: the grid shapes the motion (more samples would change "
                  f"it)") if hit else "inactive"
-        out.append(f"guard          {name} ({c['type']}): worst {float(val.max(initial=0.0)):.3g} of {lim:g} {unit}, {state}")
+        of = f"{lim.min():g}" if np.ptp(lim) == 0 else f"{lim.min():g} .. {lim.max():g}"
+        out.append(f"guard          {name} ({c['type']}): worst {float(val.max(initial=0.0)):.3g} of {of} {unit}, {state}")
     return out
 
 
-def _tolerance(c: dict, h: float) -> float:
+def _tolerance(c: dict, h):
+    """The guard's budget: ``tol``, or (h / timescale)^2 (h: a step, or one per sample on a non-uniform grid)."""
     tau = float(c.get("timescale", 0.0))
-    return (h / tau) ** 2 if tau > 0 else float(c.get("tol", 0.05))
+    return (np.asarray(h, float) / tau) ** 2 if tau > 0 else float(c.get("tol", 0.05))
 
 
-def _midpoint_residuals(motion: Motion, m, Q: np.ndarray, h: float) -> np.ndarray:
+def _midpoint_residuals(motion: Motion, m, Q: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """MuJoCo's inverse dynamics on the unactuated dofs at the linear midpoint of every interval whose two
     samples carry no contact force (what the ``midpoint_dynamics`` guard bounds), relative to the weight
-    (torques: weight x L)."""
+    (torques: weight x L); and the index i of each interval [t_i, t_{i+1}]. q' = the step over h_i, q'' the
+    mean of the samples' central second differences (non-uniform ones on a non-uniform grid)."""
     import mujoco
 
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
@@ -172,17 +188,19 @@ def _midpoint_residuals(motion: Motion, m, Q: np.ndarray, h: float) -> np.ndarra
     step = np.zeros((n - 1, m.nv))
     for i in range(n - 1):
         mujoco.mj_differentiatePos(m, step[i], 1.0, Q[i], Q[i + 1])
-    out = []
+    out, at = [], []
     for i in range(1, n - 2):
         if busy[i] or busy[i + 1] or not free:
             continue
-        a = ((step[i] - step[i - 1]) + (step[i + 1] - step[i])) / (2 * h**2)
+        a = 0.5 * (central(step[i - 1], step[i], dt[i - 1], dt[i])[1]
+                   + central(step[i], step[i + 1], dt[i], dt[i + 1])[1])
         d.qpos[:] = Q[i]
         mujoco.mj_integratePos(m, d.qpos, step[i], 0.5)
-        d.qvel[:], d.qacc[:] = step[i] / h, a
+        d.qvel[:], d.qacc[:] = step[i] / dt[i], a
         mujoco.mj_inverse(m, d)
         out.append(float(np.max(np.abs((d.qfrc_inverse - 0.5 * (G[i] + G[i + 1]))[free]) / scale)))
-    return np.asarray(out)
+        at.append(i)
+    return np.asarray(out), np.asarray(at, int)
 
 
 def _by_term(motion: Motion) -> dict[str, list]:
