@@ -16,12 +16,14 @@ FIXTURES = Path(__file__).parent / "fixtures"
 ARM_XML = FIXTURES / "arm.xml"
 
 
-def arm_motion(n: int = 41, duration: float = 1.0) -> Motion:
+def arm_motion(n: int = 41, duration: float = 1.0, times: np.ndarray | None = None) -> Motion:
+    """``times``: any grid over [0, duration] instead of n uniform samples (a non-uniform one, say)."""
     import mujoco
 
     model = mujoco.MjModel.from_xml_path(str(ARM_XML))
     data = mujoco.MjData(model)
-    t = np.linspace(0.0, duration, n)
+    t = np.linspace(0.0, duration, n) if times is None else np.asarray(times, float)
+    n, duration = len(t), float(t[-1])
     s = t / duration
     q = np.stack([0.6 * s,                                  # root_x: slides forward
                   0.25 * np.sin(np.pi * s),                 # root_z: a hop

@@ -171,6 +171,8 @@ def export(
     gltf: Optional[Path] = typer.Option(None, "--gltf", help="Write a binary glTF (.glb): bodies, geometry, animation."),
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Write a BVH skeleton and motion."),
     bvh_units: str = typer.Option("m", "--bvh-units", help="BVH lengths in m (default) or cm."),
+    bvh_fps: Optional[float] = typer.Option(None, "--bvh-fps", help="BVH frames per second (default: one frame "
+                                            "per sample; a non-uniform grid: at its smallest step)."),
 ) -> None:
     """Export a solved motion for Blender, game engines and mocap tools (y-up, metres, seconds)."""
     m = _motion(motion_dir)
@@ -180,6 +182,9 @@ def export(
     if bvh_units not in ("m", "cm"):
         err.print(f"[bold red]error:[/] --bvh-units: expected m or cm, got {bvh_units!r}", highlight=False)
         raise typer.Exit(EXIT_SCENE)
+    if bvh_fps is not None and not bvh_fps > 0:
+        err.print(f"[bold red]error:[/] --bvh-fps: expected a number > 0, got {bvh_fps!r}", highlight=False)
+        raise typer.Exit(EXIT_SCENE)
     with _cannot():
         if gltf is not None:
             from .export.gltf import write_glb
@@ -188,7 +193,7 @@ def export(
         if bvh is not None:
             from .export.bvh import write_bvh
 
-            out.print(f"wrote {write_bvh(m, bvh, units=bvh_units)}", highlight=False)
+            out.print(f"wrote {write_bvh(m, bvh, units=bvh_units, fps=bvh_fps)}", highlight=False)
 
 
 @app.command()

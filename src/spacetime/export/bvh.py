@@ -11,17 +11,25 @@ position channels, holding that offset per frame.
 Units and axes: lengths in metres (``units="m"``, the default; ``"cm"`` multiplies by 100), angles in
 degrees, Z-X-Y Euler order (R = Rz Rx Ry, intrinsic), the y-up frame of ``frames.Axes`` (a z-up world
 (x, y, z) is written (x, z, -y)), which is what Blender's importer expects by default (forward -Z, up Y).
-One frame per motion sample; ``Frame Time`` is the sample spacing in seconds.
+Frames: BVH has one fixed ``Frame Time``. A motion on a uniform grid gets one frame per sample and its
+sample spacing as the frame time. A motion on a non-uniform grid (a scene's ``[time] refine``), or any
+motion given ``fps``, is resampled to uniform frames first (``frame_times``): at the motion's smallest step
+(or 1 / fps), shortened so that a whole number of frames spans [t_0, t_end] exactly, the body poses
+interpolated in the joint tree -- the root's position linearly, every joint's offset linearly and its
+rotation relative to its parent by slerp (``_resample``: a hinge's angle linearly, so the frames are the
+motion's q interpolated, rotations on the manifold, with bone lengths kept). At the smallest step every
+interval of the motion gets at least one frame.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
 from ..io.files import write_atomic
 from ..motion import Motion
@@ -119,13 +127,58 @@ def _bvh_name(name: str) -> str:
     return re.sub(r"\s+", "_", name) or "joint"
 
 
-def bvh_text(motion: Motion, units: str = "m") -> str:
-    """The motion as BVH text (see the module's doc for units and axes)."""
+def frame_times(motion: Motion, fps: float | None = None) -> np.ndarray:
+    """Uniform frame times over [t_0, t_end]: the motion's own samples when its grid is uniform and no
+    ``fps`` is asked for; else a step of at most 1 / fps (default: the motion's smallest sample spacing),
+    shortened so that the frames end on t_end."""
+    t = np.asarray(motion.times, float)
+    if len(t) < 2 or (fps is None and motion.uniform):
+        return t.copy()
+    if fps is not None and not fps > 0:
+        raise ValueError(f"fps must be > 0, got {fps!r}")
+    step = 1.0 / fps if fps is not None else float(np.min(np.diff(t)))
+    frames = max(2, int(math.ceil(motion.duration / step - 1e-9)) + 1)
+    return np.linspace(t[0], t[-1], frames)
+
+
+def _resample(root: Joint, t: np.ndarray, frames: np.ndarray) -> None:
+    """Every joint's poses at the frame times, interpolated in the tree: the root's world position linearly
+    and its orientation by slerp, every other joint's offset from its parent linearly and its rotation
+    relative to its parent by slerp, then recomposed from the root down. A hinge's relative rotation is a
+    turn about its axis, so its angle is interpolated linearly: the frames are the motion's q interpolated
+    (rotations on the manifold), and a fixed bone keeps its length, which interpolating every body's world
+    pose on its own (as the glTF keys and the viewer do between samples) would not quite."""
+    joints: list[Joint] = []
+
+    def walk(j: Joint) -> None:
+        joints.append(j)
+        for c in j.children:
+            walk(c)
+
+    walk(root)
+    rel = [j.relative() for j in joints]                  # on the samples, before any parent moves
+    for j, (offset, R) in zip(joints, rel):
+        off = np.stack([np.interp(frames, t, offset[:, k]) for k in range(3)], axis=1)
+        Rf = Slerp(t, Rotation.from_matrix(R))(frames).as_matrix()
+        if j.parent is None:
+            j.origin, j.rotation = off, Rf
+        else:                                             # the parent is already at the frames (preorder)
+            Rp = j.parent.rotation
+            j.origin = j.parent.origin + np.einsum("nij,nj->ni", Rp, off)
+            j.rotation = Rp @ Rf
+
+
+def bvh_text(motion: Motion, units: str = "m", fps: float | None = None) -> str:
+    """The motion as BVH text (see the module's doc for units, axes and frames)."""
     if units not in UNITS:
         raise ValueError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
     s = UNITS[units]
     root = skeleton(motion)
-    n = len(motion.times)
+    frames = np.asarray(motion.times, float)
+    if len(frames) > 1 and (fps is not None or not motion.uniform):
+        frames = frame_times(motion, fps)
+        _resample(root, np.asarray(motion.times, float), frames)
+    n = len(frames)
     lines: list[str] = ["HIERARCHY"]
     columns: list[np.ndarray] = []
 
@@ -156,7 +209,7 @@ def bvh_text(motion: Motion, units: str = "m") -> str:
         lines.append(f"{pad}}}")
 
     emit(root, 0)
-    h = float(motion.times[1] - motion.times[0]) if n > 1 else 1.0
+    h = float(frames[1] - frames[0]) if n > 1 else 1.0
     lines += ["MOTION", f"Frames: {n}", f"Frame Time: {h:.9g}"]
     table = np.concatenate(columns, axis=1)
     lines += [" ".join(_f(x) for x in row) for row in table]
@@ -168,6 +221,6 @@ def _f(x: float) -> str:
     return "0" if abs(x) < 5e-13 else f"{x:.9g}"
 
 
-def write_bvh(motion: Motion, path: str | Path, units: str = "m") -> Path:
-    """Write the motion as a BVH file, atomically."""
-    return write_atomic(path, bvh_text(motion, units))
+def write_bvh(motion: Motion, path: str | Path, units: str = "m", fps: float | None = None) -> Path:
+    """Write the motion as a BVH file, atomically (``fps``: see ``frame_times``)."""
+    return write_atomic(path, bvh_text(motion, units, fps))
