@@ -37,3 +37,13 @@ def test_missing_model_is_one_clear_line(arm, tmp_path):
         r = CliRunner().invoke(app, cmd)
         assert r.exit_code == 2, r.output
         assert "MJCF model" in r.output and "does not exist" in r.output
+
+
+def test_export_bvh_fps(arm, tmp_path):
+    m, out = arm
+    r = CliRunner().invoke(app, ["export", str(out), "--bvh", str(tmp_path / "a.bvh"), "--bvh-fps", "30"])
+    assert r.exit_code == 0, r.output
+    text = (tmp_path / "a.bvh").read_text()
+    assert text == bvh_text(m, fps=30) and "Frames: 31\n" in text
+    r = CliRunner().invoke(app, ["export", str(out), "--bvh", str(tmp_path / "b.bvh"), "--bvh-fps", "0"])
+    assert r.exit_code != 0 and "--bvh-fps" in r.output

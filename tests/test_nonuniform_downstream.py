@@ -220,9 +220,8 @@ def test_bvh_of_a_non_uniform_motion_has_uniform_frames_at_its_smallest_step():
     # rotation is -elbow + a constant (the lower arm's 45 degree mount), frame by frame
     elbow = np.degrees(np.interp(frames, t, m.q[:, 4]))
     assert np.ptp(table[:, 9] + elbow) < 1e-6, np.ptp(table[:, 9] + elbow)
-    # on the motion's own samples the frames are the samples' poses
-    on = np.isin(np.round(frames, 9), np.round(t, 9))
-    assert on.sum() == len(t)
+    # the 10 ms frames fall on every sample (the grid's steps are multiples of it)
+    assert np.isin(np.round(t, 9), np.round(frames, 9)).all()
     # a frame rate of one's own: 1/fps, shortened to end on t_end
     _, h30, table30 = _parse(bvh_text(m, fps=30))
     assert len(table30) == 31 and h30 == pytest.approx(1 / 30)
