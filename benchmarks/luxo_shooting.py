@@ -147,8 +147,9 @@ def build(scene_path: Path, substeps: int, samples: int | None = None, lift: boo
 
     scene = load_scene(scene_path)
     p = scene.problem
-    if samples:
-        p = p.with_samples(samples)
+    # the shooting intervals are a uniform grid: ``samples`` of them, else the scene's base grid (a refined
+    # scene's refinement does not apply: the substeps refine every interval)
+    p = p.with_samples(samples or p.samples)
     if distance is not None:  # the landing pose's root_x (continuation in the jump's length)
         goals = [dataclasses.replace(g, value=(distance,) + tuple(g.value[1:]))
                  if isinstance(g, Pose) and g.when.time(p.duration) > p.duration / 2 and not g.dofs else g

@@ -108,9 +108,11 @@ def _com_height(m) -> np.ndarray:
     return np.array(z)
 
 
-@pytest.mark.parametrize("name", ["luxo-jump", "luxo-heavy-base", "luxo-muscles"])
-def test_luxo_jumps_with_a_crouch(name):
-    m = _solve(name)
+@pytest.mark.parametrize("name,samples", [("luxo-jump", 41), ("luxo-heavy-base", 41), ("luxo-muscles", None)])
+def test_luxo_jumps_with_a_crouch(name, samples):
+    """On 41 equally spaced samples (the shipped luxo-jump and luxo-heavy-base refine their flight and take
+    ~20 s: the slow tests below fly those)."""
+    m = _solve(name, samples)
     assert m.ok, m.status
     assert abs(m.q[-1, 0] - 0.5) < 1e-6          # lands where asked
     z = _com_height(m)
@@ -149,9 +151,10 @@ def test_cli_solve_and_validate(tmp_path):
 
     from spacetime.cli import app
 
-    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--samples", "41", "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     d = json.loads((tmp_path / "motion.json").read_text())
+    assert len(d["times"]) == 41 and "refine" not in d["scene"]["time"]  # what was solved
     # the output contract the viewer/exporter reads
     assert d["model"] == "luxo.xml"
     assert d["dofs"] == ["root_x", "root_z", "root_pitch", "hip", "elbow", "neck"]
@@ -168,20 +171,56 @@ def test_cli_solve_and_validate(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known limitation (docs/articulated.md): the luxo-jump optimum whips the "
-                                       "head in ~30 ms, which 41 samples fake; remove this mark when it flies")
-def test_luxo_jump_flies_between_the_samples():
-    """The whip detector: a physical flight keeps the whole figure's COM on a parabola (second difference
-    = g at the flight samples) and balances work and energy; the one-step neck whip does neither."""
+def test_luxo_jump_flies_between_the_samples(tmp_path):
+    """The shipped jump, on its refined grid (6.25 ms steps in stance, 0.625 ms over the flight), is physical
+    by MuJoCo: a physical flight keeps the whole figure's COM on a parabola (second difference = g at the
+    flight samples), balances work and energy, and MuJoCo flies it. On 41 equally spaced samples the optimum
+    whips the head in one step and does none of these (measured there: COM 23 m/s^2, 7.1 J in one interval,
+    drift 2.15 rad). `spacetime validate` passes it (exit 0)."""
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+    from spacetime.motion import Motion
     from spacetime.validate import energy_balance, flight_check, flight_replays
 
-    m = _solve("luxo-jump")
-    assert m.ok, m.status
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    m = Motion.load(tmp_path)
+    assert m.ok and len(m.times) == 607, (m.status, len(m.times))
+    assert abs(m.objective / 8.1748 - 1) < 0.01, m.objective             # measured 8.1748
+    z = _com_height(m)
+    assert z[m.times < 0.35].min() < z[0] - 0.04, z.min()                 # the crouch
+    assert abs(m.q[-1, 0] - 0.5) < 1e-6
     fl = flight_check(m)
     assert fl.com_samples > 5
-    assert fl.com_error < 0.1 * fl.gravity, fl.com_error                 # measured 23 m/s^2
-    assert energy_balance(m).worst_step < 0.5, energy_balance(m)         # measured 7.1 J in one interval
-    assert all(fr.verdict == "ok" for fr in flight_replays(m))           # measured drift 2.15 rad
+    assert fl.com_error < 0.1 * fl.gravity, fl.com_error                 # measured 0.617 m/s^2
+    assert energy_balance(m).worst_step < 0.5, energy_balance(m)         # measured 0.177 J
+    assert all(fr.verdict == "ok" for fr in flight_replays(m))           # measured drift 0.0082
+    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
+
+
+@pytest.mark.slow
+def test_luxo_heavy_base_on_its_refined_grid_validates(tmp_path):
+    """The heavy base on the same refined grid: MuJoCo flies it (replay ok) and `validate` passes it, with
+    a warning between the samples at take-off and landing (measured: optimal 26.99, drift 0.0195, 0.39 J,
+    0.285 x weight, COM 2.9 m/s^2; on 41 samples drift 26 and exit 4)."""
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+    from spacetime.motion import Motion
+    from spacetime.validate import energy_balance, flight_replays
+
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-heavy-base.toml"), "--out", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    m = Motion.load(tmp_path)
+    assert m.ok and abs(m.q[-1, 0] - 0.5) < 1e-6
+    z = _com_height(m)
+    assert z[m.times < 0.35].min() < z[0] - 0.02, z.min()
+    assert all(fr.verdict == "ok" for fr in flight_replays(m))
+    assert energy_balance(m).worst_step < 0.5
+    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
 
 
 @pytest.mark.slow

@@ -33,7 +33,7 @@ def _cone_rows(problem, mode, contact="take-off back", t1=0.35):
 
 
 def test_auto_takes_the_linear_rows_on_fine_steps_only():
-    p = load_scene(JUMP).problem
+    p = load_scene(JUMP).problem.with_samples(41)
     for n, rows_per_sample in ((41, 1), (161, 2)):          # h = 25 ms: quadratic; 6.25 ms: linear
         q = p.with_samples(n)
         _, _, count = _cone_rows(q, "auto")

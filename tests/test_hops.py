@@ -38,7 +38,7 @@ def test_scene_file_reads_several_phases():
 
 
 def test_repeat_hops_chains_the_scene():
-    p0 = load_scene(JUMP).problem
+    p0 = load_scene(JUMP).problem.with_samples(41)
     K = 3
     p = repeat_hops(p0, K)
     assert p.duration == pytest.approx(K * p0.duration) and p.samples == K * (p0.samples - 1) + 1
@@ -62,7 +62,7 @@ def test_repeat_hops_chains_the_scene():
 def test_one_hop_is_the_scene_up_to_its_contact_channels():
     """Same rows, same unknowns (but for the one-phase contact channels merged): the constraints agree at
     the same motion."""
-    p0 = load_scene(JUMP).problem
+    p0 = load_scene(JUMP).problem.with_samples(41)
     p1 = repeat_hops(p0, 1)
     a, b = transcribe(p0), transcribe(p1)
     Q, U = a.values(a.initial_guess())
@@ -85,17 +85,17 @@ def test_one_hop_is_the_scene_up_to_its_contact_channels():
 
 def test_shipped_luxo_hops_scene_is_up_to_date(tmp_path):
     out = tmp_path / "luxo-hops.toml"
-    hops_main([str(JUMP), "4", "-o", str(out)])
+    hops_main([str(JUMP), "4", "--samples", "41", "-o", str(out)])
     shipped = load_scene(ROOT / "examples" / "luxo-hops.toml").problem
     made = load_scene(out).problem  # (model path relative to tmp_path: compare the terms)
     assert shipped.goals == made.goals and shipped.costs == made.costs, (
         "examples/luxo-hops.toml is out of date with examples/luxo-jump.toml: regenerate it with "
-        "`python -m spacetime.hops examples/luxo-jump.toml 4 -o examples/luxo-hops.toml`")
+        "`python -m spacetime.hops examples/luxo-jump.toml 4 --samples 41 -o examples/luxo-hops.toml`")
     assert shipped.samples == made.samples and shipped.duration == made.duration
 
 
 def test_repeat_hops_needs_start_and_landing_poses():
-    p0 = load_scene(JUMP).problem
+    p0 = load_scene(JUMP).problem.with_samples(41)
     with pytest.raises(SceneError):
         repeat_hops(p0.replaced(goals=[g for g in p0.goals if not isinstance(g, Pose)]), 2)
     with pytest.raises(SceneError):
@@ -106,7 +106,7 @@ def test_contact_forces_in_a_reduced_basis_are_bounds_on_coefficients():
     # (41 control points on 2 s: the default, one per 4 samples, is too coarse to release the contacts in the
     # 0.25-s flights: tests/test_weak_kinematics.py)
     b = Basis("bspline", control_points=41)
-    p = repeat_hops(load_scene(JUMP).problem, 2).with_basis(b, b)
+    p = repeat_hops(load_scene(JUMP).problem.with_samples(41), 2).with_basis(b, b)
     tr = transcribe(p)
     B = tr.basis_u.matrix.toarray()
     for g in (g for g in p.goals if isinstance(g, Contact)):
@@ -128,7 +128,7 @@ def test_planar_sticking_rows_left_out_were_linearly_dependent(monkeypatch):
 
     def rank_and_rows(flag):
         monkeypatch.setattr(A, "PLANAR_REDUNDANT_STICKING", flag)
-        tr = transcribe(load_scene(JUMP).problem)
+        tr = transcribe(load_scene(JUMP).problem.with_samples(41))
         nlp = tr.nlp()
         x = tr.initial_guess()
         J = np.asarray(ca.Function("J", [tr.w], [ca.jacobian(nlp["g"], tr.w)])(x))
@@ -160,7 +160,7 @@ def test_planar_sticking_rows_auto_keeps_them_on_short_nlps_only(monkeypatch):
 
     assert A.PLANAR_REDUNDANT_STICKING == "auto"
     monkeypatch.setattr(A, "REDUNDANT_STICKING_MAX_SAMPLES", 60)  # 1 hop (41 samples) keeps, 2 hops (81) leave out
-    short = load_scene(JUMP).problem
+    short = load_scene(JUMP).problem.with_samples(41)
     assert equalities(short, "auto") == equalities(short, True) > equalities(short, False)
     (m_auto, r_auto), (m_kept, r_kept) = equalities(repeat_hops(short, 2), "auto", True), equalities(repeat_hops(short, 2), True, True)
     assert m_auto < m_kept and r_auto == r_kept
@@ -170,7 +170,7 @@ def test_planar_sticking_rows_auto_keeps_them_on_short_nlps_only(monkeypatch):
 def test_stretched_scales_every_instant_and_phase():
     from spacetime.terms.timing import At
 
-    p = load_scene(JUMP).problem
+    p = load_scene(JUMP).problem.with_samples(41)
     q = p.stretched(4 * p.duration)
     assert q.duration == 4 * p.duration and q.h == pytest.approx(p.h)
     for a, b in zip(p.goals, q.goals):

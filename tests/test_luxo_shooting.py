@@ -21,8 +21,8 @@ def luxo():
     spec = importlib.util.spec_from_file_location("luxo_shooting", ROOT / "benchmarks" / "luxo_shooting.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    nlp, lbw, ubw, lbg, ubg, info = mod.build(ROOT / "examples" / "luxo-jump.toml", 8, form="rk4")
-    coarse = mod.build(ROOT / "examples" / "luxo-jump.toml", 4, form="rk4")[-1]
+    nlp, lbw, ubw, lbg, ubg, info = mod.build(ROOT / "examples" / "luxo-jump.toml", 8, samples=41, form="rk4")
+    coarse = mod.build(ROOT / "examples" / "luxo-jump.toml", 4, samples=41, form="rk4")[-1]
     m = info["problem"].character.mj_model
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
     info["phi_free_4"] = coarse["phi_free"]

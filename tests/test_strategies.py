@@ -346,7 +346,7 @@ def test_contact_coarse_grid_resolves_the_shortest_phase():
     from spacetime.hops import repeat_hops
     from spacetime.solver.multistart import coarse_samples, contact_coarse_samples
 
-    jump = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem
+    jump = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem.with_samples(41)
     assert contact_coarse_samples(jump) == 41  # 0.35 / 0.3 / 0.35 s phases: 14, 12, 14 intervals
     assert coarse_samples(jump.with_samples(201)) == 41
     hops = repeat_hops(jump, 16)  # 641 samples: a 41-sample grid would squeeze 48 phases into 40 intervals

@@ -123,9 +123,10 @@ def test_free_root_with_ball_joint_on_the_manifold(tmp_path):
 def test_cli_validate_flags_coarse_luxo_jump(tmp_path):
     from spacetime.cli import app
 
-    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--samples", "41", "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    # 41 equally spaced samples (the scene refines its flight: test_articulated_examples flies that one):
     # between the samples a warning (below FLIGHT_FAIL); MuJoCo's flight replay fails it outright (exit 4)
     assert v.exit_code == 4, v.output
     assert "under-resolved" in v.output and "COM in flight" in v.output, v.output

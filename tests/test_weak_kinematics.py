@@ -65,7 +65,7 @@ def _equalities(p):
 
 
 def test_luxo_contact_rows_in_a_bspline_basis_are_as_many_as_its_coefficients():
-    p = repeat_hops(load_scene(JUMP).problem, 1)
+    p = repeat_hops(load_scene(JUMP).problem.with_samples(41), 1)
     _, samples, _, _ = _equalities(p)
     held = {g.name: len(samples_in(g.when, p.times)) for g in p.goals if isinstance(g, Contact)}
     # samples basis unchanged: heights on every held sample (the phase and one either side), sticking on
@@ -86,7 +86,7 @@ def test_luxo_contact_rows_in_a_bspline_basis_are_as_many_as_its_coefficients():
 
 
 def test_too_coarse_a_basis_for_the_contact_phases_says_how_fine_it_must_be():
-    p = repeat_hops(load_scene(JUMP).problem, 1)  # each base edge one contact over both its phases
+    p = repeat_hops(load_scene(JUMP).problem.with_samples(41), 1)  # each base edge one contact over both its phases
     with pytest.raises(SceneError, match="at least 19 control points"):
         transcribe(p.with_basis(Basis("bspline"), Basis("bspline")))
     with pytest.raises(SceneError, match="levels >= 3"):
@@ -94,7 +94,7 @@ def test_too_coarse_a_basis_for_the_contact_phases_says_how_fine_it_must_be():
     transcribe(p.with_basis(Basis("bspline", control_points=19), Basis("bspline", control_points=19)))
     # the scene as written: a take-off and a landing contact of each edge, checked together
     with pytest.raises(SceneError, match="at least 19 control points"):
-        transcribe(load_scene(JUMP).problem.with_basis(Basis("bspline"), Basis("bspline")))
+        transcribe(load_scene(JUMP).problem.with_samples(41).with_basis(Basis("bspline"), Basis("bspline")))
 
 
 def test_a_held_position_in_a_bspline_basis_holds_on_every_sample():
@@ -138,7 +138,7 @@ def test_finest_level_newton_tests_have_exact_stagewise_derivatives(monkeypatch)
 
 
 def test_phase_knots_are_the_contacts_lift_off_and_touch_down():
-    p = load_scene(JUMP).problem
+    p = load_scene(JUMP).problem.with_samples(41)
     tr = transcribe(p.with_basis(Basis("bspline", phase_knots=True), Basis("bspline", phase_knots=True)))
     assert np.allclose(tr.phase_knots(), [15 / 40, 25 / 40])  # the held samples end at 0.375 s, begin at 0.625 s
     assert tr.basis_q.size == tr.basis_u.size == 13 + 2 * 3  # a triple knot each
@@ -166,7 +166,7 @@ def test_phase_knots_are_the_contacts_lift_off_and_touch_down():
 def test_luxo_hop_solves_in_a_bspline_basis_with_phase_knots():
     """With triple knots at lift-off and touch-down the reduced basis solves the jump (uniform knots: it
     does not, docs/bases.md), with 219 free unknowns against 475 and a cost close to the samples basis's."""
-    p = repeat_hops(load_scene(JUMP).problem, 1)
+    p = repeat_hops(load_scene(JUMP).problem.with_samples(41), 1)
     ref = st.solve(p, continuation=False, multistart=False)
     b = Basis("bspline", phase_knots=True)
     m = st.solve(p.with_basis(b, b), continuation=False, multistart=False)

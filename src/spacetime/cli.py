@@ -37,7 +37,10 @@ def solve(
     scene: Path = typer.Argument(..., help="Scene file (TOML)."),
     out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Folder for motion.json, report.txt, plot.png."),
     solver: Optional[str] = typer.Option(None, help="ipopt or sqp (default: the scene's, else ipopt)."),
-    samples: Optional[int] = typer.Option(None, help="Override the scene's number of samples."),
+    samples: Optional[int] = typer.Option(None, help="Override the scene's number of samples: that many "
+                                          "equally spaced (the scene's refined stretches are dropped)."),
+    refine: bool = typer.Option(True, "--refine/--no-refine", help="Keep the scene's refined stretches of the "
+                                "time grid ([time] refine), or solve on the base grid alone."),
     init: Optional[str] = typer.Option(None, "--init", help="Start from: linear (default), static, or a "
                                         "previous OUT/motion.json (resampled to this grid)."),
     continuation: Optional[str] = typer.Option(None, "--continuation", help="Coarse-to-fine: on, off or "
@@ -56,9 +59,17 @@ def solve(
 
     sc = _load(scene)
     problem = sc.problem
+    raw = sc.raw
     try:
+        if samples is not None or not refine:  # motion.json's scene says what was solved
+            raw = {**raw, "time": dict(raw.get("time", {}))}
         if samples is not None:
             problem = problem.with_samples(samples)
+            raw["time"]["samples"] = samples
+            raw["time"].pop("refine", None)
+        if not refine:
+            problem = problem.replaced(refine=())
+            raw["time"].pop("refine", None)
         opts = sc.solver
         if solver is not None:
             opts = SolverOptions(**{**opts.__dict__, "name": solver})
@@ -84,7 +95,7 @@ def solve(
             exc = exc.in_file(str(scene))
         err.print(f"[bold red]error:[/] {exc}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None
-    attach_scene(motion, sc.raw, scene)
+    attach_scene(motion, raw, scene)
     paths = write_outputs(motion, out_dir, title=str(scene))
     if not quiet:
         out.print(paths["report"].read_text(), highlight=False, markup=False)  # not built a second time
@@ -105,7 +116,7 @@ def _solve_with_progress(problem, opts, strategy: dict, quiet: bool):
     from .solver import direct
 
     via = f"{opts.name}, or one KKT solve if it is an equality-constrained QP" if direct.applies(opts) else opts.name
-    head = f"solving {problem.samples} samples ({problem.basis.type} basis) with {via}"
+    head = f"solving {problem.n} samples ({problem.basis.type} basis) with {via}"
     with Live(Text(head), console=err, refresh_per_second=12, transient=False) as live:
         def show(it):
             live.update(Text(f"{head}\n  iteration {it.iteration:4d}   objective {it.objective: .6e}   "
@@ -126,7 +137,9 @@ def check(scene: Path = typer.Argument(..., help="Scene file (TOML).")) -> None:
     out.print(f"  character  {p.character.name} ({', '.join(p.character.dof_names)})", highlight=False)
     horizon = (f"free in [{p.duration_bounds[0]:g}, {p.duration_bounds[1]:g}] s (guess {p.duration:g} s)"
                if p.free_time else f"{p.duration:g} s")
-    out.print(f"  horizon    {horizon}, {p.samples} samples", highlight=False)
+    grid = f"{p.samples} samples" + ("" if p.uniform else f" ({p.n} with the refined stretches, steps "
+                                          f"{tr.steps.min():.3g}..{tr.steps.max():.3g} s)")
+    out.print(f"  horizon    {horizon}, {grid}", highlight=False)
     out.print(f"  basis      q {p.basis.type}, forces {p.force_basis.type}", highlight=False)
     out.print(f"  terms      {', '.join(t.name for t in p.terms)}", highlight=False)
     out.print(f"  NLP        {tr.nw} unknowns, {len(nlp['lbg'])} constraints, solver {sc.solver.name}",
@@ -286,6 +299,17 @@ def view(
         pass
     finally:
         server.close()
+
+def _finer_samples_hint(motion) -> str:
+    """What to solve with for a finer grid: twice the intervals (uniform), or with a refined grid twice the
+    base grid's intervals and the same refinement, which ``--samples`` cannot say (it drops it)."""
+    time = (getattr(motion, "scene", None) or {}).get("time") or {}
+    if time.get("refine") and isinstance(time.get("samples"), int):
+        return (f"samples = {2 * (time['samples'] - 1) + 1} in the scene's [time], or a larger refine factor "
+                f"where the motion is fast")
+    return f"--samples {2 * (len(motion.times) - 1) + 1}"
+
+
 @app.command()
 def validate(
     out_dir: Path = typer.Argument(..., help="A solve's output folder (or its motion.json)."),
@@ -381,8 +405,7 @@ def validate(
     else:
         out.print(f"between samples: root force up to {fl.max_force:.3g} N ({fl.max_force / fl.weight:.3g} x weight; "
                   f"worst of force and torque {fl.max_rel:.3g} x weight) in flight -- "
-                  f"the motion is under-resolved; solve with more samples (e.g. --samples "
-                  f"{2 * (len(motion.times) - 1) + 1})"
+                  f"the motion is under-resolved; solve with more samples (e.g. {_finer_samples_hint(motion)})"
                   + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
                   highlight=False, markup=False)
     ok = r.max_rel <= tol

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SceneError
-from .problem import Problem
+from .problem import Problem, Refine
 from .terms.base import Term
 from .terms.timing import ALWAYS, At, During, Phases, Timing, intervals_of
 
@@ -148,7 +148,9 @@ def repeat_hops(problem: Problem, hops: int, *, pose_between: bool = True, rest_
         else:
             costs.append(replace(cst, when=_timing(_merge([(k * T0 + a, k * T0 + b) for k in range(K)
                                                              for a, b in intervals_of(w)]))))
-    p = Problem(c, T, K * (problem.samples - 1) + 1, basis=problem.basis, force_basis=problem.force_basis)
+    refine = tuple(Refine(k * T0 + r.t0, k * T0 + r.t1, r.factor) for k in range(K) for r in problem.refine)
+    p = Problem(c, T, K * (problem.samples - 1) + 1, basis=problem.basis, force_basis=problem.force_basis,
+                refine=refine)
     for g in out:
         p.add(g)
     for cst in costs:

@@ -179,9 +179,9 @@ class Problem:
         return self.duration_bounds is not None
 
     def with_samples(self, samples: int) -> "Problem":
-        """The same problem on another grid (for convergence studies and coarse-to-fine solves); refined
-        stretches keep their factor, so their steps scale with the base step."""
-        return self.replaced(samples=samples)
+        """The same problem on ``samples`` equally spaced samples (for convergence studies and coarse-to-fine
+        solves): a grid of its own, so refined stretches are dropped (``replaced(samples=...)`` keeps them)."""
+        return self.replaced(samples=samples, refine=())
 
     def with_basis(self, basis: Basis | None = None, force_basis: Basis | None = None) -> "Problem":
         """The same problem with its DOFs (and/or forces) in another basis."""
