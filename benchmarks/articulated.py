@@ -35,7 +35,7 @@ def main() -> None:
             from spacetime.character.multibody import Multibody
 
             c = p.character
-            p = p.with_samples(p.samples)
+            p = p.replaced()
             p.character = Multibody(c.path, strip=c.strip, dynamics=args.dynamics)
         t0 = time.perf_counter()
         cp = CompiledProblem(p, sc.solver)
