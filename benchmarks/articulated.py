@@ -41,13 +41,13 @@ def main() -> None:
         cp = CompiledProblem(p, sc.solver)
         build = time.perf_counter() - t0
         m = cp.solve()
-        print(f"{name:18s} {'single':9s} {p.samples:7d} {cp.tr.nw:8d} {build:8.2f} {m.solver.wall_s:8.2f} "
+        print(f"{name:18s} {'single':9s} {p.n:7d} {cp.tr.nw:8d} {build:8.2f} {m.solver.wall_s:8.2f} "
               f"{m.solver.iterations:6d}  {m.status:7s} {m.objective:.6g}", flush=True)
         t0 = time.perf_counter()
         md = solve(p, sc.solver, **sc.strategy)
         total = time.perf_counter() - t0
         its = md.extra.get("strategy", {}).get("iterations", md.solver.iterations)
-        print(f"{name:18s} {'solve()':9s} {p.samples:7d} {cp.tr.nw:8d} {'-':>8s} {total:8.2f} "
+        print(f"{name:18s} {'solve()':9s} {p.n:7d} {cp.tr.nw:8d} {'-':>8s} {total:8.2f} "
               f"{its:6d}  {md.status:7s} {md.objective:.6g}", flush=True)
 
 

@@ -599,16 +599,31 @@ class MultibodyModel(SymbolicModel):
 
             raise SceneError("time.refine", "a uniform grid with variational rows (character.discretization = "
                              "'variational'), or the central rows on a refined grid", "refine")
+        return self._residual_steps(None)
+
+    def residual_steps_for_derivatives(self) -> ca.Function:
+        """``residual_steps`` by whichever formulation takes fewer operations (``residual_for_derivatives``):
+        what the stage derivatives of a refined grid differentiate (luxo: its stage Hessian took twice the
+        uniform grid's time per stage in the Lagrangian form)."""
+        own = self.residual_steps()
+        if self._rotational_dofs() <= 1:
+            return own
+        mine = getattr(self.character, "dynamics", "lagrange")
+        alt = self._residual_steps("lagrange" if mine == "newton_euler" else "newton_euler")
+        return alt if alt.n_instructions() < own.n_instructions() else own
+
+    def _residual_steps(self, dynamics: str | None) -> ca.Function:
         cache = self.__dict__.setdefault("_residuals", {})
-        if "steps" not in cache:
+        key = ("steps", dynamics)
+        if key not in cache:
             c = self.character
             qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
             u, hm, hp = ca.SX.sym("u", self.nu), ca.SX.sym("h_prev"), ca.SX.sym("h_next")
             v, a = self.differences(qm, q, qp, hm, hp)
-            r = self._core(None)(q, v, a, u)
-            cache["steps"] = ca.Function("newton_steps", [qm, q, qp, u, hm, hp], [r],
-                                         ["q_prev", "q", "q_next", "u", "h_prev", "h_next"], ["r"])
-        return cache["steps"]
+            r = self._core(dynamics)(q, v, a, u)
+            cache[key] = ca.Function("newton_steps", [qm, q, qp, u, hm, hp], [r],
+                                     ["q_prev", "q", "q_next", "u", "h_prev", "h_next"], ["r"])
+        return cache[key]
 
     def _residual(self, h: float, dynamics: str | None = None) -> ca.Function:
         if self._variational:

@@ -712,7 +712,8 @@ class Transcription:
             model.residual_for_derivatives(self.h) if hasattr(model, "residual_for_derivatives") else model.residual(self.h))
         params = None
         if not self.uniform:  # a refined grid: the scaled residual h- h+ r(z, h-, h+), the steps per stage
-            r_s = model.residual_steps()
+            r_s = model.residual_steps_for_derivatives() if hasattr(model, "residual_steps_for_derivatives") \
+                else model.residual_steps()
             qm_, q_, qp_ = (ca.SX.sym(k, self.nq) for k in ("qm", "q", "qp"))
             u_, a_, b_, c_ = ca.SX.sym("u", self.nu), ca.SX.sym("hm"), ca.SX.sym("hp"), ca.SX.sym("scale")
             r = ca.Function("newton_scaled", [qm_, q_, qp_, u_, a_, b_, c_], [c_ * r_s(qm_, q_, qp_, u_, a_, b_)])
