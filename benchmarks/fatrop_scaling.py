@@ -28,7 +28,9 @@ ROOT = Path(__file__).resolve().parents[1] / "examples"
 
 
 def stretched(example: str, n: int):
+    # the scene's uniform base grid (a refined scene, the shipped luxo-jump, on its base step's grid)
     p0 = load_scene(ROOT / f"{example}.toml").problem
+    p0 = p0.with_samples(41 if example.startswith("luxo") else p0.samples)
     return p0.stretched((n - 1) * p0.h, n)
 
 

@@ -59,7 +59,7 @@ from spacetime.hops import repeat_hops
 from spacetime.io.scene import load_scene
 K, config, max_iter, extra, qfile, scene = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), json.loads(sys.argv[4]), sys.argv[5], sys.argv[6]
 A.PLANAR_REDUNDANT_STICKING = {"rank-full": False, "kept": True}.get(config, "auto")
-p = repeat_hops(load_scene(scene).problem, K)
+p = repeat_hops(load_scene(scene).problem.with_samples(41), K)  # 41 samples a hop, as measured (docs/bases.md)
 if config == "wavelet":
     p = p.with_basis(Basis("wavelet"), Basis("wavelet"))
 elif config in ("bspline-phase", "wavelet-phase"):  # plus triple knots at lift-off and touch-down
