@@ -34,8 +34,8 @@ then takes the non-uniform three-point differences with h- = t_i - t_{i-1} and h
   q'_i = (h-^2 (q_{i+1} - q_i) + h+^2 (q_i - q_{i-1})) / (h- h+ (h- + h+)),
   q''_i = 2 ((q_{i+1} - q_i) / h+ - (q_i - q_{i-1}) / h-) / (h- + h+)
 (second order for q', first order for q'' where the step changes, second order elsewhere), is posed
-multiplied by the base grid's h^2 (``_refined_row_scale``), and integrals weigh sample i by
-(h- + h+) / 2. Samples basis only.
+multiplied by the base grid's h^2 (as without the refinement: see ``_add_dynamics``), and integrals weigh
+sample i by (h- + h+) / 2. Samples basis only.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ class _Block:
     term: str
     times: np.ndarray
     stages: np.ndarray
-    scale: float | np.ndarray = 1.0  # rows are posed as scale * residual (per row on a refined grid)
+    scale: float = 1.0  # rows are posed as scale * residual
     scale_h2: bool = False  # the scale is h^2 with h free: rescale by (h / h_nominal)^2 when reporting
 
 
@@ -393,27 +393,18 @@ class Transcription:
         hm, hp = self.interior_steps()
         return self.model.residual_steps().map(n - 2)(Qm, Q, Qp, self.U, ca.DM(hm).T, ca.DM(hp).T)
 
-    def _refined_row_scale(self) -> np.ndarray:
-        """What each interior sample's Newtonian rows are multiplied by on a refined grid: the base grid's
-        h^2 on every sample, the scale they have without the refinement. Scaled by their own h- h+, the
-        rows of a 10x refined stretch were 100x smaller than the others, and IPOPT took 948 iterations
-        (21 s) on the Luxo jump with its flight refined where it takes 3.8 s with h^2 (docs/articulated.md,
-        "Refined grids")."""
-        return np.full(self.n - 2, self.h**2)
-
     def _add_dynamics(self) -> None:
         n = self.n
         if not self.basis_u.is_derived and not self.uniform:
-            # A refined grid: each row scaled by its own h- h+ (samples basis only, fixed duration)
-            nr = self.model.nr
-            hm, hp = self.interior_steps()
-            stages = np.repeat(np.arange(1, n - 1), nr)
-            sc = self._refined_row_scale()
-            R = self._residuals()
+            # A refined grid (samples basis, fixed duration): every row times the base grid's h^2, the scale
+            # the rows have without the refinement. Times each sample's own h- h+, the rows of a 10x refined
+            # stretch were 100x smaller than the others, and IPOPT took 948 iterations (21 s) on the Luxo
+            # jump with its flight refined, against 3.8 s (docs/articulated.md, "Refined grids").
+            stages = np.repeat(np.arange(1, n - 1), self.model.nr)
+            s = self.h**2
             if n > 2:
-                self._stage_block = len(self._blocks)  # rows sc_i r(z_i): see stagewise_derivatives()
-            self._push(ca.vec(R * ca.repmat(ca.DM(sc).T, nr, 1)), 0.0, 0.0, DYNAMICS, self.times[stages],
-                       stages, scale=np.repeat(sc, nr))
+                self._stage_block = len(self._blocks)  # rows s * r(z_i, h-, h+): see stagewise_derivatives()
+            self._push(s * ca.vec(self._residuals()), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s)
         elif not self.basis_u.is_derived:  # derived forces satisfy every Newtonian row by construction
             R = self.model.residual_horizon(self.hs, self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], self.U)
             s = self.h**2
@@ -642,7 +633,7 @@ class Transcription:
             "x": self.w, "f": f, "g": g,
             "lbg": cat([b.lb for b in blocks]), "ubg": cat([b.ub for b in blocks]),
             "g_term": g_term,
-            "g_scale": cat([np.broadcast_to(np.asarray(b.scale, float), (len(b.lb),)) for b in blocks]), "g_time": cat([b.times for b in blocks]), "g_stage": stages[perm],
+            "g_scale": cat([np.full(len(b.lb), b.scale) for b in blocks]), "g_time": cat([b.times for b in blocks]), "g_stage": stages[perm],
             "g_scale_h2": cat([np.full(len(b.lb), b.scale_h2) for b in blocks]).astype(bool) if blocks else np.zeros(0, bool),
             "cost_names": cost_names, "perm": perm,
             "costs": ca.Function("costs", [self.w], [ca.vertcat(*cost_vals) if cost_vals else ca.MX(0, 1)]),
@@ -711,13 +702,10 @@ class Transcription:
         r = r_h if r_h is not None else (
             model.residual_for_derivatives(self.h) if hasattr(model, "residual_for_derivatives") else model.residual(self.h))
         params = None
-        if not self.uniform:  # a refined grid: the scaled residual h- h+ r(z, h-, h+), the steps per stage
-            r_s = model.residual_steps_for_derivatives() if hasattr(model, "residual_steps_for_derivatives") \
+        if not self.uniform:  # a refined grid: r(z, h-, h+), the steps per stage
+            r = model.residual_steps_for_derivatives() if hasattr(model, "residual_steps_for_derivatives") \
                 else model.residual_steps()
-            qm_, q_, qp_ = (ca.SX.sym(k, self.nq) for k in ("qm", "q", "qp"))
-            u_, a_, b_, c_ = ca.SX.sym("u", self.nu), ca.SX.sym("hm"), ca.SX.sym("hp"), ca.SX.sym("scale")
-            r = ca.Function("newton_scaled", [qm_, q_, qp_, u_, a_, b_, c_], [c_ * r_s(qm_, q_, qp_, u_, a_, b_)])
-            r_h, params = None, np.column_stack([*self.interior_steps(), self._refined_row_scale()])
+            r_h, params = None, np.column_stack(self.interior_steps())
         rest_y = None
         if P is not None:
             # The other rows and the objective as functions of the sample values too (where they are local:
@@ -730,8 +718,7 @@ class Transcription:
                 rest_y = (Y, fy, gy)
         if weak and rest_y is None:
             return None  # (the weighted rows are assembled on the sample-value path only)
-        scale = 1.0 if params is not None else float(blocks[self._stage_block].scale)
-        stages = StageRows(r, inputs, rows, scale, P, rest_y, weights,
+        stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P, rest_y, weights,
                            step=self.h if r_h is not None else None, params=params)
         return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
 
