@@ -108,11 +108,11 @@ def _com_height(m) -> np.ndarray:
     return np.array(z)
 
 
-@pytest.mark.parametrize("name,samples", [("luxo-jump", 41), ("luxo-heavy-base", 41), ("luxo-muscles", None)])
-def test_luxo_jumps_with_a_crouch(name, samples):
-    """On 41 equally spaced samples (the shipped luxo-jump and luxo-heavy-base refine their flight and take
-    ~20 s: the slow tests below fly those)."""
-    m = _solve(name, samples)
+@pytest.mark.parametrize("name", ["luxo-jump", "luxo-heavy-base", "luxo-muscles"])
+def test_luxo_jumps_with_a_crouch(name):
+    """On 41 equally spaced samples (the shipped scenes refine their flight and take 15-35 s: the slow
+    tests below fly those)."""
+    m = _solve(name, 41)
     assert m.ok, m.status
     assert abs(m.q[-1, 0] - 0.5) < 1e-6          # lands where asked
     z = _com_height(m)
@@ -135,9 +135,21 @@ def test_luxo_jumps_with_a_crouch(name, samples):
 
 
 @pytest.mark.slow
-def test_luxo_3d_turn_lands_turned_and_validates():
-    m = _solve("luxo-3d-turn")
-    assert m.status in ("optimal",), m.status
+def test_luxo_3d_turn_lands_turned_and_validates(tmp_path):
+    """The 3D lamp on its refined grid, as `spacetime solve` runs it (about 7 minutes: measured 6 min 47 s,
+    optimal at 7.0236), and `spacetime validate` passes it (flight replay drift 0.0073, 0.14 J, COM
+    0.475 m/s^2; one between-samples warning, 0.102 x weight after take-off)."""
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+    from spacetime.motion import Motion
+
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-3d-turn.toml"), "--out", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    m = Motion.load(tmp_path)
+    assert m.status in ("optimal",) and len(m.times) == 607, m.status
+    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
     qw, qz = m.q[-1, 3], m.q[-1, 6]
     assert abs(abs(2 * np.arctan2(qz, qw)) - np.pi / 2) < 1e-4    # turned 90 degrees about vertical
     assert np.allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-6)  # on the unit sphere
@@ -171,19 +183,21 @@ def test_cli_solve_and_validate(tmp_path):
 
 
 @pytest.mark.slow
-def test_luxo_jump_flies_between_the_samples(tmp_path):
+@pytest.mark.parametrize("name", ["luxo-jump", "luxo-muscles"])
+def test_luxo_jump_flies_between_the_samples(tmp_path, name):
     """The shipped jump, on its refined grid (6.25 ms steps in stance, 0.625 ms over the flight), is physical
     by MuJoCo: a physical flight keeps the whole figure's COM on a parabola (second difference = g at the
     flight samples), balances work and energy, and MuJoCo flies it. On 41 equally spaced samples the optimum
     whips the head in one step and does none of these (measured there: COM 23 m/s^2, 7.1 J in one interval,
-    drift 2.15 rad). `spacetime validate` passes it (exit 0)."""
+    drift 2.15 rad). `spacetime validate` passes it (exit 0). The muscles (servos whose targets are the
+    unknowns) reach the same optimum: their effort is that of the forces they apply."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
     from spacetime.motion import Motion
     from spacetime.validate import energy_balance, flight_check, flight_replays
 
-    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(tmp_path), "-q"])
+    r = CliRunner().invoke(app, ["solve", str(EX / f"{name}.toml"), "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     m = Motion.load(tmp_path)
     assert m.ok and len(m.times) == 607, (m.status, len(m.times))
