@@ -135,7 +135,7 @@ def solve_continuation(problem: Problem, options: SolverOptions | None = None, *
             its, wall, retried = its + second.solver.iterations, wall + second.solver.wall_s, True
             if _better(second, motion):
                 motion = second
-        log.append({"samples": p.samples, "unknowns": cp.tr.nw, "basis": p.basis.resolved(p.samples).describe(),
+        log.append({"samples": p.n, "unknowns": cp.tr.nw, "basis": p.basis.resolved(p.samples).describe(),
                     "status": motion.status, "iterations": its, "retried": retried,
                     "objective": motion.objective, "wall_s": wall, "build_s": cp.build_s})
         guess = motion
