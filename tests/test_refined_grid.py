@@ -196,3 +196,28 @@ def test_repeated_hops_refine_every_hop():
     two = repeat_hops(one, 2)
     assert two.refine == (Refine(0.35, 0.65, 4), Refine(1.35, 1.65, 4))
     assert "refine = [{during = [0.35, 0.65], factor = 4}, {during = [1.35, 1.65], factor = 4}]" in scene_toml(two)
+
+
+@pytest.mark.parametrize("when", [0.4, 0.0, 2.0])
+def test_rest_rows_on_unequal_steps_are_exact_for_a_quadratic(when):
+    """Rest at an instant where the stencil's two steps differ (the cart-pole's 0.2 s base steps: at 0.4 s
+    0.1 before and 0.05 after, the graded end of a stretch refined by 4; at the ends 0.2 then 0.1): the
+    non-uniform stencils vanish on q = (t - t*)^2, at rest at t*, and not on q = t - t*."""
+    from spacetime.terms.articulated import Rest
+
+    p = load_scene(EX / "cartpole.toml").problem.with_samples(11)
+    refine = (Refine(0.5, 1.3, 4),) if 0 < when < 2 else (Refine(0.2, 0.4, 2), Refine(1.6, 1.8, 2))
+    # on named dofs: at the ends of a contact-free figure, rest on all of them is the ghost-sample row
+    p = p.replaced(goals=[Rest(name="still", dofs=tuple(p.character.dof_names)).at(when)], costs=[], refine=refine)
+    tr = transcribe(p)
+    i = int(np.argmin(abs(tr.times - when)))
+    h = np.diff(tr.times)
+    pair = (h[i - 1], h[i]) if 0 < i < tr.n - 1 else ((h[0], h[1]) if i == 0 else (h[-1], h[-2]))
+    assert abs(pair[0] - pair[1]) > 0.04, pair
+    nlp = tr.nlp()
+    rows = np.flatnonzero(nlp["g_term"] == "still")
+    g = ca.Function("g", [tr.w], [nlp["g"][rows.tolist()]])
+    for f, zero in ((lambda t: (t - when) ** 2, True), (lambda t: t - when, False)):
+        Q = np.column_stack([f(tr.times)] * tr.nq)
+        r = np.asarray(g(tr.pack(Q, np.zeros((tr.n - 2, tr.nu))))).ravel()
+        assert len(r) and (np.abs(r).max() < 1e-12) == zero, (when, r)

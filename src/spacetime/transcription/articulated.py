@@ -162,14 +162,16 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
         a, b, e, st, one_sided = n - 1, n - 2, n - 3, n - 1, True
     else:
         a, b, e, st, one_sided = i, i - 1, i + 1, i + 1, False
-    h1, h2 = abs(tr.times[b] - tr.times[a]), abs(tr.times[e] - tr.times[b])
+    # the two steps of the stencil: one-sided, a -> b and b -> e; central, h- (b -> a) and h+ (a -> e)
+    h1 = abs(tr.times[b] - tr.times[a])
+    h2 = abs(tr.times[e] - tr.times[b]) if one_sided else abs(tr.times[e] - tr.times[a])
     if not tr.uniform and abs(h1 - h2) > 1e-9 * h1:
-        # Steps that differ (a refined grid): the second-order velocity of the non-uniform stencil,
-        # scaled as the uniform rows are (one-sided: 2 h1 v; central: h- v / h+ ... both O(1) in length).
+        # Unequal steps (a refined grid): q'(t_a) = 0 by the second-order non-uniform stencil, scaled to a
+        # length as the uniform rows are (one-sided: 2 h1 q'(t_a); central: (h- + h+) q'(t_a)).
         d = (lambda x, y: Q[rows, y] - Q[rows, x]) if step is None else (lambda x, y: step(Q[:, x], Q[:, y]))
         if one_sided:
             v = 2 * (h1 + h2) / h2 * d(a, b) - 2 * h1**2 / (h2 * (h1 + h2)) * d(a, e)
-        else:  # b = i - 1 (h- = h1), e = i + 1 (h+ = h2)
+        else:  # h-^2 (q+ - q) + h+^2 (q - q-) = 0, divided by h- h+
             v = (h1 / h2) * d(a, e) + (h2 / h1) * d(b, a)
         return [_block(goal, v, 0.0, 0.0, [t], [st])]
     if step is None:
