@@ -221,3 +221,13 @@ def test_rest_rows_on_unequal_steps_are_exact_for_a_quadratic(when):
         Q = np.column_stack([f(tr.times)] * tr.nq)
         r = np.asarray(g(tr.pack(Q, np.zeros((tr.n - 2, tr.nu))))).ravel()
         assert len(r) and (np.abs(r).max() < 1e-12) == zero, (when, r)
+
+
+def test_continuation_goes_through_the_base_grid():
+    from spacetime.solver.continuation import ladder
+
+    p = rest_to_rest(101, (Refine(0.3, 0.6, 4),))
+    assert [q.n for q in ladder(p)] == [26, 101, p.n] and ladder(p)[1].uniform
+    on, off = st.solve(p, continuation=True), st.solve(p, continuation=False)
+    assert on.ok and on.objective == pytest.approx(off.objective, rel=1e-9)   # convex: one optimum
+    assert [s["samples"] for s in on.extra["continuation"]["stages"]] == [26, 101, p.n]

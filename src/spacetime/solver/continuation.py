@@ -35,7 +35,10 @@ OTHER_MU = {"adaptive": "monotone", "monotone": "adaptive"}
 
 
 def coarser(problem: Problem) -> Problem | None:
-    """The next coarser problem, or None when it would be too coarse."""
+    """The next coarser problem, or None when it would be too coarse. A refined grid's is its base grid (the
+    refinement dropped), as in the default strategy."""
+    if not problem.uniform:
+        return problem.replaced(refine=())
     if not problem.basis.is_samples:
         bq = problem.basis.coarser(problem.samples)
         if bq is None:
