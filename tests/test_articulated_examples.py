@@ -136,7 +136,7 @@ def test_luxo_jumps_with_a_crouch(name):
 
 @pytest.mark.slow
 def test_luxo_3d_turn_lands_turned_and_validates(tmp_path):
-    """The 3D lamp on its refined grid, as `spacetime solve` runs it (about 7 minutes: measured 6 min 47 s,
+    """The 3D lamp on its refined grid, as `spacetime solve` runs it (about 5 minutes: measured 5 min 2 s,
     optimal at 7.0236), and `spacetime validate` passes it (flight replay drift 0.0073, 0.14 J, COM
     0.475 m/s^2; one between-samples warning, 0.102 x weight after take-off)."""
     from typer.testing import CliRunner
