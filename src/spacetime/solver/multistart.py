@@ -44,6 +44,9 @@ local optimum alone:
    warm from there 51 does (33.74 in 34 iterations);
 5. the best motion is returned: optimal first, then the lower cost (between failures: the smaller violation).
 
+A refined grid (``Problem.refine``) has its base grid as its coarse grid (``coarse_problem``), which has its
+own ladder: the shipped Luxo jump goes 41 -> 161 -> 607 samples.
+
 The Motion's ``extra["strategy"]`` lists every solve (candidate, grid, status, cost, iterations, time).
 """
 
