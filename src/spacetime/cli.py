@@ -61,15 +61,12 @@ def solve(
     problem = sc.problem
     raw = sc.raw
     try:
-        if samples is not None or not refine:  # motion.json's scene says what was solved
-            raw = {**raw, "time": dict(raw.get("time", {}))}
+        if samples is not None or not refine:  # both drop the refinement; motion.json's scene says so
+            raw = {**raw, "time": {k: v for k, v in raw.get("time", {}).items() if k != "refine"}}
+            problem = problem.replaced(refine=())
         if samples is not None:
             problem = problem.with_samples(samples)
             raw["time"]["samples"] = samples
-            raw["time"].pop("refine", None)
-        if not refine:
-            problem = problem.replaced(refine=())
-            raw["time"].pop("refine", None)
         opts = sc.solver
         if solver is not None:
             opts = SolverOptions(**{**opts.__dict__, "name": solver})

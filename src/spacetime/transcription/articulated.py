@@ -204,17 +204,14 @@ def _ghost_rest(tr: Transcription, goal: Rest, start: bool, t: float) -> _Block:
     n = tr.n
     if start:
         q0, q1 = tr.Q[:, 0], tr.Q[:, 1]
-        u = 2 * tr.U[:, 0] - tr.U[:, 1]
+        u = tr.to_end(tr.U[:, 0], tr.U[:, 1], True)
         st = 1
     else:
         q0, q1 = tr.Q[:, n - 1], tr.Q[:, n - 2]
-        u = 2 * tr.U[:, n - 3] - tr.U[:, n - 4]
+        u = tr.to_end(tr.U[:, n - 3], tr.U[:, n - 4], False)
         st = n - 2
     ghost = model.mirrored_neighbour(q0, q1)
     h = tr.h if tr.uniform else float(tr.steps[0] if start else tr.steps[-1])  # the end interval's step
-    if not tr.uniform:  # the forces' linear extrapolation to the end sample, on its steps
-        k = (0, 1) if start else (n - 3, n - 4)
-        u = tr.U[:, k[0]] + (tr.U[:, k[0]] - tr.U[:, k[1]]) * (h / float(tr.steps[1] if start else tr.steps[-2]))
     r = model.residual(h)(ghost, q0, q1, u) if start else model.residual(h)(q1, q0, ghost, u)
     s = h**2
     b = _block(goal, s * r, 0.0, 0.0, [t], [st])

@@ -16,6 +16,13 @@ from ..character.base import Character, ForceChannel
 from ..character.particle import Particle
 
 
+def unequal_step_differences(dp, dm, hm, hp):
+    """q' and q'' at a sample from its steps dp = q_{i+1} - q_i over h+ and dm = q_i - q_{i-1} over h- (a
+    refined grid): (h-^2 dp + h+^2 dm) / (h- h+ (h- + h+)), second order, and 2 (dp / h+ - dm / h-) / (h- + h+),
+    second order on equal steps and first order where they change."""
+    return (hm**2 * dp + hp**2 * dm) / (hm * hp * (hm + hp)), 2 * (dp / hp - dm / hm) / (hm + hp)
+
+
 class SymbolicModel:
     """The symbolic face of a character, used by the transcription."""
 
@@ -145,7 +152,7 @@ class ParticleModel(SymbolicModel):
         p = self.character
         qm, q, qp, u = (ca.SX.sym(s, p.dim) for s in ("q_prev", "q", "q_next", "u"))
         hm, hp = ca.SX.sym("h_prev"), ca.SX.sym("h_next")
-        a = 2 * ((qp - q) / hp - (q - qm) / hm) / (hm + hp)
+        _, a = unequal_step_differences(qp - q, q - qm, hm, hp)
         r = p.mass * a - u - p.mass * ca.DM(p.g)
         return ca.Function("newton_steps", [qm, q, qp, u, hm, hp], [r],
                            ["q_prev", "q", "q_next", "u", "h_prev", "h_next"], ["r"])

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..character.base import ForceChannel
 from ..character.multibody import MUSCLE_CHANNEL, Multibody, quat_to_matrix
-from .models import SymbolicModel, register_model
+from .models import SymbolicModel, register_model, unequal_step_differences
 
 CONTACT_PREFIX = "contact:"
 _SHARED: dict | None = None  # inside shared_dynamics(): the h-free dynamics of each character, for every grid
@@ -460,8 +460,7 @@ class MultibodyModel(SymbolicModel):
         def diff(dp, dm):  # dp = q_{i+1} - q_i, dm = q_i - q_{i-1}
             if h_next is None:
                 return (dp + dm) / (2 * h), (dp - dm) / h**2
-            hm, hp = h, h_next
-            return ((hm**2 * dp + hp**2 * dm) / (hm * hp * (hm + hp)), 2 * (dp / hp - dm / hm) / (hm + hp))
+            return unequal_step_differences(dp, dm, h, h_next)
 
         for j in c.joints:
             lin = 3 if j.type == "free" else (1 if j.type in ("hinge", "slide") else 0)
@@ -492,13 +491,10 @@ class MultibodyModel(SymbolicModel):
                 # ghost-sample rest conditions (transcription/articulated.py) this makes the cart-pole's
                 # cost and MuJoCo replay converge at O(h^2) instead of O(h). Not used with contacts,
                 # where it made the Luxo solves slower (173 -> 430 iterations).
+                u0, ue = tr.to_end(F[:, 0], F[:, 1], True), tr.to_end(F[:, -1], F[:, -2], False)
                 if tr.uniform:
-                    u0 = 2 * F[:, 0] - F[:, 1]
-                    ue = 2 * F[:, -1] - F[:, -2]
                     return tr.h * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
                 st = tr.steps
-                u0 = F[:, 0] + (F[:, 0] - F[:, 1]) * (st[0] / st[1])
-                ue = F[:, -1] + (F[:, -1] - F[:, -2]) * (st[-1] / st[-2])
                 return (tr.integral_sumsqr(F, idx) + 0.5 * st[0] * ca.sumsqr(u0) + 0.5 * st[-1] * ca.sumsqr(ue))
             return tr.integral_sumsqr(F, idx)
         c = self.character
@@ -551,14 +547,17 @@ class MultibodyModel(SymbolicModel):
         character's own (the Lagrangian form is the smaller there; ``_rotational_dofs``)."""
         cache = self.__dict__.setdefault("_dresiduals", {})
         if h not in cache:
-            own = self.residual(h)
-            cache[h] = own
-            if not self._variational and self._rotational_dofs() > 1:
-                mine = getattr(self.character, "dynamics", "lagrange")
-                alt = self._residual(h, "lagrange" if mine == "newton_euler" else "newton_euler")
-                if alt.n_instructions() < own.n_instructions():
-                    cache[h] = alt
+            cache[h] = self._cheaper(self.residual(h), lambda form: self._residual(h, form))
         return cache[h]
+
+    def _cheaper(self, own: ca.Function, build) -> ca.Function:
+        """``own`` or ``build(the other formulation)``, whichever takes fewer operations (own on a tie; own
+        alone for variational rows and figures with at most one rotational DOF)."""
+        if self._variational or self._rotational_dofs() <= 1:
+            return own
+        mine = getattr(self.character, "dynamics", "lagrange")
+        alt = build("lagrange" if mine == "newton_euler" else "newton_euler")
+        return alt if alt.n_instructions() < own.n_instructions() else own
 
     def _rotational_dofs(self) -> int:
         """Rotational velocity DOFs (hinges 1, balls and free joints 3). With at most one, the Lagrangian
@@ -605,12 +604,7 @@ class MultibodyModel(SymbolicModel):
         """``residual_steps`` by whichever formulation takes fewer operations (``residual_for_derivatives``):
         what the stage derivatives of a refined grid differentiate (luxo: its stage Hessian took twice the
         uniform grid's time per stage in the Lagrangian form)."""
-        own = self.residual_steps()
-        if self._rotational_dofs() <= 1:
-            return own
-        mine = getattr(self.character, "dynamics", "lagrange")
-        alt = self._residual_steps("lagrange" if mine == "newton_euler" else "newton_euler")
-        return alt if alt.n_instructions() < own.n_instructions() else own
+        return self._cheaper(self.residual_steps(), self._residual_steps)
 
     def _residual_steps(self, dynamics: str | None) -> ca.Function:
         cache = self.__dict__.setdefault("_residuals", {})

@@ -291,6 +291,14 @@ class Transcription:
             return self.hs * ca.sum2(row)
         return ca.mtimes(row, ca.DM(self.weights(samples)))
 
+    def to_end(self, first, second, start: bool):
+        """The linear extrapolation in time to an end sample (0 with ``start``, else n-1) of the values at the
+        two interior samples next to it, ``first`` the nearer: 2 first - second on a uniform grid."""
+        if self.uniform:
+            return 2 * first - second
+        k = (0, 1) if start else (-1, -2)
+        return first + (first - second) * float(self.steps[k[0]] / self.steps[k[1]])
+
     def interior_steps(self, samples: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(h-, h+) of interior samples (all of them by default)."""
         i = np.arange(1, self.n - 1) if samples is None else np.asarray(samples, int)
@@ -395,18 +403,12 @@ class Transcription:
 
     def _add_dynamics(self) -> None:
         n = self.n
-        if not self.basis_u.is_derived and not self.uniform:
-            # A refined grid (samples basis, fixed duration): every row times the base grid's h^2, the scale
-            # the rows have without the refinement. Times each sample's own h- h+, the rows of a 10x refined
-            # stretch were 100x smaller than the others, and IPOPT took 948 iterations (21 s) on the Luxo
-            # jump with its flight refined, against 3.8 s (docs/articulated.md, "Refined grids").
-            stages = np.repeat(np.arange(1, n - 1), self.model.nr)
-            s = self.h**2
-            if n > 2:
-                self._stage_block = len(self._blocks)  # rows s * r(z_i, h-, h+): see stagewise_derivatives()
-            self._push(s * ca.vec(self._residuals()), 0.0, 0.0, DYNAMICS, self.times[stages], stages, scale=s)
-        elif not self.basis_u.is_derived:  # derived forces satisfy every Newtonian row by construction
-            R = self.model.residual_horizon(self.hs, self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], self.U)
+        if not self.basis_u.is_derived:  # derived forces satisfy every Newtonian row by construction
+            R = self._residuals()
+            # The base grid's h^2 on a refined grid too (samples basis, fixed duration): times each sample's
+            # own h- h+, the rows of a 10x refined stretch were 100x smaller than the others, and IPOPT took
+            # 948 iterations (21 s) on the Luxo jump with its flight refined, against 3.8 s
+            # (docs/articulated.md, "Refined grids").
             s = self.h**2
             S = self.hs**2  # symbolic when the duration is free: the rows stay polynomial in h
             nr = self.model.nr
