@@ -66,3 +66,29 @@ def test_articulated_compile_compiles_only_the_stage_functions(tmp_path, monkeyp
     for m in (m1, m2):
         assert m.status == "optimal"
         assert abs(m.objective - ref.objective) <= 1e-9 * ref.objective
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_compile_auto_compiles_large_articulated_nlps_only(tmp_path, monkeypatch):
+    """compile="auto" (the default) compiles the stage functions of an articulated NLP from
+    AUTO_COMPILE_MIN_SAMPLES samples on, and nothing below; a bad value is a clear error."""
+    from conftest import EXAMPLES
+    from spacetime.errors import SceneError
+    from spacetime.io.scene import load_scene
+    from spacetime.solver.backends import AUTO_COMPILE_MIN_SAMPLES
+
+    monkeypatch.setenv("SPACETIME_CACHE", str(tmp_path / "cache"))
+    assert SolverOptions().compile == "auto"
+    p = load_scene(EXAMPLES / "cartpole.toml").problem
+    small = CompiledProblem(p.with_samples(AUTO_COMPILE_MIN_SAMPLES - 1))
+    assert small.stagewise and small.library is None
+    large = CompiledProblem(p.with_samples(AUTO_COMPILE_MIN_SAMPLES))
+    assert large.stagewise and large.library is not None and large.library.exists()
+    off = CompiledProblem(p.with_samples(AUTO_COMPILE_MIN_SAMPLES), SolverOptions(compile=False))
+    assert off.library is None
+    a, b = large.solve(), off.solve()
+    assert a.ok and b.ok and abs(a.objective - b.objective) < 1e-6 * b.objective
+    with pytest.raises(SceneError, match="solver.compile"):
+        SolverOptions(compile="yes")
+    with pytest.raises(SceneError, match="solver.compile"):
+        SolverOptions(compile=1)

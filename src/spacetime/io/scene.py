@@ -200,7 +200,7 @@ def _strategy(table: dict, scene_dir: Path) -> dict:
     for key in ("continuation", "multistart"):  # tri-state: on, off, or where measured to help
         if key in table:
             v = table.pop(key)
-            if v not in (True, False, "auto"):
+            if not (isinstance(v, bool) or v == "auto"):
                 raise SceneError(f"solver.{key}", "true, false or \"auto\"", v)
             out[key] = v
     if "init" in table:
@@ -228,7 +228,7 @@ def _character(table: dict, scene_dir: Path) -> Character:
 
 def _solver(table: dict) -> SolverOptions:
     allowed = {"name": str, "max_iter": int, "tol": float, "constr_tol": float, "verbose": bool, "options": dict,
-               "compile": bool, "direct": bool}
+               "compile": (bool, str), "direct": bool}
     _only(table, set(allowed) | {"continuation", "init", "adaptive", "multistart"}, "solver")
     kw: dict[str, Any] = {}
     for k, v in table.items():
@@ -243,6 +243,10 @@ def _solver(table: dict) -> SolverOptions:
         elif want is str:
             if v not in SOLVERS:
                 raise SceneError(key, f"one of {', '.join(SOLVERS)}", v)
+            kw[k] = v
+        elif k == "compile":
+            if not (isinstance(v, bool) or v == "auto"):
+                raise SceneError(key, 'true, false or "auto"', v)
             kw[k] = v
         elif not isinstance(v, want):
             raise SceneError(key, f"a {want.__name__}", v)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 SOLVERS = ("ipopt", "sqp", "fatrop", "auto")
+AUTO_COMPILE_MIN_SAMPLES = 150  # compile="auto": articulated NLPs from this many samples get compiled stage functions
 
 
 @dataclass
@@ -22,7 +23,9 @@ class SolverOptions:
     (``spacetime.solver.fatrop``), IPOPT where the lifting does not apply (the Motion's ``solver.name`` and
     ``extra["solver_choice"]`` say which ran and why); ``"auto"``: Fatrop where it was measured to win, IPOPT
     elsewhere (today IPOPT everywhere: docs/benchmarks.md, "Fatrop"). Fatrop's own options go in
-    ``options`` as ``{"fatrop.mu_init": 0.01}``."""
+    ``options`` as ``{"fatrop.mu_init": 0.01}``. ``compile="auto"`` (default): compiled stage functions
+    for articulated NLPs of at least AUTO_COMPILE_MIN_SAMPLES samples when gcc is there (``compiles``),
+    nothing compiled otherwise."""
 
     name: str = "ipopt"
     max_iter: int = 1000
@@ -30,14 +33,27 @@ class SolverOptions:
     constr_tol: float = 1e-8
     verbose: bool = False
     options: dict = field(default_factory=dict)
-    compile: bool = False
+    compile: bool | str = "auto"
     direct: bool = True
 
     def __post_init__(self) -> None:
-        if self.name not in SOLVERS:
-            from ..errors import SceneError
+        from ..errors import SceneError
 
+        if self.name not in SOLVERS:
             raise SceneError("solver.name", f"one of {', '.join(SOLVERS)}", self.name)
+        if not (isinstance(self.compile, bool) or self.compile == "auto"):
+            raise SceneError("solver.compile", 'true, false or "auto"', self.compile)
+
+    def compiles(self, stage_samples: int | None) -> bool:
+        """Whether to compile: always with ``compile=True``; with "auto", only the stage functions of an
+        articulated NLP (``stage_samples``: its samples; None when the NLP has no stage derivatives) of at
+        least AUTO_COMPILE_MIN_SAMPLES samples. Measured on the shipped luxo-jump (docs/benchmarks.md,
+        "Compiled stage functions by default"): its 161- and 607-sample grids solve 1.5x faster per
+        iteration, and gcc takes about 1 s per grid once (cached); on 41 samples gcc costs more than a solve
+        saves."""
+        if self.compile == "auto":
+            return stage_samples is not None and stage_samples >= AUTO_COMPILE_MIN_SAMPLES
+        return bool(self.compile)
 
     def plugin(self) -> tuple[str, dict]:
         """CasADi plugin name and its options."""

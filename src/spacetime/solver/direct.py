@@ -39,7 +39,7 @@ DENSE_PSD_MAX = 2000  # unknowns up to which a dense Cholesky may prove the Hess
 
 def applies(options) -> bool:
     """Whether the options allow the direct path at all (IPOPT asked for, nothing that needs IPOPT itself)."""
-    return bool(getattr(options, "direct", True)) and options.name in ("ipopt", "auto") and not options.compile \
+    return bool(getattr(options, "direct", True)) and options.name in ("ipopt", "auto") and options.compile is not True \
         and not options.verbose
 
 

@@ -360,7 +360,7 @@ def choose(tr, options):
     ``on_iterate`` hears of the end only."""
     if options.name == "auto" and not wins(tr):
         return None, "ipopt: Fatrop was measured slower on every benchmark problem (docs/benchmarks.md)"
-    if options.compile:
+    if options.compile is True:
         return None, "ipopt: compile=True compiles IPOPT's derivative functions"
     path = FatropPath.build(tr, options)
     if isinstance(path, str):

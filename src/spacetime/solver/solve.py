@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -139,9 +140,10 @@ class CompiledProblem:
             self._opts["expand"] = True
             if STAGEWISE and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts):
                 # ... but deriving the whole expanded graph is most of the build (luxo-jump 200 samples:
-                # 4.5 s): the Newtonian rows are differentiated once per stage instead. With compile=True
-                # only those two stage functions are compiled (solver.codegen.compiled_function).
-                compile_fn = self._stage_compiler() if self.options.compile else None
+                # 4.5 s): the Newtonian rows are differentiated once per stage instead. Compiled (compile=True,
+                # or "auto" on large NLPs: SolverOptions.compiles) are only those two stage functions
+                # (solver.codegen.compiled_function).
+                compile_fn = self._stage_compiler() if self.options.compiles(self.tr.n) else None
                 fns = self.tr.stagewise_derivatives(expand=True, compile_fn=compile_fn)
                 if fns is not None:
                     # Not expanded: CasADi would expand these functions too (0.2 s at 100 samples, no
@@ -174,7 +176,12 @@ class CompiledProblem:
         libs: list = []
 
         def compile_fn(f: ca.Function) -> ca.Function:
-            fc, hit, lib = codegen.compiled_function(f)
+            try:
+                fc, hit, lib = codegen.compiled_function(f)
+            except (OSError, subprocess.CalledProcessError):
+                if self.options.compile is True:
+                    raise
+                return f  # "auto" only speeds up: without a working compiler or cache the VM evaluates it
             libs.append((hit, lib))
             self.cache_hit = all(h for h, _ in libs)
             self.library = lib
@@ -212,7 +219,7 @@ class CompiledProblem:
         return self._solvers[key]
 
     def _nlpsol(self, prob: dict, opts: dict) -> ca.Function:
-        if self.options.compile and not self.stagewise:
+        if self.options.compile is True and not self.stagewise:
             from . import codegen
 
             if codegen.available():
