@@ -92,3 +92,22 @@ def test_compile_auto_compiles_large_articulated_nlps_only(tmp_path, monkeypatch
         SolverOptions(compile="yes")
     with pytest.raises(SceneError, match="solver.compile"):
         SolverOptions(compile=1)
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_compile_auto_falls_back_when_the_cache_cannot_be_written(tmp_path, monkeypatch):
+    """"auto" only speeds things up: a cache that cannot be written leaves the NLP uncompiled, with the same
+    optimum; an explicit compile=True says what went wrong."""
+    from conftest import EXAMPLES
+    from spacetime.io.scene import load_scene
+    from spacetime.solver.backends import AUTO_COMPILE_MIN_SAMPLES
+
+    blocker = tmp_path / "not-a-directory"
+    blocker.write_text("")
+    monkeypatch.setenv("SPACETIME_CACHE", str(blocker / "cache"))
+    p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(AUTO_COMPILE_MIN_SAMPLES)
+    auto = CompiledProblem(p)
+    assert auto.stagewise and auto.library is None
+    assert auto.solve().ok
+    with pytest.raises(OSError):
+        CompiledProblem(p, SolverOptions(compile=True))
