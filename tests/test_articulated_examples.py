@@ -216,25 +216,29 @@ def test_luxo_jump_flies_between_the_samples(tmp_path, name):
 
 @pytest.mark.slow
 def test_luxo_heavy_base_on_its_refined_grid_validates(tmp_path):
-    """The heavy base on the same refined grid: MuJoCo flies it (replay ok) and `validate` passes it, with
-    a warning between the samples at take-off and landing (measured: optimal 26.99, drift 0.0195, 0.39 J,
-    0.285 x weight, COM 2.9 m/s^2; on 41 samples drift 26 and exit 4)."""
+    """The heavy base on its refined grid (the flight's 0.625 ms steps, 0.31 ms for 12.5 ms around take-off
+    and landing) passes the strict checks too: COM on its parabola, work and energy balanced, MuJoCo flies
+    it, and `validate` has nothing to warn of (measured: optimal 27.32, COM 0.78 m/s^2, 0.047 J, drift 0.0047,
+    0.092 x weight between samples; with the flight's refinement alone COM 2.9 m/s^2 and a warning at the
+    switches, 0.285 x weight; on 41 samples drift 26 and exit 4)."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
     from spacetime.motion import Motion
-    from spacetime.validate import energy_balance, flight_replays
+    from spacetime.validate import energy_balance, flight_check, flight_replays
 
     r = CliRunner().invoke(app, ["solve", str(EX / "luxo-heavy-base.toml"), "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     m = Motion.load(tmp_path)
-    assert m.ok and abs(m.q[-1, 0] - 0.5) < 1e-6
+    assert m.ok and len(m.times) == 741 and abs(m.q[-1, 0] - 0.5) < 1e-6, (m.status, len(m.times))
     z = _com_height(m)
     assert z[m.times < 0.35].min() < z[0] - 0.02, z.min()
-    assert all(fr.verdict == "ok" for fr in flight_replays(m))
+    fl = flight_check(m)
+    assert fl.com_error < 0.1 * fl.gravity, fl.com_error
     assert energy_balance(m).worst_step < 0.5
+    assert all(fr.verdict == "ok" for fr in flight_replays(m))
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
+    assert v.exit_code == 0 and "MISMATCH" not in v.output and "warning" not in v.output, v.output
 
 
 @pytest.mark.slow

@@ -343,7 +343,12 @@ def from_start(problem: Problem, nc: int) -> bool:
     intervals. Measured on the Luxo jump (docs/benchmarks.md, "The Luxo jump on fine grids"): warm from the
     41-sample optimum, 81 and 100 samples are optimal in 200 and 149 iterations, but 200 samples ends
     infeasible after 650 (so does every warm chain tried: 100 -> 200, 81 -> 161); from the alternating
-    start itself, 200 samples is optimal in 425. That grid's solves use ``fine_options``."""
+    start itself, 200 samples is optimal in 425. That grid's solves use ``fine_options``. Not for a refined
+    grid reached from its base grid, which resolves the rest of the motion as finely: warm from the base
+    grid's optimum (luxo-heavy-base with its take-off and landing refined 20x, 741 samples from its 161: from
+    the start the iteration limit, 1000 iterations in 72 s, then warm 554)."""
+    if not problem.uniform:
+        return False
     return not checks_resolution(problem) and problem.n - 1 >= FINE_FROM_START_FACTOR * (nc - 1)
 
 
