@@ -362,6 +362,8 @@ def test_contact_fine_grids_from_four_times_the_coarse_intervals_solve_from_the_
     assert from_start(jump.with_samples(161), 41) and from_start(jump.with_samples(200), 41)
     cart = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem
     assert not from_start(cart.with_samples(401), 101)  # contact-free: the ladder's warm refinements
+    heavy = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-heavy-base.toml").problem
+    assert heavy.n - 1 >= 4 * (heavy.samples - 1) and not from_start(heavy, heavy.samples)  # refined: warm
     opts = st.SolverOptions(options={"ipopt.mumps_pivtol": 1e-6})
     assert fine_options(jump.with_samples(200), 41, opts).options == {"ipopt.mumps_pivtol": 1e-6}  # the user's wins
     assert fine_options(jump.with_samples(200), 41, st.SolverOptions()).options["ipopt.mumps_pivtol"] == 1e-8
