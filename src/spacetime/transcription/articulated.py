@@ -212,6 +212,12 @@ def _ghost_rest(tr: Transcription, goal: Rest, start: bool, t: float) -> _Block:
         st = n - 2
     ghost = model.mirrored_neighbour(q0, q1)
     h = tr.h if tr.uniform else float(tr.steps[0] if start else tr.steps[-1])  # the end interval's step
+    if tr.free_time:  # h = T / (n - 1) with T an unknown: posed times h^2 as the Newtonian rows are
+        f = model.residual_h()
+        r = f(ghost, q0, q1, u, tr.hs) if start else f(q1, q0, ghost, u, tr.hs)
+        b = _block(goal, tr.hs**2 * r, 0.0, 0.0, [t], [st])
+        b.scale, b.scale_h2 = h**2, True
+        return b
     r = model.residual(h)(ghost, q0, q1, u) if start else model.residual(h)(q1, q0, ghost, u)
     s = h**2
     b = _block(goal, s * r, 0.0, 0.0, [t], [st])
@@ -410,6 +416,9 @@ def _uniform_only(tr: Transcription, goal) -> None:
     if not tr.uniform:
         raise SceneError(f"goal {goal.name!r}", "a uniform grid: this resolution guard's tolerance is posed on "
                          "one step h (no time.refine)", goal.kind)
+    if tr.free_time:
+        raise SceneError(f"goal {goal.name!r}", "a fixed duration: this resolution guard's tolerance is posed on "
+                         "one numeric step h (time.duration a number)", goal.kind)
 
 
 def _translational(c: Multibody, k: int) -> bool:
@@ -670,16 +679,16 @@ def _muscle_power(tr: Transcription, cost: MusclePower) -> ca.MX:
     qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
     u = ca.SX.sym("u", model.nu)
     hm, hp = ca.SX.sym("hm"), ca.SX.sym("hp")
-    v, _ = model.differences(qm, q, qp, tr.h) if tr.uniform else model.differences(qm, q, qp, hm, hp)
+    v, _ = model.differences_on(tr, qm, q, qp, hm, hp)
     tau = model.actuation(q, v, u)
     f = ca.Function("power", [qm, q, qp, u, hm, hp], [ca.sumsqr(tau * v)])
     idx = samples_in(cost.when, tr.times, 1, tr.n - 2)
     if not idx:
         return ca.MX(0)
-    Hm, Hp = tr.interior_steps(idx)
+    Hm, Hp = tr.step_rows(idx)
     P = f.map(len(idx))(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
-                        tr.U[:, [i - 1 for i in idx]], ca.DM(Hm).T, ca.DM(Hp).T)
-    return tr.h * ca.sum2(P) if tr.uniform else tr.integral(P, idx)
+                        tr.U[:, [i - 1 for i in idx]], Hm, Hp)
+    return tr.integral(P, idx)
 
 
 for _cls, _fn in ((Pose, _pose), (JointValue, _joint_value), (Rest, _rest), (JointLimits, _joint_limits),

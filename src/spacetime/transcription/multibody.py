@@ -493,7 +493,7 @@ class MultibodyModel(SymbolicModel):
                 # where it made the Luxo solves slower (173 -> 430 iterations).
                 u0, ue = tr.to_end(F[:, 0], F[:, 1], True), tr.to_end(F[:, -1], F[:, -2], False)
                 if tr.uniform:
-                    return tr.h * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
+                    return tr.hs * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
                 st = tr.steps
                 return (tr.integral_sumsqr(F, idx) + 0.5 * st[0] * ca.sumsqr(u0) + 0.5 * st[-1] * ca.sumsqr(ue))
             return tr.integral_sumsqr(F, idx)
@@ -501,7 +501,7 @@ class MultibodyModel(SymbolicModel):
         qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
         u = ca.SX.sym("u", self.nu)
         hm, hp = ca.SX.sym("hm"), ca.SX.sym("hp")
-        v, _ = self.differences(qm, q, qp, tr.h) if tr.uniform else self.differences(qm, q, qp, hm, hp)
+        v, _ = self.differences_on(tr, qm, q, qp, hm, hp)
         k0 = sum(ch.dim for ch in c.force_channels if ch.name != MUSCLE_CHANNEL)
         f = []
         for k, act in enumerate(c.muscles):
@@ -509,10 +509,10 @@ class MultibodyModel(SymbolicModel):
             f.append(act.kp * (u[k0 + k] - act.gear * q[j.qadr]) - act.kv * act.gear * v[j.dadr])
         F = ca.Function("muscle_effort", [qm, q, qp, u, hm, hp], [ca.sumsqr(ca.vertcat(*f))]).map(len(samples))
         idx = list(samples)
-        Hm, Hp = tr.interior_steps(idx)
+        Hm, Hp = tr.step_rows(idx)
         row = F(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
-                tr.U[:, [i - 1 for i in idx]], ca.DM(Hm).T, ca.DM(Hp).T)
-        return tr.h * ca.sum2(row) if tr.uniform else tr.integral(row, idx)
+                tr.U[:, [i - 1 for i in idx]], Hm, Hp)
+        return tr.integral(row, idx)
 
     def mirrored_neighbour(self, q0, q1):
         """The sample that makes the central-difference velocity at q0 zero, given its neighbour q1."""
@@ -537,6 +537,33 @@ class MultibodyModel(SymbolicModel):
         if h not in cache:
             cache[h] = self._residual(h)
         return cache[h]
+
+    def differences_on(self, tr, qm, q, qp, hm, hp) -> tuple[ca.SX, ca.SX]:
+        """(q', q'') of a sample of ``tr``'s grid, for a stage function whose inputs ``hm``, ``hp`` take
+        ``tr.step_rows``: the grid's numeric h on a uniform grid of fixed duration (folded in), ``hm`` (the
+        symbolic h) when the duration is free, both steps on a refined grid."""
+        if not tr.uniform:
+            return self.differences(qm, q, qp, hm, hp)
+        return self.differences(qm, q, qp, hm if tr.free_time else tr.h)
+
+    def residual_h(self) -> ca.Function:
+        """r(q_prev, q, q_next, u, h): the central Newtonian row with the step an input, for a free final time
+        (``Problem.duration_bounds``: h = T / (n - 1) with T an unknown). Variational rows are posed on one
+        numeric h only (a SceneError)."""
+        if self._variational:
+            from ..errors import SceneError
+
+            raise SceneError("time.duration", "a fixed duration with variational rows (character.discretization "
+                             "= 'variational'), or the central rows with a free duration", "{min, max}")
+        cache = self.__dict__.setdefault("_residuals", {})
+        if "free h" not in cache:
+            c = self.character
+            qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
+            u, h = ca.SX.sym("u", self.nu), ca.SX.sym("h")
+            v, a = self.differences(qm, q, qp, h)
+            cache["free h"] = ca.Function("newton_h", [qm, q, qp, u, h], [self._core(None)(q, v, a, u)],
+                                          ["q_prev", "q", "q_next", "u", "h"], ["r"])
+        return cache["free h"]
 
     def residual_for_derivatives(self, h: float) -> ca.Function:
         """The same residual function as ``residual(h)``, by whichever formulation (Lagrange or

@@ -304,6 +304,15 @@ class Transcription:
         i = np.arange(1, self.n - 1) if samples is None else np.asarray(samples, int)
         return self.steps[i - 1], self.steps[i]
 
+    def step_rows(self, samples: Sequence[int]) -> tuple:
+        """(h-, h+) of ``samples`` as 1 x len(samples) rows for a mapped stage function: the symbolic
+        h = T / (n - 1) when the duration is free, else the grid's numbers."""
+        if self.free_time:
+            row = ca.repmat(self.hs, 1, len(samples))
+            return row, row
+        hm, hp = self.interior_steps(samples)
+        return ca.DM(hm).T, ca.DM(hp).T
+
     # -- kinematic rows in a reduced basis ------------------------------------------------------------
     def weak(self, goal: Goal) -> bool:
         """Whether a hard goal's per-sample rows are posed weakly: positions in a reduced basis (``weak_rows``)."""
