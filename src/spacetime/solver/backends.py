@@ -50,9 +50,9 @@ class SolverOptions:
         articulated NLP (``stage_samples``: its samples; None when the NLP has no stage derivatives) of at
         least ``compile_min_samples`` samples (the multi-start's coarse grids of a problem that is compiled
         are too: they share its stage functions). Measured on the shipped luxo-jump (docs/benchmarks.md,
-        "Compiled stage functions by default"): its 161- and 607-sample grids solve 1.5x faster per
-        iteration, and gcc takes about 1 s per grid once (cached); on 41 samples gcc costs more than a solve
-        saves."""
+        "Make it fast", the compile="auto" row): its 607-sample grid 52 -> 31 ms per iteration, the whole
+        solve 15.0 -> 9.7 s with a cold cache (gcc about 1 s per library, cached) and 8.2 s warm; a 41-sample
+        problem alone gains less (2.4 -> 2.0 s) than gcc costs it the first time."""
         if self.compile == "auto":
             return stage_samples is not None and stage_samples >= self.compile_min_samples
         return bool(self.compile)
