@@ -111,31 +111,3 @@ def test_compile_auto_falls_back_when_the_cache_cannot_be_written(tmp_path, monk
     assert auto.solve().ok
     with pytest.raises(OSError):
         CompiledProblem(p, SolverOptions(compile=True))
-
-
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
-def test_compile_auto_compiles_the_ladder_of_a_large_problem(tmp_path, monkeypatch):
-    """The multi-start's coarse grids share the fine grid's stage functions: when the problem is compiled
-    ("auto", from AUTO_COMPILE_MIN_SAMPLES on), its coarse grids are too; below, no grid is."""
-    from conftest import EXAMPLES
-    from spacetime.io.scene import load_scene
-    from spacetime.solver import solve as solve_fn
-    from spacetime.solver.backends import AUTO_COMPILE_MIN_SAMPLES
-    from spacetime.solver.solve import CompiledProblem as CP
-
-    monkeypatch.setenv("SPACETIME_CACHE", str(tmp_path))
-    grids = []
-    init = CP.__init__
-
-    def spy(self, *args, **kw):
-        init(self, *args, **kw)
-        grids.append((self.tr.n, self.library is not None))
-
-    monkeypatch.setattr(CP, "__init__", spy)
-    p = load_scene(EXAMPLES / "cartpole.toml").problem
-    m = solve_fn(p.with_samples(AUTO_COMPILE_MIN_SAMPLES + 1))
-    assert m.ok and len(grids) >= 2 and min(n for n, _ in grids) < AUTO_COMPILE_MIN_SAMPLES
-    assert all(compiled for _, compiled in grids), grids
-    grids.clear()
-    assert solve_fn(p.with_samples(101)).ok
-    assert grids and not any(compiled for _, compiled in grids), grids

@@ -89,23 +89,6 @@ def test_grids_of_one_solve_share_the_stage_derivatives(example, grids, monkeypa
     assert len(calls) == len(cse) + 1  # outside the block: its own
 
 
-@pytest.mark.skipif(__import__("shutil").which("gcc") is None, reason="needs gcc")
-def test_grids_of_one_solve_share_one_compiled_library(tmp_path, monkeypatch):
-    """Compiled inside shared_dynamics(), the stage functions take the step as an input: every grid of the
-    solve loads the same two libraries (gcc once), and each grid's derivatives are still CasADi's."""
-    from spacetime.solver import codegen
-    from spacetime.transcription.multibody import shared_dynamics
-
-    monkeypatch.setenv("SPACETIME_CACHE", str(tmp_path))
-    p = load_scene(EXAMPLES / "acrobot.toml").problem
-    with shared_dynamics():
-        for n in (17, 33, 65):
-            tr = transcribe(p.with_samples(n))
-            ej, eh, _ = _max_errors(tr, tr.stagewise_derivatives(compile_fn=lambda f: codegen.compiled_function(f)[0]))
-            assert ej <= 1e-10 and eh <= 1e-10, (n, ej, eh)
-    assert sorted(f.name.split("-")[1] for f in tmp_path.glob("fn-*.so")) == ["stage_hess", "stage_jac"]
-
-
 @pytest.mark.parametrize("basis", [None, "wavelet"])
 def test_derivative_checker_checks_the_stagewise_functions(basis):
     from spacetime.basis import Basis

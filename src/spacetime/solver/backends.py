@@ -24,7 +24,7 @@ class SolverOptions:
     ``extra["solver_choice"]`` say which ran and why); ``"auto"``: Fatrop where it was measured to win, IPOPT
     elsewhere (today IPOPT everywhere: docs/benchmarks.md, "Fatrop"). Fatrop's own options go in
     ``options`` as ``{"fatrop.mu_init": 0.01}``. ``compile="auto"`` (default): compiled stage functions
-    for articulated NLPs of at least ``compile_min_samples`` samples when gcc is there (``compiles``),
+    for articulated NLPs of at least AUTO_COMPILE_MIN_SAMPLES samples when gcc is there (``compiles``),
     nothing compiled otherwise."""
 
     name: str = "ipopt"
@@ -34,7 +34,6 @@ class SolverOptions:
     verbose: bool = False
     options: dict = field(default_factory=dict)
     compile: bool | str = "auto"
-    compile_min_samples: int = AUTO_COMPILE_MIN_SAMPLES
     direct: bool = True
 
     def __post_init__(self) -> None:
@@ -48,13 +47,12 @@ class SolverOptions:
     def compiles(self, stage_samples: int | None) -> bool:
         """Whether to compile: always with ``compile=True``; with "auto", only the stage functions of an
         articulated NLP (``stage_samples``: its samples; None when the NLP has no stage derivatives) of at
-        least ``compile_min_samples`` samples (the multi-start's coarse grids of a problem that is compiled
-        are too: they share its stage functions). Measured on the shipped luxo-jump (docs/benchmarks.md,
+        least AUTO_COMPILE_MIN_SAMPLES samples. Measured on the shipped luxo-jump (docs/benchmarks.md,
         "Make it fast", the compile="auto" row): its 607-sample grid 52 -> 31 ms per iteration, the whole
         solve 15.0 -> 9.7 s with a cold cache (gcc about 1 s per library, cached) and 8.2 s warm; a 41-sample
         problem alone gains less (2.4 -> 2.0 s) than gcc costs it the first time."""
         if self.compile == "auto":
-            return stage_samples is not None and stage_samples >= self.compile_min_samples
+            return stage_samples is not None and stage_samples >= AUTO_COMPILE_MIN_SAMPLES
         return bool(self.compile)
 
     def plugin(self) -> tuple[str, dict]:

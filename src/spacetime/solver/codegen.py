@@ -8,8 +8,7 @@ over initial guesses, pays the compiler once.
 
 Articulated NLPs on the stage-by-stage path (``transcription.stagewise``) compile only the two small stage
 functions (the Jacobian of one sample's Newtonian residual and the Hessian of its Lagrangian,
-``compiled_function``): gcc takes about 3 s once per figure and step h (once per figure for the grids of a
-multi-start, where h is an input) instead of 20 s per NLP, and they
+``compiled_function``): gcc takes about 3 s once per figure and step h instead of 20 s per NLP, and they
 evaluate about 10x faster than in CasADi's virtual machine (Luxo: stage Hessian mapped over 98 samples
 8.5 -> 0.9 ms); every other row stays in CasADi.
 

@@ -210,10 +210,6 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
 
     t_all = time.perf_counter()
     options = options or SolverOptions()
-    if options.compile == "auto" and options.compiles(problem.n):
-        # The grids share the stage functions (h an input; ``_Grid``): compiled once, they cost the coarse grids
-        # no more gcc (luxo-3d-turn's 41-sample candidates: 16.7 -> 7.3 ms per iteration).
-        options = replace(options, compile_min_samples=0)
     log: list[dict] = []
     starts = [("given" if not _is_default(init) else "linear", init)]
     if not _is_default(init):

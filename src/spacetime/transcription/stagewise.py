@@ -72,25 +72,23 @@ def _stage_function(r: ca.Function, cse: bool = True, params: int = 0) -> tuple[
     return ca.Function("stage_jac", [z, *ps], [J]), ca.Function("stage_hess", [z, lam, *ps], [H])
 
 
-def _stage_functions(stages: "StageRows", cse: bool) -> tuple[ca.Function, ca.Function, tuple | None]:
-    """``_stage_function`` of the stage residual, and (None, or) the same with the step as an input. With
-    ``stages.step``, the residual's fifth input is the step: the derivatives are taken with h symbolic, once
-    per residual inside ``shared_dynamics()`` (every grid of a solve), and this grid's h is bound in by one
-    SX call (constants fold: the instructions are those of a derivation at this h); the functions with h an
-    input are returned too, for compiling once for every grid (``derivative_functions``)."""
+def _stage_functions(stages: "StageRows", cse: bool) -> tuple[ca.Function, ca.Function]:
+    """``_stage_function`` of the stage residual. With ``stages.step``, the residual's fifth input is the
+    step: the derivatives are taken with h symbolic, once per residual inside ``shared_dynamics()`` (every
+    grid of a solve), and this grid's h is bound in by one SX call (constants fold: the instructions are
+    those of a derivation at this h)."""
     r = stages.residual
     if stages.params is not None:
-        return (*_stage_function(r, cse, params=stages.params.shape[1]), None)
+        return _stage_function(r, cse, params=stages.params.shape[1])
     if stages.step is None:
-        return (*_stage_function(r, cse), None)
+        return _stage_function(r, cse)
     from .multibody import shared
 
     _, Jh, Hh = shared(("stage", id(r), cse), lambda: (r, *_stage_function(r, cse, params=1)))
     z = ca.SX.sym("z", Jh.size1_in(0))
     lam = ca.SX.sym("l", Hh.size1_in(1))
     h = ca.DM(float(stages.step))
-    return (ca.Function("stage_jac", [z], [Jh(z, h)]), ca.Function("stage_hess", [z, lam], [Hh(z, lam, h)]),
-            (Jh, Hh))
+    return ca.Function("stage_jac", [z], [Jh(z, h)]), ca.Function("stage_hess", [z, lam], [Hh(z, lam, h)])
 
 
 def _nz(M: ca.MX) -> ca.MX:
@@ -110,19 +108,10 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     nx = x.shape[0]
     N, nz = stages.inputs.shape
     nr = stages.rows.shape[1]
-    Jst, Hst, h_input = _stage_functions(stages, cse=N * stages.residual.n_instructions() >= CSE_MIN_WORK)
+    Jst, Hst = _stage_functions(stages, cse=N * stages.residual.n_instructions() >= CSE_MIN_WORK)
     s = float(stages.scale)
+    Jst_eval, Hst_eval = (compile_fn(Jst), compile_fn(Hst)) if compile_fn is not None else (Jst, Hst)
     Pst = [] if stages.params is None else [ca.DM(c).T for c in np.asarray(stages.params, float).T]  # per stage
-    if compile_fn is None:
-        Jst_eval, Hst_eval = Jst, Hst
-    elif h_input is not None and stages.operator is None:
-        # Compiled with the step an input: one library for every grid of a solve (a multi-start's ladder), and
-        # for every later solve of the figure, whatever its samples (bound, gcc ran once per grid: the Luxo
-        # 3D turn's 41- and 161-sample grids took 18-20 s each).
-        Jst_eval, Hst_eval = compile_fn(h_input[0]), compile_fn(h_input[1])
-        Pst = [ca.DM.ones(1, N) * float(stages.step)]
-    else:
-        Jst_eval, Hst_eval = compile_fn(Jst), compile_fn(Hst)
     if Pst and stages.operator is not None:
         raise ValueError("stage parameters are for the samples basis only")
 
