@@ -102,12 +102,14 @@ def test_cli_missing_file_exits_2(tmp_path):
 
 
 def test_free_duration_on_a_figure_that_cannot_float_is_a_scene_error(tmp_path, examples):
+    """Variational rows are posed on one numeric step: a floating duration is a clear error (the central
+    rows float: tests/test_free_time_articulated.py)."""
     text = (examples / "cartpole.toml").read_text()
     text = "\n".join("duration = {min = 0.8, max = 1.2}" if ln.startswith("duration") else ln for ln in text.splitlines())
-    text = text.replace('model = "cartpole.xml"', f'model = "{examples / "cartpole.xml"}"')
+    text = text.replace('model = "cartpole.xml"', f'model = "{examples / "cartpole.xml"}"\ndiscretization = "variational"')
     f = tmp_path / "free.toml"
     f.write_text(text)
     r = _cli("solve", str(f), "--out", str(tmp_path / "out"), "-q")
     assert r.returncode == 2, r.stdout + r.stderr
     assert "Traceback" not in r.stderr
-    assert "time.duration: expected a number of seconds" in " ".join(r.stderr.split())
+    assert "time.duration: expected a fixed duration with variational rows" in " ".join(r.stderr.split())
