@@ -145,8 +145,6 @@ def test_refine_errors_name_the_key():
     with pytest.raises(SceneError, match=r"time\.refine"):
         st.Problem(st.Particle(mass=M, dim=2, gravity=G), duration=T, samples=11, duration_bounds=(0.5, 2.0),
                    refine=(Refine(0.3, 0.6, 2),))
-    with pytest.raises(SceneError, match=r"time\.refine"):
-        transcribe(rest_to_rest(11, (Refine(0.3, 0.6, 2),)).with_basis(st.Basis("bspline", control_points=8)))
 
 
 def test_scene_refine_parses_and_bad_tables_are_clear(tmp_path):

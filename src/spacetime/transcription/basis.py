@@ -1,9 +1,11 @@
 """Bases as sparse linear operators: coefficients -> values on the sample grid.
 
 ``operator(basis, s)`` evaluates every basis function of a ``spacetime.basis.Basis`` at the normalized
-times ``s`` in [0, 1] (sample i of n is at s = i / (n - 1)) and returns the sparse matrix B with
-values = B @ coefficients, plus where each function lives in time (its centre) and its level (wavelets).
-The transcription multiplies by B once per DOF group; nothing else in the NLP knows the basis.
+times ``s`` in [0, 1] (on a uniform grid sample i of n is at s = i / (n - 1); on a refined grid at
+t_i / T) and returns the sparse matrix B with values = B @ coefficients, plus where each function lives in
+time (its centre) and its level (wavelets). The basis functions live in time: their knots are uniform in
+time (plus the phase knots), whatever the grid they are sampled on. The transcription multiplies by B once
+per DOF group; nothing else in the NLP knows the basis.
 """
 
 from __future__ import annotations
@@ -41,14 +43,19 @@ class Operator:
     def is_derived(self) -> bool:
         return self.basis.is_derived
 
-    def fit(self, values: np.ndarray) -> np.ndarray:
-        """Least-squares coefficients of ``values`` (rows = evaluation times, any number of columns)."""
+    def fit(self, values: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+        """Least-squares coefficients of ``values`` (rows = evaluation times, any number of columns);
+        ``weights`` (one per row, e.g. a refined grid's quadrature weights): the fit in time, not per sample
+        (unweighted, a refined stretch's many samples would pull the fit their way)."""
         values = np.asarray(values, float)
         if self.is_identity:
             return values.copy()
         if self.is_derived:
             return np.zeros((0,) + values.shape[1:])
         B = self.matrix
+        if weights is not None:
+            r = np.sqrt(np.asarray(weights, float) / np.mean(weights))
+            B, values = sp.diags(r) @ B, values * (r[:, None] if values.ndim > 1 else r)
         A = (B.T @ B).tocsc()
         # A tiny ridge keeps the normal equations solvable where a basis function barely touches a sample.
         A = A + sp.identity(A.shape[0], format="csc") * (1e-12 * max(A.diagonal().max(), 1.0))
@@ -130,17 +137,32 @@ def operator(basis: Basis, s: np.ndarray, knots=()) -> Operator:
     return Operator(basis, sp.hstack(cols, format="csr"), np.concatenate(centers), np.concatenate(levels))
 
 
-def group_operator(basis: Basis, n: int, interior: bool, knots=()) -> Operator:
+def normalized_times(n: int, times=None) -> np.ndarray:
+    """The samples' normalized times in [0, 1]: i / (n - 1) on a uniform grid (``times`` None), else
+    (t_i - t_0) / (t_{n-1} - t_0) (a refined grid's own times)."""
+    if times is None:
+        return np.linspace(0.0, 1.0, n)
+    t = np.asarray(times, float)
+    s = (t - t[0]) / (t[-1] - t[0])
+    s[-1] = 1.0
+    return s
+
+
+def group_operator(basis: Basis, n: int, interior: bool, knots=(), times=None, resolve: int | None = None
+                   ) -> Operator:
     """The operator of a DOF group on a grid of ``n`` samples: all samples (positions) or the interior
-    samples 1..n-2 (forces, which only the Newtonian constraint of an interior sample carries)."""
-    s = np.linspace(0.0, 1.0, n)
+    samples 1..n-2 (forces, which only the Newtonian constraint of an interior sample carries).
+    ``times``: the samples' times on a non-uniform (refined) grid (the functions are evaluated there);
+    ``resolve``: the sample count the basis' defaults are resolved for (``Basis.resolved``; default ``n``:
+    a refined grid passes its base grid's samples, as its knots are uniform in time)."""
+    s = normalized_times(n, times)
     if interior:
         s = s[1:-1]
-    b = basis.resolved(n)
+    b = basis.resolved(n if resolve is None else resolve)
     return operator(b, s, knots)
 
 
-def finest_space(op: Operator, n: int, interior: bool = False, knots=()) -> sp.csc_matrix | None:
+def finest_space(op: Operator, n: int, interior: bool = False, knots=(), times=None) -> sp.csc_matrix | None:
     """The local functions that weak rows are tested against, on all ``n`` samples (n x p; ``interior``:
     on samples 1..n-2, as the forces), or None in the samples basis. The B-splines of the basis' finest
     level: a bspline basis is its own; the lazy wavelet hierarchy spans exactly the B-spline space of its
@@ -152,7 +174,7 @@ def finest_space(op: Operator, n: int, interior: bool = False, knots=()) -> sp.c
     if b.type == "bspline":
         return sp.csc_matrix(op.matrix)
     fine = Basis("bspline", control_points=b.coarse * 2 ** b.levels + DEGREE, phase_knots=b.phase_knots)
-    s = np.linspace(0.0, 1.0, n)
+    s = normalized_times(n, times)
     return sp.csc_matrix(operator(fine, s[1:-1] if interior else s, knots).matrix)
 
 
@@ -180,7 +202,8 @@ def _runs(samples: np.ndarray) -> list[np.ndarray]:
     return np.split(samples, cut)
 
 
-def weak_test(S: sp.csc_matrix, samples, differences: bool = False, tol: float = 1e-12) -> WeakTest:
+def weak_test(S: sp.csc_matrix, samples, differences: bool = False, tol: float = 1e-12,
+              weights: np.ndarray | None = None) -> WeakTest:
     """Test functions for rows posed on ``samples`` (differences=False: one row set per sample, a function of
     that sample's q) or on the intervals [i - 1, i], i in ``samples`` (differences=True: a function of
     q_{i-1} and q_i that vanishes when they are equal, e.g. a contact point not sliding), in the space of
@@ -193,7 +216,16 @@ def weak_test(S: sp.csc_matrix, samples, differences: bool = False, tol: float =
     run span p_run - 1 dimensions (constants have none), tested against E_j = differences of
     sum_{i >= j} B_i over the run, j = 2..p_run: nonnegative local bumps (the discrete derivative of a
     B-spline partial sum, ~ a quadratic B-spline). Columns are normalized to sum 1 (weighted means, in the
-    rows' own units), and a column that adds no rank (too few samples in a knot span) is left out."""
+    rows' own units), and a column that adds no rank (too few samples in a knot span) is left out.
+
+    ``weights`` (a non-uniform grid; None on a uniform one, where the rows are what they always were): one
+    per row, so that a test is a time integral rather than a mean over samples. Values: the samples'
+    quadrature weights w_i; a test column is phi_i w_i / sum_k phi_k w_k (a weighted mean in time: a
+    constant residual's row is that constant). Differences: h / step of each interval [i - 1, i] (h the
+    base step). Their test E_j is itself a difference, E_j,i ~ step_i e_j(t_i), and the rows D_i ~ step_i v(t_i)
+    are differences too, so E_j D carried step_i^2; with h / step_i a column is h e_j(t_i) / sum_k E_j,k and
+    the row h (integral e_j v dt) / (integral e_j dt): h times a time mean of the rate v, in the rows' units
+    of length as on a uniform grid (a constant rate v0 gives exactly h v0)."""
     samples = np.asarray(samples, int)
     m = len(samples)
     rows, cols, vals, stages, owner = [], [], [], [], []
@@ -220,13 +252,19 @@ def weak_test(S: sp.csc_matrix, samples, differences: bool = False, tol: float =
             r = np.linalg.matrix_rank(T[:, trial].T @ Bspan, tol=1e-9 * max(1.0, np.abs(Bspan).max()))
             if r > rank:
                 keep, rank = trial, r
+        wr = None if weights is None else np.asarray(weights, float)[pos:pos + len(run)]
         for j in keep:
-            t = T[:, j] / T[:, j].sum()
+            if wr is None:
+                t = T[:, j] / T[:, j].sum()
+            elif differences:
+                t = T[:, j] * wr / T[:, j].sum()
+            else:
+                t = T[:, j] * wr / (T[:, j] * wr).sum()
             nz = np.flatnonzero(np.abs(t) > tol)
             rows += (pos + nz).tolist()
             cols += [len(stages)] * len(nz)
             vals += t[nz].tolist()
-            stages.append(int(run[np.argmax(t)]))
+            stages.append(int(run[np.argmax(t if wr is None else T[:, j] / T[:, j].sum())]))  # its peak
             owner.append(int(active[j]))
         pos += len(run)
     shared = []

@@ -35,7 +35,9 @@ then takes the non-uniform three-point differences with h- = t_i - t_{i-1} and h
   q''_i = 2 ((q_{i+1} - q_i) / h+ - (q_i - q_{i-1}) / h-) / (h- + h+)
 (second order for q', first order for q'' where the step changes, second order elsewhere), is posed
 multiplied by the base grid's h^2 (as without the refinement: see ``_add_dynamics``), and integrals weigh
-sample i by (h- + h+) / 2. Samples basis only.
+sample i by (h- + h+) / 2. Reduced bases are evaluated at the samples' times (knots uniform in time, sizes
+those of the base grid), and their weak rows are time integrals: the tests weigh each sample by the same
+(h- + h+) / 2 (``basis.weak_test``; the weak Newtonian rows likewise).
 """
 
 from __future__ import annotations
@@ -104,17 +106,15 @@ class Transcription:
         self.steps = np.diff(self.times)  # of every interval [t_i, t_{i+1}]
         n, nq, nu = len(self.times), self.model.nq, self.model.nu
         self.n, self.nq, self.nu = n, nq, nu
-        if not self.uniform and not (problem.basis.is_samples and problem.force_basis.is_samples):
-            from ..errors import SceneError
-
-            raise SceneError("time.refine", "the samples basis for positions and forces when stretches of the "
-                             "grid are refined (a basis lives on the base grid)",
-                             [r.describe() for r in problem.refine])
-
         knots = self.phase_knots() if problem.basis.phase_knots or problem.force_basis.phase_knots else ()
-        self.basis_q: Operator = group_operator(problem.basis, n, interior=False, knots=knots)
+        # Reduced bases live in time: on a refined grid their functions (knots uniform in time, plus the
+        # phase knots) are evaluated at the samples' own times, and their default sizes are the base grid's
+        # (``Basis.resolved(problem.samples)``, as continuation and adaptive refinement resolve them): the
+        # refinement adds samples, not coefficients, so a refined grid and its base grid have one basis.
+        grid = {} if self.uniform else {"times": self.times, "resolve": problem.samples}
+        self.basis_q: Operator = group_operator(problem.basis, n, interior=False, knots=knots, **grid)
         self._knots = knots
-        self.basis_u: Operator = group_operator(problem.force_basis, n, interior=True, knots=knots)
+        self.basis_u: Operator = group_operator(problem.force_basis, n, interior=True, knots=knots, **grid)
         self.free_time = problem.duration_bounds is not None
         if self.free_time and type(self.model).residual_h is SymbolicModel.residual_h:
             from ..errors import SceneError
@@ -155,8 +155,8 @@ class Transcription:
             self.U = Cu if self.basis_u.is_identity else ca.mtimes(Cu, to_dm(self.basis_u.matrix.T))
         self._U_fun = None if self.basis_u.is_identity else ca.Function("U", [self.w], [self.U])
         self.x_stage = np.zeros(k, dtype=int)
-        self.x_stage[q_idx] = self._stage_of(self.basis_q.centers, n - 1)[:, None]
-        self.x_stage[u_idx] = self._stage_of(self.basis_u.centers, n - 1)[:, None] if not self.basis_u.is_identity \
+        self.x_stage[q_idx] = self._stage_at(self.basis_q.centers)[:, None]
+        self.x_stage[u_idx] = self._stage_at(self.basis_u.centers)[:, None] if not self.basis_u.is_identity \
             else np.arange(1, n - 1)[:, None]
         if self.free_time:
             self.x_stage[self.T_idx] = n - 1
@@ -199,11 +199,23 @@ class Transcription:
             for run in np.split(held, np.flatnonzero(np.diff(held) != 1) + 1) if len(held) else []:
                 out |= {int(run[0])} if run[0] > 0 else set()
                 out |= {int(run[-1])} if run[-1] < n - 1 else set()
-        return np.array(sorted(out), float) / (n - 1)
+        if self.uniform:
+            return np.array(sorted(out), float) / (n - 1)
+        t = self.times
+        return (t[np.array(sorted(out), int)] - t[0]) / (t[-1] - t[0])
 
     @staticmethod
     def _stage_of(centers: np.ndarray, last: int) -> np.ndarray:
         return np.clip(np.rint(np.asarray(centers) * last).astype(int), 0, last)
+
+    def _stage_at(self, centers: np.ndarray) -> np.ndarray:
+        """The sample nearest each normalized time of ``centers`` (a basis function's centre)."""
+        if self.uniform:
+            return self._stage_of(centers, self.n - 1)
+        t = self.times
+        c = t[0] + np.asarray(centers, float) * (t[-1] - t[0])
+        j = np.clip(np.searchsorted(t, c), 1, self.n - 1)
+        return np.where(np.abs(t[j - 1] - c) <= np.abs(t[j] - c), j - 1, j).astype(int)
 
     # -- expert API -------------------------------------------------------------------------------
     def add_constraint(self, name: str, expr: ca.MX, lb=0.0, ub=0.0, time: float = 0.0, stage: int | None = None) -> None:
@@ -329,8 +341,13 @@ class Transcription:
         from ..errors import SceneError
 
         if not hasattr(self, "_test_space"):
-            self._test_space = finest_space(self.basis_q, self.n, knots=self._knots)
-        wt = weak_test(self._test_space, samples, differences)
+            self._test_space = finest_space(self.basis_q, self.n, knots=self._knots,
+                                            times=None if self.uniform else self.times)
+        wts = None
+        if not self.uniform:  # tests are time integrals (``weak_test``): quadrature weights, h / step for differences
+            i = np.asarray(samples, int)
+            wts = self.h / self.steps[i - 1] if differences else self.weights(i)
+        wt = weak_test(self._test_space, samples, differences, weights=wts)
         if wt.shared:
             samples = np.asarray(samples, int)
             runs = np.split(samples, np.flatnonzero(np.diff(samples) != 1) + 1)
@@ -383,21 +400,25 @@ class Transcription:
             raise SceneError("basis.forces", "'derived' only for fully actuated characters (as many force "
                              f"components as DOFs); {self.problem.character.name!r} has {self.nq} DOFs and "
                              f"{self.nu} force components", "derived")
-        f = self._stage_residual()
         qm, q, qp = (ca.SX.sym(s, self.nq) for s in ("qm", "q", "qp"))
         u, h = ca.SX.sym("u", self.nu), ca.SX.sym("h")
-        r = f(qm, q, qp, u, h)
+        hp = ca.SX.sym("hp")  # a refined grid: h is the step before the sample, hp the one after
+        r = self._stage_residual()(qm, q, qp, u, h) if self.uniform else self.model.residual_steps()(qm, q, qp, u, h, hp)
         J = ca.substitute(ca.jacobian(r, u), u, ca.DM.zeros(self.nu))
         r0 = ca.substitute(r, u, ca.DM.zeros(self.nu))
-        if not ca.depends_on(J, ca.vertcat(qm, q, qp, h)):
+        if not ca.depends_on(J, ca.vertcat(qm, q, qp, h, hp)):
             Jn = np.asarray(ca.evalf(J))
             if np.linalg.matrix_rank(Jn) < self.nu:
                 raise SceneError("basis.forces", "'derived' only when the forces move every DOF", "derived")
             ustar = -ca.mtimes(ca.DM(np.linalg.inv(Jn)), r0)
         else:
             ustar = -ca.solve(J, r0)
-        g = ca.Function("inverse_dynamics", [qm, q, qp, h], [ustar])
         n = self.n
+        if not self.uniform:
+            g = ca.Function("inverse_dynamics", [qm, q, qp, h, hp], [ustar])
+            hm_, hp_ = self.interior_steps()
+            return g.map(n - 2)(self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], ca.DM(hm_).T, ca.DM(hp_).T)
+        g = ca.Function("inverse_dynamics", [qm, q, qp, h], [ustar])
         return g.map(n - 2)(self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n],
                             ca.repmat(self.hs, 1, n - 2))
 
@@ -432,11 +453,15 @@ class Transcription:
                 # (wavelets: over one B-spline of the finest level, which span the same functions: the same
                 # rows up to an invertible combination, but local, where coarse functions span the motion).
                 fine = WEAK_NEWTON_FINEST and self.basis_u.basis.type == "wavelet"
-                W = (finest_space(self.basis_u, n, interior=True, knots=self._knots) if fine else self.basis_u.matrix).tocsc().astype(float)
+                W = (finest_space(self.basis_u, n, interior=True, knots=self._knots,
+                                  times=None if self.uniform else self.times)
+                     if fine else self.basis_u.matrix).tocsc().astype(float)
+                if not self.uniform:  # a time integral: each sample weighs its quadrature weight (h- + h+) / 2
+                    W = (sp.diags(self.weights(np.arange(1, n - 1))) @ W).tocsc()
                 W = W @ sp.diags(1.0 / np.maximum(np.asarray(W.sum(axis=0)).ravel(), 1e-300))
                 self._W = W
                 Rw = ca.mtimes(S * R, to_dm(W))  # nr x (test functions)
-                st = self._stage_of(finest_centers(self.basis_u, self._knots), n - 1) if fine else self.x_stage[self.u_idx[:, 0]]
+                st = self._stage_at(finest_centers(self.basis_u, self._knots)) if fine else self.x_stage[self.u_idx[:, 0]]
                 stages = np.repeat(st, nr)
                 if not self.free_time and n > 2:
                     self._stage_block = len(self._blocks)  # rows (W^T x I) s r(z_i): see stagewise_derivatives()
@@ -798,8 +823,11 @@ class Transcription:
     def pack(self, Q: np.ndarray, U: np.ndarray, duration: float | None = None) -> np.ndarray:
         """Unknowns from sample values: Q [n, nq], U [n-2, nu] (least squares in a reduced basis)."""
         x = np.zeros(self.nw)
-        x[self.q_idx] = self.basis_q.fit(Q)
-        x[self.u_idx] = self.basis_u.fit(U)
+        wq = wu = None
+        if not self.uniform:  # least squares in time (quadrature weights), not per sample
+            wq, wu = self.weights(np.arange(self.n)), self.weights(np.arange(1, self.n - 1))
+        x[self.q_idx] = self.basis_q.fit(Q, wq)
+        x[self.u_idx] = self.basis_u.fit(U, wu)
         if self.free_time:
             x[self.T_idx] = self.problem.duration if duration is None else duration
         return np.clip(x, self.lbx, self.ubx)

@@ -47,7 +47,7 @@ class StageRows:
     weights: sp.spmatrix | None = None  # weak rows: g[rows.ravel()] = weights @ (scale * r(z_i), stage by stage)
     step: float | None = None  # given: ``residual`` takes the step h as a fifth input, and this is its value
     params: np.ndarray | None = None  # [N, k] given: ``residual``'s last k inputs, constants per stage (a refined
-                                      # grid's steps h-, h+), not differentiated (samples basis only)
+                                      # grid's steps h-, h+), not differentiated
 
 
 CSE_MIN_WORK = 8000  # stages x residual instructions from which the stage functions are put through cse
@@ -112,14 +112,11 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     s = float(stages.scale)
     Jst_eval, Hst_eval = (compile_fn(Jst), compile_fn(Hst)) if compile_fn is not None else (Jst, Hst)
     Pst = [] if stages.params is None else [ca.DM(c).T for c in np.asarray(stages.params, float).T]  # per stage
-    if Pst and stages.operator is not None:
-        raise ValueError("stage parameters are for the samples basis only")
-
     if stages.operator is not None and stages.rest_in_y is not None:
         X, P = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
         LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
         return _all_through_operator(X, P, LF, LG, ca.Function("g", [x], [g])(X), stages, Jst, Hst, Jst_eval,
-                                     Hst_eval, np.asarray(rest_rows, int), ng, expand)
+                                     Hst_eval, np.asarray(rest_rows, int), ng, expand, Pst)
 
     # The remaining rows and the objective: CasADi's derivatives (expanded to SX where the model asks).
     rest_jac, rest_hess, Jr, Hr = _rest_derivatives(x, f, g_rest, expand, "", upper=True)
@@ -138,7 +135,7 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
     if stages.operator is not None:
         return _through_operator(X, P, LF, LG, ca.Function("g", [x], [g])(X), stages, Jst, Hst, Jst_eval, Hst_eval,
-                                 rest_jac, rest_hess, np.asarray(rest_rows, int), ng)
+                                 rest_jac, rest_hess, np.asarray(rest_rows, int), ng, Pst)
     Z = ca.reshape(X[stages.inputs.ravel().tolist()], nz, N)
     Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], nr, N)
 
@@ -188,26 +185,26 @@ def _operator_inputs(X, stages: StageRows):
 
 
 def _through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval, Hst_eval, rest_jac, rest_hess,
-                      rest_rows: np.ndarray, ng: int) -> dict[str, ca.Function]:
+                      rest_rows: np.ndarray, ng: int, Pst=()) -> dict[str, ca.Function]:
     """A linear basis: the stage inputs are sample values y = B w (B = ``stages.operator``, sparse). The
     stage derivatives are scattered into the sample-value Jacobian J_y (ng x ny) and the full symmetric
     Hessian H_y (ny x ny) as above, then mapped exactly by the chain rule: J = J_y B, H = triu(B^T H_y B),
     two sparse products with constant B (cost ~ nnz(H_y) x the functions per sample, not per stage entry
-    squared)."""
+    squared). ``Pst``: the stages' parameters (a refined grid's steps), one row per parameter."""
     B, Bt, ny, N, _, s, _, Z = _operator_inputs(X, stages)
     Lst = s * ca.reshape(LG[stages.rows.ravel().tolist()], stages.rows.shape[1], N)
 
     jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
     Jsp, order = _permutation(stages.rows[:, jr].ravel(), stages.inputs[:, jc].ravel(), ng, ny)
-    Jy = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
+    Jy = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z, *Pst)))[order.tolist()])
     Jg = ca.mtimes(Jy, B) + ca.mtimes(_selector(rest_rows, ng), rest_jac(X))
-    Hy = _stage_hessian_y(Hst, Hst_eval, stages, Z, Lst, ny, N)
+    Hy = _stage_hessian_y(Hst, Hst_eval, stages, Z, Lst, ny, N, Pst)
     Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B))) + rest_hess(X, LF, LG[rest_rows.tolist()])
     return _nlp_functions(X, P, LF, LG, g_all, Jg, Hl)
 
 
 def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_eval, Hst_eval,
-                          rest_rows: np.ndarray, ng: int, expand: bool) -> dict[str, ca.Function]:
+                          rest_rows: np.ndarray, ng: int, expand: bool, Pst=()) -> dict[str, ca.Function]:
     """As ``_through_operator``, with the other rows and the objective differentiated in the sample values
     y as well (``stages.rest_in_y``): J = (J_y + J_rest,y) B, H = triu(B^T (H_y + H_rest,y) B)."""
     B, Bt, ny, N, _, s, Yv, Z = _operator_inputs(X, stages)
@@ -229,9 +226,9 @@ def _all_through_operator(X, P, LF, LG, g_all, stages: StageRows, Jst, Hst, Jst_
     jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
     vrows = np.arange(nv).reshape(N, nr)
     Jsp, order = _permutation(vrows[:, jr].ravel(), stages.inputs[:, jc].ravel(), nv, ny)
-    Jv = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z)))[order.tolist()])
+    Jv = ca.MX(Jsp, (s * _nz(Jst_eval.map(N)(Z, *Pst)))[order.tolist()])
     Jg = ca.mtimes(ca.mtimes(M, Jv) + ca.mtimes(_selector(rest_rows, ng), rest_jac(Yv)), B)
-    Hy = _stage_hessian_y(Hst, Hst_eval, stages, Z, Lst, ny, N) + rest_hess(Yv, LF, LG[rest_rows.tolist()])
+    Hy = _stage_hessian_y(Hst, Hst_eval, stages, Z, Lst, ny, N, Pst) + rest_hess(Yv, LF, LG[rest_rows.tolist()])
     Hl = ca.triu(ca.mtimes(Bt, ca.mtimes(Hy, B)))
     return _nlp_functions(X, P, LF, LG, g_all, Jg, Hl)
 
@@ -244,7 +241,7 @@ def _selector(rows: np.ndarray, ng: int) -> ca.DM:
     return to_dm(sp.csc_matrix((np.ones(K), (rows, np.arange(K))), shape=(ng, K)))
 
 
-def _stage_hessian_y(Hst, Hst_eval, stages: StageRows, Z, Lst, ny: int, N: int) -> ca.MX:
+def _stage_hessian_y(Hst, Hst_eval, stages: StageRows, Z, Lst, ny: int, N: int, Pst=()) -> ca.MX:
     """The stage Hessians (weighted by their multipliers ``Lst``) summed into the full symmetric Hessian in
     the sample values y (ny x ny)."""
     hr, hc = _sparsity_triplets(Hst.sparsity_out(0))
@@ -252,7 +249,7 @@ def _stage_hessian_y(Hst, Hst_eval, stages: StageRows, Z, Lst, ny: int, N: int) 
     src = np.arange(len(a))
     off = a != b  # an off-diagonal stage entry stands for both (a, b) and (b, a)
     Hsp, A = _summation(np.r_[a, b[off]], np.r_[b, a[off]], ny, ny, np.r_[src, src[off]], len(a))
-    return ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst))))
+    return ca.MX(Hsp, ca.mtimes(A, _nz(Hst_eval.map(N)(Z, Lst, *Pst))))
 
 
 def _nlp_functions(X, P, LF, LG, g_all, Jg, Hl) -> dict[str, ca.Function]:
