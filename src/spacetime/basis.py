@@ -82,7 +82,12 @@ class Basis:
         return self.type == "derived"
 
     def resolved(self, n: int) -> "Basis":
-        """The same basis with its defaults filled in for ``n`` samples."""
+        """The same basis with its defaults filled in for ``n`` samples. On a refined grid (``Problem.refine``)
+        ``n`` is the base grid's ``samples``, not the refined grid's size: the knots are uniform in time, so
+        the base grid's count keeps the knot spacing the same in seconds (one per 4 base steps), and the
+        refined grid and its base grid have one basis (continuation and adaptive refinement step between
+        them with the same coefficients). Refining a stretch adds samples there, not coefficients: a basis
+        that should follow the refined stretch needs more ``control_points`` (or ``levels``) everywhere."""
         if self.type == "bspline":
             cp = self.control_points if self.control_points is not None else max(4, (n - 1) // 4 + 3)
             return replace(self, control_points=min(cp, max(n, 4)))

@@ -353,7 +353,7 @@ class Transcription:
             runs = np.split(samples, np.flatnonzero(np.diff(samples) != 1) + 1)
             a, b, _ = wt.shared[0]
             t_end, t_start = self.times[runs[a][-1]], self.times[runs[b][0] - (1 if differences else 0)]
-            gap = max(t_start - t_end, self.h)
+            gap = max(t_start - t_end, self.h if self.uniform else float(self.steps.min()))
             K = int(np.ceil(4 * self.problem.duration / gap))
             b0 = self.basis_q.basis
             need = (f"at least {K + 3} control points" if b0.type == "bspline" else
