@@ -157,3 +157,24 @@ def test_stage_derivatives_in_reduced_bases_on_a_refined_grid_are_casadis(bq, bu
     assert fns is not None
     ej, eh, _ = _max_errors(tr, fns)
     assert ej < 1e-10 and eh < 1e-10, (ej, eh)
+
+
+def test_continuation_and_adaptive_refinement_in_reduced_bases_on_a_refined_grid():
+    """Continuation's ladder from a refined grid in a reduced basis: a quarter of the functions on the base
+    grid, the basis on the base grid, the refined grid (one basis for both); coarse-to-fine reaches the
+    single solve's optimum (convex). Adaptive wavelet refinement works on the refined grid too and ends on
+    the full wavelet basis's optimum."""
+    from spacetime.solver.adaptive import solve_adaptive
+    from spacetime.solver.continuation import ladder
+
+    for b in (st.Basis("bspline"), st.Basis("wavelet")):
+        p = rest_to_rest(81, REFINES[0], b)
+        lad = ladder(p)
+        assert [q.n for q in lad] == [81, 81, p.n] and lad[1].uniform and not lad[2].uniform
+        sizes = [transcribe(q).basis_q.size for q in lad]
+        assert sizes[0] < sizes[1] == sizes[2], sizes
+        off = st.solve(p, continuation=False, multistart=False)
+        on = st.solve(p, continuation=True)
+        assert on.ok and on.objective == pytest.approx(off.objective, rel=1e-9)
+    ad = solve_adaptive(rest_to_rest(81, REFINES[0], st.Basis("wavelet")))
+    assert ad.ok and ad.objective == pytest.approx(off.objective, rel=1e-8)
