@@ -178,3 +178,17 @@ def test_continuation_and_adaptive_refinement_in_reduced_bases_on_a_refined_grid
         assert on.ok and on.objective == pytest.approx(off.objective, rel=1e-9)
     ad = solve_adaptive(rest_to_rest(81, REFINES[0], st.Basis("wavelet")))
     assert ad.ok and ad.objective == pytest.approx(off.objective, rel=1e-8)
+
+
+def test_a_capped_bspline_size_is_reported(tmp_path):
+    """More control points than base samples are capped (at most one per base sample: knots uniform in time),
+    and the Motion and its report say so; a size within the cap says nothing."""
+    from spacetime.io.report import report_text
+
+    p = rest_to_rest(21, REFINES[0], st.Basis("bspline", control_points=40))
+    m = st.solve(p)
+    assert m.ok
+    capped = m.extra["basis"]["capped"]
+    assert capped == ["q: 40 control points asked, 21 used (at most one per sample of the 21-sample base grid)"]
+    assert capped[0] in report_text(m)
+    assert "capped" not in st.solve(rest_to_rest(21, REFINES[0], st.Basis("bspline", control_points=9))).extra["basis"]

@@ -35,6 +35,8 @@ def report_text(motion: Motion, title: str = "") -> str:
         lines.append(f"basis          q {b['q']['type']}, forces {b['forces']['type']}: {used} of {b['unknowns']} "
                      f"unknowns used ({b['coefficients']['q']} position, {b['coefficients']['forces']} force "
                      f"coefficients)")
+        for note in b.get("capped", []):
+            lines.append(f"               {note}")
         if "pointwise_newton_residual" in b:
             lines.append(f"               weak Newton: pointwise residual up to {b['pointwise_newton_residual']:.3g}")
     if "duration" in motion.extra:

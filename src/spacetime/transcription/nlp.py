@@ -857,10 +857,21 @@ class Transcription:
         return forces
 
     def basis_report(self) -> dict:
-        """How the DOFs were represented: basis per group and how many coefficients (unknowns) it took."""
-        return {"q": self.basis_q.basis.describe(), "forces": self.basis_u.basis.describe(),
-                "coefficients": {"q": int(self.q_idx.size), "forces": int(self.u_idx.size)},
-                "unknowns": int(self.nw), "samples": int(self.n)}
+        """How the DOFs were represented: basis per group and how many coefficients (unknowns) it took, and
+        (``capped``) where a bspline got fewer control points than asked (``Basis.resolved``: at most one per
+        sample of the base grid), so that the smaller basis is not a surprise."""
+        rep = {"q": self.basis_q.basis.describe(), "forces": self.basis_u.basis.describe(),
+               "coefficients": {"q": int(self.q_idx.size), "forces": int(self.u_idx.size)},
+               "unknowns": int(self.nw), "samples": int(self.n)}
+        capped = []
+        for group, asked, op in (("q", self.problem.basis, self.basis_q), ("forces", self.problem.force_basis, self.basis_u)):
+            if asked.type == "bspline" and asked.control_points is not None \
+                    and op.basis.control_points < asked.control_points:
+                capped.append(f"{group}: {asked.control_points} control points asked, {op.basis.control_points} "
+                              f"used (at most one per sample of the {self.problem.samples}-sample base grid)")
+        if capped:
+            rep["capped"] = capped
+        return rep
 
 
 def transcribe(problem: Problem) -> Transcription:
