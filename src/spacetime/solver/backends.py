@@ -44,15 +44,14 @@ class SolverOptions:
         if not (isinstance(self.compile, bool) or self.compile == "auto"):
             raise SceneError("solver.compile", 'true, false or "auto"', self.compile)
 
-    def compiles(self, stage_samples: int | None) -> bool:
-        """Whether to compile: always with ``compile=True``; with "auto", only the stage functions of an
-        articulated NLP (``stage_samples``: its samples; None when the NLP has no stage derivatives) of at
-        least AUTO_COMPILE_MIN_SAMPLES samples. Measured on the shipped luxo-jump (docs/benchmarks.md,
+    def compiles(self, stage_samples: int) -> bool:
+        """Whether to compile the stage functions of an articulated NLP of ``stage_samples`` samples: always
+        with ``compile=True``; with "auto", from AUTO_COMPILE_MIN_SAMPLES samples on. Measured on the shipped luxo-jump (docs/benchmarks.md,
         "Make it fast", the compile="auto" row): its 607-sample grid 52 -> 31 ms per iteration, the whole
         solve 15.0 -> 9.7 s with a cold cache (gcc about 1 s per library, cached) and 8.2 s warm; a 41-sample
         problem alone gains less (2.4 -> 2.0 s) than gcc costs it the first time."""
         if self.compile == "auto":
-            return stage_samples is not None and stage_samples >= AUTO_COMPILE_MIN_SAMPLES
+            return stage_samples >= AUTO_COMPILE_MIN_SAMPLES
         return bool(self.compile)
 
     def plugin(self) -> tuple[str, dict]:

@@ -540,8 +540,8 @@ class MultibodyModel(SymbolicModel):
 
     def differences_on(self, tr, qm, q, qp, hm, hp) -> tuple[ca.SX, ca.SX]:
         """(q', q'') of a sample of ``tr``'s grid, for a stage function whose inputs ``hm``, ``hp`` take
-        ``tr.step_rows``: the grid's numeric h on a uniform grid of fixed duration (folded in), ``hm`` (the
-        symbolic h) when the duration is free, both steps on a refined grid."""
+        ``tr.step_rows``: the grid's numeric h folded in on a uniform grid of fixed duration (``hm`` then
+        unused), ``hm`` (the symbolic h) when the duration is free, both steps on a refined grid."""
         if not tr.uniform:
             return self.differences(qm, q, qp, hm, hp)
         return self.differences(qm, q, qp, hm if tr.free_time else tr.h)

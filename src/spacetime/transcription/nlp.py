@@ -317,9 +317,9 @@ class Transcription:
         return self.steps[i - 1], self.steps[i]
 
     def step_rows(self, samples: Sequence[int]) -> tuple:
-        """(h-, h+) of ``samples`` as 1 x len(samples) rows for a mapped stage function: the symbolic
-        h = T / (n - 1) when the duration is free, else the grid's numbers."""
-        if self.free_time:
+        """(h-, h+) of ``samples`` as 1 x len(samples) rows for a mapped stage function: h (symbolic,
+        T / (n - 1), when the duration is free) on a uniform grid, the grid's own steps on a refined one."""
+        if self.uniform:
             row = ca.repmat(self.hs, 1, len(samples))
             return row, row
         hm, hp = self.interior_steps(samples)
@@ -414,13 +414,8 @@ class Transcription:
         else:
             ustar = -ca.solve(J, r0)
         n = self.n
-        if not self.uniform:
-            g = ca.Function("inverse_dynamics", [qm, q, qp, h, hp], [ustar])
-            hm_, hp_ = self.interior_steps()
-            return g.map(n - 2)(self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], ca.DM(hm_).T, ca.DM(hp_).T)
-        g = ca.Function("inverse_dynamics", [qm, q, qp, h], [ustar])
-        return g.map(n - 2)(self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n],
-                            ca.repmat(self.hs, 1, n - 2))
+        g = ca.Function("inverse_dynamics", [qm, q, qp, h, hp], [ustar])  # (hp unused on a uniform grid)
+        return g.map(n - 2)(self.Q[:, : n - 2], self.Q[:, 1 : n - 1], self.Q[:, 2:n], *self.step_rows(range(1, n - 1)))
 
     def _residuals(self) -> ca.MX:
         """The Newtonian residuals of all interior samples (nr x n-2)."""
