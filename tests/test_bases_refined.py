@@ -192,3 +192,29 @@ def test_a_capped_bspline_size_is_reported(tmp_path):
     assert capped == ["q: 40 control points asked, 21 used (at most one per sample of the 21-sample base grid)"]
     assert capped[0] in report_text(m)
     assert "capped" not in st.solve(rest_to_rest(21, REFINES[0], st.Basis("bspline", control_points=9))).extra["basis"]
+
+
+@pytest.mark.slow
+def test_luxo_jump_on_its_refined_grid_costs_the_same_in_every_basis():
+    """The shipped jump (161 base samples, the flight 10x finer: 607) with positions and forces in the
+    phase-knot bspline of the wavelet's size and in the wavelet hierarchy itself (the same 73 functions
+    per group): the two reach one optimum, and it is within the samples basis's own discretization error
+    of the samples optimum (less than that optimum moves between the 161-sample grid and the refined one).
+    Before the wavelet's forces pushed on the samples it stopped at the iteration limit (9.906)."""
+    from spacetime.solver import SolverOptions
+
+    p = load_scene(EX / "luxo-jump.toml").problem
+    ref = st.solve(p)
+    assert ref.ok and len(ref.times) == 607
+    base = [s for s in ref.extra["strategy"]["solves"] if s["samples"] == p.samples and s["status"] == "optimal"]
+    grid_error = min(abs(s["objective"] - ref.objective) for s in base)  # 8.2276 on 161 against 8.1748
+    costs, unknowns = {}, {}
+    for b in (st.Basis("bspline", control_points=67, phase_knots=True), st.Basis("wavelet", phase_knots=True)):
+        q = p.with_basis(b, b)
+        m = st.solve(q, SolverOptions(max_iter=3000), continuation=False, multistart=False)
+        assert m.ok, (b.type, m.status, m.objective)
+        costs[b.type], unknowns[b.type] = m.objective, m.extra["basis"]["unknowns"]
+    assert unknowns["bspline"] == unknowns["wavelet"] < transcribe(p).nw / 8  # 1533 against 12717
+    assert costs["wavelet"] == pytest.approx(costs["bspline"], rel=1e-4)  # 8.135874 and 8.136130
+    for kind, c in costs.items():
+        assert abs(c - ref.objective) < grid_error, (kind, c, ref.objective, grid_error)

@@ -163,19 +163,58 @@ def test_phase_knots_are_the_contacts_lift_off_and_touch_down():
     assert op.size == 11 + 2 and np.abs(np.diff(op.matrix.toarray(), axis=0)).max() < 0.1  # no jump (4-fold: 1)
 
 
-def test_luxo_hop_solves_in_a_bspline_basis_with_phase_knots():
-    """With triple knots at lift-off and touch-down the reduced basis solves the jump (uniform knots: it
-    does not, docs/bases.md), with 219 free unknowns against 475 and a cost close to the samples basis's."""
+@pytest.fixture(scope="module")
+def hop_and_its_samples_optimum():
     p = repeat_hops(load_scene(JUMP).problem.with_samples(41), 1)
     ref = st.solve(p, continuation=False, multistart=False)
-    b = Basis("bspline", phase_knots=True)
+    assert ref.ok, ref.status
+    return p, ref
+
+
+@pytest.mark.parametrize("kind,unknowns", [("bspline", 285), ("wavelet", 345)])
+def test_luxo_hop_solves_in_a_reduced_basis_with_phase_knots(hop_and_its_samples_optimum, kind, unknowns):
+    """With triple knots at lift-off and touch-down the reduced basis solves the jump (uniform knots: it
+    does not, docs/bases.md), with 219 free unknowns against 475 and a cost close to the samples basis's.
+    The wavelet did so 18.5 % above it (2.832) until its forces pushed on the samples rather than by
+    c_z >= 0, and its Newtonian rows were tested against the B-splines of its finest level."""
+    p, ref = hop_and_its_samples_optimum
+    b = Basis(kind, phase_knots=True)
     m = st.solve(p.with_basis(b, b), continuation=False, multistart=False)
-    assert ref.ok and m.ok, (ref.status, m.status)
-    assert m.extra["basis"]["unknowns"] < transcribe(p).nw / 2  # 285 against 597
+    assert m.ok, m.status
+    assert m.extra["basis"]["unknowns"] == unknowns < transcribe(p).nw / 1.5  # against 597
     assert abs(m.objective / ref.objective - 1) < 0.01
-    for c in (g for g in p.goals if isinstance(g, Contact)):  # the base stays on the floor on every phase sample
-        on = samples_in(c.when, p.times)
-        assert np.abs(m.q[on, 1]).max() < 1e-4 and np.abs(m.q[on, 2]).max() < 1e-4  # root z and pitch
+    for name, ct in m.extra["contacts"].items():  # the floor pushes, never pulls, on every sample
+        assert np.nanmin(np.asarray(ct["force"], float)[:, 2]) > -1e-6, name
+
+
+def test_wavelet_forces_push_on_the_samples_and_bsplines_by_their_coefficients():
+    """c >= 0 on the lazy hierarchy is a smaller cone than on the B-splines of its finest level (the same
+    space): a fine B-spline centred on a coarser level's knot is not a positive sum of the hierarchy's
+    functions. So a wavelet contact force pushes by rows F_z >= 0 on its phase's samples (REDUCED_PUSH);
+    the bspline keeps its control-polygon bounds."""
+    n = 161
+    w = Basis("wavelet", coarse=2, levels=3)
+    op = group_operator(w, n, interior=True)
+    H, S = op.matrix.toarray(), finest_space(op, n, interior=True).toarray()
+    assert H.shape == S.shape
+    c = np.linalg.lstsq(H, S, rcond=None)[0]  # each fine B-spline in the hierarchy's coefficients
+    assert np.abs(H @ c - S).max() < 1e-10
+    negative = (c < -1e-9).any(axis=0)
+    assert negative.sum() >= S.shape[1] // 3  # many fine B-splines need negative coefficients
+    p = load_scene(JUMP).problem.with_samples(41)  # 25 ms steps: the quadratic cone, which does not imply F_z >= 0
+    goal = next(g for g in p.goals if isinstance(g, Contact))
+    rows = {}
+    for kind, bound in (("bspline", 0.0), ("wavelet", -np.inf)):
+        b = Basis(kind, phase_knots=True)
+        tr = transcribe(p.with_basis(b, b))
+        ix = tr.u_idx[:, tr._channel_cols["contact:" + goal.name]]
+        carrying = tr.ubx[ix[:, 2]] > 0  # functions inside the phase
+        assert carrying.sum() >= 5
+        assert np.all(tr.lbx[ix[carrying, 2]] == bound), kind
+        nlp = tr.nlp()
+        rows[kind] = int(np.sum((nlp["g_term"] == goal.name) & (nlp["lbg"] == 0) & np.isinf(nlp["ubg"])))
+    inner = [i for i in samples_in(goal.when, p.times) if 0 < i < p.samples - 1]
+    assert rows["wavelet"] - rows["bspline"] == len(inner)  # one F_z >= 0 row per sample of the phase
 
 
 @pytest.mark.parametrize("knots", [[0.375, 0.625], [0.3, 0.375, 0.5], [0.1234]])

@@ -524,6 +524,23 @@ LINEAR_CONE_MAX_STEP = 0.008
 CONE_FACETS = 8
 
 
+#: How a contact force in a reduced force basis is held to push (``_reduced_contact_force``), by basis type:
+#: "coefficients", c_z >= 0 (F_z >= 0 at every time: every function is >= 0), or "samples", F_z >= 0 on
+#: every sample of the phase (the samples basis's own requirement). For the bspline c_z >= 0 is the usual
+#: control-polygon condition, and it solves where the rows do not (the Luxo hop on 41 samples: 2.395 from
+#: the line with the bounds, 5.585 with the rows). For the lazy wavelet hierarchy it is a strictly smaller
+#: cone than the bspline's of its finest level, which spans the same functions (a coarse B-spline is a
+#: positive sum of fine ones, a fine one centred on a coarser knot is not a positive sum of the hierarchy's):
+#: a take-off's narrow push is out of it, and the wavelet did not converge on the refined Luxo jump
+#: (iteration limit at 9.906; with the rows optimal at 8.135874, the bspline's 8.136130; docs/bases.md).
+REDUCED_PUSH = {"bspline": "coefficients", "wavelet": "samples"}
+
+
+def pushes_on_samples(tr: Transcription) -> bool:
+    """Whether a reduced force basis holds F_z >= 0 by rows on the samples (REDUCED_PUSH)."""
+    return not tr.basis_u.is_identity and REDUCED_PUSH.get(tr.basis_u.basis.type) == "samples"
+
+
 def linear_cone(h: float) -> bool:
     """Whether an NLP with sample step h (s) takes the linear friction rows (LINEAR_CONE)."""
     return _switch("LINEAR_CONE", LINEAR_CONE, h <= LINEAR_CONE_MAX_STEP)
@@ -630,6 +647,10 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
             # a refined grid takes the rows of its finest step (its flight is what the rows must let go of)
             h = tr.h if tr.uniform else float(tr.steps.min())
             blocks.append(_block(goal, friction_rows(F, goal.mu, c.is_planar, h), 0.0, np.inf, tr.times[fin], fin))
+            if pushes_on_samples(tr) and not (linear_cone(h) and goal.mu > 0):
+                # F_z >= 0 (``_reduced_contact_force``): the linear cone's rows imply it when mu > 0 (their sum
+                # is a multiple of F_z), the quadratic cone's do not
+                blocks.append(_block(goal, F[2, :].T, 0.0, np.inf, tr.times[fin], fin))
     if off:
         P = _heights(tr, goal.body, goal.point, off)
         blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
@@ -637,16 +658,17 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
 
 
 def _reduced_contact_force(tr: Transcription, goal: Contact, ch: str, on: np.ndarray, planar: bool) -> None:
-    """A contact force in a reduced force basis (bspline, wavelet: nonnegative functions), by bounds on its
-    coefficients alone: a function may carry force only if it vanishes on every sample outside the phase
-    (else its coefficients are 0), and c_z >= 0 makes F_z >= 0 on every sample (sufficient, as every
-    function is >= 0); planar figures: F_y = 0. ``on``: which interior samples are in the phase."""
+    """A contact force in a reduced force basis (bspline, wavelet: nonnegative functions): a function may
+    carry force only if it vanishes on every sample outside the phase (else its coefficients are 0);
+    planar figures: F_y = 0. That it pushes is c_z >= 0 (bspline) or a row F_z >= 0 on every sample of the
+    phase (wavelet, in ``_contact``): REDUCED_PUSH says why. ``on``: which interior samples are in the phase."""
     B = sp.csc_matrix(tr.basis_u.matrix)
     ix = tr.u_idx[:, tr._channel_cols[ch]]  # [coefficients, 3]
     for j in range(B.shape[1]):
         rows = B.indices[B.indptr[j]:B.indptr[j + 1]][B.data[B.indptr[j]:B.indptr[j + 1]] != 0]
         if len(rows) and on[rows].all():
-            tr.lbx[ix[j, 2]] = 0.0
+            if not pushes_on_samples(tr):
+                tr.lbx[ix[j, 2]] = 0.0
             if planar:
                 tr.lbx[ix[j, 1]] = tr.ubx[ix[j, 1]] = 0.0
         else:

@@ -19,7 +19,7 @@ first), and the sample values are Q = C_q B_q^T, U = C_u B_u^T with sparse const
 basis enters). Every term is still posed on the samples. When the forces are in a reduced basis the
 Newtonian rows cannot all hold pointwise (more rows than force unknowns), so they are posed weakly:
 tested against the force basis functions (Galerkin), R W = 0 with W the column-normalized force basis
-(``WEAK_NEWTON_FINEST``, opt-in, for wavelets: the B-splines of its finest level, the same span, local);
+(for wavelets, ``WEAK_NEWTON_FINEST``: the B-splines of its finest level, the same span, local);
 the pointwise residual is then an error indicator (``pointwise_residual``, adaptive refinement).
 In a reduced position basis the hard equality rows posed on every sample of an interval (contacts held
 and not sliding, poses, rest) are weak too (``weak_rows``): tested against the finest-level B-splines
@@ -58,10 +58,12 @@ from .models import SymbolicModel, symbolic_model
 
 DYNAMICS = "dynamics"
 #: Weak Newtonian rows of wavelet forces tested against the B-splines of the finest level (local) rather
-#: than the hierarchy's own functions (the coarse ones span the whole motion); the same motions satisfy both.
-#: Opt-in: better conditioned on the particle (IPOPT's stop at 801 samples: 108.162 instead of 106.31), but
-#: on the (non-converging) Luxo hops it took IPOPT along paths 3x to 10x dearer per iteration (docs/bases.md).
-WEAK_NEWTON_FINEST = False
+#: than the hierarchy's own functions (the coarse ones span the whole motion); the same motions satisfy both,
+#: and the wavelet then poses the rows of the bspline of its finest level. The default since 2026-12-15: on
+#: the particle IPOPT's stop at 801 samples is 108.162 instead of 106.31 (the optimum: 108.161), on the
+#: refined Luxo jump the wavelet reaches the bspline's optimum (8.135874; with its own functions the
+#: iteration limit at 3.53, with F_z >= 0 on the samples too; docs/bases.md). False: the hierarchy's own.
+WEAK_NEWTON_FINEST = True
 MANIFOLD = "unit quaternions"
 
 # Later layers teach the transcription new term kinds: fn(transcription, term) -> list[_Block] for goals
