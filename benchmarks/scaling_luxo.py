@@ -14,8 +14,9 @@ Configurations:
   kept               the same with those rows always kept (``PLANAR_REDUNDANT_STICKING = True``, the
                      default before)
   rank-full          the same with those rows always left out (``PLANAR_REDUNDANT_STICKING = False``)
-  bspline / wavelet  positions *and* forces in that basis (weak Newtonian rows, contact forces by bounds on
-                     their coefficients, weak kinematic rows: docs/bases.md). bspline has as many control
+  bspline / wavelet  positions *and* forces in that basis (weak Newtonian rows, contact forces pushing by
+                     bounds on their coefficients (bspline) or rows on the samples (wavelet), weak kinematic
+                     rows: docs/bases.md). bspline has as many control
                      points as the default wavelet basis has functions (the same space: the B-splines of its
                      finest level); the bspline default, one per 4 samples, is too coarse to let the base go
                      between its contact phases (a SceneError). With the forces in samples a reduced position
