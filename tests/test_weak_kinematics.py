@@ -227,3 +227,15 @@ def test_wavelets_with_phase_knots_span_the_phase_knot_bsplines_of_their_finest_
         b = operator(Basis("bspline", control_points=2 * 2**lv + 3, phase_knots=True), s, knots).matrix.toarray()
         assert w.shape == b.shape
         assert np.linalg.matrix_rank(w) == np.linalg.matrix_rank(np.hstack([w, b])) == b.shape[1]
+
+
+def test_wavelet_newton_rows_are_tested_on_the_finest_level_for_figures_with_contacts():
+    """WEAK_NEWTON_FINEST = "auto": the finest level's B-splines for a figure with contacts (the Luxo
+    solves only so, above), the hierarchy's own functions otherwise: the cart-pole in the wavelet basis is
+    optimal with them and infeasible (656.5) with the finest level's."""
+    w, wp = Basis("wavelet"), Basis("wavelet", phase_knots=True)
+    cart = load_scene(JUMP.parent / "cartpole.toml").problem
+    assert transcribe(load_scene(JUMP).problem.with_samples(41).with_basis(wp, wp)).weak_newton_finest
+    assert not transcribe(cart.with_basis(w, w)).weak_newton_finest
+    m = st.solve(cart.with_basis(w, w), continuation=False, multistart=False)
+    assert m.ok, (m.status, m.objective)

@@ -19,7 +19,8 @@ first), and the sample values are Q = C_q B_q^T, U = C_u B_u^T with sparse const
 basis enters). Every term is still posed on the samples. When the forces are in a reduced basis the
 Newtonian rows cannot all hold pointwise (more rows than force unknowns), so they are posed weakly:
 tested against the force basis functions (Galerkin), R W = 0 with W the column-normalized force basis
-(for wavelets, ``WEAK_NEWTON_FINEST``: the B-splines of its finest level, the same span, local);
+(wavelet forces of a figure with contacts: the B-splines of its finest level, the same span but local;
+``WEAK_NEWTON_FINEST``);
 the pointwise residual is then an error indicator (``pointwise_residual``, adaptive refinement).
 In a reduced position basis the hard equality rows posed on every sample of an interval (contacts held
 and not sliding, poses, rest) are weak too (``weak_rows``): tested against the finest-level B-splines
@@ -57,13 +58,17 @@ from .basis import Operator, finest_centers, finest_space, group_operator, to_dm
 from .models import SymbolicModel, symbolic_model
 
 DYNAMICS = "dynamics"
-#: Weak Newtonian rows of wavelet forces tested against the B-splines of the finest level (local) rather
-#: than the hierarchy's own functions (the coarse ones span the whole motion); the same motions satisfy both,
-#: and the wavelet then poses the rows of the bspline of its finest level. The default since 2026-12-15: on
-#: the particle IPOPT's stop at 801 samples is 108.162 instead of 106.31 (the optimum: 108.161), on the
-#: refined Luxo jump the wavelet reaches the bspline's optimum (8.135874; with its own functions the
-#: iteration limit at 3.53, with F_z >= 0 on the samples too; docs/bases.md). False: the hierarchy's own.
-WEAK_NEWTON_FINEST = True
+#: Weak Newtonian rows of wavelet forces tested against the B-splines of the finest level (local, True) or
+#: against the hierarchy's own functions (the coarse ones span the whole motion, False); the same motions
+#: satisfy both, and with True the wavelet poses the rows of the bspline of its finest level. Which one
+#: IPOPT solves depends on the figure, measured (single solves from the default guess, docs/bases.md):
+#: with contacts the finest level (the Luxo jump in wavelet + phase knots: 41 samples 2.517550 against
+#: infeasible, its 1-hop form 2.375687 against infeasible, the refined 607 samples 8.135874 against the
+#: iteration limit), without them the hierarchy's own (cart-pole 82.456921 against infeasible, acrobot
+#: 56.669193 against infeasible; the particle at 801 samples stops at 108.162 with the finest level and
+#: at 106.31 with its own, the optimum being 108.161). "auto": the finest level when the figure has
+#: contact goals, else the hierarchy's own (what every contact-free scene had before 2026-12-15).
+WEAK_NEWTON_FINEST: bool | str = "auto"
 MANIFOLD = "unit quaternions"
 
 # Later layers teach the transcription new term kinds: fn(transcription, term) -> list[_Block] for goals
@@ -101,6 +106,12 @@ class Transcription:
 
     def __init__(self, problem: Problem, model: SymbolicModel | None = None):
         self.problem = problem
+        choice = WEAK_NEWTON_FINEST
+        if choice == "auto":  # (see WEAK_NEWTON_FINEST)
+            from ..terms.articulated import Contact
+
+            choice = any(isinstance(g, Contact) for g in problem.goals)
+        self.weak_newton_finest = bool(choice)
         self.model = (model or symbolic_model(problem.character)).for_problem(problem)
         self.times = problem.times
         self.h = problem.h  # the base step: every interval's unless the grid is refined (``steps``)
@@ -449,7 +460,7 @@ class Transcription:
                 # Weak (Galerkin) rows: each is a weighted mean of the residual over one force basis function
                 # (wavelets: over one B-spline of the finest level, which span the same functions: the same
                 # rows up to an invertible combination, but local, where coarse functions span the motion).
-                fine = WEAK_NEWTON_FINEST and self.basis_u.basis.type == "wavelet"
+                fine = self.weak_newton_finest and self.basis_u.basis.type == "wavelet"
                 W = (finest_space(self.basis_u, n, interior=True, knots=self._knots,
                                   times=None if self.uniform else self.times)
                      if fine else self.basis_u.matrix).tocsc().astype(float)
