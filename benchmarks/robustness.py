@@ -2,9 +2,10 @@
 
 For each scene, N randomly perturbed initial guesses (fixed seeds), solved in every basis with and
 without coarse-to-fine continuation, plus our default settings. In a reduced basis the forces of an
-articulated figure take the same basis (weak Newtonian rows); the particle's stay on the samples. Reports
-success rate (status optimal AND cost within 1% of the best cost any run of the same basis found: a reduced
-basis is another discretization), median cost, iterations and time.
+articulated figure take the same basis (weak Newtonian rows), with phase knots on figures with contacts;
+the particle's stay on the samples. Reports success rate (status optimal AND cost within 1% of the best
+cost any run of the same basis found: a reduced basis is another discretization), median cost, iterations
+and time.
 
 Perturbation (documented, reproducible): start from the default straight-line guess on the scene's
 sample grid, then for run k (seed = SEED + k) add to every DOF j a smooth random curve
@@ -24,6 +25,7 @@ import argparse
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +33,7 @@ import numpy as np
 import spacetime as st
 from spacetime.basis import Basis
 from spacetime.io.scene import load_scene
+from spacetime.terms.articulated import Contact
 from spacetime.transcription import transcribe
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,6 +90,10 @@ def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int
         # samples over-determine their Newtonian rows, so there forces take the same basis (weak rows,
         # docs/bases.md); the particle's forces stay on the samples.
         forces = Basis() if basis is None or isinstance(sc.problem.character, st.Particle) else basis
+        if basis is not None and not basis.is_samples and any(isinstance(g, Contact) for g in sc.problem.goals):
+            # with contacts, the reduced bases that solve a jump: a triple knot at each lift-off and
+            # touch-down (uniform knots cannot let the base leave the floor, docs/bases.md "Phase knots")
+            basis = forces = replace(basis, phase_knots=True)
         p = sc.problem if basis is None else sc.problem.with_basis(basis, forces)
         try:
             transcribe(p)
