@@ -155,6 +155,18 @@ def test_scene_basis_and_free_duration():
     assert m.ok and 0.5 <= m.extra["duration"] <= 2.0
 
 
+def test_forces_named_like_the_positions_basis_take_that_basis():
+    """forces = "wavelet" under a wavelet q is q's basis, keys and all (the weak-Newton pairing); a table
+    gives the forces their own keys, and another name its defaults."""
+    q = {"type": "wavelet", "coarse": 3, "levels": 2, "phase_knots": True}
+    p = scene_from_dict(_raw(basis={**q, "forces": "wavelet"})).problem
+    assert p.force_basis == p.basis == Basis("wavelet", coarse=3, levels=2, phase_knots=True)
+    p = scene_from_dict(_raw(basis={**q, "forces": {"type": "wavelet"}})).problem
+    assert p.force_basis == Basis("wavelet")
+    p = scene_from_dict(_raw(basis={**q, "forces": "bspline"})).problem
+    assert p.force_basis == Basis("bspline")
+
+
 @pytest.mark.parametrize("basis,key", [({"type": "fourier"}, "basis.type"),
                                        ({"type": "bspline", "control_points": 2}, "basis.control_points"),
                                        ({"type": "wavelet", "lvls": 2}, "basis.lvls"),

@@ -191,6 +191,11 @@ def _bases(table: dict) -> tuple[Basis, Basis]:
     if bq.is_derived:
         raise SceneError("basis.type", "'samples', 'bspline' or 'wavelet' for the DOFs", "derived")
     bu = _basis(table["forces"], "basis.forces") if "forces" in table else SAMPLES
+    if isinstance(table.get("forces"), str) and table["forces"] == bq.type and not bq.is_samples:
+        # forces named like the positions' basis take that basis, keys and all (phase knots, sizes): the
+        # weak-Newton pairing a figure with undriven DOFs needs, and what the over-determination hint asks
+        # for; a table ({type = ..., ...}) gives the forces their own keys
+        bu = bq
     return bq, bu
 
 
