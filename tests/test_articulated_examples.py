@@ -264,3 +264,23 @@ def test_luxo_jump_on_a_2_5_ms_grid_converges_and_validates(tmp_path):
     assert energy_balance(m).worst_step < 1.0
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
     assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
+
+
+def test_validate_says_when_the_forces_basis_held_newton_only_on_average(tmp_path):
+    """A motion solved with its forces in a reduced basis (weak Newtonian rows) does not satisfy MuJoCo's
+    inverse dynamics at every sample; validate says why and what to change, rather than "more samples"."""
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+
+    shutil.copy(EX / "cartpole.xml", tmp_path / "cartpole.xml")
+    scene = (EX / "cartpole.toml").read_text() + '\n[basis]\ntype = "wavelet"\nforces = "wavelet"\n'
+    (tmp_path / "s.toml").write_text(scene)
+    r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
+    assert r.exit_code == 0, r.output
+    v = CliRunner().invoke(app, ["validate", str(tmp_path / "out")])
+    text = " ".join(v.output.split())
+    assert "the forces are in the wavelet basis" in text and 'forces = "samples"' in text, v.output
+    assert v.exit_code == 3 and "MISMATCH" in text  # Newton on average is not Newton at the samples

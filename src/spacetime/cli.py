@@ -297,6 +297,12 @@ def view(
     finally:
         server.close()
 
+def _weak_newton_basis(motion) -> str | None:
+    """The forces' basis of a motion whose Newtonian rows were weak (bspline, wavelet forces), else None."""
+    forces = ((motion.extra.get("basis") or {}).get("forces") or {}).get("type")
+    return None if forces in (None, "samples", "derived") else forces
+
+
 def _finer_samples_hint(motion) -> str:
     """What to solve with for a finer grid: twice the intervals (uniform), or with a refined grid twice the
     base grid's intervals and the same refinement, which ``--samples`` cannot say (it drops it)."""
@@ -343,6 +349,14 @@ def validate(
     out.print(f"inverse dynamics  max |mj_inverse - applied| = {r.max_abs:.3e} (relative {r.max_rel:.3e}) "
               f"at t = {r.worst_time:g} s", highlight=False)
     out.print(f"unactuated dofs   max net force from nowhere = {r.max_unactuated:.3e}", highlight=False)
+    weak = _weak_newton_basis(motion)
+    if weak:
+        pw = (motion.extra.get("basis") or {}).get("pointwise_newton_residual")
+        out.print(f"                  the forces are in the {weak} basis: the solve held Newton's laws on average "
+                  f"over its functions, not at every sample"
+                  + (f" (pointwise residual up to {pw:.3g})" if pw is not None else "")
+                  + "; a motion that holds them at every sample needs [basis] forces = \"samples\"",
+                  highlight=False, markup=False)
     physical_ok = True
     if not motion.extra.get("contacts"):
         cl = closed_loop(motion)
@@ -402,7 +416,9 @@ def validate(
     else:
         out.print(f"between samples: root force up to {fl.max_force:.3g} N ({fl.max_force / fl.weight:.3g} x weight; "
                   f"worst of force and torque {fl.max_rel:.3g} x weight) in flight -- "
-                  f"the motion is under-resolved; solve with more samples (e.g. {_finer_samples_hint(motion)})"
+                  + (f"the {weak} basis is too coarse for the motion (more functions, or forces on the samples)"
+                     if weak else f"the motion is under-resolved; solve with more samples "
+                                  f"(e.g. {_finer_samples_hint(motion)})")
                   + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
                   highlight=False, markup=False)
     ok = r.max_rel <= tol
