@@ -297,6 +297,7 @@ def view(
     finally:
         server.close()
 
+
 def _weak_newton_basis(motion) -> str | None:
     """The forces' basis of a motion whose Newtonian rows were weak (bspline, wavelet forces), else None."""
     forces = ((motion.extra.get("basis") or {}).get("forces") or {}).get("type")

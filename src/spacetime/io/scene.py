@@ -3,8 +3,9 @@
     [character]          type = "particle", mass, dim, gravity   (other types register themselves)
     [time]               duration (s) or duration = {min = .., max = .., guess = ..} (free), samples,
                          refine = [{during = [t0, t1], factor = k}] (finer stretches of the grid)
-    [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse, phase_knots (bspline): the DOFs;
-                         forces = "samples" | "derived" | {type = .., ...}: the force channels
+    [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse, phase_knots: the DOFs;
+                         forces = "samples" | "derived" | {type = .., ...}: the force channels (the DOFs' own type
+                         by name: the DOFs' basis, keys and all)
     [solver]             name ("ipopt" | "sqp" | "fatrop" | "auto"), max_iter, tol, constr_tol, options = {...}, direct = true,
                          continuation = true | false | "auto", init = "linear" | "static" | "path/motion.json",
                          adaptive = true (wavelet basis: coarse first, details where needed)
