@@ -280,7 +280,14 @@ def test_validate_says_when_the_forces_basis_held_newton_only_on_average(tmp_pat
     (tmp_path / "s.toml").write_text(scene)
     r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
     assert r.exit_code == 0, r.output
+    # the solve's own hint: the cart-pole's pole has no force, so neither forces on the samples alone
+    # (over-determined) nor derived forces (fully actuated figures only) are a way out
+    from spacetime.motion import Motion
+
+    hint = Motion.load(tmp_path / "out").extra["hint"]
+    assert "only on average" in hint and "samples basis for the DOFs and the forces" in hint, hint
+    assert 'or "derived"' not in hint
     v = CliRunner().invoke(app, ["validate", str(tmp_path / "out")])
     text = " ".join(v.output.split())
-    assert "the forces are in the wavelet basis" in text and 'forces = "samples"' in text, v.output
+    assert "the forces are in the wavelet basis" in text and "its forces on the samples" in text, v.output
     assert v.exit_code == 3 and "MISMATCH" in text  # Newton on average is not Newton at the samples

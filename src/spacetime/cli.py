@@ -356,7 +356,8 @@ def validate(
         out.print(f"                  the forces are in the {weak} basis: the solve held Newton's laws on average "
                   f"over its functions, not at every sample"
                   + (f" (pointwise residual up to {pw:.3g})" if pw is not None else "")
-                  + "; a motion that holds them at every sample needs [basis] forces = \"samples\"",
+                  + "; a motion that holds them at every sample needs its forces on the samples (and, on a "
+                  "figure with DOFs no force drives, its DOFs too: the samples basis)",
                   highlight=False, markup=False)
     physical_ok = True
     if not motion.extra.get("contacts"):

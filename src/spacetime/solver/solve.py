@@ -372,9 +372,17 @@ class CompiledProblem:
                 rep["pointwise_newton_residual"] = r
                 F = np.nanmax(np.abs(np.concatenate([f.ravel() for f in forces.values()])), initial=0.0)
                 if r > 1e-3 * max(F, 1.0):
+                    # derived forces need as many force components as DOFs, and forces on the samples under
+                    # reduced positions over-determine the rows of DOFs no force drives: only a fully
+                    # actuated figure has those two ways out
+                    fix = ("use [basis] forces = \"samples\" or \"derived\", or a richer force basis"
+                           if tr.nu == tr.nq else
+                           "for Newton at every sample use the samples basis for the DOFs and the forces (forces on "
+                           "the samples alone over-determine the rows of the DOFs no force drives; derived forces "
+                           "need a fully actuated figure), or a richer basis")
                     extra["hint"] = (f"the forces' {tr.basis_u.basis.type} basis holds Newton's laws only on "
                                      f"average: pointwise they are off by up to {r:.3g} (forces reach {F:.3g}); "
-                                     "use [basis] forces = \"samples\" or \"derived\", or a richer force basis")
+                                     + fix)
             extra["basis"] = rep
         if tr.free_time:
             extra["duration"] = tr.duration_of(x)
