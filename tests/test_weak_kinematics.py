@@ -183,6 +183,9 @@ def test_luxo_hop_solves_in_a_reduced_basis_with_phase_knots(hop_and_its_samples
     assert m.ok, m.status
     assert m.extra["basis"]["unknowns"] == unknowns < transcribe(p).nw / 1.5  # against 597
     assert abs(m.objective / ref.objective - 1) < 0.01
+    for c in (g for g in p.goals if isinstance(g, Contact)):  # the base stays on the floor on every phase sample
+        on = samples_in(c.when, p.times)
+        assert np.abs(m.q[on, 1]).max() < 1e-4 and np.abs(m.q[on, 2]).max() < 1e-4  # root z and pitch
     for name, ct in m.extra["contacts"].items():  # the floor pushes, never pulls, on every sample
         assert np.nanmin(np.asarray(ct["force"], float)[:, 2]) > -1e-6, name
 
