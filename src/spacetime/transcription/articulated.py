@@ -664,10 +664,11 @@ def _reduced_contact_force(tr: Transcription, goal: Contact, ch: str, on: np.nda
     phase (wavelet, in ``_contact``): REDUCED_PUSH says why. ``on``: which interior samples are in the phase."""
     B = sp.csc_matrix(tr.basis_u.matrix)
     ix = tr.u_idx[:, tr._channel_cols[ch]]  # [coefficients, 3]
+    bounded = not pushes_on_samples(tr)
     for j in range(B.shape[1]):
         rows = B.indices[B.indptr[j]:B.indptr[j + 1]][B.data[B.indptr[j]:B.indptr[j + 1]] != 0]
         if len(rows) and on[rows].all():
-            if not pushes_on_samples(tr):
+            if bounded:
                 tr.lbx[ix[j, 2]] = 0.0
             if planar:
                 tr.lbx[ix[j, 1]] = tr.ubx[ix[j, 1]] = 0.0

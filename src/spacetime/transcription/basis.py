@@ -264,7 +264,7 @@ def weak_test(S: sp.csc_matrix, samples, differences: bool = False, tol: float =
             rows += (pos + nz).tolist()
             cols += [len(stages)] * len(nz)
             vals += t[nz].tolist()
-            stages.append(int(run[np.argmax(t if wr is None else T[:, j] / T[:, j].sum())]))  # its peak
+            stages.append(int(run[np.argmax(T[:, j])]))  # its peak (the weights only scale it)
             owner.append(int(active[j]))
         pos += len(run)
     shared = []

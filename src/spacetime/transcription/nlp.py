@@ -54,7 +54,7 @@ from ..problem import Problem
 from ..terms.base import Cost, Goal, Term
 from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
 from ..terms.timing import At, instant_weights, nearest_sample, samples_in
-from .basis import Operator, finest_centers, finest_space, group_operator, to_dm, weak_test
+from .basis import Operator, finest_centers, finest_space, group_operator, normalized_times, to_dm, weak_test
 from .models import SymbolicModel, symbolic_model
 
 DYNAMICS = "dynamics"
@@ -214,17 +214,13 @@ class Transcription:
                 out |= {int(run[-1])} if run[-1] < n - 1 else set()
         if self.uniform:
             return np.array(sorted(out), float) / (n - 1)
-        t = self.times
-        return (t[np.array(sorted(out), int)] - t[0]) / (t[-1] - t[0])
-
-    @staticmethod
-    def _stage_of(centers: np.ndarray, last: int) -> np.ndarray:
-        return np.clip(np.rint(np.asarray(centers) * last).astype(int), 0, last)
+        return normalized_times(n, self.times)[np.array(sorted(out), int)]
 
     def _stage_at(self, centers: np.ndarray) -> np.ndarray:
         """The sample nearest each normalized time of ``centers`` (a basis function's centre)."""
         if self.uniform:
-            return self._stage_of(centers, self.n - 1)
+            last = self.n - 1
+            return np.clip(np.rint(np.asarray(centers) * last).astype(int), 0, last)
         t = self.times
         c = t[0] + np.asarray(centers, float) * (t[-1] - t[0])
         j = np.clip(np.searchsorted(t, c), 1, self.n - 1)
