@@ -22,17 +22,31 @@ Configurations:
                      between its contact phases (a SceneError). With the forces in samples a reduced position
                      basis is overconstrained (the unactuated root's Newtonian rows on every sample outnumber
                      the coefficients); derived forces need a fully actuated figure.
+  default            the samples basis through the default strategy (``st.solve(p)``: multi-start over the
+                     ladder of coarse grids), the reference on the scene's refined grid (``--grid scene``),
+                     where a single solve from the line ends on another optimum (docs/articulated.md)
+  continuation       the samples basis, coarse-to-fine (``continuation=True``: the base grid, a quarter of its
+                     intervals, ..., each stage warm from the one below)
+  samples from X     the samples basis, one solve warm from the motion of row X of the same K (X listed
+                     before it): the samples basis's optimum next to X's, which tells a reduced basis's
+                     other local optimum from its error
   bspline-phase      positions and forces in the default bspline basis with ``phase_knots`` (a triple knot
   wavelet-phase      at every lift-off and touch-down of a contact; the wavelet hierarchy with them in every
                      level): the reduced bases that solve the jump.
 
 Columns: unknowns, iterations, build and solve s, ms per iteration, cost, max violation, status, and
-against the samples row of the same K: relative cost difference and max |q - q_samples| (m or rad); the
-pointwise Newtonian residual (N, N m: the weak rows' error); fitted exponents of solve time and time per
-iteration against the number of samples.
+against the reference row of the same K (``--reference``, samples by default): relative cost difference and
+max |q - q_reference| (m or rad); the pointwise Newtonian residual (N, N m: the weak rows' error); fitted
+exponents of solve time and time per iteration against the grid's size. The default strategy's iterations
+and solve time are those of all its solves (coarse grids and every candidate).
+
+Grids: ``--grid 41`` (the default) puts 41 equally spaced samples in each hop (h = 25 ms, the grid the
+first tables were measured on: under-resolved, its optimum an artefact of the stencil); ``--grid scene``
+keeps the scene's own grid in each hop, refined stretches included (607 samples a hop for the shipped
+jump, the grid on which it passes MuJoCo's checks).
 
     python benchmarks/scaling_luxo.py [--hops 1 4 16] [--configs samples kept rank-full bspline wavelet]
-        [--max-iter 3000] [--max-iter-reduced 100] [--ipopt '{"ipopt.mumps_permuting_scaling": 0}']
+        [--grid 41|scene] [--reference samples] [--max-iter 3000] [--max-iter-reduced 100] [--ipopt '{"ipopt.mumps_permuting_scaling": 0}']
 """
 
 from __future__ import annotations
@@ -58,9 +72,10 @@ import spacetime.transcription.articulated as A
 from spacetime.basis import Basis
 from spacetime.hops import repeat_hops
 from spacetime.io.scene import load_scene
-K, config, max_iter, extra, qfile, scene = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), json.loads(sys.argv[4]), sys.argv[5], sys.argv[6]
+K, config, max_iter, extra, qfile, scene, grid = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), json.loads(sys.argv[4]), sys.argv[5], sys.argv[6], sys.argv[7]
 A.PLANAR_REDUNDANT_STICKING = {"rank-full": False, "kept": True}.get(config, "auto")
-p = repeat_hops(load_scene(scene).problem.with_samples(41), K)  # 41 samples a hop, as measured (docs/bases.md)
+one = load_scene(scene).problem
+p = repeat_hops(one if grid == "scene" else one.with_samples(41), K)  # 41 samples a hop, as measured (docs/bases.md)
 if config == "wavelet":
     p = p.with_basis(Basis("wavelet"), Basis("wavelet"))
 elif config in ("bspline-phase", "wavelet-phase"):  # plus triple knots at lift-off and touch-down
@@ -70,28 +85,43 @@ elif config == "bspline":  # the wavelet's space (its finest level): the default
     b = Basis("bspline", control_points=Basis("wavelet").size(p.samples))
     p = p.with_basis(b, b)
 t0, c0 = time.perf_counter(), time.process_time()
-m = st.solve(p, st.SolverOptions(max_iter=max_iter, options=extra), continuation=False, multistart=False)
+single = config not in ("default", "continuation")  # "default": the strategy a user gets (multi-start, grids)
+init = None
+if config.startswith("samples from "):  # the samples basis warm from another row's motion: the optimum nearby
+    from pathlib import Path
+    init = st.Motion.load(Path(qfile).with_name(f"q_{K}_{config.split()[-1]}.npy.json"))
+# the default strategy keeps the default iteration limit: which of its candidates it takes on depends on it
+options = st.SolverOptions(max_iter=max_iter, options=extra) if single else st.SolverOptions(options=extra)
+if config == "continuation":  # coarse-to-fine over the samples basis's ladder of grids, no multi-start
+    m = st.solve(p, st.SolverOptions(max_iter=max_iter, options=extra), continuation=True)
+else:
+    m = st.solve(p, options, continuation=False, multistart=False, init=init) if single else st.solve(p, options)
+m.save(qfile + ".json")
 total, cpu = time.perf_counter() - t0, time.process_time() - c0  # CPU: the wall clock counts other jobs too
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 np.save(qfile, m.q)
 b = m.extra.get("basis", {})
 from spacetime.transcription import transcribe
 tr = transcribe(p)
-iters = int(m.solver.iterations)
-if "Degrees_Of_Freedom" in m.solver.return_status or not 0 <= iters <= max_iter:
+iters, wall = int(m.solver.iterations), m.solver.wall_s
+if config == "default":  # the strategy's every solve, coarse grids and candidates included
+    iters, wall = int(m.extra["strategy"]["iterations"]), m.extra["strategy"]["total_s"]
+elif config == "continuation" and "continuation" in m.extra:  # (one grid: no ladder, a single solve)
+    iters, wall = int(m.extra["continuation"]["iterations"]), m.extra["continuation"]["total_s"]
+elif "Degrees_Of_Freedom" in m.solver.return_status or not 0 <= iters <= max_iter:
     iters = 0  # IPOPT refused to start (fewer unknowns than equality rows): its iteration count is garbage
 it = max(iters, 1)
 nlp = tr.nlp()
-print(json.dumps({"hops": K, "config": config, "samples": p.samples, "unknowns": tr.nw, "free": int((tr.lbx < tr.ubx).sum()),
+print(json.dumps({"hops": K, "config": config, "samples": p.samples, "n": p.n, "unknowns": tr.nw, "free": int((tr.lbx < tr.ubx).sum()),
                   "equalities": int((nlp["lbg"] == nlp["ubg"]).sum()),
-                  "iterations": iters, "build_s": m.solver.build_s, "solve_s": m.solver.wall_s, "total_s": total, "cpu_s": cpu,
-                  "ms_per_iteration": 1e3 * m.solver.wall_s / it if iters else None,
+                  "iterations": iters, "build_s": m.solver.build_s, "solve_s": wall, "total_s": total, "cpu_s": cpu,
+                  "ms_per_iteration": 1e3 * wall / it if iters else None,
                   "cpu_ms_per_iteration": 1e3 * cpu / it if iters else None, "cost": m.objective, "max_violation": m.max_violation,
                   "status": m.status if "Degrees_Of_Freedom" not in m.solver.return_status else "too few dof", "pointwise": b.get("pointwise_newton_residual"), "mb": (peak - base) / 1024}))
 """
 
 
-COLS = [("hops", "hops", ""), ("samples", "samples", ""), ("config", "basis", ""), ("unknowns", "unknowns", ""), ("free", "free", ""), ("equalities", "eq rows", ""),
+COLS = [("hops", "hops", ""), ("samples", "samples", ""), ("n", "grid", ""), ("config", "basis", ""), ("unknowns", "unknowns", ""), ("free", "free", ""), ("equalities", "eq rows", ""),
         ("iterations", "iters", ""), ("build_s", "build s", ".2f"), ("solve_s", "solve s", ".2f"),
         ("ms_per_iteration", "ms/iter", ".1f"), ("cpu_s", "CPU s", ".2f"), ("cpu_ms_per_iteration", "CPU ms/iter", ".1f"), ("mb", "MB", ".0f"), ("cost", "cost", ".6f"),
         ("max_violation", "max viol", ".1e"), ("status", "status", ""), ("rel_cost", "cost vs samples", ".1e"),
@@ -108,6 +138,8 @@ def main() -> None:
                          "wavelet's iterations are slow: 4 hops, 623 ms each against 46 ms in samples)")
     ap.add_argument("--ipopt", default="{}", help="IPOPT options as JSON")
     ap.add_argument("--scene", default="examples/luxo-jump.toml")
+    ap.add_argument("--grid", choices=("41", "scene"), default="41", help="41 samples a hop, or the scene's own grid")
+    ap.add_argument("--reference", default="samples", help="the config the others are compared with")
     ap.add_argument("--out", default="scaling_luxo")
     a = ap.parse_args()
     root = Path(__file__).resolve().parents[1]
@@ -117,16 +149,16 @@ def main() -> None:
         for K in a.hops:
             ref_q = ref_cost = None
             for config in a.configs:
-                qfile = str(Path(tmp) / f"q_{K}_{config}.npy")
-                mi = a.max_iter if config in ("samples", "kept", "rank-full", "bspline-phase", "wavelet-phase") else a.max_iter_reduced
-                out = subprocess.run([sys.executable, "-c", CHILD, str(K), config, str(mi), a.ipopt, qfile, a.scene],
+                qfile = str(Path(tmp) / f"q_{K}_{config.replace(' ', '_')}.npy")
+                mi = a.max_iter if config.startswith("samples from ") or config in ("samples", "default", "continuation", "kept", "rank-full", "bspline-phase", "wavelet-phase") else a.max_iter_reduced
+                out = subprocess.run([sys.executable, "-c", CHILD, str(K), config, str(mi), a.ipopt, qfile, a.scene, a.grid],
                                      cwd=root, capture_output=True, text=True)
                 if out.returncode != 0:
                     print(f"{K} {config}: failed\n{out.stderr[-2000:]}", flush=True)
                     continue
                 r = json.loads(out.stdout.strip().splitlines()[-1])
                 q = np.load(qfile)
-                if config == "samples":
+                if config == a.reference:
                     ref_q, ref_cost = q, r["cost"]
                 if ref_q is not None:
                     r["rel_cost"] = abs(r["cost"] - ref_cost) / abs(ref_cost)
@@ -136,10 +168,10 @@ def main() -> None:
     print()
     print(H.table(rows, COLS))
     fits = []
-    ref = [r for r in rows if r["config"] == "samples"]
+    ref = [r for r in rows if r["config"] == a.reference]
     for config in a.configs:
         rs = [r for r in rows if r["config"] == config]
-        ns = [r["samples"] for r in rs]
+        ns = [r.get("n", r["samples"]) for r in rs]  # the grid's size: refined stretches count
         fits.append({"config": config, "samples": " ".join(map(str, ns)),
                      "solve": H.fit(ns, [r["solve_s"] for r in rs]), "cpu": H.fit(ns, [r["cpu_s"] for r in rs]),
                      "cpu_per_iter": H.fit(ns, [r["cpu_ms_per_iteration"] or 0 for r in rs]), "per_iter": H.fit(ns, [r["ms_per_iteration"] or 0 for r in rs]),
@@ -152,7 +184,7 @@ def main() -> None:
                          ("memory", "exponent: memory", ".2f"), ("free_ratio_last", "free unknowns: samples / these (longest)", ".1f")]))
     print("wrote", H.write(a.out, rows + [dict(f, fit=True) for f in fits], {"hops": a.hops, "ipopt": a.ipopt,
                                                                           "max_iter": a.max_iter, "max_iter_reduced": a.max_iter_reduced,
-                                                                          "scene": a.scene}))
+                                                                          "scene": a.scene, "grid": a.grid}))
 
 
 if __name__ == "__main__":
