@@ -47,6 +47,9 @@ def solve(
                                                 "auto (default: the scene's, else auto)."),
     adaptive: Optional[bool] = typer.Option(None, "--adaptive/--no-adaptive", help="Wavelet basis: start "
                                             "coarse, add detail coefficients where needed."),
+    through: Optional[str] = typer.Option(None, "--through", help="Also solve in a reduced basis first "
+                                           "(wavelet or bspline, with phase knots), then on the samples from that "
+                                           "motion, and keep the better result."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
 ) -> None:
     """Solve a scene and write OUT/motion.json, OUT/report.txt and OUT/plot.png.
@@ -81,6 +84,12 @@ def solve(
             strategy["continuation"] = {"on": True, "off": False, "auto": "auto"}[continuation]
         if adaptive is not None:
             strategy["adaptive"] = adaptive
+        if through is not None:
+            from .solver.through import THROUGH_TYPES
+
+            if through not in THROUGH_TYPES:
+                raise SceneError("--through", " or ".join(THROUGH_TYPES), through)
+            strategy["through"] = through
     except SceneError as exc:
         err.print(f"[bold red]error:[/] {exc}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None

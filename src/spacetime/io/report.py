@@ -51,6 +51,12 @@ def report_text(motion: Motion, title: str = "") -> str:
             f"{x['candidate']}@{x['samples']}: {x['objective']:.6g} ({x['iterations']} it, {x['status']}"
             + (f"; {x['check']})" if x.get("check") else ")")
             for x in ms["solves"]))
+    th = motion.extra.get("through")
+    if th:
+        lines.append("through        " + " -> ".join(
+            f"{s['basis']['type']} {s['objective']:.6g} ({s['iterations']} it, {s['status']})" for s in th["stages"])
+            + (f"; without it {th['default']['objective']:.6g} ({th['default']['status']}): kept "
+               + ("this route" if th["chosen"] == "through" else "the solve without it") if "default" in th else ""))
     a = motion.extra.get("adaptive")
     if a:
         lines.append(f"adaptive       {len(a['rounds'])} rounds, {a['coefficients_used']} of {a['of']} position "

@@ -10,6 +10,7 @@
                          continuation = true | false | "auto", init = "linear" | "static" | "path/motion.json",
                          adaptive = true (wavelet basis: coarse first, details where needed)
                          multistart = true | false | "auto" (articulated figures: also solve from the default guess, check on a finer grid)
+                         through = "wavelet" | "bspline" (also solve in that basis first, then on the samples from it; the better kept)
     [[constraint]]       type = "position" | "velocity" | "force_bound" | "keep_out" | ...,
                          name, at = <time> | "start" | "end"  or  during = [t0, t1] (or phases [[t0, t1], ...])
                          (default: always),
@@ -94,7 +95,7 @@ class Scene:
     solver: SolverOptions
     path: Path | None = None
     raw: dict = field(default_factory=dict)
-    strategy: dict = field(default_factory=dict)  # solve() keywords: continuation, init, adaptive, multistart
+    strategy: dict = field(default_factory=dict)  # solve() keywords: continuation, init, adaptive, multistart, through
 
 
 def attach_scene(motion, raw: dict, scene_file: str | Path) -> None:
@@ -219,6 +220,13 @@ def _strategy(table: dict, scene_dir: Path) -> dict:
         if not isinstance(v, bool):
             raise SceneError("solver.adaptive", "true or false", v)
         out["adaptive"] = v
+    if "through" in table:
+        from ..solver.through import THROUGH_TYPES
+
+        v = table.pop("through")
+        if v not in THROUGH_TYPES:
+            raise SceneError("solver.through", " or ".join(f'"{t}"' for t in THROUGH_TYPES), v)
+        out["through"] = v
     return out
 
 
@@ -235,7 +243,7 @@ def _character(table: dict, scene_dir: Path) -> Character:
 def _solver(table: dict) -> SolverOptions:
     allowed = {"name": str, "max_iter": int, "tol": float, "constr_tol": float, "verbose": bool, "options": dict,
                "compile": (bool, str), "direct": bool}
-    _only(table, set(allowed) | {"continuation", "init", "adaptive", "multistart"}, "solver")
+    _only(table, set(allowed) | {"continuation", "init", "adaptive", "multistart", "through"}, "solver")
     kw: dict[str, Any] = {}
     for k, v in table.items():
         want = allowed[k]

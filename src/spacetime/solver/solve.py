@@ -11,6 +11,7 @@ import casadi as ca
 import numpy as np
 
 from ..motion import Motion, SolverInfo, Violation
+from ..basis import Basis
 from ..problem import Problem
 from ..transcription.guess import make_guess
 from ..transcription.nlp import Transcription, transcribe
@@ -447,7 +448,7 @@ def _violations(g, nlp, x, tr: Transcription, bounds=None, tol: float = REPORT_T
 
 def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt", *,
           x0: np.ndarray | None = None, init=None, continuation: bool | str = "auto",
-          adaptive: bool = False, multistart: bool | str = "auto",
+          adaptive: bool = False, multistart: bool | str = "auto", through: Basis | str | None = None,
           on_iterate: Callable[[Iterate], object] | None = None,
           keep_best: bool = False, **solver_options) -> Motion:
     """Find the motion. ``solver`` is ``"ipopt"`` (default), ``"sqp"``, or a ``SolverOptions``.
@@ -460,8 +461,10 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     (``solver.adaptive``). ``multistart``: True also solves from the default guess and checks every
     optimum on a finer grid, fine grids through coarse ones (``solver.multistart``); "auto" (default)
     does so for articulated
-    figures started from a guess, when continuation is not asked for. ``motion.extra["strategy"]`` (or
-    ``["continuation"]``, ``["adaptive"]``) says what was done. Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
+    figures started from a guess, when continuation is not asked for. ``through`` ("wavelet", "bspline" or
+    a Basis): also solve in that reduced basis first, then in the problem's own from its motion, and keep
+    the better of that and the solve without it (``solver.through``). ``motion.extra["strategy"]`` (or
+    ``["continuation"]``, ``["adaptive"]``, ``["through"]``) says what was done. Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
     ``SolverOptions``. ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False``
     stops the solve (with a strategy of several solves, all of it: the best motion so far is returned). ``keep_best`` returns the least-violating iterate of a failed solve (see
     ``CompiledProblem``).
@@ -469,6 +472,15 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
     if isinstance(problem, Problem) and x0 is None:
         on_iterate = StopRequest.wrap(on_iterate)
+        if through is not None:  # one more candidate: the route through a reduced basis, and the plain solve
+            from .through import keep_better, solve_through
+
+            route = solve_through(problem, opts, through, init=init, on_iterate=on_iterate, keep_best=keep_best)
+            if stop_requested(on_iterate):
+                return route
+            plain = solve(problem, opts, init=init, continuation=continuation, adaptive=adaptive,
+                          multistart=multistart, on_iterate=on_iterate, keep_best=keep_best)
+            return keep_better(route, plain)
         if adaptive:
             from .adaptive import solve_adaptive
 
