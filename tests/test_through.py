@@ -62,12 +62,25 @@ def test_keep_better_prefers_optimal_then_lower_cost_and_keeps_ties_plain():
     assert keep_better(failed, replace(base, extra={})).extra["through"]["chosen"] == "default"
 
 
+def test_the_route_through_the_bspline_takes_the_wavelets_space():
+    # luxo-jump.toml on 41 samples: the bspline with the wavelet's functions (and phase knots) reaches 2.399936,
+    # and warm from it the samples basis the default strategy's 2.191179 (a single solve from the line: 2.287453)
+    p = load_scene(JUMP).problem.with_samples(41)
+    assert through_basis("bspline", p) == st.Basis("bspline", control_points=st.Basis("wavelet").size(41),
+                                                   phase_knots=True)
+    m = solve_through(p, st.SolverOptions(), "bspline")
+    first, second = m.extra["through"]["stages"]
+    assert first["basis"]["control_points"] == st.Basis("wavelet").size(41) and first["status"] == "optimal"
+    assert m.ok and m.objective == pytest.approx(2.191179, rel=1e-5) and second["iterations"] < 150
+
+
 def test_through_names_a_reduced_basis(tmp_path):
-    assert through_basis("bspline") == st.Basis("bspline", phase_knots=True)
+    p = load_scene(JUMP).problem
+    assert through_basis("wavelet", p) == st.Basis("wavelet", phase_knots=True)
     with pytest.raises(ValueError, match="through must be one of wavelet, bspline"):
-        through_basis("samples")
+        through_basis("samples", p)
     with pytest.raises(ValueError, match="not the samples basis"):
-        through_basis(st.Basis())
+        through_basis(st.Basis(), p)
     scene = tmp_path / "s.toml"
     scene.write_text(JUMP.read_text().replace('model = "luxo.xml"', f'model = "{ROOT / "examples" / "luxo.xml"}"')
                      + '\n[solver]\nthrough = "samples"\n')

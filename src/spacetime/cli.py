@@ -48,8 +48,8 @@ def solve(
     adaptive: Optional[bool] = typer.Option(None, "--adaptive/--no-adaptive", help="Wavelet basis: start "
                                             "coarse, add detail coefficients where needed."),
     through: Optional[str] = typer.Option(None, "--through", help="Also solve in a reduced basis first "
-                                           "(wavelet or bspline, with phase knots), then on the samples from that "
-                                           "motion, and keep the better result."),
+                                           "(bspline or wavelet: the wavelet's space, with phase knots), then on the "
+                                           "samples from that motion, and keep the better result."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
 ) -> None:
     """Solve a scene and write OUT/motion.json, OUT/report.txt and OUT/plot.png.

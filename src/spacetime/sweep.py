@@ -251,7 +251,9 @@ def solve_variant(job: dict) -> dict:
         motion = None
         if job.get("init_json") is not None:
             result["warm"] = True
-            strategy = {k: v for k, v in sc.strategy.items() if k not in ("init", "multistart", "continuation")}
+            # a warm start from a neighbouring variant is its own route: no coarse grids, no reduced-basis route
+            strategy = {k: v for k, v in sc.strategy.items()
+                        if k not in ("init", "multistart", "continuation", "through")}
             start = Motion.from_dict(json.loads(job["init_json"]))
             motion = solve(sc.problem, sc.solver, init=start, keep_best=True, continuation=False, **strategy)
             if not motion.ok and job.get("cold_retry", True):

@@ -10,7 +10,7 @@
                          continuation = true | false | "auto", init = "linear" | "static" | "path/motion.json",
                          adaptive = true (wavelet basis: coarse first, details where needed)
                          multistart = true | false | "auto" (articulated figures: also solve from the default guess, check on a finer grid)
-                         through = "wavelet" | "bspline" (also solve in that basis first, then on the samples from it; the better kept)
+                         through = "bspline" | "wavelet" (also solve in that basis first, then on the samples from it; the better kept)
     [[constraint]]       type = "position" | "velocity" | "force_bound" | "keep_out" | ...,
                          name, at = <time> | "start" | "end"  or  during = [t0, t1] (or phases [[t0, t1], ...])
                          (default: always),

@@ -7,13 +7,14 @@ seed's "coefficients affect larger time intervals"). With the forces in the same
 hold only on average over each function (weak rows, docs/bases.md), so its motion is a start, not a result:
 the second solve puts Newton's laws back on every sample.
 
-It is one more candidate, not a replacement: ``solve(..., through="wavelet")`` (``--through``,
+It is one more candidate, not a replacement: ``solve(..., through="bspline")`` (``--through``,
 ``[solver] through``) solves the route and the problem as it would have without it (the default strategy, or
-what was asked for), and keeps the better motion (optimal first, then the lower cost). The route found the
-best motion measured on four Luxo hops on their refined grid (2425 samples, docs/benchmarks.md "On the grid
-where the jump is physical"): through the phase-knot wavelet 31.641938, where the default strategy lands on
-41.924687. On one hop the same route ends at 10.985617 against the default's 8.174785, and at 41 samples a
-hop it did no better than the default on 1 to 3 hops, so it is asked for, not on by default.
+what was asked for), and keeps the better motion (optimal first, then the lower cost). Measured on four Luxo
+hops on their refined grid (2425 samples, docs/benchmarks.md "On the grid where the jump is physical"): the
+route through the phase-knot bspline 31.641938 in 241 s CPU, through the wavelet the same in about 1000 s,
+where the default strategy lands on 41.924687 in 701 s. On one hop of the same scene the route ends at
+10.985617 against the default's 8.174785, so it is asked for, not on by default (docs/bases.md, "Solving
+through a reduced basis").
 """
 
 from __future__ import annotations
@@ -31,27 +32,32 @@ from .solve import stop_requested
 THROUGH_TYPES = ("wavelet", "bspline")
 
 
-def through_basis(through: Basis | str) -> Basis:
-    """The basis named by ``through``: a Basis as given, or a type name with its default sizes and phase knots
-    (a triple knot at every lift-off and touch-down; none on a figure without contacts), the reduced bases
-    that solve a jump."""
+def through_basis(through: Basis | str, problem: Problem) -> Basis:
+    """The basis named by ``through``: a Basis as given, or a type name with phase knots (a triple knot at every
+    lift-off and touch-down; none on a figure without contacts), the reduced bases that solve a jump. Both
+    names give the default wavelet basis's space: "wavelet" its hierarchy, "bspline" the B-splines of its
+    finest level (as many control points as the wavelet has functions: on four refined Luxo hops 259,
+    where the bspline's own default, one per 4 samples, 161, leads the samples solve to 41.924687 instead of
+    31.641938)."""
     if isinstance(through, Basis):
         if through.is_samples:
             raise ValueError("through: a reduced basis (wavelet or bspline), not the samples basis")
         return through
     if through not in THROUGH_TYPES:
         raise ValueError(f"through must be one of {', '.join(THROUGH_TYPES)} or a Basis, got {through!r}")
+    if through == "bspline":
+        return Basis("bspline", control_points=Basis("wavelet").size(problem.samples), phase_knots=True)
     return Basis(through, phase_knots=True)
 
 
 def solve_through(problem: Problem, options: SolverOptions, through: Basis | str, *, init=None,
                   on_iterate: Callable | None = None, keep_best: bool = False) -> Motion:
-    """Solve ``problem`` in ``through_basis(through)`` (positions and forces), then in its own basis from that
+    """Solve ``problem`` in ``through_basis(through, problem)`` (positions and forces), then in its own basis from that
     motion. Both are single solves. The returned Motion's ``extra["through"]`` lists the two stages; when the
     first stops on request, its motion is returned."""
     from .solve import CompiledProblem
 
-    b = through_basis(through)
+    b = through_basis(through, problem)
     reduced = problem.with_basis(b, b)
     t_all = time.perf_counter()
     first = CompiledProblem(reduced, options, keep_best=True).solve(init=init, on_iterate=on_iterate)
