@@ -51,3 +51,18 @@ def test_plot_com_panel_when_present(arm, tmp_path):
     m.extra["com"] = m.bodies["upper"]["position"]
     img = iio.imread(plot_motion(m, tmp_path / "plot.png"))
     assert img.shape[1] > 3.5 * img.shape[0]  # four panels: centre of mass, DOFs, actuation, contacts
+
+
+def test_report_of_an_optimal_motion_with_listed_violations_says_they_are_within_the_solver_tolerance(particle):
+    # IPOPT's tolerance is on its scaled rows, the report's list on the scene's units: an optimal motion can
+    # list terms off by more than 1e-6, and the report must not call them violated
+    from dataclasses import replace
+
+    from spacetime.io.report import report_text
+    from spacetime.motion import Violation
+
+    m, _ = particle
+    listed = replace(m, violations=[Violation("weak contact", 0.35, 2.7e-5)])
+    text = report_text(listed)
+    assert "within the solver's scaled tolerance" in text and "violated terms" not in text
+    assert "violated terms" in report_text(replace(listed, status="iteration_limit"))

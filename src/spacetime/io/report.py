@@ -11,7 +11,7 @@ from ..validate import central
 from .files import write_atomic_with
 
 _STATUS_WORDS = {
-    "optimal": "optimal: every constraint holds and the objective is at a local minimum",
+    "optimal": "optimal: every constraint holds to the solver's tolerance and the objective is at a local minimum",
     "infeasible": "infeasible: some constraints could not be met (see below)",
     "iteration_limit": "stopped at the iteration limit before converging",
     "error": "the solver failed",
@@ -65,7 +65,9 @@ def report_text(motion: Motion, title: str = "") -> str:
         lines.append(f"  {name:<20s} {v:.10g}")
     lines.append(f"max violation  {motion.max_violation:.3e}")
     if motion.violations:
-        lines += ["", "violated terms (worst first):"]
+        # an optimal solve can list some: IPOPT's tolerance is on its scaled rows, the list is on the scene's
+        lines += ["", "violated terms (worst first):" if not motion.ok else
+                  "terms off by more than 1e-06 in the scene's units, within the solver's scaled tolerance (worst first):"]
         for term, vs in _by_term(motion).items():
             ts = [v.time for v in vs]
             span = f"t = {ts[0]:g}" if len(vs) == 1 else f"{len(vs)} times in [{min(ts):g}, {max(ts):g}] s"
