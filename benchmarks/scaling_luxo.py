@@ -65,6 +65,7 @@ import _harness as H  # noqa: E402
 
 CHILD = r"""
 import json, resource, sys, time
+from pathlib import Path
 import numpy as np
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 import spacetime as st
@@ -85,17 +86,16 @@ elif config == "bspline":  # the wavelet's space (its finest level): the default
     b = Basis("bspline", control_points=Basis("wavelet").size(p.samples))
     p = p.with_basis(b, b)
 t0, c0 = time.perf_counter(), time.process_time()
-single = config not in ("default", "continuation")  # "default": the strategy a user gets (multi-start, grids)
 init = None
 if config.startswith("samples from "):  # the samples basis warm from another row's motion: the optimum nearby
-    from pathlib import Path
     init = st.Motion.load(Path(qfile).with_name(f"q_{K}_{config.split()[-1]}.npy.json"))
-# the default strategy keeps the default iteration limit: which of its candidates it takes on depends on it
-options = st.SolverOptions(max_iter=max_iter, options=extra) if single else st.SolverOptions(options=extra)
-if config == "continuation":  # coarse-to-fine over the samples basis's ladder of grids, no multi-start
-    m = st.solve(p, st.SolverOptions(max_iter=max_iter, options=extra), continuation=True)
+limited = st.SolverOptions(max_iter=max_iter, options=extra)
+if config == "default":  # the strategy a user gets, with its iteration limit: the limit decides which candidates run
+    m = st.solve(p, st.SolverOptions(options=extra))
+elif config == "continuation":  # coarse-to-fine over the samples basis's ladder of grids, no multi-start
+    m = st.solve(p, limited, continuation=True)
 else:
-    m = st.solve(p, options, continuation=False, multistart=False, init=init) if single else st.solve(p, options)
+    m = st.solve(p, limited, continuation=False, multistart=False, init=init)
 m.save(qfile + ".json")
 total, cpu = time.perf_counter() - t0, time.process_time() - c0  # CPU: the wall clock counts other jobs too
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -124,7 +124,7 @@ print(json.dumps({"hops": K, "config": config, "samples": p.samples, "n": p.n, "
 COLS = [("hops", "hops", ""), ("samples", "samples", ""), ("n", "grid", ""), ("config", "basis", ""), ("unknowns", "unknowns", ""), ("free", "free", ""), ("equalities", "eq rows", ""),
         ("iterations", "iters", ""), ("build_s", "build s", ".2f"), ("solve_s", "solve s", ".2f"),
         ("ms_per_iteration", "ms/iter", ".1f"), ("cpu_s", "CPU s", ".2f"), ("cpu_ms_per_iteration", "CPU ms/iter", ".1f"), ("mb", "MB", ".0f"), ("cost", "cost", ".6f"),
-        ("max_violation", "max viol", ".1e"), ("status", "status", ""), ("rel_cost", "cost vs samples", ".1e"),
+        ("max_violation", "max viol", ".1e"), ("status", "status", ""), ("rel_cost", "cost vs reference", ".1e"),
         ("max_dq", "max |dq|", ".1e"), ("pointwise", "pointwise N", ".1e")]
 
 
