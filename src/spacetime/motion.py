@@ -18,6 +18,7 @@ from .io.files import write_atomic
 
 FORMAT = "spacetime.motion/1"
 STATUSES = ("optimal", "infeasible", "iteration_limit", "error")
+REPORT_TOL = 1e-6  # a Motion's violations are the terms off by more than this (the constraint's units)
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..motion import Motion, spacings
+from ..motion import REPORT_TOL, Motion, spacings
 from ..validate import central
 from .files import write_atomic_with
 
@@ -67,7 +67,8 @@ def report_text(motion: Motion, title: str = "") -> str:
     if motion.violations:
         # an optimal solve can list some: IPOPT's tolerance is on its scaled rows, the list is on the scene's
         lines += ["", "violated terms (worst first):" if not motion.ok else
-                  "terms off by more than 1e-06 in the scene's units, within the solver's scaled tolerance (worst first):"]
+                  f"terms off by more than {REPORT_TOL:g} in the scene's units, within the solver's scaled tolerance "
+                  "(worst first):"]
         for term, vs in _by_term(motion).items():
             ts = [v.time for v in vs]
             span = f"t = {ts[0]:g}" if len(vs) == 1 else f"{len(vs)} times in [{min(ts):g}, {max(ts):g}] s"

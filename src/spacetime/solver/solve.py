@@ -10,7 +10,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from ..motion import Motion, SolverInfo, Violation
+from ..motion import REPORT_TOL, Motion, SolverInfo, Violation
 from ..basis import Basis
 from ..problem import Problem
 from ..transcription.guess import make_guess
@@ -18,7 +18,6 @@ from ..transcription.nlp import Transcription, transcribe
 from .backends import SolverOptions, status_of
 from . import direct as _direct
 
-REPORT_TOL = 1e-6  # violations above this are listed in the report
 STAGEWISE = True  # articulated NLPs: stage-by-stage derivatives (transcription/stagewise.py); False: CasADi's
 
 
