@@ -1,9 +1,9 @@
 """The viewer's web server: Python's own ThreadingHTTPServer on 127.0.0.1, read-only, a fixed set of URLs.
 
 What it serves is decided when it starts, never from the request: a table maps each URL to one file (the
-page's own assets, and three.js from the project's node_modules) or to one motion's data, already in memory.
-A request for anything else, whatever its dots, slashes or escapes, is a 404: no path outside that table
-can be reached. There is no write endpoint (other methods answer 405).
+page's own assets, and three.js: the copy inside the package, or the project's node_modules) or to one
+motion's data, already in memory. A request for anything else, whatever its dots, slashes or escapes, is a
+404: no path outside that table can be reached. There is no write endpoint (other methods answer 405).
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from ..motion import Motion
 from .data import view_data
 
 STATIC = Path(__file__).parent / "static"
+# where a built wheel carries its copy of three.js (setup.py copies THREE_FILES there from node_modules/three)
+BUNDLED_THREE = Path(__file__).parent / "three"
 # three.js files the page imports (the import map in index.html points "three" and "three/addons/" here)
 THREE_FILES = {
     "three.module.js": "build/three.module.js",
@@ -37,16 +39,20 @@ class ViewerError(Exception):
 
 
 def find_three() -> Path:
-    """node_modules/three: from $SPACETIME_THREE, else the nearest node_modules above this package or the cwd."""
+    """The first three package folder that holds three.js's files: $SPACETIME_THREE, the copy inside this
+    package (a built wheel), node_modules/three in the nearest folder above this package or the cwd (a
+    checkout, as `npm ci` left it). Raises ViewerError when none does."""
     env = os.environ.get("SPACETIME_THREE")
-    candidates = [Path(env)] if env else []
+    candidates = ([Path(env)] if env else []) + [BUNDLED_THREE]
     for start in (Path(__file__).resolve(), Path.cwd().resolve()):
         candidates += [p / "node_modules" / "three" for p in start.parents]
     for c in candidates:
         if (c / THREE_FILES["three.module.js"]).is_file():
             return c
-    raise ViewerError("three.js not found (node_modules/three): run `make setup`, which runs `npm ci`, "
-                      "or point SPACETIME_THREE at a three package folder")
+    where = f"SPACETIME_THREE={env}, " if env else ""
+    raise ViewerError(f"three.js not found (no {THREE_FILES['three.module.js']} in {where}the package or "
+                      "node_modules/three): run `make setup`, which runs `npm ci`, or point SPACETIME_THREE at a "
+                      "three package folder")
 
 
 @dataclass
