@@ -29,6 +29,8 @@ ROOT = Path(__file__).resolve().parent
 SERVER = ROOT / "src" / "spacetime" / "viewer" / "server.py"
 EXAMPLES = ROOT / "examples"
 THREE_EXTRA = ("LICENSE", "package.json")   # three's licence notice and version, next to its files
+THREE_DEST = "spacetime/viewer/three"         # where spacetime.viewer.server looks (BUNDLED_THREE)
+EXAMPLES_DEST = "spacetime/examples"          # where spacetime.resources looks (BUNDLED_EXAMPLES)
 
 
 def three_files() -> dict[str, str]:
@@ -73,14 +75,13 @@ class build_py_with_assets(build_py):  # noqa: N801 - setuptools command naming
         super().run()
         if getattr(self, "editable_mode", False):
             return
-        pkg = Path(self.build_lib) / "spacetime"
-        three, dest = three_source(), pkg / "viewer" / "three"
+        three, dest = three_source(), Path(self.build_lib) / THREE_DEST
         if dest.exists():
             shutil.rmtree(dest)
         for rel in (*three_files().values(), *THREE_EXTRA):
             (dest / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(three / rel, dest / rel)
-        ex = pkg / "examples"
+        ex = Path(self.build_lib) / EXAMPLES_DEST
         if ex.exists():
             shutil.rmtree(ex)   # no stale examples from an earlier build in the same build/ folder
         ex.mkdir(parents=True)
@@ -88,4 +89,5 @@ class build_py_with_assets(build_py):  # noqa: N801 - setuptools command naming
             shutil.copyfile(f, ex / f.name)
 
 
-setup(cmdclass={"build_py": build_py_with_assets})
+if __name__ == "__main__":   # as build backends run it; tests import the helpers above
+    setup(cmdclass={"build_py": build_py_with_assets})

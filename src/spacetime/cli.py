@@ -521,7 +521,7 @@ def examples(
         err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(1) from None
     if dest.exists() and not dest.is_dir():
-        err.print(f"[bold red]error:[/] DEST {dest} is a file, expected a folder", highlight=False)
+        err.print(f"[bold red]error:[/] DEST {dest} is a file, expected a folder", highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_SCENE)
     clash = [dest / f.name for f in files if (dest / f.name).exists()]
     if clash and not force:
@@ -532,7 +532,7 @@ def examples(
     if any(p.is_dir() for p in clash):
         bad = next(p for p in clash if p.is_dir())
         err.print(f"[bold red]error:[/] {bad} is a folder, expected a file to overwrite; nothing copied",
-                  highlight=False)
+                  highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_SCENE)
     dest.mkdir(parents=True, exist_ok=True)
     for f in files:
