@@ -348,7 +348,7 @@ class _Ray(_Backend):
         try:
             import ray
         except ImportError:
-            raise SceneError("--backend", "ray installed (pip install 'spacetime[sweep]')", "ray") from None
+            raise SceneError("--backend", "ray installed (pip install 'spacetime-motion[sweep]')", "ray") from None
         self.ray = ray
         self.started = False
         if not ray.is_initialized():
