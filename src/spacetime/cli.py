@@ -507,10 +507,12 @@ def main() -> None:  # pragma: no cover - console entry point
 
 @app.command()
 def examples(
-    dest: Path = typer.Argument(..., help="Folder to copy the examples into (created if missing)."),
-    force: bool = typer.Option(False, "--force", help="Overwrite files of the same name already in DEST."),
+    dest: Path = typer.Argument(..., metavar="DIR", help="Folder to copy the examples into (created if missing)."),
+    force: bool = typer.Option(False, "--force", help="Overwrite files of the same name already in DIR."),
 ) -> None:
-    """Copy the bundled example scenes (*.toml) and the MJCF models they use (*.xml) into DEST."""
+    """Copy the bundled example scenes (*.toml) and the MJCF models they use (*.xml) into DIR.
+
+    Files already in DIR with an example's name are left alone (exit 2, nothing copied) unless --force."""
     import shutil
 
     from .resources import example_files
@@ -521,7 +523,7 @@ def examples(
         err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(1) from None
     if dest.exists() and not dest.is_dir():
-        err.print(f"[bold red]error:[/] DEST {dest} is a file, expected a folder", highlight=False, soft_wrap=True)
+        err.print(f"[bold red]error:[/] DIR {dest} is a file, expected a folder", highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_SCENE)
     clash = [dest / f.name for f in files if (dest / f.name).exists()]
     if clash and not force:
