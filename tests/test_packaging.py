@@ -17,6 +17,7 @@ import time
 import tomllib
 import urllib.request
 import zipfile
+from importlib.metadata import version
 from pathlib import Path
 
 import pytest
@@ -170,7 +171,9 @@ def test_wheel_installs_and_runs_without_checkout_or_npm(tmp_path):
     wheels = tmp_path / "wheels"
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SPACETIME_THREE", "PYTHONHOME")}
     env.update(DISPLAY="", WAYLAND_DISPLAY="")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(src)],
+    # pip fetches the build backend pyproject.toml asks for, unless this venv already has it
+    offline = ["--no-build-isolation"] if int(version("setuptools").split(".")[0]) >= 77 else []
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", *offline, "-w", str(wheels), str(src)],
                    check=True, env=env, cwd=tmp_path, timeout=600)
     (wheel,) = wheels.glob("*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
