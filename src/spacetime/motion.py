@@ -93,6 +93,18 @@ class Motion:
         t = np.asarray(t, float)
         return np.stack([np.interp(t, self.times[ok], F[ok, j]) for j in range(F.shape[1])], axis=-1)
 
+    @property
+    def provenance(self) -> dict:
+        """What produced the motion: versions, platform, thread settings (``extra["provenance"]``; empty for a
+        motion written without it; docs/motion-format.md)."""
+        return self.extra.get("provenance") or {}
+
+    @property
+    def formulation(self) -> dict:
+        """Every choice the solver made on its own: strategy and steps, solver, linear solver, derivatives,
+        rows (``extra["formulation"]``; empty for a motion written without it; docs/motion-format.md)."""
+        return self.extra.get("formulation") or {}
+
     def violation_of(self, term: str) -> float:
         return max((v.value for v in self.violations if v.term == term), default=0.0)
 

@@ -14,9 +14,11 @@ from ..motion import REPORT_TOL, Motion, SolverInfo, Violation
 from ..basis import Basis
 from ..problem import Problem
 from ..transcription.guess import make_guess
+from ..transcription.multibody import sharing_stages
 from ..transcription.nlp import Transcription, transcribe
 from .backends import SolverOptions, status_of
 from . import direct as _direct
+from .provenance import provenance
 
 STAGEWISE = True  # articulated NLPs: stage-by-stage derivatives (transcription/stagewise.py); False: CasADi's
 
@@ -132,6 +134,7 @@ class CompiledProblem:
         self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
         self._plugin, self._opts = self.options.plugin()
         self.stagewise = False  # derivatives assembled per stage (transcription.stagewise)?
+        self._shared_step = False  # ... with the step h an input, shared by the grids of one solve?
         self.cache_hit: bool | None = None  # with SolverOptions(compile=True): was the library cached?
         self.library = None  # its path (stagewise: the stage Hessian's)
         if getattr(self.tr.model, "expand", False) and "expand" not in self._opts:
@@ -144,6 +147,7 @@ class CompiledProblem:
                 # or "auto" on large NLPs: SolverOptions.compiles) are only those two stage functions
                 # (solver.codegen.compiled_function).
                 compile_fn = self._stage_compiler() if self.options.compiles(self.tr.n) else None
+                self._shared_step = sharing_stages()
                 fns = self.tr.stagewise_derivatives(expand=True, compile_fn=compile_fn)
                 if fns is not None:
                     # Not expanded: CasADi would expand these functions too (0.2 s at 100 samples, no
@@ -314,6 +318,8 @@ class CompiledProblem:
         m = self.motion(x, status, info, g)
         if self.solver_choice is not None:
             m.extra["solver_choice"] = self.solver_choice
+        m.extra["provenance"] = provenance()
+        m.extra["formulation"] = self.formulation(info.name)
         if status != "optimal":
             from .diagnosis import diagnose
 
@@ -321,6 +327,57 @@ class CompiledProblem:
             m.extra["diagnosis"] = diag
             m.extra["hint"] = diag["hint"]
         return m
+
+    def formulation(self, solver: str) -> dict:
+        """Every choice this build made on its own that shapes the numbers (docs/motion-format.md,
+        "formulation"): the solver that ran (``solver``: ipopt, sqp, kkt, fatrop) and its linear solver, the
+        plugin options that are not printing, how the derivatives are assembled, which dynamics formulation
+        the rows hold and which one their stage derivatives differentiate, the bases and whether the rows
+        are weak."""
+        tr, opts = self.tr, self._opts
+        if solver == "ipopt":
+            linear = str(opts.get("ipopt.linear_solver", "mumps"))
+        elif solver == "sqp":
+            linear = str(opts.get("qpsol", "qrqp"))
+        elif solver == "kkt":  # banded LU (LAPACK gbtrf) up to direct.BAND_MAX, else SuperLU
+            factor = getattr(self._direct, "_factor", None)
+            linear = "superlu" if getattr(factor, "_splu", None) is not None else "lapack gbtrf"
+        else:
+            linear = solver
+        shown = {k: v for k, v in opts.items()
+                 if isinstance(v, (bool, int, float, str)) and "print" not in k and k not in ("ipopt.sb",)}
+        if solver == "kkt":
+            shown = {}
+        elif solver == "fatrop":
+            from .fatrop import DEFAULTS
+
+            shown = {**{"fatrop." + k: v for k, v in DEFAULTS.items()},
+                     **{k: v for k, v in self.options.options.items() if k.startswith("fatrop.")}}
+        out: dict = {
+            "solver": solver,
+            "solver_choice": self.solver_choice,
+            "linear_solver": linear,
+            "solver_options": dict(sorted(shown.items())),
+            "derivatives": "stagewise" if self.stagewise else "casadi",
+            "expand": bool(opts.get("expand", False)),
+            "compiled": self.library is not None,
+            "basis": {"q": tr.problem.basis.describe(), "forces": tr.problem.force_basis.describe()},
+            "weak_rows": not tr.basis_q.is_identity,
+            "weak_newton": not (tr.basis_u.is_identity or tr.basis_u.is_derived),
+        }
+        if out["weak_newton"]:
+            out["weak_newton_test"] = ("finest B-splines" if tr.weak_newton_finest and tr.basis_u.basis.type == "wavelet"
+                                       else "force basis")
+        ch = tr.problem.character
+        if hasattr(ch, "dynamics") or hasattr(ch, "discretization"):  # articulated figures
+            rows = getattr(ch, "dynamics", "lagrange")
+            out["dynamics"] = {"rows": rows, "derivatives": getattr(tr.model, "derivative_dynamics", rows)
+                               if self.stagewise else rows}
+            out["discretization"] = getattr(ch, "discretization", "central")
+            if self.stagewise:
+                out["stage_step"] = ("per-interval steps" if not tr.uniform else
+                                     "input (shared by the solve's grids)" if self._shared_step else "numeric")
+        return out
 
     def _solve_direct(self, on_iterate) -> Motion | None:
         """The direct KKT path (``solver.direct``); None when it does not apply to these bounds or cannot
@@ -466,8 +523,21 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     ``["continuation"]``, ``["adaptive"]``, ``["through"]``) says what was done. Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
     ``SolverOptions``. ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False``
     stops the solve (with a strategy of several solves, all of it: the best motion so far is returned). ``keep_best`` returns the least-violating iterate of a failed solve (see
-    ``CompiledProblem``).
+    ``CompiledProblem``). ``motion.extra["provenance"]`` records the versions and thread settings, and
+    ``["formulation"]`` every choice made on the way, the strategy with its steps included
+    (``formulation["strategy"]``, docs/motion-format.md).
     """
+    m = _solve(problem, solver, x0=x0, init=init, continuation=continuation, adaptive=adaptive,
+               multistart=multistart, through=through, on_iterate=on_iterate, keep_best=keep_best, **solver_options)
+    m.extra.setdefault("formulation", {})["strategy"] = strategy_of(m)
+    return m
+
+
+def _solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt", *,
+           x0: np.ndarray | None = None, init=None, continuation: bool | str = "auto",
+           adaptive: bool = False, multistart: bool | str = "auto", through: Basis | str | None = None,
+           on_iterate: Callable[[Iterate], object] | None = None,
+           keep_best: bool = False, **solver_options) -> Motion:
     opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
     if isinstance(problem, Problem) and x0 is None:
         on_iterate = StopRequest.wrap(on_iterate)
@@ -477,7 +547,7 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
             route = solve_through(problem, opts, through, init=init, on_iterate=on_iterate, keep_best=keep_best)
             if stop_requested(on_iterate):
                 return route
-            plain = solve(problem, opts, init=init, continuation=continuation, adaptive=adaptive,
+            plain = _solve(problem, opts, init=init, continuation=continuation, adaptive=adaptive,
                           multistart=multistart, on_iterate=on_iterate, keep_best=keep_best)
             return keep_better(route, plain)
         if adaptive:
@@ -495,3 +565,24 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
         if multistart is True or (multistart == "auto" and continuation is not True and applies(problem, init)):
             return solve_multistart(problem, opts, init=init, on_iterate=on_iterate, keep_best=keep_best)
     return CompiledProblem(problem, opts, keep_best=keep_best).solve(x0=x0, init=init, on_iterate=on_iterate)
+
+
+def strategy_of(m: Motion) -> dict:
+    """The strategy that produced ``m`` and its steps, from what it recorded (``extra["strategy"]``,
+    ``["continuation"]``, ``["adaptive"]``, ``["through"]``): ``{"name", "steps"[, "chosen"], "through"}``,
+    a step being "label@samples" (multistart), "samples" (continuation, adaptive rounds) or a basis type
+    (through). A single solve is ``{"name": "single", "steps": []}``."""
+    out: dict = {"name": "single", "steps": []}
+    if "strategy" in m.extra:
+        s = m.extra["strategy"]
+        out = {"name": s["name"], "chosen": s.get("chosen"),
+               "steps": [f"{x['candidate']}@{x['samples']}" for x in s.get("solves", [])]}
+    elif "continuation" in m.extra:
+        out = {"name": "continuation", "steps": [f"{x['samples']}" for x in m.extra["continuation"]["stages"]]}
+    elif "adaptive" in m.extra:
+        out = {"name": "adaptive", "steps": [f"round {k}" for k, _ in enumerate(m.extra["adaptive"]["rounds"])]}
+    th = m.extra.get("through")
+    if th:
+        out["through"] = {"basis": th["basis"], "stages": [x["basis"]["type"] for x in th["stages"]],
+                          "kept": th.get("chosen", "through")}
+    return out

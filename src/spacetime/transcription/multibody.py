@@ -580,11 +580,16 @@ class MultibodyModel(SymbolicModel):
     def _cheaper(self, own: ca.Function, build) -> ca.Function:
         """``own`` or ``build(the other formulation)``, whichever takes fewer operations (own on a tie; own
         alone for variational rows and figures with at most one rotational DOF)."""
+        mine = getattr(self.character, "dynamics", "lagrange")
+        self.derivative_dynamics = mine  # which formulation the stage derivatives differentiate
         if self._variational or self._rotational_dofs() <= 1:
             return own
-        mine = getattr(self.character, "dynamics", "lagrange")
-        alt = build("lagrange" if mine == "newton_euler" else "newton_euler")
-        return alt if alt.n_instructions() < own.n_instructions() else own
+        other = "lagrange" if mine == "newton_euler" else "newton_euler"
+        alt = build(other)
+        if alt.n_instructions() < own.n_instructions():
+            self.derivative_dynamics = other
+            return alt
+        return own
 
     def _rotational_dofs(self) -> int:
         """Rotational velocity DOFs (hinges 1, balls and free joints 3). With at most one, the Lagrangian
@@ -610,9 +615,11 @@ class MultibodyModel(SymbolicModel):
                               if self._rotational_dofs() > 1 else [])
             fs = [ca.Function("newton_h", [qm, q, qp, u, h], [self._core(d)(q, v, a, u)],
                               ["q_prev", "q", "q_next", "u", "h"], ["r"]) for d in forms]
-            return c, min(fs, key=lambda f: f.n_instructions())  # the first (own) on a tie
+            k = min(range(len(fs)), key=lambda i: fs[i].n_instructions())  # the first (own) on a tie
+            return c, fs[k], forms[k]
 
-        return shared((id(self.character), self.contacts, "residual_h"), build)[1]
+        _, f, self.derivative_dynamics = shared((id(self.character), self.contacts, "residual_h"), build)
+        return f
 
     @property
     def _variational(self) -> bool:

@@ -1,0 +1,130 @@
+"""What a Motion records so that it can be reproduced: the software and the machine (``provenance``) and
+every formulation choice the solver made on its own (``formulation``; docs/motion-format.md).
+
+Measured on this code (CasADi 3.8.2 with its bundled IPOPT 3.14.19, MUMPS and OpenBLAS 0.3.24; numpy 2.4
+with scipy-openblas 0.3.31), a scene's motion is the same bit for bit whatever the number of BLAS or
+OpenMP threads (OPENBLAS_NUM_THREADS, OMP_NUM_THREADS 1, 2 or 4), whatever the load of the machine, and in
+a fresh process or after other solves (tests/test_reproducible.py). Nothing is pinned for that: CasADi's
+OpenBLAS is built for one fixed kernel (CORE2) and splits no sum across threads where MUMPS calls it, MUMPS
+runs sequentially, and IPOPT has no time-dependent option set. What does change the bits is the CPU
+kernel numpy's OpenBLAS picks at import (it is built for every architecture and picks the host's): the
+force guess (a least-squares solve per sample, ``Transcription.force_guess``) and the bases' fits go
+through it, and its last bits are enough for a sensitive solve to end on another local optimum (the
+Luxo jump on 41 samples, ``multistart=False``: 2.287453 with numpy's Haswell kernel,
+2.376270 with OPENBLAS_CORETYPE=Nehalem on the same machine). So ``provenance["blas"]`` records each
+loaded OpenBLAS's kernel, and to reproduce a motion on another machine set OPENBLAS_CORETYPE to the
+recorded numpy kernel before Python starts.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import platform
+from typing import Any
+
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_CORETYPE",
+                    "OMP_DYNAMIC")
+
+_STATIC: dict[str, Any] = {}  # versions: read once per process (they cannot change in it)
+
+
+def provenance() -> dict[str, Any]:
+    """The versions of Spacetime, CasADi, IPOPT (CasADi's bundled one), MuJoCo, numpy, SciPy and Python,
+    the platform, and the thread settings now in force (the environment variables and each loaded
+    OpenBLAS's kernel and thread count). A version that cannot be read is None."""
+    if not _STATIC:
+        _STATIC.update(_versions())
+    out = dict(_STATIC)
+    out["threads"] = threads()
+    return out
+
+
+def threads() -> dict[str, Any]:
+    """The thread settings of this process: the environment variables (None where unset), the CPU count
+    and, per loaded OpenBLAS (CasADi's, numpy's), its file, configuration, kernel and thread count."""
+    return {"env": {k: os.environ.get(k) for k in THREAD_VARIABLES}, "cpu_count": os.cpu_count(),
+            "blas": _openblas_libraries()}
+
+
+def _versions() -> dict[str, Any]:
+    import casadi as ca
+    import numpy as np
+
+    from .. import __version__
+
+    out: dict[str, Any] = {"spacetime": __version__, "casadi": ca.__version__, "ipopt": _ipopt_version(),
+                           "mujoco": _module_version("mujoco"), "numpy": np.__version__,
+                           "scipy": _module_version("scipy"), "python": platform.python_version(),
+                           "python_implementation": platform.python_implementation(),
+                           "platform": platform.platform(), "machine": platform.machine()}
+    return out
+
+
+def _module_version(name: str) -> str | None:
+    try:
+        mod = __import__(name)
+    except ImportError:
+        return None
+    return str(getattr(mod, "__version__", None))
+
+
+def _ipopt_version() -> str | None:
+    """The version of the IPOPT library CasADi's ipopt plugin loads (``GetIpoptVersion`` of its libipopt)."""
+    try:
+        import casadi as ca
+
+        lib = ctypes.CDLL(_find_in(os.path.dirname(ca.__file__), "libipopt"))
+        v = [ctypes.c_int() for _ in range(3)]
+        lib.GetIpoptVersion(*(ctypes.byref(x) for x in v))
+        return ".".join(str(x.value) for x in v)
+    except (OSError, AttributeError, FileNotFoundError):
+        return None
+
+
+def _find_in(folder: str, stem: str) -> str:
+    names = sorted(f for f in os.listdir(folder) if f.startswith(stem + ".") and (".so" in f or f.endswith(".dylib")
+                                                                                   or f.endswith(".dll")))
+    if not names:
+        raise FileNotFoundError(stem)
+    return os.path.join(folder, names[0])
+
+
+# The C entry points of OpenBLAS, by build: plain, and scipy-openblas's (numpy's wheels) with 64-bit integers.
+_PREFIXES = (("openblas_", ""), ("scipy_openblas_", "64_"), ("scipy_openblas_", ""))
+
+
+def _openblas_libraries() -> list[dict[str, Any]]:
+    """Each OpenBLAS loaded in this process (found in /proc/self/maps; none listed where that does not exist)."""
+    out = []
+    for path in _loaded_libraries():
+        name = os.path.basename(path)
+        if "openblas" not in name.lower():
+            continue
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for pre, post in _PREFIXES:
+            get_config = getattr(lib, f"{pre}get_config{post}", None)
+            if get_config is None:
+                continue
+            get_config.restype = ctypes.c_char_p
+            corename = getattr(lib, f"{pre}get_corename{post}", None)
+            if corename is not None:
+                corename.restype = ctypes.c_char_p
+            nthreads = getattr(lib, f"{pre}get_num_threads{post}", None)
+            out.append({"library": name, "config": get_config().decode(errors="replace").strip(),
+                        "kernel": corename().decode(errors="replace") if corename is not None else None,
+                        "threads": int(nthreads()) if nthreads is not None else None})
+            break
+    return out
+
+
+def _loaded_libraries() -> list[str]:
+    try:
+        with open("/proc/self/maps") as f:
+            paths = {line.split(None, 5)[5].strip() for line in f if len(line.split(None, 5)) == 6}
+    except OSError:
+        return []
+    return sorted(p for p in paths if p.startswith("/") and ".so" in os.path.basename(p))
