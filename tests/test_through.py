@@ -60,7 +60,8 @@ def test_solve_through_keeps_the_better_of_the_route_and_the_plain_solve():
     # the candidate without the route is the default strategy's solve, bit for bit, after the route's solves
     assert st.solve(p).objective == default["objective"]
     line = [x for x in report_text(m).splitlines() if x.startswith("through")]
-    assert line and f"wavelet {first['objective']:.6g}" in line[0] and f"without it {default['objective']:.6g}" in line[0]
+    assert line and f"wavelet {first['objective']:.6g}" in line[0]
+    assert f"without it {default['objective']:.6g}" in line[0]
     assert ("kept this route" if th["chosen"] == "through" else "kept the solve without it") in line[0]
 
 

@@ -366,8 +366,8 @@ class CompiledProblem:
             "weak_newton": not (tr.basis_u.is_identity or tr.basis_u.is_derived),
         }
         if out["weak_newton"]:
-            out["weak_newton_test"] = ("finest B-splines" if tr.weak_newton_finest and tr.basis_u.basis.type == "wavelet"
-                                       else "force basis")
+            finest = tr.weak_newton_finest and tr.basis_u.basis.type == "wavelet"
+            out["weak_newton_test"] = "finest B-splines" if finest else "force basis"
         ch = tr.problem.character
         if hasattr(ch, "dynamics") or hasattr(ch, "discretization"):  # articulated figures
             rows = getattr(ch, "dynamics", "lagrange")
