@@ -21,6 +21,7 @@ from __future__ import annotations
 import ctypes
 import os
 import platform
+import sys
 from typing import Any
 
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_CORETYPE",
@@ -94,37 +95,58 @@ def _find_in(folder: str, stem: str) -> str:
 _PREFIXES = (("openblas_", ""), ("scipy_openblas_", "64_"), ("scipy_openblas_", ""))
 
 
+_BLAS: dict[str, dict[str, Any] | None] = {}  # path -> its fixed facts and thread-count getter (None: no OpenBLAS)
+
+
 def _openblas_libraries() -> list[dict[str, Any]]:
     """Each OpenBLAS loaded in this process (found in /proc/self/maps; none listed where that does not exist)."""
     out = []
     for path in _loaded_libraries():
-        name = os.path.basename(path)
-        if "openblas" not in name.lower():
-            continue
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for pre, post in _PREFIXES:
-            get_config = getattr(lib, f"{pre}get_config{post}", None)
-            if get_config is None:
-                continue
-            get_config.restype = ctypes.c_char_p
-            corename = getattr(lib, f"{pre}get_corename{post}", None)
-            if corename is not None:
-                corename.restype = ctypes.c_char_p
-            nthreads = getattr(lib, f"{pre}get_num_threads{post}", None)
-            out.append({"library": name, "config": get_config().decode(errors="replace").strip(),
-                        "kernel": corename().decode(errors="replace") if corename is not None else None,
+        if path not in _BLAS:
+            _BLAS[path] = _openblas_at(path)
+        found = _BLAS[path]
+        if found is not None:
+            nthreads = found["get_threads"]
+            out.append({"library": found["library"], "config": found["config"], "kernel": found["kernel"],
                         "threads": int(nthreads()) if nthreads is not None else None})
-            break
     return out
 
 
+def _openblas_at(path: str) -> dict[str, Any] | None:
+    try:
+        lib = ctypes.CDLL(path)
+    except OSError:
+        return None
+    for pre, post in _PREFIXES:
+        get_config = getattr(lib, f"{pre}get_config{post}", None)
+        if get_config is None:
+            continue
+        get_config.restype = ctypes.c_char_p
+        corename = getattr(lib, f"{pre}get_corename{post}", None)
+        if corename is not None:
+            corename.restype = ctypes.c_char_p
+        return {"library": os.path.basename(path), "config": get_config().decode(errors="replace").strip(),
+                "kernel": corename().decode(errors="replace") if corename is not None else None,
+                "get_threads": getattr(lib, f"{pre}get_num_threads{post}", None)}
+    return None
+
+
+_SCANNED: list = [None, []]  # (len(sys.modules) at the last scan, its paths)
+
+
 def _loaded_libraries() -> list[str]:
+    """The loaded shared libraries whose file name says OpenBLAS. Reading /proc/self/maps takes milliseconds
+    (a solve records its provenance once per CompiledProblem solve), so it is read again only once Python has
+    imported more modules (how a library gets loaded: scipy.linalg brings SciPy's OpenBLAS)."""
+    if _SCANNED[0] != len(sys.modules):
+        _SCANNED[:] = [len(sys.modules), _scan_maps()]
+    return _SCANNED[1]
+
+
+def _scan_maps() -> list[str]:
     try:
         with open("/proc/self/maps") as f:
-            paths = {line.split(None, 5)[5].strip() for line in f if len(line.split(None, 5)) == 6}
+            paths = {line[line.index("/"):].strip() for line in f if "openblas" in line.lower() and "/" in line}
     except OSError:
         return []
-    return sorted(p for p in paths if p.startswith("/") and ".so" in os.path.basename(p))
+    return sorted(p for p in paths if "openblas" in os.path.basename(p).lower() and ".so" in os.path.basename(p))
