@@ -5,13 +5,13 @@ Measured on this code (CasADi 3.8.2 with its bundled IPOPT 3.14.19, MUMPS and Op
 with scipy-openblas 0.3.31), a scene's motion is the same bit for bit whatever the number of BLAS or
 OpenMP threads (OPENBLAS_NUM_THREADS, OMP_NUM_THREADS 1, 2 or 4), whatever the load of the machine, and in
 a fresh process or after other solves (tests/test_reproducible.py). Nothing is pinned for that: CasADi's
-OpenBLAS is built for one fixed kernel (CORE2) and splits no sum across threads where MUMPS calls it, MUMPS
+OpenBLAS is built for one fixed kernel (CORE2) and gave the same bits at every thread count tried, MUMPS
 runs sequentially, and IPOPT has no time-dependent option set. What does change the bits is the CPU
 kernel numpy's OpenBLAS picks at import (it is built for every architecture and picks the host's): the
 force guess (a least-squares solve per sample, ``Transcription.force_guess``) and the bases' fits go
 through it, and its last bits are enough for a sensitive solve to end on another local optimum (the
 Luxo jump on 41 samples, ``multistart=False``: 2.287453 with numpy's Haswell kernel,
-2.376270 with OPENBLAS_CORETYPE=Nehalem on the same machine). So ``provenance["blas"]`` records each
+2.376270 with OPENBLAS_CORETYPE=Nehalem on the same machine). So ``provenance["threads"]["blas"]`` records each
 loaded OpenBLAS's kernel, and to reproduce a motion on another machine set OPENBLAS_CORETYPE to the
 recorded numpy kernel before Python starts.
 """
