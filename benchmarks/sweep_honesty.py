@@ -1,0 +1,86 @@
+"""Honest sweeps: is every variant of a sweep at least as good as solving that variant alone?
+
+Runs two sweeps with the defaults of ``spacetime sweep`` (warm chains, seam repair, the honesty pass) and,
+for the same variants, each one's own solve from the scene's default strategy (``spacetime solve``; here a
+``--cold --no-repair`` sweep, which solves each variant exactly so, on the same pool):
+
+- the README's sweep: examples/cartpole.toml, the upright goal at 16 positions along the rail (0.5-1.5 m)
+  times the durations 2.0 and 2.5 s (32 variants);
+- the acrobot's duration around its own 4 s: examples/acrobot.toml, time.duration=3.5:4.5:11.
+
+Prints per variant the sweep's cost, the cold cost, their ratio and where the sweep's start came from, and
+the total times. Pass: every variant's sweep cost is at most 1.005 x its cold cost (a variant that fails
+cold but is optimal in the sweep passes; the reverse fails).
+
+    python benchmarks/sweep_honesty.py [--workers 2] [--only cartpole|acrobot] [--out benchmarks/results/x.txt]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _harness as H  # noqa: E402
+
+from spacetime import sweep  # noqa: E402
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+CASES = {
+    "cartpole": (EXAMPLES / "cartpole.toml", ["constraint[upright].value[0]=0.5:1.5:16", "time.duration=2.0,2.5"]),
+    "acrobot": (EXAMPLES / "acrobot.toml", ["time.duration=3.5:4.5:11"]),
+}
+TOL = 0.005
+
+
+def compare(name: str, workers: int, sweep_kw: dict) -> dict:
+    scene, specs = CASES[name]
+    vary = dict(sweep.parse_vary(s) for s in specs)
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        res = sweep.run(scene, vary, Path(tmp) / "sweep", workers=workers, **sweep_kw)
+        t_sweep = time.perf_counter() - t
+        t = time.perf_counter()
+        cold = sweep.run(scene, vary, Path(tmp) / "cold", workers=workers, warm=False, repair=False, audit=False)
+        t_cold = time.perf_counter() - t
+    rows, passed = [], 0
+    for r, c in zip(res.rows, cold.rows):
+        ok_r, ok_c = bool(r.get("ok")), bool(c.get("ok"))
+        ratio = r["cost"] / c["cost"] if ok_r and ok_c and c["cost"] else None
+        good = ok_r and (not ok_c or r["cost"] <= c["cost"] * (1 + TOL) + 1e-12)
+        passed += good
+        rows.append({"index": r["index"], "values": ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v)
+                                                            for v in r["values"].values()),
+                     "sweep": r.get("cost") if ok_r else None, "cold": c.get("cost") if ok_c else None,
+                     "ratio": ratio, "start": r.get("start", "warm" if r.get("warm") else "cold"),
+                     "pass": "yes" if good else "NO"})
+    print(f"\n## {name}: {scene.name} --vary {' --vary '.join(specs)} (workers {workers})")
+    print(H.table(rows, COLS))
+    print(f"{passed} of {len(rows)} variants within {TOL:.1%} of (or below) their cold solve; "
+          f"sweep {t_sweep:.1f} s, every variant cold {t_cold:.1f} s", flush=True)
+    return {"case": name, "variants": len(rows), "passed": passed, "sweep_s": t_sweep, "cold_s": t_cold,
+            "rows": rows}
+
+
+COLS = [("index", "i", ""), ("values", "values", ""), ("sweep", "sweep cost", ".4f"), ("cold", "cold cost", ".4f"),
+        ("ratio", "sweep / cold", ".4f"), ("start", "start", ""), ("pass", "pass", "")]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--only", choices=sorted(CASES), default=None)
+    ap.add_argument("--no-audit", action="store_true", help="the sweep without the honesty pass (the 'before')")
+    args = ap.parse_args()
+    kw = {"audit": False} if args.no_audit else {}
+    out = [compare(name, args.workers, kw) for name in CASES if args.only in (None, name)]
+    print("\nPASS" if all(o["passed"] == o["variants"] for o in out) else "\nFAIL")
+    print("wrote", H.write("sweep_honesty" + ("_no_audit" if args.no_audit else ""),
+                           out, {"workers": args.workers, "tol": TOL}))
+
+
+if __name__ == "__main__":
+    main()
