@@ -90,7 +90,8 @@ def test_process_pool_gives_the_serial_optima(tmp_path):
 def test_a_failed_variant_keeps_its_best_iterate_and_the_sweep_goes_on(tmp_path):
     runner = CliRunner()
     res = runner.invoke(app, ["sweep", str(EXAMPLES / "cartpole.toml"), "--vary", "solver.max_iter=2,500",
-                              "--vary", "time.samples=26", "--out", str(tmp_path), "--backend", "serial"])
+                              "--vary", "time.samples=26", "--out", str(tmp_path), "--backend", "serial",
+                              "--no-audit"])
     assert res.exit_code == 3, res.output
     rows = json.loads((tmp_path / "sweep.json").read_text())["variants"]
     assert [r["ok"] for r in rows] == [False, True]
@@ -179,7 +180,8 @@ def test_the_seam_repair_resolves_a_failed_chain_head_from_the_chain_before(tmp_
     with open(out / "sweep.csv") as f:
         assert [row["repaired"] for row in csv.DictReader(f)] == ["", "True", "True"]
     # the same optimum as a warm chain over all three
-    ref = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "ref", backend="serial", repair=False)
+    ref = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "ref", backend="serial", repair=False,
+                    audit=False)
     monkeypatch.setattr(sweep, "_chains", lambda n, k: [[0, 1, 2]])
     assert [r["ok"] for r in ref.rows] == [True, False, False]  # (still two chains here: no repair)
     one = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "one", backend="serial")

@@ -461,6 +461,11 @@ def sweep(
     resume: bool = typer.Option(False, "--resume", help="Keep the variants OUT/sweep.json already lists as optimal."),
     repair: bool = typer.Option(True, "--repair/--no-repair", help="Once every chain is done, re-solve each chain's "
                                 "first variant from the chain before it, and on while that lands lower."),
+    audit: bool = typer.Option(True, "--audit/--no-audit", help="Once the chains are done, re-solve the variants whose "
+                               "cost is out of line with their neighbours' (from the neighbours and from scratch) "
+                               "and a sample from scratch; keep the best."),
+    cold_check: float = typer.Option(0.125, "--cold-check", help="The audit solves at least this fraction of the "
+                                     "variants from scratch too (1: every one, the strict guarantee)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
 ) -> None:
     """Solve every variant of a scene (the product of the --vary values), in parallel.
@@ -483,14 +488,14 @@ def sweep(
                 tag = "ok" if row.get("ok") else row.get("status", "?")
                 cost = f"{row['cost']:.6g}" if "cost" in row else row.get("error", "")
                 warm_tag = ", kept from the earlier run" if row.get("resumed") else \
-                    f", repaired from {row['cost_before']:.6g}" if row.get("repaired") and row.get("cost_before") is not None else \
-                    ", repaired" if row.get("repaired") else \
-                    ", warm" if row.get("warm") and not row.get("retried_cold") else ""
+                    f", {row.get('start', 'repaired')}, was {row['cost_before']:.6g}" if row.get("repaired") and row.get("cost_before") is not None else \
+                    f", {row.get('start', 'repaired')}" if row.get("repaired") else \
+                    f", {row.get('start', 'warm')}" if row.get("warm") and not row.get("retried_cold") else ""
                 err.print(escape(f"[{done}/{n}] variant {row['index']}: {tag} {cost} ({row['wall_s']:.2f} s{warm_tag})"),
                           highlight=False)
 
         res = sw.run(scene, table, out_dir, workers=workers, backend=backend, warm=warm, plots=plots,
-                     resume=resume, repair=repair, progress=show)
+                     resume=resume, repair=repair, audit=audit, cold_check=cold_check, progress=show)
     except SceneError as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None

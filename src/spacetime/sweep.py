@@ -240,7 +240,8 @@ def _label(values: dict[str, Any]) -> str:
 def solve_variant(job: dict) -> dict:
     """Solve one variant and return what the parent writes: never raises (an error is part of the result)."""
     t0 = time.perf_counter()
-    result: dict[str, Any] = {"index": job["index"], "values": job["values"], "warm": False, "retried_cold": False}
+    result: dict[str, Any] = {"index": job["index"], "values": job["values"], "warm": False, "retried_cold": False,
+                              "start": "cold", "start_from": None}
     try:
         from .io.report import plot_motion, report_text
         from .io.scene import attach_scene, scene_from_dict
@@ -256,8 +257,9 @@ def solve_variant(job: dict) -> dict:
                         if k not in ("init", "multistart", "continuation", "through")}
             start = Motion.from_dict(json.loads(job["init_json"]))
             motion = solve(sc.problem, sc.solver, init=start, keep_best=True, continuation=False, **strategy)
+            result.update(start=f"warm from {job.get('init_from')}", start_from=job.get("init_from"))
             if not motion.ok and job.get("cold_retry", True):
-                result["retried_cold"] = True
+                result.update(retried_cold=True, start="cold", start_from=None)
                 motion = None
         if motion is None:
             motion = solve(sc.problem, sc.solver, keep_best=True, **sc.strategy)
@@ -399,8 +401,8 @@ def _solved_before(out: Path, plan: list[Variant]) -> dict[int, tuple[dict, str]
 
 
 SUMMARY_EVERY_S = 1.0  # sweep.json / sweep.csv are rewritten at most this often while a sweep runs, and at its end
-CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "warm", "retried_cold", "resumed",
-              "repaired", "cost_before", "dir", "error"]
+CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "start", "warm", "retried_cold",
+              "resumed", "repaired", "cost_before", "audit", "cold_cost", "dir", "error"]
 #: A repair re-solve replaces a variant's motion only when it is optimal and lower by this relative margin.
 REPAIR_GAIN = 1e-6
 
@@ -457,7 +459,8 @@ def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job
             return None
 
     def submit(c: int, pos: int, init: str) -> None:
-        running[be.submit(dict(job(chains[c][pos], init), cold_retry=False))] = (c, pos)
+        src = chains[c - 1][-1] if pos == 0 else chains[c][pos - 1]
+        running[be.submit(dict(job(chains[c][pos], init, src), cold_retry=False))] = (c, pos)
 
     running: dict[Future, tuple[int, int]] = {}  # -> chain, position
     for c in range(1, len(chains)):
@@ -483,7 +486,7 @@ def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job
             if pos + 1 < len(chains[c]):
                 submit(c, pos + 1, r["motion"])
             r.pop("motion", None)
-            r.update(repaired=True, cost_before=old.get("cost"))
+            r.update(repaired=True, cost_before=old.get("cost"), start=f"repaired from {r['start_from']}")
             if i in by_index:
                 rows[by_index[i]] = r
             else:
@@ -492,9 +495,174 @@ def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job
             on_row(r)
 
 
+#: The audit (module docstring): a variant's cost is out of line when it is above what its neighbours along
+#: one key predict (the mean of the two either side; at a line's end the straight line through the next two)
+#: by more than this fraction of it.
+JUMP_TOL = 0.02
+#: The audit solves at least this fraction of the variants from scratch (counting those the chains already
+#: solved so; at least one more), spread evenly over the variants.
+COLD_CHECK = 0.125
+#: An audit re-solve replaces a variant's motion only when it is optimal and lower by this relative margin
+#: (a failed variant: by any optimum); each replacement is then tried on the variant's neighbours.
+AUDIT_GAIN = 1e-4
+#: Rounds of looking for costs out of line (each after the re-solves of the round before have settled).
+AUDIT_ROUNDS = 3
+
+
+def grid_neighbours(shape: tuple[int, ...], i: int) -> list[int]:
+    """The variants one step from variant ``i`` along one key, in the product grid of ``shape`` (the number
+    of values of each key, in order)."""
+    coords = np.unravel_index(i, shape)
+    out = []
+    for a in range(len(shape)):
+        for d in (-1, 1):
+            c = [int(x) for x in coords]
+            c[a] += d
+            if 0 <= c[a] < shape[a]:
+                out.append(int(np.ravel_multi_index(c, shape)))
+    return out
+
+
+def out_of_line(shape: tuple[int, ...], cost: dict[int, float | None], tol: float = JUMP_TOL) -> set[int]:
+    """The variants whose cost rises abruptly against their neighbours' trend along some key: on every line
+    of the grid (one key varying, the others fixed) of at least 3 variants, an inner variant whose cost is
+    above the mean of its two neighbours', an end variant above the straight line through the next two, by
+    more than ``tol`` times its cost. A variant without a cost (None or missing: not optimal) with an optimal
+    neighbour is out of line too."""
+    idx = np.arange(int(np.prod(shape))).reshape(shape)
+    found: set[int] = set()
+    for a in range(len(shape)):
+        for line in np.moveaxis(idx, a, -1).reshape(-1, shape[a]):
+            c = [cost.get(int(i)) for i in line]
+            m = len(c)
+            for p in range(m):
+                if c[p] is None:
+                    if any(0 <= q < m and c[q] is not None for q in (p - 1, p + 1)):
+                        found.add(int(line[p]))
+                    continue
+                if m < 3:
+                    continue
+                if 0 < p < m - 1:
+                    near = (c[p - 1], c[p + 1])
+                    pred = None if None in near else (near[0] + near[1]) / 2
+                else:
+                    near = (c[1], c[2]) if p == 0 else (c[m - 2], c[m - 3])
+                    pred = None if None in near else 2 * near[0] - near[1]
+                if pred is not None and c[p] > pred + tol * abs(c[p]):
+                    found.add(int(line[p]))
+    return found
+
+
+def _motion_file(out: Path, r: dict) -> str | None:
+    if not r.get("ok"):
+        return None
+    try:
+        return (out / r["dir"] / "motion.json").read_text()
+    except (OSError, KeyError):
+        return None
+
+
+def _audit(be: "_Backend", shape: tuple[int, ...], rows: list[dict], job: Callable[..., dict], out: Path,
+           width: int, on_row: Callable[[dict], object], cold_check: float) -> dict:
+    """The audit (module docstring). Replaced rows are rewritten in place and passed to ``on_row``; every
+    row gets ``cold_cost`` (its solve from scratch: a cost, None when that failed, absent when not solved
+    so) and ``audit`` (``"out of line"``, ``"cold check"`` or absent). Returns counts for the summary."""
+    t0 = time.perf_counter()
+    n = int(np.prod(shape))
+    by_index = {r["index"]: k for k, r in enumerate(rows)}
+
+    def row(i: int) -> dict:
+        return rows[by_index[i]] if i in by_index else {}
+
+    cold_cost: dict[int, float | None] = {}
+    for i in by_index:
+        r = row(i)
+        if r.get("start") == "cold" and "cost" in r:
+            cold_cost[i] = r["cost"] if r.get("ok") else None
+        elif "cold_cost" in r:  # kept from an earlier, audited run
+            cold_cost[i] = r["cold_cost"]
+    cold_asked = set(cold_cost)
+    running: dict[Future, tuple[int, int | None]] = {}  # -> variant, the variant its start came from (None: cold)
+    tag: dict[int, str] = {}
+    counts = {"solves": 0, "replaced": 0}
+
+    def submit(i: int, src: int | None, init: str | None = None) -> None:
+        if src is None:
+            if i in cold_asked:
+                return
+            cold_asked.add(i)
+        else:
+            init = init if init is not None else _motion_file(out, row(src))
+            if init is None:
+                return
+        counts["solves"] += 1
+        running[be.submit(dict(job(i, init, src), cold_retry=False))] = (i, src)
+
+    def costs() -> dict[int, float | None]:
+        return {i: (row(i)["cost"] if row(i).get("ok") else None) for i in by_index}
+
+    def look(round_: int) -> None:
+        suspects = sorted(out_of_line(shape, costs()) - set(tag))
+        if round_ == 0 and cold_check > 0:
+            todo = [i for i in range(n) if i not in cold_asked]
+            k = min(len(todo), max(1, int(np.ceil(cold_check * n)) - len(cold_asked)))
+            for p in sorted({int(x) for x in np.linspace(0, len(todo) - 1, k).round()}) if k else []:
+                tag[todo[p]] = "cold check"
+                submit(todo[p], None)
+        for i in suspects:
+            tag[i] = "out of line"
+            submit(i, None)
+            for j in grid_neighbours(shape, i):
+                if j != row(i).get("start_from"):
+                    submit(i, j)
+
+    round_ = 0
+    look(round_)
+    while running:
+        finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+        for f in finished:
+            i, src = running.pop(f)
+            try:
+                r = f.result()
+            except Exception:  # noqa: BLE001 -- a lost re-solve keeps the variant as it was
+                continue
+            if src is None:
+                cold_cost[i] = float(r["cost"]) if r.get("ok") else None
+            old = row(i)
+            better = r.get("ok") and (not old.get("ok") or
+                                      r["cost"] < old["cost"] - AUDIT_GAIN * max(abs(old["cost"]), 1.0))
+            if not better:
+                continue
+            r.pop("traceback", None)
+            r["dir"] = _write_variant(out, width, r).name
+            motion = r.pop("motion", None)
+            r.update(repaired=True, cost_before=old.get("cost"),
+                     start="cold" if src is None else f"repaired from {src}")
+            if i in by_index:
+                rows[by_index[i]] = r
+            else:
+                by_index[i] = len(rows)
+                rows.append(r)
+            counts["replaced"] += 1
+            on_row(r)
+            for j in grid_neighbours(shape, i):  # the better optimum is tried on the neighbours
+                if j != src:
+                    submit(j, i, motion)
+        if not running and round_ + 1 < AUDIT_ROUNDS:
+            round_ += 1
+            look(round_)
+    for i, k in by_index.items():
+        if i in cold_cost:
+            rows[k]["cold_cost"] = cold_cost[i]
+        if i in tag:
+            rows[k]["audit"] = tag[i]
+    return dict(counts, wall_s=time.perf_counter() - t0)
+
+
 def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: int | None = None,
         backend: str = "process", warm: bool = True, plots: bool = False, resume: bool = False,
-        repair: bool = True, progress: Callable[[dict, int, int], object] | None = None) -> SweepResult:
+        repair: bool = True, audit: bool = True, cold_check: float = COLD_CHECK,
+        progress: Callable[[dict, int, int], object] | None = None) -> SweepResult:
     """Solve every variant of the scene file ``scene`` (``vary``: key -> values, see ``parse_vary`` and
     ``set_value``) and write ``OUT/NNNN/{motion.json, report.txt, plot.png}``, ``OUT/sweep.json`` and
     ``OUT/sweep.csv``. ``progress(row, done, total)`` is called in this process after each variant.
@@ -508,6 +676,8 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     plan = variants(load_scene(scene).raw, vary, scene.parent, scene_file=str(scene), check=False)
     if backend not in BACKENDS:
         raise SceneError("--backend", f"one of {', '.join(BACKENDS)}", backend)
+    if not (isinstance(cold_check, (int, float)) and 0 <= cold_check <= 1):
+        raise SceneError("--cold-check", "a fraction of the variants from 0 to 1", cold_check)
     workers = max(1, workers or os.cpu_count() or 1)
     out = Path(out)
     width = max(4, len(str(len(plan) - 1)))
@@ -515,10 +685,11 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
             "workers": workers, "warm": warm, "total": len(plan)}
     t0 = time.perf_counter()
 
-    def job(i: int, init_json: str | None) -> dict:
+    def job(i: int, init_json: str | None, init_from: int | None = None) -> dict:
         v = plan[i]
         return {"index": i, "values": v.values, "raw": v.raw, "scene_dir": str(scene.parent.resolve()),
-                "scene_file": str(scene.resolve()), "init_json": init_json if warm else None, "plots": plots}
+                "scene_file": str(scene.resolve()), "init_json": init_json if warm else None,
+                "init_from": init_from, "plots": plots}
 
     rows: list[dict] = []
     written = 0.0  # when the summaries were last rewritten: at most once a second (each rewrite is O(rows))
@@ -548,7 +719,8 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                     progress(row, len(rows), len(plan))
                 pos += 1
             if pos < len(chains[c]):
-                running[be.submit(job(chains[c][pos], init))] = (c, pos, init, attempt)
+                src = chains[c][pos - 1] if init is not None and pos > 0 else None
+                running[be.submit(job(chains[c][pos], init, src))] = (c, pos, init, attempt)
 
         for c in range(len(chains)):
             start(c, 0, None)
@@ -578,6 +750,9 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                 record(r)
         if repair and warm and len(chains) > 1:
             _repair_seams(be, chains, rows, job, out, width, record)
+        if audit and warm:
+            shape = tuple(len(v) for v in vary.values())
+            meta["audit"] = _audit(be, shape, rows, job, out, width, record, cold_check)
     finally:
         be.close()
     wall = time.perf_counter() - t0
