@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 import tomllib
 from pathlib import Path
 
@@ -186,3 +187,48 @@ def test_the_seam_repair_resolves_a_failed_chain_head_from_the_chain_before(tmp_
     assert [r["ok"] for r in ref.rows] == [True, False, False]  # (still two chains here: no repair)
     one = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "one", backend="serial")
     assert all(abs(a["cost"] - b["cost"]) < 1e-6 * b["cost"] for a, b in zip(rows, one.rows))
+
+
+def test_out_of_line_finds_the_rise_against_the_neighbours_trend():
+    smooth = [40.0 + 0.3 * k + 0.02 * k * k for k in range(8)]
+    assert sweep.out_of_line((8,), dict(enumerate(smooth))) == set()
+    stepped = smooth[:5] + [c + 28.0 for c in smooth[5:]]  # a chain that jumped to another branch at 5
+    assert sweep.out_of_line((8,), dict(enumerate(stepped))) == {5}
+    dropped = [c + 28.0 for c in smooth[:3]] + smooth[3:]  # ... or that found the lower one only at 3
+    assert sweep.out_of_line((8,), dict(enumerate(dropped))) == {2}
+    # a 2 x 4 grid (the last key fastest): along the first key only two values, no trend to break there;
+    # a failed variant (None) with an optimal neighbour is out of line
+    grid = {0: 70.0, 1: 40.0, 2: 71.0, 3: 41.0, 4: 72.0, 5: None, 6: 73.0, 7: 43.0}
+    assert sweep.out_of_line((4, 2), grid) == {5}
+    assert sweep.grid_neighbours((4, 2), 5) == [3, 7, 4]
+
+
+def test_every_variant_is_at_least_as_good_as_its_own_cold_solve(tmp_path):
+    """The cart-pole's goal at 4 places times 2 durations (8 variants, 41 samples): the warm chain steps
+    between the durations, and on the 2.5 s line it can follow a 2.0 s motion onto a worse branch. Whatever
+    the chains find, each variant's sweep cost is at most 1.005 x what solving it alone gives, and each
+    row says where its start came from."""
+    vary = {"time.samples": [41], "constraint[upright].value[0]": [0.7, 0.8667, 1.0333, 1.2],
+            "time.duration": [2.0, 2.5]}
+    res = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "sweep", backend="serial")
+    cold = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "cold", backend="serial", warm=False)
+    assert res.ok and len(res.rows) == 8
+    for r, c in zip(res.rows, cold.rows):
+        if c["ok"]:
+            assert r["cost"] <= c["cost"] * 1.005, (r["index"], r["cost"], c["cost"])
+        if r.get("cold_cost") is not None:  # the audit's own cold solves: never kept worse
+            assert r["cost"] <= r["cold_cost"] * 1.005
+        assert re.fullmatch(r"cold|(warm|repaired) from \d", r["start"]), r["start"]
+        if r["start"].startswith("warm"):  # one chain in serial: each from the one before
+            assert r["start_from"] == r["index"] - 1
+        elif r["start"].startswith("repaired"):  # the audit re-solves from neighbours on the grid
+            assert r["start_from"] in sweep.grid_neighbours((1, 4, 2), r["index"])
+    assert json.loads((tmp_path / "sweep" / "sweep.json").read_text())["audit"]["solves"] >= 1
+    with open(tmp_path / "sweep" / "sweep.csv") as f:
+        assert [row["start"] for row in csv.DictReader(f)] == [r["start"] for r in res.rows]
+
+
+def test_the_cold_checks_go_where_no_cold_solve_is():
+    assert sweep.spread((11,), {0, 6}, 1) == [10]
+    assert sweep.spread((16, 2), {0, 16}, 2) == [31, 1]  # the other duration, its far end first
+    assert sweep.spread((3,), set(), 5) == [0, 2, 1]

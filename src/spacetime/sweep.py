@@ -553,6 +553,24 @@ def out_of_line(shape: tuple[int, ...], cost: dict[int, float | None], tol: floa
     return found
 
 
+def spread(shape: tuple[int, ...], known: set[int] | list[int], k: int) -> list[int]:
+    """``k`` variants of the product grid of ``shape`` outside ``known``, each in turn the farthest from
+    ``known`` and those picked before it (each key's values scaled to [0, 1], distance summed over the keys;
+    ties to the lowest index)."""
+    n = int(np.prod(shape))
+    xy = np.array(np.unravel_index(np.arange(n), shape), float).T / np.maximum(np.array(shape) - 1, 1)
+    dist = np.full(n, np.inf)
+    for i in known:
+        dist = np.minimum(dist, np.abs(xy - xy[i]).sum(axis=1))
+    picked: list[int] = []
+    for _ in range(max(0, min(k, n - len(set(known))))):
+        j = int(np.argmax(dist))
+        picked.append(j)
+        dist = np.minimum(dist, np.abs(xy - xy[j]).sum(axis=1))
+        dist[j] = -1.0
+    return picked
+
+
 def _motion_file(out: Path, r: dict) -> str | None:
     if not r.get("ok"):
         return None
@@ -604,11 +622,10 @@ def _audit(be: "_Backend", shape: tuple[int, ...], rows: list[dict], job: Callab
     def look(round_: int) -> None:
         suspects = sorted(out_of_line(shape, costs()) - set(tag))
         if round_ == 0 and cold_check > 0:
-            todo = [i for i in range(n) if i not in cold_asked]
-            k = min(len(todo), max(1, int(np.ceil(cold_check * n)) - len(cold_asked)))
-            for p in sorted({int(x) for x in np.linspace(0, len(todo) - 1, k).round()}) if k else []:
-                tag[todo[p]] = "cold check"
-                submit(todo[p], None)
+            k = min(n - len(cold_asked), max(1, int(np.ceil(cold_check * n)) - len(cold_asked)))
+            for i in spread(shape, cold_asked, k):
+                tag[i] = "cold check"
+                submit(i, None)
         for i in suspects:
             tag[i] = "out of line"
             submit(i, None)
