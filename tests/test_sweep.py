@@ -232,3 +232,10 @@ def test_the_cold_checks_go_where_no_cold_solve_is():
     assert sweep.spread((11,), {0, 6}, 1) == [10]
     assert sweep.spread((16, 2), {0, 16}, 2) == [31, 1]  # the other duration, its far end first
     assert sweep.spread((3,), set(), 5) == [0, 2, 1]
+
+
+def test_a_bad_cold_check_fraction_is_a_clear_error(tmp_path):
+    res = CliRunner().invoke(app, ["sweep", str(EXAMPLES / "particle.toml"), "--vary", "time.duration=1.0,1.2",
+                                   "--out", str(tmp_path / "sweep"), "--cold-check", "2"])
+    assert res.exit_code == 2 and "--cold-check" in res.output and "from 0 to 1" in res.output
+    assert not (tmp_path / "sweep").exists()

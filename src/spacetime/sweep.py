@@ -16,6 +16,21 @@ each head is solved again from the last optimum of the chain before it, and wher
 motion replaces the old one and the repair walks on down the chain, until a re-solve no longer improves
 (the chains' repairs run in parallel; rows so replaced say ``repaired`` and keep ``cost_before``).
 
+A warm chain can still follow its neighbour onto a worse branch of optima, and a chain can sit on one from
+its head on. So then (``audit``, on by default with warm starts) every variant whose cost is out of line
+with its neighbours' along some key (``out_of_line``: above the mean of the two either side, or at a line's
+end above the straight line through the next two, by more than ``JUMP_TOL`` of it; or not optimal beside an
+optimal one) is solved again from scratch and from each of its neighbours on the grid, and a sample of the
+variants is solved from scratch too (``cold_check``: at least that fraction of all variants solved from
+scratch, counting the chains' own cold solves, and at least one more, each the farthest from the others,
+``spread``). A re-solve that is optimal and lower by ``AUDIT_GAIN`` replaces the variant and is then tried
+on its neighbours, and on while that lands lower; once that settles the rows are looked at again, up to
+``AUDIT_ROUNDS`` times. Each variant's sweep result is so at least as good as its own solve from scratch
+wherever the audit solved it so (``cold_cost`` in its row), and with ``cold_check=1`` everywhere; elsewhere
+that is likely, not certain: a branch whose costs run smoothly and that no cold solve reaches is not seen.
+Every row says where its start came from: ``start`` is ``cold``, ``warm from I`` or ``repaired from J``
+(``start_from`` the index), and ``audit`` why the audit looked at it.
+
 Workers only compute: they return the motion, the report and the plot as text/bytes and the parent writes
 them (each file atomically, so an interrupted sweep leaves only whole files) under ``OUT/NNNN/``, and
 rewrites ``OUT/sweep.json`` and ``OUT/sweep.csv`` as variants finish (at most once a second, and at the end). That also makes the Ray backend work
@@ -685,8 +700,10 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     ``OUT/sweep.csv``. ``progress(row, done, total)`` is called in this process after each variant.
     ``resume``: variants that ``OUT/sweep.json`` already lists as optimal, with the same values and their
     motion.json in place, are kept as they are (and still warm-start their chain's next variant).
-    ``repair`` (with ``warm`` and more than one chain): the seam pass of the module docstring; ``progress``
-    is called for each row it replaces too."""
+    ``repair`` (with ``warm`` and more than one chain): the seam pass of the module docstring; ``audit``
+    (with ``warm``): the audit, with ``cold_check`` (0 to 1, else a SceneError naming ``--cold-check``) the
+    fraction of variants it solves from scratch at least; ``progress`` is called for each row either
+    replaces too. ``OUT/sweep.json``'s ``audit`` counts the audit's solves and replacements and its time."""
     from .io.scene import load_scene
 
     scene = Path(scene)
