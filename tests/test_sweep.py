@@ -239,3 +239,11 @@ def test_a_bad_cold_check_fraction_is_a_clear_error(tmp_path):
                                    "--out", str(tmp_path / "sweep"), "--cold-check", "2"])
     assert res.exit_code == 2 and "--cold-check" in res.output and "from 0 to 1" in res.output
     assert not (tmp_path / "sweep").exists()
+
+
+def test_a_convex_trend_is_not_out_of_line():
+    """The particle's fuel, 12 d^2 / T^3 + g^2 T, along d: steeply convex, and no variant out of line."""
+    costs = {k: analytic_fuel(0.5 + k / 3, 1.0) for k in range(4)}
+    assert sweep.out_of_line((4,), costs) == set()
+    costs[3] *= 1.1
+    assert sweep.out_of_line((4,), costs) == {3}

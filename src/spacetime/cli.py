@@ -464,8 +464,9 @@ def sweep(
     audit: bool = typer.Option(True, "--audit/--no-audit", help="Once the chains are done, re-solve the variants whose "
                                "cost is out of line with their neighbours' (from the neighbours and from scratch) "
                                "and a sample from scratch; keep the best."),
-    cold_check: float = typer.Option(0.125, "--cold-check", help="The audit solves at least this fraction of the "
-                                     "variants from scratch too (1: every one, the strict guarantee)."),
+    cold_check: Optional[float] = typer.Option(None, "--cold-check", help="The audit solves at least this fraction "
+                                               "of the variants from scratch too (default sweep.COLD_CHECK, 1/8; "
+                                               "1: every one, the strict guarantee)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
 ) -> None:
     """Solve every variant of a scene (the product of the --vary values), in parallel.
@@ -495,7 +496,8 @@ def sweep(
                           highlight=False)
 
         res = sw.run(scene, table, out_dir, workers=workers, backend=backend, warm=warm, plots=plots,
-                     resume=resume, repair=repair, audit=audit, cold_check=cold_check, progress=show)
+                     resume=resume, repair=repair, audit=audit, progress=show,
+                     **({} if cold_check is None else {"cold_check": cold_check}))
     except SceneError as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
         raise typer.Exit(EXIT_SCENE) from None

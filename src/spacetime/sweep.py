@@ -19,7 +19,8 @@ motion replaces the old one and the repair walks on down the chain, until a re-s
 A warm chain can still follow its neighbour onto a worse branch of optima, and a chain can sit on one from
 its head on. So then (``audit``, on by default with warm starts) every variant whose cost is out of line
 with its neighbours' along some key (``out_of_line``: above the mean of the two either side, or at a line's
-end above the straight line through the next two, by more than ``JUMP_TOL`` of it; or not optimal beside an
+end above the straight line through the next two and the parabola through the next three, by more than
+``JUMP_TOL`` of it; or not optimal beside an
 optimal one) is solved again from scratch and from each of its neighbours on the grid, and a sample of the
 variants is solved from scratch too (``cold_check``: at least that fraction of all variants solved from
 scratch, counting the chains' own cold solves, and at least one more, each the farthest from the others,
@@ -511,8 +512,8 @@ def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job
 
 
 #: The audit (module docstring): a variant's cost is out of line when it is above what its neighbours along
-#: one key predict (the mean of the two either side; at a line's end the straight line through the next two)
-#: by more than this fraction of it.
+#: one key predict (the mean of the two either side; at a line's end the straight line through the next two,
+#: or the parabola through the next three where that is higher) by more than this fraction of it.
 JUMP_TOL = 0.02
 #: The audit solves at least this fraction of the variants from scratch (counting those the chains already
 #: solved so; at least one more), spread evenly over the variants.
@@ -541,8 +542,8 @@ def grid_neighbours(shape: tuple[int, ...], i: int) -> list[int]:
 def out_of_line(shape: tuple[int, ...], cost: dict[int, float | None], tol: float = JUMP_TOL) -> set[int]:
     """The variants whose cost rises abruptly against their neighbours' trend along some key: on every line
     of the grid (one key varying, the others fixed) of at least 3 variants, an inner variant whose cost is
-    above the mean of its two neighbours', an end variant above the straight line through the next two, by
-    more than ``tol`` times its cost. A variant without a cost (None or missing: not optimal) with an optimal
+    above the mean of its two neighbours', an end variant above the straight line through the next two (and
+    above the parabola through the next three, where there are three), by more than ``tol`` times its cost. A variant without a cost (None or missing: not optimal) with an optimal
     neighbour is out of line too."""
     idx = np.arange(int(np.prod(shape))).reshape(shape)
     found: set[int] = set()
@@ -561,8 +562,11 @@ def out_of_line(shape: tuple[int, ...], cost: dict[int, float | None], tol: floa
                     near = (c[p - 1], c[p + 1])
                     pred = None if None in near else (near[0] + near[1]) / 2
                 else:
-                    near = (c[1], c[2]) if p == 0 else (c[m - 2], c[m - 3])
-                    pred = None if None in near else 2 * near[0] - near[1]
+                    inward = (c[1:4] if p == 0 else c[-2:-5:-1]) + [None]  # the next three (or two) inwards
+                    near = inward[:3]
+                    pred = None if None in near[:2] else 2 * near[0] - near[1]
+                    if pred is not None and near[2] is not None:  # the parabola too: a convex trend
+                        pred = max(pred, 3 * near[0] - 3 * near[1] + near[2])
                 if pred is not None and c[p] > pred + tol * abs(c[p]):
                     found.add(int(line[p]))
     return found
