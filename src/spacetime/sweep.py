@@ -16,20 +16,19 @@ each head is solved again from the last optimum of the chain before it, and wher
 motion replaces the old one and the repair walks on down the chain, until a re-solve no longer improves
 (the chains' repairs run in parallel; rows so replaced say ``repaired`` and keep ``cost_before``).
 
-A warm chain can still follow its neighbour onto a worse branch of optima, and a chain can sit on one from
-its head on. So then (``audit``, on by default with warm starts) every variant whose cost is out of line
-with its neighbours' along some key (``out_of_line``: above the mean of the two either side, or at a line's
-end above the straight line through the next two and the parabola through the next three, by more than
-``JUMP_TOL`` of it; or not optimal beside an
-optimal one) is solved again from scratch and from each of its neighbours on the grid, and a sample of the
-variants is solved from scratch too (``cold_check``: at least that fraction of all variants solved from
-scratch, counting the chains' own cold solves, and at least one more, each the farthest from the others,
-``spread``). A re-solve that is optimal and lower by ``AUDIT_GAIN`` replaces the variant and is then tried
-on its neighbours, and on while that lands lower; once that settles the rows are looked at again, up to
-``AUDIT_ROUNDS`` times. Each variant's sweep result is so at least as good as its own solve from scratch
-wherever the audit solved it so (``cold_cost`` in its row), and with ``cold_check=1`` everywhere; elsewhere
-that is likely, not certain: a branch whose costs run smoothly and that no cold solve reaches is not seen.
-Every row says where its start came from: ``start`` is ``cold``, ``warm from I`` or ``repaired from J``
+A warm chain can still follow its neighbour onto a worse branch of optima, and a chain can sit on one from its
+head on. So then (``audit``, on by default with warm starts) every variant whose cost is out of line with its
+neighbours' along some key (``out_of_line``: above the mean of the two either side, or at a line's end above
+the straight line through the next two and the parabola through the next three, by more than ``JUMP_TOL`` of
+it; or not optimal beside an optimal one) is solved again from scratch and from each of its neighbours on the
+grid, and a sample of the variants is solved from scratch too (``cold_check``: at least that fraction of all
+variants solved from scratch, counting the chains' own cold solves, and at least one more, each the farthest
+from the others, ``spread``). A re-solve that is optimal and lower by ``AUDIT_GAIN`` replaces the variant and
+is then tried on its neighbours, and on while that lands lower; once that settles the rows are looked at
+again, up to ``AUDIT_ROUNDS`` times. Each variant's sweep result is so at least as good as its own solve from
+scratch wherever the audit solved it so (``cold_cost`` in its row), and with ``cold_check=1`` everywhere;
+elsewhere that is likely, not certain: a branch whose costs run smoothly and that no cold solve reaches is not
+seen. Every row says where its start came from: ``start`` is ``cold``, ``warm from I`` or ``repaired from J``
 (``start_from`` the index), and ``audit`` why the audit looked at it.
 
 Workers only compute: they return the motion, the report and the plot as text/bytes and the parent writes
@@ -516,7 +515,7 @@ def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job
 #: or the parabola through the next three where that is higher) by more than this fraction of it.
 JUMP_TOL = 0.02
 #: The audit solves at least this fraction of the variants from scratch (counting those the chains already
-#: solved so; at least one more), spread evenly over the variants.
+#: solved so; at least one more), each the farthest from the others (``spread``).
 COLD_CHECK = 0.125
 #: An audit re-solve replaces a variant's motion only when it is optimal and lower by this relative margin
 #: (a failed variant: by any optimum); each replacement is then tried on the variant's neighbours.
@@ -543,8 +542,8 @@ def out_of_line(shape: tuple[int, ...], cost: dict[int, float | None], tol: floa
     """The variants whose cost rises abruptly against their neighbours' trend along some key: on every line
     of the grid (one key varying, the others fixed) of at least 3 variants, an inner variant whose cost is
     above the mean of its two neighbours', an end variant above the straight line through the next two (and
-    above the parabola through the next three, where there are three), by more than ``tol`` times its cost. A variant without a cost (None or missing: not optimal) with an optimal
-    neighbour is out of line too."""
+    above the parabola through the next three, where there are three), by more than ``tol`` times its cost.
+    A variant without a cost (None or missing: not optimal) with an optimal neighbour is out of line too."""
     idx = np.arange(int(np.prod(shape))).reshape(shape)
     found: set[int] = set()
     for a in range(len(shape)):
@@ -581,6 +580,7 @@ def spread(shape: tuple[int, ...], known: set[int] | list[int], k: int) -> list[
     dist = np.full(n, np.inf)
     for i in known:
         dist = np.minimum(dist, np.abs(xy - xy[i]).sum(axis=1))
+    dist[list(known)] = -1.0
     picked: list[int] = []
     for _ in range(max(0, min(k, n - len(set(known))))):
         j = int(np.argmax(dist))
