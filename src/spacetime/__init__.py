@@ -7,21 +7,54 @@
                 st.Velocity((0, 0)).at_start(), st.Velocity((0, 0)).at_end())
     problem.minimize(st.Effort("jet"))
     motion = st.solve(problem)
+
+The names below are imported on first use (``st.solve`` loads CasADi and the solver then), so that
+``import spacetime`` and the ``spacetime`` command start fast.
 """
 
-from .basis import Basis
-from .character import Character, ForceChannel, Particle
-from .errors import SceneError, SpacetimeError
-from .motion import Motion, Violation
-from .problem import Problem
-from .solver import CompiledProblem, Iterate, SolverOptions, solve
-from .terms import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
-from .terms.timing import At, During
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "At", "Basis", "Character", "CompiledProblem", "Duration", "During", "Effort", "ForceBound", "ForceChannel", "Iterate",
-    "KeepOut", "Motion", "Particle", "Position", "Problem", "SceneError", "Smoothness", "SolverOptions",
-    "SpacetimeError", "Velocity", "Violation", "solve",
-]
+#: public name -> the module (relative to this package) that defines it
+_LAZY = {
+    "Basis": ".basis",
+    "Character": ".character", "ForceChannel": ".character", "Particle": ".character",
+    "SceneError": ".errors", "SpacetimeError": ".errors",
+    "Motion": ".motion", "Violation": ".motion",
+    "Problem": ".problem",
+    "CompiledProblem": ".solver", "Iterate": ".solver", "SolverOptions": ".solver", "solve": ".solver",
+    "Duration": ".terms", "Effort": ".terms", "ForceBound": ".terms", "KeepOut": ".terms", "Position": ".terms",
+    "Smoothness": ".terms", "Velocity": ".terms",
+    "At": ".terms.timing", "During": ".terms.timing",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's module on first access (PEP 562) and cache the name here."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'spacetime' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+if TYPE_CHECKING:  # for type checkers and IDEs: the eager imports
+    from .basis import Basis
+    from .character import Character, ForceChannel, Particle
+    from .errors import SceneError, SpacetimeError
+    from .motion import Motion, Violation
+    from .problem import Problem
+    from .solver import CompiledProblem, Iterate, SolverOptions, solve
+    from .terms import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
+    from .terms.timing import At, During
