@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -292,10 +294,11 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
     """A figure a person reads at a glance: the path (for particles) or the centre of mass height (for
     articulated figures, from ``extra["com"]``), the DOFs, the actuation and the contact forces against
     time, contact phases shaded."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # The object API on the Agg canvas, not pyplot: no GUI backend is looked for, and pyplot's import is
+    # a good part of a small solve's wall time.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
 
     t = motion.times
     is_particle = motion.scene.get("character", {}).get("type") == "particle"
@@ -308,7 +311,15 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
     panels = (["path"] if is_particle else []) + (["com"] if com is not None else []) + ["dofs", "actuation"] \
         + (["contacts"] if contacts else [])
     ncols = len(panels)
-    fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.8), constrained_layout=True, squeeze=False)
+    width, height = 5.2 * ncols, 4.8
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    # Fixed margins in inches (labels left, titles on top, the legends below), not a layout engine: the
+    # constrained layout drew the figure twice, half of the plot's time.
+    panel = (width - 1.0 - 0.85 * (ncols - 1)) / ncols
+    fig.subplots_adjust(left=0.8 / width, right=1 - 0.2 / width, bottom=1.3 / height, top=1 - 0.6 / height,
+                        wspace=0.85 / panel)
+    axes = fig.subplots(1, ncols, squeeze=False)
     axes = dict(zip(panels, axes[0]))
     if is_particle:
         ax = axes["path"]
@@ -322,7 +333,7 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
             ax.plot(v[0], v[j], "s", color="C3", ms=8)
             ax.annotate(c.get("name", ""), (v[0], v[j]), textcoords="offset points", xytext=(5, 5), fontsize=8)
         for c in _targets(motion.scene, "keep_out"):
-            ax.add_patch(plt.Circle((c["center"][0], c["center"][j]), c["radius"], color="C7", alpha=0.35))
+            ax.add_patch(Circle((c["center"][0], c["center"][j]), c["radius"], color="C7", alpha=0.35))
         F = motion.forces.get("jet")
         if F is not None:
             ok = ~np.isnan(F[:, 0])
@@ -386,18 +397,46 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
         ax.set_title("contact forces")
         _legend_below(ax)
     fig.suptitle(f"{motion.status}: objective {motion.objective:.6g}, max violation {motion.max_violation:.1e}")
-    out = write_atomic_with(path, lambda f: fig.savefig(f, format="png", dpi=110))
-    plt.close(fig)
-    return out
+    return write_atomic_with(path, lambda f: fig.savefig(f, format="png", dpi=110))
 
 
-def write_outputs(motion: Motion, out: str | Path, title: str = "") -> dict[str, Path]:
-    """Write motion.json, report.txt and plot.png into ``out`` (each atomically)."""
-    from .files import write_atomic
+def previous_folder(out: str | Path) -> Path:
+    """Where ``write_outputs`` keeps an optimal result that a failed solve would have replaced: ``OUT.previous``."""
+    out = Path(out)
+    return out.with_name(out.name + ".previous")
+
+
+def _holds_optimal(out: Path) -> bool:
+    try:
+        return json.loads((out / "motion.json").read_text()).get("status") == "optimal"
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str | Path | None = None) -> dict[str, Path]:
+    """Write motion.json, report.txt and plot.png into the folder ``out`` as one unit.
+
+    The files are built in a staging folder next to ``out`` (``staging``, from ``io.files.staging_folder``,
+    or a new one) and swapped in (``io.files.swap_in``): a reader of ``out`` sees the earlier set of files or
+    the new one, never a mix, also after a crash. Other files in ``out`` stay (carried over unchanged).
+    A motion that is not optimal does not replace an optimal one: the earlier set is moved to
+    ``OUT.previous`` (``previous_folder``, replacing what was there), returned as ``paths["previous"]``.
+    Returns the paths of the three files in ``out`` (keys motion, report, plot).
+    """
+    from .files import staging_folder, swap_in, write_atomic
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {"motion": motion.save(out / "motion.json"),
-             "report": write_atomic(out / "report.txt", report_text(motion, title))}
-    paths["plot"] = plot_motion(motion, out / "plot.png")
+    stage = Path(staging) if staging is not None else staging_folder(out)
+    try:
+        motion.save(stage / "motion.json")
+        write_atomic(stage / "report.txt", report_text(motion, title))
+        plot_motion(motion, stage / "plot.png")
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    keep = out.is_dir() and not motion.ok and _holds_optimal(out)
+    kept = swap_in(stage, out, previous_folder(out) if keep else None)  # a failure here loses no set
+    paths = {"motion": out / "motion.json", "report": out / "report.txt", "plot": out / "plot.png"}
+    if kept is not None:
+        paths["previous"] = kept
     return paths

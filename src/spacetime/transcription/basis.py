@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.interpolate import BSpline
 
 from ..basis import Basis
 
@@ -87,6 +86,8 @@ def clamped_knots(intervals: int, extra=()) -> np.ndarray:
 
 def _bsplines(s: np.ndarray, intervals: int, extra=()) -> sp.csr_matrix:
     t = clamped_knots(intervals, extra)
+    from scipy.interpolate import BSpline  # here, not at import: scipy.interpolate costs ~0.4 s to import
+
     return BSpline.design_matrix(np.clip(s, 0.0, 1.0), t, DEGREE).tocsr()
 
 
