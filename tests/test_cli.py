@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import spacetime as st
 
@@ -109,3 +110,205 @@ def test_samples_and_solver_overrides(tmp_path, examples):
 def test_check_validates_without_solving(examples, tmp_path):
     r = run("check", str(examples / "particle-waypoints.toml"))
     assert r.returncode == 0 and "ok" in r.stdout and "unknowns" in r.stdout
+
+
+# --- nothing lost, and what a user sees while it works ------------------------------------------------
+
+FEASIBLE = INFEASIBLE.replace("max = 5.0", "max = 50.0")
+
+
+def cli(*args):
+    """The command in this process (fast: no interpreter start, no re-import)."""
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_version_is_the_package_metadata():
+    from importlib.metadata import version
+
+    r = run("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"spacetime {version('spacetime')}"
+
+
+def test_help_texts_keep_their_brackets():
+    import os
+
+    r = subprocess.run([EXE, "solve", "--help"], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "COLUMNS": "250"})
+    assert r.returncode == 0 and "([time] refine)" in r.stdout
+
+
+@pytest.mark.parametrize("flag", [
+    ["--samples", "-5"], ["--samples", "0"], ["--samples", "2"], ["--solver", "foo"], ["--init", "nothing"],
+    ["--init", "README.md"], ["--init", "examples/acrobot.toml"], ["--continuation", "maybe"],
+    ["--through", "fourier"], ["--adaptive"]])
+def test_a_bad_flag_is_named_as_the_flag(flag, tmp_path, examples):
+    out = tmp_path / "out"
+    r = cli("solve", examples / "particle.toml", "--out", out, "-q", *flag)
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith(f"error: {flag[0]}: expected "), r.stderr
+    assert "Traceback" not in r.output and not out.exists() and not list(tmp_path.iterdir())  # nothing written
+
+
+def test_init_of_another_character_is_named(tmp_path, examples):
+    from synth import arm_motion
+
+    arm_motion().save(tmp_path / "arm" / "motion.json")
+    r = cli("solve", examples / "particle.toml", "--out", tmp_path / "out", "-q", "--init", tmp_path / "arm")
+    assert r.exit_code == 2 and r.stderr.startswith("error: --init: expected a motion of DOFs ['x', 'y']"), r.stderr
+
+
+@pytest.mark.parametrize("where", ["file", "under a file", "/proc"])
+def test_an_unwritable_out_is_refused_before_solving(where, tmp_path, examples, monkeypatch):
+    import spacetime.solver
+
+    f = tmp_path / "results.txt"
+    f.write_text("mine")
+    out = {"file": f, "under a file": f / "out", "/proc": Path("/proc/spacetime-test-out")}[where]
+
+    def no_solve(*a, **k):
+        raise AssertionError("solved before refusing --out")
+
+    monkeypatch.setattr(spacetime.solver, "solve", no_solve)
+    r = cli("solve", examples / "particle.toml", "--out", out)
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith("error: --out: ") and str(out) in r.stderr, r.stderr
+    assert f.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["results.txt"]
+
+
+def test_a_second_solve_replaces_the_set_and_keeps_other_files(tmp_path, examples):
+    out = tmp_path / "out"
+    assert cli("solve", examples / "particle.toml", "--out", out, "-q").exit_code == 0
+    (out / "notes.md").write_text("my notes")
+    (out / "renders").mkdir()
+    (out / "renders" / "a.gif").write_bytes(b"GIF89a")
+    r = cli("solve", examples / "particle.toml", "--out", out, "-q", "--samples", "31")
+    assert r.exit_code == 0, r.output
+    assert len(json.loads((out / "motion.json").read_text())["times"]) == 31
+    assert "31 over" in (out / "report.txt").read_text() or "31" in (out / "report.txt").read_text()
+    assert (out / "notes.md").read_text() == "my notes" and (out / "renders" / "a.gif").read_bytes() == b"GIF89a"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no staging or old folder left beside it
+
+
+def test_a_crash_while_writing_leaves_the_earlier_set_whole(tmp_path, examples, monkeypatch):
+    import spacetime.io.report as report
+
+    out = tmp_path / "out"
+    assert cli("solve", examples / "particle.toml", "--out", out, "-q").exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def crash(motion, path):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(report, "plot_motion", crash)  # motion.json and report.txt are written, then this
+    r = cli("solve", examples / "particle.toml", "--out", out, "-q", "--samples", "31")
+    assert r.exit_code == 2 and "--out" in r.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # the old set, not a mix
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_swap_in_without_an_exchange_rename(tmp_path, monkeypatch):
+    """Where the system cannot exchange two folders in one rename, the old one is renamed aside first."""
+    from spacetime.io import files
+
+    monkeypatch.setattr(files, "_exchange", lambda a, b: False)
+    out = tmp_path / "out"
+    for k in range(2):
+        stage = files.staging_folder(out)
+        (stage / "motion.json").write_text(str(k))
+        files.swap_in(stage, out, previous=tmp_path / "out.previous" if k else None)
+    assert (out / "motion.json").read_text() == "1" and (tmp_path / "out.previous" / "motion.json").read_text() == "0"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "out.previous"]
+
+
+def test_a_failed_solve_keeps_the_earlier_optimal_result_aside(tmp_path):
+    good, bad = tmp_path / "good.toml", tmp_path / "bad.toml"
+    good.write_text(FEASIBLE)
+    bad.write_text(INFEASIBLE)
+    out, previous = tmp_path / "out", tmp_path / "out.previous"
+    assert cli("solve", good, "--out", out, "-q").exit_code == 0
+    optimal = (out / "motion.json").read_bytes()
+    r = cli("solve", bad, "--out", out, "-q")
+    assert r.exit_code == 3
+    assert json.loads((out / "motion.json").read_text())["status"] == "infeasible"
+    assert (previous / "motion.json").read_bytes() == optimal and (previous / "plot.png").exists()
+    assert f"kept the earlier optimal result in {previous}" in r.stdout
+    r = cli("solve", bad, "--out", out, "-q")  # failed over failed: replaced, and the good one stays aside
+    assert r.exit_code == 3 and "kept the earlier" not in r.stdout
+    assert (previous / "motion.json").read_bytes() == optimal
+
+
+def test_progress_appears_as_lines_when_piped(tmp_path, examples):
+    """Not a terminal: a line per stage, each ending with a newline, none glued to the report."""
+    p = subprocess.run([EXE, "solve", str(examples / "particle.toml"), "--out", str(tmp_path / "o")],
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout
+    lines = p.stdout.splitlines()
+    assert lines[0].startswith(f"solving {examples / 'particle.toml'}: 101 samples (samples basis)")
+    assert "KKT" not in lines[0]
+    assert any(ln.startswith("  solve 1: 101 samples, samples basis") and "one KKT solve" in ln for ln in lines)
+    assert "Spacetime report: " + str(examples / "particle.toml") in lines  # on a line of its own
+
+
+def test_progress_names_no_kkt_path_a_problem_cannot_take(tmp_path):
+    scene = tmp_path / "bounded.toml"
+    scene.write_text(FEASIBLE)  # a force bound: not an equality-constrained QP
+    p = subprocess.run([EXE, "solve", str(scene), "--out", str(tmp_path / "o")],
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout
+    stages = [ln for ln in p.stdout.splitlines() if ln.startswith("  solve ")]
+    assert stages and all("KKT" not in ln and ln.endswith(")") for ln in stages), p.stdout
+    assert "KKT" not in p.stdout.split("Spacetime report")[0]
+
+
+def test_progress_heartbeat_and_ctrl_c_hooks():
+    """Without a terminal, a line at least every heartbeat; Ctrl-C before the first iterate raises, after it
+    the next iterate asks the solver to stop."""
+    import io
+    import time
+
+    from spacetime.cli import _Progress
+    from spacetime.solver import Iterate
+
+    stream = io.StringIO()
+    with _Progress("solving x", "lines", heartbeat=0.2, stream=stream) as pr:
+        time.sleep(0.9)
+        with pytest.raises(KeyboardInterrupt):
+            pr._sigint(2, None)
+        assert pr(Iterate(0, 1.0, 1.0)) is False  # the raise may be swallowed inside CasADi: still stops
+    text = stream.getvalue()
+    assert text.endswith("\n") and text.count("s: setting up\n") >= 2, text
+    pr = _Progress("solving x", "quiet")
+    assert pr(Iterate(0, 1.0, 1.0)) is None
+    pr._sigint(2, None)  # after an iterate: no raise
+    assert pr.interrupted and pr(Iterate(1, 1.0, 1.0)) is False
+
+
+def test_ctrl_c_stops_cleanly_and_says_what_was_kept(tmp_path, examples):
+    import signal
+
+    out = tmp_path / "out"
+    p = subprocess.Popen([EXE, "solve", str(examples / "luxo-jump.toml"), "--out", str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        seen = []
+        for line in p.stdout:  # the first solve has started iterating a moment after its line
+            seen.append(line)
+            if line.startswith("  solve 1:"):
+                break
+        import time
+
+        time.sleep(1.0)
+        p.send_signal(signal.SIGINT)
+        rest, _ = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    text = "".join(seen) + rest
+    assert p.returncode == 130, text
+    assert "interrupted: wrote the best iterate so far" in text and str(out) in text
+    assert st.Motion.load(out).times.size  # a whole motion.json

@@ -9,6 +9,7 @@ from typing import Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from .errors import SceneError
 
@@ -20,6 +21,25 @@ out = Console()
 EXIT_SCENE = 2
 EXIT_NOT_OPTIMAL = 3
 EXIT_UNDER_RESOLVED = 4
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports a process that Ctrl-C stopped
+
+
+def _version(value: bool) -> None:
+    if value:
+        try:
+            from importlib.metadata import PackageNotFoundError, version
+
+            v = version("spacetime")
+        except PackageNotFoundError:  # run from a source tree that is not installed
+            from . import __version__ as v
+        out.print(f"spacetime {v}", highlight=False, markup=False)
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")) -> None:
+    """Spacetime: physically based motion by spacetime constraints optimization."""
 
 
 def _load(scene: Path):
@@ -32,12 +52,25 @@ def _load(scene: Path):
         raise typer.Exit(EXIT_SCENE) from None
 
 
+def _flag_error(flag: str, exc: SceneError, scene_key: str) -> SceneError:
+    """A scene key's error raised by a command-line override, named by the flag (and the scene key it met
+    when it is another one)."""
+    key = flag if exc.key == scene_key else f"{flag} (with the scene's {exc.key})"
+    return SceneError(key, exc.expected, exc.got)
+
+
+def _fail(message: str, code: int = EXIT_SCENE) -> typer.Exit:
+    err.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    return typer.Exit(code)
+
+
 @app.command()
 def solve(
     scene: Path = typer.Argument(..., help="Scene file (TOML)."),
-    out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Folder for motion.json, report.txt, plot.png."),
-    solver: Optional[str] = typer.Option(None, help="ipopt or sqp (default: the scene's, else ipopt)."),
-    samples: Optional[int] = typer.Option(None, help="Override the scene's number of samples: that many "
+    out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Folder for motion.json, report.txt, plot.png "
+                                 "(written as one set; a failed solve keeps an earlier optimal set in OUT.previous)."),
+    solver: Optional[str] = typer.Option(None, help="ipopt, sqp, fatrop or auto (default: the scene's, else ipopt)."),
+    samples: Optional[int] = typer.Option(None, help="Override the scene's number of samples (at least 3): that many "
                                           "equally spaced (the scene's refined stretches are dropped)."),
     refine: bool = typer.Option(True, "--refine/--no-refine", help="Keep the scene's refined stretches of the "
                                 "time grid ([time] refine), or solve on the base grid alone."),
@@ -50,84 +83,289 @@ def solve(
     through: Optional[str] = typer.Option(None, "--through", help="Also solve in a reduced basis first "
                                            "(bspline or wavelet: the wavelet's space, with phase knots), then on the "
                                            "samples from that motion, and keep the better result."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display and no report on stdout."),
 ) -> None:
     """Solve a scene and write OUT/motion.json, OUT/report.txt and OUT/plot.png.
 
-    Exit codes: 0 optimal, 2 bad scene, 3 solved but not optimal (the best iterate is still written).
+    Exit codes: 0 optimal, 2 bad scene, option or --out (nothing solved, nothing written), 3 solved but not
+    optimal (the best iterate is still written), 130 interrupted (Ctrl-C: the best iterate so far is written).
     """
-    from .io.report import write_outputs
-    from .io.scene import attach_scene
-    from .solver import SolverOptions
+    from .io.files import staging_folder
 
-    sc = _load(scene)
-    problem = sc.problem
-    raw = sc.raw
+    if samples is not None and samples < 3:
+        raise _fail(f"--samples: expected a whole number of samples, at least 3, got {samples}")
+    staging = None
     try:
-        if samples is not None or not refine:  # both drop the refinement; motion.json's scene says so
-            raw = {**raw, "time": {k: v for k, v in raw.get("time", {}).items() if k != "refine"}}
-            problem = problem.replaced(refine=())
-        if samples is not None:
-            problem = problem.with_samples(samples)
-            raw["time"]["samples"] = samples
-        opts = sc.solver
-        if solver is not None:
-            opts = SolverOptions(**{**opts.__dict__, "name": solver})
-        strategy = dict(sc.strategy)
-        if init is not None:
-            if init not in ("linear", "static") and not Path(init).exists():
-                raise SceneError("--init", "linear, static or an existing motion.json (or its folder)", init)
-            strategy["init"] = init
-        if continuation is not None:
-            if continuation not in ("on", "off", "auto"):
-                raise SceneError("--continuation", "on, off or auto", continuation)
-            strategy["continuation"] = {"on": True, "off": False, "auto": "auto"}[continuation]
-        if adaptive is not None:
-            strategy["adaptive"] = adaptive
-        if through is not None:
-            from .solver.through import THROUGH_TYPES
+        why = _out_error(out_dir)
+        if why is not None:
+            raise _fail(f"--out: {why}")
+        sc = _load(scene)
+        try:
+            problem, raw, opts, strategy = _overrides(sc, solver, samples, refine, init, continuation, adaptive,
+                                                      through)
+        except SceneError as exc:
+            raise _fail(str(exc)) from None
+        try:
+            staging = staging_folder(out_dir)  # proves OUT can be written before anything is solved
+        except OSError as exc:
+            raise _fail(f"--out: cannot write the folder {out_dir}: cannot create files in "
+                        f"{out_dir.absolute().parent} ({exc.strerror or exc})") from None
+        try:
+            motion, interrupted = _solve_with_progress(problem, opts, strategy, quiet, str(scene))
+        except (ValueError, SceneError) as exc:  # e.g. a scene the strategy asked for cannot take
+            if isinstance(exc, SceneError) and exc.file is None:
+                exc = exc.in_file(str(scene))
+            raise _fail(str(exc)) from None
+        from .io.scene import attach_scene
 
-            if through not in THROUGH_TYPES:
-                raise SceneError("--through", " or ".join(THROUGH_TYPES), through)
-            strategy["through"] = through
-    except SceneError as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False)
-        raise typer.Exit(EXIT_SCENE) from None
+        attach_scene(motion, raw, scene)
+    except BaseException as exc:
+        if staging is not None:
+            import shutil
 
-    try:
-        motion = _solve_with_progress(problem, opts, strategy, quiet)
-    except (ValueError, SceneError) as exc:  # e.g. an --init motion of another character
-        if isinstance(exc, SceneError) and exc.file is None:
-            exc = exc.in_file(str(scene))
-        err.print(f"[bold red]error:[/] {exc}", highlight=False)
-        raise typer.Exit(EXIT_SCENE) from None
-    attach_scene(motion, raw, scene)
-    paths = write_outputs(motion, out_dir, title=str(scene))
+            shutil.rmtree(staging, ignore_errors=True)
+        if isinstance(exc, KeyboardInterrupt):
+            err.print(f"interrupted before the first iteration: nothing written ({out_dir} unchanged)",
+                      highlight=False, markup=False, soft_wrap=True)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+        raise
+    paths = _write(motion, out_dir, scene, staging)
     if not quiet:
-        out.print(paths["report"].read_text(), highlight=False, markup=False)  # not built a second time
-    out.print(f"wrote {paths['motion']}, {paths['report'].name}, {paths['plot'].name}", highlight=False)
+        out.print(paths["report"].read_text(), highlight=False, markup=False, soft_wrap=True)  # not built twice
+    out.print(f"wrote {paths['motion']}, {paths['report'].name}, {paths['plot'].name}", highlight=False,
+              markup=False, soft_wrap=True)
+    kept = paths.get("previous")
+    if kept is not None:
+        out.print(f"kept the earlier optimal result in {kept} (this solve is {motion.status})", highlight=False,
+                  markup=False, soft_wrap=True)
+    if interrupted:
+        err.print(f"interrupted: wrote the best iterate so far ({motion.status}, max violation "
+                  f"{motion.max_violation:.2e}) to {out_dir}" + (f"; the earlier optimal result is in {kept}"
+                                                                  if kept is not None else ""),
+                  highlight=False, markup=False, soft_wrap=True)
+        raise typer.Exit(EXIT_INTERRUPTED)
     if not motion.ok:
         raise typer.Exit(EXIT_NOT_OPTIMAL)
 
 
-def _solve_with_progress(problem, opts, strategy: dict, quiet: bool):
+def _overrides(sc, solver, samples, refine, init, continuation, adaptive, through):
+    """The scene's problem, raw table, solver options and strategy with the command line's overrides;
+    a bad value raises SceneError naming its flag."""
+    from .solver import SolverOptions
+
+    problem, raw = sc.problem, sc.raw
+    if samples is not None or not refine:  # both drop the refinement; motion.json's scene says so
+        raw = {**raw, "time": {k: v for k, v in raw.get("time", {}).items() if k != "refine"}}
+        problem = problem.replaced(refine=())
+    if samples is not None:
+        try:
+            problem = problem.with_samples(samples)
+        except SceneError as exc:
+            raise _flag_error("--samples", exc, "time.samples") from None
+        raw["time"]["samples"] = samples
+    opts = sc.solver
+    if solver is not None:
+        try:
+            opts = SolverOptions(**{**opts.__dict__, "name": solver})
+        except SceneError as exc:
+            raise _flag_error("--solver", exc, "solver.name") from None
+    strategy = dict(sc.strategy)
+    if init is not None:
+        if init not in ("linear", "static"):
+            _check_init(init, problem)
+        strategy["init"] = init
+    if continuation is not None:
+        if continuation not in ("on", "off", "auto"):
+            raise SceneError("--continuation", "on, off or auto", continuation)
+        strategy["continuation"] = {"on": True, "off": False, "auto": "auto"}[continuation]
+    if adaptive is not None:
+        if adaptive and problem.basis.type != "wavelet":
+            raise SceneError("--adaptive", 'a scene whose [basis] type is "wavelet"', problem.basis.type)
+        strategy["adaptive"] = adaptive
+    if through is not None:
+        from .solver.through import THROUGH_TYPES
+
+        if through not in THROUGH_TYPES:
+            raise SceneError("--through", " or ".join(THROUGH_TYPES), through)
+        strategy["through"] = through
+    return problem, raw, opts, strategy
+
+
+def _check_init(init: str, problem) -> None:
+    """An --init motion: readable, and of this scene's character (else SceneError naming --init)."""
+    from .motion import Motion
+
+    expected = "linear, static or a motion.json (or its folder) of this scene's character"
+    if not Path(init).exists():
+        raise SceneError("--init", expected, init)
+    try:
+        m = Motion.load(init)
+    except (OSError, ValueError, KeyError) as exc:
+        raise SceneError("--init", expected, f"{init}: not a readable motion ({exc})") from None
+    dofs = list(problem.character.dof_names)
+    if list(m.dofs) != dofs:
+        raise SceneError("--init", f"a motion of DOFs {dofs}", f"{init}, a motion of {list(m.dofs)}")
+
+
+def _out_error(out_dir: Path) -> str | None:
+    """Why ``--out`` cannot be a folder, seen without writing anything (None: it may be)."""
+    if out_dir.exists():
+        return None if out_dir.is_dir() else f"expected a folder (new or a solve's), got the file {out_dir}"
+    for above in out_dir.parents:
+        if above.exists():
+            return None if above.is_dir() else f"cannot make the folder {out_dir}: {above} is a file"
+    return None
+
+
+def _write(motion, out_dir: Path, scene: Path, staging: Path) -> dict:
+    """write_outputs, with an unwritable folder as one line and exit 2 (the solve's result is then lost:
+    OUT was checked before solving, so this is a disk that filled or a folder removed meanwhile)."""
+    from .io.report import write_outputs
+
+    try:
+        return write_outputs(motion, out_dir, title=str(scene), staging=staging)
+    except OSError as exc:
+        raise _fail(f"--out: could not write {out_dir} ({exc})") from None
+
+
+HEARTBEAT_S = 10.0  # without a terminal, a progress line at least this often
+
+
+class _Progress:
+    """What ``solve`` shows while it works, and its Ctrl-C.
+
+    On a terminal: a rich Live display (the stage being solved, the current iteration). Otherwise (piped,
+    CI, nohup): plain lines on stderr, one per solve of the strategy (its grid, basis and solver) and one
+    at least every ``heartbeat`` seconds. Ctrl-C before the first iteration raises KeyboardInterrupt
+    (nothing to keep); after it, the next iteration tells the solver to stop (``False``), and the strategy
+    returns its best iterate so far.
+    """
+
+    def __init__(self, head: str, mode: str, heartbeat: float = HEARTBEAT_S, stream=None):
+        import threading
+        import time
+
+        self.head, self.mode, self.heartbeat = head, mode, heartbeat  # mode: live, lines or quiet
+        self.stream = stream if stream is not None else sys.stderr
+        self.clock = time.monotonic
+        self.t0 = self.last_line = self.clock()
+        self.stage = "setting up"
+        self.n_solves = 0
+        self.iterate = None
+        self.seen_iterate = False
+        self.interrupted = False
+        self.live = None
+        self._lock = threading.Lock()
+        self._done = threading.Event()
+        self._thread = None
+
+    # the solver's hooks
+    def __call__(self, it):
+        self.iterate, self.seen_iterate = it, True
+        if self.interrupted:
+            return False
+        if self.live is not None:
+            from rich.text import Text
+
+            self.live.update(Text(f"{self.head}\n  {self.stage}\n  iteration {it.iteration:4d}   objective "
+                                  f"{it.objective: .6e}   violation {it.violation:.2e}"))
+        return None
+
+    def on_solve(self, cp) -> None:
+        self.n_solves += 1
+        self.iterate = None
+        self.stage = f"solve {self.n_solves}: {_stage_text(cp)}"
+        if self.live is not None:
+            from rich.text import Text
+
+            self.live.update(Text(f"{self.head}\n  {self.stage}"))
+        elif self.mode == "lines":
+            self._line(f"  {self.stage}")
+
+    # the display
+    def _line(self, text: str) -> None:
+        with self._lock:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+            self.last_line = self.clock()
+
+    def _beat(self) -> None:
+        while not self._done.wait(min(1.0, self.heartbeat)):
+            if self.clock() - self.last_line >= self.heartbeat:
+                it = self.iterate
+                now = (f"iteration {it.iteration}, objective {it.objective:.6e}, violation {it.violation:.2e}"
+                       if it is not None else "preparing the solve" if self.n_solves else "setting up")
+                self._line(f"  {self.clock() - self.t0:.0f} s: "
+                           + (f"solve {self.n_solves}, " if self.n_solves else "") + now)
+
+    def _sigint(self, signum, frame) -> None:
+        first, self.interrupted = not self.interrupted, True  # set even when the raise below is swallowed
+        if not self.seen_iterate:  # (CasADi catches it inside a solver and returns, the next iterate stops)
+            raise KeyboardInterrupt
+        if first and self.mode == "lines":
+            self._line("  interrupted: stopping at the next iteration, keeping the best iterate so far")
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        try:
+            self._old_sigint = signal.signal(signal.SIGINT, self._sigint)
+        except ValueError:  # not the main thread: Ctrl-C stays Python's
+            self._old_sigint = None
+        if self.mode == "live":
+            from rich.live import Live
+            from rich.text import Text
+
+            self.live = Live(Text(self.head), console=err, refresh_per_second=12, transient=False)
+            self.live.__enter__()
+        elif self.mode == "lines":
+            self._line(self.head)
+            self._thread = threading.Thread(target=self._beat, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        self._done.set()
+        if self.live is not None:
+            self.live.__exit__(*exc)
+            self.live = None
+        elif self.mode == "lines" and exc[0] is None:
+            it = self.iterate
+            self._line(f"  done in {self.clock() - self.t0:.1f} s" + ("" if it is None else
+                       f" (last iteration {it.iteration}, violation {it.violation:.2e})"))
+        if self._old_sigint is not None:
+            signal.signal(signal.SIGINT, self._old_sigint)
+
+
+def _stage_text(cp) -> str:
+    """One solve of a strategy: its grid, basis, size and how it is solved (the KKT path only when this
+    problem takes it)."""
+    p = cp.problem
+    basis = p.basis.type + ("" if p.force_basis.type == p.basis.type else f", forces {p.force_basis.type}")
+    if getattr(cp, "_direct", None) is not None:
+        how = f"one KKT solve (an equality-constrained QP), else {cp.options.name}"
+    elif getattr(cp, "fatrop", None) is not None:
+        how = "fatrop"
+    else:
+        how = cp.options.name
+    return f"{cp.tr.n} samples, {basis} basis, {cp.tr.nw} unknowns: {how} (set up in {cp.build_s:.2f} s)"
+
+
+def _solve_with_progress(problem, opts, strategy: dict, quiet: bool, title: str = ""):
+    """Solve with the progress display; returns (motion, interrupted)."""
     from .solver import solve as run
 
+    mode = "quiet" if quiet else "live" if err.is_terminal else "lines"
+    basis = problem.basis.type
+    head = (f"solving {title + ': ' if title else ''}{problem.n} samples ({basis} basis) with {opts.name}"
+            + ("".join(f", {k} {v}" for k, v in strategy.items() if k in ("through", "adaptive") and v)))
     # keep_best: a failed solve still writes its least-violating iterate (costs a callback per iteration).
-    if quiet:
-        return run(problem, opts, keep_best=True, **strategy)
-    from rich.live import Live
-    from rich.text import Text
-
-    from .solver import direct
-
-    via = f"{opts.name}, or one KKT solve if it is an equality-constrained QP" if direct.applies(opts) else opts.name
-    head = f"solving {problem.n} samples ({problem.basis.type} basis) with {via}"
-    with Live(Text(head), console=err, refresh_per_second=12, transient=False) as live:
-        def show(it):
-            live.update(Text(f"{head}\n  iteration {it.iteration:4d}   objective {it.objective: .6e}   "
-                             f"violation {it.violation:.2e}"))
-        return run(problem, opts, on_iterate=show, keep_best=True, **strategy)
+    with _Progress(head, mode) as progress:
+        motion = run(problem, opts, on_iterate=progress, keep_best=True, **strategy)
+    return motion, progress.interrupted
 
 
 @app.command()
@@ -506,6 +744,23 @@ def sweep(
               f"sweep.csv and {len(res.rows)} folders", highlight=False)
     if n_ok < len(res.rows):
         raise typer.Exit(EXIT_NOT_OPTIMAL)
+
+
+def _literal_help(typer_app: typer.Typer) -> None:
+    """Escape rich markup in every command's help and option help, so that text such as "[time] refine"
+    is shown as written (rich would take "[time]" for a style tag and drop it)."""
+    import inspect
+
+    for command in typer_app.registered_commands:
+        if command.help is None and command.callback.__doc__:
+            command.help = escape(inspect.getdoc(command.callback))
+        for param in inspect.signature(command.callback).parameters.values():
+            info = param.default
+            if isinstance(info, typer.models.ParameterInfo) and isinstance(info.help, str):
+                info.help = escape(info.help)
+
+
+_literal_help(app)
 
 
 def main() -> None:  # pragma: no cover - console entry point

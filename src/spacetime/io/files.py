@@ -45,11 +45,21 @@ def staging_folder(out: str | Path) -> Path:
     """A new empty hidden folder next to ``out`` (``.NAME.new-XXXX``, on the same file system) in which to
     build a set of files that ``swap_in`` then puts in place as one unit. Creates ``out``'s parents.
     Raises ``OSError`` when nothing can be written there (``out`` an existing file, a read-only place)."""
-    out = Path(out)
+    out = real_folder(out)
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"{out} is a file, not a folder")
     out.parent.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    umask = os.umask(0)  # mkdtemp makes the folder owner-only; it becomes an ordinary folder: the umask's
+    os.umask(umask)
+    os.chmod(stage, 0o777 & ~umask)
+    return stage
+
+
+def real_folder(out: str | Path) -> Path:
+    """``out``, or the folder it links to: a symlinked output folder is written through, not replaced."""
+    out = Path(out)
+    return Path(os.path.realpath(out)) if out.is_symlink() else out
 
 
 def _link_or_copy(src: str, dst: str) -> None:
@@ -102,10 +112,11 @@ def swap_in(staging: str | Path, out: str | Path, previous: str | Path | None = 
     into the new folder unchanged (hard-linked). Then the two folders are exchanged in one rename where
     the system has one (Linux), so that a reader of ``out`` sees the old set of files or the new set, never
     a mix; elsewhere the old folder is renamed aside first, so that ``out`` is briefly absent, never mixed.
+    A symlinked ``out`` is followed (the folder it points to is the one replaced).
     The old folder is then deleted, or, when ``previous`` is given, moved to that path (replacing what
     was there), which is returned. Returns None when nothing was kept aside.
     """
-    staging, out = Path(staging), Path(out)
+    staging, out = Path(staging), real_folder(out)
     if not out.exists():
         os.rename(staging, out)
         return None

@@ -423,9 +423,9 @@ def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str
     ``OUT.previous`` (``previous_folder``, replacing what was there), returned as ``paths["previous"]``.
     Returns the paths of the three files in ``out`` (keys motion, report, plot).
     """
-    from .files import staging_folder, swap_in, write_atomic
+    from .files import real_folder, staging_folder, swap_in, write_atomic
 
-    out = Path(out)
+    out = real_folder(out)
     stage = Path(staging) if staging is not None else staging_folder(out)
     try:
         motion.save(stage / "motion.json")

@@ -95,6 +95,7 @@ class StopRequest:
     def __init__(self, on_iterate: Callable[[Iterate], object]):
         self.on_iterate = on_iterate
         self.requested = False
+        self.on_solve = getattr(on_iterate, "on_solve", None)  # the stage hook, see CompiledProblem.solve
 
     def __call__(self, it: Iterate) -> object:
         if self.requested:
@@ -250,7 +251,11 @@ class CompiledProblem:
         The raw solution stays in ``self.last``. An equality-constrained convex QP without bounds is solved
         by one KKT factorization instead (``solver.direct``, ``motion.solver.name == "kkt"``; the start
         does not matter there); when that path cannot vouch for its answer the named solver runs.
+        An ``on_iterate`` with an ``on_solve`` attribute has it called with this CompiledProblem first (a
+        progress display names each solve of a strategy: its grid, basis and solver).
         """
+        if getattr(on_iterate, "on_solve", None) is not None:
+            on_iterate.on_solve(self)
         nlp = self._nlp
         lbx = self.tr.lbx if lbx is None else lbx
         ubx = self.tr.ubx if ubx is None else ubx
