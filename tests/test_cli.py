@@ -266,7 +266,7 @@ def test_progress_names_no_kkt_path_a_problem_cannot_take(tmp_path):
 
 def test_progress_heartbeat_and_ctrl_c_hooks():
     """Without a terminal, a line at least every heartbeat; Ctrl-C before the first iterate raises, after it
-    the next iterate asks the solver to stop."""
+    the next iterate asks the solver to stop, and a second one raises."""
     import io
     import time
 
@@ -285,6 +285,8 @@ def test_progress_heartbeat_and_ctrl_c_hooks():
     assert pr(Iterate(0, 1.0, 1.0)) is None
     pr._sigint(2, None)  # after an iterate: no raise
     assert pr.interrupted and pr(Iterate(1, 1.0, 1.0)) is False
+    with pytest.raises(KeyboardInterrupt):  # a second Ctrl-C: stop now
+        pr._sigint(2, None)
 
 
 def test_ctrl_c_stops_cleanly_and_says_what_was_kept(tmp_path, examples):

@@ -125,7 +125,7 @@ def solve(
 
             shutil.rmtree(staging, ignore_errors=True)
         if isinstance(exc, KeyboardInterrupt):
-            err.print(f"interrupted before the first iteration: nothing written ({out_dir} unchanged)",
+            err.print(f"interrupted before an iterate to keep: nothing written ({out_dir} unchanged)",
                       highlight=False, markup=False, soft_wrap=True)
             raise typer.Exit(EXIT_INTERRUPTED) from None
         raise
@@ -236,9 +236,9 @@ class _Progress:
 
     On a terminal: a rich Live display (the stage being solved, the current iteration). Otherwise (piped,
     CI, nohup): plain lines on stderr, one per solve of the strategy (its grid, basis and solver) and one
-    at least every ``heartbeat`` seconds. Ctrl-C before the first iteration raises KeyboardInterrupt
-    (nothing to keep); after it, the next iteration tells the solver to stop (``False``), and the strategy
-    returns its best iterate so far.
+    at least every ``heartbeat`` seconds. Ctrl-C before the first iteration, or a second Ctrl-C, raises
+    KeyboardInterrupt (nothing to keep); a first one after it makes the next iteration tell the solver to
+    stop (``False``), and the strategy returns its best iterate so far.
     """
 
     def __init__(self, head: str, mode: str, heartbeat: float = HEARTBEAT_S, stream=None):
@@ -299,11 +299,15 @@ class _Progress:
                            + (f"solve {self.n_solves}, " if self.n_solves else "") + now)
 
     def _sigint(self, signum, frame) -> None:
-        first, self.interrupted = not self.interrupted, True  # set even when the raise below is swallowed
-        if not self.seen_iterate:  # (CasADi catches it inside a solver and returns, the next iterate stops)
-            raise KeyboardInterrupt
-        if first and self.mode == "lines":
-            self._line("  interrupted: stopping at the next iteration, keeping the best iterate so far")
+        again, self.interrupted = self.interrupted, True  # set even when the raise below is swallowed
+        if again or not self.seen_iterate:  # (CasADi catches it inside a solver and returns: the next
+            raise KeyboardInterrupt          # iterate then stops the strategy)
+        if self.mode == "lines":
+            self._line("  interrupted: stopping at the next iteration, keeping the best iterate so far "
+                       "(Ctrl-C again: stop now, write nothing)")
+        elif self.live is not None:
+            self.live.console.print("interrupted: stopping at the next iteration, keeping the best iterate so far "
+                                    "(Ctrl-C again: stop now, write nothing)", highlight=False, markup=False)
 
     def __enter__(self):
         import signal
