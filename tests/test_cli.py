@@ -161,13 +161,15 @@ def test_init_of_another_character_is_named(tmp_path, examples):
     assert r.exit_code == 2 and r.stderr.startswith("error: --init: expected a motion of DOFs ['x', 'y']"), r.stderr
 
 
-@pytest.mark.parametrize("where", ["file", "under a file", "/proc"])
+@pytest.mark.parametrize("where", ["file", "under a file", "/proc", "the working folder"])
 def test_an_unwritable_out_is_refused_before_solving(where, tmp_path, examples, monkeypatch):
     import spacetime.solver
 
     f = tmp_path / "results.txt"
     f.write_text("mine")
-    out = {"file": f, "under a file": f / "out", "/proc": Path("/proc/spacetime-test-out")}[where]
+    monkeypatch.chdir(tmp_path)
+    out = {"file": f, "under a file": f / "out", "/proc": Path("/proc/spacetime-test-out"),
+           "the working folder": Path(".")}[where]
 
     def no_solve(*a, **k):
         raise AssertionError("solved before refusing --out")
@@ -175,7 +177,7 @@ def test_an_unwritable_out_is_refused_before_solving(where, tmp_path, examples, 
     monkeypatch.setattr(spacetime.solver, "solve", no_solve)
     r = cli("solve", examples / "particle.toml", "--out", out)
     assert r.exit_code == 2, r.output
-    assert r.stderr.startswith("error: --out: ") and str(out) in r.stderr, r.stderr
+    assert r.stderr.startswith("error: --out: ") and str(out.absolute().resolve()) in r.stderr, r.stderr
     assert f.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["results.txt"]
 
 
@@ -314,3 +316,12 @@ def test_ctrl_c_stops_cleanly_and_says_what_was_kept(tmp_path, examples):
     assert p.returncode == 130, text
     assert "interrupted: wrote the best iterate so far" in text and str(out) in text
     assert st.Motion.load(out).times.size  # a whole motion.json
+
+
+def test_a_symlinked_out_is_written_through(tmp_path, examples):
+    real, link = tmp_path / "real", tmp_path / "link"
+    assert cli("solve", examples / "particle.toml", "--out", real, "-q").exit_code == 0
+    link.symlink_to(real)
+    assert cli("solve", examples / "particle.toml", "--out", link, "-q", "--samples", "31").exit_code == 0
+    assert link.is_symlink() and len(st.Motion.load(real).times) == 31
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]

@@ -209,8 +209,11 @@ def _check_init(init: str, problem) -> None:
 
 def _out_error(out_dir: Path) -> str | None:
     """Why ``--out`` cannot be a folder, seen without writing anything (None: it may be)."""
+    from .io.files import cannot_swap
+
     if out_dir.exists():
-        return None if out_dir.is_dir() else f"expected a folder (new or a solve's), got the file {out_dir}"
+        return cannot_swap(out_dir) if out_dir.is_dir() else \
+            f"expected a folder (new or a solve's), got the file {out_dir}"
     for above in out_dir.parents:
         if above.exists():
             return None if above.is_dir() else f"cannot make the folder {out_dir}: {above} is a file"

@@ -41,13 +41,31 @@ def write_atomic_with(path: str | Path, writer: Callable) -> Path:
     return path
 
 
+def cannot_swap(out: str | Path) -> str | None:
+    """Why the folder ``out`` cannot be replaced by ``swap_in`` (None: it can): the working folder or one
+    above it (the swap would take it from under the process and its shell), or a mount point (no rename)."""
+    out = real_folder(out)
+    if not out.is_dir():
+        return None
+    here, there = Path.cwd().resolve(), out.resolve()
+    if here == there or there in here.parents:
+        return f"{out} is the working folder or holds it; give a folder of its own, e.g. {out / 'out'}"
+    if os.path.ismount(there):
+        return f"{out} is a mount point; give a folder inside it"
+    return None
+
+
 def staging_folder(out: str | Path) -> Path:
     """A new empty hidden folder next to ``out`` (``.NAME.new-XXXX``, on the same file system) in which to
     build a set of files that ``swap_in`` then puts in place as one unit. Creates ``out``'s parents.
-    Raises ``OSError`` when nothing can be written there (``out`` an existing file, a read-only place)."""
+    Raises ``OSError`` when nothing can be written there (``out`` an existing file, a read-only place),
+    ``ValueError`` when ``out`` cannot be swapped (``cannot_swap``)."""
     out = real_folder(out)
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"{out} is a file, not a folder")
+    why = cannot_swap(out)
+    if why is not None:
+        raise ValueError(why)
     out.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
     umask = os.umask(0)  # mkdtemp makes the folder owner-only; it becomes an ordinary folder: the umask's
@@ -57,9 +75,10 @@ def staging_folder(out: str | Path) -> Path:
 
 
 def real_folder(out: str | Path) -> Path:
-    """``out``, or the folder it links to: a symlinked output folder is written through, not replaced."""
+    """``out`` as an absolute path, or the folder it links to: a symlinked output folder is written
+    through, not replaced."""
     out = Path(out)
-    return Path(os.path.realpath(out)) if out.is_symlink() else out
+    return Path(os.path.realpath(out)) if out.is_symlink() else Path(os.path.abspath(out))
 
 
 def _link_or_copy(src: str, dst: str) -> None:

@@ -425,7 +425,7 @@ def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str
     """
     from .files import real_folder, staging_folder, swap_in, write_atomic
 
-    out = real_folder(out)
+    given, out = Path(out), real_folder(out)
     stage = Path(staging) if staging is not None else staging_folder(out)
     try:
         motion.save(stage / "motion.json")
@@ -435,8 +435,9 @@ def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str
         shutil.rmtree(stage, ignore_errors=True)
         raise
     keep = out.is_dir() and not motion.ok and _holds_optimal(out)
-    kept = swap_in(stage, out, previous_folder(out) if keep else None)  # a failure here loses no set
-    paths = {"motion": out / "motion.json", "report": out / "report.txt", "plot": out / "plot.png"}
+    aside = previous_folder(out if given.is_symlink() else given)  # next to the folder, on its file system
+    kept = swap_in(stage, out, aside if keep else None)  # a failure here loses no set
+    paths = {"motion": given / "motion.json", "report": given / "report.txt", "plot": given / "plot.png"}
     if kept is not None:
         paths["previous"] = kept
     return paths
