@@ -341,7 +341,8 @@ class _Progress:
             self.live = None
         elif self.mode == "lines" and exc[0] is None:
             it = self.iterate
-            self._line(f"  done in {self.clock() - self.t0:.1f} s" + ("" if it is None else
+            self._line(f"  {'stopped' if self.interrupted else 'done'} after {self.clock() - self.t0:.1f} s"
+                       + ("" if it is None else
                        f" (last iteration {it.iteration}, violation {it.violation:.2e})"))
         if self._old_sigint is not None:
             signal.signal(signal.SIGINT, self._old_sigint)
