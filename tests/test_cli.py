@@ -127,10 +127,18 @@ def cli(*args):
 
 
 def test_version_is_the_package_metadata():
-    from importlib.metadata import version
+    from importlib.metadata import PackageNotFoundError, version
 
+    from spacetime.cli import DISTRIBUTIONS
+
+    expected = []
+    for name in DISTRIBUTIONS:
+        try:
+            expected.append(version(name))
+        except PackageNotFoundError:
+            pass
     r = run("--version")
-    assert r.returncode == 0 and r.stdout.strip() == f"spacetime {version('spacetime')}"
+    assert r.returncode == 0 and r.stdout.strip() == f"spacetime {(expected or [st.__version__])[0]}"
 
 
 def test_help_texts_keep_their_brackets():
@@ -139,6 +147,14 @@ def test_help_texts_keep_their_brackets():
     r = subprocess.run([EXE, "solve", "--help"], capture_output=True, text=True, timeout=60,
                        env={**os.environ, "COLUMNS": "250"})
     assert r.returncode == 0 and "([time] refine)" in r.stdout
+    import inspect
+
+    from rich.text import Text
+
+    from spacetime.cli import app
+
+    for c in app.registered_commands:  # every command's help reads as its docstring, markup or not
+        assert Text.from_markup(c.help).plain == inspect.getdoc(c.callback), c.callback.__name__
 
 
 @pytest.mark.parametrize("flag", [

@@ -13,7 +13,35 @@ from rich.markup import escape
 
 from .errors import SceneError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+def _literal_help(command) -> None:
+    """Escape rich markup in a registered command's help and its parameters' help, so that text such as
+    "[time] refine" is shown as written (rich would take "[time]" for a style tag and drop it)."""
+    import inspect
+
+    from typer.models import ParameterInfo
+
+    if command.help is None and command.callback.__doc__:
+        command.help = escape(inspect.getdoc(command.callback))
+    for param in inspect.signature(command.callback).parameters.values():
+        if isinstance(param.default, ParameterInfo) and isinstance(param.default.help, str):
+            param.default.help = escape(param.default.help)
+
+
+class _Typer(typer.Typer):
+    """A Typer whose help texts are plain text (``_literal_help`` on every command as it is registered)."""
+
+    def command(self, *args, **kwargs):
+        register = super().command(*args, **kwargs)
+
+        def decorator(f):
+            result = register(f)
+            _literal_help(self.registered_commands[-1])
+            return result
+
+        return decorator
+
+
+app = _Typer(add_completion=False, no_args_is_help=True,
                   help="Spacetime: physically based motion by spacetime constraints optimization.")
 err = Console(stderr=True)
 out = Console()
@@ -24,15 +52,27 @@ EXIT_UNDER_RESOLVED = 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports a process that Ctrl-C stopped
 
 
+DISTRIBUTIONS = ("spacetime-motion", "spacetime")  # the package's distribution name (pyproject.toml), and an older one
+
+
+def package_version() -> str:
+    """The installed distribution's version (importlib.metadata), else ``spacetime.__version__`` (a source
+    tree that is not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    for name in DISTRIBUTIONS:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            pass
+    from . import __version__
+
+    return __version__
+
+
 def _version(value: bool) -> None:
     if value:
-        try:
-            from importlib.metadata import PackageNotFoundError, version
-
-            v = version("spacetime")
-        except PackageNotFoundError:  # run from a source tree that is not installed
-            from . import __version__ as v
-        out.print(f"spacetime {v}", highlight=False, markup=False)
+        out.print(f"spacetime {package_version()}", highlight=False, markup=False)
         raise typer.Exit()
 
 
@@ -752,23 +792,6 @@ def sweep(
               f"sweep.csv and {len(res.rows)} folders", highlight=False)
     if n_ok < len(res.rows):
         raise typer.Exit(EXIT_NOT_OPTIMAL)
-
-
-def _literal_help(typer_app: typer.Typer) -> None:
-    """Escape rich markup in every command's help and option help, so that text such as "[time] refine"
-    is shown as written (rich would take "[time]" for a style tag and drop it)."""
-    import inspect
-
-    for command in typer_app.registered_commands:
-        if command.help is None and command.callback.__doc__:
-            command.help = escape(inspect.getdoc(command.callback))
-        for param in inspect.signature(command.callback).parameters.values():
-            info = param.default
-            if isinstance(info, typer.models.ParameterInfo) and isinstance(info.help, str):
-                info.help = escape(info.help)
-
-
-_literal_help(app)
 
 
 def main() -> None:  # pragma: no cover - console entry point
