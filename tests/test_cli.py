@@ -341,3 +341,21 @@ def test_a_symlinked_out_is_written_through(tmp_path, examples):
     assert cli("solve", examples / "particle.toml", "--out", link, "-q", "--samples", "31").exit_code == 0
     assert link.is_symlink() and len(st.Motion.load(real).times) == 31
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+
+
+def test_heavy_modules_are_imported_only_where_used(tmp_path, examples):
+    """--help needs neither CasADi nor SciPy nor matplotlib; a particle's solve needs no MuJoCo, no pyplot and
+    no B-splines (the times are measured, not asserted: see the README's Speed section)."""
+    code = f"""
+import sys
+from typer.testing import CliRunner
+from spacetime.cli import app
+heavy = ("casadi", "scipy", "matplotlib", "mujoco", "spacetime.solver", "spacetime.transcription")
+print(sorted(m for m in heavy if m in sys.modules))
+r = CliRunner().invoke(app, ["solve", {str(examples / "particle.toml")!r}, "--out", {str(tmp_path / "o")!r}, "-q"])
+assert r.exit_code == 0, r.output
+print(sorted(m for m in ("mujoco", "matplotlib.pyplot", "scipy.interpolate") if m in sys.modules))
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[:2] == ["[]", "[]"], r.stdout

@@ -63,11 +63,18 @@ def _versions() -> dict[str, Any]:
 
 
 def _module_version(name: str) -> str | None:
+    """A module's version, without importing it (MuJoCo's import alone costs 0.3 s of a particle's solve):
+    the loaded module's ``__version__``, else the installed distribution's, else None."""
+    import sys
+
+    if name in sys.modules:
+        return str(getattr(sys.modules[name], "__version__", None))
+    from importlib.metadata import PackageNotFoundError, version
+
     try:
-        mod = __import__(name)
-    except ImportError:
+        return version(name)
+    except PackageNotFoundError:
         return None
-    return str(getattr(mod, "__version__", None))
 
 
 def _ipopt_version() -> str | None:
