@@ -359,3 +359,17 @@ print(sorted(m for m in ("mujoco", "matplotlib.pyplot", "scipy.interpolate") if 
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split("\n")[:2] == ["[]", "[]"], r.stdout
+
+
+def test_ctrl_c_while_writing_is_held_until_the_set_is_written():
+    import os
+    import signal
+    import time
+
+    from spacetime.cli import _sigint_deferred
+
+    with _sigint_deferred() as late:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # (the handler runs between bytecodes)
+        written = True
+    assert written and late.requested

@@ -13,6 +13,7 @@ from rich.markup import escape
 
 from .errors import SceneError
 
+
 def _literal_help(command) -> None:
     """Escape rich markup in a registered command's help and its parameters' help, so that text such as
     "[time] refine" is shown as written (rich would take "[time]" for a style tag and drop it)."""
@@ -42,7 +43,7 @@ class _Typer(typer.Typer):
 
 
 app = _Typer(add_completion=False, no_args_is_help=True,
-                  help="Spacetime: physically based motion by spacetime constraints optimization.")
+             help="Spacetime: physically based motion by spacetime constraints optimization.")
 err = Console(stderr=True)
 out = Console()
 
@@ -169,7 +170,9 @@ def solve(
                       highlight=False, markup=False, soft_wrap=True)
             raise typer.Exit(EXIT_INTERRUPTED) from None
         raise
-    paths = _write(motion, out_dir, scene, staging)
+    with _sigint_deferred() as late:  # a Ctrl-C now would only lose the result: the set is written first
+        paths = _write(motion, out_dir, scene, staging)
+    interrupted = interrupted or late.requested
     if not quiet:
         out.print(paths["report"].read_text(), highlight=False, markup=False, soft_wrap=True)  # not built twice
     out.print(f"wrote {paths['motion']}, {paths['report'].name}, {paths['plot'].name}", highlight=False,
@@ -229,6 +232,28 @@ def _overrides(sc, solver, samples, refine, init, continuation, adaptive, throug
             raise SceneError("--through", " or ".join(THROUGH_TYPES), through)
         strategy["through"] = through
     return problem, raw, opts, strategy
+
+
+@contextmanager
+def _sigint_deferred():
+    """Hold Ctrl-C for the length of the block: it sets ``requested`` on what is yielded instead of raising."""
+    import signal
+    import types
+
+    state = types.SimpleNamespace(requested=False)
+
+    def note(signum, frame):
+        state.requested = True
+
+    try:
+        old = signal.signal(signal.SIGINT, note)
+    except ValueError:  # not the main thread
+        old = None
+    try:
+        yield state
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
 
 
 def _check_init(init: str, problem) -> None:
