@@ -401,6 +401,8 @@ class _Progress:
         import signal
 
         self._done.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)  # its last line before ours
         if self.live is not None:
             self.live.__exit__(*exc)
             self.live = None
