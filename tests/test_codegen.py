@@ -28,10 +28,14 @@ def test_compiled_nlp_matches_and_is_cached(tmp_path, monkeypatch):
     second = CompiledProblem(_problem(), SolverOptions(compile=True))
     assert second.cache_hit is True and second.library == first.library
     m2 = second.solve()
+    # The straight line runs through the obstacle's centre: passing above it or below it costs the same
+    # (gravity adds a constant to the effort of a rest-to-rest flight), and which side the solver takes is
+    # decided by rounding, which compiled code does its own way: the same motion up to that mirror.
     for m in (m1, m2):
         assert m.status == "optimal"
-        assert abs(m.objective - ref.objective) <= 1e-9 * ref.objective
-        assert np.allclose(m.q, ref.q, atol=1e-7)
+        assert abs(m.objective - ref.objective) <= 1e-7 * ref.objective
+        assert np.abs(m.q[:, 1]).max() > 0.05  # it did go round
+        assert np.allclose(m.q, ref.q, atol=1e-6) or np.allclose(m.q * [1, -1], ref.q, atol=1e-6)
     other = CompiledProblem(_problem(23), SolverOptions(compile=True))  # another NLP, another library
     assert other.cache_hit is False and other.library != first.library
 
@@ -55,17 +59,23 @@ def test_articulated_compile_compiles_only_the_stage_functions(tmp_path, monkeyp
 
     monkeypatch.setenv("SPACETIME_CACHE", str(tmp_path))
     p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(31)
-    ref = CompiledProblem(p).solve()
+    ref_cp = CompiledProblem(p)
+    ref = ref_cp.solve()
+    assert ref.ok, ref.status
     first = CompiledProblem(p, SolverOptions(compile=True))
     assert first.stagewise and first.cache_hit is False
     assert sorted(f.name.split("-")[1] for f in tmp_path.glob("fn-*.so")) == ["stage_hess", "stage_jac"]
-    m1 = first.solve()
+    # The cart-pole has many local optima, and compiled code rounds its own way (a C compiler may fuse
+    # multiply-adds), so from the straight line the two could part: the compiled NLP is checked from the
+    # interpreted one's optimum, which must be its optimum too (wrong compiled derivatives move off it).
+    m1 = first.solve(x0=ref_cp.last["x"])
     second = CompiledProblem(p.with_samples(31), SolverOptions(compile=True))
     assert second.cache_hit is True and second.library == first.library
-    m2 = second.solve()
+    m2 = second.solve(x0=ref_cp.last["x"])
     for m in (m1, m2):
         assert m.status == "optimal"
-        assert abs(m.objective - ref.objective) <= 1e-9 * ref.objective
+        assert abs(m.objective - ref.objective) <= 1e-7 * ref.objective
+        assert np.abs(m.q - ref.q).max() < 1e-5
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
@@ -86,7 +96,8 @@ def test_compile_auto_compiles_large_articulated_nlps_only(tmp_path, monkeypatch
     assert large.stagewise and large.library is not None and large.library.exists()
     off = CompiledProblem(p.with_samples(AUTO_COMPILE_MIN_SAMPLES), SolverOptions(compile=False))
     assert off.library is None
-    a, b = large.solve(), off.solve()
+    a = large.solve()
+    b = off.solve(x0=large.last["x"])  # the compiled NLP's optimum is the uncompiled one's (nonconvex: not from the line)
     assert a.ok and b.ok and abs(a.objective - b.objective) < 1e-6 * b.objective
     with pytest.raises(SceneError, match="solver.compile"):
         SolverOptions(compile="yes")
