@@ -174,15 +174,17 @@ def hop_and_its_samples_optimum():
 @pytest.mark.parametrize("kind,unknowns", [("bspline", 285), ("wavelet", 345)])
 def test_luxo_hop_solves_in_a_reduced_basis_with_phase_knots(hop_and_its_samples_optimum, kind, unknowns):
     """With triple knots at lift-off and touch-down the reduced basis solves the jump (uniform knots: it
-    does not, docs/bases.md), with 219 free unknowns against 475 and a cost close to the samples basis's.
-    The wavelet did so 18.5 % above it (2.832) until its forces pushed on the samples rather than by
-    c_z >= 0, and its Newtonian rows were tested against the B-splines of its finest level."""
+    does not, docs/bases.md), with 219 free unknowns against 475 and a cost never more than 5 % above the
+    samples basis's (measured: 2.3952 and 2.3757 against 2.3909; the jump has other local optima, 2.19 among
+    them, which either solve may land on, so no closer and no lower bound). The wavelet did so 18.5 % above
+    it (2.832) until its forces pushed on the samples rather than by c_z >= 0, and its Newtonian rows were
+    tested against the B-splines of its finest level."""
     p, ref = hop_and_its_samples_optimum
     b = Basis(kind, phase_knots=True)
     m = st.solve(p.with_basis(b, b), continuation=False, multistart=False)
     assert m.ok, m.status
     assert m.extra["basis"]["unknowns"] == unknowns < transcribe(p).nw / 1.5  # against 597
-    assert abs(m.objective / ref.objective - 1) < 0.01
+    assert m.objective < 1.05 * ref.objective, (m.objective, ref.objective)
     for c in (g for g in p.goals if isinstance(g, Contact)):  # the base stays on the floor on every phase sample
         on = samples_in(c.when, p.times)
         assert np.abs(m.q[on, 1]).max() < 1e-4 and np.abs(m.q[on, 2]).max() < 1e-4  # root z and pitch
