@@ -119,6 +119,9 @@ def _arm(basis):
 
 @pytest.mark.parametrize("basis", [None, "bspline", "wavelet", "wavelet/bspline"])
 def test_stagewise_solve_reaches_the_same_optimum(basis):
+    """The stage-wise derivatives round differently from CasADi's, and on a nonconvex problem that may part
+    two solves from the line: the solve with CasADi's derivatives, started at the stage-wise optimum, stays
+    there (the same KKT point; wrong stage-wise derivatives would move it)."""
     p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(41) if basis is None else _arm(basis)
     S = sys.modules["spacetime.solver.solve"]
     cp = CompiledProblem(p, SolverOptions())
@@ -129,11 +132,12 @@ def test_stagewise_solve_reaches_the_same_optimum(basis):
         S.STAGEWISE = False
         ref_cp = CompiledProblem(p, SolverOptions())
         assert not ref_cp.stagewise
-        ref = ref_cp.solve()
+        ref = ref_cp.solve(x0=cp.last["x"])
     finally:
         S.STAGEWISE = old
     assert m.ok and ref.ok
     assert abs(m.objective - ref.objective) <= 1e-8 * abs(ref.objective)
+    assert np.abs(m.q - ref.q).max() < 1e-5
 
 
 def test_reduced_bases_get_stage_derivatives_and_the_expert_api_rebuilds_them():
@@ -171,7 +175,10 @@ def test_derived_forces_on_a_fully_actuated_figure_reach_the_samples_optimum():
         p.add(Pose((0.0, 0.0)).at_start(), Pose((2.0, -1.0)).at_end(), Rest().at_start(), Rest().at_end())
         return p.minimize(st.Effort())
 
-    a = CompiledProblem(prob(Basis())).solve()
+    # (the arm's dynamics make it nonconvex: the force unknowns are solved from the derived forces' optimum,
+    # which is theirs too; from the line the two need not meet, though they do here)
     b = CompiledProblem(prob(Basis("derived"))).solve()
+    a = CompiledProblem(prob(Basis())).solve(init=b)
     assert a.ok and b.ok
     assert abs(a.objective - b.objective) <= 1e-6 * a.objective
+    assert np.abs(a.q - b.q).max() < 1e-5
