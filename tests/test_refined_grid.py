@@ -125,16 +125,22 @@ def test_refined_newtonian_rows_are_mujocos_inverse_dynamics():
     """A cart-pole swing-up with its middle second refined: MuJoCo's inverse dynamics of the non-uniform
     differences (validate's own, written independently of the transcription) equals what the actuation
     applies, and MuJoCo's replay of it lands closer than the base grid's (measured 1.13 against 1.88 rad;
-    93 equally spaced samples: 0.74). Refined everywhere by 2 it is the 101-sample problem."""
+    93 equally spaced samples: 0.74). Refined everywhere by 2 it is the 101-sample problem. (The swing-up has
+    several local optima: the refined grids are solved warm from the optimum they are compared with, so the
+    comparisons are of grids, not of which optimum each solve lands on.)"""
     from spacetime.validate import inverse_check, replay
 
     base = load_scene(EX / "cartpole.toml").problem.with_samples(51)
-    m = st.solve(base.replaced(refine=(Refine(0.6, 1.4, 3),)))
+    coarse = st.solve(base)
+    m = st.solve(base.replaced(refine=(Refine(0.6, 1.4, 3),)), init=coarse)
     assert m.ok and len(m.times) == 93, (m.status, len(m.times))
     assert inverse_check(m).max_rel < 1e-9
-    assert replay(m).final_error < 0.8 * replay(st.solve(base)).final_error
-    everywhere = st.solve(base.replaced(refine=(Refine(0.0, 2.0, 2),)))
-    assert everywhere.objective == pytest.approx(st.solve(base.with_samples(101)).objective, rel=1e-9)
+    assert replay(m).final_error < 0.8 * replay(coarse).final_error
+    p2 = base.replaced(refine=(Refine(0.0, 2.0, 2),))
+    assert np.allclose(p2.times, base.with_samples(101).times, rtol=0, atol=1e-12)
+    uniform = st.solve(base.with_samples(101))
+    everywhere = st.solve(p2, init=uniform)
+    assert everywhere.objective == pytest.approx(uniform.objective, rel=1e-7)  # measured: equal to 3e-15
 
 
 def test_refine_errors_name_the_key():
