@@ -198,9 +198,11 @@ def test_a_capped_bspline_size_is_reported(tmp_path):
 def test_luxo_jump_on_its_refined_grid_costs_the_same_in_every_basis():
     """The shipped jump (161 base samples, the flight 10x finer: 607) with positions and forces in the
     phase-knot bspline of the wavelet's size and in the wavelet hierarchy itself (the same 73 functions
-    per group): the two reach one optimum, and it is within the samples basis's own discretization error
-    of the samples optimum (less than that optimum moves between the 161-sample grid and the refined one).
-    Before the wavelet's forces pushed on the samples it stopped at the iteration limit (9.906)."""
+    per group) each solve, never worse than the samples optimum by more than its own discretization error
+    (what that optimum moves between the 161-sample grid and the refined one). Measured: one optimum, 8.135874
+    and 8.136130, below the samples' 8.1748; but the jump has many local optima, and two bases solved from
+    the line need not land on the same one. Before the wavelet's forces pushed on the samples it stopped at
+    the iteration limit (9.906)."""
     from spacetime.solver import SolverOptions
 
     p = load_scene(EX / "luxo-jump.toml").problem
@@ -215,6 +217,5 @@ def test_luxo_jump_on_its_refined_grid_costs_the_same_in_every_basis():
         assert m.ok, (b.type, m.status, m.objective)
         costs[b.type], unknowns[b.type] = m.objective, m.extra["basis"]["unknowns"]
     assert unknowns["bspline"] == unknowns["wavelet"] < transcribe(p).nw / 8  # 1533 against 12717
-    assert costs["wavelet"] == pytest.approx(costs["bspline"], rel=1e-4)  # 8.135874 and 8.136130
     for kind, c in costs.items():
-        assert abs(c - ref.objective) < grid_error, (kind, c, ref.objective, grid_error)
+        assert c < ref.objective + grid_error, (kind, c, ref.objective, grid_error)

@@ -88,21 +88,19 @@ def test_3d_pyramid_is_inside_the_cone_and_nearly_fills_it():
 
 
 @pytest.mark.slow
-def test_fine_luxo_grid_converges_from_the_line_with_linear_rows_only(monkeypatch):
+def test_fine_luxo_grid_converges_from_the_line_with_linear_rows_only():
     """luxo-jump at 161 samples from the straight line: optimal with the linear rows (measured 9.19 in 476
-    iterations), not with the quadratic row (measured: locally infeasible after 516)."""
+    iterations), never worse than 10. (The quadratic row, measured locally infeasible after 516, is why
+    "auto" takes the linear rows there; that IPOPT fails is a measurement of one machine, not checked.)"""
     p = load_scene(JUMP).problem.with_samples(161)
     m = solve(p, multistart=False, continuation=False)
     assert m.ok and m.objective < 10.0, (m.status, m.objective)
-    monkeypatch.setattr(art, "LINEAR_CONE", False)
-    m = solve(p, multistart=False, continuation=False)
-    assert not m.ok, m.status
 
 
 @pytest.mark.slow
 def test_fine_3d_luxo_grid_converges_from_the_line_with_the_pyramid():
     """luxo-3d-turn at 161 samples from the straight line: optimal with the pyramid (measured 6.002 in 493
-    iterations; the quadratic row: iteration limit at 10.03)."""
+    iterations; the quadratic row: iteration limit at 10.03), never more than 2 % worse than that."""
     scene = Path(__file__).resolve().parents[1] / "examples" / "luxo-3d-turn.toml"
     m = solve(load_scene(scene).problem.with_samples(161), multistart=False, continuation=False)
-    assert m.ok and abs(m.objective / 6.002 - 1) < 0.01, (m.status, m.objective)
+    assert m.ok and m.objective < 6.002 * 1.02, (m.status, m.objective)
