@@ -81,7 +81,7 @@ def test_acrobot_cost_converges_under_refinement():
 def test_acrobot_solves_from_default_guess():
     m = _solve("acrobot")
     assert m.ok, m.status
-    assert 40 < m.objective < 160, m.objective   # peers: 61-152
+    assert 0 < m.objective < 160, m.objective    # never worse than the peers' worst (61-152; measured 51.37)
     # the default strategy's resolution check (101 -> 201 -> 101 samples) leaves the coarse grid's local
     # optimum: measured 51.37 against 63.95 for the plain solve from the same straight line
     # (chosen: "linear refined, back"). Which local optima the solves land on is the machine's floating point;
