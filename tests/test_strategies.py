@@ -386,6 +386,7 @@ def _trusted_or_checked(s: dict, n: int) -> None:
     iterations, it is trusted (one solve on one grid); optimal after more, it is refined onto 2n - 1 samples."""
     from spacetime.solver.multistart import TRUSTED_MAX_ITER
 
+    _passes(s, n)
     first, *rest = s["solves"]
     assert first["candidate"] == "linear" and first["samples"] == n
     if first["status"] == "optimal" and first["iterations"] <= TRUSTED_MAX_ITER:
