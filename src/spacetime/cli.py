@@ -28,8 +28,15 @@ def _load(scene: Path):
     try:
         return load_scene(scene)
     except SceneError as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True)
-        raise typer.Exit(EXIT_SCENE) from None
+        _refuse(exc)
+
+
+def _refuse(exc: Exception) -> typer.Exit:
+    """Print a bad input's error on one line (as given: no markup read from it) and exit 2."""
+    from rich.markup import escape
+
+    err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+    raise typer.Exit(EXIT_SCENE)
 
 
 @app.command()
@@ -137,8 +144,11 @@ def check(scene: Path = typer.Argument(..., help="Scene file (TOML).")) -> None:
 
     sc = _load(scene)
     p = sc.problem
-    tr = transcribe(p)
-    nlp = tr.nlp()
+    try:
+        tr = transcribe(p)
+        nlp = tr.nlp()
+    except SceneError as exc:  # a term the character cannot take (found while compiling it)
+        _refuse(exc if exc.file else exc.in_file(str(scene)))
     out.print(f"{scene}: ok", highlight=False)
     out.print(f"  character  {p.character.name} ({', '.join(p.character.dof_names)})", highlight=False)
     horizon = (f"free in [{p.duration_bounds[0]:g}, {p.duration_bounds[1]:g}] s (guess {p.duration:g} s)"

@@ -64,6 +64,9 @@ class Problem:
             self.duration = float(min(max(float(self.duration), b[0]), b[1]))
         if not (float(self.duration) > 0):
             raise SceneError("time.duration", "a positive duration in seconds", self.duration)
+        check_finite(self.duration, "time.duration")
+        if self.duration_bounds is not None:
+            check_finite(list(self.duration_bounds), "time.duration")
         self.duration = float(self.duration)
         if not isinstance(self.samples, (int, np.integer)) or isinstance(self.samples, bool) or self.samples < 3:
             raise SceneError("time.samples", "a whole number of samples, at least 3", self.samples)
@@ -78,12 +81,14 @@ class Problem:
                 raise SceneError(key, "a spacetime.problem.Refine", r)
             if isinstance(r.factor, bool) or not isinstance(r.factor, (int, np.integer)) or r.factor < 1:
                 raise SceneError(f"{key}.factor", "a whole number of steps per base interval, at least 1", r.factor)
+            check_finite([r.t0, r.t1], f"{key}.during")
             if not (0.0 <= r.t0 < r.t1 <= self.duration + 1e-9):
                 raise SceneError(f"{key}.during", f"an interval [t0, t1], t0 < t1, within the horizon "
                                  f"[0, {self.duration:g}] s", [r.t0, r.t1])
         if self.refine and self.duration_bounds is not None:
             raise SceneError("time.refine", "no refinement when the duration is free (the refined stretch "
                              "would move with it): a fixed duration", [r.describe() for r in self.refine])
+        check_finite(self.character.describe(), "character")
         for t in self.terms:
             self._check_free_time(t, f"term {t.name!r}")
 
@@ -240,8 +245,16 @@ def _describe_term(t: Term) -> dict:
 
 
 def validate_term(character: Character, duration: float, term: Term, key: str) -> None:
-    """Check a term against its character and horizon; raise SceneError naming ``key`` otherwise."""
-    term.when.check(duration, f"{key}.{'at' if isinstance(term.when, At) else 'during'}")
+    """Check a term against its character and horizon; raise SceneError naming ``key`` otherwise: its
+    numbers are finite, its times within the horizon, and every body, joint, dof and actuator it names is
+    the character's."""
+    when_key = f"{key}.{'at' if isinstance(term.when, At) else 'during'}"
+    check_finite(term.when.describe(), when_key)
+    for k, v in term.params().items():
+        check_finite(v, f"{key}.{k}")
+    check_finite(getattr(term, "weight", None), f"{key}.weight")
+    term.when.check(duration, when_key)
+    _check_names(character, term, key)
     wd = character.world_dim
     if isinstance(term, (Position, Velocity)):
         if len(term.value) != wd:
@@ -279,3 +292,146 @@ def validate_term(character: Character, duration: float, term: Term, key: str) -
 def _check_body(character: Character, body: str | None, key: str) -> None:
     if body is not None and body not in character.body_names:
         raise SceneError(key, f"one of the character's bodies: {', '.join(character.body_names)}", body)
+
+
+# -- every number finite ----------------------------------------------------------------------------------
+MAX_MAGNITUDE = 1e12
+"""The largest size of a number a problem takes (seconds, metres, kilograms, weights): no physical quantity
+of a scene is larger, and squares and fourth powers of much larger ones overflow a float."""
+
+
+def check_finite(v: object, key: str) -> None:
+    """Raise a SceneError naming ``key`` (``key[i]`` / ``key.k`` inside lists and tables) unless every number
+    in ``v`` is finite and at most MAX_MAGNITUDE in size. Strings, booleans and None pass."""
+    if isinstance(v, bool) or v is None or isinstance(v, str):
+        return
+    if isinstance(v, (int, float, np.integer, np.floating)):
+        x = float(v) if abs(v) <= MAX_MAGNITUDE else np.inf
+        if not np.isfinite(x):
+            raise SceneError(key, f"a finite number of magnitude at most {MAX_MAGNITUDE:g}", v)
+    elif isinstance(v, dict):
+        for k, x in v.items():
+            check_finite(x, f"{key}.{k}")
+    elif isinstance(v, (list, tuple, np.ndarray)):
+        for i, x in enumerate(v):
+            check_finite(x, f"{key}[{i}]")
+
+
+# -- every name the character's -----------------------------------------------------------------------------
+def _check_names(character: Character, term: Term, key: str) -> None:
+    """The bodies, dofs, joints and actuators an articulated term names exist in its character."""
+    from .terms import articulated as art
+
+    if not isinstance(term, (art.Pose, art.JointValue, art.Rest, art.JointLimits, art.TorqueBound, art.MaxStep,
+                             art.Periodic, art.Contact, art.NoPenetration)):
+        return
+    if not hasattr(character, "joints"):  # the transcription says which character these terms need
+        return
+    dofs = list(character.dof_names)
+    joints = [j.name for j in character.joints]
+    motors = [a.name for a in getattr(character, "motors", [])]
+
+    def one_of(names: list[str], what: str, got: object, k: str) -> None:
+        if got not in names:
+            shown = ", ".join(names) if names else "(none)"
+            raise SceneError(f"{key}.{k}", f"one of the character's {what}: {shown}", got)
+
+    if isinstance(term, (art.Contact, art.NoPenetration)):
+        one_of(list(character.body_names), "bodies", term.body, "body")
+    if isinstance(term, art.JointValue):
+        one_of(dofs, "dofs", term.joint, "joint")
+    for field_name in ("dofs", "exclude", "negate"):
+        for d in getattr(term, field_name, ()) if isinstance(term, (art.Pose, art.Rest, art.Periodic)) else ():
+            one_of(dofs, "dofs", d, field_name)
+    if isinstance(term, (art.JointLimits, art.MaxStep)):
+        for j in term.joints:
+            one_of(joints, "joints", j, "joints")
+    if isinstance(term, art.TorqueBound):
+        for a in term.actuators:
+            one_of(motors, "motors", a, "actuators")
+    if isinstance(term, art.Periodic):
+        for pair in term.swap:
+            a, eq, b = str(pair).partition("=")
+            if not eq:
+                raise SceneError(f"{key}.swap", "pairs of dofs as \"left=right\"", pair)
+            one_of(dofs, "dofs", a.strip(), "swap")
+            one_of(dofs, "dofs", b.strip(), "swap")
+
+
+# -- memory -------------------------------------------------------------------------------------------------
+BYTES_PER_NONZERO = 200
+"""Peak memory of a solve per nonzero of the NLP's Jacobian and Hessian (CasADi's expression graphs and
+functions, IPOPT's KKT matrix, MUMPS's factors), measured on the particle and the Luxo examples and rounded
+up (docs: the problem's memory)."""
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """How big a problem's NLP is, from its sizes alone (nothing built)."""
+
+    samples: int       # the grid's samples, refined stretches included (an upper bound)
+    unknowns: int
+    nonzeros: int      # Jacobian + Hessian (lower triangle) nonzeros
+    bytes: int         # peak memory of building and solving it
+
+    def describe(self) -> str:
+        return (f"{self.samples} samples, {self.unknowns} unknowns, {self.nonzeros} Jacobian and Hessian "
+                f"nonzeros: about {_size(self.bytes)}")
+
+
+def memory_estimate(problem: Problem) -> MemoryEstimate:
+    """The NLP's size and peak memory, in O(terms) time: per sample, the character's dofs, force channels
+    and contact forces are the unknowns; the Newtonian rows couple three samples' dofs with one sample's
+    forces (Jacobian), and the Hessian is dense over that stencil."""
+    from .terms.articulated import Contact
+
+    n = problem.samples
+    h = problem.duration / (problem.samples - 1)
+    for r in problem.refine:  # each stretch splits the base intervals it overlaps, plus graded ends (< 2f)
+        k = (float(r.t1) - float(r.t0)) / h + 2
+        n += int(min(k, problem.samples) * (int(r.factor) - 1) + 2 * int(r.factor))
+    nq = len(problem.character.dof_names)
+    nu = sum(ch.dim for ch in problem.character.force_channels)
+    nc = 3 * sum(isinstance(g, Contact) for g in problem.goals)
+    width = nq + nu + nc
+    stencil = 3 * nq + nu + nc
+    per_sample = nq * stencil + width + stencil * (stencil + 1) // 2
+    nonzeros = n * per_sample
+    return MemoryEstimate(n, n * width, nonzeros, nonzeros * BYTES_PER_NONZERO)
+
+
+def available_memory() -> int | None:
+    """The machine's available memory in bytes (``MemAvailable`` of /proc/meminfo, else free pages)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        import os
+
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_fits(problem: Problem, available: int | None = None) -> MemoryEstimate:
+    """Raise a SceneError on ``time.samples`` when the problem's estimated memory exceeds the machine's
+    available memory (``available`` bytes, by default ``available_memory()``). Returns the estimate."""
+    est = memory_estimate(problem)
+    avail = available_memory() if available is None else available
+    if avail is not None and est.bytes > avail:
+        raise SceneError("time.samples", f"a problem that fits in memory: {est.describe()}, but "
+                         f"{_size(avail)} is available (fewer samples, or a smaller refine factor)",
+                         problem.samples)
+    return est
+
+
+def _size(b: float) -> str:
+    """Bytes as B, KB, MB or GB (powers of 1024)."""
+    for unit, scale in (("GB", 1024 ** 3), ("MB", 1024 ** 2), ("KB", 1024)):
+        if b >= scale:
+            return f"{b / scale:.3g} {unit}"
+    return f"{int(b)} B"

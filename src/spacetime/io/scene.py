@@ -23,6 +23,7 @@ Every mistake is a SceneError naming the file, the key (``constraint[2].at``) an
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import types
 import typing
@@ -34,7 +35,7 @@ from ..basis import BASES, SAMPLES, Basis
 from ..character.base import Character
 from ..character.particle import Particle
 from ..errors import SceneError
-from ..problem import Problem
+from ..problem import MAX_MAGNITUDE, Problem, check_fits
 from ..solver.backends import SOLVERS, SolverOptions
 from ..terms.base import Cost, Goal, Term
 from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
@@ -113,11 +114,18 @@ def attach_scene(motion, raw: dict, scene_file: str | Path) -> None:
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene file. Raises SceneError naming the file on any mistake."""
     path = Path(path)
+    if path.is_dir():
+        raise SceneError("(file)", "a scene file (TOML), not a folder", None, file=str(path))
     try:
         with open(path, "rb") as f:
             raw = tomllib.load(f)
     except FileNotFoundError:
         raise SceneError("(file)", "an existing scene file", str(path)) from None
+    except OSError as exc:
+        raise SceneError("(file)", f"a readable scene file ({exc.strerror or exc})", None, file=str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise SceneError("(file)", f"a UTF-8 text file (TOML); byte {exc.start} is not UTF-8", None,
+                         file=str(path)) from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError("(syntax)", f"valid TOML ({exc})", None, file=str(path)) from None
     try:
@@ -131,6 +139,9 @@ def load_scene(path: str | Path) -> Scene:
 def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     """Build a Scene from an already-parsed table (what ``motion.json`` keeps under ``scene``)."""
     scene_dir = Path(scene_dir)
+    if not isinstance(raw, dict):
+        raise SceneError("(scene)", "a table of sections ([character], [time], ...)", type(raw).__name__)
+    _check_numbers(raw, "")
     _only(raw, {"character", "time", "basis", "solver", "constraint", "objective"}, "")
     character = _character(_table(raw, "character", required=True), scene_dir)
     time = _table(raw, "time", required=True)
@@ -160,7 +171,9 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
         problem.minimize(_term(t, key, _COSTS, "objective"), key=key)
     solver_table = dict(_table(raw, "solver"))
     strategy = _strategy(solver_table, scene_dir)
-    return Scene(problem, _solver(solver_table), None, raw, strategy)
+    scene = Scene(problem, _solver(solver_table), None, raw, strategy)
+    check_fits(problem)
+    return scene
 
 
 _BASIS_KEYS = {"type": str, "control_points": int, "levels": int, "coarse": int, "phase_knots": bool}
@@ -365,7 +378,7 @@ def _coerce_item(x: Any, hint: Any, key: str) -> Any:
     if hint is float:
         if not isinstance(x, (int, float)) or isinstance(x, bool):
             raise SceneError(key, "a list of numbers", x)
-        return float(x)
+        return _finite(x, key)
     if hint is str:
         if not isinstance(x, str):
             raise SceneError(key, "a list of strings", x)
@@ -374,6 +387,23 @@ def _coerce_item(x: Any, hint: Any, key: str) -> Any:
 
 
 # -- small validators -------------------------------------------------------------------------------------
+def _check_numbers(v: Any, key: str) -> None:
+    """Every number of the scene is finite (TOML allows ``nan`` and ``inf``) and at most MAX_MAGNITUDE in
+    size (no physical quantity of a scene is larger, and squares of larger ones overflow), except the NLP
+    solver's own ``solver.options``, which IPOPT reads with its own conventions (e.g. 1e19 for infinity)."""
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise SceneError(key or "(scene)", "a finite number", v)
+        if abs(v) > MAX_MAGNITUDE and key != "solver.options" and not key.startswith("solver.options."):
+            raise SceneError(key, f"a number of magnitude at most {MAX_MAGNITUDE:g}", v)
+    elif isinstance(v, dict):
+        for k, x in v.items():
+            _check_numbers(x, f"{key}.{k}" if key else str(k))
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            _check_numbers(x, f"{key}[{i}]")
+
+
 def _only(table: dict, allowed: set[str], where: str) -> None:
     for k in table:
         if k not in allowed:
@@ -433,7 +463,15 @@ def _refine(v: Any) -> tuple:
 def _number(v: Any, key: str, expected: str, positive: bool = False) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise SceneError(key, expected, v)
-    return float(v)
+    return _finite(v, key)
+
+
+def _finite(v: int | float, key: str) -> float:
+    """``v`` as a float, if it is finite and at most MAX_MAGNITUDE in size (ints of any size included)."""
+    x = float(v) if abs(v) <= MAX_MAGNITUDE else math.inf
+    if not math.isfinite(x):
+        raise SceneError(key, f"a finite number of magnitude at most {MAX_MAGNITUDE:g}", v)
+    return x
 
 
 def _numbers(v: Any, key: str, expected: str) -> list[float]:
@@ -441,7 +479,7 @@ def _numbers(v: Any, key: str, expected: str) -> list[float]:
     for x in items:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise SceneError(key, expected, v)
-    return [float(x) for x in items]
+    return [_finite(x, key) for x in items]
 
 
 # -- articulated characters (MJCF) and their terms ----------------------------------------------------------
