@@ -53,9 +53,8 @@ def test_scene_errors():
         scene_from_dict({"character": {"type": "mjcf"}, "time": {"duration": 1.0}})
     raw = {"character": {"type": "mjcf", "model": "cartpole.xml"}, "time": {"duration": 1.0, "samples": 11},
            "constraint": [{"type": "pose", "at": "start", "dofs": ["nope"], "value": [0.0]}]}
-    sc = scene_from_dict(raw, EX)
-    with pytest.raises(SceneError, match="one of the character's dofs: slider, hinge"):
-        solve(sc.problem)
+    with pytest.raises(SceneError, match=r"constraint\[0\]\.dofs: expected one of the character's dofs: slider, hinge"):
+        scene_from_dict(raw, EX)  # named when the scene is read, before anything is built
 
 
 def test_urdf_loads_through_the_same_path(tmp_path):
@@ -142,9 +141,8 @@ def test_mirrored_periodicity_and_soft_bounds():
 def test_unknown_dof_in_periodic_is_named():
     c = _cartpole()
     p = Problem(c, 1.0, 11)
-    p.add(Periodic(swap=("slider=nope",)))
     with pytest.raises(SceneError, match="swap"):
-        solve(p)
+        p.add(Periodic(swap=("slider=nope",)))
 
 
 def test_point_on_a_body_at_a_position():

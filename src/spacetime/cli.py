@@ -31,7 +31,7 @@ def _load(scene: Path):
         _refuse(exc)
 
 
-def _refuse(exc: Exception) -> typer.Exit:
+def _refuse(exc: Exception | str) -> typer.Exit:
     """Print a bad input's error on one line (as given: no markup read from it) and exit 2."""
     from rich.markup import escape
 
@@ -168,9 +168,8 @@ def _motion(path: Path):
 
     try:
         return Motion.load(path)
-    except (OSError, ValueError, KeyError) as exc:
-        err.print(f"[bold red]error:[/] {path}: not a readable motion ({exc})", highlight=False, soft_wrap=True)
-        raise typer.Exit(EXIT_SCENE) from None
+    except SceneError as exc:  # a MotionError: the file, the key and what was expected
+        _refuse(f"not a readable motion: {exc}")
 
 
 def _invoke(command, **given):
@@ -352,16 +351,11 @@ def validate(
     under-resolved flight (root force above 0.1 x weight between samples) is a warning only; above
     10 x weight, with the dynamics otherwise in agreement, the exit code is 4.
     """
-    from .motion import Motion
     from .validate import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, FLIGHT_FAIL, FLIGHT_WARN,
                            OPEN_LOOP_ILL_CONDITIONED, closed_loop, energy_balance, flight_check, flight_replays,
                            inverse_check, replay)
 
-    try:
-        motion = Motion.load(out_dir)
-    except (OSError, ValueError) as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False)
-        raise typer.Exit(EXIT_SCENE) from None
+    motion = _motion(out_dir)
     if "model" not in motion.extra:
         err.print("[bold red]error:[/] not an articulated (mjcf) motion: nothing for MuJoCo to check", highlight=False)
         raise typer.Exit(EXIT_SCENE)

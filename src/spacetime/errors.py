@@ -28,3 +28,15 @@ class SceneError(SpacetimeError):
     def in_file(self, file: str) -> "SceneError":
         """The same error, located in ``file``."""
         return SceneError(self.key, self.expected, self.got, file=file)
+
+
+class MotionError(SceneError, ValueError):
+    """A motion file (``motion.json``) is unreadable or malformed.
+
+    Names the file, the key (``q``, ``solver.iterations``, ``bodies.base.position``) and what was expected.
+    A ValueError too: code that reads a motion where a value is expected (``init = "motion.json"``) can
+    catch it as one.
+    """
+
+    def in_file(self, file: str) -> "MotionError":
+        return MotionError(self.key, self.expected, self.got, file=file)

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import MotionError
 from .io.files import write_atomic
 
 FORMAT = "spacetime.motion/1"
@@ -125,36 +126,161 @@ class Motion:
         return write_atomic(path, self.to_json())
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Motion":
-        if d.get("format") != FORMAT:
-            raise ValueError(f"not a Spacetime motion (format {d.get('format')!r}, expected {FORMAT!r})")
-        known = {"format", "status", "times", "dofs", "q", "forces", "force_samples", "bodies", "objective",
-                 "objective_terms", "max_violation", "violations", "solver", "scene"}
-        s = d["solver"]
-        return cls(
-            status=d["status"],
-            times=np.asarray(d["times"], float),
-            dofs=list(d["dofs"]),
-            q=_arr(d["q"]),
-            forces={k: _arr(v) for k, v in d["forces"].items()},
-            bodies={b: {k: _arr(v) for k, v in pose.items()} for b, pose in d["bodies"].items()},
-            objective=float(d["objective"]),
-            objective_terms={k: float(v) for k, v in d["objective_terms"].items()},
-            max_violation=float(d["max_violation"]),
-            violations=[Violation(v["term"], float(v["time"]), float(v["value"])) for v in d["violations"]],
-            solver=SolverInfo(s["name"], int(s["iterations"]), float(s["wall_s"]), float(s["build_s"]),
-                              s.get("return_status", "")),
-            scene=d.get("scene", {}),
-            extra={k: v for k, v in d.items() if k not in known},
-        )
+    def from_dict(cls, d: Any, file: str | None = None) -> "Motion":
+        """A Motion from its JSON table (``to_dict``). Raises MotionError naming ``file`` and the key when a
+        key is missing or of the wrong type or shape (every array has one row per sample)."""
+        return _motion_from_dict(cls, d, file)
 
     @classmethod
     def load(cls, path: str | Path) -> "Motion":
+        """Read a motion.json (or the motion.json in the folder ``path``). Raises MotionError naming the file,
+        and the key and what was expected, when it is missing, unreadable, not JSON or not a motion."""
         path = Path(path)
         if path.is_dir():
             path = path / "motion.json"
-        with open(path) as f:
-            return cls.from_dict(json.load(f))
+        file = str(path)
+        try:
+            text = path.read_bytes().decode("utf-8")
+        except FileNotFoundError:
+            raise MotionError("(file)", "an existing motion.json (a solve's output folder, or its motion.json)",
+                              None, file=file) from None
+        except OSError as exc:
+            raise MotionError("(file)", f"a readable motion.json ({exc.strerror or exc})", None, file=file) from None
+        except UnicodeDecodeError as exc:
+            raise MotionError("(file)", f"a UTF-8 JSON file; byte {exc.start} is not UTF-8", None, file=file) from None
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise MotionError("(syntax)", f"valid JSON ({exc.msg} at line {exc.lineno} column {exc.colno}; "
+                              f"a truncated file?)", None, file=file) from None
+        except RecursionError:
+            raise MotionError("(syntax)", "JSON nested less deeply", None, file=file) from None
+        return cls.from_dict(d, file=file)
+
+
+class _Said(str):
+    """A short description of a bad value, shown as is (not the value itself, which may be huge)."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
+def _what(v: Any) -> _Said:
+    if isinstance(v, list):
+        return _Said(f"a list of {len(v)}")
+    if isinstance(v, dict):
+        return _Said(f"a table of {len(v)} keys")
+    r = repr(v)
+    return _Said(r if len(r) <= 60 else r[:57] + "...")
+
+
+def _motion_from_dict(cls, d: Any, file: str | None) -> Motion:
+    def bad(key: str, expected: str, got: Any = None, missing: bool = False) -> MotionError:
+        return MotionError(key, expected + (" (the key is missing)" if missing else ""),
+                           None if missing else _what(got), file=file)
+
+    def get(table: dict, key: str, where: str, expected: str) -> Any:
+        if key not in table:
+            raise bad(where, expected, missing=True)
+        return table[key]
+
+    def number(v: Any, key: str, expected: str = "a number", null: bool = False) -> float:
+        if v is None and null:
+            return math.nan
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise bad(key, expected + (" or null" if null else ""), v)
+        return float(v)
+
+    def text(v: Any, key: str) -> str:
+        if not isinstance(v, str):
+            raise bad(key, "a string", v)
+        return v
+
+    def table(v: Any, key: str, expected: str) -> dict:
+        if not isinstance(v, dict):
+            raise bad(key, expected, v)
+        return v
+
+    def matrix(v: Any, key: str, rows: int, cols: int | None, what: str) -> np.ndarray:
+        want = f"{rows} rows (one per sample) of {cols if cols else 'the same number of'} numbers ({what})"
+        if not isinstance(v, list) or len(v) != rows:
+            raise bad(key, want, v)
+        width = cols
+        for i, row in enumerate(v):
+            if not isinstance(row, list) or not row or (width is not None and len(row) != width):
+                raise bad(f"{key}[{i}]", want, row)
+            width = len(row)
+            for x in row:
+                if x is not None and (isinstance(x, bool) or not isinstance(x, (int, float))):
+                    raise bad(f"{key}[{i}]", f"numbers or null ({what})", x)
+        return _arr(v)
+
+    if not isinstance(d, dict):
+        raise bad("(motion)", "a JSON object (a Spacetime motion)", d)
+    if d.get("format") != FORMAT:
+        raise bad("format", f"{FORMAT!r} (a Spacetime motion)", d.get("format"), missing="format" not in d)
+    known = {"format", "status", "times", "dofs", "q", "forces", "force_samples", "bodies", "objective",
+             "objective_terms", "max_violation", "violations", "solver", "scene"}
+    status = get(d, "status", "status", f"one of {', '.join(STATUSES)}")
+    if status not in STATUSES:
+        raise bad("status", f"one of {', '.join(STATUSES)}", status)
+    times = get(d, "times", "times", "the sample times, a list of increasing numbers (s)")
+    if not isinstance(times, list) or len(times) < 2:
+        raise bad("times", "the sample times, a list of at least 2 increasing numbers (s)", times)
+    t = np.array([number(x, "times", "the sample times, a list of increasing numbers (s)") for x in times])
+    if not np.all(np.isfinite(t)) or not np.all(np.diff(t) > 0):
+        raise bad("times", "the sample times, a list of finite, increasing numbers (s)", times)
+    n = len(t)
+    dofs = get(d, "dofs", "dofs", "the names of the dofs, a list of strings")
+    if not isinstance(dofs, list) or not dofs or not all(isinstance(x, str) for x in dofs):
+        raise bad("dofs", "the names of the dofs, a non-empty list of strings", dofs)
+    q = matrix(get(d, "q", "q", f"the positions, {n} rows of {len(dofs)} numbers (one per dof)"), "q", n, len(dofs), "one per dof")
+    forces = {}
+    for name, v in table(get(d, "forces", "forces", "a table of force channels"), "forces",
+                         "a table of force channels").items():
+        forces[name] = matrix(v, f"forces.{name}", n, None, "the channel's components, null at the ends")
+    bodies: dict[str, dict[str, np.ndarray]] = {}
+    for b, pose in table(get(d, "bodies", "bodies", "a table of body poses"), "bodies",
+                         "a table of body poses").items():
+        pose = table(pose, f"bodies.{b}", "a table {position = [[x, y, z], ...], orientation = ...}")
+        get(pose, "position", f"bodies.{b}.position", "the body's positions")
+        bodies[b] = {k: matrix(v, f"bodies.{b}.{k}", n, {"position": 3, "orientation": 4}.get(k), k)
+                     for k, v in pose.items()}
+    terms = table(get(d, "objective_terms", "objective_terms", "a table of costs"), "objective_terms",
+                  "a table of costs")
+    violations = []
+    vs = get(d, "violations", "violations", "a list of {term, time, value}")
+    if not isinstance(vs, list):
+        raise bad("violations", "a list of {term, time, value}", vs)
+    for i, v in enumerate(vs):
+        key = f"violations[{i}]"
+        v = table(v, key, "a table {term, time, value}")
+        violations.append(Violation(text(get(v, "term", f"{key}.term", "a term name"), f"{key}.term"),
+                                    number(get(v, "time", f"{key}.time", "a time"), f"{key}.time"),
+                                    number(get(v, "value", f"{key}.value", "a number"), f"{key}.value", null=True)))
+    s = table(get(d, "solver", "solver", "a table {name, iterations, wall_s, build_s}"), "solver",
+              "a table {name, iterations, wall_s, build_s}")
+    iters = get(s, "iterations", "solver.iterations", "a whole number")
+    if isinstance(iters, bool) or not isinstance(iters, int):
+        raise bad("solver.iterations", "a whole number", iters)
+    info = SolverInfo(text(get(s, "name", "solver.name", "the solver's name"), "solver.name"), iters,
+                      number(get(s, "wall_s", "solver.wall_s", "seconds"), "solver.wall_s", null=True),
+                      number(get(s, "build_s", "solver.build_s", "seconds"), "solver.build_s", null=True),
+                      text(s.get("return_status", ""), "solver.return_status"))
+    scene = d.get("scene", {})
+    if not isinstance(scene, dict):
+        raise bad("scene", "the scene's table", scene)
+    for k in ("model", "scene_file"):
+        if k in d and not isinstance(d[k], str):
+            raise bad(k, "a file path (a string)", d[k])
+    return cls(
+        status=status, times=t, dofs=list(dofs), q=q, forces=forces, bodies=bodies,
+        objective=number(get(d, "objective", "objective", "a number"), "objective", null=True),
+        objective_terms={k: number(v, f"objective_terms.{k}", null=True) for k, v in terms.items()},
+        max_violation=number(get(d, "max_violation", "max_violation", "a number"), "max_violation", null=True),
+        violations=violations, solver=info, scene=scene,
+        extra={k: v for k, v in d.items() if k not in known},
+    )
 
 
 def spacings(t: np.ndarray) -> np.ndarray:
