@@ -113,3 +113,224 @@ def test_free_duration_on_a_figure_that_cannot_float_is_a_scene_error(tmp_path, 
     assert r.returncode == 2, r.stdout + r.stderr
     assert "Traceback" not in r.stderr
     assert "time.duration: expected a fixed duration with variational rows" in " ".join(r.stderr.split())
+
+
+# -- names, numbers, sizes, paths: each once gave a traceback -------------------------------------------------
+from typer.testing import CliRunner  # noqa: E402
+
+from spacetime.cli import app  # noqa: E402
+
+CARTPOLE = """
+[character]
+type = "mjcf"
+model = "{model}"
+
+[time]
+duration = 1.0
+samples = 11
+
+[[constraint]]
+{term}
+"""
+
+# every articulated term that names something, with a name the cart-pole does not have
+UNKNOWN_NAMES = [
+    ('type = "pose"\nat = "start"\ndofs = ["slider", "nope"]\nvalue = [0.0, 0.0]', "constraint[0].dofs",
+     "one of the character's dofs: slider, hinge, got 'nope'"),
+    ('type = "joint_value"\nat = "end"\njoint = "nope"\nvalue = 1.0', "constraint[0].joint", "one of the character's dofs"),
+    ('type = "rest"\nat = "start"\ndofs = ["nope"]', "constraint[0].dofs", "one of the character's dofs"),
+    ('type = "joint_limits"\njoints = ["nope"]', "constraint[0].joints", "one of the character's joints: slider, hinge"),
+    ('type = "max_step"\njoints = ["nope"]', "constraint[0].joints", "one of the character's joints"),
+    ('type = "torque_bound"\nactuators = ["nope"]', "constraint[0].actuators", "one of the character's motors: push"),
+    ('type = "periodic"\nexclude = ["nope"]', "constraint[0].exclude", "one of the character's dofs"),
+    ('type = "periodic"\nnegate = ["nope"]', "constraint[0].negate", "one of the character's dofs"),
+    ('type = "periodic"\nswap = ["slider=nope"]', "constraint[0].swap", "one of the character's dofs"),
+    ('type = "periodic"\nswap = ["slider"]', "constraint[0].swap", 'pairs of dofs as "left=right"'),
+    ('type = "contact"\nbody = "nope"\nduring = [0.0, 0.5]', "constraint[0].body",
+     "one of the character's bodies: cart, pole, got 'nope'"),
+    ('type = "no_penetration"\nbody = "nope"', "constraint[0].body", "one of the character's bodies"),
+]
+
+
+def _says(r) -> str:
+    return " ".join(r.output.split())
+
+
+def _no_traceback(r) -> None:
+    assert r.exception is None or isinstance(r.exception, SystemExit), r.exception
+    assert "Traceback" not in r.output
+
+
+@pytest.mark.parametrize("term,key,message", UNKNOWN_NAMES, ids=[t[0].split('"')[1] + "." + t[1].split(".")[-1]
+                                                                 for t in UNKNOWN_NAMES])
+def test_a_term_naming_what_the_model_lacks_exits_2_from_check_and_solve(tmp_path, examples, term, key, message):
+    f = tmp_path / "scene.toml"
+    f.write_text(CARTPOLE.format(model=examples / "cartpole.xml", term=term))
+    for cmd in (["check", str(f)], ["solve", str(f), "--out", str(tmp_path / "out"), "-q"]):
+        r = CliRunner().invoke(app, cmd)
+        _no_traceback(r)
+        assert r.exit_code == 2, r.output
+        assert f"{f}: {key}: expected {message}" in _says(r)
+    assert not (tmp_path / "out").exists()
+
+
+NON_FINITE = [
+    ("duration = 1.0", "duration = inf", "time.duration: expected a finite number, got inf"),
+    ("duration = 1.0", "duration = 1e300", "time.duration: expected a number of magnitude at most 1e+12, got 1e+300"),
+    ("duration = 1.0", "duration = {min = 0.5, max = inf}", "time.duration.max: expected a finite number"),
+    ("mass = 1.0", "mass = inf", "character.mass: expected a finite number, got inf"),
+    ("mass = 1.0", "mass = nan", "character.mass: expected a finite number, got nan"),
+    ("value = [0.0, 0.0]", "value = [0.0, nan]", "constraint[0].value[1]: expected a finite number, got nan"),
+    ("value = [0.0, 0.0]", "value = [0.0, -inf]", "constraint[0].value[1]: expected a finite number, got -inf"),
+    ('type = "effort"', 'type = "effort"\nweight = nan', "objective[0].weight: expected a finite number"),
+    ("dim = 2", "dim = 2\ngravity = [0.0, 1e13]", "character.gravity[1]: expected a number of magnitude at most"),
+    ('type = "effort"', 'type = "effort"\n[solver]\ntol = nan', "solver.tol: expected a finite number"),
+    ('type = "effort"', 'type = "effort"\n[solver]\noptions = {bound_push = nan}',
+     "solver.options.bound_push: expected a finite number"),
+]
+
+
+@pytest.mark.parametrize("old,new,message", NON_FINITE, ids=[c[1] for c in NON_FINITE])
+def test_non_finite_and_overflowing_numbers_exit_2_from_check_and_solve(tmp_path, old, new, message):
+    f = tmp_path / "scene.toml"
+    assert old in GOOD
+    f.write_text(GOOD.replace(old, new, 1))
+    for cmd in (["check", str(f)], ["solve", str(f), "--out", str(tmp_path / "out"), "-q"]):
+        r = CliRunner().invoke(app, cmd)
+        _no_traceback(r)
+        assert r.exit_code == 2, r.output
+        assert f"{f}: {message}" in _says(r)
+    assert not (tmp_path / "out").exists()
+
+
+def test_ipopt_options_keep_their_own_large_numbers(tmp_path):
+    f = tmp_path / "scene.toml"
+    f.write_text(GOOD + "\n[solver]\noptions = {nlp_upper_bound_inf = 1e19}\n")
+    assert load_scene(f).solver.options == {"nlp_upper_bound_inf": 1e19}
+
+
+def test_the_python_api_refuses_non_finite_numbers_too():
+    from spacetime import Particle, Position, Problem
+
+    with pytest.raises(SceneError, match="time.duration: expected a finite number"):
+        Problem(Particle(), float("inf"))
+    with pytest.raises(SceneError, match="time.duration: expected a finite number"):
+        Problem(Particle(), 1e300)
+    with pytest.raises(SceneError, match="character.mass"):
+        Problem(Particle(mass=float("inf")), 1.0)
+    p = Problem(Particle(), 1.0, 11)
+    with pytest.raises(SceneError, match=r"value\[0\]: expected a finite number"):
+        p.add(Position(value=(float("nan"), 0.0)).at("end"))
+    with pytest.raises(SceneError, match="at: expected a finite number"):
+        p.add(Position(value=(0.0, 0.0)).at(float("nan")))
+
+
+def test_a_problem_too_big_for_memory_is_refused_in_seconds_with_the_estimate(tmp_path):
+    import time
+
+    f = tmp_path / "scene.toml"
+    f.write_text(GOOD.replace("samples = 21", "samples = 10000000"))
+    for cmd in (["check", str(f)], ["solve", str(f), "--out", str(tmp_path / "out"), "-q"]):
+        t = time.perf_counter()
+        r = CliRunner().invoke(app, cmd)
+        took = time.perf_counter() - t
+        _no_traceback(r)
+        assert r.exit_code == 2, r.output
+        said = _says(r)
+        assert f"{f}: time.samples: expected a problem that fits in memory: 10000000 samples" in said
+        assert "unknowns" in said and "nonzeros" in said and "available" in said
+        assert took < 5, took
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_memory_estimate_bounds_the_transcription_it_skips(examples):
+    """The estimate comes from sizes alone; its unknowns bound the real NLP's and are close for the samples
+    basis, and a refined grid's sample count is bounded too."""
+    from spacetime.problem import check_fits, memory_estimate
+    from spacetime.transcription import transcribe
+
+    for name in ("particle.toml", "luxo-jump.toml", "luxo-heavy-base.toml"):
+        p = load_scene(examples / name).problem
+        est, tr = memory_estimate(p), transcribe(p)
+        assert p.n <= est.samples <= 1.5 * p.n
+        assert tr.nw <= est.unknowns <= 1.5 * tr.nw
+        assert est.nonzeros > est.unknowns and est.bytes > 0
+        with pytest.raises(SceneError, match="time.samples: expected a problem that fits in memory"):
+            check_fits(p, available=est.bytes - 1)
+        assert check_fits(p, available=est.bytes) == est
+
+
+def test_scene_paths_that_are_not_scene_files(tmp_path):
+    (tmp_path / "folder.toml").mkdir()
+    (tmp_path / "latin1.toml").write_bytes(GOOD.replace("effort", "eff\xe9rt").encode("latin-1"))
+    (tmp_path / "json.toml").write_text('{"character": {"type": "particle"}}')
+    (tmp_path / "binary.toml").write_bytes(bytes(range(256)))
+    cases = [("folder.toml", "(file): expected a scene file (TOML), not a folder"),
+             ("missing.toml", "(file): expected an existing scene file"),
+             ("latin1.toml", "(file): expected a UTF-8 text file (TOML)"),
+             ("json.toml", "(syntax): expected valid TOML"),
+             ("binary.toml", "(file): expected a UTF-8 text file (TOML)")]
+    for name, message in cases:
+        for cmd in ("check", "solve"):
+            r = CliRunner().invoke(app, [cmd, str(tmp_path / name), "--out", str(tmp_path / "out")][: 2 if cmd == "check" else 4])
+            _no_traceback(r)
+            assert r.exit_code == 2, (name, r.output)
+            assert message in _says(r), (name, r.output)
+    assert not (tmp_path / "out").exists()
+
+
+# -- motion files ------------------------------------------------------------------------------------------------
+def _motion_variants(arm_dir: Path, tmp_path: Path) -> list[tuple[Path, str]]:
+    import json
+
+    good = json.loads((arm_dir / "motion.json").read_text())
+    n = len(good["times"])
+    out = []
+
+    def put(name, data, message):
+        f = tmp_path / name
+        f.write_text(data if isinstance(data, str) else json.dumps(data))
+        out.append((f, message))
+
+    for key in ("status", "times", "dofs", "q", "forces", "bodies", "objective", "objective_terms",
+                "max_violation", "violations", "solver"):
+        put(f"no-{key}.json", {k: v for k, v in good.items() if k != key}, f"{key}: expected")
+    put("truncated.json", (arm_dir / "motion.json").read_text()[:500], "(syntax): expected valid JSON")
+    put("list.json", [1, 2, 3], "(motion): expected a JSON object (a Spacetime motion)")
+    put("format.json", {**good, "format": "other/1"}, "format: expected 'spacetime.motion/1'")
+    put("short-q.json", {**good, "q": good["q"][:-1]}, f"q: expected {n} rows (one per sample)")
+    put("wide-q.json", {**good, "q": [row + [0.0] for row in good["q"]]}, "q[0]: expected")
+    put("text-q.json", {**good, "q": [["a"] * len(good["dofs"])] * n}, "q[0]: expected numbers or null")
+    put("times.json", {**good, "times": list(reversed(good["times"]))}, "times: expected the sample times")
+    body = next(iter(good["bodies"]))
+    put("pose.json", {**good, "bodies": {body: {"position": [[0.0, 0.0]] * n}}}, f"bodies.{body}.position[0]")
+    put("solver.json", {**good, "solver": {**good["solver"], "iterations": "many"}}, "solver.iterations")
+    put("no-solver-name.json", {**good, "solver": {k: v for k, v in good["solver"].items() if k != "name"}},
+        "solver.name: expected the solver's name (the key is missing)")
+    (tmp_path / "not-utf8.json").write_bytes(b"\xff\xfe{}")
+    out.append((tmp_path / "not-utf8.json", "(file): expected a UTF-8 JSON file"))
+    out.append((tmp_path / "nothing-here", "(file): expected an existing motion.json"))
+    return out
+
+
+def test_every_command_that_reads_a_motion_names_the_file_and_what_is_missing(arm, tmp_path):
+    _, arm_dir = arm
+    for f, message in _motion_variants(arm_dir, tmp_path):
+        for cmd in (["validate", str(f)], ["export", str(f), "--gltf", str(tmp_path / "x.glb")],
+                    ["render", str(f), "--strip", str(tmp_path / "x.png")], ["view", str(f), "--no-browser"]):
+            r = CliRunner().invoke(app, cmd)
+            _no_traceback(r)
+            assert r.exit_code == 2, (cmd, r.output)
+            assert f"not a readable motion: {f}: {message}" in _says(r), (cmd, r.output)
+    assert not (tmp_path / "x.glb").exists() and not (tmp_path / "x.png").exists()
+
+
+def test_a_motion_error_is_a_value_error_naming_the_key(arm, tmp_path):
+    from spacetime.errors import MotionError
+    from spacetime.motion import Motion
+
+    _, arm_dir = arm
+    f, _ = _motion_variants(arm_dir, tmp_path)[3]  # no q
+    with pytest.raises(MotionError) as e:
+        Motion.load(f)
+    assert isinstance(e.value, ValueError) and e.value.file == str(f) and e.value.key == "q"
