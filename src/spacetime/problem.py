@@ -67,6 +67,10 @@ class Problem:
         check_finite(self.duration, "time.duration")
         if self.duration_bounds is not None:
             check_finite(list(self.duration_bounds), "time.duration")
+        if not min((self.duration, *(self.duration_bounds or ()))) >= MIN_DURATION:
+            raise SceneError("time.duration", f"a duration of at least {MIN_DURATION:g} s (a grid whose steps "
+                             "are distinct numbers)", self.duration_bounds and list(self.duration_bounds)
+                             or self.duration)
         self.duration = float(self.duration)
         if not isinstance(self.samples, (int, np.integer)) or isinstance(self.samples, bool) or self.samples < 3:
             raise SceneError("time.samples", "a whole number of samples, at least 3", self.samples)
@@ -295,6 +299,9 @@ def _check_body(character: Character, body: str | None, key: str) -> None:
 
 
 # -- every number finite ----------------------------------------------------------------------------------
+MIN_DURATION = 1e-6
+"""The shortest horizon (s): shorter ones make the grid's steps, and their inverse squares, underflow or
+overflow."""
 MAX_MAGNITUDE = 1e12
 """The largest size of a number a problem takes (seconds, metres, kilograms, weights): no physical quantity
 of a scene is larger, and squares and fourth powers of much larger ones overflow a float."""

@@ -23,6 +23,7 @@ Every mistake is a SceneError naming the file, the key (``constraint[2].at``) an
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 import types
@@ -246,7 +247,7 @@ def _strategy(table: dict, scene_dir: Path) -> dict:
 # -- sections -------------------------------------------------------------------------------------------
 def _character(table: dict, scene_dir: Path) -> Character:
     kind = table.get("type")
-    if kind not in _CHARACTERS:
+    if not isinstance(kind, str) or kind not in _CHARACTERS:
         raise SceneError("character.type", f"one of {', '.join(repr(k) for k in _CHARACTERS)}", kind)
     factory, keys = _CHARACTERS[kind]
     _only(table, set(keys), "character")
@@ -289,7 +290,7 @@ def _term(table: Any, key: str, registry: dict[str, type[Term]], section: str) -
     if not isinstance(table, dict):
         raise SceneError(key, "a table ([[" + section + "]])", table)
     kind = table.get("type")
-    if kind not in registry:
+    if not isinstance(kind, str) or kind not in registry:
         raise SceneError(f"{key}.type", f"one of {', '.join(repr(k) for k in registry)}", kind)
     cls = registry[kind]
     own = _term_fields(cls)
@@ -332,6 +333,7 @@ def _term(table: Any, key: str, registry: dict[str, type[Term]], section: str) -
     return term
 
 
+@functools.cache
 def _term_fields(cls: type) -> dict[str, Any]:
     hints = typing.get_type_hints(cls)
     return {f.name: hints[f.name] for f in dataclasses.fields(cls)
@@ -486,8 +488,10 @@ def _numbers(v: Any, key: str, expected: str) -> list[float]:
 def _mjcf(table: dict, scene_dir: Path, key: str) -> Character:
     from ..character.multibody import Multibody
 
-    if "model" not in table or not isinstance(table["model"], str):
+    if "model" not in table or not isinstance(table["model"], str) or not table["model"]:
         raise SceneError(f"{key}.model", "the MJCF file, a path relative to the scene file", table.get("model"))
+    if (scene_dir / table["model"]).is_dir():
+        raise SceneError(f"{key}.model", "the MJCF file, not a folder", table["model"])
     strip = table.get("strip", [])
     if not isinstance(strip, list) or not all(isinstance(s, str) for s in strip):
         raise SceneError(f"{key}.strip", "a list of MJCF sections to delete (only 'tendon')", strip)
