@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import tomllib
 from pathlib import Path
@@ -31,8 +32,10 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SCENES = {p.name: tomllib.loads(p.read_text()) for p in sorted(EXAMPLES.glob("*.toml"))}
 BASE_SAMPLES = 7  # the shipped scenes' grids, cut down: an articulated check then builds in ~0.1 s
 
-CASES_CHECK = 3000
-CASES_MOTION = 2000
+# sized for the default suite (about 25 s of CPU in all on the 2-core machine); SPACETIME_FUZZ_SCALE=10 digs deeper
+SCALE = float(os.environ.get("SPACETIME_FUZZ_SCALE", "1"))
+CASES_CHECK = int(1800 * SCALE)
+CASES_MOTION = int(1200 * SCALE)
 SETTINGS = dict(deadline=None, database=None, derandomize=True, print_blob=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.large_base_example])

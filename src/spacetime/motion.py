@@ -234,7 +234,8 @@ def _motion_from_dict(cls, d: Any, file: str | None) -> Motion:
     dofs = get(d, "dofs", "dofs", "the names of the dofs, a list of strings")
     if not isinstance(dofs, list) or not dofs or not all(isinstance(x, str) for x in dofs):
         raise bad("dofs", "the names of the dofs, a non-empty list of strings", dofs)
-    q = matrix(get(d, "q", "q", f"the positions, {n} rows of {len(dofs)} numbers (one per dof)"), "q", n, len(dofs), "one per dof")
+    q = matrix(get(d, "q", "q", f"the positions, {n} rows of {len(dofs)} numbers (one per dof)"), "q", n,
+               len(dofs), "one per dof")
     forces = {}
     for name, v in table(get(d, "forces", "forces", "a table of force channels"), "forces",
                          "a table of force channels").items():
