@@ -334,3 +334,20 @@ def test_a_motion_error_is_a_value_error_naming_the_key(arm, tmp_path):
     with pytest.raises(MotionError) as e:
         Motion.load(f)
     assert isinstance(e.value, ValueError) and e.value.file == str(f) and e.value.key == "q"
+
+
+@pytest.mark.parametrize("basis,message", [
+    ('type = "wavelet"\nlevels = 40', "basis.levels: expected detail levels with coarse * 2^levels + 3 <= 21"),
+    ('type = "wavelet"\nlevels = 4', "basis.levels: expected detail levels"),  # 2 * 16 + 3 = 35 > 21
+    ('type = "wavelet"\ncoarse = 4611686018427387904', "basis.coarse: expected at most 18 coarse intervals"),
+    ('q = {type = "wavelet", levels = 99}', "basis.q.levels: expected detail levels"),
+    ('forces = {type = "wavelet", coarse = 30}', "basis.forces.coarse: expected at most 18"),
+])
+def test_a_wavelet_basis_has_at_most_one_function_per_sample(tmp_path, basis, message):
+    f = tmp_path / "scene.toml"
+    f.write_text(GOOD + "\n[basis]\n" + basis + "\n")
+    r = CliRunner().invoke(app, ["check", str(f)])
+    _no_traceback(r)
+    assert r.exit_code == 2 and f"{f}: {message}" in _says(r), r.output
+    f.write_text(GOOD + '\n[basis]\ntype = "wavelet"\nlevels = 3\n')  # 2 * 8 + 3 = 19 <= 21
+    assert load_scene(f).problem.basis.levels == 3

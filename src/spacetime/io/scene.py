@@ -164,6 +164,7 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     bq, bu = _bases(_table(raw, "basis"))
     problem = Problem(character, duration, samples, basis=bq, force_basis=bu, duration_bounds=bounds,
                       refine=_refine(time.get("refine", [])))
+    _check_wavelets(problem, "q" in _table(raw, "basis"))
     for i, t in enumerate(_array(raw, "constraint")):
         key = f"constraint[{i}]"
         problem.add(_term(t, key, _GOALS, "constraint"), key=key)
@@ -213,6 +214,21 @@ def _bases(table: dict) -> tuple[Basis, Basis]:
         # for; a table ({type = ..., ...}) gives the forces their own keys
         bu = bq
     return bq, bu
+
+
+def _check_wavelets(problem: Problem, q_table: bool) -> None:
+    """A wavelet basis has at most one function per sample: coarse * 2^levels + 3 <= samples (more would
+    not be determined by the grid, and their matrix would not fit)."""
+    n = max(problem.samples, 4)
+    for key, b in (("basis.q" if q_table else "basis", problem.basis), ("basis.forces", problem.force_basis)):
+        if b.type != "wavelet":
+            continue
+        if b.coarse + 3 > n:
+            raise SceneError(f"{key}.coarse", f"at most {n - 3} coarse intervals on {problem.samples} samples "
+                             "(coarse + 3 functions, at most one per sample)", b.coarse)
+        if b.levels is not None and (b.levels > 62 or b.coarse * 2 ** b.levels + 3 > n):
+            raise SceneError(f"{key}.levels", f"detail levels with coarse * 2^levels + 3 <= {problem.samples} "
+                             "(at most one function per sample)", b.levels)
 
 
 def _strategy(table: dict, scene_dir: Path) -> dict:
