@@ -286,6 +286,9 @@ def _motion_from_dict(cls, d: Any, file: str | None) -> Motion:
     for k in ("model", "scene_file"):
         if k in d and not isinstance(d[k], str):
             raise bad(k, "a file path (a string)", d[k])
+    for k in ("provenance", "formulation"):
+        if d.get(k) is not None and not isinstance(d[k], dict):
+            raise bad(k, "a table", d[k])
     return cls(
         status=status, times=t, dofs=list(dofs), q=q, forces=forces, bodies=bodies,
         objective=number(get(d, "objective", "objective", "a number"), "objective", null=True),
