@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Optional
+from typing import NoReturn, Optional
 
 import typer
 from rich.console import Console
@@ -92,7 +92,7 @@ def _load(scene: Path):
         _refuse(exc)
 
 
-def _refuse(exc: Exception | str) -> typer.Exit:
+def _refuse(exc: Exception | str) -> NoReturn:
     """Print a bad input's error on one line (as given: no markup read from it) and exit 2."""
     from rich.markup import escape
 
