@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Optional
+from typing import NoReturn, Optional
 
 import typer
 from rich.console import Console
@@ -89,8 +89,15 @@ def _load(scene: Path):
     try:
         return load_scene(scene)
     except SceneError as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True)
-        raise typer.Exit(EXIT_SCENE) from None
+        _refuse(exc)
+
+
+def _refuse(exc: Exception | str) -> NoReturn:
+    """Print a bad input's error on one line (as given: no markup read from it) and exit 2."""
+    from rich.markup import escape
+
+    err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+    raise typer.Exit(EXIT_SCENE)
 
 
 def _flag_error(flag: str, exc: SceneError, scene_key: str) -> SceneError:
@@ -450,8 +457,11 @@ def check(scene: Path = typer.Argument(..., help="Scene file (TOML).")) -> None:
 
     sc = _load(scene)
     p = sc.problem
-    tr = transcribe(p)
-    nlp = tr.nlp()
+    try:
+        tr = transcribe(p)
+        nlp = tr.nlp()
+    except SceneError as exc:  # a term the character cannot take (found while compiling it)
+        _refuse(exc if exc.file else exc.in_file(str(scene)))
     out.print(f"{scene}: ok", highlight=False)
     out.print(f"  character  {p.character.name} ({', '.join(p.character.dof_names)})", highlight=False)
     horizon = (f"free in [{p.duration_bounds[0]:g}, {p.duration_bounds[1]:g}] s (guess {p.duration:g} s)"
@@ -471,9 +481,8 @@ def _motion(path: Path):
 
     try:
         return Motion.load(path)
-    except (OSError, ValueError, KeyError) as exc:
-        err.print(f"[bold red]error:[/] {path}: not a readable motion ({exc})", highlight=False, soft_wrap=True)
-        raise typer.Exit(EXIT_SCENE) from None
+    except SceneError as exc:  # a MotionError: the file, the key and what was expected
+        _refuse(f"not a readable motion: {exc}")
 
 
 def _invoke(command, **given):
@@ -655,16 +664,11 @@ def validate(
     under-resolved flight (root force above 0.1 x weight between samples) is a warning only; above
     10 x weight, with the dynamics otherwise in agreement, the exit code is 4.
     """
-    from .motion import Motion
     from .validate import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, FLIGHT_FAIL, FLIGHT_WARN,
                            OPEN_LOOP_ILL_CONDITIONED, closed_loop, energy_balance, flight_check, flight_replays,
                            inverse_check, replay)
 
-    try:
-        motion = Motion.load(out_dir)
-    except (OSError, ValueError) as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False)
-        raise typer.Exit(EXIT_SCENE) from None
+    motion = _motion(out_dir)
     if "model" not in motion.extra:
         err.print("[bold red]error:[/] not an articulated (mjcf) motion: nothing for MuJoCo to check", highlight=False)
         raise typer.Exit(EXIT_SCENE)

@@ -23,6 +23,8 @@ Every mistake is a SceneError naming the file, the key (``constraint[2].at``) an
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
 import tomllib
 import types
 import typing
@@ -34,7 +36,7 @@ from ..basis import BASES, SAMPLES, Basis
 from ..character.base import Character
 from ..character.particle import Particle
 from ..errors import SceneError
-from ..problem import Problem
+from ..problem import MAX_MAGNITUDE, Problem, check_fits
 from ..solver.backends import SOLVERS, SolverOptions
 from ..terms.base import Cost, Goal, Term
 from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
@@ -113,11 +115,18 @@ def attach_scene(motion, raw: dict, scene_file: str | Path) -> None:
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene file. Raises SceneError naming the file on any mistake."""
     path = Path(path)
+    if path.is_dir():
+        raise SceneError("(file)", "a scene file (TOML), not a folder", None, file=str(path))
     try:
         with open(path, "rb") as f:
             raw = tomllib.load(f)
     except FileNotFoundError:
         raise SceneError("(file)", "an existing scene file", str(path)) from None
+    except OSError as exc:
+        raise SceneError("(file)", f"a readable scene file ({exc.strerror or exc})", None, file=str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise SceneError("(file)", f"a UTF-8 text file (TOML); byte {exc.start} is not UTF-8", None,
+                         file=str(path)) from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError("(syntax)", f"valid TOML ({exc})", None, file=str(path)) from None
     try:
@@ -131,6 +140,9 @@ def load_scene(path: str | Path) -> Scene:
 def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     """Build a Scene from an already-parsed table (what ``motion.json`` keeps under ``scene``)."""
     scene_dir = Path(scene_dir)
+    if not isinstance(raw, dict):
+        raise SceneError("(scene)", "a table of sections ([character], [time], ...)", type(raw).__name__)
+    _check_numbers(raw, "")
     _only(raw, {"character", "time", "basis", "solver", "constraint", "objective"}, "")
     character = _character(_table(raw, "character", required=True), scene_dir)
     time = _table(raw, "time", required=True)
@@ -152,6 +164,7 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     bq, bu = _bases(_table(raw, "basis"))
     problem = Problem(character, duration, samples, basis=bq, force_basis=bu, duration_bounds=bounds,
                       refine=_refine(time.get("refine", [])))
+    _check_wavelets(problem, "q" in _table(raw, "basis"))
     for i, t in enumerate(_array(raw, "constraint")):
         key = f"constraint[{i}]"
         problem.add(_term(t, key, _GOALS, "constraint"), key=key)
@@ -160,7 +173,9 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
         problem.minimize(_term(t, key, _COSTS, "objective"), key=key)
     solver_table = dict(_table(raw, "solver"))
     strategy = _strategy(solver_table, scene_dir)
-    return Scene(problem, _solver(solver_table), None, raw, strategy)
+    scene = Scene(problem, _solver(solver_table), None, raw, strategy)
+    check_fits(problem)
+    return scene
 
 
 _BASIS_KEYS = {"type": str, "control_points": int, "levels": int, "coarse": int, "phase_knots": bool}
@@ -201,6 +216,21 @@ def _bases(table: dict) -> tuple[Basis, Basis]:
     return bq, bu
 
 
+def _check_wavelets(problem: Problem, q_table: bool) -> None:
+    """A wavelet basis has at most one function per sample: coarse * 2^levels + 3 <= samples (more would
+    not be determined by the grid, and their matrix would not fit)."""
+    n = max(problem.samples, 4)
+    for key, b in (("basis.q" if q_table else "basis", problem.basis), ("basis.forces", problem.force_basis)):
+        if b.type != "wavelet":
+            continue
+        if b.coarse + 3 > n:
+            raise SceneError(f"{key}.coarse", f"at most {n - 3} coarse intervals on {problem.samples} samples "
+                             "(coarse + 3 functions, at most one per sample)", b.coarse)
+        if b.levels is not None and (b.levels > 62 or b.coarse * 2 ** b.levels + 3 > n):
+            raise SceneError(f"{key}.levels", f"detail levels with coarse * 2^levels + 3 <= {problem.samples} "
+                             "(at most one function per sample)", b.levels)
+
+
 def _strategy(table: dict, scene_dir: Path) -> dict:
     """Pop the [solver] keys that say how to get to the answer (not which NLP solver to use)."""
     out: dict[str, Any] = {}
@@ -233,7 +263,7 @@ def _strategy(table: dict, scene_dir: Path) -> dict:
 # -- sections -------------------------------------------------------------------------------------------
 def _character(table: dict, scene_dir: Path) -> Character:
     kind = table.get("type")
-    if kind not in _CHARACTERS:
+    if not isinstance(kind, str) or kind not in _CHARACTERS:
         raise SceneError("character.type", f"one of {', '.join(repr(k) for k in _CHARACTERS)}", kind)
     factory, keys = _CHARACTERS[kind]
     _only(table, set(keys), "character")
@@ -276,7 +306,7 @@ def _term(table: Any, key: str, registry: dict[str, type[Term]], section: str) -
     if not isinstance(table, dict):
         raise SceneError(key, "a table ([[" + section + "]])", table)
     kind = table.get("type")
-    if kind not in registry:
+    if not isinstance(kind, str) or kind not in registry:
         raise SceneError(f"{key}.type", f"one of {', '.join(repr(k) for k in registry)}", kind)
     cls = registry[kind]
     own = _term_fields(cls)
@@ -319,6 +349,7 @@ def _term(table: Any, key: str, registry: dict[str, type[Term]], section: str) -
     return term
 
 
+@functools.cache
 def _term_fields(cls: type) -> dict[str, Any]:
     hints = typing.get_type_hints(cls)
     return {f.name: hints[f.name] for f in dataclasses.fields(cls)
@@ -365,7 +396,7 @@ def _coerce_item(x: Any, hint: Any, key: str) -> Any:
     if hint is float:
         if not isinstance(x, (int, float)) or isinstance(x, bool):
             raise SceneError(key, "a list of numbers", x)
-        return float(x)
+        return _finite(x, key)
     if hint is str:
         if not isinstance(x, str):
             raise SceneError(key, "a list of strings", x)
@@ -374,6 +405,23 @@ def _coerce_item(x: Any, hint: Any, key: str) -> Any:
 
 
 # -- small validators -------------------------------------------------------------------------------------
+def _check_numbers(v: Any, key: str) -> None:
+    """Every number of the scene is finite (TOML allows ``nan`` and ``inf``) and at most MAX_MAGNITUDE in
+    size (no physical quantity of a scene is larger, and squares of larger ones overflow), except the NLP
+    solver's own ``solver.options``, which IPOPT reads with its own conventions (e.g. 1e19 for infinity)."""
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise SceneError(key or "(scene)", "a finite number", v)
+        if abs(v) > MAX_MAGNITUDE and key != "solver.options" and not key.startswith("solver.options."):
+            raise SceneError(key, f"a number of magnitude at most {MAX_MAGNITUDE:g}", v)
+    elif isinstance(v, dict):
+        for k, x in v.items():
+            _check_numbers(x, f"{key}.{k}" if key else str(k))
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            _check_numbers(x, f"{key}[{i}]")
+
+
 def _only(table: dict, allowed: set[str], where: str) -> None:
     for k in table:
         if k not in allowed:
@@ -433,7 +481,15 @@ def _refine(v: Any) -> tuple:
 def _number(v: Any, key: str, expected: str, positive: bool = False) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise SceneError(key, expected, v)
-    return float(v)
+    return _finite(v, key)
+
+
+def _finite(v: int | float, key: str) -> float:
+    """``v`` as a float, if it is finite and at most MAX_MAGNITUDE in size (ints of any size included)."""
+    x = float(v) if abs(v) <= MAX_MAGNITUDE else math.inf
+    if not math.isfinite(x):
+        raise SceneError(key, f"a finite number of magnitude at most {MAX_MAGNITUDE:g}", v)
+    return x
 
 
 def _numbers(v: Any, key: str, expected: str) -> list[float]:
@@ -441,15 +497,17 @@ def _numbers(v: Any, key: str, expected: str) -> list[float]:
     for x in items:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise SceneError(key, expected, v)
-    return [float(x) for x in items]
+    return [_finite(x, key) for x in items]
 
 
 # -- articulated characters (MJCF) and their terms ----------------------------------------------------------
 def _mjcf(table: dict, scene_dir: Path, key: str) -> Character:
     from ..character.multibody import Multibody
 
-    if "model" not in table or not isinstance(table["model"], str):
+    if "model" not in table or not isinstance(table["model"], str) or not table["model"]:
         raise SceneError(f"{key}.model", "the MJCF file, a path relative to the scene file", table.get("model"))
+    if (scene_dir / table["model"]).is_dir():
+        raise SceneError(f"{key}.model", "the MJCF file, not a folder", table["model"])
     strip = table.get("strip", [])
     if not isinstance(strip, list) or not all(isinstance(s, str) for s in strip):
         raise SceneError(f"{key}.strip", "a list of MJCF sections to delete (only 'tendon')", strip)
