@@ -373,3 +373,11 @@ def test_ctrl_c_while_writing_is_held_until_the_set_is_written():
         time.sleep(0.05)  # (the handler runs between bytecodes)
         written = True
     assert written and late.requested
+
+
+def test_samples_that_cannot_fit_in_memory_are_refused_as_the_flag(tmp_path, examples):
+    # 10^7 samples of the particle: the estimate (sizes only, no NLP built) refuses before anything is built.
+    r = cli("solve", examples / "particle.toml", "--samples", 10_000_000, "--out", tmp_path / "o", "-q")
+    assert r.exit_code == 2 and "--samples" in r.output and "fits in memory" in r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit)
+    assert not (tmp_path / "o").exists()

@@ -201,6 +201,7 @@ def solve(
 def _overrides(sc, solver, samples, refine, init, continuation, adaptive, through):
     """The scene's problem, raw table, solver options and strategy with the command line's overrides;
     a bad value raises SceneError naming its flag."""
+    from .problem import check_fits
     from .solver import SolverOptions
 
     problem, raw = sc.problem, sc.raw
@@ -210,6 +211,7 @@ def _overrides(sc, solver, samples, refine, init, continuation, adaptive, throug
     if samples is not None:
         try:
             problem = problem.with_samples(samples)
+            check_fits(problem)
         except SceneError as exc:
             raise _flag_error("--samples", exc, "time.samples") from None
         raw["time"]["samples"] = samples
