@@ -132,7 +132,13 @@ class CompiledProblem:
         self.keep_best = keep_best
         nlp = self.tr.nlp()
         self._nlp = nlp
-        self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
+        self.parametric = "p" in nlp  # goal targets and weights are parameters (Transcription(parametric=True))
+        if self.parametric:  # then g and the costs are evaluated at the transcription's current p_values
+            from ..transcription.nlp import _WithParameters
+
+            self._g = _WithParameters(ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]]), self.tr)
+        else:
+            self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
         self._plugin, self._opts = self.options.plugin()
         self.stagewise = False  # derivatives assembled per stage (transcription.stagewise)?
         self._shared_step = False  # ... with the step h an input, shared by the grids of one solve?
@@ -142,7 +148,8 @@ class CompiledProblem:
             # Models made of small SX stage functions (articulated figures) evaluate their derivatives
             # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
             self._opts["expand"] = True
-            if STAGEWISE and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts):
+            if STAGEWISE and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts) \
+                    and not self.parametric:  # (the stage derivatives take no parameters)
                 # ... but deriving the whole expanded graph is most of the build (luxo-jump 200 samples:
                 # 4.5 s): the Newtonian rows are differentiated once per stage instead. Compiled (compile=True,
                 # or "auto" on large NLPs: SolverOptions.compiles) are only those two stage functions
@@ -161,10 +168,10 @@ class CompiledProblem:
         self._tap: _IterationTap | None = None
         # Equality-constrained convex QPs (the jet particle) skip IPOPT: one KKT factorization (solver/direct.py).
         self._direct = _direct.DirectQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self._g) \
-            if _direct.applies(self.options) else None
+            if _direct.applies(self.options) and not self.parametric else None
         # name "fatrop" / "auto": Fatrop on the stage-ordered lifting where it applies (solver/fatrop.py).
         self.fatrop, self.solver_choice = None, None
-        if self.options.name in ("fatrop", "auto") and self._direct is None:
+        if self.options.name in ("fatrop", "auto") and self._direct is None and not self.parametric:
             from . import fatrop as _fatrop
 
             self.fatrop, self.solver_choice = _fatrop.choose(self.tr, self.options)
@@ -205,26 +212,30 @@ class CompiledProblem:
     def problem(self) -> Problem:
         return self.tr.problem
 
-    def _solver_for(self, with_tap: bool, max_iter: int | None = None):
+    def _solver_for(self, with_tap: bool, max_iter: int | None = None, extra: dict | None = None):
         """The solver with or without the iteration tap, each built once, on first use; with ``max_iter``
         (other than the options'), a variant with that iteration limit, also built once: it shares the
-        derivative functions, so it costs only CasADi's solver set-up (about 3 ms for the cart-pole)."""
+        derivative functions, so it costs only CasADi's solver set-up (about 3 ms for the cart-pole);
+        likewise with ``extra`` plugin options (a warm start's)."""
         limit = None if max_iter is None or max_iter == self.options.max_iter else int(max_iter)
-        key = (with_tap, limit)
+        key = (with_tap, limit) if not extra else (with_tap, limit, tuple(sorted(extra.items())))
         if key not in self._solvers:
             nlp = self._nlp
-            opts = dict(self._opts)
+            opts = dict(self._opts, **(extra or {}))
             if limit is not None:
                 opts["ipopt.max_iter" if self._plugin == "ipopt" else "max_iter"] = limit
             if with_tap:
                 if self._tap is None:
                     self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
                 opts["iteration_callback"] = self._tap
-            self._solvers[key] = self._nlpsol({"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}, opts)
+            prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
+            if self.parametric:
+                prob["p"] = nlp["p"]
+            self._solvers[key] = self._nlpsol(prob, opts)
         return self._solvers[key]
 
     def _nlpsol(self, prob: dict, opts: dict) -> ca.Function:
-        if self.options.compile is True and not self.stagewise:
+        if self.options.compile is True and not self.stagewise and not self.parametric:
             from . import codegen
 
             if codegen.available():
@@ -239,14 +250,18 @@ class CompiledProblem:
 
     def solve(self, x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None, *,
               init=None, lbx: np.ndarray | None = None, ubx: np.ndarray | None = None,
-              lbg: np.ndarray | None = None, ubg: np.ndarray | None = None, max_iter: int | None = None) -> Motion:
+              lbg: np.ndarray | None = None, ubg: np.ndarray | None = None, max_iter: int | None = None,
+              lam_x0: np.ndarray | None = None, lam_g0: np.ndarray | None = None,
+              warm_options: dict | None = None) -> Motion:
         """Solve from ``x0`` (else from ``init``, see ``transcription.guess.make_guess``; the default initial
         guess when both are None) and return the Motion.
 
         ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False`` stops the solve.
         ``lbx``/``ubx``/``lbg``/``ubg`` override the bounds for this solve (adaptive refinement fixes
         coefficients this way); ``max_iter`` overrides the iteration limit for this solve (IPOPT, SQP;
-        Fatrop keeps the options' limit). A solve that does not reach an optimum is returned flagged, with
+        Fatrop keeps the options' limit); ``lam_x0``/``lam_g0`` start the multipliers (IPOPT, with
+        ``warm_options`` such as ``{"ipopt.warm_start_init_point": "yes"}``, passed to a solver variant built
+        once for them). A parametric NLP is solved at ``self.tr.p_values``. A solve that does not reach an optimum is returned flagged, with
         a diagnosis in ``motion.extra`` (and, with ``keep_best``, as its least-violating iterate).
         The raw solution stays in ``self.last``. An equality-constrained convex QP without bounds is solved
         by one KKT factorization instead (``solver.direct``, ``motion.solver.name == "kkt"``; the start
@@ -283,7 +298,7 @@ class CompiledProblem:
                 return m
             self.solver_choice = f"ipopt: Fatrop failed ({err or m.status}), IPOPT from the same start"
         t_b = time.perf_counter()
-        solver = self._solver_for(with_tap, max_iter)
+        solver = self._solver_for(with_tap, max_iter, warm_options)
         late_build = time.perf_counter() - t_b
         tap = self._tap if with_tap else None
         if tap is not None:
@@ -291,7 +306,14 @@ class CompiledProblem:
         t0 = time.perf_counter()
         lam_g = lam_x = g = None
         try:
-            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            args = {}
+            if self.parametric:
+                args["p"] = self.tr.p_values
+            if lam_x0 is not None:
+                args["lam_x0"] = lam_x0
+            if lam_g0 is not None:
+                args["lam_g0"] = lam_g0
+            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
             stats = solver.stats()
             x = np.asarray(sol["x"]).ravel()
             g = np.asarray(sol["g"]).ravel()  # the solver's own g(x): no second evaluation

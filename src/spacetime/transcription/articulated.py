@@ -63,23 +63,25 @@ def _quaternions(c: Multibody) -> list[int]:
     return [j.qadr + (3 if j.type == "free" else 0) for j in c.joints if j.type in ("ball", "free")]
 
 
-def _pose_rows(c: Multibody, rows: list[int], target: np.ndarray) -> ca.Function:
+def _pose_rows(c: Multibody, rows: list[int], target: np.ndarray, symbolic: bool = False) -> ca.Function:
     """Residual of a pose on one sample. A fully named quaternion contributes the 3 rows of the vector part
     of q_target^* q (zero iff q = +-q_target): with the unit-norm row of the sample, 4 component rows would
-    be one too many (IPOPT: "not enough degrees of freedom")."""
+    be one too many (IPOPT: "not enough degrees of freedom"). ``symbolic``: the target is a second input
+    (a parameter of a parametric transcription) rather than the numbers ``target``."""
     x = ca.SX.sym("x", len(rows))
+    ts = ca.SX.sym("target", len(rows)) if symbolic else None
     pos = {r: k for k, r in enumerate(rows)}
     out, done = [], set()
     for o in _quaternions(c):
         if all(o + k in pos for k in range(4)):
             ks = [pos[o + k] for k in range(4)]
-            qt = ca.DM(target[ks])
+            qt = ts[ks] if symbolic else ca.DM(target[ks])
             out.append(_qmul(_qconj(qt), x[ks])[1:4])
             done |= set(ks)
     for k in range(len(rows)):
         if k not in done:
-            out.append(x[k] - float(target[k]))
-    return ca.Function("pose", [x], [ca.vertcat(*out)])
+            out.append(x[k] - (ts[k] if symbolic else float(target[k])))
+    return ca.Function("pose", [x, ts] if symbolic else [x], [ca.vertcat(*out)])
 
 
 def _pose(tr: Transcription, goal: Pose) -> list[_Block]:
@@ -97,8 +99,13 @@ def _pose(tr: Transcription, goal: Pose) -> list[_Block]:
     V, times, stages = _values_at(tr, goal, rows)
     if not V.shape[1]:
         return []
-    f = _pose_rows(c, rows, np.asarray(goal.value, float))
-    R = f(V) if V.shape[1] == 1 else f.map(V.shape[1])(V)
+    if tr.parametric:  # the target a parameter (Transcription.parameter)
+        f = _pose_rows(c, rows, np.asarray(goal.value, float), symbolic=True)
+        T = tr.parameter(goal.name, "value", np.asarray(goal.value, float))
+        R = f(V, T) if V.shape[1] == 1 else f.map(V.shape[1])(V, ca.repmat(T, 1, V.shape[1]))
+    else:
+        f = _pose_rows(c, rows, np.asarray(goal.value, float))
+        R = f(V) if V.shape[1] == 1 else f.map(V.shape[1])(V)
     if not isinstance(goal.when, At) and tr.weak(goal):
         return [_weak_block(tr, goal, R, stages)]
     return [_block(goal, ca.vec(R), 0.0, 0.0, times, stages)]
@@ -110,9 +117,10 @@ def _joint_value(tr: Transcription, goal: JointValue) -> list[_Block]:
     v, times, stages = _values_at(tr, goal, [r])
     if not v.shape[1]:
         return []
+    value = tr.parameter(goal.name, "value", goal.value)
     if not isinstance(goal.when, At) and tr.weak(goal):
-        return [_weak_block(tr, goal, v - goal.value, stages)]
-    return [_block(goal, ca.vec(v) - goal.value, 0.0, 0.0, times, stages)]
+        return [_weak_block(tr, goal, v - value, stages)]
+    return [_block(goal, ca.vec(v) - value, 0.0, 0.0, times, stages)]
 
 
 def _step_function(c: Multibody) -> ca.Function:

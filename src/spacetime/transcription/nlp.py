@@ -102,10 +102,16 @@ class Transcription:
 
     Expert escape hatch: ``w`` (all unknowns), ``Q`` (nq x n positions), ``U`` (nu x n-2 forces) are CasADi
     MX; ``add_constraint`` and ``add_cost`` take any expression of them before the NLP is solved.
+
+    ``parametric``: goal targets and term weights become parameters of the NLP (``parameter``; the NLP
+    dict's ``p``, their current values ``p_values``), so that one built solver re-solves for new values
+    (``spacetime.editor``). Without it (the default) they are constants, as they always were.
     """
 
-    def __init__(self, problem: Problem, model: SymbolicModel | None = None):
+    def __init__(self, problem: Problem, model: SymbolicModel | None = None, parametric: bool = False):
         self.problem = problem
+        self.parametric = parametric
+        self._params: list[tuple[tuple[str, str], ca.MX, np.ndarray]] = []
         choice = WEAK_NEWTON_FINEST
         if choice == "auto":  # (see WEAK_NEWTON_FINEST)
             from ..terms.articulated import Contact
@@ -238,6 +244,27 @@ class Transcription:
         """Add a scalar expression of ``w`` to the objective, reported under ``name``."""
         self._costs.append((name, expr))
         self._nlp = None
+
+    def parameter(self, term: str, field: str, value):
+        """``value`` (a number or a vector) as it enters the NLP: the value itself, or in a ``parametric``
+        transcription a new parameter of its size (a scalar for a number) whose default is ``value``,
+        known as (term, field) in ``param_slices``."""
+        if not self.parametric:
+            return value
+        v = np.atleast_1d(np.asarray(value, float)).ravel().copy()
+        sym = ca.MX.sym(f"{term}.{field}", len(v))
+        self._params.append(((term, field), sym, v))
+        self._nlp = None
+        return sym[0] if np.ndim(value) == 0 else sym
+
+    @property
+    def param_slices(self) -> dict[tuple[str, str], slice]:
+        """Where each parameter's entries are in ``p`` / ``p_values``."""
+        out, k = {}, 0
+        for key, sym, _ in self._params:
+            out[key] = slice(k, k + sym.shape[0])
+            k += sym.shape[0]
+        return out
 
     # -- helpers ------------------------------------------------------------------------------------
     def _push(self, expr, lb, ub, term, times, stages, scale: float = 1.0, scale_h2: bool = False) -> None:
@@ -500,7 +527,9 @@ class Transcription:
                                  np.repeat(np.asarray(times, float), rep), np.repeat(np.asarray(stages, int), rep)))
 
         if isinstance(goal, (Position, Velocity, KeepOut)):
-            target = ca.DM(goal.center if isinstance(goal, KeepOut) else goal.value)
+            target = ca.DM(goal.center if isinstance(goal, KeepOut) else goal.value) if not self.parametric \
+                else self.parameter(goal.name, "center" if isinstance(goal, KeepOut) else "value",
+                                    goal.center if isinstance(goal, KeepOut) else goal.value)
             if isinstance(goal.when, At):
                 t = goal.when.time(self.problem.duration)
                 if isinstance(goal, Velocity):
@@ -578,7 +607,7 @@ class Transcription:
                 penalty += ca.sumsqr(ca.DM(hi.astype(float)) * ca.fmax(e - ca.DM(np.where(hi, b.ub, 0.0)), 0))
         if isinstance(goal, ForceBound) and (goal.lower is not None or goal.upper is not None or goal.form == "box"):
             penalty += self._soft_box_penalty(goal)
-        self.add_cost(goal.name, goal.weight * dt * penalty)
+        self.add_cost(goal.name, self.parameter(goal.name, "weight", goal.weight) * dt * penalty)
 
     def _soft_box_penalty(self, goal: ForceBound):
         idx = samples_in(goal.when, self.times, 1, self.n - 2)
@@ -630,7 +659,8 @@ class Transcription:
     def _add_cost_term(self, cost: Cost) -> None:
         idx = samples_in(cost.when, self.times, 1, self.n - 2)
         if type(cost) in _COST_COMPILERS:
-            self.add_cost(cost.name, cost.weight * _COST_COMPILERS[type(cost)](self, cost))
+            self.add_cost(cost.name, self.parameter(cost.name, "weight", cost.weight)
+                          * _COST_COMPILERS[type(cost)](self, cost))
             return
         force = getattr(cost, "force", None)
         names = [force] if force is not None else [c.name for c in self.model.effort_channels]
@@ -651,7 +681,7 @@ class Transcription:
             val = self.T  # time-optimal; with Effort, effort-plus-time (a constant when T is fixed)
         else:
             raise TypeError(f"the transcription does not know costs of kind {cost.kind!r}")
-        self.add_cost(cost.name, cost.weight * val)
+        self.add_cost(cost.name, self.parameter(cost.name, "weight", cost.weight) * val)
 
     # -- the NLP ----------------------------------------------------------------------------------------
     def nlp(self) -> dict:
@@ -676,9 +706,21 @@ class Transcription:
             "g_scale": cat([np.full(len(b.lb), b.scale) for b in blocks]), "g_time": cat([b.times for b in blocks]), "g_stage": stages[perm],
             "g_scale_h2": cat([np.full(len(b.lb), b.scale_h2) for b in blocks]).astype(bool) if blocks else np.zeros(0, bool),
             "cost_names": cost_names, "perm": perm,
-            "costs": ca.Function("costs", [self.w], [ca.vertcat(*cost_vals) if cost_vals else ca.MX(0, 1)]),
+            "costs": ca.Function("costs", [self.w], [ca.vertcat(*cost_vals) if cost_vals else ca.MX(0, 1)])
+            if not self._params else _WithParameters(ca.Function(
+                "costs", [self.w, self.p], [ca.vertcat(*cost_vals) if cost_vals else ca.MX(0, 1)]), self),
         }
+        if self._params:
+            self._nlp["p"] = self.p
         return self._nlp
+
+    @property
+    def p(self) -> ca.MX:
+        """All parameters (``parametric``), in ``param_slices`` order (0 x 1 when there are none)."""
+        if not hasattr(self, "_p") or self._p.shape[0] != sum(s.shape[0] for _, s, _ in self._params):
+            self._p = ca.vertcat(*[s for _, s, _ in self._params]) if self._params else ca.MX(0, 1)
+            self.p_values = np.concatenate([v for _, _, v in self._params]) if self._params else np.zeros(0)
+        return self._p
 
     def stagewise_derivatives(self, expand: bool = True, compile_fn=None) -> dict[str, ca.Function] | None:
         """``jac_g`` and ``hess_lag`` for ``nlpsol``, the Newtonian rows differentiated once per stage
@@ -876,6 +918,16 @@ class Transcription:
         if capped:
             rep["capped"] = capped
         return rep
+
+
+class _WithParameters:
+    """A Function of (w, p) called as one of w: p is the transcription's current ``p_values``."""
+
+    def __init__(self, fun: ca.Function, tr: Transcription):
+        self.fun, self.tr = fun, tr
+
+    def __call__(self, x):
+        return self.fun(x, self.tr.p_values)
 
 
 def transcribe(problem: Problem) -> Transcription:
