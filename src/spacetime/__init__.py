@@ -23,6 +23,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "Basis": ".basis",
     "Character": ".character", "ForceChannel": ".character", "Particle": ".character",
+    "Editor": ".editor",
     "SceneError": ".errors", "SpacetimeError": ".errors",
     "Motion": ".motion", "Violation": ".motion",
     "Problem": ".problem",
@@ -52,6 +53,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # for type checkers and IDEs: the eager imports
     from .basis import Basis
     from .character import Character, ForceChannel, Particle
+    from .editor import Editor
     from .errors import SceneError, SpacetimeError
     from .motion import Motion, Violation
     from .problem import Problem

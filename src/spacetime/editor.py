@@ -1,0 +1,326 @@
+"""Interactive editing of a solved motion: move a goal, the motion re-solves warm (Cohen 1992).
+
+    ed = spacetime.Editor("examples/cartpole.toml")    # solves once, keeps the solver built
+    m = ed.set("upright", value=[1.01, 3.14159])       # a parameter update and a warm re-solve
+    ed.window(0.5, 1.5)                                # re-solves touch only 0.5 s <= t <= 1.5 s
+    ed.save("edited.toml")                             # the edited scene
+
+One NLP is built with the goal targets and term weights as parameters (``Transcription(parametric=True)``,
+its ``p``), so a new value or weight is a new ``p`` and a warm solve: IPOPT starts from the current motion
+and its multipliers (``warm_start_init_point`` with ``lam_x0``, ``lam_g0``, a small ``mu_init``). A change
+that alters the NLP's structure rebuilds it (``stats["rebuilds"]``): ``at``/``during`` (the goal moves to
+other samples), or a hard goal made soft or a soft one hard (``weight``). After a rebuild the solve starts
+from the current motion, the multipliers carried over row by row where a row (term, sample) survives.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import SceneError
+from .motion import Motion
+from .problem import Problem, validate_term
+from .terms.base import Cost, Goal, Term
+
+#: IPOPT options of a warm re-solve: start from the given primal and dual point, barely pushed off the
+#: bounds, with a small barrier parameter (the start is near an optimum).
+WARM_OPTIONS = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_bound_frac": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_frac": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+}
+FIELDS = ("value", "at", "during", "weight")
+
+
+@functools.lru_cache(maxsize=None)
+def _fields(cls: type) -> dict[str, Any]:
+    from .io.scene import _term_fields
+
+    return _term_fields(cls)
+
+
+class Editor:
+    """A scene (a path, a ``Scene`` or a ``Problem``) solved once with its default strategy and kept with
+    its solver built, to be edited goal by goal.
+
+    ``set(name, value=, at=, during=, weight=)`` changes one goal (or an objective's weight) and re-solves
+    warm, returning the new Motion (``status == "optimal"``, or not, with the solver's diagnosis in
+    ``extra``); the warm start is always the last optimal motion with its multipliers. ``window(t0, t1)``
+    holds every unknown outside [t0, t1] fixed (bounds lbx = ubx at their current values, so the NLP keeps
+    its structure; the states at the window's boundary are held with them), ``window(None)`` lifts it.
+    ``motion`` is the current motion, ``scene`` the edited scene as a raw table (None for a ``Problem``),
+    ``save(path)`` writes it as TOML, ``stats`` counts solves, parameter updates and rebuilds.
+    """
+
+    def __init__(self, scene: str | Path | Problem | Any, *, solve_first: bool = True):
+        from .io.scene import Scene, load_scene
+        from .solver.backends import SolverOptions
+        from .solver.solve import solve
+
+        t0 = time.perf_counter()
+        if isinstance(scene, (str, Path)):
+            scene = load_scene(scene)
+        if isinstance(scene, Scene):
+            self._raw: dict | None = copy.deepcopy(scene.raw)
+            self._dir = Path(scene.path).resolve().parent if scene.path is not None else Path.cwd()
+            problem, opts, strategy = scene.problem, scene.solver, dict(scene.strategy)
+        elif isinstance(scene, Problem):
+            self._raw, self._dir = None, Path.cwd()
+            problem, opts, strategy = scene, SolverOptions(), {}
+        else:
+            raise SceneError("(scene)", "a scene file path, a Scene or a Problem", type(scene).__name__)
+        self._problem = problem
+        self._options = dataclasses.replace(opts, name="ipopt", compile=False, verbose=False)
+        self.stats: dict[str, Any] = {"solves": 0, "parameter_updates": 0, "rebuilds": 0, "builds": 0,
+                                      "last_iterations": None, "last_solve_s": None}
+        first = solve(problem, opts, **strategy) if solve_first else None
+        self._build()
+        x0 = None if first is None else self._pack(first)
+        self._x = self._lam_x = self._lam_g = None
+        self._window: tuple[float, float] | None = None
+        self.motion: Motion = self._solve(x0, warm=False)
+        self.stats["first_solve"] = None if first is None else {"status": first.status, "objective": first.objective}
+        self.stats["setup_s"] = time.perf_counter() - t0
+
+    # -- the built NLP ---------------------------------------------------------------------------------
+    def _build(self) -> None:
+        from .solver.solve import CompiledProblem
+        from .transcription.nlp import Transcription
+
+        import casadi as ca
+
+        self._cp = cp = CompiledProblem(Transcription(self._problem, parametric=True), self._options)
+        self._slices = cp.tr.param_slices
+        nlp = cp.tr.nlp()
+        self._warm = dict(WARM_OPTIONS)
+        if ca.is_linear(nlp["g"], nlp["x"]) and ca.is_quadratic(nlp["f"], nlp["x"]):
+            # (a QP, the jet particle's: IPOPT evaluates its derivatives once per solve)
+            self._warm.update({"ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes",
+                               "ipopt.jac_d_constant": "yes"})
+        cp._solver_for(False, None, self._warm)  # built now, not on the first edit
+        self.stats["builds"] += 1
+
+    def _pack(self, m: Motion) -> np.ndarray:
+        tr = self._cp.tr
+        U = np.hstack([m.forces[name][1:-1] for name in tr._channel_cols]) if tr.nu else np.zeros((tr.n - 2, 0))
+        return tr.pack(np.asarray(m.q, float), U, m.extra.get("duration"))
+
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        tr = self._cp.tr
+        lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
+        if self._window is not None and self._x is not None:
+            t0, t1 = self._window
+            t = tr.times[tr.x_stage]
+            eps = 1e-9 * max(tr.problem.duration, 1.0)
+            out = (t < t0 - eps) | (t > t1 + eps)
+            lbx[out] = ubx[out] = self._x[out]
+        return lbx, ubx
+
+    def _solve(self, x0: np.ndarray | None, warm: bool) -> Motion:
+        cp = self._cp
+        lbx, ubx = self._bounds()
+        kw: dict[str, Any] = {}
+        if warm and self._lam_g is not None:
+            kw = {"lam_x0": self._lam_x, "lam_g0": self._lam_g, "warm_options": self._warm}
+        t0 = time.perf_counter()
+        m = cp.solve(x0=x0, lbx=lbx, ubx=ubx, **kw)
+        self.stats["last_solve_s"] = time.perf_counter() - t0
+        self.stats["solves"] += 1
+        self.stats["last_iterations"] = m.solver.iterations
+        if m.status == "optimal":
+            last = cp.last
+            self._x = np.asarray(last["x"], float).copy()
+            self._lam_x = None if last["lam_x"] is None else np.asarray(last["lam_x"], float).copy()
+            self._lam_g = None if last["lam_g"] is None else np.asarray(last["lam_g"], float).copy()
+        if self._raw is not None:
+            m.scene = copy.deepcopy(self._raw)
+        return m
+
+    # -- editing ---------------------------------------------------------------------------------------
+    def _find(self, name: str) -> tuple[str, int, Term]:
+        for section, terms in (("constraint", self._problem.goals), ("objective", self._problem.costs)):
+            for i, t in enumerate(terms):
+                if t.name == name:
+                    return section, i, t
+        names = ", ".join(repr(t.name) for t in self._problem.terms)
+        raise SceneError(f"goal {name!r}", f"the name of one of the scene's goals or objectives ({names})", name)
+
+    def set(self, name: str, **fields: Any) -> Motion:
+        """Change goal (or objective) ``name``: ``value`` (its target), ``at`` (a time in seconds, "start",
+        "end") or ``during`` ([t0, t1], or several phases), ``weight`` (a soft goal's or an objective's; on a
+        hard goal it makes the goal soft). Re-solves warm and returns the new motion (also ``motion``).
+        ``value`` and the weight of a soft goal or an objective are parameter updates (no rebuild); ``at``,
+        ``during``, and a weight that makes a goal soft, rebuild the NLP (``stats["rebuilds"]``). Raises
+        SceneError naming the goal and the field for an unknown name or field or a bad value."""
+        from .io.scene import _coerce
+
+        section, i, term = self._find(name)
+        key = f"goal {name!r}"
+        for f in fields:
+            if f not in FIELDS:
+                raise SceneError(f"{key}.{f}", f"one of the fields {', '.join(FIELDS)}", fields[f])
+        if "at" in fields and "during" in fields:
+            raise SceneError(key, "either 'at' or 'during', not both", None)
+        new, table = term, {}
+        if "value" in fields:
+            own = _fields(type(term))
+            if "value" not in own:
+                raise SceneError(f"{key}.value", f"no value: a {term.kind!r} term has none (fields: "
+                                 f"{', '.join(own) or 'timing and weight only'})", fields["value"])
+            v = _coerce(fields["value"], own["value"], f"{key}.value")
+            new = dataclasses.replace(new, value=v)
+            table["value"] = list(v) if isinstance(v, tuple) else v
+        if "at" in fields:
+            at = fields["at"]
+            if isinstance(at, str) and at not in ("start", "end"):
+                raise SceneError(f"{key}.at", "a time in seconds or 'start' / 'end'", at)
+            if not isinstance(at, str) and (isinstance(at, bool) or not isinstance(at, (int, float))):
+                raise SceneError(f"{key}.at", "a time in seconds or 'start' / 'end'", at)
+            new = new.at(at if isinstance(at, str) else float(at))
+            table["at"] = at if isinstance(at, str) else float(at)
+        if "during" in fields:
+            d = fields["during"]
+            want = "an interval [t0, t1] in seconds, or several: [[t0, t1], [t2, t3], ...]"
+            try:
+                if len(d) and all(isinstance(x, (list, tuple)) for x in d):
+                    ivs = [tuple(float(y) for y in x) for x in d]
+                    if any(len(x) != 2 for x in ivs):
+                        raise ValueError
+                    new, table["during"] = new.during_phases(*ivs), [list(x) for x in ivs]
+                else:
+                    a, b = (float(y) for y in d)
+                    new, table["during"] = new.during(a, b), [a, b]
+            except (TypeError, ValueError):
+                raise SceneError(f"{key}.during", want, d) from None
+        if "weight" in fields:
+            w = fields["weight"]
+            if isinstance(w, bool) or not isinstance(w, (int, float)) or not np.isfinite(w):
+                raise SceneError(f"{key}.weight", "a positive number", w)
+            new = new.soft(float(w)) if isinstance(new, Goal) else new.weighted(float(w))
+            table["weight"] = float(w)
+        validate_term(self._problem.character, self._problem.duration, new, key)
+
+        # Parameter update, or a new structure?
+        rebuild = new.when != term.when or (isinstance(term, Goal) and term.is_soft != new.is_soft)
+        updates: list[tuple[slice, np.ndarray]] = []
+        if not rebuild:
+            for f in ("value", "weight"):
+                if f in fields:
+                    s = self._slices.get((name, f))
+                    v = np.atleast_1d(np.asarray(getattr(new, f), float)).ravel()
+                    if s is None:  # (a term kind whose numbers the transcription does not parametrize)
+                        rebuild = True
+                    elif s.stop - s.start != len(v):
+                        raise SceneError(f"{key}.{f}", f"{s.stop - s.start} numbers", list(v))
+                    else:
+                        updates.append((s, v))
+        terms = list(self._problem.goals if section == "constraint" else self._problem.costs)
+        terms[i] = new
+        problem = self._problem.replaced(**{"goals" if section == "constraint" else "costs": terms})
+        if rebuild:
+            old_cp, old = self._cp, self._problem
+            self._problem = problem
+            try:
+                self._build()
+            except SceneError as exc:  # (e.g. a pose's value checked by the transcription)
+                self._problem, self._cp = old, old_cp
+                raise SceneError(f"{key}.{exc.key.rsplit('.', 1)[-1]}", exc.expected, exc.got) from None
+            self._carry_multipliers(old_cp)
+            self.stats["rebuilds"] += 1
+        else:
+            self._problem = problem
+            self._cp.tr.problem = problem
+            for s, v in updates:
+                self._cp.tr.p_values[s] = v
+            self.stats["parameter_updates"] += 1
+        if self._raw is not None:
+            entry = self._raw.setdefault(section, [])[i]
+            if "at" in table:
+                entry.pop("during", None)
+            if "during" in table:
+                entry.pop("at", None)
+            entry.update(table)
+        self.motion = self._solve(self._x, warm=True)
+        return self.motion
+
+    def _carry_multipliers(self, old_cp) -> None:
+        """After a rebuild: the multipliers of the rows that survive it (same term, sample and ordinal)."""
+        if self._lam_g is None:
+            return
+        old, new = old_cp.tr.nlp(), self._cp.tr.nlp()
+
+        def keys(nlp):
+            seen: dict = {}
+            out = []
+            for term, st in zip(nlp["g_term"], nlp["g_stage"]):
+                k = (str(term), int(st))
+                seen[k] = seen.get(k, 0) + 1
+                out.append((*k, seen[k]))
+            return out
+
+        lam = dict(zip(keys(old), self._lam_g))
+        self._lam_g = np.array([lam.get(k, 0.0) for k in keys(new)], float)
+        if self._x is not None and len(self._x) != self._cp.tr.nw:
+            self._x = self._lam_x = self._lam_g = None
+
+    def window(self, t0: float | None, t1: float | None = None) -> None:
+        """Restrict later re-solves to t0 <= t <= t1 (seconds): the unknowns of samples outside it are held
+        at their current values, bit for bit. ``window(None)`` lifts the restriction. A goal moved outside
+        the window cannot be met there: the re-solve then reports it as violated."""
+        if t0 is None:
+            self._window = None
+            return
+        T = self._problem.duration
+        try:
+            a, b = float(t0), float(T if t1 is None else t1)
+        except (TypeError, ValueError):
+            raise SceneError("window", "two times in seconds, t0 < t1, or None", (t0, t1)) from None
+        if not (0.0 <= a < b <= T + 1e-12):
+            raise SceneError("window", f"two times with 0 <= t0 < t1 <= {T:g} (the duration), or None", (t0, t1))
+        self._window = (a, b)
+
+    # -- reading and writing ---------------------------------------------------------------------------
+    @property
+    def problem(self) -> Problem:
+        """The edited problem."""
+        return self._problem
+
+    @property
+    def scene(self) -> dict | None:
+        """The edited scene as a raw table (what the TOML file holds), None for an editor of a Problem."""
+        return copy.deepcopy(self._raw) if self._raw is not None else None
+
+    def save(self, path: str | Path) -> Path:
+        """Write the edited scene as TOML (file paths in it, such as an MJCF model, re-pointed relative to
+        the new file). Returns the path. An editor made from a Problem has no scene to save (SceneError)."""
+        import tomli_w
+
+        if self._raw is None:
+            raise SceneError("(scene)", "an editor made from a scene (a file or a Scene) to save", "a Problem")
+        path = Path(path)
+        raw = self.scene
+        where = path.resolve().parent
+
+        def repoint(table: dict, key: str) -> None:
+            v = table.get(key)
+            if isinstance(v, str) and not (key == "init" and v in ("linear", "static")):
+                table[key] = os.path.relpath((self._dir / v).resolve(), where)
+
+        if isinstance(raw.get("character"), dict):
+            repoint(raw["character"], "model")
+        if isinstance(raw.get("solver"), dict):
+            repoint(raw["solver"], "init")
+        path.write_bytes(tomli_w.dumps(raw).encode())
+        return path
