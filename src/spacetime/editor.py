@@ -136,6 +136,19 @@ class Editor:
             kw = {"lam_x0": self._lam_x, "lam_g0": self._lam_g, "warm_options": self._warm}
         t0 = time.perf_counter()
         m = cp.solve(x0=x0, lbx=lbx, ubx=ubx, **kw)
+        fixed = lbx == ubx
+        x = np.asarray(cp.last["x"], float)
+        if self._window is not None and not np.array_equal(x[fixed], lbx[fixed]):
+            # IPOPT returns fixed unknowns up to ~1e-9 off (its bound relaxation): put them back, so the
+            # motion outside the window is the one held, and judge the result as it is then
+            from .solver.backends import status_of
+
+            x = x.copy()
+            x[fixed] = lbx[fixed]
+            g = np.asarray(cp._g(x)).ravel()
+            last = cp.last
+            status = status_of(last["stats"], cp._measure(x, g), cp.options.constr_tol)
+            m = cp.finish(x, g, status, last["stats"], last["lam_g"], last["lam_x"], m.solver)
         self.stats["last_solve_s"] = time.perf_counter() - t0
         self.stats["solves"] += 1
         self.stats["last_iterations"] = m.solver.iterations
@@ -277,7 +290,8 @@ class Editor:
 
     def window(self, t0: float | None, t1: float | None = None) -> None:
         """Restrict later re-solves to t0 <= t <= t1 (seconds): the unknowns of samples outside it are held
-        at their current values, bit for bit. ``window(None)`` lifts the restriction. A goal moved outside
+        at their current values, bit for bit (bounds lbx = ubx; IPOPT returns such unknowns up to ~1e-9 off,
+        from its bound relaxation, and the editor puts them back before judging the motion). ``window(None)`` lifts the restriction. A goal moved outside
         the window cannot be met there: the re-solve then reports it as violated."""
         if t0 is None:
             self._window = None

@@ -1,0 +1,124 @@
+"""spacetime.Editor: goals moved and re-solved warm on one built NLP (docs/editing.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import spacetime as st
+from spacetime.cli import app
+from spacetime.io.scene import load_scene
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+@pytest.fixture(scope="module")
+def cartpole():
+    return st.Editor(EXAMPLES / "cartpole.toml")
+
+
+def test_set_holds_the_moved_goal_without_a_rebuild():
+    ed = st.Editor(EXAMPLES / "particle.toml")
+    m = ed.set("b", value=[1.2, 0.1])
+    assert m.status == "optimal" and ed.motion is m
+    np.testing.assert_allclose(m.q[-1], [1.2, 0.1], atol=1e-8)
+    np.testing.assert_allclose(m.q[0], [0.0, 0.0], atol=1e-8)  # the other goals still hold
+    assert ed.stats["rebuilds"] == 0 and ed.stats["builds"] == 1 and ed.stats["parameter_updates"] == 1
+    # The edited problem's own optimum (a convex QP: one optimum), solved cold from scratch
+    cold = st.solve(ed.problem)
+    np.testing.assert_allclose(m.q, cold.q, atol=1e-7)
+    assert m.objective == pytest.approx(cold.objective, rel=1e-9)
+
+
+def test_an_objective_weight_is_a_parameter_too():
+    ed = st.Editor(EXAMPLES / "particle.toml")
+    before = ed.motion
+    m = ed.set("fuel", weight=2.0)  # scaling the only cost moves no optimum and doubles the objective
+    assert m.status == "optimal" and ed.stats["rebuilds"] == 0
+    np.testing.assert_allclose(m.q, before.q, atol=1e-8)
+    assert m.objective == pytest.approx(2 * before.objective, rel=1e-8)
+
+
+def test_warm_re_solve_takes_far_fewer_iterations_than_cold(cartpole):
+    ed = cartpole
+    m = ed.set("upright", value=[1.01, np.pi])
+    assert m.status == "optimal" and ed.stats["rebuilds"] == 0
+    np.testing.assert_allclose(m.q[-1], [1.01, np.pi], atol=1e-8)
+    cold = st.solve(ed.problem, multistart=False, continuation=False)  # one solve from the default guess
+    assert cold.status == "optimal"
+    assert 5 * m.solver.iterations <= cold.solver.iterations
+
+
+def test_a_window_holds_the_motion_outside_it_bit_for_bit():
+    ed = st.Editor(EXAMPLES / "particle.toml")
+    before = ed.motion
+    ed.window(0.5, 1.0)
+    m = ed.set("b", value=[1.1, 0.05])
+    assert m.status == "optimal"
+    out = before.times < 0.5 - 1e-9
+    assert out.sum() > 10
+    assert np.array_equal(m.q[out], before.q[out])
+    assert np.array_equal(m.forces["jet"][out][1:], before.forces["jet"][out][1:])  # (sample 0 has none)
+    np.testing.assert_allclose(m.q[-1], [1.1, 0.05], atol=1e-8)
+    assert not np.allclose(m.q[~out], before.q[~out])
+    # lifted: the whole motion moves again (to the edited problem's optimum, which the window cost)
+    ed.window(None)
+    free = ed.set("b", value=[1.1, 0.05])
+    assert free.status == "optimal" and free.objective < m.objective
+    assert not np.array_equal(free.q[out], before.q[out])
+    with pytest.raises(st.SceneError, match="window"):
+        ed.window(0.8, 0.2)
+
+
+def test_moving_a_goal_in_time_rebuilds_and_holds_it():
+    ed = st.Editor(EXAMPLES / "particle.toml")
+    m = ed.set("b", at=0.9)
+    assert m.status == "optimal" and ed.stats["rebuilds"] == 1
+    i = int(np.argmin(np.abs(m.times - 0.9)))
+    np.testing.assert_allclose(m.q[i], [1.0, 0.0], atol=1e-8)
+    assert ed.scene["constraint"][1]["at"] == 0.9
+
+
+def test_save_writes_a_scene_that_checks_and_solves_to_the_same_motion(tmp_path):
+    ed = st.Editor(EXAMPLES / "particle.toml")
+    m = ed.set("b", value=[0.8, 0.2])
+    path = ed.save(tmp_path / "edited.toml")
+    assert CliRunner().invoke(app, ["check", str(path)]).exit_code == 0
+    again = st.solve(load_scene(path).problem)
+    np.testing.assert_allclose(again.q, m.q, atol=1e-7)  # a convex QP: the same optimum
+
+
+def test_save_of_an_articulated_scene_repoints_its_model(cartpole, tmp_path):
+    ed = cartpole
+    m = ed.set("upright", value=[0.99, np.pi])
+    (tmp_path / "sub").mkdir()
+    path = ed.save(tmp_path / "sub" / "cartpole.toml")  # elsewhere than examples/: the model path moves
+    assert CliRunner().invoke(app, ["check", str(path)]).exit_code == 0
+    sc = load_scene(path)
+    assert sc.raw["constraint"][1]["value"] == [0.99, np.pi]
+    # nonconvex: solved warm from the editor's motion, the saved scene's optimum is the editor's
+    again = st.solve(sc.problem, init=m)
+    assert again.status == "optimal"
+    assert again.objective == pytest.approx(m.objective, rel=1e-6)
+    np.testing.assert_allclose(again.q, m.q, atol=1e-5)
+
+
+def test_unknown_goals_and_bad_fields_are_scene_errors():
+    ed = st.Editor(EXAMPLES / "particle.toml")
+    with pytest.raises(st.SceneError, match="goal 'nope'"):
+        ed.set("nope", value=[1, 0])
+    with pytest.raises(st.SceneError, match=r"goal 'b'\.colour"):
+        ed.set("b", colour=1)
+    with pytest.raises(st.SceneError, match=r"goal 'b'\.value"):
+        ed.set("b", value=[1, 2, 3])
+    with pytest.raises(st.SceneError, match=r"goal 'b'\.at"):
+        ed.set("b", at="later")
+    with pytest.raises(st.SceneError, match=r"goal 'b'\.weight"):
+        ed.set("b", weight=-1.0)
+    with pytest.raises(st.SceneError, match=r"goal 'fuel'\.value"):
+        ed.set("fuel", value=1.0)
+    np.testing.assert_allclose(ed.motion.q[-1], [1.0, 0.0], atol=1e-8)  # nothing changed
+    assert ed.scene["constraint"][1]["value"] == [1.0, 0.0]
