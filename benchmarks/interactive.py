@@ -2,7 +2,8 @@
 
 For each scene: the Editor is set up (one default-strategy solve, the parametric NLP built and solved), then
 the goal is moved MOVES times in small successive steps, and each ``ed.set(...)`` is timed from the call to
-the optimal Motion it returns (parameter update, warm IPOPT solve, the Motion with its report). Against it,
+the optimal Motion it returns (parameter update, warm IPOPT solve, the Motion with its report): wall time,
+and the process's CPU time (which a machine shared with other work does not inflate by preempting it). Against it,
 in the same run, a cold solve of the same (edited) scene, COLD times: (a) ``spacetime.solve`` with the
 scene's own strategy, its build included (what a user paid before the editor: edit the TOML, solve again),
 and (b) the editor's own built solver from the default initial guess (the same NLP, no warm start).
@@ -42,12 +43,13 @@ def run(label: str, scene: Path, goal: str, step: list[float], moves: int, cold:
     ed = st.Editor(scene)
     setup = time.perf_counter() - t0
     value = np.array(next(t.value for t in ed.problem.goals if t.name == goal), float)
-    times, iters, ok, held = [], [], 0, []
+    times, cpu, iters, ok = [], [], [], 0
     for _ in range(moves):
         value = value + np.asarray(step)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         m = ed.set(goal, value=value.tolist())
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
         iters.append(m.solver.iterations)
         ok += m.status == "optimal"
     assert ed.stats["rebuilds"] == 0
@@ -67,7 +69,7 @@ def run(label: str, scene: Path, goal: str, step: list[float], moves: int, cold:
     return {
         "scene": label, "samples": edited.samples, "moves": moves, "optimal": ok,
         "warm_ms": 1e3 * warm, "warm_min_ms": 1e3 * min(times), "warm_max_ms": 1e3 * max(times),
-        "warm_iters": statistics.median(iters), "setup_s": setup,
+        "warm_cpu_ms": 1e3 * statistics.median(cpu), "warm_iters": statistics.median(iters), "setup_s": setup,
         "cold_solve_ms": 1e3 * statistics.median(cold_default), "cold_solve_iters": statistics.median(cold_default_it),
         "cold_built_ms": 1e3 * statistics.median(cold_built), "cold_built_iters": statistics.median(cold_built_it),
         "ratio_solve": statistics.median(cold_default) / warm, "ratio_built": statistics.median(cold_built) / warm,
@@ -83,6 +85,7 @@ def main() -> None:
     rows = [run(*case, moves=args.moves, cold=args.cold) for case in CASES]
     cols = [("scene", "scene", ""), ("samples", "samples", "d"), ("optimal", "optimal", "d"),
             ("warm_ms", "warm median ms", ".2f"), ("warm_min_ms", "min ms", ".2f"), ("warm_max_ms", "max ms", ".2f"),
+            ("warm_cpu_ms", "warm CPU ms", ".2f"),
             ("warm_iters", "warm iters", ".0f"), ("cold_solve_ms", "cold solve ms", ".1f"),
             ("cold_solve_iters", "its", ".0f"), ("ratio_solve", "cold/warm", ".1f"),
             ("cold_built_ms", "cold built ms", ".1f"), ("cold_built_iters", "its", ".0f"),
