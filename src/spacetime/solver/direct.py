@@ -235,3 +235,73 @@ class DirectQP:
         except (np.linalg.LinAlgError, RuntimeError, ValueError):
             return None
         return None
+
+
+class _WithP:
+    """A Function of (x, p) evaluated as one of x at the parameter values held in ``values[0]``."""
+
+    def __init__(self, fun: ca.Function, values: list):
+        self.fun, self.values = fun, values
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(self.fun(x, self.values[0]), dtype=float).ravel()
+
+
+class ParametricQP(DirectQP):
+    """``DirectQP`` of an NLP with parameters ``p`` (``Transcription(parametric=True)``): ``set_p`` re-reads
+    the constant terms g(0) and grad f(0) for new values (goal targets), and the Jacobian and the Hessian
+    (weights scale the Hessian), keeping the factorization while the KKT matrix is unchanged."""
+
+    def __init__(self, x: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, p_values: np.ndarray):
+        fs, gs = ca.substitute([f, g], [p], [ca.MX(ca.DM(np.asarray(p_values, float)))])
+        super().__init__(x, fs, gs, ca.Function("g", [x], [gs]))
+        grad = ca.gradient(f, x)
+        self._values = [np.array(p_values, float)]
+        self._g = _WithP(ca.Function("g", [x, p], [g]), self._values)
+        self._grad_f = _WithP(ca.Function("grad_f", [x, p], [ca.densify(grad)]), self._values)
+        self._patterns = (ca.jacobian_sparsity(g, x), ca.jacobian_sparsity(grad, x))
+        # which parameters the Jacobian and the Hessian depend on (weights scale the Hessian; targets are
+        # constant terms): only a change of those re-reads them
+        self._enters = [np.zeros(p.shape[0], bool) for _ in range(2)]
+        for mask, expr in zip(self._enters, (ca.jacobian(g, x), ca.jacobian(grad, x))):
+            if expr.nnz():
+                cols = np.diff(np.asarray(ca.jacobian_sparsity(expr.nz[:], p).get_ccs()[0]))
+                mask[:] = cols > 0
+        self.p = np.array(p_values, float)
+
+    @staticmethod
+    def recognize(nlp: dict, lbx, ubx, p_values: np.ndarray) -> "ParametricQP | None":
+        if not _unbounded(lbx, ubx, nlp["lbg"], nlp["ubg"]) or nlp["g"].shape[0] == 0:
+            return None
+        x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+        try:
+            if not (ca.is_linear(g, x) and ca.is_quadratic(f, x)):
+                return None
+            return ParametricQP(x, p, f, g, p_values)
+        except (RuntimeError, NotImplementedError, ValueError, TypeError, AttributeError):
+            return None
+
+    def set_p(self, p_values: np.ndarray) -> None:
+        """Solve for these parameter values from now on."""
+        pv = np.asarray(p_values, float)
+        if np.array_equal(pv, self.p):
+            return
+        old = self._values[0]
+        self._values[0] = pv.copy()
+        n = self.n
+        changed = pv != self.p
+        g0, c = self._g(np.zeros(n)), self._grad_f(np.zeros(n))
+        if not any((changed & mask).any() for mask in self._enters):
+            self.g0, self.c, self.p = g0, c, pv.copy()
+            return
+        jr, jc, jv, g0 = _affine(self._g, self._patterns[0], n)
+        hr, hc, hv, c = _affine(self._grad_f, self._patterns[1], n)
+        K = _Triplets(np.concatenate([hr, jc, n + jr]), np.concatenate([hc, n + jr, jc]),
+                      np.concatenate([hv, jv, jv]), self._K.shape)
+        if not (np.array_equal(K.row, self._K.row) and np.array_equal(K.col, self._K.col)
+                and np.array_equal(K.val, self._K.val)):
+            if not _certainly_psd(hr, hc, hv, n):
+                self._values[0] = old
+                raise ValueError("the objective's Hessian is not certainly positive semidefinite")
+            self._J, self._K, self._factor = _Triplets(jr, jc, jv, (self.m, n)), K, None
+        self.g0, self.c, self.p = g0, c, pv.copy()

@@ -167,8 +167,10 @@ class CompiledProblem:
         self._solvers: dict[tuple[bool, int | None], ca.Function] = {}  # (with the tap, iteration limit)
         self._tap: _IterationTap | None = None
         # Equality-constrained convex QPs (the jet particle) skip IPOPT: one KKT factorization (solver/direct.py).
-        self._direct = _direct.DirectQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self._g) \
-            if _direct.applies(self.options) and not self.parametric else None
+        self._direct = None
+        if _direct.applies(self.options):
+            self._direct = _direct.ParametricQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self.tr.p_values) \
+                if self.parametric else _direct.DirectQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self._g)
         # name "fatrop" / "auto": Fatrop on the stage-ordered lifting where it applies (solver/fatrop.py).
         self.fatrop, self.solver_choice = None, None
         if self.options.name in ("fatrop", "auto") and self._direct is None and not self.parametric:
@@ -410,6 +412,11 @@ class CompiledProblem:
         """The direct KKT path (``solver.direct``); None when it does not apply to these bounds or cannot
         vouch for its answer, and the named solver takes over."""
         t0 = time.perf_counter()
+        if self.parametric:
+            try:
+                self._direct.set_p(self.tr.p_values)
+            except ValueError:  # (weights that leave the QP nonconvex: the named solver decides)
+                return None
         sol = self._direct.solve(*self._bounds, tol=self.options.tol, constr_tol=self.options.constr_tol)
         wall = time.perf_counter() - t0
         if sol is None:
