@@ -192,8 +192,8 @@ class Editor:
         if "value" in fields:
             own = _fields(type(term))
             if "value" not in own:
-                raise SceneError(f"{key}.value", f"no value: a {term.kind!r} term has none (fields: "
-                                 f"{', '.join(own) or 'timing and weight only'})", fields["value"])
+                raise SceneError(f"{key}.value", f"a field the term has (a {term.kind!r} term has no value; "
+                                 f"its fields: {', '.join([*own, 'at', 'during', 'weight'])})", fields["value"])
             v = _coerce(fields["value"], own["value"], f"{key}.value")
             new = dataclasses.replace(new, value=v)
             table["value"] = list(v) if isinstance(v, tuple) else v
@@ -238,7 +238,7 @@ class Editor:
                     if s is None:  # (a term kind whose numbers the transcription does not parametrize)
                         rebuild = True
                     elif s.stop - s.start != len(v):
-                        raise SceneError(f"{key}.{f}", f"{s.stop - s.start} numbers", list(v))
+                        raise SceneError(f"{key}.{f}", f"{s.stop - s.start} numbers", v.tolist())
                     else:
                         updates.append((s, v))
         terms = list(self._problem.goals if section == "constraint" else self._problem.costs)
