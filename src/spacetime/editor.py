@@ -293,8 +293,9 @@ class Editor:
     def window(self, t0: float | None, t1: float | None = None) -> None:
         """Restrict later re-solves to t0 <= t <= t1 (seconds): the unknowns of samples outside it are held
         at their current values, bit for bit (bounds lbx = ubx; IPOPT returns such unknowns up to ~1e-9 off,
-        from its bound relaxation, and the editor puts them back before judging the motion). ``window(None)`` lifts the restriction. A goal moved outside
-        the window cannot be met there: the re-solve then reports it as violated."""
+        from its bound relaxation, and the editor puts them back before judging the motion).
+        ``window(None)`` lifts the restriction. A goal moved outside the window cannot be met there: the
+        re-solve then reports it as violated."""
         if t0 is None:
             self._window = None
             return
