@@ -307,22 +307,6 @@ def view(
         server.close()
 
 
-def _weak_newton_basis(motion) -> str | None:
-    """The forces' basis of a motion whose Newtonian rows were weak (bspline, wavelet forces), else None."""
-    forces = ((motion.extra.get("basis") or {}).get("forces") or {}).get("type")
-    return None if forces in (None, "samples", "derived") else forces
-
-
-def _finer_samples_hint(motion) -> str:
-    """What to solve with for a finer grid: twice the intervals (uniform), or with a refined grid twice the
-    base grid's intervals and the same refinement, which ``--samples`` cannot say (it drops it)."""
-    time = (getattr(motion, "scene", None) or {}).get("time") or {}
-    if time.get("refine") and isinstance(time.get("samples"), int):
-        return (f"samples = {2 * (time['samples'] - 1) + 1} in the scene's [time], or a larger refine factor "
-                f"where the motion is fast")
-    return f"--samples {2 * (len(motion.times) - 1) + 1}"
-
-
 @app.command()
 def validate(
     out_dir: Path = typer.Argument(..., help="A solve's output folder (or its motion.json)."),
@@ -330,22 +314,21 @@ def validate(
 ) -> None:
     """Check a solved articulated motion with MuJoCo, independently of Spacetime's dynamics.
 
-    mj_inverse at every sample against actuation + contact forces, the net force on unactuated dofs,
-    and, for contact-free motions, forward replays of the controls (mj_step): open loop (judged only when
-    MuJoCo's linearization along the plan amplifies errors by at most 100), and closed loop with time-varying
-    LQR feedback around the plan (feedback RMS at most 0.1 x feedforward, final error at most 0.05; exit 4
-    otherwise); for motions with contacts, the closed-loop replay of every flight phase (exit 4 when MuJoCo
-    cannot fly it: feedback above 1 x feedforward or drift above 0.5). Then, between the samples:
-    a cubic spline through q in flight and mj_inverse at the interval midpoints, the net force the root
-    would need there (a motion exploiting the coarse grid needs a lot), and the COM acceleration vs gravity.
-    Exit 0 if the dynamics agree within TOL, 3 otherwise, 2 if the motion is not an articulated one. An
-    under-resolved flight (root force above 0.1 x weight between samples) is a warning only; above
-    10 x weight, with the dynamics otherwise in agreement, the exit code is 4.
+    mj_inverse at every sample against actuation + contact forces, the net force on unactuated dofs;
+    one-interval replays in every phase (MuJoCo integrates each interval from the plan's state with the
+    plan's actuation and contact forces: local errors summed over the motion at most the scene's [time]
+    tolerance, default 0.05 rad, translations in units of the figure's length); for contact-free motions,
+    forward replays of the controls (open loop, judged when MuJoCo's linearization amplifies errors by at
+    most 100, against the local errors so amplified; closed loop with time-varying LQR feedback, feedback
+    RMS at most 0.1 x feedforward, final error at most 0.05); for motions with contacts, the closed-loop
+    replay of every flight phase; the work-energy balance against the motion's energy scale; between the
+    samples in flight, the net force a spline through q needs on the root, and the COM against gravity.
+    The verdict is ``spacetime.validation.judge``'s. Exit 0 if physical, 3 if the dynamics disagree at the
+    samples beyond TOL, 4 if they agree but the motion is not physical across or between the samples
+    (docs/articulated.md, "Validation"), 2 if the motion is not an articulated one.
     """
     from .motion import Motion
-    from .validate import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, FLIGHT_FAIL, FLIGHT_WARN,
-                           OPEN_LOOP_ILL_CONDITIONED, closed_loop, energy_balance, flight_check, flight_replays,
-                           inverse_check, replay)
+    from .validation import judge
 
     try:
         motion = Motion.load(out_dir)
@@ -355,97 +338,11 @@ def validate(
     if "model" not in motion.extra:
         err.print("[bold red]error:[/] not an articulated (mjcf) motion: nothing for MuJoCo to check", highlight=False)
         raise typer.Exit(EXIT_SCENE)
-    r = inverse_check(motion)
-    out.print(f"inverse dynamics  max |mj_inverse - applied| = {r.max_abs:.3e} (relative {r.max_rel:.3e}) "
-              f"at t = {r.worst_time:g} s", highlight=False)
-    out.print(f"unactuated dofs   max net force from nowhere = {r.max_unactuated:.3e}", highlight=False)
-    weak = _weak_newton_basis(motion)
-    if weak:
-        pw = (motion.extra.get("basis") or {}).get("pointwise_newton_residual")
-        out.print(f"                  the forces are in the {weak} basis: the solve held Newton's laws on average "
-                  f"over its functions, not at every sample"
-                  + (f" (pointwise residual up to {pw:.3g})" if pw is not None else "")
-                  + "; a motion that holds them at every sample needs its forces on the samples (and, on a "
-                  "figure with DOFs no force drives, its DOFs too: the samples basis)",
-                  highlight=False, markup=False)
-    physical_ok = True
-    if not motion.extra.get("contacts"):
-        cl = closed_loop(motion)
-        for k, label in ((1, "from t = h"), (0, "from t = 0")):
-            rp = replay(motion, from_sample=k)      # the last one (from t = 0, to T) is the one judged
-            out.print(f"open-loop replay {label}: max drift {rp.max_drift:.3e}, final state error "
-                      f"{rp.final_error:.3e}, final velocity error {rp.final_velocity:.3e} "
-                      f"(mj_step RK4, dt {rp.timestep:g} s)", highlight=False)
-        ill = cl.amplification > OPEN_LOOP_ILL_CONDITIONED
-        if ill:
-            out.print(f"open-loop replay: not a verdict -- the motion amplifies state errors by |Phi(T,0)| = "
-                      f"{cl.amplification:.3g} (MuJoCo's linearization along the plan), so discretization error "
-                      f"alone moves the open-loop end", highlight=False)
-        else:
-            physical_ok = rp.final_error <= CLOSED_LOOP_MAX_ERROR
-            out.print(f"open-loop replay: {'ok' if physical_ok else 'FAILED'} (|Phi(T,0)| = {cl.amplification:.3g}, "
-                      f"final error {rp.final_error:.3g} vs {CLOSED_LOOP_MAX_ERROR:g})", highlight=False)
-        out.print(f"closed-loop replay (feedforward + time-varying LQR from mjd_transitionFD): final state error "
-                  f"{cl.final_error:.3e}, final velocity error {cl.final_velocity:.3e}, max drift {cl.max_drift:.3e}; "
-                  f"feedback RMS {cl.correction_ratio:.3g} x feedforward RMS (max {cl.correction_max:.3g} vs "
-                  f"{cl.feedforward_max:.3g})", highlight=False)
-        out.print(f"closed-loop replay: {'ok' if cl.ok else 'FAILED'} (rules: feedback RMS <= "
-                  f"{CLOSED_LOOP_MAX_CORRECTION:g} x feedforward, final error <= {CLOSED_LOOP_MAX_ERROR:g})",
-                  highlight=False)
-        physical_ok = physical_ok and cl.ok
-    else:
-        for fr in flight_replays(motion):
-            c = fr.report
-            out.print(f"flight replay     t = {motion.times[fr.first]:.4g}..{motion.times[fr.last]:.4g} s (MuJoCo, contacts "
-                      f"off, feedforward + TVLQR): max drift {c.max_drift:.3g}, final state error {c.final_error:.3g}, "
-                      f"feedback RMS {c.correction_ratio:.3g} x feedforward; open-loop |Phi| {c.amplification:.3g}: "
-                      + {"ok": "ok", "under-resolved": "under-resolved (warning)",
-                         "unphysical": "ERROR: MuJoCo cannot fly this flight"}[fr.verdict], highlight=False)
-            physical_ok = physical_ok and fr.verdict != "unphysical"
-    en = energy_balance(motion)
-    out.print(f"work-energy       worst |dE - dW| over one interval {en.worst_step:.3g} J at t = {en.worst_time:.4g} s "
-              f"(energies span {en.scale:.3g} J), net {en.net:.3g} J", highlight=False)
-    fl = flight_check(motion)
-    if fl.intervals:
-        out.print(f"between samples   root force at flight midpoints up to {fl.max_force:.3g} N "
-                  f"({fl.max_force / fl.weight:.3g} x weight {fl.weight:.3g} N), torque up to {fl.max_torque:.3g} N m; "
-                  f"worst {fl.max_rel:.3g} x weight at t = {fl.worst_time:.4g} s; "
-                  f"{fl.flagged} of {fl.intervals} intervals above {FLIGHT_WARN:g} x weight", highlight=False)
-        spans = fl.flagged_spans()
-        if spans:
-            out.print("                  flagged at t = " + ", ".join(f"{a:.4g}" if a == b else f"{a:.4g}..{b:.4g}"
-                                                            for a, b in spans) + " s", highlight=False)
-    if fl.com_samples:
-        out.print(f"COM in flight     |COM second difference - g| up to {fl.com_error:.3g} m/s^2 "
-                  f"({fl.com_error / fl.gravity:.3g} g) "
-                  f"at t = {fl.com_worst_time:.4g} s", highlight=False)
-    if not fl.intervals:
-        out.print("between samples   no flight interval (contact throughout, or too few samples): not checked",
-                  highlight=False)
-    elif fl.verdict == "ok":
-        out.print(f"between samples: ok (root force below {FLIGHT_WARN:g} x weight in flight)", highlight=False)
-    else:
-        out.print(f"between samples: root force up to {fl.max_force:.3g} N ({fl.max_force / fl.weight:.3g} x weight; "
-                  f"worst of force and torque {fl.max_rel:.3g} x weight) in flight -- "
-                  + (f"the {weak} basis is too coarse for the motion (more functions, or forces on the samples)"
-                     if weak else f"the motion is under-resolved; solve with more samples "
-                                  f"(e.g. {_finer_samples_hint(motion)})")
-                  + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
-                  highlight=False, markup=False)
-    ok = r.max_rel <= tol
-    if not ok:
-        out.print("MISMATCH", highlight=False)
-    elif not physical_ok:
-        out.print("FAILED: MuJoCo's inverse dynamics agrees at the samples, but its forward simulation does not "
-                  "reproduce the motion from its actuation (replay above)", highlight=False)
-    elif fl.verdict == "unphysical":
-        out.print("FAILED: unphysical between the samples (above)", highlight=False)
-    else:
-        out.print("ok", highlight=False)
-    if not ok:
-        raise typer.Exit(EXIT_NOT_OPTIMAL)
-    if fl.verdict == "unphysical" or not physical_ok:
-        raise typer.Exit(EXIT_UNDER_RESOLVED)
+    verdict = judge(motion, tol=tol)
+    for line in verdict.lines():
+        out.print(line, highlight=False, markup=False)
+    if verdict.exit_code:
+        raise typer.Exit(verdict.exit_code)
 
 
 @app.command()
