@@ -51,6 +51,9 @@ def report_text(motion: Motion, title: str = "") -> str:
             f"{x['candidate']}@{x['samples']}: {x['objective']:.6g} ({x['iterations']} it, {x['status']}"
             + (f"; {x['check']})" if x.get("check") else ")")
             for x in ms["solves"]))
+    ec = motion.extra.get("error_control")
+    if ec:
+        lines.extend(_error_control_lines(ec))
     th = motion.extra.get("through")
     if th:
         lines.append("through        " + " -> ".join(
@@ -401,3 +404,23 @@ def write_outputs(motion: Motion, out: str | Path, title: str = "") -> dict[str,
              "report": write_atomic(out / "report.txt", report_text(motion, title))}
     paths["plot"] = plot_motion(motion, out / "plot.png")
     return paths
+
+
+def _error_control_lines(ec: dict) -> list[str]:
+    """The report's words for ``motion.extra["error_control"]`` (``solver.error_control``): how it ended, the
+    rounds, the final grid and the worst interval."""
+    last = [r for r in ec["rounds"] if "worst" in r][-1]
+    w = last["worst"]
+    g = ec["grid"]
+    out = [f"error control  tolerance {ec['tolerance']:g} (one-interval local errors summed, rad; translations in "
+           f"m / L): " + ("met" if ec["met"] else "NOT met -- " + ec["ended"])
+           + f" after {len(ec['rounds']) - 1} refinement(s), {ec['seconds']:.1f} s",
+           "               rounds " + " -> ".join(
+               f"{r['samples']} samples" + (f" sum {r['error_sum']:.3g}" if "error_sum" in r else "")
+               + f" ({r['status']}, {r['objective']:.6g})" for r in ec["rounds"]),
+           f"               final grid: {g['n']} samples, base {g['samples']}, refined "
+           + (", ".join(f"[{r['during'][0]:.4g}, {r['during'][1]:.4g}] x{r['factor']}" for r in g["refine"])
+              if g["refine"] else "nowhere"),
+           f"               worst interval t = {w['t0']:.4g}..{w['t1']:.4g} s ({'stance' if w['contact'] else 'free'}, "
+           f"step {w['step'] * 1e3:.3g} ms): {w['error']:.3g} on {w['dof']}"]
+    return out

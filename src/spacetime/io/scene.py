@@ -2,7 +2,9 @@
 
     [character]          type = "particle", mass, dim, gravity   (other types register themselves)
     [time]               duration (s) or duration = {min = .., max = .., guess = ..} (free), samples,
-                         refine = [{during = [t0, t1], factor = k}] (finer stretches of the grid)
+                         refine = [{during = [t0, t1], factor = k}] (finer stretches of the grid),
+                         tolerance (error control: refine where MuJoCo's one-interval replays err, until
+                         the local errors sum to at most this, rad; translations in m / figure length)
     [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse, phase_knots: the DOFs;
                          forces = "samples" | "derived" | {type = .., ...}: the force channels (the DOFs' own type
                          by name: the DOFs' basis, keys and all)
@@ -134,7 +136,7 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     _only(raw, {"character", "time", "basis", "solver", "constraint", "objective"}, "")
     character = _character(_table(raw, "character", required=True), scene_dir)
     time = _table(raw, "time", required=True)
-    _only(time, {"duration", "samples", "refine"}, "time")
+    _only(time, {"duration", "samples", "refine", "tolerance"}, "time")
     if "duration" not in time:
         raise SceneError("time.duration", "a positive duration in seconds", None)
     bounds = None
@@ -160,6 +162,11 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
         problem.minimize(_term(t, key, _COSTS, "objective"), key=key)
     solver_table = dict(_table(raw, "solver"))
     strategy = _strategy(solver_table, scene_dir)
+    if "tolerance" in time:
+        from ..solver.error_control import check_applies, check_tolerance
+
+        strategy["tolerance"] = check_tolerance(time["tolerance"])
+        check_applies(problem, time["tolerance"])
     return Scene(problem, _solver(solver_table), None, raw, strategy)
 
 

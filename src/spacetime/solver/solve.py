@@ -506,7 +506,7 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
           x0: np.ndarray | None = None, init=None, continuation: bool | str = "auto",
           adaptive: bool = False, multistart: bool | str = "auto", through: Basis | str | None = None,
           on_iterate: Callable[[Iterate], object] | None = None,
-          keep_best: bool = False, **solver_options) -> Motion:
+          keep_best: bool = False, tolerance: float | None = None, **solver_options) -> Motion:
     """Find the motion. ``solver`` is ``"ipopt"`` (default), ``"sqp"``, or a ``SolverOptions``.
 
     ``init`` is where to start (``transcription.guess.make_guess``: "linear" (default), "static", a
@@ -525,8 +525,27 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     stops the solve (with a strategy of several solves, all of it: the best motion so far is returned). ``keep_best`` returns the least-violating iterate of a failed solve (see
     ``CompiledProblem``). ``motion.extra["provenance"]`` records the versions and thread settings, and
     ``["formulation"]`` every choice made on the way, the strategy with its steps included
-    (``formulation["strategy"]``, docs/motion-format.md).
+    (``formulation["strategy"]``, docs/motion-format.md). ``tolerance`` (articulated figures; the scene's
+    ``[time] tolerance``): after solving, refine the time grid where MuJoCo's one-interval replays err and
+    re-solve warm until the local errors sum to at most it (rad, translations in m / figure length;
+    ``solver.error_control``, recorded in ``motion.extra["error_control"]``).
     """
+    if tolerance is not None and isinstance(problem, Problem) and x0 is None:
+        from .error_control import check_applies, check_tolerance, solve_error_controlled
+
+        check_tolerance(tolerance)
+        check_applies(problem, tolerance)
+        on_iterate = StopRequest.wrap(on_iterate)
+        opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
+        m = solve_error_controlled(
+            problem,
+            lambda p: _solve(p, opts, init=init, continuation=continuation, adaptive=adaptive, multistart=multistart,
+                             through=through, on_iterate=on_iterate, keep_best=keep_best),
+            lambda p, prev: _solve(p, opts, init=prev, continuation=False, multistart=False,
+                                   on_iterate=on_iterate, keep_best=keep_best),
+            tolerance, stop=lambda: stop_requested(on_iterate))
+        m.extra.setdefault("formulation", {})["strategy"] = strategy_of(m)
+        return m
     m = _solve(problem, solver, x0=x0, init=init, continuation=continuation, adaptive=adaptive,
                multistart=multistart, through=through, on_iterate=on_iterate, keep_best=keep_best, **solver_options)
     m.extra.setdefault("formulation", {})["strategy"] = strategy_of(m)
@@ -581,6 +600,10 @@ def strategy_of(m: Motion) -> dict:
         out = {"name": "continuation", "steps": [f"{x['samples']}" for x in m.extra["continuation"]["stages"]]}
     elif "adaptive" in m.extra:
         out = {"name": "adaptive", "steps": [f"round {k}" for k, _ in enumerate(m.extra["adaptive"]["rounds"])]}
+    ec = m.extra.get("error_control")
+    if ec:
+        out["error_control"] = {"tolerance": ec["tolerance"], "samples": [r["samples"] for r in ec["rounds"]],
+                                "met": ec["met"]}
     th = m.extra.get("through")
     if th:
         out["through"] = {"basis": th["basis"], "stages": [x["basis"]["type"] for x in th["stages"]],

@@ -1,0 +1,163 @@
+"""Error control for articulated figures: refine the time grid where MuJoCo cannot reproduce a step.
+
+After a solve, every interval's local error is estimated independently of the transcription's rows: MuJoCo
+integrates the interval from the motion's state with its actuation and contact forces
+(``validation.intervals``), and the error is read in rad (translations in units of the figure's length L).
+The motion meets a ``tolerance`` when those local errors add up to at most it over the whole motion; each
+interval's share is ``tolerance * h_i / T``. Where an interval exceeds its share by a ratio r, the base-grid
+interval it lies in is split k times finer, k = ceil(sqrt(r)) clipped to [2, ``MAX_SPLIT``] (the local error
+of the central differences is O(h^3), its share O(h): the ratio falls as 1 / k^2), the grid's steps graded
+so that neighbours differ by at most 2x (``Problem.times``), and the problem re-solved warm from the
+previous motion (resampled onto the new grid, ``transcription.guess.from_motion``). Rounds repeat until the
+motion meets the tolerance, or ``max_rounds`` rounds or ``max_samples`` samples are reached, or a re-solve
+fails; ``motion.extra["error_control"]`` records every round, the final grid and the worst interval, and
+says which of these ended it.
+
+The grid is written as ``Problem.refine`` stretches, one per run of base intervals with the same factor, so
+a refined problem is an ordinary problem (its ``describe()`` is a valid scene ``[time]`` table).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from ..motion import Motion, spacings
+from ..problem import Problem, Refine
+from ..validation.intervals import DEFAULT_TOLERANCE, IntervalReport, interval_replays
+
+#: Rounds of refinement after the first solve, at most.
+MAX_ROUNDS = 6
+#: Samples the refined grid may have, at most (a round that would exceed it is not solved).
+MAX_SAMPLES = 4000
+#: The most one round splits an interval.
+MAX_SPLIT = 4
+
+
+def applies(problem: Problem) -> bool:
+    """Whether error control can run on the problem: an MJCF figure on the samples basis, fixed duration."""
+    return (hasattr(problem.character, "path") and hasattr(problem.character, "strip")
+            and problem.basis.is_samples and problem.force_basis.is_samples and not problem.free_time)
+
+
+def check_applies(problem: Problem, tolerance: float) -> None:
+    """Raise SceneError (key ``time.tolerance``) unless error control can run on the problem."""
+    from ..errors import SceneError
+
+    if not applies(problem):
+        raise SceneError("time.tolerance", "error control on an articulated (mjcf) figure, positions and forces "
+                         "on the samples basis, with a fixed duration", tolerance)
+
+
+def check_tolerance(tolerance: float, key: str = "time.tolerance") -> float:
+    from ..errors import SceneError
+
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not tolerance > 0:
+        raise SceneError(key, "a positive local-error budget in radians (translations in m / figure length), "
+                         f"e.g. {DEFAULT_TOLERANCE:g}", tolerance)
+    return float(tolerance)
+
+
+def estimate(motion: Motion, problem: Problem) -> IntervalReport:
+    """The per-interval error estimate of a motion of ``problem`` (``validation.intervals.interval_replays``
+    on the figure's own compiled model)."""
+    from ..character.multibody import compile_mjcf
+
+    ch = problem.character
+    return interval_replays(motion, compile_mjcf(ch.path, tuple(ch.strip)))
+
+
+def base_factors(problem: Problem) -> np.ndarray:
+    """[samples - 1] how many steps each base-grid interval has in ``problem.times`` (1: not refined)."""
+    base = np.linspace(0.0, problem.duration, problem.samples)
+    t = problem.times
+    eps = 1e-9 * max(problem.duration, 1.0)
+    return np.array([int(np.sum((t > a + eps) & (t <= b + eps))) for a, b in zip(base[:-1], base[1:])])
+
+
+def refine_where(problem: Problem, report: IntervalReport, tolerance: float) -> Problem:
+    """``problem`` on a finer grid where ``report``'s intervals exceed their share of ``tolerance``."""
+    base = np.linspace(0.0, problem.duration, problem.samples)
+    f = base_factors(problem)
+    t = np.asarray(report.times, float)
+    ratio = report.ratio(tolerance)
+    split = np.ones_like(f)
+    for i in np.flatnonzero(ratio > 1.0):
+        mid = 0.5 * (t[i] + t[i + 1])
+        j = min(int(np.searchsorted(base, mid) - 1), len(f) - 1)
+        k = int(min(MAX_SPLIT, max(2, np.ceil(np.sqrt(ratio[i])))))
+        split[j] = max(split[j], k)
+    f = f * split
+    stretches: list[Refine] = []
+    j = 0
+    while j < len(f):
+        k = j
+        while k + 1 < len(f) and f[k + 1] == f[j]:
+            k += 1
+        if f[j] > 1:
+            stretches.append(Refine(float(base[j]), float(base[k + 1]), int(f[j])))
+        j = k + 1
+    return problem.replaced(refine=tuple(stretches))
+
+
+def _round_record(motion: Motion, report: IntervalReport, tolerance: float, seconds: float) -> dict:
+    e = report.normalized
+    k = report.worst
+    h = spacings(report.times)
+    return {"samples": len(motion.times), "status": motion.status, "objective": float(motion.objective),
+            "error_sum": report.total, "exceeding": int(len(report.exceeding(tolerance))),
+            "worst": {"t0": float(report.times[k]), "t1": float(report.times[k + 1]), "error": float(e[k]),
+                      "dof": report.worst_dof(k), "step": float(h[k]), "contact": bool(report.contact[k])},
+            "largest": float(e.max()) if len(e) else 0.0, "seconds": seconds}
+
+
+def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
+                           again: Callable[[Problem, Motion], Motion], tolerance: float = DEFAULT_TOLERANCE, *,
+                           max_rounds: int = MAX_ROUNDS, max_samples: int = MAX_SAMPLES,
+                           stop: Callable[[], bool] = lambda: False) -> Motion:
+    """Solve ``problem`` with ``first(problem)``, then refine and re-solve with ``again(refined, previous)``
+    until the motion's one-interval errors sum to at most ``tolerance`` (module docstring). Returns the last
+    motion that solved (its ``extra["error_control"]`` says how it ended)."""
+    tolerance = check_tolerance(tolerance, "tolerance")
+    t0 = time.perf_counter()
+    motion = first(problem)
+    kept = {k: motion.extra[k] for k in ("strategy", "continuation", "through", "adaptive") if k in motion.extra}
+    rounds = []
+    p = problem
+    ended = None
+    while True:
+        rep = estimate(motion, p)
+        rounds.append(_round_record(motion, rep, tolerance, time.perf_counter() - t0))
+        if rep.total <= tolerance:
+            ended = "met"
+            break
+        if not motion.ok:
+            ended = f"the solve on {len(motion.times)} samples did not converge ({motion.status})"
+            break
+        if len(rounds) > max_rounds:
+            ended = f"round limit: {max_rounds} refinements"
+            break
+        if stop():
+            ended = "stopped on request"
+            break
+        q = refine_where(p, rep, tolerance)
+        if q.n > max_samples:
+            ended = f"sample limit: the next grid would have {q.n} samples (max {max_samples})"
+            break
+        nxt = again(q, motion)
+        if not nxt.ok:
+            rounds.append({"samples": q.n, "status": nxt.status, "objective": float(nxt.objective),
+                           "seconds": time.perf_counter() - t0})
+            ended = f"the re-solve on {q.n} samples did not converge ({nxt.status}); kept {len(motion.times)}"
+            break
+        p, motion = q, nxt
+    for key, value in kept.items():      # what the first solve did (its strategy), on the final motion too
+        motion.extra.setdefault(key, value)
+    motion.extra["error_control"] = {
+        "tolerance": tolerance, "met": ended == "met", "ended": ended, "rounds": rounds,
+        "grid": {"samples": p.samples, "refine": [r.describe() for r in p.refine], "n": p.n},
+        "seconds": time.perf_counter() - t0,
+    }
+    return motion
