@@ -85,12 +85,13 @@ class IntervalReport:
 
 
 def figure_length(m, Q: np.ndarray) -> float:
-    """The figure's length L (m): the farthest body centre of mass from the figure's, over the samples."""
+    """The figure's length L (m): the farthest body centre of mass from the figure's, over the samples, and at
+    least the farthest body centre of mass from its own body's frame (a single pinned link: its lever)."""
     import mujoco
 
     d = mujoco.MjData(m)
     heavy = m.body_mass[1:] > 0
-    length = 0.0
+    length = float(np.max(np.linalg.norm(m.body_ipos[1:][heavy], axis=1))) if heavy.any() else 0.0
     for q in Q:
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
