@@ -189,8 +189,12 @@ def test_luxo_jump_flies_between_the_samples(tmp_path, name):
     by MuJoCo: a physical flight keeps the whole figure's COM on a parabola (second difference = g at the
     flight samples), balances work and energy, and MuJoCo flies it. On 41 equally spaced samples the optimum
     whips the head in one step and does none of these (measured there: COM 23 m/s^2, 7.1 J in one interval,
-    drift 2.15 rad). `spacetime validate` passes it (exit 0). The muscles (servos whose targets are the
-    unknowns) reach the same optimum: their effort is that of the forces they apply."""
+    drift 2.15 rad). The muscles (servos whose targets are the unknowns) reach the same optimum: their effort
+    is that of the forces they apply. `spacetime validate` agrees at the samples and flies the flight, but
+    its one-interval replays flag the hand-placed refinement (exit 4): MuJoCo cannot reproduce the last
+    unrefined 6.25 ms stance steps before take-off from their forces (luxo-jump measured: local errors sum
+    to 0.143 > 0.05, 0.021 rad on the neck at t = 0.325 s). With error control instead of the refine line
+    the jump passes (test_luxo_jump_with_error_control_validates)."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
@@ -211,6 +215,36 @@ def test_luxo_jump_flies_between_the_samples(tmp_path, name):
     assert energy_balance(m).worst_step < 0.5, energy_balance(m)         # measured 0.177 J
     assert all(fr.verdict == "ok" for fr in flight_replays(m))           # measured drift 0.0082
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 4 and "MISMATCH" not in v.output, v.output
+    assert "FAILED: intervals" in " ".join(v.output.split()), v.output
+
+
+@pytest.mark.slow
+def test_luxo_jump_with_error_control_validates(tmp_path):
+    """luxo-jump with its `refine` line replaced by `tolerance = 0.05`: error control refines where MuJoCo's
+    one-interval replays err and re-solves warm until the local errors meet the tolerance; `validate` then
+    passes it (measured: 161 -> 341 -> 649 samples, error sums 0.659 -> 0.361 -> 0.0334, cost 8.199, 73 s on
+    a loaded machine; the crouch and the landing as in the shipped jump)."""
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+    from spacetime.motion import Motion
+
+    shutil.copy(EX / "luxo.xml", tmp_path / "luxo.xml")
+    scene = (EX / "luxo-jump.toml").read_text()
+    scene = "\n".join(line for line in scene.splitlines() if not line.startswith("refine"))
+    (tmp_path / "s.toml").write_text(scene.replace("samples = 161", "samples = 161\ntolerance = 0.05"))
+    r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
+    assert r.exit_code == 0, r.output
+    m = Motion.load(tmp_path / "out")
+    ec = m.extra["error_control"]
+    assert ec["met"] and ec["rounds"][-1]["error_sum"] <= 0.05, ec
+    assert abs(m.q[-1, 0] - 0.5) < 1e-6
+    z = _com_height(m)
+    assert z[m.times < 0.35].min() < z[0] - 0.04, z.min()
+    v = CliRunner().invoke(app, ["validate", str(tmp_path / "out")])
     assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
 
 
@@ -220,7 +254,9 @@ def test_luxo_heavy_base_on_its_refined_grid_validates(tmp_path):
     and landing) passes the strict checks too: COM on its parabola, work and energy balanced, MuJoCo flies
     it, and `validate` has nothing to warn of (measured: optimal 27.32, COM 0.78 m/s^2, 0.047 J, drift 0.0047,
     0.092 x weight between samples; with the flight's refinement alone COM 2.9 m/s^2 and a warning at the
-    switches, 0.285 x weight; on 41 samples drift 26 and exit 4)."""
+    switches, 0.285 x weight; on 41 samples drift 26 and exit 4). The one-interval replays flag its
+    unrefined stance steps (measured: local errors sum to 0.101 > 0.05, 0.018 rad on the neck at
+    t = 0.6875 s): `validate` exits 4 on that alone."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
@@ -238,7 +274,8 @@ def test_luxo_heavy_base_on_its_refined_grid_validates(tmp_path):
     assert energy_balance(m).worst_step < 0.5
     assert all(fr.verdict == "ok" for fr in flight_replays(m))
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 0 and "MISMATCH" not in v.output and "warning" not in v.output, v.output
+    assert v.exit_code == 4 and "MISMATCH" not in v.output and "warning" not in v.output, v.output
+    assert "FAILED: intervals" in " ".join(v.output.split()), v.output
 
 
 @pytest.mark.slow
