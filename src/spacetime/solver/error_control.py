@@ -130,11 +130,11 @@ def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
     while True:
         rep = estimate(motion, p)
         rounds.append(_round_record(motion, rep, tolerance, time.perf_counter() - t0))
-        if rep.total <= tolerance:
-            ended = "met"
-            break
         if not motion.ok:
             ended = f"the solve on {len(motion.times)} samples did not converge ({motion.status})"
+            break
+        if rep.total <= tolerance:
+            ended = "met"
             break
         if len(rounds) > max_rounds:
             ended = f"round limit: {max_rounds} refinements"
