@@ -154,7 +154,7 @@ def test_refine_where_splits_the_base_intervals_that_err():
 
 
 def test_error_control_meets_the_tolerance_on_the_cartpole(tmp_path):
-    """Measured: 101 samples sum 0.0116 -> 178 samples sum 0.0030 (tolerance 0.005), cost 82.22 -> 82.38
+    """Measured: 101 samples sum 0.0104 -> 173 samples sum 0.0028 (tolerance 0.005), cost 82.22 -> 82.39
     (the grid-converged 82.37 of test_cartpole_cost_converges_and_replays), about 2 s."""
     from typer.testing import CliRunner
 
