@@ -283,7 +283,9 @@ def test_luxo_jump_on_a_2_5_ms_grid_converges_and_validates(tmp_path):
     """The resolved luxo-jump (docs/articulated.md, "Friction cone rows"): at 401 samples the default
     strategy converges from the straight line to the grid-converged optimum (8.369; 8.294 at 601), with a
     crouch, and MuJoCo passes it: inverse dynamics at the samples, and the flight replay, energy balance and
-    between-samples checks at most warn (measured drift 0.21, 0.72 J, 4.5 x weight at the switches)."""
+    between-samples checks at most warn (measured drift 0.21, 0.72 J, 4.5 x weight at the switches). Its
+    one-interval replays do not pass: uniform 2.5 ms steps leave local errors summing to 0.155 > 0.05
+    (measured), so `validate` exits 4 on them alone."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
@@ -300,7 +302,8 @@ def test_luxo_jump_on_a_2_5_ms_grid_converges_and_validates(tmp_path):
     assert all(fr.verdict != "unphysical" for fr in flight_replays(m))
     assert energy_balance(m).worst_step < 1.0
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
+    assert v.exit_code == 4 and "MISMATCH" not in v.output, v.output
+    assert "FAILED: intervals" in " ".join(v.output.split()), v.output
 
 
 def test_validate_says_when_the_forces_basis_held_newton_only_on_average(tmp_path):
