@@ -263,3 +263,27 @@ type = "effort"
     assert v.exit_code == 0, v.lines()
     assert v.closed_loop.amplification <= 100 and v.replays[-1].final_error > 0.05   # the open loop is judged
     assert v.intervals.total <= v.tolerance
+
+
+def test_error_control_says_when_it_stops_at_a_cap():
+    """A tolerance the cap on samples cannot reach: the last solved motion comes back, and the record and
+    the report say that the tolerance was not met and why."""
+    from spacetime.io.report import report_text
+    from spacetime.io.scene import load_scene
+    from spacetime.solver import solve
+    from spacetime.solver.error_control import solve_error_controlled
+
+    p = load_scene(EX / "cartpole.toml").problem
+    m = solve_error_controlled(p, lambda q: solve(q), lambda q, prev: solve(q, init=prev, multistart=False,
+                                                                            continuation=False),
+                               1e-6, max_samples=150)
+    ec = m.extra["error_control"]
+    assert m.ok and not ec["met"] and ec["ended"].startswith("sample limit"), ec
+    assert len(m.times) == 101 and len(ec["rounds"]) == 1
+    assert "NOT met -- sample limit" in report_text(m)
+    m = solve_error_controlled(p, lambda q: solve(q), lambda q, prev: solve(q, init=prev, multistart=False,
+                                                                            continuation=False),
+                               1e-6, max_rounds=1)
+    ec = m.extra["error_control"]
+    assert not ec["met"] and ec["ended"].startswith("round limit") and len(ec["rounds"]) == 2, ec
+    assert ec["rounds"][1]["error_sum"] < ec["rounds"][0]["error_sum"]
