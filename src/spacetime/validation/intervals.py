@@ -205,8 +205,18 @@ def interval_replays(motion: Motion, m=None, timestep: float = 1e-4) -> Interval
     tr = _translational(m)
     length = figure_length(m, Q)
     scale = np.where(tr, length, 1.0)
-    names = list(motion.dofs) if len(motion.dofs) == m.nv else [f"dof{k}" for k in range(m.nv)]
+    names = list(motion.dofs) if len(motion.dofs) == m.nv else [_dof_name(m, k) for k in range(m.nv)]
     return IntervalReport(t, E, EV, scale, busy, names, length, substep)
+
+
+def _dof_name(m, k: int) -> str:
+    """MuJoCo's name of velocity dof k: its joint's, with the index inside a ball or free joint."""
+    import mujoco
+
+    j = int(m.dof_jntid[k])
+    name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
+    width = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3}.get(int(m.jnt_type[j]), 1)
+    return name if width == 1 else f"{name}[{k - int(m.jnt_dofadr[j])}]"
 
 
 def interval_errors(motion: Motion, m=None, timestep: float = 1e-4) -> np.ndarray:
