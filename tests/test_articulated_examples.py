@@ -142,8 +142,10 @@ def test_luxo_jumps_with_a_crouch(name):
 @pytest.mark.slow
 def test_luxo_3d_turn_lands_turned_and_validates(tmp_path):
     """The 3D lamp on its refined grid, as `spacetime solve` runs it (about 5 minutes: measured 5 min 2 s,
-    optimal at 7.0236), and `spacetime validate` passes it (flight replay drift 0.0073, 0.14 J, COM
-    0.475 m/s^2; one between-samples warning, 0.102 x weight after take-off)."""
+    optimal at 7.0236): MuJoCo's inverse dynamics agrees and it flies the flight (drift 0.0073, 0.14 J, COM
+    0.475 m/s^2; one between-samples warning, 0.102 x weight after take-off), but the one-interval replays
+    flag the unrefined stance steps before take-off (measured: local errors sum to 0.16 > 0.05, 0.015 rad on
+    the neck at t = 0.319 s), so `spacetime validate` exits 4."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
@@ -154,7 +156,8 @@ def test_luxo_3d_turn_lands_turned_and_validates(tmp_path):
     m = Motion.load(tmp_path)
     assert m.status in ("optimal",) and len(m.times) == 607, m.status
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
+    assert v.exit_code == 4 and "MISMATCH" not in v.output, v.output
+    assert "FAILED: intervals" in " ".join(v.output.split()), v.output
     qw, qz = m.q[-1, 3], m.q[-1, 6]
     assert abs(abs(2 * np.arctan2(qz, qw)) - np.pi / 2) < 1e-4    # turned 90 degrees about vertical
     assert np.allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-6)  # on the unit sphere
@@ -195,8 +198,12 @@ def test_luxo_jump_flies_between_the_samples(tmp_path, name):
     by MuJoCo: a physical flight keeps the whole figure's COM on a parabola (second difference = g at the
     flight samples), balances work and energy, and MuJoCo flies it. On 41 equally spaced samples the optimum
     whips the head in one step and does none of these (measured there: COM 23 m/s^2, 7.1 J in one interval,
-    drift 2.15 rad). `spacetime validate` passes it (exit 0). The muscles (servos whose targets are the
-    unknowns) reach the same optimum: their effort is that of the forces they apply."""
+    drift 2.15 rad). The muscles (servos whose targets are the unknowns) reach the same optimum: their effort
+    is that of the forces they apply. `spacetime validate` agrees at the samples and flies the flight, but
+    its one-interval replays flag the hand-placed refinement (exit 4): MuJoCo cannot reproduce the last
+    unrefined 6.25 ms stance steps before take-off from their forces (luxo-jump measured: local errors sum
+    to 0.143 > 0.05, 0.021 rad on the neck at t = 0.325 s). With error control instead of the refine line
+    the jump passes (test_luxo_jump_with_error_control_validates)."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
@@ -217,6 +224,36 @@ def test_luxo_jump_flies_between_the_samples(tmp_path, name):
     assert energy_balance(m).worst_step < 0.5, energy_balance(m)         # measured 0.177 J
     assert all(fr.verdict == "ok" for fr in flight_replays(m))           # measured drift 0.0082
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
+    assert v.exit_code == 4 and "MISMATCH" not in v.output, v.output
+    assert "FAILED: intervals" in " ".join(v.output.split()), v.output
+
+
+@pytest.mark.slow
+def test_luxo_jump_with_error_control_validates(tmp_path):
+    """luxo-jump with its `refine` line replaced by `tolerance = 0.05`: error control refines where MuJoCo's
+    one-interval replays err and re-solves warm until the local errors meet the tolerance; `validate` then
+    passes it (measured: 161 -> 341 -> 649 samples, error sums 0.659 -> 0.361 -> 0.0334, cost 8.199, 73 s on
+    a loaded machine; the crouch and the landing as in the shipped jump)."""
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+    from spacetime.motion import Motion
+
+    shutil.copy(EX / "luxo.xml", tmp_path / "luxo.xml")
+    scene = (EX / "luxo-jump.toml").read_text()
+    scene = "\n".join(line for line in scene.splitlines() if not line.startswith("refine"))
+    (tmp_path / "s.toml").write_text(scene.replace("samples = 161", "samples = 161\ntolerance = 0.05"))
+    r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
+    assert r.exit_code == 0, r.output
+    m = Motion.load(tmp_path / "out")
+    ec = m.extra["error_control"]
+    assert ec["met"] and ec["rounds"][-1]["error_sum"] <= 0.05, ec
+    assert abs(m.q[-1, 0] - 0.5) < 1e-6
+    z = _com_height(m)
+    assert z[m.times < 0.35].min() < z[0] - 0.04, z.min()
+    v = CliRunner().invoke(app, ["validate", str(tmp_path / "out")])
     assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
 
 
@@ -226,7 +263,9 @@ def test_luxo_heavy_base_on_its_refined_grid_validates(tmp_path):
     and landing) passes the strict checks too: COM on its parabola, work and energy balanced, MuJoCo flies
     it, and `validate` has nothing to warn of (measured: optimal 27.32, COM 0.78 m/s^2, 0.047 J, drift 0.0047,
     0.092 x weight between samples; with the flight's refinement alone COM 2.9 m/s^2 and a warning at the
-    switches, 0.285 x weight; on 41 samples drift 26 and exit 4)."""
+    switches, 0.285 x weight; on 41 samples drift 26 and exit 4). The one-interval replays flag its
+    unrefined stance steps (measured: local errors sum to 0.101 > 0.05, 0.018 rad on the neck at
+    t = 0.6875 s): `validate` exits 4 on that alone."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
@@ -244,7 +283,8 @@ def test_luxo_heavy_base_on_its_refined_grid_validates(tmp_path):
     assert energy_balance(m).worst_step < 0.5
     assert all(fr.verdict == "ok" for fr in flight_replays(m))
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 0 and "MISMATCH" not in v.output and "warning" not in v.output, v.output
+    assert v.exit_code == 4 and "MISMATCH" not in v.output and "warning" not in v.output, v.output
+    assert "FAILED: intervals" in " ".join(v.output.split()), v.output
 
 
 @pytest.mark.slow
@@ -252,7 +292,9 @@ def test_luxo_jump_on_a_2_5_ms_grid_converges_and_validates(tmp_path):
     """The resolved luxo-jump (docs/articulated.md, "Friction cone rows"): at 401 samples the default
     strategy converges from the straight line to the grid-converged optimum (8.369; 8.294 at 601), with a
     crouch, and MuJoCo passes it: inverse dynamics at the samples, and the flight replay, energy balance and
-    between-samples checks at most warn (measured drift 0.21, 0.72 J, 4.5 x weight at the switches)."""
+    between-samples checks at most warn (measured drift 0.21, 0.72 J, 4.5 x weight at the switches). Its
+    one-interval replays do not pass: uniform 2.5 ms steps leave local errors summing to 0.155 > 0.05
+    (measured), so `validate` exits 4 on them alone."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
@@ -269,7 +311,8 @@ def test_luxo_jump_on_a_2_5_ms_grid_converges_and_validates(tmp_path):
     assert all(fr.verdict != "unphysical" for fr in flight_replays(m))
     assert energy_balance(m).worst_step < 1.0
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 0 and "MISMATCH" not in v.output, v.output
+    assert v.exit_code == 4 and "MISMATCH" not in v.output, v.output
+    assert "FAILED: intervals" in " ".join(v.output.split()), v.output
 
 
 def test_validate_says_when_the_forces_basis_held_newton_only_on_average(tmp_path):
