@@ -631,6 +631,46 @@ def view(
         server.close()
 
 
+
+@app.command()
+def edit(
+    scene: Path = typer.Argument(..., help="Scene file (TOML) to solve and edit."),
+    port: int = typer.Option(0, "--port", help="Port on 127.0.0.1 (default: a free one)."),
+    browser: bool = typer.Option(True, "--browser/--no-browser", help="Open a browser (only with a display)."),
+) -> None:
+    """Serve a page on 127.0.0.1 to edit a motion: drag a goal's handle, the motion re-solves as you watch;
+    "save" writes SCENE-edited.toml next to the scene (docs/editing.md)."""
+    from .editor import Editor
+    from .viewer import ViewerError, has_display
+    from .viewer.editing import EditServer
+
+    sc = _load(scene)
+    try:
+        editor = Editor(sc)
+    except SceneError as exc:
+        _refuse(exc if exc.file else exc.in_file(str(scene)))
+    try:
+        server = EditServer(editor, port=port, scene_path=scene)
+    except ViewerError as exc:
+        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1) from None
+    except OSError as exc:
+        err.print(f"[bold red]error:[/] cannot listen on 127.0.0.1:{port} ({exc})", highlight=False)
+        raise typer.Exit(1) from None
+    out.print(f"Spacetime editor at {server.url}  ({editor.motion.status}; Ctrl-C to stop)", highlight=False,
+              soft_wrap=True)
+    sys.stdout.flush()
+    if browser and has_display():
+        import webbrowser
+
+        webbrowser.open(server.url)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+
 def _weak_newton_basis(motion) -> str | None:
     """The forces' basis of a motion whose Newtonian rows were weak (bspline, wavelet forces), else None."""
     forces = ((motion.extra.get("basis") or {}).get("forces") or {}).get("type")

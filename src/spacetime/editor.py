@@ -130,12 +130,12 @@ class Editor:
             lbx[out] = ubx[out] = self._x[out]
         return lbx, ubx
 
-    def _solve(self, x0: np.ndarray | None, warm: bool) -> Motion:
+    def _solve(self, x0: np.ndarray | None, warm: bool, on_iterate=None) -> Motion:
         cp = self._cp
         lbx, ubx = self._bounds()
-        kw: dict[str, Any] = {}
+        kw: dict[str, Any] = {"on_iterate": on_iterate} if on_iterate is not None else {}
         if warm and self._lam_g is not None:
-            kw = {"lam_x0": self._lam_x, "lam_g0": self._lam_g, "warm_options": self._warm}
+            kw |= {"lam_x0": self._lam_x, "lam_g0": self._lam_g, "warm_options": self._warm}
         t0 = time.perf_counter()
         m = cp.solve(x0=x0, lbx=lbx, ubx=ubx, **kw)
         fixed = lbx == ubx
@@ -172,13 +172,16 @@ class Editor:
         names = ", ".join(repr(t.name) for t in self._problem.terms)
         raise SceneError(f"goal {name!r}", f"the name of one of the scene's goals or objectives ({names})", name)
 
-    def set(self, name: str, **fields: Any) -> Motion:
+    def set(self, name: str, *, on_iterate=None, **fields: Any) -> Motion:
         """Change goal (or objective) ``name``: ``value`` (its target), ``at`` (a time in seconds, "start",
         "end") or ``during`` ([t0, t1], or several phases), ``weight`` (a soft goal's or an objective's; on a
         hard goal it makes the goal soft). Re-solves warm and returns the new motion (also ``motion``).
         ``value`` and the weight of a soft goal or an objective are parameter updates (no rebuild); ``at``,
         ``during``, and a weight that makes a goal soft, rebuild the NLP (``stats["rebuilds"]``). Raises
-        SceneError naming the goal and the field for an unknown name or field or a bad value."""
+        SceneError naming the goal and the field for an unknown name or field or a bad value.
+        ``on_iterate`` (optional) hears every solver iteration (``solver.solve.Iterate``; the QP's KKT path:
+        one, at the end); returning ``False`` stops the re-solve, which then returns a motion that is not
+        optimal and does not become the next warm start."""
         from .io.scene import _coerce
 
         section, i, term = self._find(name)
@@ -267,7 +270,7 @@ class Editor:
             if "during" in table:
                 entry.pop("at", None)
             entry.update(table)
-        self.motion = self._solve(self._x, warm=True)
+        self.motion = self._solve(self._x, warm=True, on_iterate=on_iterate)
         return self.motion
 
     def _carry_multipliers(self, old_cp) -> None:

@@ -16,11 +16,7 @@ export class Plot {
     Object.assign(this, { title, series, phases, duration, onSeek });
     this.t = 0;
     this.pad = { l: 46, r: 110, t: 16, b: 20 };
-    const all = series.flatMap((s) => s.y.filter((v) => v !== null && Number.isFinite(v)));
-    let lo = all.length ? Math.min(...all) : -1, hi = all.length ? Math.max(...all) : 1;
-    if (hi - lo < 1e-9) { lo -= 1; hi += 1; }
-    const m = 0.06 * (hi - lo);
-    this.lo = lo - m; this.hi = hi + m;
+    this.range();
     const seek = (ev) => {
       const r = this.top.getBoundingClientRect();
       const x = ev.clientX - r.left;
@@ -31,6 +27,21 @@ export class Plot {
     this.top.addEventListener('pointermove', (ev) => { if (this.dragging) seek(ev); });
     window.addEventListener('pointerup', () => { this.dragging = false; });
     new ResizeObserver(() => this.draw()).observe(this.el);
+  }
+
+  range() {
+    const all = this.series.flatMap((s) => s.y.filter((v) => v !== null && Number.isFinite(v)));
+    let lo = all.length ? Math.min(...all) : -1, hi = all.length ? Math.max(...all) : 1;
+    if (hi - lo < 1e-9) { lo -= 1; hi += 1; }
+    const m = 0.06 * (hi - lo);
+    this.lo = lo - m; this.hi = hi + m;
+  }
+
+  // new curves (the same time axis): rescaled and redrawn
+  setSeries(series) {
+    this.series = series;
+    this.range();
+    this.draw();
   }
 
   size(c) {

@@ -130,7 +130,8 @@ const views = motions.map((m, k) => {
   const first = Object.values(m.bodies)[0];
   if (first) {
     const path = new THREE.BufferGeometry().setFromPoints(first.position.map((p) => new THREE.Vector3(...p)));
-    v.root.add(new THREE.Line(path, new THREE.LineBasicMaterial({ color: k ? 0x7f8fa6 : 0x8a94a6, transparent: true, opacity: 0.7 })));
+    v.path = new THREE.Line(path, new THREE.LineBasicMaterial({ color: k ? 0x7f8fa6 : 0x8a94a6, transparent: true, opacity: 0.7 }));
+    v.root.add(v.path);
   }
   // constraint targets
   for (const tg of m.targets) {
@@ -145,7 +146,16 @@ const views = motions.map((m, k) => {
     v.root.add(mesh);
     v.targets.push({ tg, mesh });
   }
-  // force arrows: contacts (green) and forces on a particle (orange)
+  buildArrows(v);
+  scene.add(v.root);
+  return v;
+});
+
+// force arrows: contacts (green) and forces on a particle (orange)
+function buildArrows(v) {
+  const m = v.m;
+  for (const a of v.arrows) v.root.remove(a.helper);
+  v.arrows = [];
   const maxNorm = (rows) => Math.max(1e-12, ...rows.filter((r) => r && r[0] !== null).map((r) => Math.hypot(...r)));
   for (const [name, c] of Object.entries(m.contacts)) {
     v.arrows.push({ name, rows: c.force, at: (t) => rowAt(m.times, c.point, t), max: maxNorm(c.force), color: 0x16a085 });
@@ -159,9 +169,7 @@ const views = motions.map((m, k) => {
     a.helper = new THREE.ArrowHelper(new THREE.Vector3(0, 1, 0), new THREE.Vector3(), 1, a.color);
     v.root.add(a.helper);
   }
-  scene.add(v.root);
-  return v;
-});
+}
 
 function buildGhosts() {
   const on = $('ghosts').checked, n = Math.max(2, Math.min(40, +$('ghostCount').value || 8));
@@ -317,6 +325,7 @@ for (const m of motions) {
 
 // -- plots ---------------------------------------------------------------------------------------------
 function column(rows, j) { return rows.map((r) => (r ? r[j] : null)); }
+function seriesOf(motions) {
 const dofSeries = [], actSeries = [];
 motions.forEach((m, k) => {
   const pre = motions.length > 1 ? `${'AB'[k] ?? k}:` : '';
@@ -333,6 +342,9 @@ motions.forEach((m, k) => {
       y: column(m.generalized_forces, j), dash: k > 0, color: j }));
   }
 });
+return [dofSeries, actSeries];
+}
+const [dofSeries, actSeries] = seriesOf(motions);
 const plots = [
   new Plot($('plots'), 'degrees of freedom', dofSeries, motions[0].phases, T, (x) => setTime(x)),
   new Plot($('plots'), 'actuation', actSeries, motions[0].phases, T, (x) => setTime(x)),
@@ -357,6 +369,27 @@ api.pixelStats = () => {
   }
   return { colours: colours.size, ink: ink / (c.width * c.height), sig };
 };
+
+// a new motion for view k (the editing page streams them): same character, new samples
+function setMotion(k, m) {
+  const v = views[k];
+  v.m = m;
+  motions[k] = m;
+  const first = Object.values(m.bodies)[0];
+  if (v.path && first) {
+    v.path.geometry.dispose();
+    v.path.geometry = new THREE.BufferGeometry().setFromPoints(first.position.map((p) => new THREE.Vector3(...p)));
+  }
+  v.targets.forEach((o, j) => { const tg = m.targets[j]; if (tg) { o.tg = tg; o.mesh.position.set(...tg.p); } });
+  buildArrows(v);
+  buildGhosts();
+  seriesOf(motions).forEach((series, j) => plots[j].setSeries(series));
+  $('title').textContent = motions.map((x) => `${x.label} (${x.status})`).join('  vs  ');
+  dirty = true;
+}
+api.setMotion = setMotion;
+// for pages built on this one (the editing page, edit.js)
+api.internals = { THREE, scene, camera, canvas, controls, views, extent, redraw: () => { dirty = true; } };
 
 buildGhosts();
 setTime(0);

@@ -1,0 +1,490 @@
+"""The editing page's server (`spacetime edit SCENE`): the viewer's page plus a few JSON endpoints, on
+127.0.0.1 only, over one ``spacetime.Editor`` (the scene solved once, its solver kept built).
+
+URLs (everything else is a 404; the static files come from the viewer's own fixed table):
+
+    GET  /                         the editing page (static/edit.html, which runs static/viewer.js)
+    GET  /api/motions.json         [{"id": 0, "label": ...}], as the viewer's
+    GET  /api/motion/0.json        the latest frame in the viewer's format (viewer/data.py): the current
+                                   motion, or the solver's latest iterate while a re-solve runs
+    GET  /api/edit/motion.json     the current motion as motion.json holds it (``Motion.to_dict``)
+    GET  /api/edit/handles.json    every pose / position goal at an instant: name, type, time, value, the
+                                   sample it sits on, and its point in the view (y-up, metres)
+    GET  /api/edit/status.json     running, iterations, objective, worst violation by name, counters, and
+                                   ``frame`` (a number that grows with every new /api/motion/0.json)
+    POST /api/edit                 {"goal": name, "value": [...]} or {"goal": name, "at": t}; optional
+                                   "wait": true answers when the re-solve is done, with the status and the
+                                   motion (the viewer's format), else 202 at once
+    POST /api/edit/window          {"t0": a, "t1": b} or null (lifts it): later re-solves touch only [a, b]
+    POST /api/edit/save            {"path": optional}: writes the edited scene, by default next to the
+                                   original as STEM-edited.toml; never over the original
+
+Re-solves run in one worker thread; the latest edit wins: an edit that arrives while a solve runs stops it
+at its next iteration (the solver's ``on_iterate`` returns False) and edits queued behind it are skipped,
+so only the newest is solved. A stopped solve is never shown as the motion and never becomes a warm start.
+While a solve runs, its best iterate so far (least violation, then objective) is published as a frame at
+most every ``FRAME_S`` seconds. A bad edit (unknown goal, a field other than value / at, a value of the
+wrong size) is a 400 with a message that names the goal and the field. POSTs must carry JSON
+(``Content-Type: application/json``) and every request a Host header naming this server, so a page from
+elsewhere cannot drive it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+import numpy as np
+
+from ..editor import Editor
+from ..errors import SceneError
+from ..export.frames import axes_of
+from ..motion import Motion
+from .data import view_data
+from .server import STATIC, TYPES, build_routes
+
+#: the least time between two streamed iterates (seconds)
+FRAME_S = 0.04
+#: goal types shown as handles (an instant's pose or position)
+HANDLE_TYPES = ("pose", "position")
+MAX_BODY = 1 << 20
+
+
+class EditError(Exception):
+    """A request the editor cannot take: answered 400 with this message."""
+
+
+def _json(obj: Any) -> bytes:
+    return json.dumps(obj, allow_nan=False, separators=(",", ":")).encode()
+
+
+def _finite(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+class EditSession:
+    """One editor and the state the page sees: the latest frame, the current motion, the status, and the
+    worker thread that runs the re-solves (latest edit wins). ``scene_path`` is where the edited scene is
+    saved next to (``save``)."""
+
+    def __init__(self, editor: Editor, scene_path: str | Path | None = None, label: str = "edit"):
+        self.editor = editor
+        self.scene_path = None if scene_path is None else Path(scene_path).resolve()
+        self.label = label
+        self._cond = threading.Condition()
+        self._solve_lock = threading.Lock()       # held by the worker while the editor is busy
+        self._pending: dict | None = None
+        self._accepted = 0                        # edits accepted so far
+        self._done = 0                            # the last accepted edit whose solve has finished (or was skipped)
+        self._running = False
+        self._closed = False
+        self.counts = {"edits": 0, "solves": 0, "stopped": 0, "skipped": 0, "errors": 0}
+        self._iter = {"iterations": 0, "objective": None, "violation": None}
+        self._last_error: str | None = None
+        self._frame = 0
+        m = editor.motion
+        self._publish_final(m)
+        try:  # the solver variant with the iteration tap, built now rather than on the first drag
+            cp = editor._cp
+            if cp._direct is None:
+                cp._solver_for(True, None, editor._warm)
+        except Exception:  # (only an optimisation: the first edit builds it otherwise)
+            pass
+        self._worker = threading.Thread(target=self._work, name="spacetime-edit-solver", daemon=True)
+        self._worker.start()
+
+    # -- what the page reads ------------------------------------------------------------------------------
+    def _duration(self) -> float:
+        return float(self.motion.times[-1])
+
+    def handles(self) -> list[dict]:
+        """Every pose / position goal at an instant: name, type, time t, the sample i it sits on, value (the
+        scene's coordinates), point (the view's: y-up), body (a pose goal's handle rides on the first body)
+        and matrix (the 3x3 rotation from scene to view coordinates)."""
+        m = self.motion
+        axes = axes_of(m)
+        T = self._duration()
+        times = np.asarray(m.times, float)
+        first = next(iter(m.bodies), None)
+        out = []
+        for goal in self.editor.problem.goals:
+            if goal.kind not in HANDLE_TYPES or type(goal.when).__name__ != "At":
+                continue
+            at = goal.when.t
+            t = {"start": 0.0, "end": T}.get(at, at) if isinstance(at, str) else float(at)
+            i = int(np.argmin(np.abs(times - t)))
+            value = [float(v) for v in np.atleast_1d(np.asarray(goal.value, float))]
+            if goal.kind == "position":
+                p = axes.point(np.array((value + [0.0, 0.0, 0.0])[:3]))
+                body = getattr(goal, "body", None) or first
+            else:
+                body = first
+                p = axes.point(np.asarray(m.bodies[first]["position"][i], float)) if first else np.zeros(3)
+            out.append({"name": goal.name, "type": goal.kind, "t": t, "at": at, "i": i, "value": value,
+                        "point": [round(float(x), 6) for x in p], "body": body,
+                        "matrix": np.asarray(axes.matrix, float).tolist()})
+        return out
+
+    def status(self) -> dict:
+        with self._cond:
+            m = self.motion
+            worst = m.violations[0] if m.violations else None
+            return {
+                "running": self._running, "pending": self._pending is not None,
+                "accepted": self._accepted, "done": self._done, "frame": self._frame,
+                "iterations": self._iter["iterations"], "objective": _finite(self._iter["objective"]),
+                "violation": _finite(self._iter["violation"]),
+                "motion": {"status": m.status, "objective": _finite(m.objective),
+                           "max_violation": _finite(m.max_violation),
+                           "worst": None if worst is None else {"term": worst.term, "time": worst.time,
+                                                                "value": worst.value},
+                           "iterations": m.solver.iterations if m.solver else None},
+                "window": self.editor._window, "error": self._last_error, **self.counts,
+            }
+
+    def frame(self) -> bytes:
+        return self._frame_bytes
+
+    def motion_dict(self) -> bytes:
+        return self._motion_bytes
+
+    # -- edits --------------------------------------------------------------------------------------------
+    def check_edit(self, body: Any) -> dict:
+        """The edit a request asks for ({goal, value} or {goal, at}), checked against the goal, or EditError."""
+        if not isinstance(body, dict):
+            raise EditError('expected a JSON object {"goal": name, "value": [...]} or {"goal": name, "at": t}')
+        handles = {h["name"]: h for h in self.handles()}
+        name = body.get("goal")
+        if name not in handles:
+            names = ", ".join(repr(n) for n in handles) or "none"
+            raise EditError(f"goal {name!r}: expected the name of one of the scene's pose or position goals at "
+                            f"an instant ({names})")
+        extra = set(body) - {"goal", "value", "at", "wait"}
+        if extra:
+            raise EditError(f"goal {name!r}: unknown field(s) {', '.join(sorted(extra))}; expected value or at")
+        fields = {k: body[k] for k in ("value", "at") if k in body}
+        if not fields:
+            raise EditError(f"goal {name!r}: expected a value or an at")
+        if "value" in fields:
+            v, n = fields["value"], len(handles[name]["value"])
+            if (not isinstance(v, list) or len(v) != n
+                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
+                raise EditError(f"goal {name!r}.value: expected {n} finite numbers, got {v!r}")
+        if "at" in fields:
+            a, T = fields["at"], self._duration()
+            ok = a in ("start", "end") or (isinstance(a, (int, float)) and not isinstance(a, bool)
+                                           and math.isfinite(a) and 0.0 <= a <= T)
+            if not ok:
+                raise EditError(f"goal {name!r}.at: expected a time in seconds in [0, {T:g}], 'start' or 'end', "
+                                f"got {a!r}")
+        return {"goal": name, "fields": fields}
+
+    def submit(self, edit: dict) -> int:
+        """Queue a checked edit (``check_edit``); it replaces any edit still queued and stops a running
+        solve. Returns its number."""
+        with self._cond:
+            if self._pending is not None:
+                self.counts["skipped"] += 1
+                self._done = max(self._done, self._pending["n"])  # (a skipped edit counts as finished)
+            self._accepted += 1
+            self.counts["edits"] += 1
+            self._pending = {**edit, "n": self._accepted}
+            self._cond.notify_all()
+            return self._accepted
+
+    def wait(self, n: int | None = None, timeout: float = 60.0) -> bool:
+        """Wait until edit ``n`` (default: every accepted edit) is finished; False on timeout."""
+        end = time.monotonic() + timeout
+        with self._cond:
+            n = self._accepted if n is None else n
+            while self._done < n:
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def idle(self, timeout: float = 60.0) -> bool:
+        end = time.monotonic() + timeout
+        with self._cond:
+            while self._running or self._pending is not None:
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def window(self, body: Any) -> None:
+        if body is None:
+            self.editor.window(None)
+            return
+        if not isinstance(body, dict) or set(body) - {"t0", "t1"} or "t0" not in body:
+            raise EditError('window: expected {"t0": seconds, "t1": seconds} or null')
+        try:
+            self.editor.window(body["t0"], body.get("t1"))
+        except SceneError as exc:
+            raise EditError(str(exc)) from None
+
+    def default_save_path(self) -> Path:
+        if self.scene_path is None:
+            raise EditError("save: this editor has no scene file (it was made from a Problem)")
+        return self.scene_path.with_name(self.scene_path.stem + "-edited.toml")
+
+    def save(self, body: Any) -> Path:
+        """Write the edited scene: ``body["path"]`` (relative paths are taken from the scene's folder) or
+        STEM-edited.toml next to the scene. Never over the original scene file."""
+        if body is not None and (not isinstance(body, dict) or set(body) - {"path"}):
+            raise EditError('save: expected {"path": optional file name} or {}')
+        raw = (body or {}).get("path")
+        if raw is None:
+            path = self.default_save_path()
+        else:
+            if not isinstance(raw, str) or not raw.strip():
+                raise EditError(f"save.path: expected a file name, got {raw!r}")
+            path = Path(raw).expanduser()
+            if not path.is_absolute():
+                path = (self.scene_path.parent if self.scene_path else Path.cwd()) / path
+        path = path.resolve()
+        if self.scene_path is not None and path == self.scene_path:
+            raise EditError(f"save.path: {path} is the original scene; expected another file (the default is "
+                            f"{self.default_save_path().name})")
+        if not path.parent.is_dir():
+            raise EditError(f"save.path: expected a file in an existing folder, {path.parent} is not one")
+        with self._solve_lock:
+            try:
+                return self.editor.save(path)
+            except SceneError as exc:
+                raise EditError(str(exc)) from None
+
+    # -- the worker ---------------------------------------------------------------------------------------
+    def _publish_final(self, m: Motion) -> None:
+        self.motion = m
+        self._motion_bytes = _json(m.to_dict())
+        self._frame_bytes = _json(view_data(m, self.label))
+        self._frame = getattr(self, "_frame", 0) + 1
+
+    def _publish_iterate(self) -> None:
+        """The solver's best iterate so far, as a frame (not the motion)."""
+        cp = self.editor._cp
+        tap = getattr(cp, "_tap", None)
+        if tap is None or tap.best is None:
+            return
+        m = cp.motion(np.asarray(tap.best[2], float), "iterating", self.motion.solver)
+        m.scene = self.editor._raw if self.editor._raw is not None else m.scene
+        data = _json(view_data(m, self.label))
+        with self._cond:
+            self._frame_bytes = data
+            self._frame += 1
+
+    def _work(self) -> None:
+        while True:
+            with self._cond:
+                while self._pending is None and not self._closed:
+                    self._cond.wait()
+                if self._closed:
+                    return
+                edit, self._pending = self._pending, None
+                self._running = True
+                self._iter = {"iterations": 0, "objective": None, "violation": None}
+                self._cond.notify_all()
+            last = [time.monotonic()]
+
+            def on_iterate(it) -> bool | None:
+                with self._cond:
+                    self._iter = {"iterations": it.iteration, "objective": it.objective, "violation": it.violation}
+                    stale = self._pending is not None or self._closed
+                if stale:
+                    return False
+                now = time.monotonic()
+                if now - last[0] >= FRAME_S:
+                    last[0] = now
+                    try:
+                        self._publish_iterate()
+                    except Exception:  # (a frame is a nicety; the solve goes on)
+                        pass
+                return None
+
+            error, m = None, None
+            with self._solve_lock:
+                try:
+                    m = self.editor.set(edit["goal"], on_iterate=on_iterate, **edit["fields"])
+                except SceneError as exc:
+                    error = str(exc)
+                except Exception as exc:  # a solver crash must not kill the worker
+                    error = f"{type(exc).__name__}: {exc}"
+            with self._cond:
+                self.counts["solves"] += 1
+                stopped = m is not None and (self._pending is not None or self._closed) and m.status != "optimal"
+                if error is not None:
+                    self.counts["errors"] += 1
+                    self._last_error = error
+                elif stopped:
+                    self.counts["stopped"] += 1
+                else:
+                    self._last_error = None
+                    self._publish_final(m)
+                self._done = max(self._done, edit["n"])
+                self._running = False
+                self._cond.notify_all()
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+
+
+def _handler(session: EditSession, files: dict[str, Path], quiet: bool, port_of):
+    def hosts() -> set[str]:
+        p = port_of()
+        return {f"127.0.0.1:{p}", f"localhost:{p}"}
+
+    class Handler(BaseHTTPRequestHandler):
+        server_version = "spacetime-editor"
+
+        def _send(self, code: int, data: bytes, ctype: str = TYPES[".json"], body: bool = True) -> None:
+            self.send_response(code)
+            self.send_header("Content-Type", ctype)
+            self.send_header("Content-Length", str(len(data)))
+            self.send_header("Cache-Control", "no-store")
+            self.send_header("X-Content-Type-Options", "nosniff")
+            self.end_headers()
+            if body:
+                self.wfile.write(data)
+
+        def _error(self, code: int, message: str) -> None:
+            self._send(code, _json({"error": message}))
+
+        def _path(self) -> str | None:
+            if self.headers.get("Host") not in hosts():
+                self._error(HTTPStatus.FORBIDDEN, "this editor answers only requests addressed to 127.0.0.1")
+                return None
+            return urlsplit(self.path).path if self.path.startswith("/") else ""
+
+        def _get(self, body: bool) -> None:
+            path = self._path()
+            if path is None:
+                return
+            if path in files:
+                f = files[path]
+                self._send(HTTPStatus.OK, f.read_bytes(), TYPES.get(f.suffix, "application/octet-stream"), body)
+                return
+            blob = {
+                "/api/motions.json": lambda: _json([{"id": 0, "label": session.label}]),
+                "/api/motion/0.json": session.frame,
+                "/api/edit/motion.json": session.motion_dict,
+                "/api/edit/handles.json": lambda: _json(session.handles()),
+                "/api/edit/status.json": lambda: _json(session.status()),
+            }.get(path)
+            if blob is None:
+                self._error(HTTPStatus.NOT_FOUND, "not part of this editor")
+                return
+            self._send(HTTPStatus.OK, blob(), body=body)
+
+        def do_GET(self) -> None:  # noqa: N802
+            self._get(True)
+
+        def do_HEAD(self) -> None:  # noqa: N802
+            self._get(False)
+
+        def do_POST(self) -> None:  # noqa: N802
+            path = self._path()
+            if path is None:
+                return
+            if path not in ("/api/edit", "/api/edit/window", "/api/edit/save"):
+                self._error(HTTPStatus.NOT_FOUND, "not part of this editor")
+                return
+            if (self.headers.get("Content-Type") or "").split(";")[0].strip() != "application/json":
+                self._error(HTTPStatus.UNSUPPORTED_MEDIA_TYPE, "expected a JSON body (Content-Type: application/json)")
+                return
+            try:
+                n = int(self.headers.get("Content-Length") or 0)
+            except ValueError:
+                n = -1
+            if not 0 <= n <= MAX_BODY:
+                self._error(HTTPStatus.BAD_REQUEST, "expected a Content-Length up to 1 MiB")
+                return
+            try:
+                body = json.loads(self.rfile.read(n) or b"null")
+            except ValueError as exc:
+                self._error(HTTPStatus.BAD_REQUEST, f"expected a JSON body: {exc}")
+                return
+            try:
+                if path == "/api/edit":
+                    edit = session.check_edit(body)
+                    k = session.submit(edit)
+                    if body.get("wait"):
+                        session.wait(k)
+                        st = session.status()
+                        self._send(HTTPStatus.OK, b'{"edit":%d,"status":%s,"motion":%s}'
+                                   % (k, _json(st), session.frame()))
+                    else:
+                        self._send(HTTPStatus.ACCEPTED, _json({"edit": k}))
+                elif path == "/api/edit/window":
+                    session.window(body)
+                    self._send(HTTPStatus.OK, _json({"window": session.editor._window}))
+                else:
+                    self._send(HTTPStatus.OK, _json({"path": str(session.save(body))}))
+            except EditError as exc:
+                self._error(HTTPStatus.BAD_REQUEST, str(exc))
+
+        def _refuse(self) -> None:
+            self._error(HTTPStatus.METHOD_NOT_ALLOWED, "GET, HEAD or POST only")
+
+        do_PUT = do_DELETE = do_PATCH = do_OPTIONS = _refuse  # noqa: N815
+
+        def log_message(self, fmt: str, *args) -> None:
+            if not quiet:
+                super().log_message(fmt, *args)
+
+    return Handler
+
+
+class EditServer:
+    """The editing page's server on 127.0.0.1: ``url``, ``session``, ``close()``; a context manager.
+    ``scene`` is a scene file path (solved here) or an ``Editor`` already made (then ``scene_path`` names
+    its file, for ``save``)."""
+
+    def __init__(self, scene: str | Path | Editor, port: int = 0, quiet: bool = True, three: Path | None = None,
+                 scene_path: str | Path | None = None):
+        routes = build_routes([], three)      # the viewer's static table (page assets, three.js)
+        files = dict(routes.files)
+        files["/"] = STATIC / "edit.html"
+        if isinstance(scene, Editor):
+            editor, path = scene, scene_path
+        else:
+            editor, path = Editor(scene), scene
+        label = Path(path).stem if path is not None else "edit"
+        self.session = EditSession(editor, path, label)
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", port),
+                                         _handler(self.session, files, quiet, lambda: self.port))
+        self.httpd.daemon_threads = True
+        self.port = self.httpd.server_address[1]
+        self.url = f"http://127.0.0.1:{self.port}/"
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> "EditServer":
+        self._thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.05},
+                                        name="spacetime-editor", daemon=True)
+        self._thread.start()
+        return self
+
+    def serve_forever(self) -> None:
+        self.httpd.serve_forever()
+
+    def close(self) -> None:
+        self.session.close()
+        self.httpd.shutdown() if self._thread else None
+        self.httpd.server_close()
+
+    def __enter__(self) -> "EditServer":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
