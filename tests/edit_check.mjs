@@ -35,7 +35,14 @@ try {
   await page.mouse.move(h.x, h.y);
   await page.mouse.down();
   const steps = 12;
-  for (let k = 1; k <= steps; k++) {
+  // the first step alone: how long until the page shows a new frame (the mouse event to the frame drawn)
+  const frames0 = await page.evaluate(() => window.spacetime.frames ?? 0);
+  const tm = Date.now();
+  await page.mouse.move(h.x + +dx / steps, h.y + +dy / steps);
+  await page.waitForFunction((n) => (window.spacetime.frames ?? 0) > n, frames0, { timeout: 20000, polling: 5 });
+  result.firstFrameMs = Date.now() - tm;
+  result.firstFramePageMs = await page.evaluate(() => window.spacetime.firstFrameMs);
+  for (let k = 2; k <= steps; k++) {
     await page.mouse.move(h.x + (+dx * k) / steps, h.y + (+dy * k) / steps);
     await page.waitForTimeout(30);
   }
@@ -49,6 +56,18 @@ try {
   await page.click('#save');
   await page.waitForFunction(() => document.getElementById('saved').textContent.startsWith('saved'), null, { timeout: 20000 });
   result.saved = await page.textContent('#saved');
+  // Shift+drag on the first plot from 50% to 90% of its time axis: the window is set on the server
+  const plot = await page.locator('.plot').first().boundingBox();
+  const axis = (f) => plot.x + 46 + f * (plot.width - 46 - 110);
+  await page.keyboard.down('Shift');
+  await page.mouse.move(axis(0.5), plot.y + plot.height / 2);
+  await page.mouse.down();
+  await page.mouse.move(axis(0.7), plot.y + plot.height / 2);
+  await page.mouse.move(axis(0.9), plot.y + plot.height / 2);
+  await page.mouse.up();
+  await page.keyboard.up('Shift');
+  await page.waitForFunction(() => /window /.test(document.getElementById('status').textContent), null, { timeout: 20000 });
+  result.window = await (await page.request.get(new URL('/api/edit/status.json', url).href)).json().then((s) => s.window);
 } catch (e) {
   result.errors.push(`driver: ${e.stack || e}`);
 } finally {

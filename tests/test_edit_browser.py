@@ -33,6 +33,8 @@ def test_drag_the_particles_end_handle(tmp_path):
     with EditServer(scene) as s:
         res = _drive(s.url, "b", 90, -70, tmp_path / "edit")
         served = s.session.motion
+    print(f"first frame after the first mouse move: {res['firstFramePageMs']:.1f} ms in the page "
+          f"({res['firstFrameMs']} ms seen by the driver)")
     assert res["errors"] == []
     assert all(u.startswith(s.url) for u in res["requests"]), res["requests"]
     before = {h["name"]: h for h in res["handlesBefore"]}["b"]
@@ -49,5 +51,7 @@ def test_drag_the_particles_end_handle(tmp_path):
     assert q1[0] == pytest.approx([0.0, 0.0], abs=1e-6)
     assert q1[-1] == pytest.approx(served.q[-1], abs=1e-9)
     assert res["status"].startswith("optimal")
+    # Shift+drag on a plot from 50% to 90% of its time axis selected that window
+    assert res["window"] == pytest.approx([0.5, 0.9], abs=0.02)
     saved = tomllib.loads((tmp_path / "particle-edited.toml").read_text())
     assert next(c for c in saved["constraint"] if c["name"] == "b")["value"] == pytest.approx(after["value"])

@@ -153,7 +153,14 @@ class EditSession:
         return self._frame_bytes
 
     def motion_dict(self) -> bytes:
-        return self._motion_bytes
+        with self._cond:
+            m, cached = self.motion, self._motion_bytes
+        if cached is None or cached[0] is not m:  # (built on first read: a drag's motions are mostly never read)
+            cached = (m, _json(m.to_dict()))
+            with self._cond:
+                if self.motion is m:
+                    self._motion_bytes = cached
+        return cached[1]
 
     # -- edits --------------------------------------------------------------------------------------------
     def check_edit(self, body: Any) -> dict:
@@ -174,8 +181,8 @@ class EditSession:
             raise EditError(f"goal {name!r}: expected a value or an at")
         if "value" in fields:
             v, n = fields["value"], len(handles[name]["value"])
-            if (not isinstance(v, list) or len(v) != n
-                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
+            number = lambda x: isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)  # noqa: E731
+            if not isinstance(v, list) or len(v) != n or not all(number(x) for x in v):
                 raise EditError(f"goal {name!r}.value: expected {n} finite numbers, got {v!r}")
         if "at" in fields:
             a, T = fields["at"], self._duration()
@@ -266,7 +273,7 @@ class EditSession:
     # -- the worker ---------------------------------------------------------------------------------------
     def _publish_final(self, m: Motion) -> None:
         self.motion = m
-        self._motion_bytes = _json(m.to_dict())
+        self._motion_bytes: tuple[Motion, bytes] | None = None
         self._frame_bytes = _json(view_data(m, self.label))
         self._frame = getattr(self, "_frame", 0) + 1
 
@@ -347,6 +354,7 @@ def _handler(session: EditSession, files: dict[str, Path], quiet: bool, port_of)
 
     class Handler(BaseHTTPRequestHandler):
         server_version = "spacetime-editor"
+        disable_nagle_algorithm = True  # (headers and body are two writes: no 40 ms wait between them)
 
         def _send(self, code: int, data: bytes, ctype: str = TYPES[".json"], body: bool = True) -> None:
             self.send_response(code)

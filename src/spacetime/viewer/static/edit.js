@@ -5,7 +5,7 @@ await import('/static/viewer.js');
 const api = window.spacetime;
 const { THREE, scene, camera, canvas, controls, extent, redraw } = api.internals;
 const $ = (id) => document.getElementById(id);
-const THROTTLE_MS = 50;
+const THROTTLE_MS = 50, POLL_MS = 25;
 
 async function getJSON(url) { const r = await fetch(url, { cache: 'no-store' }); return r.json(); }
 async function post(url, body) {
@@ -77,6 +77,7 @@ stage.addEventListener('pointerdown', (ev) => {
     plane: new THREE.Plane().setFromNormalAndCoplanarPoint(normal, mark.mesh.position) };
   controls.enabled = false;
   stage.setPointerCapture(ev.pointerId);
+  schedule(0);
 }, true);
 stage.addEventListener('pointermove', (ev) => {
   if (!drag) return;
@@ -96,6 +97,7 @@ stage.addEventListener('pointermove', (ev) => {
     drag.mark.mesh.position.set(drag.start.x + dx, drag.start.y, drag.start.z);
   }
   h.value = value;
+  if (drag.movedAt === undefined) drag.movedAt = performance.now();
   send({ goal: h.name, value });
   redraw();
 }, true);
@@ -110,16 +112,25 @@ stage.addEventListener('pointerup', endDrag, true);
 stage.addEventListener('pointercancel', endDrag, true);
 
 // throttled: at most one edit per THROTTLE_MS, the latest one always sent
+// Each edit is posted with "wait": the answer comes when it is solved (or superseded) and carries the frame.
+let later = null;
 function send(edit, flush = false) {
   if (edit) queued = edit;
   if (!queued) return;
   const now = performance.now();
-  if (!flush && now - lastSent < THROTTLE_MS) { setTimeout(() => send(null), THROTTLE_MS - (now - lastSent) + 1); return; }
-  const body = queued;
+  if (!flush && now - lastSent < THROTTLE_MS) {
+    if (!later) later = setTimeout(() => { later = null; send(null); }, THROTTLE_MS - (now - lastSent) + 1);
+    return;
+  }
+  clearTimeout(later); later = null;
+  const body = { ...queued, wait: true };
   queued = null; lastSent = now; posting++;
-  post('/api/edit', body).then(({ ok, body: r }) => { message = ok ? '' : r.error; })
-    .catch((e) => { message = String(e); })
-    .finally(() => { posting--; poll(); });
+  schedule(POLL_MS);
+  post('/api/edit', body).then(({ ok, body: r }) => {
+    message = ok ? '' : r.error;
+    if (ok && r.status.frame > frameSeen) { status = r.status; showFrame(r.status.frame, r.motion); }
+  }).catch((e) => { message = String(e); })
+    .finally(() => { posting--; schedule(0); });
 }
 
 // -- streamed frames, status, idle ---------------------------------------------------------------------
@@ -138,17 +149,27 @@ function showStatus() {
 }
 const busy = () => posting > 0 || queued !== null || drag !== null || status.running || status.pending
   || status.done < status.accepted;
+function showFrame(f, data) {
+  frameData = data;
+  frameSeen = f;
+  api.setMotion(0, frameData);
+  api.frames = (api.frames ?? 0) + 1;
+  // how long the drag's first move took to show (the edit sent, solved, the frame fetched and set)
+  if (drag && drag.movedAt !== undefined && drag.shownMs === undefined) {
+    drag.shownMs = performance.now() - drag.movedAt;
+    api.firstFrameMs = drag.shownMs;
+  }
+  placeHandles();
+  showStatus();
+}
 async function poll() {
   if (polling) return;
   polling = true;
   try {
     status = await getJSON('/api/edit/status.json');
     if (status.frame > frameSeen) {
-      const f = status.frame;
-      frameData = await getJSON('/api/motion/0.json');
-      frameSeen = f;
-      api.setMotion(0, frameData);
-      placeHandles();
+      const f = status.frame, data = await getJSON('/api/motion/0.json');
+      if (f > frameSeen) showFrame(f, data);
     }
     if (!busy() && motionFrame < frameSeen) {
       [current, handles] = await Promise.all([getJSON('/api/edit/motion.json'), getJSON('/api/edit/handles.json')]);
@@ -165,25 +186,66 @@ async function poll() {
     polling = false;
   }
 }
-(function tick() {
-  poll().catch(() => {}).finally(() => setTimeout(tick, busy() || waiters.length ? THROTTLE_MS : 300));
-})();
+// polled every POLL_MS while an edit is in flight (or someone waits for idle), else every 300 ms
+let timer = null;
+function schedule(ms) { clearTimeout(timer); timer = setTimeout(tick, ms); }
+function tick() { poll().catch(() => {}).finally(() => schedule(busy() || waiters.length ? POLL_MS : 300)); }
+tick();
 // resolves when no solve is running and the page shows the current motion
-api.idle = () => new Promise((r) => { waiters.push(r); poll(); });
+api.idle = () => new Promise((r) => { waiters.push(r); schedule(0); });
 
 // -- window, save --------------------------------------------------------------------------------------
 $('w0').value = '0'; $('w1').value = String(api.duration);
 $('windowSet').addEventListener('click', async () => {
-  const r = await post('/api/edit/window', { t0: +$('w0').value, t1: +$('w1').value });
+  const w = [+$('w0').value, +$('w1').value];
+  const r = await post('/api/edit/window', { t0: w[0], t1: w[1] });
   message = r.ok ? '' : r.body.error;
   $('scrub').classList.toggle('windowed', r.ok);
+  shade(r.ok ? w : null);
   poll();
 });
 $('windowClear').addEventListener('click', async () => {
   await post('/api/edit/window', null);
   message = '';
   $('scrub').classList.remove('windowed');
+  shade(null);
   poll();
+});
+// Shift+drag on a plot selects the window on the time axis (then "set" sends it)
+const plotEls = [...document.querySelectorAll('.plot')];
+const PAD_L = 46, PAD_R = 110;   // the plots' time axis (plots.js)
+const timeAt = (el, x) => {
+  const r = el.getBoundingClientRect();
+  return Math.min(Math.max(((x - r.left - PAD_L) / (r.width - PAD_L - PAD_R)) * api.duration, 0), api.duration);
+};
+function shade(w) {
+  for (const el of plotEls) {
+    let band = el.querySelector('.window-band');
+    if (!band) { band = document.createElement('div'); band.className = 'window-band'; el.append(band); }
+    band.hidden = !w;
+    if (!w) continue;
+    const width = el.getBoundingClientRect().width - PAD_L - PAD_R;
+    band.style.left = `${PAD_L + (w[0] / api.duration) * width}px`;
+    band.style.width = `${((w[1] - w[0]) / api.duration) * width}px`;
+  }
+}
+let sel = null;
+$('plots').addEventListener('pointerdown', (ev) => {
+  const el = ev.target.closest('.plot');
+  if (!ev.shiftKey || !el) return;
+  ev.stopPropagation(); ev.preventDefault();
+  sel = { el, t0: timeAt(el, ev.clientX) };
+}, true);
+window.addEventListener('pointermove', (ev) => {
+  if (!sel) return;
+  const t1 = timeAt(sel.el, ev.clientX), w = [Math.min(sel.t0, t1), Math.max(sel.t0, t1)];
+  $('w0').value = w[0].toFixed(3); $('w1').value = w[1].toFixed(3);
+  shade(w);
+});
+window.addEventListener('pointerup', () => {
+  if (!sel) return;
+  sel = null;
+  if (+$('w1').value > +$('w0').value) $('windowSet').click();
 });
 $('save').addEventListener('click', async () => {
   const r = await post('/api/edit/save', {});
