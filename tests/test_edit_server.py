@@ -105,6 +105,21 @@ def test_stale_edits_are_superseded(scene, fake_three):
         assert m["q"][-1] == pytest.approx(values[-1], abs=1e-9)
 
 
+class _StallingEditor(Editor):
+    """A particle editor whose warm re-solve reports a stall (the motion is right, the status is not)."""
+
+    def set(self, name, *, on_iterate=None, **fields):
+        return dataclasses.replace(super().set(name, on_iterate=on_iterate, **fields), status="iteration_limit")
+
+
+def test_a_stalled_warm_solve_is_retried_once_from_the_same_start(scene, fake_three):
+    with EditServer(_StallingEditor(scene), three=fake_three, scene_path=scene) as s:
+        code, r = _req(s, "POST", "/api/edit", {"goal": "b", "value": [1.1, 0.2], "wait": True})
+        assert r["status"]["retries"] == 1 and r["status"]["motion"]["status"] == "optimal"
+        assert r["motion"]["q"][-1] == pytest.approx([1.1, 0.2], abs=1e-6)
+        assert s.session.editor.motion.status == "optimal"
+
+
 def test_iterates_stream_while_a_solve_runs(tmp_path, fake_three, monkeypatch):
     monkeypatch.setattr(editing, "FRAME_S", 0.0)
     for f in ("cartpole.toml", "cartpole.xml"):

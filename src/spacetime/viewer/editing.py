@@ -22,6 +22,8 @@ URLs (everything else is a 404; the static files come from the viewer's own fixe
 Re-solves run in one worker thread; the latest edit wins: an edit that arrives while a solve runs stops it
 at its next iteration (the solver's ``on_iterate`` returns False) and edits queued behind it are skipped,
 so only the newest is solved. A stopped solve is never shown as the motion and never becomes a warm start.
+A warm re-solve of the latest edit that does not reach an optimum is retried once from the same start
+without the warm-start options (``counts["retries"]``).
 While a solve runs, its best iterate so far (least violation, then objective) is published as a frame at
 most every ``FRAME_S`` seconds. A bad edit (unknown goal, a field other than value / at, a value of the
 wrong size) is a 400 with a message that names the goal and the field. POSTs must carry JSON
@@ -85,7 +87,7 @@ class EditSession:
         self._done = 0                            # the last accepted edit whose solve has finished (or was skipped)
         self._running = False
         self._closed = False
-        self.counts = {"edits": 0, "solves": 0, "stopped": 0, "skipped": 0, "errors": 0}
+        self.counts = {"edits": 0, "solves": 0, "stopped": 0, "skipped": 0, "retries": 0, "errors": 0}
         self._iter = {"iterations": 0, "objective": None, "violation": None}
         self._last_error: str | None = None
         self._frame = 0
@@ -322,6 +324,15 @@ class EditSession:
             with self._solve_lock:
                 try:
                     m = self.editor.set(edit["goal"], on_iterate=on_iterate, **edit["fields"])
+                    with self._cond:
+                        stale = self._pending is not None or self._closed
+                    if m.status != "optimal" and not stale:
+                        # a warm start tuned for small moves (mu_init 1e-6) can stall after a big one (a fast
+                        # drag whose intermediate solves were all stopped): once more from the same motion,
+                        # with IPOPT's own barrier start
+                        self.counts["retries"] += 1
+                        m = self.editor._solve(self.editor._x, warm=False, on_iterate=on_iterate)
+                        self.editor.motion = m
                 except SceneError as exc:
                     error = str(exc)
                 except Exception as exc:  # a solver crash must not kill the worker

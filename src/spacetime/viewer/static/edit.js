@@ -143,7 +143,7 @@ function showStatus() {
   const head = s.running ? `solving: iteration ${s.iterations}, objective ${fmt(s.objective)}, violation ${fmt(s.violation)}`
     : `${m.status}: ${m.iterations ?? '-'} iterations, objective ${fmt(m.objective)}, ${worst}`;
   const win = s.window ? ` | window ${s.window[0]}-${s.window[1]} s` : '';
-  el.textContent = `${head}${win} | edits ${s.edits}, solves ${s.solves}, stopped ${s.stopped}, skipped ${s.skipped}`
+  el.textContent = `${head}${win} | edits ${s.edits}, solves ${s.solves}, stopped ${s.stopped}, skipped ${s.skipped}, retried ${s.retries}`
     + (message || s.error ? ` | ${message || s.error}` : '');
   el.className = message || s.error ? 'error' : '';
 }
