@@ -215,3 +215,32 @@ def test_cli_edit_bad_scene_exits_2(tmp_path):
     bad.write_text('[character]\ntype = "particle"\nmass = -1\n')
     r = CliRunner().invoke(app, ["edit", str(bad), "--no-browser"])
     assert r.exit_code == 2 and "bad.toml" in r.output and "Traceback" not in r.output
+
+
+def test_cli_edit_serves_the_scene_and_stops_on_ctrl_c(scene):
+    import os
+    import re
+    import signal
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    p = subprocess.Popen([sys.executable, "-m", "spacetime.cli", "edit", str(scene), "--no-browser"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        line = p.stdout.readline()
+        m = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
+        assert m, line + p.stderr.read()
+        port = int(m.group(1))
+        c = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+        c.request("POST", "/api/edit", json.dumps({"goal": "b", "value": [0.9, -0.1], "wait": True}),
+                  {"Content-Type": "application/json"})
+        r = json.loads(c.getresponse().read())
+        assert r["status"]["motion"]["status"] == "optimal"
+        assert r["motion"]["q"][-1] == pytest.approx([0.9, -0.1], abs=1e-6)
+        p.send_signal(signal.SIGINT)
+        assert p.wait(timeout=20) == 0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
