@@ -56,6 +56,20 @@ try {
   await page.click('#save');
   await page.waitForFunction(() => document.getElementById('saved').textContent.startsWith('saved'), null, { timeout: 20000 });
   result.saved = await page.textContent('#saved');
+  // the end handle's time marker dragged along the time axis to 80% of it: the goal moves in time
+  const axisOf = async () => { const b = await page.locator('.plot').first().boundingBox(); return (f) => b.x + 46 + f * (b.width - 46 - 110); };
+  const hb = (await page.evaluate(() => window.spacetime.handles())).find((x) => x.name === goal);
+  const ax = await axisOf();
+  await page.mouse.move(hb.tx, hb.ty);
+  await page.mouse.down();
+  for (let k = 1; k <= 6; k++) {
+    await page.mouse.move(hb.tx + (k / 6) * (ax(0.8) - hb.tx), hb.ty);
+    await page.waitForTimeout(30);
+  }
+  await page.mouse.up();
+  await page.evaluate(() => window.spacetime.idle());
+  result.handlesTimed = await page.evaluate(() => window.spacetime.handles());
+  result.motionTimed = await page.evaluate(() => window.spacetime.motion());
   // Shift+drag on the first plot from 50% to 90% of its time axis: the window is set on the server
   const plot = await page.locator('.plot').first().boundingBox();
   const axis = (f) => plot.x + 46 + f * (plot.width - 46 - 110);

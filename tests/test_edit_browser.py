@@ -1,6 +1,7 @@
 """The editing page in headless Chromium (Debian chromium + npm playwright-core): a real mouse drag of the
-particle's end handle moves the handle, changes the motion, and the moved goal holds in the new motion; no
-console error, every request to our own 127.0.0.1 server; "save" writes the edited scene."""
+particle's end handle moves the handle, changes the motion, and the moved goal holds in the new motion;
+dragging its time marker moves the goal in time; Shift+drag on a plot sets the window; no console error,
+every request to our own 127.0.0.1 server; "save" writes the edited scene."""
 
 import json
 import os
@@ -43,14 +44,21 @@ def test_drag_the_particles_end_handle(tmp_path):
     assert after["x"] - before["x"] == pytest.approx(90, abs=3)
     assert after["y"] - before["y"] == pytest.approx(-70, abs=3)
     assert after["value"][0] > before["value"][0] + 0.05 and after["value"][1] > before["value"][1] + 0.05
-    # the motion changed, and the moved goal holds in it (the page's motion is the server's)
+    # the motion changed, and the moved goal holds in it
     q0, q1 = np.asarray(res["motionBefore"]["q"]), np.asarray(res["motionAfter"]["q"])
     assert res["motionAfter"]["status"] == "optimal"
     assert np.abs(q1 - q0).max() > 0.05
     assert q1[-1] == pytest.approx(after["value"], abs=1e-6)
     assert q1[0] == pytest.approx([0.0, 0.0], abs=1e-6)
-    assert q1[-1] == pytest.approx(served.q[-1], abs=1e-9)
     assert res["status"].startswith("optimal")
+    # the end handle's time marker dragged to 80% of the time axis: the goal holds at its new time
+    timed = {h["name"]: h for h in res["handlesTimed"]}["b"]
+    assert timed["t"] == pytest.approx(0.8, abs=0.02)
+    mt = res["motionTimed"]
+    assert mt["status"] == "optimal"
+    i = int(np.argmin(np.abs(np.asarray(mt["times"]) - timed["t"])))
+    assert mt["q"][i] == pytest.approx(after["value"], abs=1e-6)
+    assert np.asarray(mt["q"]) == pytest.approx(np.asarray(served.q), abs=1e-9)   # the page's is the server's
     # Shift+drag on a plot from 50% to 90% of its time axis selected that window
     assert res["window"] == pytest.approx([0.5, 0.9], abs=0.02)
     saved = tomllib.loads((tmp_path / "particle-edited.toml").read_text())

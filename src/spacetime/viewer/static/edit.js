@@ -17,7 +17,7 @@ let handles = await getJSON('/api/edit/handles.json');
 let current = await getJSON('/api/edit/motion.json');
 let status = await getJSON('/api/edit/status.json');
 let frameSeen = status.frame, motionFrame = status.frame, posting = 0, queued = null, lastSent = 0, message = '';
-let frameData = null, drag = null;
+let frameData = null, drag = null, tdrag = null, afterPlace = () => {};
 
 // -- handles: a sphere at each goal's target ----------------------------------------------------------
 const COLORS = { position: 0xe67e22, pose: 0x8e44ad };
@@ -42,6 +42,7 @@ function pointOf(h, data) {
 }
 function placeHandles() {
   for (const k of marks) if (k !== drag?.mark) k.mesh.position.set(...pointOf(k.h, frameData));
+  afterPlace();
   redraw();
 }
 placeHandles();
@@ -51,8 +52,10 @@ api.handles = () => {
   const r = canvas.getBoundingClientRect();
   return marks.map(({ h, mesh }) => {
     const p = mesh.position.clone().project(camera);
+    const tm = mesh.userData.timeMark?.getBoundingClientRect();
     return { name: h.name, type: h.type, t: h.t, value: h.value,
-      x: r.left + (p.x * 0.5 + 0.5) * r.width, y: r.top + (-p.y * 0.5 + 0.5) * r.height };
+      x: r.left + (p.x * 0.5 + 0.5) * r.width, y: r.top + (-p.y * 0.5 + 0.5) * r.height,
+      tx: tm ? tm.left + tm.width / 2 : null, ty: tm ? tm.top + tm.height / 2 : null };
   });
 };
 api.motion = () => current;
@@ -147,7 +150,7 @@ function showStatus() {
     + (message || s.error ? ` | ${message || s.error}` : '');
   el.className = message || s.error ? 'error' : '';
 }
-const busy = () => posting > 0 || queued !== null || drag !== null || status.running || status.pending
+const busy = () => posting > 0 || queued !== null || drag !== null || tdrag !== null || status.running || status.pending
   || status.done < status.accepted;
 function showFrame(f, data) {
   frameData = data;
@@ -174,7 +177,7 @@ async function poll() {
     if (!busy() && motionFrame < frameSeen) {
       [current, handles] = await Promise.all([getJSON('/api/edit/motion.json'), getJSON('/api/edit/handles.json')]);
       motionFrame = frameSeen;
-      for (const k of marks) k.h = handles.find((h) => h.name === k.h.name) ?? k.h;
+      for (const k of marks) { k.h = handles.find((h) => h.name === k.h.name) ?? k.h; k.tDrag = undefined; }
       placeHandles();
     }
     showStatus();
@@ -253,5 +256,39 @@ $('save').addEventListener('click', async () => {
   message = r.ok ? '' : r.body.error;
   showStatus();
 });
+
+// each handle's time: a marker on the first plot's time axis, dragged along it (an "at" edit)
+const tmarks = marks.map((k) => {
+  const d = document.createElement('div');
+  d.className = 'time-handle';
+  d.title = `${k.h.name}: drag along the time axis to move the goal in time`;
+  d.dataset.goal = k.h.name;
+  plotEls[0].append(d);
+  k.mesh.userData.timeMark = d;
+  d.addEventListener('pointerdown', (ev) => {
+    if (ev.button !== 0 || ev.shiftKey) return;
+    ev.stopPropagation(); ev.preventDefault();
+    tdrag = k;
+    d.setPointerCapture(ev.pointerId);
+    schedule(0);
+  });
+  d.addEventListener('pointermove', (ev) => {
+    if (tdrag !== k) return;
+    const t = Math.round(timeAt(plotEls[0], ev.clientX) * 1e4) / 1e4;
+    k.tDrag = t;
+    afterPlace();
+    send({ goal: k.h.name, at: t });
+  });
+  const end = () => { if (tdrag !== k) return; tdrag = null; if (k.tDrag !== undefined) k.h.t = k.tDrag; send(null, true); };
+  d.addEventListener('pointerup', end);
+  d.addEventListener('pointercancel', end);
+  return d;
+});
+afterPlace = () => {
+  const width = plotEls[0].getBoundingClientRect().width - PAD_L - PAD_R;
+  marks.forEach((k, j) => { tmarks[j].style.left = `${PAD_L + ((k.tDrag ?? k.h.t) / api.duration) * width}px`; });
+};
+new ResizeObserver(() => afterPlace()).observe(plotEls[0]);
+afterPlace();
 showStatus();
 api.editing = true;
