@@ -340,7 +340,9 @@ def validate(
     would need there (a motion exploiting the coarse grid needs a lot), and the COM acceleration vs gravity.
     Exit 0 if the dynamics agree within TOL, 3 otherwise, 2 if the motion is not an articulated one. An
     under-resolved flight (root force above 0.1 x weight between samples) is a warning only; above
-    10 x weight, with the dynamics otherwise in agreement, the exit code is 4.
+    10 x weight, with the dynamics otherwise in agreement, the exit code is 4. Last, MuJoCo's collision
+    detection at every sample and 3 points inside every interval: exit 4 when two geoms MuJoCo would collide
+    (the floor included) interpenetrate by more than 1 mm (the bodies and the time are named).
     """
     from .motion import Motion
     from .validate import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, FLIGHT_FAIL, FLIGHT_WARN,
@@ -432,9 +434,17 @@ def validate(
                                   f"(e.g. {_finer_samples_hint(motion)})")
                   + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
                   highlight=False, markup=False)
+    from .validation.collisions import collision_check
+
+    col = collision_check(motion)
+    out.print(col.summary(), highlight=False)
     ok = r.max_rel <= tol
     if not ok:
         out.print("MISMATCH", highlight=False)
+    elif not col.ok:
+        w = col.penetrations[0]
+        out.print(f"FAILED: {w.body1} and {w.body2} interpenetrate by {w.depth * 1e3:.3g} mm at t = {w.time:.4g} s "
+                  "(MuJoCo's collision detection, above)", highlight=False)
     elif not physical_ok:
         out.print("FAILED: MuJoCo's inverse dynamics agrees at the samples, but its forward simulation does not "
                   "reproduce the motion from its actuation (replay above)", highlight=False)
@@ -444,7 +454,7 @@ def validate(
         out.print("ok", highlight=False)
     if not ok:
         raise typer.Exit(EXIT_NOT_OPTIMAL)
-    if fl.verdict == "unphysical" or not physical_ok:
+    if fl.verdict == "unphysical" or not physical_ok or not col.ok:
         raise typer.Exit(EXIT_UNDER_RESOLVED)
 
 

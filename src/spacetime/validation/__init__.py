@@ -1,0 +1,1 @@
+"""Checks of solved motions, independent of the transcription."""
