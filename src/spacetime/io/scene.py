@@ -158,6 +158,7 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     for i, t in enumerate(_array(raw, "objective")):
         key = f"objective[{i}]"
         problem.minimize(_term(t, key, _COSTS, "objective"), key=key)
+    _default_collisions(problem, _table(raw, "character", required=True))
     solver_table = dict(_table(raw, "solver"))
     strategy = _strategy(solver_table, scene_dir)
     return Scene(problem, _solver(solver_table), None, raw, strategy)
@@ -466,7 +467,45 @@ register_character("mjcf", _mjcf, {"type": "'mjcf'", "model": "an MJCF file, rel
                                    "strip": "a list of MJCF sections to delete (only 'tendon')",
                                    "dynamics": "'lagrange' (default) or 'newton_euler'",
                                    "discretization": "'central' (default) or 'variational' (hinge/slide "
-                                                     "joints only)"})
+                                                     "joints only)",
+                                   "collisions": "true (default), false, or a table {margin = m, floor = "
+                                                 "true, bodies = true, between = true}"})
+
+_COLLISION_KEYS = {"margin": "a clearance >= 0 in metres", "floor": "true or false", "bodies": "true or false",
+                   "between": "true or false"}
+
+
+def _default_collisions(problem: Problem, table: dict) -> None:
+    """An articulated figure's whole geometry is a constraint unless the scene says otherwise:
+    ``[character] collisions = false`` turns it off, a table sets its keys (``Collisions``); a scene with its
+    own ``type = "collisions"`` constraint keeps only that one."""
+    from ..character.multibody import Multibody
+    from ..terms.articulated import Collisions
+
+    v = table.get("collisions", True)
+    if not isinstance(problem.character, Multibody):
+        return
+    if isinstance(v, bool):
+        kw: dict[str, Any] = {}
+        on = v
+    elif isinstance(v, dict):
+        _only(v, set(_COLLISION_KEYS), "character.collisions")
+        kw = {}
+        for k, x in v.items():
+            if k == "margin":
+                if isinstance(x, bool) or not isinstance(x, (int, float)) or not x >= 0:
+                    raise SceneError("character.collisions.margin", _COLLISION_KEYS[k], x)
+                kw[k] = float(x)
+            elif not isinstance(x, bool):
+                raise SceneError(f"character.collisions.{k}", _COLLISION_KEYS[k], x)
+            else:
+                kw[k] = x
+        on = True
+    else:
+        raise SceneError("character.collisions", "true, false or a table {margin = .., floor = .., bodies = .., "
+                         "between = ..}", v)
+    if on and not any(isinstance(g, Collisions) for g in problem.goals):
+        problem.add(Collisions(**kw).named("collisions"), key="character.collisions")
 
 
 def _register_articulated_terms() -> None:
@@ -474,7 +513,7 @@ def _register_articulated_terms() -> None:
 
     for cls in (art.Pose, art.JointValue, art.Rest, art.JointLimits, art.TorqueBound, art.MaxStep, art.ComConsistency, art.MidpointDynamics,
                 art.Periodic,
-                art.Contact, art.NoPenetration):
+                art.Contact, art.NoPenetration, art.Collisions):
         register_goal(kind_of(cls), cls)
     register_cost(kind_of(art.MusclePower), art.MusclePower)
 

@@ -193,6 +193,28 @@ class NoPenetration(Goal):
 
 
 @dataclass(frozen=True)
+class Collisions(Goal):
+    """The figure's whole collision geometry, from its MJCF model: every collision geom (box, capsule, sphere,
+    cylinder, ellipsoid, convex mesh) stays above the floor (``floor``; the world's upward plane, when the
+    model has one), and the pairs of the figure's own geoms that MuJoCo would collide (contype / conaffinity,
+    parent-child filtering, ``<exclude>``, ``<pair>``) do not interpenetrate (``bodies``), at least ``margin``
+    metres apart, on every sample of ``when`` and, with ``between``, at the middle of every interval.
+
+    A geom that a ``Contact`` holds on the floor may touch it there. Rows are named after the floor or the
+    body pair and the geoms (``collisions: head/base (cylinder geom3, box geom0)``), so a violated or
+    infeasible one says which. ``spacetime.transcription.collisions`` says how each shape is posed."""
+
+    floor: bool = True
+    bodies: bool = True
+    margin: float = 0.0
+    between: bool = True
+    kind: str = field(default="collisions", init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "margin", float(self.margin))
+
+
+@dataclass(frozen=True)
 class MusclePower(Cost):
     """Witkin & Kass's muscle power: h * sum_i sum_j (tau_j q_j')^2, the squared mechanical power of every
     actuator (motor or muscle) along its joint, integrated over the samples that carry forces."""

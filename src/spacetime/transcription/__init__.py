@@ -8,3 +8,4 @@ __all__ = ["DYNAMICS", "SymbolicModel", "Transcription", "register_model", "symb
 # Articulated characters register their model and term compilers on import.
 from . import multibody as _multibody  # noqa: E402,F401
 from . import articulated as _articulated  # noqa: E402,F401
+from . import collisions as _collisions  # noqa: E402,F401
