@@ -58,6 +58,8 @@ class Shape:
     vertices: np.ndarray
     vradius: float
     semi_axes: np.ndarray | None = None  # an ellipsoid's, for its exact lowest point
+    floor_vertices: np.ndarray | None = None  # body frame: the vertices whose lowest is the geom's lowest point
+    floor_radius: float = 0.0
 
     @property
     def round(self) -> bool:
@@ -222,12 +224,22 @@ def figure_geometry(m, planar: bool, resolution: float | None = None) -> Geometr
         elif extra is not None:
             semi = extra
         Vb = V @ R.T + pos                                    # body frame
-        if planar and int(m.geom_type[g]) != MESH and _keeps_y(R):
+        section = planar and int(m.geom_type[g]) != MESH and _keeps_y(R)
+        if section:
             # its section through its own centre plane (body y = pos y): that section's 2D hull
             xz = _hull2(Vb[:, [0, 2]])
             Vb = np.column_stack([xz[:, 0], np.full(len(xz), pos[1]), xz[:, 1]])
-        shapes.append(Shape(g, _name(m, OG, g, f"geom{g}"), _name(m, OB, b, f"body{b}"), TYPE_NAMES[int(m.geom_type[g])],
-                            pos, R, core, size, float(radius), Vb, float(vr), semi))
+        # the floor needs only the extreme points: corners, end points (the edge and segment points between
+        # them are convex combinations)
+        t = int(m.geom_type[g])
+        if t == BOX and not section:
+            Fb, fr = Vb[:8], 0.0
+        elif t == CAPSULE and not section:
+            Fb, fr = Vb[[0, -1]], float(radius)
+        else:
+            Fb, fr = Vb, float(vr)
+        shapes.append(Shape(g, _name(m, OG, g, f"geom{g}"), _name(m, OB, b, f"body{b}"), TYPE_NAMES[t],
+                            pos, R, core, size, float(radius), Vb, float(vr), semi, Fb, fr))
     geo = Geometry(shapes)
     if up:
         geo.floor_height = float(max(m.geom_pos[g][2] for g in up))

@@ -100,7 +100,7 @@ def diagnose(cp: "CompiledProblem", x: np.ndarray, motion: Motion, stats: dict) 
     elif infeasible_detected:
         hints.append("IPOPT concluded the constraints are locally infeasible")
     if violated:
-        parts = [f"{t!r} ({kinds.get(t, '?')}) at {_fmt_spans(d['spans'])} by up to {d['worst']:.2g}"
+        parts = [f"{t!r} ({kinds.get(t, kinds.get(t.split(': ')[0], '?'))}) at {_fmt_spans(d['spans'])} by up to {d['worst']:.2g}"
                  for t, d in list(violated.items())[:3]]
         hints.append("still violated: " + "; ".join(parts))
     limits = [t for t, a in active.items() if kinds.get(t) in ("force_bound", "duration")]

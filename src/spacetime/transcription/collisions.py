@@ -96,8 +96,8 @@ def floor_rows(model, geo: Geometry, s: int, q: ca.SX, margin: float) -> ca.SX:
         centre = W[:3, :3] @ ca.DM(S.pos) + W[:3, 3]
         half = ca.sqrt(sum((Rw[2, i] * float(S.semi_axes[i])) ** 2 for i in range(3)))
         return centre[2] - half - lift
-    P = _world(W, S.vertices)
-    return (P[2, :] - (S.vradius + lift)).T
+    P = _world(W, S.floor_vertices)
+    return (P[2, :] - (S.floor_radius + lift)).T
 
 
 def _held_vertices(tr: Transcription, S: Shape, planar: bool) -> list[tuple[int, set[int]]]:
@@ -107,9 +107,9 @@ def _held_vertices(tr: Transcription, S: Shape, planar: bool) -> list[tuple[int,
         if not isinstance(g, Contact) or g.body != S.body or g.is_soft:
             continue
         p = np.asarray(g.point, float)
-        for k, v in enumerate(S.vertices):
+        for k, v in enumerate(S.floor_vertices):
             d = (v - p)[[0, 2]] if planar else v - p
-            if np.linalg.norm(d) <= S.vradius + 1e-9:
+            if np.linalg.norm(d) <= S.floor_radius + 1e-9:
                 out.append((k, set(_held(tr, g))))
     return out
 
