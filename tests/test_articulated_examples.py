@@ -132,6 +132,10 @@ def test_luxo_jumps_with_a_crouch(name):
     for ct in m.extra["contacts"].values():
         F = np.asarray(ct["force"], float)[1:-1]
         assert (F[:, 2] >= -1e-8).all()        # the floor pushes, never pulls
+    # the scene's default collision rows: MuJoCo finds no geom inside the floor or another body
+    from spacetime.validation.collisions import collision_check
+
+    assert collision_check(m).ok, collision_check(m).summary()
 
 
 @pytest.mark.slow

@@ -132,13 +132,14 @@ def test_scene_key_turns_it_off_and_sets_the_margin(tmp_path):
         load_scene(tmp_path / "d.toml")
 
 
-def test_row_counts_on_the_luxo_jump(tmp_path):
-    """Rows per sample and midpoint: 4 + 2 + 2 + 4 floor rows, 6 + 8 + 6 pair rows; the base's two bottom
-    corners have no floor row where a contact holds them."""
+def test_row_counts_on_the_luxo_jump(tmp_path, monkeypatch):
+    """Vertex rows per sample and midpoint: 4 + 2 + 2 + 4 floor rows, 6 + 8 + 6 pair rows; the base's two
+    bottom corners have no floor row where a contact holds them. Aggregated (the default): one soft-min row
+    per floor geom / pair and pose."""
+    import spacetime.transcription.collisions as col
     from spacetime.io.scene import load_scene
     from spacetime.terms.articulated import Collisions
     from spacetime.transcription import transcribe
-    from spacetime.transcription.collisions import row_counts
 
     text = (EX / "luxo-jump.toml").read_text().replace('model = "luxo.xml"', f'model = "{EX / "luxo.xml"}"')
     text = text.replace("samples = 161", "samples = 41").replace("refine = [{during = [0.35, 0.65], factor = 10}]", "")
@@ -146,16 +147,29 @@ def test_row_counts_on_the_luxo_jump(tmp_path):
     p = load_scene(tmp_path / "s.toml").problem
     tr = transcribe(p)
     goal = [g for g in p.goals if isinstance(g, Collisions)][0]
-    counts = row_counts(tr, goal)
     poses = 41 + 40
-    by = {k.split(" (")[0]: v for k, v in counts.items()}
+    agg = {k.split(" (")[0]: v for k, v in col.row_counts(tr, goal).items()}
+    assert set(agg.values()) == {poses} and len(agg) == 7
+    monkeypatch.setattr(col, "AGGREGATE", False)
+    by = {k.split(" (")[0]: v for k, v in col.row_counts(tr, goal).items()}
     assert by["collisions: floor/lower_arm"] == 2 * poses
     assert by["collisions: floor/head"] == 4 * poses
     assert by["collisions: base/upper_arm"] == 6 * poses
     assert by["collisions: base/head"] == 8 * poses
     assert by["collisions: lower_arm/head"] == 6 * poses
-    assert by["collisions: floor/base"] < 4 * poses
-    assert by["collisions: floor/base"] >= 2 * poses
+    assert 2 * poses <= by["collisions: floor/base"] < 4 * poses
+
+
+def test_softmin_is_a_close_lower_bound():
+    from spacetime.transcription.collisions import SOFTMIN, softmin
+
+    x = ca.SX.sym("x", 5)
+    f = ca.Function("f", [x], [softmin(x)])
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        r = rng.normal(0, 0.01, 5)
+        v = float(f(r))
+        assert r.min() - SOFTMIN * np.log(5) - 1e-12 <= v <= r.min()
 
 
 def test_a_quick_luxo_jump_comes_out_collision_free(tmp_path):

@@ -29,6 +29,13 @@ from ..terms.articulated import Collisions, Contact
 from .articulated import _char, _held
 from .nlp import Transcription, _Block, register_goal_compiler
 
+#: One row per floor geom / body pair and pose: the soft minimum of its vertex rows,
+#: m - log(sum exp(-(r_k - m) / SOFTMIN)) * SOFTMIN with m = min r_k, which is at most min r_k and within
+#: SOFTMIN log(k) of it (m).  False: every vertex row on its own. Measured on luxo-jump at 161 samples, one
+#: solve: 596 iterations, 305 s with the vertex rows (64 inequality rows per sample, the KKT system about 4x
+#: larger), against 31 s without collision rows.
+AGGREGATE = True
+SOFTMIN = 5e-4
 #: the least clearance R of a pair row (m): two boxes' vertex-to-core rows need R > 0 to mean anything
 MIN_CLEARANCE = 5e-4
 #: rows are divided by 2 max(R, ROW_SCALE): about metres near the boundary
@@ -100,6 +107,16 @@ def floor_rows(model, geo: Geometry, s: int, q: ca.SX, margin: float) -> ca.SX:
     return (P[2, :] - (S.floor_radius + lift)).T
 
 
+def softmin(r: ca.SX, tau: float = SOFTMIN) -> ca.SX:
+    """A smooth lower bound of min(r) (within tau log(len(r)) of it)."""
+    if r.shape[0] == 1:
+        return r
+    m = r[0]
+    for k in range(1, r.shape[0]):
+        m = ca.fmin(m, r[k])
+    return m - tau * ca.log(ca.sum1(ca.exp(-(r - m) / tau)))
+
+
 def _held_vertices(tr: Transcription, S: Shape, planar: bool) -> list[tuple[int, set[int]]]:
     """(vertex, samples) pairs: the vertices a Contact holds on the floor, and on which samples."""
     out = []
@@ -158,6 +175,9 @@ def _collisions(tr: Transcription, goal: Collisions) -> list[_Block]:
                 (mid, Qm, None, [i + 1 for i in mid])):
             if not pts:
                 continue
+            if AGGREGATE:
+                _add_aggregate(f, name, pts, X, tt_of(pts, times is None), stages, keep, times is None)
+                continue
             m = f.size1_out(0)
             F = f(X[:, pts[0]]) if len(pts) == 1 else f.map(len(pts))(X[:, pts])
             tt = tr.times[pts] if times is not None else (tr.times[pts] + tr.times[[i + 1 for i in pts]]) / 2
@@ -172,6 +192,26 @@ def _collisions(tr: Transcription, goal: Collisions) -> list[_Block]:
             e = ca.vec(F)[sel.tolist()]
             blocks.append(_Block(e, np.zeros(len(sel)), np.full(len(sel), np.inf), name,
                                  np.repeat(tt, m)[sel], np.repeat(np.asarray(stages, int), m)[sel]))
+
+    def tt_of(pts, mid):
+        return (tr.times[pts] + tr.times[[i + 1 for i in pts]]) / 2 if mid else tr.times[pts]
+
+    def _add_aggregate(f, name, pts, X, tt, stages, keep, mid):
+        """One soft-min row per pose; the poses grouped by which of f's rows they keep."""
+        m = f.size1_out(0)
+        groups: dict[tuple, list[int]] = {}
+        for j, i in enumerate(pts):
+            mask = tuple(keep(k, i, mid) for k in range(m)) if keep is not None else (True,) * m
+            groups.setdefault(mask, []).append(j)
+        for mask, js in groups.items():
+            rows = [k for k in range(m) if mask[k]]
+            if not rows:
+                continue
+            g = ca.Function("softmin", [qs], [softmin(f(qs)[rows])])
+            cols = [pts[j] for j in js]
+            e = g(X[:, cols[0]]) if len(cols) == 1 else g.map(len(cols))(X[:, cols]).T
+            blocks.append(_Block(ca.vec(e), np.zeros(len(cols)), np.full(len(cols), np.inf), name,
+                                 np.asarray(tt)[js], np.asarray(stages, int)[js]))
 
     if goal.floor and geo.floor:
         for s in geo.floor:
