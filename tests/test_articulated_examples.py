@@ -115,9 +115,13 @@ def _com_height(m) -> np.ndarray:
 
 @pytest.mark.parametrize("name", ["luxo-jump", "luxo-heavy-base", "luxo-muscles"])
 def test_luxo_jumps_with_a_crouch(name):
-    """On 41 equally spaced samples (the shipped scenes refine their flight and take 15-35 s: the slow
-    tests below fly those)."""
-    m = _solve(name, 41)
+    """On 41 equally spaced samples with the figure's whole geometry as constraints (the shipped scenes
+    refine their flight and take 15-35 s: the slow tests below fly those)."""
+    from spacetime.terms.articulated import Collisions
+
+    p = load_scene(EX / f"{name}.toml").problem.with_samples(41)
+    p.add(Collisions().named("collisions"))
+    m = solve(p)
     assert m.ok, m.status
     assert abs(m.q[-1, 0] - 0.5) < 1e-6          # lands where asked
     z = _com_height(m)
@@ -137,6 +141,10 @@ def test_luxo_jumps_with_a_crouch(name):
     for ct in m.extra["contacts"].values():
         F = np.asarray(ct["force"], float)[1:-1]
         assert (F[:, 2] >= -1e-8).all()        # the floor pushes, never pulls
+    # with the collision rows, MuJoCo finds no geom inside the floor or another body
+    from spacetime.validation.collisions import collision_check
+
+    assert collision_check(m).ok, collision_check(m).summary()
 
 
 @pytest.mark.slow

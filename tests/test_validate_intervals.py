@@ -117,8 +117,11 @@ def test_judge_returns_the_exit_code_and_its_findings():
     mo = _lamp_pushed(61)
     assert judge(mo).exit_code == 3                       # the default tol: a mismatch at the samples
     v = judge(mo, tol=1e-2)
-    assert v.exit_code == 0 and v.ok and not v.errors, v.lines()
-    assert v.intervals.ok(v.tolerance) and v.energy is not None and v.lines()[-1] == "ok"
+    # the pushed lamp is simulated with MuJoCo's contacts off, so it sinks into the floor and folds into its
+    # base: the collision check fails it (exit 4), and every other check passes
+    assert [f.check for f in v.errors] == ["collisions"] and v.exit_code == 4, v.lines()
+    assert not v.collisions.ok and {"world", "head"} <= set(v.collisions.worst_bodies)
+    assert v.intervals.ok(v.tolerance) and v.energy is not None and v.lines()[-1] == "FAILED: collisions (above)"
     zig = mo.q.copy()
     zig[20:40, 5] += 0.05 * (-1) ** np.arange(20)
     mo.q = zig

@@ -686,7 +686,9 @@ def validate(
     most 100, against the local errors so amplified; closed loop with time-varying LQR feedback, feedback
     RMS at most 0.1 x feedforward, final error at most 0.05); for motions with contacts, the closed-loop
     replay of every flight phase; the work-energy balance against the motion's energy scale; between the
-    samples in flight, the net force a spline through q needs on the root, and the COM against gravity.
+    samples in flight, the net force a spline through q needs on the root, and the COM against gravity;
+    MuJoCo's collision detection at every sample and 3 points inside every interval (penetration deeper
+    than 1 mm between geoms MuJoCo would collide, the floor included, is a failure naming the bodies and time).
     The verdict is ``spacetime.validation.judge``'s. Exit 0 if physical, 3 if the dynamics disagree at the
     samples beyond TOL, 4 if they agree but the motion is not physical across or between the samples
     (docs/articulated.md, "Validation"), 2 if the motion is not an articulated one.

@@ -4,8 +4,8 @@
 prints it. Exit codes: 0 physical; 3 MuJoCo's inverse dynamics disagrees with the motion's forces at the
 samples (relative gap above ``tol``: a mismatch); 4 the dynamics agree at the samples but the motion is not
 physical between or across them (a replay MuJoCo cannot fly, a flight needing force from nowhere between
-the samples, one-interval replays whose local errors exceed the tolerance, energy from nowhere, or -- once
-``validation.collisions`` exists -- penetration). A mismatch (3) takes precedence over 4.
+the samples, one-interval replays whose local errors exceed the tolerance, energy from nowhere, or
+geoms interpenetrating by more than 1 mm by MuJoCo's collision detection). A mismatch (3) takes precedence over 4.
 
 Thresholds are scaled by the figure and the motion:
 
@@ -65,7 +65,7 @@ class Verdict:
     energy: EnergyReport | None = None
     flight: FlightReport | None = None
     intervals: IntervalReport | None = None
-    collisions: Any = None          # ``validation.collisions``' report (with ``.ok``), None while it is absent
+    collisions: Any = None          # ``validation.collisions.CollisionReport``
     tolerance: float = DEFAULT_TOLERANCE
     findings: list[Finding] = field(default_factory=list)
 
@@ -128,15 +128,10 @@ def open_loop_allowed(cl: ClosedLoopReport, iv: IntervalReport | None) -> float:
 
 
 def _collisions(motion: Motion):
-    """The collision check's report, or None while ``validation.collisions`` is not there. Contract: the
-    module's ``collision_check(motion)`` returns a report with ``.ok`` (and optionally ``.lines()`` or a
-    ``str`` wording)."""
-    try:
-        from . import collisions  # type: ignore[attr-defined]
-    except ImportError:
-        return None
-    check = getattr(collisions, "collision_check", None)
-    return check(motion) if callable(check) else None
+    """MuJoCo's collision check along the motion (``validation.collisions``)."""
+    from .collisions import collision_check
+
+    return collision_check(motion)
 
 
 def judge(motion: Motion, tol: float = 1e-6, tolerance: float | None = None) -> Verdict:
@@ -245,16 +240,10 @@ def judge(motion: Motion, tol: float = 1e-6, tolerance: float | None = None) -> 
                             f"(e.g. {finer_samples_hint(motion)})")
             + (f" (ERROR: above {FLIGHT_FAIL:g} x weight)" if fl.verdict == "unphysical" else " (warning)"),
             severity="error" if fl.verdict == "unphysical" else "warning", code=EXIT_UNPHYSICAL)
-    # -- collisions (validation.collisions, when present) ----------------------------------------------------
+    # -- collisions (validation.collisions) ----------------------------------------------------------------
     co = _collisions(motion)
     v.collisions = co
-    if co is not None:
-        words = co.lines() if callable(getattr(co, "lines", None)) else [str(co)]
-        for k, w in enumerate(words):
-            last = k == len(words) - 1
-            say("collisions", w, severity="error" if last and not co.ok else "info", code=EXIT_UNPHYSICAL)
-        if not words and not co.ok:
-            say("collisions", "collisions: penetration (validation.collisions)", "error", EXIT_UNPHYSICAL)
+    say("collisions", co.summary(), severity="info" if co.ok else "error", code=EXIT_UNPHYSICAL)
     # -- the summary line --------------------------------------------------------------------------------------
     ok = r.max_rel <= tol
     if not ok:
