@@ -594,7 +594,7 @@ def view(
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open a browser (only with a display)."),
 ) -> None:
     """Serve a page on 127.0.0.1 that shows a motion: character, timeline, ghosts, targets, forces, plots."""
-    from .viewer import ViewerError, ViewerServer, has_display
+    from .viewer import ViewerServer
 
     motions = []
     for src in sources:
@@ -609,15 +609,23 @@ def view(
                     raise
             src = dest
         motions.append((src.stem if src.suffix == ".json" else src.name, _motion(src)))
+    _serve(lambda: ViewerServer(motions, port=port, quiet=True), port, browser, "viewer", "")
+
+
+def _serve(make, port: int, browser: bool, what: str, note: str) -> None:
+    """Start a page server (``make()``), print its address, open a browser where there is a display, and
+    serve until Ctrl-C. A server that cannot start is one line and exit 1."""
+    from .viewer import ViewerError, has_display
+
     try:
-        server = ViewerServer(motions, port=port, quiet=True)
+        server = make()
     except (ViewerError, ValueError) as exc:
         err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(1) from None
     except OSError as exc:
         err.print(f"[bold red]error:[/] cannot listen on 127.0.0.1:{port} ({exc})", highlight=False)
         raise typer.Exit(1) from None
-    out.print(f"Spacetime viewer at {server.url}  (Ctrl-C to stop)", highlight=False, soft_wrap=True)
+    out.print(f"Spacetime {what} at {server.url}  ({note}Ctrl-C to stop)", highlight=False, soft_wrap=True)
     sys.stdout.flush()
     if browser and has_display():
         import webbrowser
@@ -640,7 +648,6 @@ def edit(
     """Serve a page on 127.0.0.1 to edit a motion: drag a goal's handle, the motion re-solves as you watch;
     "save" writes SCENE-edited.toml next to the scene (docs/editing.md)."""
     from .editor import Editor
-    from .viewer import ViewerError, has_display
     from .viewer.editing import EditServer
 
     sc = _load(scene)
@@ -648,27 +655,8 @@ def edit(
         editor = Editor(sc)
     except SceneError as exc:
         _refuse(exc if exc.file else exc.in_file(str(scene)))
-    try:
-        server = EditServer(editor, port=port, scene_path=scene)
-    except ViewerError as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-        raise typer.Exit(1) from None
-    except OSError as exc:
-        err.print(f"[bold red]error:[/] cannot listen on 127.0.0.1:{port} ({exc})", highlight=False)
-        raise typer.Exit(1) from None
-    out.print(f"Spacetime editor at {server.url}  ({editor.motion.status}; Ctrl-C to stop)", highlight=False,
-              soft_wrap=True)
-    sys.stdout.flush()
-    if browser and has_display():
-        import webbrowser
-
-        webbrowser.open(server.url)
-    try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.close()
+    _serve(lambda: EditServer(editor, port=port, scene_path=scene), port, browser, "editor",
+           f"{editor.motion.status}; ")
 
 
 @app.command()
