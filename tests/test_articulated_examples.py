@@ -291,7 +291,8 @@ def test_luxo_jump_with_error_control_validates(tmp_path):
 
     v = judge(m)
     assert {f.check for f in v.errors} <= {"collisions", "verdict"}, v.lines()
-    assert v.intervals.ok(v.tolerance) and not any("MISMATCH" in line for line in v.lines()), v.lines()
+    assert any(line.startswith("one-interval replays: ok") for line in v.lines()), v.lines()
+    assert not any("MISMATCH" in line for line in v.lines()), v.lines()
 
 
 @pytest.mark.slow
