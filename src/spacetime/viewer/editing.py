@@ -38,7 +38,7 @@ import math
 import threading
 import time
 from http import HTTPStatus
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from http.server import BaseHTTPRequestHandler
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
@@ -50,7 +50,7 @@ from ..errors import SceneError
 from ..export.frames import axes_of
 from ..motion import Motion
 from .data import view_data
-from .server import STATIC, TYPES, build_routes
+from .server import STATIC, TYPES, LoopbackServer, build_routes
 
 #: the least time between two streamed iterates (seconds)
 FRAME_S = 0.04
@@ -465,10 +465,12 @@ def _handler(session: EditSession, files: dict[str, Path], quiet: bool, port_of)
     return Handler
 
 
-class EditServer:
+class EditServer(LoopbackServer):
     """The editing page's server on 127.0.0.1: ``url``, ``session``, ``close()``; a context manager.
     ``scene`` is a scene file path (solved here) or an ``Editor`` already made (then ``scene_path`` names
     its file, for ``save``)."""
+
+    thread_name = "spacetime-editor"
 
     def __init__(self, scene: str | Path | Editor, port: int = 0, quiet: bool = True, three: Path | None = None,
                  scene_path: str | Path | None = None):
@@ -481,29 +483,8 @@ class EditServer:
             editor, path = Editor(scene), scene
         label = Path(path).stem if path is not None else "edit"
         self.session = EditSession(editor, path, label)
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", port),
-                                         _handler(self.session, files, quiet, lambda: self.port))
-        self.httpd.daemon_threads = True
-        self.port = self.httpd.server_address[1]
-        self.url = f"http://127.0.0.1:{self.port}/"
-        self._thread: threading.Thread | None = None
-
-    def start(self) -> "EditServer":
-        self._thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.05},
-                                        name="spacetime-editor", daemon=True)
-        self._thread.start()
-        return self
-
-    def serve_forever(self) -> None:
-        self.httpd.serve_forever()
+        self._listen(port, _handler(self.session, files, quiet, lambda: self.port))
 
     def close(self) -> None:
         self.session.close()
-        self.httpd.shutdown() if self._thread else None
-        self.httpd.server_close()
-
-    def __enter__(self) -> "EditServer":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        super().close()

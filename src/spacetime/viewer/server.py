@@ -124,21 +124,22 @@ def _handler(routes: Routes, quiet: bool):
     return Handler
 
 
-class ViewerServer:
-    """A running viewer: ``url``, ``close()``; usable as a context manager."""
+class LoopbackServer:
+    """A threading HTTP server on 127.0.0.1 (``port`` 0: a free one): ``url``, ``start()`` (serve in a daemon
+    thread), ``serve_forever()`` (in this one), ``close()``; usable as a context manager."""
 
-    def __init__(self, motions: list[tuple[str, Motion]], port: int = 0, quiet: bool = True,
-                 three: Path | None = None):
-        routes = build_routes(motions, three)
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", port), _handler(routes, quiet))
+    thread_name = "spacetime-server"
+
+    def _listen(self, port: int, handler) -> None:
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", port), handler)
         self.httpd.daemon_threads = True
         self.port = self.httpd.server_address[1]
         self.url = f"http://127.0.0.1:{self.port}/"
         self._thread: threading.Thread | None = None
 
-    def start(self) -> "ViewerServer":
+    def start(self):
         self._thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.05},
-                                        name="spacetime-viewer", daemon=True)
+                                        name=self.thread_name, daemon=True)
         self._thread.start()
         return self
 
@@ -149,11 +150,21 @@ class ViewerServer:
         self.httpd.shutdown() if self._thread else None
         self.httpd.server_close()
 
-    def __enter__(self) -> "ViewerServer":
+    def __enter__(self):
         return self.start()
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class ViewerServer(LoopbackServer):
+    """A running viewer of one or more motions (read-only: a fixed table of URLs)."""
+
+    thread_name = "spacetime-viewer"
+
+    def __init__(self, motions: list[tuple[str, Motion]], port: int = 0, quiet: bool = True,
+                 three: Path | None = None):
+        self._listen(port, _handler(build_routes(motions, three), quiet))
 
 
 def has_display() -> bool:
