@@ -1,4 +1,4 @@
-"""The multiple-shooting experiment (benchmarks/luxo_shooting.py): its interval maps are MuJoCo's dynamics.
+"""The multiple-shooting experiment (luxo_shooting.py beside this file): its interval maps are MuJoCo's dynamics.
 
 The experiment's verdict (docs/articulated.md, Known limitations) rests on its forward dynamics, built from
 ``inverse_function()`` (M = df/da, bias = f(q, v, 0)), and its RK4 interval map being right; these checks
@@ -13,12 +13,13 @@ import mujoco
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
 
 
 @pytest.fixture(scope="module")
 def luxo():
-    spec = importlib.util.spec_from_file_location("luxo_shooting", ROOT / "benchmarks" / "luxo_shooting.py")
+    spec = importlib.util.spec_from_file_location("luxo_shooting", HERE / "luxo_shooting.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     nlp, lbw, ubw, lbg, ubg, info = mod.build(ROOT / "examples" / "luxo-jump.toml", 8, samples=41, form="rk4")

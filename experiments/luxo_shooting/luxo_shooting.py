@@ -29,10 +29,10 @@ Writes a spacetime motion directory (motion.json through spacetime's Motion and 
 ``velocity``; plot, report) and prints validate's checks plus a MuJoCo replay of every interval from the
 motion's own state. The measured table is in docs/articulated.md (Known limitations). Usage:
 
-    PYTHONPATH=src python benchmarks/luxo_shooting.py --form collocation --substeps 4 \
+    PYTHONPATH=src python experiments/luxo_shooting/luxo_shooting.py --form collocation --substeps 4 \
         --distances 0,0.1,0.2,0.3,0.35,0.4,0.45,0.5 --out OUT      # OUT/distance-X per step
-    PYTHONPATH=src python benchmarks/luxo_shooting.py --form rk4 --substeps 4 --init OUT/distance-0.45 --out OUT/rk4
-    PYTHONPATH=src python benchmarks/luxo_shooting.py --refine OUT/rk4 --substeps 4 --out OUT/fine
+    PYTHONPATH=src python experiments/luxo_shooting/luxo_shooting.py --form rk4 --substeps 4 --init OUT/distance-0.45 --out OUT/rk4
+    PYTHONPATH=src python experiments/luxo_shooting/luxo_shooting.py --refine OUT/rk4 --substeps 4 --out OUT/fine
     spacetime validate OUT/rk4
 """
 
@@ -47,7 +47,7 @@ import casadi as ca
 import numpy as np
 
 EXPAND = False
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "src"))
 
 from spacetime.io.report import write_outputs  # noqa: E402
