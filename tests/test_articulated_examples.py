@@ -32,14 +32,47 @@ def test_cartpole_cost_converges_and_replays():
         # MuJoCo's inverse dynamics of the motion equals what our actuation applies.
         assert inverse_check(m).max_rel < 1e-9
     d1, d2 = abs(costs[1] - costs[0]), abs(costs[2] - costs[1])
-    assert d2 < 0.35 * d1, costs          # the cost converges at O(h^2) (measured 82.22, 82.34, 82.37)
+    assert d2 < 0.35 * d1, costs          # the cost converges at O(h^2) (measured 58.69, 58.78, 58.80)
     assert d2 / costs[2] < 0.001, costs
     # MuJoCo's forward replay of our forces lands on the plan, closer at O(h^2) as the grid is refined
     # (an open-loop replay of an unstable upright pole), from the first Newtonian sample and from t = 0
-    # (measured 0.64, 0.18, 0.045 and 0.92, 0.26, 0.068 rad).
+    # (measured 0.22, 0.058, 0.015 and 0.31, 0.080, 0.020 rad).
     for e in (errs, errs0):
         assert e[1] < e[0] / 3 and e[2] < e[1] / 3, e
         assert e[2] < 0.1, e
+
+
+#: Kelly (2017), "An Introduction to Trajectory Optimization", the cart-pole swing-up's optimal cost (N^2 s).
+KELLY_CARTPOLE_COST = 58.8
+
+
+def test_cartpole_model_has_kellys_sign():
+    """Kelly's pole mass sits at (x + l sin theta, -l cos theta): MuJoCo's positive hinge angle must move it
+    to +x (a +y hinge axis would mirror the problem and change its optimum)."""
+    m = mujoco.MjModel.from_xml_path(str(EX / "cartpole.xml"))
+    d = mujoco.MjData(m)
+    pole = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "pole")
+    for x, th in [(0.2, 0.5), (-0.3, 2.0), (0.0, -1.0)]:
+        d.qpos[:] = [x, th]
+        mujoco.mj_forward(m, d)
+        assert np.allclose(d.xipos[pole], [x + 0.5 * np.sin(th), 0.0, -0.5 * np.cos(th)], atol=1e-12)
+
+
+def test_cartpole_reaches_kellys_optimum():
+    """The shipped scene is Kelly's problem: its default solve at the shipped 101 samples and at 401 reaches
+    his published cost within 1 % (the swing-up is nonconvex: within, not equal), and validate passes it."""
+    from spacetime.validation import judge
+
+    shipped = load_scene(EX / "cartpole.toml").problem
+    for p in (shipped, shipped.with_samples(401)):
+        m = solve(p)
+        assert m.ok, m.status
+        assert abs(m.objective - KELLY_CARTPOLE_COST) < 0.01 * KELLY_CARTPOLE_COST, (p.samples, m.objective)
+        q = np.asarray(m.q)
+        assert np.allclose(q[-1], [1.0, np.pi], atol=1e-6) and np.allclose(q[0], 0.0, atol=1e-9)
+        if p is shipped:
+            verdict = judge(m)
+            assert verdict.ok, [f.text for f in verdict.findings if f.severity == "error"]
 
 
 def _refined(name: str, grid: list[int]):
@@ -363,7 +396,9 @@ def test_validate_says_when_the_forces_basis_held_newton_only_on_average(tmp_pat
     from spacetime.cli import app
 
     shutil.copy(EX / "cartpole.xml", tmp_path / "cartpole.xml")
-    scene = (EX / "cartpole.toml").read_text() + '\n[basis]\ntype = "wavelet"\nforces = "wavelet"\n'
+    # 51 samples: at the shipped 101 the wavelet pair's 35 force coefficients end infeasible (measured)
+    scene = (EX / "cartpole.toml").read_text().replace("samples = 101", "samples = 51")
+    scene += '\n[basis]\ntype = "wavelet"\nforces = "wavelet"\n'
     (tmp_path / "s.toml").write_text(scene)
     r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
     assert r.exit_code == 0, r.output

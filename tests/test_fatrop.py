@@ -63,7 +63,7 @@ def test_lifting_is_the_same_nlp_with_fatrops_structure(example, n):
 def test_fatrop_reaches_ipopts_optimum_on_the_cartpole():
     """From the straight line Fatrop solves the swing-up; from IPOPT's optimum it stays there (the same NLP,
     the same KKT point). Two solvers on a nonconvex problem need not land on one local optimum from the line."""
-    p = _problem("cartpole", 26)
+    p = _problem("cartpole", 31)
     ci = CompiledProblem(p, SolverOptions())
     mi = ci.solve()
     cp = CompiledProblem(p, SolverOptions(name="fatrop"))

@@ -97,11 +97,14 @@ def test_free_time_errors_name_the_key(tmp_path):
 
 def test_cartpole_free_time_example():
     """examples/cartpole-free-time.toml: [time] duration = {min, max, guess} and a "time" objective. The
-    optimum it documents (measured: 2.70 s, effort 39.18 + time 26.98 = 66.16) is a local one of a nonconvex
-    swing-up: the solve is never more than 1 % worse, with its time term 10 N^2 s per second it took."""
+    fixed-duration optimum (cartpole.toml, 2 s) is feasible here, so the free optimum costs at most its
+    effort + 10 N^2 s per s x 2 s; the optimum the example documents (measured: 2.36 s, effort 44.77 + time
+    23.63 = 68.40) is a local one of a nonconvex swing-up: the solve is never more than 1 % worse."""
+    fixed = st.solve(load_scene(EXAMPLES / "cartpole.toml").problem)
     m = st.solve(load_scene(EXAMPLES / "cartpole-free-time.toml").problem)
     assert m.ok, m.status
     T = m.extra["duration"]
     assert 1.0 <= T <= 4.0 and abs(m.objective_terms["time"] - W * T) < 1e-9 * W * T, (T, m.objective_terms)
     assert abs(m.objective_terms["effort"] + m.objective_terms["time"] - m.objective) < 1e-9 * m.objective
-    assert m.objective < 66.16 * 1.01, (T, m.objective_terms)
+    assert fixed.ok and m.objective < fixed.objective + W * 2.0, (m.objective, fixed.objective)
+    assert m.objective < 68.40 * 1.01, (T, m.objective_terms)

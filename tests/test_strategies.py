@@ -490,9 +490,11 @@ def test_an_over_determined_nlp_is_named_with_its_rows_and_the_basis_fix():
     hint = m.extra["hint"]
     assert "equality rows for" in hint and "'dynamics'" in hint and 'forces = "bspline"' in hint
     paired = st.solve(cartpole.with_basis(Basis("bspline"), Basis("bspline")), multistart=False)
-    # never worse than 3 % above the samples basis's optimum, 82.2218 (measured 83.105; the swing-up has other
-    # local optima, so not "near it")
-    assert paired.ok and paired.objective < 82.2218 * 1.03, paired.objective
+    samples = st.solve(cartpole, multistart=False)
+    # never worse than 3 % above the samples basis's optimum (measured 58.711 against 58.694; the swing-up has
+    # other local optima, so not "near it")
+    assert samples.ok and paired.ok and paired.objective < samples.objective * 1.03, (paired.objective,
+                                                                                       samples.objective)
 
 
 def test_when_every_start_fails_the_static_guess_is_solved_too():

@@ -157,8 +157,8 @@ def test_refine_where_splits_the_base_intervals_that_err():
 
 
 def test_error_control_meets_the_tolerance_on_the_cartpole(tmp_path):
-    """Measured: 101 samples sum 0.0104 -> 173 samples sum 0.0028 (tolerance 0.005), cost 82.22 -> 82.39
-    (the grid-converged 82.37 of test_cartpole_cost_converges_and_replays), about 2 s."""
+    """Measured: 101 samples sum 0.0099 -> 170 samples sum 0.0027 (tolerance 0.005), cost 58.69 -> 58.82
+    (Kelly's 58.8; the grid-converged 58.80 of test_cartpole_cost_converges_and_replays), about 2 s."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
@@ -172,7 +172,7 @@ def test_error_control_meets_the_tolerance_on_the_cartpole(tmp_path):
     ec = m.extra["error_control"]
     assert ec["met"] and ec["rounds"][-1]["error_sum"] <= 0.005, ec
     assert len(m.times) == ec["grid"]["n"] > 101 and ec["grid"]["refine"], ec["grid"]
-    assert abs(m.objective / 82.37 - 1) < 0.005, m.objective
+    assert abs(m.objective / 58.8 - 1) < 0.005, m.objective                # Kelly's published optimum
     text = (tmp_path / "out" / "report.txt").read_text()
     assert "error control  tolerance 0.005" in text and "final grid" in text and "worst interval" in text, text
     v = CliRunner().invoke(app, ["validate", str(tmp_path / "out")])
