@@ -157,5 +157,5 @@ def test_point_on_a_body_at_a_position():
     m = solve(p)
     assert m.ok, m.status
     x, th = m.q[-1]
-    tip = np.array([x - 0.5 * np.sin(th), 0.0, -0.5 * np.cos(th)])  # R_y(th) (0, 0, -0.5) + cart
+    tip = np.array([x + 0.5 * np.sin(th), 0.0, -0.5 * np.cos(th)])  # R_y(-th) (0, 0, -0.5) + cart: axis -y
     assert np.allclose(tip, [0.3, 0.0, 0.0], atol=1e-7)
