@@ -36,8 +36,8 @@ import peers  # noqa: E402
 from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
 
 SIZES = {"particle": [101, 1001, 10001], "cartpole": [26, 51, 101, 401], "acrobot": [26, 51, 101, 401],
-         "luxo-jump": [50, 100, 200]}  # 200: single solves stop at the iteration limit (minutes; docs/benchmarks.md)
-PARTICLE_SLSQP_MAX_SAMPLES = 101  # at 1001 samples one SLSQP solve takes about a minute (docs/benchmarks.md)
+         "luxo-jump": [50, 100, 200]}  # 200: single solves stop at the iteration limit (minutes; docs/journal/benchmarks-2026.md)
+PARTICLE_SLSQP_MAX_SAMPLES = 101  # at 1001 samples one SLSQP solve takes about a minute (docs/journal/benchmarks-2026.md)
 COMPILED_MAX_SAMPLES = 101  # the first compile (not timed) takes 1 to 20 s per NLP at <= 101 samples
 # samples = intervals + 1 for the cart-pole and the acrobot (the issue counts intervals there)
 
@@ -134,7 +134,7 @@ def main() -> None:
                     runners["drake-dircol"] = lambda: drake_peer.dircol(s)
                 if args.compiled and n <= COMPILED_MAX_SAMPLES:
                     runners["spacetime+C"] = lambda: ours_run(s, SolverOptions(compile=True))
-                    runners["spacetime+C"]()  # fills the cache (the compile is not timed: see docs/benchmarks.md)
+                    runners["spacetime+C"]()  # fills the cache (the compile is not timed: see docs/journal/benchmarks-2026.md)
             t = time.perf_counter()
             runners["spacetime"](), runners["opti"]()  # warm-up: imports, plugin loading
             reps = args.repeats if time.perf_counter() - t < args.max_repeats_s else 1

@@ -1,4 +1,4 @@
-"""The Luxo jump on a fine grid from several starts and IPOPT settings (docs/benchmarks.md, "The Luxo jump on
+"""The Luxo jump on a fine grid from several starts and IPOPT settings (docs/journal/benchmarks-2026.md, "The Luxo jump on
 fine grids"): iterations and result of each solve, one process, the grids sharing the figure's stage
 derivatives (as the default strategy's grids reached warm do).
 

@@ -10,7 +10,7 @@ not the multi-start pipeline), each in a fresh process (peak memory is that row'
 Configurations:
   samples            the default NLP (one coefficient per sample; the planar contact rows that are linearly
                      dependent on the others kept up to 400 samples, left out beyond:
-                     ``transcription.articulated.PLANAR_REDUNDANT_STICKING = "auto"``; docs/benchmarks.md)
+                     ``transcription.articulated.PLANAR_REDUNDANT_STICKING = "auto"``; docs/journal/benchmarks-2026.md)
   kept               the same with those rows always kept (``PLANAR_REDUNDANT_STICKING = True``, the
                      default before)
   rank-full          the same with those rows always left out (``PLANAR_REDUNDANT_STICKING = False``)

@@ -22,7 +22,7 @@ class SolverOptions:
     the solver named. ``"fatrop"``: CasADi's Fatrop on the stage-ordered lifting of the NLP
     (``spacetime.solver.fatrop``), IPOPT where the lifting does not apply (the Motion's ``solver.name`` and
     ``extra["solver_choice"]`` say which ran and why); ``"auto"``: Fatrop where it was measured to win, IPOPT
-    elsewhere (today IPOPT everywhere: docs/benchmarks.md, "Fatrop"). Fatrop's own options go in
+    elsewhere (today IPOPT everywhere: docs/journal/benchmarks-2026.md, "Fatrop"). Fatrop's own options go in
     ``options`` as ``{"fatrop.mu_init": 0.01}``. ``compile="auto"`` (default): compiled stage functions
     for articulated NLPs of at least AUTO_COMPILE_MIN_SAMPLES samples when gcc is there (``compiles``),
     nothing compiled otherwise."""
@@ -46,7 +46,7 @@ class SolverOptions:
 
     def compiles(self, stage_samples: int) -> bool:
         """Whether to compile the stage functions of an articulated NLP of ``stage_samples`` samples: always
-        with ``compile=True``; with "auto", from AUTO_COMPILE_MIN_SAMPLES samples on. Measured on the shipped luxo-jump (docs/benchmarks.md,
+        with ``compile=True``; with "auto", from AUTO_COMPILE_MIN_SAMPLES samples on. Measured on the shipped luxo-jump (docs/journal/benchmarks-2026.md,
         "Make it fast", the compile="auto" row): its 607-sample grid 52 -> 31 ms per iteration, the whole
         solve 15.0 -> 9.7 s with a cold cache (gcc about 1 s per library, cached) and 8.2 s warm; a 41-sample
         problem alone gains less (2.4 -> 2.0 s) than gcc costs it the first time."""

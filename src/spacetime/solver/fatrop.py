@@ -27,7 +27,7 @@ unknown shared by every stage), reduced bases (a coefficient moves many samples)
 with more equality rows than it can carry. An expert's rows and costs (``tr.add_constraint``, ``add_cost``)
 are placed like any other, by the samples they touch.
 
-Measured (docs/benchmarks.md, "Fatrop"): where Fatrop converges it reaches IPOPT's optimum, but it is slower
+Measured (docs/journal/benchmarks-2026.md, "Fatrop"): where Fatrop converges it reaches IPOPT's optimum, but it is slower
 than IPOPT on every benchmark problem, so ``SolverOptions(name="auto")`` runs IPOPT (``wins``).
 """
 
@@ -42,7 +42,7 @@ import casadi as ca
 import numpy as np
 
 PLUGIN = "fatrop"
-# Fatrop's options that differ from its defaults, measured on the cart-pole (docs/benchmarks.md, "Fatrop"): the
+# Fatrop's options that differ from its defaults, measured on the cart-pole (docs/journal/benchmarks-2026.md, "Fatrop"): the
 # LU of each stage's equality block drops pivots below 1e-5 by default, and our h^2-scaled Newtonian rows have
 # force derivatives of h^2 (2.5e-5 at 401 samples): restoration failed there; with 1e-12 it converges.
 # mu_init 1e-2: 93 instead of 215 iterations at 101 samples, 433 instead of 481 at 401.
@@ -345,7 +345,7 @@ class FatropPath:
 
 
 def wins(tr) -> bool:
-    """Whether ``name="auto"`` picks Fatrop for this transcription. Measured (docs/benchmarks.md, "Fatrop"),
+    """Whether ``name="auto"`` picks Fatrop for this transcription. Measured (docs/journal/benchmarks-2026.md, "Fatrop"),
     one solve from the same start, Fatrop vs IPOPT: cart-pole 26 samples 97-118 vs 37 iterations, 101
     samples 93 vs 138 iterations but about twice IPOPT's time, 401 samples 433 vs 299 iterations at about
     twice IPOPT's time per iteration, the acrobot and the Luxo jump not converged from the straight line
@@ -359,7 +359,7 @@ def choose(tr, options):
     Fatrop has no iteration callback: with ``keep_best`` a failed Fatrop solve returns its last iterate, and
     ``on_iterate`` hears of the end only."""
     if options.name == "auto" and not wins(tr):
-        return None, "ipopt: Fatrop was measured slower on every benchmark problem (docs/benchmarks.md)"
+        return None, "ipopt: Fatrop was measured slower on every benchmark problem (docs/journal/benchmarks-2026.md)"
     if options.compile is True:
         return None, "ipopt: compile=True compiles IPOPT's derivative functions"
     path = FatropPath.build(tr, options)

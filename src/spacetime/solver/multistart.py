@@ -82,7 +82,7 @@ FINE_FROM_START_FACTOR = 4  # with contacts, a problem of at least this many tim
                             # from the start the coarse grid ranked best, not warm from its optimum (``_solve_grid``)
 # ... with MUMPS's relative pivot threshold lowered from IPOPT's 1e-6: the KKT matrices of these NLPs are rank-deficient
 # (the dependent contact rows), and at 161 to 301 Luxo samples an iteration costs 2-2.6x less (the Luxo jump at 200
-# samples from the alternating start: the same 425 iterations and optimum, 6.9 s against 25 s; docs/benchmarks.md)
+# samples from the alternating start: the same 425 iterations and optimum, 6.9 s against 25 s; docs/journal/benchmarks-2026.md)
 FINE_IPOPT_OPTIONS = {"ipopt.mumps_pivtol": 1e-8}
 FINER_RESCUES = 2        # step 4: how many times a failing grid may hand the problem to one twice as fine (the
                          # acrobot from the line: 31 -> 61 -> 121 samples, and back)
@@ -309,7 +309,7 @@ def _solve_grid(problem, options, starts, on_iterate, keep_best, resolution_chec
     tried: list[tuple[str, Motion]] = []
     if fm is None and cm is not None and cm.ok and from_start(problem, nc):
         # Timed contacts: the coarse optimum is a poor start on a fine grid (it rides impulses the fine grid
-        # resolves; docs/benchmarks.md, "The Luxo jump on fine grids"), so the coarse grid only ranks the starts
+        # resolves; docs/journal/benchmarks-2026.md, "The Luxo jump on fine grids"), so the coarse grid only ranks the starts
         # and the fine grid solves from the best-ranked start itself, directly (the single solve's NLP, with
         # fine_options).
         picked = [(lb, st) for lb, st in starts if lb == cl]
@@ -336,7 +336,7 @@ def from_start(problem: Problem, nc: int) -> bool:
     """Whether the fine grid of a problem with timed contacts, reached from a coarse grid of ``nc`` samples, is
     solved from the start the coarse grid ranked best (directly: the single solve's NLP from that start)
     rather than warm from the coarse optimum: when it has at least FINE_FROM_START_FACTOR times the coarse
-    intervals. Measured on the Luxo jump (docs/benchmarks.md, "The Luxo jump on fine grids"): warm from the
+    intervals. Measured on the Luxo jump (docs/journal/benchmarks-2026.md, "The Luxo jump on fine grids"): warm from the
     41-sample optimum, 81 and 100 samples are optimal in 200 and 149 iterations, but 200 samples ends
     infeasible after 650 (so does every warm chain tried: 100 -> 200, 81 -> 161); from the alternating
     start itself, 200 samples is optimal in 425. That grid's solves use ``fine_options``. Not for a refined

@@ -10,7 +10,7 @@ the second solve puts Newton's laws back on every sample.
 It is one more candidate, not a replacement: ``solve(..., through="bspline")`` (``--through``,
 ``[solver] through``) solves the route and the problem as it would have without it (the default strategy, or
 what was asked for), and keeps the better motion (optimal first, then the lower cost). Measured on four Luxo
-hops on their refined grid (2425 samples, docs/benchmarks.md "On the grid where the jump is physical"): the
+hops on their refined grid (2425 samples, docs/journal/benchmarks-2026.md "On the grid where the jump is physical"): the
 route through the phase-knot bspline 31.641938 in 241 s CPU, through the wavelet the same in about 1000 s
 with max_iter 3000 (with the default 1000 the wavelet stops short, and the route ends on the default's
 optimum), where the default strategy lands on 41.924687 in 701 s. On one hop of the same scene the route ends at

@@ -494,7 +494,7 @@ def _heights(tr: Transcription, body, point, idx) -> ca.MX:
 #: on NLPs of at most REDUNDANT_STICKING_MAX_SAMPLES samples, left out on longer ones. Kept, the rank-
 #: deficient KKT matrix makes IPOPT shift its Hessian more (which, on the short Luxo jumps, lands on lower
 #: optima in fewer iterations) and MUMPS's time per iteration grow superlinearly with the contact samples
-#: (exponent 1.43 on luxo-hops; left out: 0.99). docs/benchmarks.md, "Why the Luxo's time per iteration
+#: (exponent 1.43 on luxo-hops; left out: 0.99). docs/journal/benchmarks-2026.md, "Why the Luxo's time per iteration
 #: grew faster than the samples".
 PLANAR_REDUNDANT_STICKING: bool | str = "auto"
 REDUNDANT_STICKING_MAX_SAMPLES = 400
