@@ -1,7 +1,7 @@
-"""Long motions made of one hop repeated: K hops of a one-hop scene, end to end (issue 4's scaling scene).
+"""Long motions made of one hop repeated: K hops of a one-hop scene, end to end.
 
-``repeat_hops(problem, K)`` takes a scene that moves a figure from a start pose to a landing pose (the Luxo
-jump: crouch, take off, fly, land) and makes the motion that does it K times in a row, over K times the
+``repeat_hops(problem, K)`` takes a scene that moves a figure from a start pose to a landing pose (a jump:
+crouch, take off, fly, land) and makes the motion that does it K times in a row, over K times the
 duration on K times the sample intervals (the same step h):
 
 - goals at the start stay at the start; goals at the end (the landing pose, rest) move to the end of hop K,
@@ -17,7 +17,7 @@ duration on K times the sample intervals (the same step h):
 - goals at an instant inside the hop are repeated at that instant of every hop (poses shifted);
 - always-on goals and costs (joint and torque limits, effort, no penetration) stay as they are.
 
-``python -m spacetime.hops examples/luxo-jump.toml 4 -o examples/luxo-hops.toml`` writes the scene file.
+``python -m spacetime.hops SCENE K -o OUT.toml`` writes the K-hop scene file.
 """
 
 from __future__ import annotations

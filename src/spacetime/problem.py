@@ -367,9 +367,9 @@ def _check_names(character: Character, term: Term, key: str) -> None:
 
 # -- memory -------------------------------------------------------------------------------------------------
 BYTES_PER_NONZERO = 200
-"""Peak memory of a solve per nonzero of the NLP's Jacobian and Hessian (CasADi's expression graphs and
-functions, IPOPT's KKT matrix, MUMPS's factors), measured on the particle and the Luxo examples and rounded
-up (docs: the problem's memory)."""
+"""Peak memory charged per nonzero of the NLP's Jacobian and Hessian (CasADi's expression graphs and
+functions, IPOPT's KKT matrix and MUMPS's factors together): an upper bound, so that a problem refused for
+its size is one that would not fit (docs/scenes.md)."""
 
 
 @dataclass(frozen=True)

@@ -117,8 +117,8 @@ class ComConsistency(_GridGuard):
 
     Why: the Newtonian rows (central differences of q fed to Lagrange's equations, the default) say the
     same to O(h^2) -- and exactly what ``mj_inverse`` says at the samples -- but their error grows with
-    the step's square: a joint swinging a limb through a large angle between two samples (luxo-jump's
-    neck whipping between its limits) makes the rows' COM acceleration differ from the samples' COM by
+    the step's square: a joint swinging a limb through a large angle between two samples (a light limb
+    whipping between its joint limits) makes the rows' COM acceleration differ from the samples' COM by
     metres per second squared, momentum from nowhere that an optimizer finds and uses. This row is a
     second discretization of the same law; both must agree, so the motion must be resolved by its grid.
     It does not replace the Newtonian rows (the inverse-dynamics check at the samples stays exact) and it
@@ -166,7 +166,8 @@ class Contact(Goal):
 
     During the phase the point stays put (sticking contact) and the floor pushes on it with a multiplier
     force F (an extra unknown per sample) that never pulls (F_z >= 0) and stays in the friction cone
-    F_x^2 + F_y^2 <= mu^2 F_z^2. Outside the phase F = 0 and the point stays above the floor.
+    F_x^2 + F_y^2 <= mu^2 F_z^2 (on fine steps posed as linear rows: docs/decisions/006-linear-friction-rows-on-fine-steps.md).
+    Outside the phase F = 0 and the point stays above the floor.
     """
 
     body: str = ""

@@ -13,20 +13,19 @@ from .common import central, model_of
 # -- between samples ---------------------------------------------------------------------------------------------
 # The checks above evaluate MuJoCo at the samples with the same central differences the transcription uses, so
 # a motion that satisfies the discrete dynamics passes them however coarse the grid. An optimizer can exploit
-# that: in flight, fast sample-to-sample joint motion (luxo-jump's neck whipping between its limits at 41
-# samples) produces a discrete trajectory whose continuous counterpart needs a large net force on the root.
+# that: in flight, fast sample-to-sample joint motion (a light limb whipping between its joint limits in a
+# few steps) produces a discrete trajectory whose continuous counterpart needs a large net force on the root.
 # The check below reconstructs q(t) between the samples with a cubic spline -- a different, smoother
 # approximation than the three-point differences -- and asks MuJoCo what force the root would need at the
 # middle of every flight interval. For a resolved motion the answer is small and shrinks as O(h^2); for an
 # under-resolved one it stays a sizeable fraction of the figure's weight.
 
 #: Root force between samples, relative to the figure's weight, above which a motion is reported
-#: under-resolved (a warning). Resolved motions measure ~1e-3 .. 3e-2 (luxo-jump at 161 samples: see
-#: docs/articulated.md); 0.1 weight is a clear margin above that and well below what coarse cheats give.
+#: under-resolved (a warning): well above what resolved motions give (the force shrinks as O(h^2); measured
+#: values in docs/articulated.md, "Between samples") and well below what an under-resolved whip needs.
 FLIGHT_WARN = 0.1
 #: ... and above which it is an error (``spacetime validate`` exits 4): the "flight" then needs ten times the
-#: figure's weight of force from nowhere, i.e. it is not a flight at all between the samples. Both luxo-jump
-#: solutions (41 and 161 samples) stay below it, so they validate with a warning.
+#: figure's weight of force from nowhere, i.e. it is not a flight at all between the samples.
 FLIGHT_FAIL = 10.0
 
 

@@ -27,7 +27,7 @@ def replay(motion: Motion, m=None, timestep: float = 1e-4, from_sample: int = 1)
     its central-difference velocity, and ends at the last one (t = T - h): exactly the span the discrete
     dynamics govern, where the replay error converges at O(h^2). ``from_sample = 0`` starts from the
     first sample at rest (second-order one-sided velocity) and runs to T; the end samples carry no force of
-    their own (forces there are extrapolated), which costs O(h) (measured on the cart-pole).
+    their own (forces there are extrapolated), so the end intervals add the extrapolation's error.
     """
     import mujoco
 
@@ -79,11 +79,12 @@ def replay(motion: Motion, m=None, timestep: float = 1e-4, from_sample: int = 1)
 
 
 # -- closed loop -------------------------------------------------------------------------------------------------
-# An open-loop replay of a motion that ends balanced on an unstable equilibrium (acrobot, cart-pole upright)
-# amplifies any discrepancy between the discrete dynamics and MuJoCo's continuous ones: the acrobot's
-# linearized state-transition matrix along its 4 s swing-up has norm ~2e4, so an O(h^2) discretization error
-# of 3e-5 lands the replay a radian away (docs/articulated.md). Practitioners validate such a motion the way a
-# controller would run it: feedforward = the planned torques, plus time-varying LQR feedback around the plan.
+# An open-loop replay of a motion that ends balanced on an unstable equilibrium (an underactuated pendulum
+# upright) amplifies any discrepancy between the discrete dynamics and MuJoCo's continuous ones by the norm of
+# the linearized state-transition matrix Phi(T, 0) along the motion, which grows exponentially with the time
+# spent near the equilibrium: an O(h^2) local error e ends the replay |Phi| e away, whatever the plan's quality
+# (docs/articulated.md). Such a motion is validated the way a controller would run it: feedforward = the
+# planned torques, plus time-varying LQR feedback around the plan.
 # A physically valid plan needs only a small correction, which shrinks like the discretization error (O(h^2))
 # as samples are added; a plan whose torques do not produce its motion needs a correction that does not.
 
