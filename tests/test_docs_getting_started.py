@@ -67,8 +67,11 @@ def _run_view(args: list[str], cwd) -> None:
     """`spacetime view ... --no-browser` serves until Ctrl-C: read the address it prints, fetch the page,
     then send it SIGINT."""
     assert "--no-browser" in args
+    # SIGINT as a terminal delivers it: a suite started in the background (``cmd &``) ignores SIGINT, and a
+    # child would inherit that and never see the Ctrl-C this step is about
     p = subprocess.Popen([sys.executable, "-m", "spacetime.cli", *args], cwd=cwd, env=_env(),
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = p.stdout.readline()
         m = re.search(r"http://127\.0\.0\.1:(\d+)/", line)

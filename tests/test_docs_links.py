@@ -24,7 +24,8 @@ def test_every_named_docs_path_exists():
 
 def test_relative_markdown_links_resolve():
     missing = []
-    for f in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md")), *sorted((ROOT / "experiments").rglob("*.md"))]:
+    for f in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md")), *sorted((ROOT / "experiments").rglob("*.md")),
+              *sorted((ROOT / "benchmarks").rglob("*.md"))]:
         for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", f.read_text()):
             if "://" in target or target.startswith("mailto:"):
                 continue
