@@ -1,4 +1,4 @@
-"""How fine must the Luxo jump's grid be for MuJoCo to fly it? (issue 3; docs/articulated.md, Known limitations)
+"""How fine must the Luxo jump's grid be for MuJoCo to fly it? (docs/journal/articulated-experiments-2026.md)
 
 Solves examples/luxo-jump.toml on several grids and checks every motion with the checks of
 `spacetime validate` that look between the samples (closed-loop flight replay, work-energy balance,

@@ -1,6 +1,6 @@
 """Luxo jump by multiple shooting: does a transcription whose interval map is an accurate integrator fly?
 
-The hypothesis (docs/articulated.md, Known limitations): central-difference (and variational) rows at 41
+The hypothesis (docs/journal/articulated-experiments-2026.md): central-difference (and variational) rows at 41
 samples let the optimizer hide a violent transient between two samples; a transcription that *integrates*
 the dynamics over each interval cannot harvest energy from the discretization.
 
@@ -27,7 +27,7 @@ Transcription (built here with CasADi, same scene goals as examples/luxo-jump.to
 
 Writes a spacetime motion directory (motion.json through spacetime's Motion and io, with the state's own
 ``velocity``; plot, report) and prints validate's checks plus a MuJoCo replay of every interval from the
-motion's own state. The measured table is in docs/articulated.md (Known limitations). Usage:
+motion's own state. The measured table is in docs/journal/articulated-experiments-2026.md. Usage:
 
     PYTHONPATH=src python experiments/luxo_shooting/luxo_shooting.py --form collocation --substeps 4 \
         --distances 0,0.1,0.2,0.3,0.35,0.4,0.45,0.5 --out OUT      # OUT/distance-X per step

@@ -1,6 +1,6 @@
 """The multiple-shooting experiment (luxo_shooting.py beside this file): its interval maps are MuJoCo's dynamics.
 
-The experiment's verdict (docs/articulated.md, Known limitations) rests on its forward dynamics, built from
+The experiment's verdict (docs/journal/articulated-experiments-2026.md) rests on its forward dynamics, built from
 ``inverse_function()`` (M = df/da, bias = f(q, v, 0)), and its RK4 interval map being right; these checks
 compare both with MuJoCo at random states, independently of the transcription's own rows."""
 
