@@ -542,8 +542,8 @@ _COLLISION_KEYS = {"margin": "a clearance >= 0 in metres", "floor": "true or fal
 
 def _default_collisions(problem: Problem, table: dict) -> None:
     """An articulated figure's whole geometry as a constraint when the scene asks: ``[character] collisions
-    = true`` adds the ``Collisions`` term, a table sets its keys; ``false`` (the default: the rows make the
-    refined Luxo jumps many times slower to solve, docs/articulated.md "Collisions") adds nothing. A scene
+    = true`` adds the ``Collisions`` term, a table sets its keys; ``false`` (the default: the rows are costly
+    on long refined grids, docs/articulated.md "Collisions") adds nothing. A scene
     with its own ``type = "collisions"`` constraint keeps only that one."""
     from ..character.multibody import Multibody
     from ..terms.articulated import Collisions
