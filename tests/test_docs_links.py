@@ -42,3 +42,10 @@ def test_the_suite_does_not_load_experiments():
                                                     *(ROOT / "benchmarks").glob("*.py")]
                  if f.name != me and pattern.search(f.read_text())]
     assert not offenders, offenders
+
+
+def test_performance_page_covers_every_benchmark():
+    """docs/performance.md names every script under benchmarks/ (what it measures, its latest figures)."""
+    page = (ROOT / "docs" / "performance.md").read_text()
+    missing = [f.name for f in sorted((ROOT / "benchmarks").glob("*.py")) if f"`{f.name}`" not in page]
+    assert not missing, missing
