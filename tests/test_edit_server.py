@@ -226,7 +226,10 @@ def test_cli_edit_serves_the_scene_and_stops_on_ctrl_c(scene):
 
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
     p = subprocess.Popen([sys.executable, "-m", "spacetime.cli", "edit", str(scene), "--no-browser"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                         # SIGINT as a terminal delivers it, also when the suite runs as a background job
+                         # (which starts its children with SIGINT ignored)
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = p.stdout.readline()
         m = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
