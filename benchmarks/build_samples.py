@@ -15,6 +15,7 @@ import argparse
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
@@ -27,17 +28,13 @@ from spacetime.io.scene import load_scene  # noqa: E402
 from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1] / "examples"
-SOLVE = sys.modules["spacetime.solver.solve"]  # the module (spacetime.solver.solve is also a function)
 
 
 def one(problem, stagewise: bool, calls: int = 20) -> dict:
-    SOLVE.STAGEWISE = stagewise
-    try:
-        t0 = time.perf_counter()
-        cp = CompiledProblem(problem, SolverOptions())
-        build = time.perf_counter() - t0
-    finally:
-        SOLVE.STAGEWISE = True
+    problem = problem.replaced(formulation=replace(problem.formulation, stagewise=stagewise))
+    t0 = time.perf_counter()
+    cp = CompiledProblem(problem, SolverOptions())
+    build = time.perf_counter() - t0
     solver = cp._solver_for(False)
     x = cp.tr.initial_guess()
     ng = len(cp._nlp["lbg"])

@@ -7,7 +7,7 @@ derivatives (as the default strategy's grids reached warm do).
 KIND: warm (from the 41-sample alternating optimum), warmlin (from the 41-sample line optimum), alt (the
 alternating start), lin (the straight line), ladder-81-161 (warm through those grids up to N). SETTING: a key
 of SETTINGS (default: IPOPT's defaults as Spacetime sets them). RMAX=81 in the environment sets
-``REDUNDANT_STICKING_MAX_SAMPLES`` (the dependent sticking rows left out above 81 samples).
+``Formulation.redundant_sticking_max_samples`` (the dependent sticking rows left out above 81 samples).
 """
 
 import os
@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-import spacetime.transcription.articulated as _A
+from spacetime.formulation import Formulation
 from spacetime.io.scene import load_scene
 from spacetime.solver import CompiledProblem, SolverOptions
 from spacetime.solver.multistart import alternating_guess
@@ -45,9 +45,9 @@ def run(p, settings, label, init=None, x0=None):
 
 
 def main() -> None:
-    if os.environ.get("RMAX"):
-        _A.REDUNDANT_STICKING_MAX_SAMPLES = int(os.environ["RMAX"])
     base = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem
+    if os.environ.get("RMAX"):
+        base = base.replaced(formulation=Formulation(redundant_sticking_max_samples=int(os.environ["RMAX"])))
     n, variants = int(sys.argv[1]), sys.argv[2:]
     with shared_dynamics():
         cp41 = CompiledProblem(base.with_samples(41), SolverOptions(), lazy=True)

@@ -10,10 +10,10 @@ not the multi-start pipeline), each in a fresh process (peak memory is that row'
 Configurations:
   samples            the default NLP (one coefficient per sample; the planar contact rows that are linearly
                      dependent on the others kept up to 400 samples, left out beyond:
-                     ``transcription.articulated.PLANAR_REDUNDANT_STICKING = "auto"``; docs/benchmarks.md)
-  kept               the same with those rows always kept (``PLANAR_REDUNDANT_STICKING = True``, the
+                     ``Formulation.redundant_sticking = "auto"``; docs/benchmarks.md)
+  kept               the same with those rows always kept (``redundant_sticking = True``, the
                      default before)
-  rank-full          the same with those rows always left out (``PLANAR_REDUNDANT_STICKING = False``)
+  rank-full          the same with those rows always left out (``redundant_sticking = False``)
   bspline / wavelet  positions *and* forces in that basis (weak Newtonian rows, contact forces pushing by
                      bounds on their coefficients (bspline) or rows on the samples (wavelet), weak kinematic
                      rows: docs/bases.md). bspline has as many control
@@ -69,13 +69,14 @@ from pathlib import Path
 import numpy as np
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 import spacetime as st
-import spacetime.transcription.articulated as A
+from dataclasses import replace
 from spacetime.basis import Basis
 from spacetime.hops import repeat_hops
 from spacetime.io.scene import load_scene
 K, config, max_iter, extra, qfile, scene, grid = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), json.loads(sys.argv[4]), sys.argv[5], sys.argv[6], sys.argv[7]
-A.PLANAR_REDUNDANT_STICKING = {"rank-full": False, "kept": True}.get(config, "auto")
 one = load_scene(scene).problem
+one = one.replaced(formulation=replace(one.formulation,
+                                       redundant_sticking={"rank-full": False, "kept": True}.get(config, "auto")))
 p = repeat_hops(one if grid == "scene" else one.with_samples(41), K)  # 41 samples a hop, as measured (docs/bases.md)
 if config == "wavelet":
     p = p.with_basis(Basis("wavelet"), Basis("wavelet"))

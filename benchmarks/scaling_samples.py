@@ -43,10 +43,11 @@ if problem == "particle":
     opts = SolverOptions(max_iter=iters)
 else:
     from spacetime.io.scene import load_scene
-    import spacetime.transcription.articulated as A
-    A.PLANAR_REDUNDANT_STICKING = False if extra.pop("rank_full", False) else extra.pop("redundant_sticking", "auto")
+    from dataclasses import replace
+    sticking = False if extra.pop("rank_full", False) else extra.pop("redundant_sticking", "auto")
     sc = load_scene("examples/luxo-jump.toml")
-    p0 = sc.problem.with_samples(41)  # the 25 ms grid this benchmark was written on (the scene refines its flight)
+    p0 = sc.problem.with_samples(41)
+    p0 = p0.replaced(formulation=replace(p0.formulation, redundant_sticking=sticking))  # the 25 ms grid this benchmark was written on (the scene refines its flight)
     if problem == "luxo-hops":  # n = K (samples per hop - 1) + 1: K hops end to end (spacetime.hops)
         from spacetime.hops import repeat_hops
         p = repeat_hops(p0, max(1, round((n - 1) / (p0.samples - 1))))

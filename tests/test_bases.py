@@ -100,33 +100,31 @@ def test_bad_basis_is_a_scene_error():
 
 
 @pytest.mark.slow
-def test_weak_newton_in_too_poor_a_force_basis_is_flagged(monkeypatch):
+def test_weak_newton_in_too_poor_a_force_basis_is_flagged():
     # Same wavelet basis for positions and forces at 801 samples, the Galerkin rows tested against the
     # hierarchy's own functions (coarse ones span the whole motion): IPOPT stops where the h^2-scaled rows
     # are within its tolerance, on a motion whose pointwise Newtonian residual is huge and whose "cost" is
     # below the true optimum; the report must flag it.
-    import spacetime.transcription.nlp as N
+    from spacetime.formulation import Formulation
 
     p = flight(801, basis=Basis("wavelet"), forces=Basis("wavelet"))
+    tested = {flag: p.replaced(formulation=Formulation(weak_newton_finest=flag)) for flag in (False, True)}
     ok = st.solve(flight(801, basis=Basis("wavelet"), forces=Basis("derived")), continuation=False)
     assert "hint" not in ok.extra
-    monkeypatch.setattr(N, "WEAK_NEWTON_FINEST", False)
-    m = st.solve(p, continuation=False, direct=False)
+    m = st.solve(tested[False], continuation=False, direct=False)
     assert m.solver.name == "ipopt"
     assert m.extra["basis"]["pointwise_newton_residual"] > 1.0
     assert "only on average" in m.extra["hint"] and ok.objective > m.objective
     # Tested against the B-splines of the finest level (opt-in; the same span, local functions) the
     # same IPOPT stop is next to the optimum, Newton pointwise within a fraction of a newton.
-    monkeypatch.setattr(N, "WEAK_NEWTON_FINEST", True)
-    fine = st.solve(p, continuation=False, direct=False)
+    fine = st.solve(tested[True], continuation=False, direct=False)
     assert fine.solver.name == "ipopt" and fine.ok
     assert fine.extra["basis"]["pointwise_newton_residual"] < 0.5
     assert fine.objective == pytest.approx(ok.objective, rel=1e-4)
     # The same QP solved exactly (one KKT factorization, the default for it) has no such defect either way:
     # it lands on the derived-force optimum with Newton holding pointwise.
     for flag in (False, True):
-        monkeypatch.setattr(N, "WEAK_NEWTON_FINEST", flag)
-        exact = st.solve(p, continuation=False)
+        exact = st.solve(tested[flag], continuation=False)
         assert exact.solver.name == "kkt" and "hint" not in exact.extra
         assert exact.objective == pytest.approx(ok.objective, rel=1e-9)
         assert exact.extra["basis"]["pointwise_newton_residual"] < 1e-4

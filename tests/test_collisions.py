@@ -134,11 +134,12 @@ def test_scene_key_turns_it_off_and_sets_the_margin(tmp_path):
         load_scene(tmp_path / "d.toml")
 
 
-def test_row_counts_on_the_luxo_jump(tmp_path, monkeypatch):
+def test_row_counts_on_the_luxo_jump(tmp_path):
     """Vertex rows per sample and midpoint: 4 + 2 + 2 + 4 floor rows, 6 + 8 + 6 pair rows; the base's two
     bottom corners have no floor row where a contact holds them. Aggregated (the default): one soft-min row
     per floor geom / pair and pose."""
     import spacetime.transcription.collisions as col
+    from spacetime.formulation import Formulation
     from spacetime.io.scene import load_scene
     from spacetime.terms.articulated import Collisions
     from spacetime.transcription import transcribe
@@ -152,8 +153,8 @@ def test_row_counts_on_the_luxo_jump(tmp_path, monkeypatch):
     poses = 41 + 40
     agg = {k.split(" (")[0]: v for k, v in col.row_counts(tr, goal).items()}
     assert set(agg.values()) == {poses} and len(agg) == 7
-    monkeypatch.setattr(col, "AGGREGATE", False)
-    by = {k.split(" (")[0]: v for k, v in col.row_counts(tr, goal).items()}
+    by = {k.split(" (")[0]: v for k, v in col.row_counts(transcribe(p, formulation=Formulation(collision_aggregate=False)),
+                                                         goal).items()}
     assert by["collisions: floor/lower_arm"] == 2 * poses
     assert by["collisions: floor/head"] == 4 * poses
     assert by["collisions: base/upper_arm"] == 6 * poses

@@ -1,4 +1,4 @@
-"""The friction cone's rows, chosen by the grid's step (``transcription.articulated.LINEAR_CONE``): a planar
+"""The friction cone's rows, chosen by the grid's step (``Formulation.linear_cone``): a planar
 figure's cone as two linear rows or one quadratic row (the same set), a 3D figure's as the inscribed pyramid
 or the quadratic row, and the fine Luxo grid that only the linear rows solve."""
 
@@ -10,7 +10,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import spacetime.transcription.articulated as art
+from spacetime.errors import SceneError
+from spacetime.formulation import Formulation
 from spacetime.io.scene import load_scene
 from spacetime.solver import solve
 from spacetime.transcription import transcribe
@@ -20,13 +21,8 @@ JUMP = Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml"
 
 def _cone_rows(problem, mode, contact="take-off back", t1=0.35):
     """The inequality rows of a contact's phase (held-point equalities aside), as a function of w."""
-    old = art.LINEAR_CONE
-    art.LINEAR_CONE = mode
-    try:
-        tr = transcribe(problem)
-        nlp = tr.nlp()
-    finally:
-        art.LINEAR_CONE = old
+    tr = transcribe(problem, formulation=Formulation(linear_cone=mode))
+    nlp = tr.nlp()
     sel = (nlp["g_term"] == contact) & np.isinf(nlp["ubg"])
     sel &= np.array([t <= t1 + 1e-9 for t in nlp["g_time"]])         # the phase's samples, not "above the floor"
     return tr, ca.Function("cone", [tr.w], [nlp["g"][np.flatnonzero(sel).tolist()]]), int(sel.sum())
@@ -39,7 +35,7 @@ def test_auto_takes_the_linear_rows_on_fine_steps_only():
         _, _, count = _cone_rows(q, "auto")
         force_samples = len([t for t in q.times[1:-1] if t <= 0.35 + 1e-9])
         assert count == rows_per_sample * force_samples, (n, count, force_samples)
-    with pytest.raises(ValueError, match="LINEAR_CONE"):
+    with pytest.raises(SceneError, match="formulation.linear_cone"):
         _cone_rows(p, "sometimes")
 
 
@@ -71,10 +67,10 @@ def test_3d_pyramid_is_inside_the_cone_and_nearly_fills_it():
     t1 = c.when.t1
     tr, pyr, n8 = _cone_rows(p, True, c.name, t1)
     _, quad, n1 = _cone_rows(p, False, c.name, t1)
-    assert n8 == art.CONE_FACETS * n1
+    assert n8 == Formulation().cone_facets * n1
     ix = tr.u_idx[:, tr._channel_cols["contact:" + c.name]]
     rng = np.random.default_rng(5)
-    for scale in (1.0, np.cos(np.pi / art.CONE_FACETS) - 1e-9):
+    for scale in (1.0, np.cos(np.pi / Formulation().cone_facets) - 1e-9):
         w = np.zeros(tr.nw)
         fz = rng.uniform(1, 10, len(ix))
         phi = rng.uniform(0, 2 * np.pi, len(ix))
@@ -84,7 +80,7 @@ def test_3d_pyramid_is_inside_the_cone_and_nearly_fills_it():
         if scale < 1:
             assert gp.min() >= 0
         else:
-            assert gp.min() >= -(1 - np.cos(np.pi / art.CONE_FACETS)) * c.mu * fz.max() - 1e-12
+            assert gp.min() >= -(1 - np.cos(np.pi / Formulation().cone_facets)) * c.mu * fz.max() - 1e-12
 
 
 @pytest.mark.slow

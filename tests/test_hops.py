@@ -119,16 +119,15 @@ def test_contact_forces_in_a_reduced_basis_are_bounds_on_coefficients():
         assert np.all(tr.ubx[ix[:, 1]] == 0) and np.all(tr.lbx[ix[:, 1]] == 0)  # planar: no F_y
 
 
-def test_planar_sticking_rows_left_out_were_linearly_dependent(monkeypatch):
-    """Without the second contact point's sticking rows (PLANAR_REDUNDANT_STICKING = False) the equality
+def test_planar_sticking_rows_left_out_were_linearly_dependent():
+    """Without the second contact point's sticking rows (``Formulation(redundant_sticking=False)``) the equality
     Jacobian of the Luxo jump has fewer rows and the same rank: those rows added nothing but degeneracy."""
     import casadi as ca
 
-    import spacetime.transcription.articulated as A
+    from spacetime.formulation import Formulation
 
     def rank_and_rows(flag):
-        monkeypatch.setattr(A, "PLANAR_REDUNDANT_STICKING", flag)
-        tr = transcribe(load_scene(JUMP).problem.with_samples(41))
+        tr = transcribe(load_scene(JUMP).problem.with_samples(41), formulation=Formulation(redundant_sticking=flag))
         nlp = tr.nlp()
         x = tr.initial_guess()
         J = np.asarray(ca.Function("J", [tr.w], [ca.jacobian(nlp["g"], tr.w)])(x))
@@ -139,17 +138,17 @@ def test_planar_sticking_rows_left_out_were_linearly_dependent(monkeypatch):
     assert m0 < m1 and r0 == r1
 
 
-def test_planar_sticking_rows_auto_keeps_them_on_short_nlps_only(monkeypatch):
-    """The default ("auto") keeps the dependent sticking rows on NLPs of at most REDUNDANT_STICKING_MAX_SAMPLES
+def test_planar_sticking_rows_auto_keeps_them_on_short_nlps_only():
+    """The default ("auto") keeps the dependent sticking rows on NLPs of at most ``redundant_sticking_max_samples``
     samples and leaves them out on longer ones, where the equality Jacobian keeps the rank it has with them
     (the same feasible set: the rows left out are exactly dependent ones)."""
     import casadi as ca
 
-    import spacetime.transcription.articulated as A
+    from spacetime.formulation import Formulation
 
     def equalities(p, flag, rank=False):
-        monkeypatch.setattr(A, "PLANAR_REDUNDANT_STICKING", flag)
-        tr = transcribe(p)
+        # 1 hop (41 samples) keeps, 2 hops (81) leave out
+        tr = transcribe(p, formulation=Formulation(redundant_sticking=flag, redundant_sticking_max_samples=60))
         nlp = tr.nlp()
         eq = nlp["lbg"] == nlp["ubg"]
         if not rank:
@@ -158,8 +157,8 @@ def test_planar_sticking_rows_auto_keeps_them_on_short_nlps_only(monkeypatch):
         Je = J[eq][:, tr.lbx < tr.ubx]
         return int(eq.sum()), np.linalg.matrix_rank(Je, tol=1e-9 * np.linalg.norm(Je, 2))
 
-    assert A.PLANAR_REDUNDANT_STICKING == "auto"
-    monkeypatch.setattr(A, "REDUNDANT_STICKING_MAX_SAMPLES", 60)  # 1 hop (41 samples) keeps, 2 hops (81) leave out
+    assert Formulation().redundant_sticking == "auto"
+    assert Formulation().resolve(repeat_hops(load_scene(JUMP).problem.with_samples(41), 2)).redundant_sticking
     short = load_scene(JUMP).problem.with_samples(41)
     assert equalities(short, "auto") == equalities(short, True) > equalities(short, False)
     (m_auto, r_auto), (m_kept, r_kept) = equalities(repeat_hops(short, 2), "auto", True), equalities(repeat_hops(short, 2), True, True)

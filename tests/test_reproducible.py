@@ -105,6 +105,12 @@ def test_motion_json_records_its_provenance_and_formulation(tmp_path):
     assert f["strategy"]["name"] == "multistart" and f["strategy"]["steps"]
     assert f["strategy"]["chosen"] in {s.split("@")[0] for s in f["strategy"]["steps"]}
     assert f["solver_options"]["ipopt.tol"] == 1e-8
+    # the transcription's formulation, resolved for the problem: every field, no "auto" left
+    from spacetime.formulation import Formulation
+
+    assert set(f["transcription"]) == set(Formulation().describe())
+    assert "auto" not in f["transcription"].values() and f["transcription"]["ghost_rest"] is True
+    assert Formulation(**f["transcription"]).resolved
     # the particle's convex QP: one KKT factorization, no strategy
     p = _solve("particle", None)
     assert p.formulation["solver"] == "kkt" and p.formulation["strategy"] == {"name": "single", "steps": []}

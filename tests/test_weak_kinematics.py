@@ -116,17 +116,16 @@ def test_a_held_position_in_a_bspline_basis_holds_on_every_sample():
     assert np.abs(m.q[~i] - [0.5, 0.3]).max() > 1e-2
 
 
-def test_finest_level_newton_tests_have_exact_stagewise_derivatives(monkeypatch):
-    """WEAK_NEWTON_FINEST (opt-in): wavelet forces' Galerkin rows against the finest-level B-splines, as many
+def test_finest_level_newton_tests_have_exact_stagewise_derivatives():
+    """``Formulation.weak_newton_finest``: wavelet forces' Galerkin rows against the finest-level B-splines, as many
     rows as before; the stage-wise Jacobian and Hessian still equal CasADi's."""
-    import spacetime.transcription.nlp as N
+    from spacetime.formulation import Formulation
     from test_stagewise import EXAMPLES, _max_errors
 
     p = load_scene(EXAMPLES / "acrobot.toml").problem.with_samples(21).with_basis(force_basis=Basis("wavelet"))
     rows = {}
     for flag in (False, True):
-        monkeypatch.setattr(N, "WEAK_NEWTON_FINEST", flag)
-        tr = transcribe(p)
+        tr = transcribe(p, formulation=Formulation(weak_newton_finest=flag))
         rows[flag] = tr._W.toarray()
         ej, eh, _ = _max_errors(tr, tr.stagewise_derivatives(), seed=1)
         assert ej <= 1e-10 and eh <= 1e-10, (flag, ej, eh)
@@ -197,7 +196,7 @@ def test_luxo_hop_solves_in_a_reduced_basis_with_phase_knots(hop_and_its_samples
 def test_wavelet_forces_push_on_the_samples_and_bsplines_by_their_coefficients():
     """c >= 0 on the lazy hierarchy is a smaller cone than on the B-splines of its finest level (the same
     space): a fine B-spline centred on a coarser level's knot is not a positive sum of the hierarchy's
-    functions. So a wavelet contact force pushes by rows F_z >= 0 on its phase's samples (REDUCED_PUSH);
+    functions. So a wavelet contact force pushes by rows F_z >= 0 on its phase's samples (``Formulation.reduced_push_wavelet``);
     the bspline keeps its control-polygon bounds."""
     n = 161
     w = Basis("wavelet", coarse=2, levels=3)
@@ -237,7 +236,7 @@ def test_wavelets_with_phase_knots_span_the_phase_knot_bsplines_of_their_finest_
 
 
 def test_wavelet_newton_rows_are_tested_on_the_finest_level_for_figures_with_contacts():
-    """WEAK_NEWTON_FINEST = "auto": the finest level's B-splines for a figure with contacts (the Luxo
+    """``Formulation.weak_newton_finest = "auto"``: the finest level's B-splines for a figure with contacts (the Luxo
     solves only so, above), the hierarchy's own functions otherwise: the cart-pole in the wavelet basis is
     optimal with them and infeasible (656.5) with the finest level's."""
     w, wp = Basis("wavelet"), Basis("wavelet", phase_knots=True)

@@ -8,6 +8,7 @@ import numpy as np
 from .basis import SAMPLES, Basis
 from .character.base import Character
 from .errors import SceneError
+from .formulation import DEFAULT as DEFAULT_FORMULATION, Formulation
 from .terms.base import Cost, Goal, Term
 from .terms.library import Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
 from .terms.timing import ALWAYS, At
@@ -40,7 +41,10 @@ class Problem:
     ``basis`` and ``force_basis`` say how the positions q and the force channels are represented
     (``spacetime.basis.Basis``; the samples basis by default). ``duration_bounds = (lo, hi)`` lets the
     duration float between lo and hi (Witkin & Kass's free time): ``duration`` is then only the initial
-    guess, and terms can be timed only at the start, at the end, or always."""
+    guess, and terms can be timed only at the start, at the end, or always.
+
+    ``formulation`` holds the transcription's formulation choices (``spacetime.formulation``; "auto"
+    choices are resolved for this problem when it is transcribed)."""
 
     character: Character
     duration: float
@@ -51,8 +55,11 @@ class Problem:
     force_basis: Basis = SAMPLES
     duration_bounds: tuple[float, float] | None = None
     refine: tuple[Refine, ...] = ()
+    formulation: Formulation = DEFAULT_FORMULATION
 
     def __post_init__(self) -> None:
+        if not isinstance(self.formulation, Formulation):
+            raise SceneError("formulation", "a spacetime.formulation.Formulation", self.formulation)
         if self.duration_bounds is not None:
             b = self.duration_bounds
             if (len(b) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in b)
@@ -211,7 +218,8 @@ class Problem:
         """A copy with some fields changed (terms are shared: they are immutable)."""
         kw = dict(character=self.character, duration=self.duration, samples=self.samples,
                   goals=list(self.goals), costs=list(self.costs), basis=self.basis,
-                  force_basis=self.force_basis, duration_bounds=self.duration_bounds, refine=self.refine)
+                  force_basis=self.force_basis, duration_bounds=self.duration_bounds, refine=self.refine,
+                  formulation=self.formulation)
         kw.update(changes)
         return Problem(**kw)
 
@@ -230,6 +238,8 @@ class Problem:
         }
         if not (self.basis.is_samples and self.force_basis.is_samples):
             d["basis"] = {"q": self.basis.describe(), "forces": self.force_basis.describe()}
+        if self.formulation.changes():
+            d["formulation"] = self.formulation.changes()
         return d
 
 

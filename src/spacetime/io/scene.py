@@ -8,6 +8,8 @@
     [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse, phase_knots: the DOFs;
                          forces = "samples" | "derived" | {type = .., ...}: the force channels (the DOFs' own type
                          by name: the DOFs' basis, keys and all)
+    [formulation]        the transcription's choices (``spacetime.formulation.Formulation``'s fields): weak_newton_finest,
+                         redundant_sticking, linear_cone = true | false | "auto", ghost_rest, stagewise, ...
     [solver]             name ("ipopt" | "sqp" | "fatrop" | "auto"), max_iter, tol, constr_tol, options = {...}, direct = true,
                          continuation = true | false | "auto", init = "linear" | "static" | "path/motion.json",
                          adaptive = true (wavelet basis: coarse first, details where needed)
@@ -38,6 +40,7 @@ from ..basis import BASES, SAMPLES, Basis
 from ..character.base import Character
 from ..character.particle import Particle
 from ..errors import SceneError
+from ..formulation import Formulation
 from ..problem import MAX_MAGNITUDE, Problem, check_fits
 from ..solver.backends import SOLVERS, SolverOptions
 from ..terms.base import Cost, Goal, Term
@@ -145,7 +148,7 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     if not isinstance(raw, dict):
         raise SceneError("(scene)", "a table of sections ([character], [time], ...)", type(raw).__name__)
     _check_numbers(raw, "")
-    _only(raw, {"character", "time", "basis", "solver", "constraint", "objective"}, "")
+    _only(raw, {"character", "time", "basis", "formulation", "solver", "constraint", "objective"}, "")
     character = _character(_table(raw, "character", required=True), scene_dir)
     time = _table(raw, "time", required=True)
     _only(time, {"duration", "samples", "refine", "tolerance"}, "time")
@@ -164,8 +167,9 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
         duration = _number(time["duration"], "time.duration", "a positive duration in seconds")
     samples = time.get("samples", 101)
     bq, bu = _bases(_table(raw, "basis"))
+    formulation = Formulation.from_table(_table(raw, "formulation"))
     problem = Problem(character, duration, samples, basis=bq, force_basis=bu, duration_bounds=bounds,
-                      refine=_refine(time.get("refine", [])))
+                      refine=_refine(time.get("refine", [])), formulation=formulation)
     _check_wavelets(problem, "q" in _table(raw, "basis"))
     for i, t in enumerate(_array(raw, "constraint")):
         key = f"constraint[{i}]"

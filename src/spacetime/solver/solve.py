@@ -20,7 +20,6 @@ from .backends import SolverOptions, status_of
 from . import direct as _direct
 from .provenance import provenance
 
-STAGEWISE = True  # articulated NLPs: stage-by-stage derivatives (transcription/stagewise.py); False: CasADi's
 
 
 # IPOPT return statuses of a solve that never iterated (its iter_count is then uninitialized memory).
@@ -148,7 +147,7 @@ class CompiledProblem:
             # Models made of small SX stage functions (articulated figures) evaluate their derivatives
             # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
             self._opts["expand"] = True
-            if STAGEWISE and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts) \
+            if self.tr.formulation.stagewise and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts) \
                     and not self.parametric:  # (the stage derivatives take no parameters)
                 # ... but deriving the whole expanded graph is most of the build (luxo-jump 200 samples:
                 # 4.5 s): the Newtonian rows are differentiated once per stage instead. Compiled (compile=True,
@@ -393,6 +392,7 @@ class CompiledProblem:
             "basis": {"q": tr.problem.basis.describe(), "forces": tr.problem.force_basis.describe()},
             "weak_rows": not tr.basis_q.is_identity,
             "weak_newton": not (tr.basis_u.is_identity or tr.basis_u.is_derived),
+            "transcription": tr.formulation.describe(),  # spacetime.formulation, resolved for this problem
         }
         if out["weak_newton"]:
             finest = tr.weak_newton_finest and tr.basis_u.basis.type == "wavelet"

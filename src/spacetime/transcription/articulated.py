@@ -161,7 +161,7 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
     t = goal.when.time(tr.problem.duration)
     i = nearest_sample(t, tr.times)
     n = tr.n
-    if GHOST_REST and not tr.model.contacts and not goal.dofs and n >= 5 and (i <= 0 or i >= n - 1) and not goal.is_soft:
+    if tr.formulation.ghost_rest and not tr.model.contacts and not goal.dofs and n >= 5 and (i <= 0 or i >= n - 1) and not goal.is_soft:
         return [_ghost_rest(tr, goal, i <= 0, t)]
     # Second-order differences (one-sided at the ends), the order of the dynamics' central differences.
     if i <= 0:
@@ -190,9 +190,6 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
     else:
         v = 4 * step(Q[:, a], Q[:, b]) - step(Q[:, a], Q[:, e]) if one_sided else step(Q[:, b], Q[:, e])
     return [_block(goal, v, 0.0, 0.0, [t], [st])]
-
-
-GHOST_REST = True
 
 
 def _ghost_rest(tr: Transcription, goal: Rest, start: bool, t: float) -> _Block:
@@ -487,83 +484,22 @@ def _heights(tr: Transcription, body, point, idx) -> ca.MX:
     return tr.model.points(tr.Q[:, list(idx)], body, point)
 
 
-#: Planar figures: whether a second contact point of a body that an earlier contact already holds keeps
-#: its own sticking row, although the two points' height rows fix the body's pitch and the first point's
-#: row its x, so that row is linearly dependent on the others at every feasible point (the same feasible
-#: set either way; tested by the Jacobian's rank). True: kept; False: left out; "auto" (the default): kept
-#: on NLPs of at most REDUNDANT_STICKING_MAX_SAMPLES samples, left out on longer ones. Kept, the rank-
-#: deficient KKT matrix makes IPOPT shift its Hessian more (which, on the short Luxo jumps, lands on lower
-#: optima in fewer iterations) and MUMPS's time per iteration grow superlinearly with the contact samples
-#: (exponent 1.43 on luxo-hops; left out: 0.99). docs/benchmarks.md, "Why the Luxo's time per iteration
-#: grew faster than the samples".
-PLANAR_REDUNDANT_STICKING: bool | str = "auto"
-REDUNDANT_STICKING_MAX_SAMPLES = 400
-
-
-def _switch(name: str, value: bool | str, auto: bool) -> bool:
-    """A module switch that is True, False or "auto" (then ``auto``)."""
-    if value == "auto":
-        return auto
-    if not isinstance(value, bool):
-        raise ValueError(f"{name}: True, False or 'auto', not {value!r}")
-    return value
-
-
-def keeps_redundant_sticking(samples: int) -> bool:
-    """Whether a planar NLP of this many samples keeps the dependent sticking rows (PLANAR_REDUNDANT_STICKING)."""
-    return _switch("PLANAR_REDUNDANT_STICKING", PLANAR_REDUNDANT_STICKING, samples <= REDUNDANT_STICKING_MAX_SAMPLES)
-
-
-#: The friction cone's rows. Linear: a planar figure's two rows mu F_z -+ F_x >= 0 (the cone itself), a 3D
-#: figure's CONE_FACETS rows of the pyramid inscribed in the cone (inside it, so every force it allows is
-#: physical; the friction reaches mu cos(pi / CONE_FACETS) = 0.92 mu in the worst direction). Quadratic: the
-#: one row mu^2 F_z^2 - F_x^2 - F_y^2 >= 0, whose gradient is zero at F = 0, where every contact force goes at
-#: a take-off: on fine grids many samples sit there, the Jacobian of the active rows loses rank and IPOPT's
-#: steps degrade. "auto" (the default) takes the linear rows on steps of at most LINEAR_CONE_MAX_STEP
-#: seconds and the quadratic row on coarser ones; True / False: always linear / always quadratic. Measured
-#: (docs/articulated.md, "Friction cone rows"), single solves from the straight line: luxo-jump at 161 / 200
-#: samples infeasible / at the iteration limit with the quadratic row, optimal in 476 / 412 iterations with
-#: the linear ones (401: 282); luxo-3d-turn at 161 samples the iteration limit (10.03) against optimal 6.002
-#: in 493 iterations. But at 41 samples (25 ms) the linear rows send 49 of 50 perturbed luxo-jump starts of
-#: the default strategy to other local optima (robustness 2 % against 100 %), and the pyramid is not faster
-#: on luxo-3d-turn (594 against 710 iterations, 12.2 s against 13.5 s).
-LINEAR_CONE: bool | str = "auto"
-LINEAR_CONE_MAX_STEP = 0.008
-CONE_FACETS = 8
-
-
-#: How a contact force in a reduced force basis is held to push (``_reduced_contact_force``), by basis type:
-#: "coefficients", c_z >= 0 (F_z >= 0 at every time: every function is >= 0), or "samples", F_z >= 0 on
-#: every sample of the phase (the samples basis's own requirement). For the bspline c_z >= 0 is the usual
-#: control-polygon condition, and it solves where the rows do not (the Luxo hop on 41 samples: 2.395 from
-#: the line with the bounds, 5.585 with the rows). For the lazy wavelet hierarchy it is a strictly smaller
-#: cone than the bspline's of its finest level, which spans the same functions (a coarse B-spline is a
-#: positive sum of fine ones, a fine one centred on a coarser knot is not a positive sum of the hierarchy's):
-#: a take-off's narrow push is out of it, and the wavelet did not converge on the refined Luxo jump
-#: (iteration limit at 9.906; with the rows optimal at 8.135874, the bspline's 8.136130; docs/bases.md).
-REDUCED_PUSH = {"bspline": "coefficients", "wavelet": "samples"}
-
-
 def pushes_on_samples(tr: Transcription) -> bool:
-    """Whether a reduced force basis holds F_z >= 0 by rows on the samples (REDUCED_PUSH)."""
-    return not tr.basis_u.is_identity and REDUCED_PUSH.get(tr.basis_u.basis.type) == "samples"
+    """Whether a reduced force basis holds F_z >= 0 by rows on the samples (``Formulation.reduced_push_*``)."""
+    return not tr.basis_u.is_identity and tr.formulation.reduced_push(tr.basis_u.basis.type) == "samples"
 
 
-def linear_cone(h: float) -> bool:
-    """Whether an NLP with sample step h (s) takes the linear friction rows (LINEAR_CONE)."""
-    return _switch("LINEAR_CONE", LINEAR_CONE, h <= LINEAR_CONE_MAX_STEP)
-
-
-def friction_rows(F, mu: float, planar: bool, h: float):
+def friction_rows(F, mu: float, planar: bool, linear: bool, facets: int = 8):
     """The friction cone of the forces F (3 x k, one column per sample) as rows that must be >= 0, sample by
-    sample (LINEAR_CONE decides their form for the step h)."""
-    if not linear_cone(h):
+    sample: ``linear``, mu F_z -+ F_x (planar) or the ``facets``-sided pyramid inscribed in the cone (3D,
+    mu cos(pi / facets) F_z - n_k . (F_x, F_y) for the facet normals n_k); else mu^2 F_z^2 - F_x^2 - F_y^2."""
+    if not linear:
         return (mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2).T
     if planar:
         return ca.vec(ca.vertcat(mu * F[2, :] - F[0, :], mu * F[2, :] + F[0, :]))
-    th = np.pi * (2 * np.arange(CONE_FACETS) + 1) / CONE_FACETS  # facet normals in the x-y plane
+    th = np.pi * (2 * np.arange(facets) + 1) / facets  # facet normals in the x-y plane
     N = ca.DM(np.column_stack([np.cos(th), np.sin(th)]))
-    return ca.vec(mu * np.cos(np.pi / CONE_FACETS) * ca.repmat(F[2, :], CONE_FACETS, 1) - ca.mtimes(N, F[0:2, :]))
+    return ca.vec(mu * np.cos(np.pi / facets) * ca.repmat(F[2, :], facets, 1) - ca.mtimes(N, F[0:2, :]))
 
 
 def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
@@ -621,7 +557,7 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         earlier = earlier[: earlier.index(goal)]
         held_by = [(g, set(_held(tr, g))) for g in earlier]
         full, turn = [], []
-        redundant = c.is_planar and keeps_redundant_sticking(n)
+        redundant = c.is_planar and tr.formulation.redundant_sticking
         for k in pairs:
             i, im = on[k], on[k - 1]
             firsts = [g for g, hs in held_by if i in hs and im in hs]
@@ -652,10 +588,10 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
                 blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
         if fin:
             F = tr.channel(ch, fin)
-            # a refined grid takes the rows of its finest step (its flight is what the rows must let go of)
-            h = tr.h if tr.uniform else float(tr.steps.min())
-            blocks.append(_block(goal, friction_rows(F, goal.mu, c.is_planar, h), 0.0, np.inf, tr.times[fin], fin))
-            if pushes_on_samples(tr) and not (linear_cone(h) and goal.mu > 0):
+            fm = tr.formulation  # (linear_cone resolved on the grid's finest step)
+            blocks.append(_block(goal, friction_rows(F, goal.mu, c.is_planar, fm.linear_cone, fm.cone_facets), 0.0,
+                                 np.inf, tr.times[fin], fin))
+            if pushes_on_samples(tr) and not (fm.linear_cone and goal.mu > 0):
                 # F_z >= 0 (``_reduced_contact_force``): the linear cone's rows imply it when mu > 0 (their sum
                 # is a multiple of F_z), the quadratic cone's do not
                 blocks.append(_block(goal, F[2, :].T, 0.0, np.inf, tr.times[fin], fin))
@@ -669,7 +605,7 @@ def _reduced_contact_force(tr: Transcription, goal: Contact, ch: str, on: np.nda
     """A contact force in a reduced force basis (bspline, wavelet: nonnegative functions): a function may
     carry force only if it vanishes on every sample outside the phase (else its coefficients are 0);
     planar figures: F_y = 0. That it pushes is c_z >= 0 (bspline) or a row F_z >= 0 on every sample of the
-    phase (wavelet, in ``_contact``): REDUCED_PUSH says why. ``on``: which interior samples are in the phase."""
+    phase (wavelet, in ``_contact``): ``Formulation.reduced_push_*``. ``on``: which interior samples are in the phase."""
     B = sp.csc_matrix(tr.basis_u.matrix)
     ix = tr.u_idx[:, tr._channel_cols[ch]]  # [coefficients, 3]
     bounded = not pushes_on_samples(tr)

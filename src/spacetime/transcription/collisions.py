@@ -29,12 +29,9 @@ from ..terms.articulated import Collisions, Contact
 from .articulated import _char, _held
 from .nlp import Transcription, _Block, register_goal_compiler
 
-#: One row per floor geom / body pair and pose: the soft minimum of its vertex rows,
-#: m - log(sum exp(-(r_k - m) / SOFTMIN)) * SOFTMIN with m = min r_k, which is at most min r_k and within
-#: SOFTMIN log(k) of it (m).  False: every vertex row on its own. Measured on luxo-jump at 161 samples, one
-#: solve: 596 iterations, 305 s with the vertex rows (64 inequality rows per sample, the KKT system about 4x
-#: larger), against 31 s without collision rows.
-AGGREGATE = True
+#: The soft minimum's temperature (m) of ``Formulation.collision_aggregate``'s rows: one row per floor geom /
+#: body pair and pose, m - log(sum exp(-(r_k - m) / SOFTMIN)) * SOFTMIN with m = min r_k, which is at most
+#: min r_k and within SOFTMIN log(k) of it.
 SOFTMIN = 5e-4
 #: the least clearance R of a pair row (m): two boxes' vertex-to-core rows need R > 0 to mean anything
 MIN_CLEARANCE = 5e-4
@@ -175,7 +172,7 @@ def _collisions(tr: Transcription, goal: Collisions) -> list[_Block]:
                 (mid, Qm, None, [i + 1 for i in mid])):
             if not pts:
                 continue
-            if AGGREGATE:
+            if tr.formulation.collision_aggregate:
                 _add_aggregate(f, name, pts, X, tt_of(pts, times is None), stages, keep, times is None)
                 continue
             m = f.size1_out(0)

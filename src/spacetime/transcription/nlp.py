@@ -19,8 +19,8 @@ first), and the sample values are Q = C_q B_q^T, U = C_u B_u^T with sparse const
 basis enters). Every term is still posed on the samples. When the forces are in a reduced basis the
 Newtonian rows cannot all hold pointwise (more rows than force unknowns), so they are posed weakly:
 tested against the force basis functions (Galerkin), R W = 0 with W the column-normalized force basis
-(wavelet forces of a figure with contacts: the B-splines of its finest level, the same span but local;
-``WEAK_NEWTON_FINEST``);
+(wavelet forces: the B-splines of its finest level, the same span but local, or the hierarchy's own functions,
+``Formulation.weak_newton_finest``);
 the pointwise residual is then an error indicator (``pointwise_residual``, adaptive refinement).
 In a reduced position basis the hard equality rows posed on every sample of an interval (contacts held
 and not sliding, poses, rest) are weak too (``weak_rows``): tested against the finest-level B-splines
@@ -50,6 +50,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from ..formulation import Formulation
 from ..problem import Problem
 from ..terms.base import Cost, Goal, Term
 from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
@@ -58,17 +59,6 @@ from .basis import Operator, finest_centers, finest_space, group_operator, norma
 from .models import SymbolicModel, symbolic_model
 
 DYNAMICS = "dynamics"
-#: Weak Newtonian rows of wavelet forces tested against the B-splines of the finest level (local, True) or
-#: against the hierarchy's own functions (the coarse ones span the whole motion, False); the same motions
-#: satisfy both, and with True the wavelet poses the rows of the bspline of its finest level. Which one
-#: IPOPT solves depends on the figure, measured (single solves from the default guess, docs/bases.md):
-#: with contacts the finest level (the Luxo jump in wavelet + phase knots: 41 samples 2.517550 against
-#: infeasible, its 1-hop form 2.375687 against infeasible, the refined 607 samples 8.135874 against the
-#: iteration limit), without them the hierarchy's own (cart-pole 82.456921 against infeasible, acrobot
-#: 56.669193 against infeasible; the particle at 801 samples stops at 108.162 with the finest level and
-#: at 106.31 with its own, the optimum being 108.161). "auto": the finest level when the figure has
-#: contact goals, else the hierarchy's own (what every contact-free scene had before 2026-12-15).
-WEAK_NEWTON_FINEST: bool | str = "auto"
 MANIFOLD = "unit quaternions"
 
 # Later layers teach the transcription new term kinds: fn(transcription, term) -> list[_Block] for goals
@@ -108,16 +98,14 @@ class Transcription:
     (``spacetime.editor``). Without it (the default) they are constants, as they always were.
     """
 
-    def __init__(self, problem: Problem, model: SymbolicModel | None = None, parametric: bool = False):
+    def __init__(self, problem: Problem, model: SymbolicModel | None = None, parametric: bool = False,
+                 formulation: Formulation | None = None):
         self.problem = problem
         self.parametric = parametric
         self._params: list[tuple[tuple[str, str], ca.MX, np.ndarray]] = []
-        choice = WEAK_NEWTON_FINEST
-        if choice == "auto":  # (see WEAK_NEWTON_FINEST)
-            from ..terms.articulated import Contact
-
-            choice = any(isinstance(g, Contact) for g in problem.goals)
-        self.weak_newton_finest = bool(choice)
+        #: the formulation choices, resolved for this problem (``spacetime.formulation``)
+        self.formulation: Formulation = (formulation or problem.formulation).resolve(problem)
+        self.weak_newton_finest = bool(self.formulation.weak_newton_finest)
         self.model = (model or symbolic_model(problem.character)).for_problem(problem)
         self.times = problem.times
         self.h = problem.h  # the base step: every interval's unless the grid is refined (``steps``)
@@ -930,6 +918,6 @@ class _WithParameters:
         return self.fun(x, self.tr.p_values)
 
 
-def transcribe(problem: Problem) -> Transcription:
-    """The sparse NLP of ``problem`` on its sample grid."""
-    return Transcription(problem)
+def transcribe(problem: Problem, formulation: Formulation | None = None) -> Transcription:
+    """The sparse NLP of ``problem`` on its sample grid (``formulation``: instead of ``problem.formulation``)."""
+    return Transcription(problem, formulation=formulation)
