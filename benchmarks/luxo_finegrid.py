@@ -19,7 +19,7 @@ from spacetime.formulation import Formulation
 from spacetime.io.scene import load_scene
 from spacetime.solver import CompiledProblem, SolverOptions
 from spacetime.solver.multistart import alternating_guess
-from spacetime.transcription.multibody import shared_dynamics
+from spacetime.transcription.shared import SharedDynamics
 
 SETTINGS = {
     "default": {},
@@ -34,9 +34,12 @@ SETTINGS = {
 }
 
 
+SHARED = SharedDynamics()  # the grids of this run share the figure's dynamics, as one solve's grids do
+
+
 def run(p, settings, label, init=None, x0=None):
     t0 = time.perf_counter()
-    cp = CompiledProblem(p, SolverOptions(options=dict(settings)), lazy=True)
+    cp = CompiledProblem(p, SolverOptions(options=dict(settings), shared=SHARED), lazy=True)
     m = cp.solve(init=init, x0=x0)
     print(f"{label:28s} n={p.samples} {m.status:15s} cost={m.objective:.6f} viol={m.max_violation:.1e} "
           f"it={m.solver.iterations} wall={m.solver.wall_s:.1f}s total={time.perf_counter() - t0:.1f}s "
@@ -49,31 +52,30 @@ def main() -> None:
     if os.environ.get("RMAX"):
         base = base.replaced(formulation=Formulation(redundant_sticking_max_samples=int(os.environ["RMAX"])))
     n, variants = int(sys.argv[1]), sys.argv[2:]
-    with shared_dynamics():
-        cp41 = CompiledProblem(base.with_samples(41), SolverOptions(), lazy=True)
-        alt41 = cp41.solve(x0=alternating_guess(cp41.tr))
-        lin41 = cp41.solve()
-        print(f"41 samples: alternating {alt41.objective:.6f} ({alt41.solver.iterations} it), "
-              f"line {lin41.objective:.6f} ({lin41.solver.iterations} it)", flush=True)
-        for v in variants:
-            kind, _, name = v.partition(":")
-            s = SETTINGS[name or "default"]
-            p = base.with_samples(n)
-            if kind == "warm":
-                run(p, s, v, init=alt41)
-            elif kind == "warmlin":
-                run(p, s, v, init=lin41)
-            elif kind == "lin":
-                run(p, s, v)
-            elif kind == "alt":
-                tr = CompiledProblem(p, SolverOptions(), lazy=True).tr
-                run(p, s, v, x0=alternating_guess(tr))
-            elif kind.startswith("ladder"):
-                m = alt41
-                for g in [int(x) for x in kind.split("-")[1:]] + [n]:
-                    m = run(base.with_samples(g), s, f"{v} step {g}", init=m)
-            else:
-                raise SystemExit(f"unknown kind {kind!r}")
+    cp41 = CompiledProblem(base.with_samples(41), SolverOptions(shared=SHARED), lazy=True)
+    alt41 = cp41.solve(x0=alternating_guess(cp41.tr))
+    lin41 = cp41.solve()
+    print(f"41 samples: alternating {alt41.objective:.6f} ({alt41.solver.iterations} it), "
+          f"line {lin41.objective:.6f} ({lin41.solver.iterations} it)", flush=True)
+    for v in variants:
+        kind, _, name = v.partition(":")
+        s = SETTINGS[name or "default"]
+        p = base.with_samples(n)
+        if kind == "warm":
+            run(p, s, v, init=alt41)
+        elif kind == "warmlin":
+            run(p, s, v, init=lin41)
+        elif kind == "lin":
+            run(p, s, v)
+        elif kind == "alt":
+            tr = CompiledProblem(p, SolverOptions(shared=SHARED), lazy=True).tr
+            run(p, s, v, x0=alternating_guess(tr))
+        elif kind.startswith("ladder"):
+            m = alt41
+            for g in [int(x) for x in kind.split("-")[1:]] + [n]:
+                m = run(base.with_samples(g), s, f"{v} step {g}", init=m)
+        else:
+            raise SystemExit(f"unknown kind {kind!r}")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ import numpy as np
 import spacetime as st
 from spacetime.io.scene import load_scene
 from spacetime.motion import Motion
-from spacetime.transcription import multibody
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -78,7 +77,6 @@ def test_a_solve_does_not_depend_on_what_was_solved_before_in_the_process():
     first = {name: _solve(name, n) for name, n in SCENES}
     _solve("acrobot", 31)  # other solves in between: another grid of the same figure, another figure
     _solve("cartpole", 21)
-    assert multibody._SHARED is None  # the dynamics shared by one solve's grids are not kept after it
     for name, n in reversed(SCENES):
         again = _solve(name, n)
         assert np.array_equal(again.q, first[name].q), name

@@ -65,27 +65,30 @@ def _max_errors(tr, fns, seed: int = 2):
 @pytest.mark.parametrize("example,grids", [("cartpole", (26, 51, 26)), ("acrobot", (17, 33)),
                                            ("luxo-jump", (21, 41))])
 def test_grids_of_one_solve_share_the_stage_derivatives(example, grids, monkeypatch):
-    """Inside shared_dynamics() (the grids of one solve) the stage Jacobian and Hessian are derived once,
+    """With one SharedDynamics (the grids of one solve) the stage Jacobian and Hessian are derived once,
     with the step an input, and each grid binds its own h: still CasADi's derivatives on every grid.
-    Outside the block every transcription derives its own."""
+    Without it every transcription derives its own."""
     from spacetime.transcription import stagewise as sw
-    from spacetime.transcription.multibody import shared_dynamics
+    from spacetime.transcription.shared import SharedDynamics
 
     calls = []
     real = sw._stage_function
     monkeypatch.setattr(sw, "_stage_function", lambda *a, **k: calls.append(1) or real(*a, **k))
     p = load_scene(EXAMPLES / f"{example}.toml").problem
     cse = set()
-    with shared_dynamics():
-        for n in grids:
-            tr = transcribe(p.with_samples(n))
-            ej, eh, _ = _max_errors(tr, tr.stagewise_derivatives())
-            assert ej <= 1e-10 and eh <= 1e-10, (n, ej, eh)
-            cse.add((n - 2) * tr.model.residual_for_derivatives_h().n_instructions() >= sw.CSE_MIN_WORK)
+    shared = SharedDynamics()
+    for n in grids:
+        tr = transcribe(p.with_samples(n), shared=shared)
+        ej, eh, _ = _max_errors(tr, tr.stagewise_derivatives())
+        assert ej <= 1e-10 and eh <= 1e-10, (n, ej, eh)
+        cse.add((n - 2) * tr.model.residual_for_derivatives_h().n_instructions() >= sw.CSE_MIN_WORK)
     assert len(calls) == len(cse)  # once per cse choice, not once per grid
     tr = transcribe(p.with_samples(grids[0]))
     tr.stagewise_derivatives()
-    assert len(calls) == len(cse) + 1  # outside the block: its own
+    assert len(calls) == len(cse) + 1  # nothing shared: its own
+    tr = transcribe(p.with_samples(grids[0]), shared=shared.with_stages(False))
+    tr.stagewise_derivatives()
+    assert len(calls) == len(cse) + 2  # the same store without shared stages: its own too
 
 
 @pytest.mark.parametrize("basis", [None, "wavelet"])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 SOLVERS = ("ipopt", "sqp", "fatrop", "auto")
 AUTO_COMPILE_MIN_SAMPLES = 150  # compile="auto": articulated NLPs from this many samples get compiled stage functions
@@ -35,6 +36,9 @@ class SolverOptions:
     options: dict = field(default_factory=dict)
     compile: bool | str = "auto"
     direct: bool = True
+    #: the symbolic dynamics the grids of one solve share (``transcription.shared.SharedDynamics``): set by
+    #: the strategy that owns the solve (``solver.multistart``) on the options it hands down; None otherwise
+    shared: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         from ..errors import SceneError

@@ -206,10 +206,12 @@ def contact_coarse_samples(problem: Problem) -> int:
 
 def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
                      keep_best: bool = False, resolution_check: bool = True, finer_rescue: int = FINER_RESCUES) -> Motion:
-    from ..transcription.multibody import shared_dynamics
+    from ..transcription.shared import SharedDynamics
 
     t_all = time.perf_counter()
     options = options or SolverOptions()
+    if options.shared is None:  # this solve's grids share one store (a nested solve, the finer rescue, its caller's)
+        options = replace(options, shared=SharedDynamics())
     log: list[dict] = []
     starts = [("given" if not _is_default(init) else "linear", init)]
     if not _is_default(init):
@@ -218,21 +220,20 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
         starts.append(("alternating", ALTERNATING))
     # The grids' transcriptions build the figure's symbolic dynamics once, and those reached warm from a
     # coarser grid (the ladder's finer grids, the resolution check's) its stage derivatives too (_Grid).
-    with shared_dynamics():
-        (label, m), _, _ = _solve_grid(problem, options, starts, on_iterate, keep_best,
-                                       resolution_check, log)
-        if not m.ok and not stop_requested(on_iterate):
-            # Every start failed: one more, the statically balanced pose sequence, through the same grids. The
-            # acrobot over 64 durations in 3.5..4.5 s failed from the line on 5; from here all 5 solve.
-            (fb_label, fb), _, _ = _solve_grid(problem, options, [("static", "static")],
-                                               on_iterate, keep_best, resolution_check, log)
-            if _better(fb, m):
-                label, m = fb_label, fb
-        if not m.ok and finer_rescue > 0 and not stop_requested(on_iterate):
-            (up_label, up) = _finer_rescue(problem, options, init, on_iterate, keep_best,
-                                           resolution_check, log, finer_rescue)
-            if up is not None and _better(up, m):
-                label, m = up_label, up
+    (label, m), _, _ = _solve_grid(problem, options, starts, on_iterate, keep_best,
+                                   resolution_check, log)
+    if not m.ok and not stop_requested(on_iterate):
+        # Every start failed: one more, the statically balanced pose sequence, through the same grids. The
+        # acrobot over 64 durations in 3.5..4.5 s failed from the line on 5; from here all 5 solve.
+        (fb_label, fb), _, _ = _solve_grid(problem, options, [("static", "static")],
+                                           on_iterate, keep_best, resolution_check, log)
+        if _better(fb, m):
+            label, m = fb_label, fb
+    if not m.ok and finer_rescue > 0 and not stop_requested(on_iterate):
+        (up_label, up) = _finer_rescue(problem, options, init, on_iterate, keep_best,
+                                       resolution_check, log, finer_rescue)
+        if up is not None and _better(up, m):
+            label, m = up_label, up
     m.extra["strategy"] = {"name": "multistart", "chosen": label, "solves": log,
                            "grids": sorted({x["samples"] for x in log}),
                            "iterations": sum(x["iterations"] for x in log), "total_s": time.perf_counter() - t_all}
@@ -272,8 +273,8 @@ class _Grid:
     bit for bit, so such an attempt ends where ``CompiledProblem(problem).solve()`` ends (the shared
     derivatives, with h an input, round differently: the acrobot at 26 samples ended infeasible with them,
     optimal at 80.41 with its own). Every other grid (a ladder's coarser grids, a grid reached warm, the
-    check's finer grid) shares the stage derivatives of the solve's grids
-    (``transcription.multibody.shared_dynamics``)."""
+    check's finer grid) shares the stage derivatives of the solve's grids (``transcription.shared``, the
+    store ``options.shared`` this solve created)."""
 
     def __init__(self, problem: Problem, options: SolverOptions, keep_best: bool, own: bool):
         self.problem, self.options, self.keep_best, self.own = problem, options, keep_best, own
@@ -281,11 +282,12 @@ class _Grid:
 
     def get(self, direct: bool = False):
         if self.cp is None:
-            from ..transcription.multibody import stage_sharing
             from .solve import CompiledProblem
 
-            with stage_sharing(not (direct and self.own)):
-                self.cp = CompiledProblem(self.problem, self.options, keep_best=self.keep_best, lazy=True)
+            options = self.options
+            if options.shared is not None and direct and self.own:  # this grid's own stage derivatives
+                options = replace(options, shared=options.shared.with_stages(False))
+            self.cp = CompiledProblem(self.problem, options, keep_best=self.keep_best, lazy=True)
         return self.cp
 
 

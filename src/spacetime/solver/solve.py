@@ -14,7 +14,6 @@ from ..motion import REPORT_TOL, Motion, SolverInfo, Violation
 from ..basis import Basis
 from ..problem import Problem
 from ..transcription.guess import make_guess
-from ..transcription.multibody import sharing_stages
 from ..transcription.nlp import Transcription, transcribe
 from .backends import SolverOptions, status_of
 from . import direct as _direct
@@ -126,7 +125,8 @@ class CompiledProblem:
     def __init__(self, problem: Problem | Transcription, options: SolverOptions | None = None,
                  keep_best: bool = False, lazy: bool = False):
         t0 = time.perf_counter()
-        self.tr = problem if isinstance(problem, Transcription) else transcribe(problem)
+        self.tr = problem if isinstance(problem, Transcription) else \
+            transcribe(problem, shared=options.shared if options is not None else None)
         self.options = options or SolverOptions()
         self.keep_best = keep_best
         nlp = self.tr.nlp()
@@ -154,7 +154,7 @@ class CompiledProblem:
                 # or "auto" on large NLPs: SolverOptions.compiles) are only those two stage functions
                 # (solver.codegen.compiled_function).
                 compile_fn = self._stage_compiler() if self.options.compiles(self.tr.n) else None
-                self._shared_step = sharing_stages()
+                self._shared_step = self.tr.shared is not None and self.tr.shared.stages
                 fns = self.tr.stagewise_derivatives(expand=True, compile_fn=compile_fn)
                 if fns is not None:
                     # Not expanded: CasADi would expand these functions too (0.2 s at 100 samples, no

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..character.base import Character, ForceChannel
 from ..character.particle import Particle
+from .shared import SharedDynamics
 
 
 def unequal_step_differences(dp, dm, hm, hp):
@@ -27,6 +28,8 @@ class SymbolicModel:
     """The symbolic face of a character, used by the transcription."""
 
     character: Character
+    #: the dynamics the transcriptions of one solve share (``transcription.shared``), or None
+    shared: "SharedDynamics | None" = None
 
     @property
     def nq(self) -> int:

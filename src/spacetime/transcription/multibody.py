@@ -27,7 +27,6 @@ sample and quaternion (|q|^2 = 1, ``sample_constraints``); the dynamics themselv
 
 from __future__ import annotations
 
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,64 +36,9 @@ import numpy as np
 from ..character.base import ForceChannel
 from ..character.multibody import MUSCLE_CHANNEL, Multibody, quat_to_matrix
 from .models import SymbolicModel, register_model, unequal_step_differences
+from .shared import shared_or_built
 
 CONTACT_PREFIX = "contact:"
-_SHARED: dict | None = None  # inside shared_dynamics(): the h-free dynamics of each character, for every grid
-
-
-@contextmanager
-def shared_dynamics(stage_derivatives: bool = True):
-    """Within this block, transcriptions of the same character (and contacts) on different grids share its
-    symbolic dynamics before the finite differences (``MultibodyModel._core``) and the stage Jacobian and
-    Hessian with the step h as an input (``residual_for_derivatives_h``, ``transcription.stagewise``), built
-    once: what a solve on several grids (``solver.multistart``) would otherwise rebuild for every grid.
-    Nothing is kept after the block, so separate solves stay independent. ``stage_derivatives=False`` (a
-    solve on one grid only: nothing to share) keeps each grid's own derivation at its numeric h, whose
-    rounding differs from the shared one's (the same derivatives to 1e-16, but a sensitive solve such as
-    the Luxo 3D turn then ends elsewhere)."""
-    global _SHARED
-    outer = _SHARED
-    if outer is None:
-        _SHARED = {"__stages__": stage_derivatives}
-    try:
-        yield
-    finally:
-        if outer is None:
-            _SHARED = None
-
-
-@contextmanager
-def stage_sharing(on: bool):
-    """Inside ``shared_dynamics()``: whether the transcriptions built within this block take the shared stage
-    derivatives (``on``) or derive their own at their numeric h, as a solve on one grid does (``solver.multistart``:
-    a direct attempt on the problem's own grid is then the very NLP a single solve builds). Outside
-    ``shared_dynamics()`` it does nothing."""
-    if _SHARED is None:
-        yield
-        return
-    before = _SHARED["__stages__"]
-    _SHARED["__stages__"] = on
-    try:
-        yield
-    finally:
-        _SHARED["__stages__"] = before
-
-
-def shared(key, build):
-    """``build()`` once per ``key`` inside ``shared_dynamics()`` (for every grid of one solve), else every call.
-    A key holding an ``id`` must come with the object it names: ``build`` may return it alongside."""
-    if _SHARED is None:
-        return build()
-    if key not in _SHARED:
-        _SHARED[key] = build()
-    return _SHARED[key]
-
-
-def sharing_stages() -> bool:
-    """Inside ``shared_dynamics()``, with the stage derivatives shared?"""
-    return _SHARED is not None and _SHARED["__stages__"]
-
-
 # -- small SX helpers ------------------------------------------------------------------------------------
 def _hat(v) -> ca.SX:
     return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
@@ -231,7 +175,9 @@ class MultibodyModel(SymbolicModel):
         return list(self.character.force_channels)
 
     def with_contacts(self, contacts: tuple[ContactPoint, ...]) -> "MultibodyModel":
-        return MultibodyModel(self.character, contacts)
+        m = MultibodyModel(self.character, contacts)
+        m.shared = self.shared
+        return m
 
     def for_problem(self, problem) -> "MultibodyModel":
         """One contact force channel per ``Contact`` goal of the problem (named after the goal)."""
@@ -598,11 +544,11 @@ class MultibodyModel(SymbolicModel):
         return sum({"hinge": 1, "ball": 3, "free": 3}.get(j.type, 0) for j in self.character.joints)
 
     def residual_for_derivatives_h(self) -> ca.Function | None:
-        """``residual_for_derivatives`` with the step as a fifth input, r(q_prev, q, q_next, u, h): inside
-        ``shared_dynamics()`` the stage derivatives are then derived once for every grid of a solve
-        (``transcription.stagewise``). None outside that block and for variational rows (one grid, or
-        nothing to share: the numeric-h path)."""
-        if not sharing_stages() or self._variational:
+        """``residual_for_derivatives`` with the step as a fifth input, r(q_prev, q, q_next, u, h): with
+        ``shared`` dynamics whose ``stages`` are on, the stage derivatives are then derived once for every
+        grid of a solve (``transcription.stagewise``). None without them and for variational rows (one grid,
+        or nothing to share: the numeric-h path)."""
+        if self.shared is None or not self.shared.stages or self._variational:
             return None
 
         def build():
@@ -618,7 +564,7 @@ class MultibodyModel(SymbolicModel):
             k = min(range(len(fs)), key=lambda i: fs[i].n_instructions())  # the first (own) on a tie
             return c, fs[k], forms[k]
 
-        _, f, self.derivative_dynamics = shared((id(self.character), self.contacts, "residual_h"), build)
+        _, f, self.derivative_dynamics = self.shared.get((id(self.character), self.contacts, "residual_h"), build)
         return f
 
     @property
@@ -665,8 +611,9 @@ class MultibodyModel(SymbolicModel):
 
     def _core(self, dynamics: str | None) -> ca.Function:
         """f(q, v, a, u) = generalized force - actuation - contact forces: the residual before the finite
-        differences, independent of the step h. Built once per model and formulation, and inside
-        ``shared_dynamics()`` once per character, contacts and formulation for all the grids of a solve."""
+        differences, independent of the step h. Built once per model and formulation, and with ``shared``
+        dynamics (``transcription.shared``) once per character, contacts and formulation for all the grids
+        of a solve."""
         dyn = dynamics or getattr(self.character, "dynamics", "lagrange")
         cores = self.__dict__.setdefault("_cores", {})
         if dyn in cores:
@@ -679,7 +626,7 @@ class MultibodyModel(SymbolicModel):
             # the character is held with it: its id stays its own
             return c, ca.Function("newton_core", [q, v, a, u], [r], ["q", "v", "a", "u"], ["r"])
 
-        cores[dyn] = shared((id(self.character), self.contacts, dyn), build)[1]
+        cores[dyn] = shared_or_built(self.shared, (id(self.character), self.contacts, dyn), build)[1]
         return cores[dyn]
 
     # -- variational (discrete Euler-Lagrange) rows --------------------------------------------------------------

@@ -57,6 +57,7 @@ from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smo
 from ..terms.timing import At, instant_weights, nearest_sample, samples_in
 from .basis import Operator, finest_centers, finest_space, group_operator, normalized_times, to_dm, weak_test
 from .models import SymbolicModel, symbolic_model
+from .shared import SharedDynamics
 
 DYNAMICS = "dynamics"
 MANIFOLD = "unit quaternions"
@@ -99,14 +100,18 @@ class Transcription:
     """
 
     def __init__(self, problem: Problem, model: SymbolicModel | None = None, parametric: bool = False,
-                 formulation: Formulation | None = None):
+                 formulation: Formulation | None = None, shared: SharedDynamics | None = None):
         self.problem = problem
         self.parametric = parametric
         self._params: list[tuple[tuple[str, str], ca.MX, np.ndarray]] = []
         #: the formulation choices, resolved for this problem (``spacetime.formulation``)
         self.formulation: Formulation = (formulation or problem.formulation).resolve(problem)
         self.weak_newton_finest = bool(self.formulation.weak_newton_finest)
-        self.model = (model or symbolic_model(problem.character)).for_problem(problem)
+        #: the dynamics shared with the other grids of the solve (``transcription.shared``), or None
+        self.shared = shared
+        model = model or symbolic_model(problem.character)
+        model.shared = shared
+        self.model = model.for_problem(problem)
         self.times = problem.times
         self.h = problem.h  # the base step: every interval's unless the grid is refined (``steps``)
         self.uniform = problem.uniform
@@ -766,8 +771,8 @@ class Transcription:
         g = nlp["g"]
         g_rest = ca.vertcat(*[b.expr for b in others])[order.tolist()] if len(cat) else ca.MX(0, 1)
         model = self.model
-        # Inside shared_dynamics() (the grids of one solve): the residual with the step as an input, whose
-        # stage derivatives are derived once for every grid; else this grid's own.
+        # With shared stage derivatives (the grids of one solve): the residual with the step as an input,
+        # whose stage derivatives are derived once for every grid; else this grid's own.
         r_h = model.residual_for_derivatives_h() if hasattr(model, "residual_for_derivatives_h") else None
         r = r_h if r_h is not None else (
             model.residual_for_derivatives(self.h) if hasattr(model, "residual_for_derivatives") else model.residual(self.h))
@@ -789,7 +794,7 @@ class Transcription:
         if weak and rest_y is None:
             return None  # (the weighted rows are assembled on the sample-value path only)
         stages = StageRows(r, inputs, rows, float(blocks[self._stage_block].scale), P, rest_y, weights,
-                           step=self.h if r_h is not None else None, params=params)
+                           step=self.h if r_h is not None else None, params=params, shared=self.shared)
         return derivative_functions(self.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
 
     # -- numbers ----------------------------------------------------------------------------------------
@@ -918,6 +923,8 @@ class _WithParameters:
         return self.fun(x, self.tr.p_values)
 
 
-def transcribe(problem: Problem, formulation: Formulation | None = None) -> Transcription:
-    """The sparse NLP of ``problem`` on its sample grid (``formulation``: instead of ``problem.formulation``)."""
-    return Transcription(problem, formulation=formulation)
+def transcribe(problem: Problem, formulation: Formulation | None = None,
+               shared: SharedDynamics | None = None) -> Transcription:
+    """The sparse NLP of ``problem`` on its sample grid (``formulation``: instead of ``problem.formulation``;
+    ``shared``: the dynamics the solve's other grids share, ``transcription.shared``)."""
+    return Transcription(problem, formulation=formulation, shared=shared)

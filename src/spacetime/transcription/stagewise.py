@@ -33,6 +33,8 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from .shared import SharedDynamics, shared_or_built
+
 
 @dataclass
 class StageRows:
@@ -49,6 +51,7 @@ class StageRows:
     step: float | None = None  # given: ``residual`` takes the step h as a fifth input, and this is its value
     params: np.ndarray | None = None  # [N, k] given: ``residual``'s last k inputs, constants per stage (a refined
                                       # grid's steps h-, h+), not differentiated
+    shared: SharedDynamics | None = None  # with ``step``: where the h-free stage derivatives are kept
 
 
 CSE_MIN_WORK = 8000  # stages x residual instructions from which the stage functions are put through cse
@@ -75,17 +78,15 @@ def _stage_function(r: ca.Function, cse: bool = True, params: int = 0) -> tuple[
 
 def _stage_functions(stages: "StageRows", cse: bool) -> tuple[ca.Function, ca.Function]:
     """``_stage_function`` of the stage residual. With ``stages.step``, the residual's fifth input is the
-    step: the derivatives are taken with h symbolic, once per residual inside ``shared_dynamics()`` (every
-    grid of a solve), and this grid's h is bound in by one SX call (constants fold: the instructions are
+    step: the derivatives are taken with h symbolic, once per residual in ``stages.shared`` (every grid of
+    a solve), and this grid's h is bound in by one SX call (constants fold: the instructions are
     those of a derivation at this h)."""
     r = stages.residual
     if stages.params is not None:
         return _stage_function(r, cse, params=stages.params.shape[1])
     if stages.step is None:
         return _stage_function(r, cse)
-    from .multibody import shared
-
-    _, Jh, Hh = shared(("stage", id(r), cse), lambda: (r, *_stage_function(r, cse, params=1)))
+    _, Jh, Hh = shared_or_built(stages.shared, ("stage", id(r), cse), lambda: (r, *_stage_function(r, cse, params=1)))
     z = ca.SX.sym("z", Jh.size1_in(0))
     lam = ca.SX.sym("l", Hh.size1_in(1))
     h = ca.DM(float(stages.step))
