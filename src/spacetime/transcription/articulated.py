@@ -16,7 +16,8 @@ from ..errors import SceneError
 from ..terms.articulated import (ComConsistency, Contact, JointLimits, JointValue, MaxStep, MidpointDynamics,
                                  MusclePower, NoPenetration, Periodic, Pose, Rest, TorqueBound)
 from ..terms.timing import At, instant_weights, nearest_sample, samples_in
-from .multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel, _qconj, _qmul, _rotation_log
+from .multibody import CONTACT_PREFIX, MultibodyModel
+from .quaternion import qconj as _qconj, qmul as _qmul, rotation_log as _rotation_log
 from .nlp import Transcription, _Block, register_cost_compiler, register_goal_compiler
 
 

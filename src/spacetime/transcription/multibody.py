@@ -1,28 +1,17 @@
-"""Symbolic dynamics of articulated figures: Lagrange's equations over the transformation hierarchy.
+"""The symbolic model of an articulated figure: its Newtonian residual per sample, inputs, outputs and caches.
 
-Every body i has a world transform W_i(q) (4x4), the product of the static frames and joint transforms
-from the root down. With M_i the body's 4x4 mass-moment matrix (integral of [x;1][x;1]^T dm in its
-frame), the kinetic energy is T = 1/2 sum_i tr(W_i' M_i W_i'^T) and Lagrange's equations give, for every
-velocity coordinate j (Witkin & Kass's Newtonian constraint of a transformation hierarchy),
+The residual of sample i in velocity coordinates (nv rows),
 
-    sum_i tr(dW_i/dq_j M_i W_i''^T) - sum_i m_i g . dW_i/dq_j c_i
-        + armature_j q_j'' + damping_j q_j' + stiffness_j (q_j - q_spring,j)
-        - (actuator forces)_j - sum_k (J_k^T F_k)_j = 0.
+    r_i = generalized force(q_i, q'_i, q''_i) + armature q''_i + damping q'_i + stiffness (q_i - q_spring)
+          - (actuator forces)_i - sum_k J_k(q_i)^T F_k,i,
 
-Coordinates that are unit quaternions (ball and free joints) are handled on their manifold: W_i is
-written as a function of the configuration *and* a tangent perturbation d in R^nv,
-q (+) d (hinges and slides add d; a rotation R becomes R Exp(d), d in the body frame, as MuJoCo's qvel),
-so dW/dq_j is the derivative with respect to d_j at d = 0, W' = J v and W'' = J a + (d/dd (J v)) v
-(CasADi ``jtimes``, forward mode), and the generalized force is J^T vec(W'' M - g c^T) (``jtimes``,
-reverse mode). Only first and second derivatives at d = 0 are ever taken, so Exp(d) is written as its
-second-order expansion I + [d] + [d]^2/2, which is exact for them and free of the sin(|d|)/|d| singularity.
-
-Finite differences on the samples (default, central): q'_i = (q_{i+1} - q_{i-1}) / 2h and
-q''_i = (q_{i+1} - 2 q_i + q_{i-1}) / h^2. For a rotation, the steps to the neighbours are measured in the
-body frame of sample i, d+ = log(q_i^* q_{i+1}) and d- = -log(q_i^* q_{i-1}), and q' = (d+ + d-) / 2h,
-q'' = (d+ - d-) / h^2. The logarithm is written as a polynomial in g = v / w (``_rotation_log``): smooth,
-no square root, invariant under q -> -q and under scaling of q, and equal to MuJoCo's differences. Quaternions are kept unit by one equality row per
-sample and quaternion (|q|^2 = 1, ``sample_constraints``); the dynamics themselves read q / |q|.
+with q', q'' the finite differences on the manifold (``transcription.kinematics``) and the generalized force
+by Lagrange's equations (``transcription.lagrange``) or Newton-Euler (``transcription.newton_euler``),
+the character's ``dynamics``; or the variational rows (``transcription.variational``). The residual comes
+in the variants the transcription asks for: numeric step h, h an input (free duration, shared stage
+derivatives), the two steps of a refined grid; the stage derivatives take whichever formulation has fewer
+operations. Quaternions are kept unit by one equality row per sample and quaternion (|q|^2 = 1,
+``sample_constraints``); the dynamics themselves read q / |q|.
 """
 
 from __future__ import annotations
@@ -34,67 +23,13 @@ import casadi as ca
 import numpy as np
 
 from ..character.base import ForceChannel
-from ..character.multibody import MUSCLE_CHANNEL, Multibody, quat_to_matrix
-from .models import SymbolicModel, register_model, unequal_step_differences
+from ..character.multibody import MUSCLE_CHANNEL, Multibody
+from . import lagrange, newton_euler, variational
+from .kinematics import body_poses, build_frames, com_numeric, differences, mirrored_neighbour
+from .models import SymbolicModel, register_model
 from .shared import shared_or_built
 
 CONTACT_PREFIX = "contact:"
-# -- small SX helpers ------------------------------------------------------------------------------------
-def _hat(v) -> ca.SX:
-    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
-
-
-def _quat_matrix(q) -> ca.SX:
-    """Rotation of a (not necessarily unit) quaternion w x y z: the rotation of q / |q|."""
-    w, v = q[0], q[1:4]
-    n = ca.sumsqr(q)
-    K = _hat(v)
-    return ca.SX.eye(3) + 2.0 / n * (w * K + K @ K)
-
-
-def _exp2(d) -> ca.SX:
-    """Exp(d) to second order: exact for first and second derivatives at d = 0 (all we take)."""
-    K = _hat(d)
-    return ca.SX.eye(3) + K + 0.5 * (K @ K)
-
-
-def _axis_rotation(a: np.ndarray, theta) -> ca.SX:
-    K = ca.DM(_hat_np(a))
-    return ca.SX.eye(3) + ca.sin(theta) * K + (1 - ca.cos(theta)) * (K @ K)
-
-
-def _hat_np(v) -> np.ndarray:
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]], float)
-
-
-def _H(R, p) -> ca.SX:
-    return ca.vertcat(ca.horzcat(R, p), ca.horzcat(ca.DM.zeros(1, 3), ca.DM.ones(1, 1)))
-
-
-def _qmul(a, b) -> ca.SX:
-    aw, av, bw, bv = a[0], a[1:4], b[0], b[1:4]
-    return ca.vertcat(aw * bw - ca.dot(av, bv), aw * bv + bw * av + ca.cross(av, bv))
-
-
-def _qconj(a) -> ca.SX:
-    return ca.vertcat(a[0], -a[1:4])
-
-
-_LOG_TERMS = 16
-
-
-def _rotation_log(q) -> ca.SX:
-    """Rotation vector of a relative rotation (the logarithm, as MuJoCo's ``mj_differentiatePos``).
-
-    With g = v / w (invariant under q -> -q and under scaling), log q = 2 g atan(|g|) / |g|, and
-    atan(r)/r = sum_k (-1)^k r^2k / (2k + 1): a polynomial in g, smooth at 0 where the textbook
-    formula has a 0/0. 16 terms are exact to 1e-10 for steps up to 1 rad between samples."""
-    g = q[1:4] / q[0]
-    x = ca.sumsqr(g)
-    acc = 0
-    for k in reversed(range(_LOG_TERMS)):
-        acc = (-1) ** k / (2 * k + 1) + x * acc if k < _LOG_TERMS - 1 else (-1) ** k / (2 * k + 1)
-    return 2.0 * g * acc
 
 
 @dataclass(frozen=True)
@@ -134,32 +69,7 @@ class MultibodyModel(SymbolicModel):
         return W
 
     def _build_frames(self, q, d) -> list[ca.SX]:
-        c = self.character
-        W: list[ca.SX] = []
-        for b in c.bodies:
-            T = ca.SX.eye(4) if b.parent < 0 else W[b.parent]
-            free = [j for j in b.joints if c.joints[j].type == "free"]
-            if free:
-                j = c.joints[free[0]]
-                R = _quat_matrix(q[j.qadr + 3: j.qadr + 7]) @ _exp2(d[j.dadr + 3: j.dadr + 6])
-                W.append(_H(R, q[j.qadr: j.qadr + 3] + d[j.dadr: j.dadr + 3]))
-                continue
-            T = T @ ca.DM(_static(b.pos, b.quat))
-            for ji in b.joints:
-                j = c.joints[ji]
-                a, p = np.asarray(j.axis, float), np.asarray(j.pos, float)
-                if j.type == "hinge":
-                    th = q[j.qadr] - j.qpos0[0] + d[j.dadr]
-                    T = T @ _H(ca.SX.eye(3), ca.DM(p)) @ _H(_axis_rotation(a, th), ca.DM.zeros(3)) \
-                        @ _H(ca.SX.eye(3), ca.DM(-p))
-                elif j.type == "slide":
-                    s = q[j.qadr] - j.qpos0[0] + d[j.dadr]
-                    T = T @ _H(ca.SX.eye(3), ca.DM(a) * s)
-                else:  # ball
-                    R = _quat_matrix(q[j.qadr: j.qadr + 4]) @ _exp2(d[j.dadr: j.dadr + 3])
-                    T = T @ _H(ca.SX.eye(3), ca.DM(p)) @ _H(R, ca.DM.zeros(3)) @ _H(ca.SX.eye(3), ca.DM(-p))
-            W.append(T)
-        return W
+        return build_frames(self.character, q, d)
 
     @property
     def nr(self) -> int:
@@ -234,115 +144,15 @@ class MultibodyModel(SymbolicModel):
         return self.generalized_force_lagrange(q, v, a)
 
     def generalized_force_newton_euler(self, q, v, a) -> ca.SX:
-        """The same generalized force by the recursive Newton-Euler algorithm (world-frame spatial vectors
-        at the world origin, Featherstone), checked against the Lagrangian form and mj_inverse in tests.
-
-        Columns S of the motion subspace: hinge (a, r x a) at anchor r; slide (0, a); ball and the free
-        joint's rotation: the child frame's axes through the anchor (their rate is V x S); the free joint's
-        translation: world axes (0, e_k), constant in time. Fewer operations than the Lagrangian form for
-        planar chains (luxo: 342 vs 811 per sample), about the same for a free 3D root."""
-        c = self.character
-        W = self._frames(q, ca.DM.zeros(self.nv))
-
-        def crm(V, X):  # spatial motion cross product V x X
-            w, u = V[0:3], V[3:6]
-            return ca.vertcat(ca.cross(w, X[0:3]), ca.cross(w, X[3:6]) + ca.cross(u, X[0:3]))
-
-        def crf(V, F):  # spatial force cross product V x* F
-            w, u = V[0:3], V[3:6]
-            return ca.vertcat(ca.cross(w, F[0:3]) + ca.cross(u, F[3:6]), ca.cross(w, F[3:6]))
-
-        g = ca.DM(c.gravity)
-        nb = len(c.bodies)
-        Vb, Ab = [None] * nb, [None] * nb
-        cols: list[list[tuple[int, ca.SX]]] = [[] for _ in range(nb)]
-        for i, b in enumerate(c.bodies):
-            V = ca.SX.zeros(6) if b.parent < 0 else Vb[b.parent]
-            A = ca.vertcat(0, 0, 0, -g) if b.parent < 0 else Ab[b.parent]
-            # Walk the body's joints in order, as MuJoCo does: each joint's axis and anchor live in the
-            # frame accumulated before it (a hinge or slide does not move its own axis).
-            T = (ca.SX.eye(4) if b.parent < 0 else W[b.parent]) @ ca.DM(_static(b.pos, b.quat))
-            for ji in b.joints:
-                j = c.joints[ji]
-                R0, p0 = T[:3, :3], T[:3, 3]
-                group = []  # (column, dof, constant-in-time?)
-                if j.type in ("hinge", "slide"):
-                    ax = R0 @ ca.DM(j.axis)
-                    r = R0 @ ca.DM(j.pos) + p0
-                    S = ca.vertcat(ax, ca.cross(r, ax)) if j.type == "hinge" else ca.vertcat(ca.DM.zeros(3), ax)
-                    group.append((S, j.dadr, False))
-                    if j.type == "hinge":
-                        th = q[j.qadr] - j.qpos0[0]
-                        pj = ca.DM(np.asarray(j.pos, float))
-                        T = T @ _H(ca.SX.eye(3), pj) @ _H(_axis_rotation(np.asarray(j.axis, float), th),
-                                                          ca.DM.zeros(3)) @ _H(ca.SX.eye(3), -pj)
-                    else:
-                        T = T @ _H(ca.SX.eye(3), ca.DM(np.asarray(j.axis, float)) * (q[j.qadr] - j.qpos0[0]))
-                elif j.type == "ball":
-                    pj = ca.DM(np.asarray(j.pos, float))
-                    T = T @ _H(ca.SX.eye(3), pj) @ _H(_quat_matrix(q[j.qadr:j.qadr + 4]), ca.DM.zeros(3)) \
-                        @ _H(ca.SX.eye(3), -pj)
-                    R1 = T[:3, :3]
-                    r = R0 @ pj + p0
-                    for k in range(3):
-                        group.append((ca.vertcat(R1[:, k], ca.cross(r, R1[:, k])), j.dadr + k, False))
-                else:  # free: world translation, then rotation about the body origin in the body's axes
-                    T = W[i]
-                    R1, p1 = T[:3, :3], T[:3, 3]
-                    for k in range(3):
-                        e = ca.DM.zeros(3)
-                        e[k] = 1
-                        group.append((ca.vertcat(ca.DM.zeros(3), e), j.dadr + k, True))
-                    for k in range(3):
-                        group.append((ca.vertcat(R1[:, k], ca.cross(p1, R1[:, k])), j.dadr + 3 + k, False))
-                # A joint's columns move with the frame after the whole joint: their rate is V_after x S.
-                for S, k, _ in group:
-                    V = V + S * v[k]
-                for S, k, const in group:
-                    A = A + S * a[k] + (0 if const else crm(V, S) * v[k])
-                cols[i] += [(k, S) for S, k, _ in group]
-            Vb[i], Ab[i] = V, A
-        # Spatial inertias at the world origin and the backward pass.
-        F = [None] * nb
-        for i, b in enumerate(c.bodies):
-            R, p = W[i][:3, :3], W[i][:3, 3]
-            Rc = R @ ca.DM(quat_to_matrix(np.asarray(b.iquat)))
-            Ic = Rc @ ca.DM(np.diag(b.inertia)) @ Rc.T
-            cw = R @ ca.DM(b.com) + p
-            C = _hat(cw)
-            I6 = ca.vertcat(ca.horzcat(Ic + b.mass * (C @ C.T), b.mass * C),
-                            ca.horzcat(b.mass * C.T, b.mass * ca.SX.eye(3)))
-            F[i] = I6 @ Ab[i] + crf(Vb[i], I6 @ Vb[i])
-        tau = [None] * self.nv
-        for i in reversed(range(nb)):
-            for k, S in cols[i]:
-                tau[k] = ca.dot(S, F[i])
-            par = c.bodies[i].parent
-            if par >= 0:
-                F[par] = F[par] + F[i]
-        return ca.vertcat(*tau) + self._passive_and_armature(q, v, a)
+        """The same generalized force by the recursive Newton-Euler algorithm (``transcription.newton_euler``),
+        checked against the Lagrangian form and mj_inverse in tests."""
+        return newton_euler.generalized_force(self, q, v, a) + self._passive_and_armature(q, v, a)
 
     def generalized_force_lagrange(self, q, v, a) -> ca.SX:
-        """What the joints must receive for the motion (q, q', q''): M(q) q'' + c(q, q') - passive forces.
-
-        Equal to MuJoCo's ``qfrc_inverse`` with contacts and constraints off (checked in the tests).
-        """
-        c = self.character
-        d = self._d
-        W = self._frames(q, d)
-        Wv = ca.vertcat(*[ca.vec(Wi) for Wi in W])
-        Wd = ca.jtimes(Wv, d, v)
-        Wdd = ca.jtimes(Wd, d, v) + ca.jtimes(Wv, d, a)
-        zero = ca.DM.zeros(c.nv)
-        Wdd = ca.substitute(Wdd, d, zero)
-        g = np.zeros(4)
-        g[:3] = c.gravity
-        E = []
-        for i, (Mi, b) in enumerate(zip(self._M, c.bodies)):
-            Wdd_i = ca.reshape(Wdd[16 * i: 16 * (i + 1)], 4, 4)
-            E.append(ca.vec(Wdd_i @ ca.DM(Mi) - ca.DM(np.outer(g, Mi[3, :]))))
-        Q = ca.substitute(ca.jtimes(Wv, d, ca.vertcat(*E), True), d, zero)
-        return Q + self._passive_and_armature(q, v, a)
+        """What the joints must receive for the motion (q, q', q''): M(q) q'' + c(q, q') - passive forces
+        (``transcription.lagrange``). Equal to MuJoCo's ``qfrc_inverse`` with contacts and constraints off
+        (checked in the tests)."""
+        return lagrange.generalized_force(self, q, v, a) + self._passive_and_armature(q, v, a)
 
     def _passive_and_armature(self, q, v, a) -> ca.SX:
         c = self.character
@@ -395,36 +205,8 @@ class MultibodyModel(SymbolicModel):
 
     # -- finite differences on the manifold -------------------------------------------------------------------
     def differences(self, qm, q, qp, h, h_next=None) -> tuple[ca.SX, ca.SX]:
-        """q' and q'' (nv each) at the middle sample by central differences (rotations: Cayley steps).
-        With ``h_next``, ``h`` is the step to the previous sample and ``h_next`` to the next one (a refined
-        grid): the non-uniform differences of ``transcription.nlp``, which equal the central ones when the
-        two steps do."""
-        c = self.character
-        v = [None] * c.nv
-        a = [None] * c.nv
-
-        def diff(dp, dm):  # dp = q_{i+1} - q_i, dm = q_i - q_{i-1}
-            if h_next is None:
-                return (dp + dm) / (2 * h), (dp - dm) / h**2
-            return unequal_step_differences(dp, dm, h, h_next)
-
-        for j in c.joints:
-            lin = 3 if j.type == "free" else (1 if j.type in ("hinge", "slide") else 0)
-            for k in range(lin):
-                if h_next is None:  # (the uniform expressions as they always were: the same rounding)
-                    v[j.dadr + k] = (qp[j.qadr + k] - qm[j.qadr + k]) / (2 * h)
-                    a[j.dadr + k] = (qp[j.qadr + k] - 2 * q[j.qadr + k] + qm[j.qadr + k]) / h**2
-                else:
-                    v[j.dadr + k], a[j.dadr + k] = diff(qp[j.qadr + k] - q[j.qadr + k], q[j.qadr + k] - qm[j.qadr + k])
-            if j.type in ("ball", "free"):
-                o = j.qadr + (3 if j.type == "free" else 0)
-                od = j.dadr + (3 if j.type == "free" else 0)
-                qi = q[o: o + 4]
-                dp = _rotation_log(_qmul(_qconj(qi), qp[o: o + 4]))
-                dm = -_rotation_log(_qmul(_qconj(qi), qm[o: o + 4]))
-                for k in range(3):
-                    v[od + k], a[od + k] = diff(dp[k], dm[k])
-        return ca.vertcat(*v), ca.vertcat(*a)
+        """q' and q'' (nv each) at the middle sample (``kinematics.differences``; ``h_next``: a refined grid)."""
+        return differences(self.character, qm, q, qp, h, h_next)
 
     def effort_of(self, tr, channel: str, samples) -> ca.MX:
         """Motors: h sum tau^2. Muscles: h sum f^2 of the muscle *forces* f = kp (target - q) - kv q'
@@ -462,19 +244,7 @@ class MultibodyModel(SymbolicModel):
 
     def mirrored_neighbour(self, q0, q1):
         """The sample that makes the central-difference velocity at q0 zero, given its neighbour q1."""
-        c = self.character
-        parts = []
-        for j in c.joints:
-            if j.type in ("hinge", "slide"):
-                parts.append(q1[j.qadr])
-            else:
-                lin = 3 if j.type == "free" else 0
-                if lin:
-                    parts.append(q1[j.qadr: j.qadr + 3])
-                o = j.qadr + lin
-                a, b = q0[o: o + 4], q1[o: o + 4]
-                parts.append(_qmul(_qmul(a, _qconj(b)), a))
-        return ca.vertcat(*parts)
+        return mirrored_neighbour(self.character, q0, q1)
 
     def residual(self, h: float) -> ca.Function:
         # Built once per step h: the dynamics, the ghost rest rows and the force guess all ask for it, and
@@ -631,52 +401,15 @@ class MultibodyModel(SymbolicModel):
 
     # -- variational (discrete Euler-Lagrange) rows --------------------------------------------------------------
     def lagrangian(self, q, v) -> ca.SX:
-        """L = T - V for hinge/slide coordinates: T = 1/2 sum_i tr(W_i' M_i W_i'^T) + 1/2 armature v^2,
-        V = -sum_i m_i g . (world COM of i) + 1/2 stiffness (q - springref)^2."""
-        c = self.character
-        d, zero = self._d, ca.DM.zeros(c.nv)
-        Wq = self._frames(q, d)  # W(q (+) d): W' = dW/dd v at d = 0 (q itself may be an expression)
-        W = [ca.substitute(Wi, d, zero) for Wi in Wq]
-        g = np.zeros(4)
-        g[:3] = c.gravity
-        T = 0
-        V = 0
-        for Wqi, Wi, Mi in zip(Wq, W, self._M):
-            Wd = ca.reshape(ca.substitute(ca.jtimes(ca.vec(Wqi), d, v), d, zero), 4, 4)
-            T = T + 0.5 * ca.trace(Wd @ ca.DM(Mi) @ Wd.T)
-            V = V - ca.dot(ca.DM(g), Wi @ ca.DM(Mi[:, 3]))
-        for j in c.joints:
-            k = j.dadr
-            T = T + 0.5 * j.armature[0] * v[k] ** 2
-            if j.stiffness:
-                V = V + 0.5 * j.stiffness * (q[j.qadr] - j.springref[0]) ** 2
-        return T - V
+        """L = T - V for hinge/slide coordinates (``transcription.variational``)."""
+        return variational.lagrangian(self, q, v)
 
     def discrete_lagrangian(self, qa, qb, h: float) -> ca.SX:
         """Midpoint discrete Lagrangian L_d(q_a, q_b) = h L((q_a + q_b) / 2, (q_b - q_a) / h)."""
-        return h * self.lagrangian(0.5 * (qa + qb), (qb - qa) / h)
+        return variational.discrete_lagrangian(self, qa, qb, h)
 
     def _residual_variational(self, h: float) -> ca.Function:
-        """The Newtonian row as the forced discrete Euler-Lagrange equation of the midpoint L_d, divided by -h:
-
-            -(D2 L_d(q_{i-1}, q_i) + D1 L_d(q_i, q_{i+1})) / h + damping q'_i - actuation_i - J^T F_i = 0,
-
-        the first term d/dq_i [L_d(q_{i-1}, q_i) + L_d(q_i, q_{i+1})]. Same signature, units (force) and sign
-        as the central row (which it approaches at O(h^2) on a smooth motion); inertia, gravity, armature
-        and joint springs come from L (conservative, so the discrete motion has no energy drift from the
-        discretization), damping, actuators and contacts are forces at sample i with the central q'_i."""
-        c = self.character
-        if self._quat_adrs:
-            raise ValueError("variational discretization: hinge and slide joints only")
-        qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("q_prev", "q", "q_next"))
-        u = ca.SX.sym("u", self.nu)
-        v, _ = self.differences(qm, q, qp, h)
-        S = self.discrete_lagrangian(qm, q, h) + self.discrete_lagrangian(q, qp, h)
-        damp = np.zeros(c.nv)
-        for j in c.joints:
-            damp[j.dadr: j.dadr + j.nv] = j.damping
-        r = -ca.gradient(S, q) / h + ca.DM(damp) * v - self.actuation(q, v, u) - self.contact_forces(q, u)
-        return ca.Function("newton", [qm, q, qp, u], [r], ["q_prev", "q", "q_next", "u"], ["r"])
+        return variational.residual(self, h)
 
     def sample_constraints(self, q: ca.SX) -> ca.SX | None:
         """|quaternion|^2 - 1 = 0 for every ball/free joint (keeps the gauge of q / |q| fixed)."""
@@ -705,32 +438,10 @@ class MultibodyModel(SymbolicModel):
 
     def body_poses(self, Q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """World position and orientation (w x y z) of every body on every sample (MuJoCo's kinematics)."""
-        import mujoco
-
-        m = self.character.mj_model
-        d = mujoco.MjData(m)
-        n = Q.shape[0]
-        pos = np.zeros((m.nbody - 1, n, 3))
-        quat = np.zeros((m.nbody - 1, n, 4))
-        for i in range(n):
-            d.qpos[:] = Q[i]
-            mujoco.mj_kinematics(m, d)
-            pos[:, i] = d.xpos[1:]
-            quat[:, i] = d.xquat[1:]
-        return {b: (pos[k], quat[k]) for k, b in enumerate(self.character.body_names)}
+        return body_poses(self.character, Q)
 
     def _com_numeric(self, Q: np.ndarray) -> np.ndarray:
-        import mujoco
-
-        m = self.character.mj_model
-        d = mujoco.MjData(m)
-        out = np.zeros((Q.shape[0], 3))
-        for i in range(Q.shape[0]):
-            d.qpos[:] = Q[i]
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            out[i] = d.subtree_com[0]
-        return out
+        return com_numeric(self.character, Q)
 
     def default_guess(self, times, targets):
         c = self.character
@@ -783,11 +494,6 @@ class MultibodyModel(SymbolicModel):
         return extra
 
 
-def _static(pos, quat) -> np.ndarray:
-    H = np.eye(4)
-    H[:3, :3] = quat_to_matrix(np.asarray(quat, float))
-    H[:3, 3] = pos
-    return H
 
 
 register_model(Multibody, MultibodyModel)
