@@ -39,6 +39,7 @@ from spacetime.motion import Motion, SolverInfo  # noqa: E402
 from spacetime.solver import solve  # noqa: E402
 from spacetime.solver.solve import CompiledProblem  # noqa: E402
 from spacetime.terms.articulated import Contact, JointLimits, NoPenetration, Pose, Rest, TorqueBound  # noqa: E402
+from spacetime.formulation import Formulation  # noqa: E402
 from spacetime.transcription.articulated import friction_rows  # noqa: E402
 from spacetime.transcription.guess import from_motion  # noqa: E402
 from spacetime.transcription.nlp import Transcription  # noqa: E402
@@ -132,7 +133,8 @@ def solve_refined(problem, t: np.ndarray, init: Motion, max_iter: int) -> tuple[
             add(P[2, :] - goal.height, 0.0, 0.0)
             add(P[0, 1:] - P[0, :-1], 0.0, 0.0)
             F = U[o:o + 3, [i - 1 for i in on if 0 < i < n - 1]]
-            add(friction_rows(F, goal.mu, True, h_min), 0.0, np.inf)  # the transcription's rows for this step
+            linear = h_min <= Formulation().linear_cone_max_step  # the transcription's rows for this step
+            add(friction_rows(F, goal.mu, True, linear), 0.0, np.inf)
             off = [i for i in range(n) if i not in set(held)]
             add(m.points(Q[:, off], goal.body, goal.point)[2, :] - goal.height, 0.0, np.inf)
         elif isinstance(goal, NoPenetration):

@@ -16,9 +16,12 @@ from ..errors import SceneError
 from ..terms.articulated import (ComConsistency, Contact, JointLimits, JointValue, MaxStep, MidpointDynamics,
                                  MusclePower, NoPenetration, Periodic, Pose, Rest, TorqueBound)
 from ..terms.timing import At, instant_weights, nearest_sample, samples_in
+from .models import Step
 from .multibody import CONTACT_PREFIX, MultibodyModel
 from .quaternion import qconj as _qconj, qmul as _qmul, rotation_log as _rotation_log
-from .nlp import Transcription, _Block, register_cost_compiler, register_goal_compiler
+from .compilers import register_cost_compiler, register_goal_compiler
+from .nlp import Transcription
+from .rows import Rows as _Block
 
 
 def _char(tr: Transcription, goal) -> Multibody:
@@ -219,12 +222,13 @@ def _ghost_rest(tr: Transcription, goal: Rest, start: bool, t: float) -> _Block:
     ghost = model.mirrored_neighbour(q0, q1)
     h = tr.h if tr.uniform else float(tr.steps[0] if start else tr.steps[-1])  # the end interval's step
     if tr.free_time:  # h = T / (n - 1) with T an unknown: posed times h^2 as the Newtonian rows are
-        f = model.residual_h()
+        f = model.stage_residual(Step.INPUT)
         r = f(ghost, q0, q1, u, tr.hs) if start else f(q1, q0, ghost, u, tr.hs)
         b = _block(goal, tr.hs**2 * r, 0.0, 0.0, [t], [st])
         b.scale, b.scale_h2 = h**2, True
         return b
-    r = model.residual(h)(ghost, q0, q1, u) if start else model.residual(h)(q1, q0, ghost, u)
+    f = model.stage_residual(Step.FIXED, h)
+    r = f(ghost, q0, q1, u) if start else f(q1, q0, ghost, u)
     s = h**2
     b = _block(goal, s * r, 0.0, 0.0, [t], [st])
     b.scale = s
@@ -647,7 +651,7 @@ def _muscle_power(tr: Transcription, cost: MusclePower) -> ca.MX:
     qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
     u = ca.SX.sym("u", model.nu)
     hm, hp = ca.SX.sym("hm"), ca.SX.sym("hp")
-    v, _ = model.differences_on(tr, qm, q, qp, hm, hp)
+    v, _ = model.differences_on(tr.grid, qm, q, qp, hm, hp)
     tau = model.actuation(q, v, u)
     f = ca.Function("power", [qm, q, qp, u, hm, hp], [ca.sumsqr(tau * v)])
     idx = samples_in(cost.when, tr.times, 1, tr.n - 2)

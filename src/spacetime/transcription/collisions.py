@@ -27,7 +27,9 @@ from ..character.geometry import Geometry, Shape, figure_geometry
 from ..errors import SceneError
 from ..terms.articulated import Collisions, Contact
 from .articulated import _char, _held
-from .nlp import Transcription, _Block, register_goal_compiler
+from .compilers import register_goal_compiler
+from .nlp import Transcription
+from .rows import Rows as _Block
 
 #: The soft minimum's temperature (m) of ``Formulation.collision_aggregate``'s rows: one row per floor geom /
 #: body pair and pose, m - log(sum exp(-(r_k - m) / SOFTMIN)) * SOFTMIN with m = min r_k, which is at most

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..terms.library import Position
 from ..terms.timing import At
+from .models import Step
 
 if TYPE_CHECKING:
     from ..motion import Motion
@@ -54,7 +55,7 @@ def balancing_forces(tr: "Transcription", Q: np.ndarray) -> np.ndarray:
     """Forces [n-2, nu] that hold each interior pose of ``Q`` [n, nq] at rest (least squares)."""
     nq, nu, m = tr.nq, tr.nu, tr.n - 2
     q, u = ca.SX.sym("q", nq), ca.SX.sym("u", nu)
-    r = tr.model.residual(tr.h)(q, q, q, u)
+    r = tr.model.stage_residual(Step.FIXED, tr.h)(q, q, q, u)
     nr = r.shape[0]  # residual rows: one per velocity coordinate (nv may differ from nq)
     F = ca.Function("rest", [q, u], [r, ca.jacobian(r, u)]).map(m)
     Qi = np.asarray(Q, float)[1:-1].T
@@ -126,3 +127,42 @@ def make_guess(tr: "Transcription", init: Any = None) -> np.ndarray:
     if x.shape != (tr.nw,):
         raise ValueError(f"an initial vector of unknowns must have {tr.nw} entries, got {x.size}")
     return x
+
+
+def force_guess(tr: "Transcription", Q: np.ndarray) -> np.ndarray:
+    """Forces that best explain the positions Q: per sample, the (lightly regularized) least-squares
+    solution of the Newtonian residual, which is linear in the forces, over the unknowns not fixed
+    by bounds. With these, a guess is as close to obeying Newton as its positions allow."""
+    n, nu = tr.n, tr.nu
+    if n < 3 or nu == 0 or tr.basis_u.is_derived:  # derived forces are no unknowns: nothing to guess
+        return np.zeros((max(n - 2, 0), nu))
+    u = ca.SX.sym("u", nu)
+    qs = [ca.SX.sym(k, tr.nq) for k in ("qm", "q", "qp")]
+    if tr.uniform:
+        r = tr.model.stage_residual(Step.FIXED, tr.h)(*qs, u)
+        lin = ca.Function("lin", qs, [ca.substitute(r, u, ca.DM.zeros(nu)), ca.jacobian(r, u)]).map(n - 2)
+        R0, J = lin(Q[:-2].T, Q[1:-1].T, Q[2:].T)
+    else:
+        hs = [ca.SX.sym("hm"), ca.SX.sym("hp")]
+        r = tr.model.stage_residual(Step.STEPS)(*qs, u, *hs)
+        lin = ca.Function("lin", qs + hs, [ca.substitute(r, u, ca.DM.zeros(nu)), ca.jacobian(r, u)]).map(n - 2)
+        hm, hp = tr.interior_steps()
+        R0, J = lin(Q[:-2].T, Q[1:-1].T, Q[2:].T, hm[None, :], hp[None, :])
+    R0, J = np.asarray(R0), np.asarray(J)
+    nr = R0.shape[0]
+    U = np.zeros((n - 2, nu))
+    sampled = tr.basis_u.is_identity  # else the bounds are on coefficients, not on these samples
+    for i in range(n - 2):
+        if sampled:
+            lo, hi = tr.lbx[tr.u_idx[i]], tr.ubx[tr.u_idx[i]]
+        else:
+            lo, hi = np.full(nu, -np.inf), np.full(nu, np.inf)
+        free = lo < hi
+        A = J[:, i * nu:(i + 1) * nu][:, free]
+        if A.size:
+            scale = max(1.0, float(np.abs(A).max()))
+            sol = np.linalg.lstsq(np.vstack([A, 1e-6 * scale * np.eye(A.shape[1])]),
+                                  np.concatenate([-R0[:, i], np.zeros(A.shape[1])]), rcond=None)[0]
+            U[i, free] = sol
+        U[i] = np.clip(U[i], lo, hi)
+    return U

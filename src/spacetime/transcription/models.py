@@ -1,13 +1,17 @@
-"""Symbolic dynamics and kinematics of characters (CasADi).
+"""The model interface of the transcription: what a character's symbolic face (CasADi) must provide.
 
-Every character becomes a ``SymbolicModel``: one Newtonian residual per sample, written once as a CasADi
-``Function`` of (q_{i-1}, q_i, q_{i+1}, u_i) and later mapped over all interior samples, plus the
-kinematic quantities terms refer to (positions of body points, body poses).
+Every character becomes a model (``Model``, implemented by subclassing ``SymbolicModel``): one Newtonian
+residual per sample, written once as a CasADi ``Function`` of (q_{i-1}, q_i, q_{i+1}, u_i) and the step(s),
+later mapped over all interior samples, plus the kinematic quantities terms refer to (positions of body
+points, body poses). The residual has one entry point, ``stage_residual(step, h)``, whose ``Step`` says how
+the grid's step enters it; a model declares the kinds it supports in ``steps``. Models receive the time
+grid (``transcription.grid.TimeGrid``) where they need one, never the transcription.
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from enum import Enum
+from typing import TYPE_CHECKING, Callable, Protocol, Sequence, runtime_checkable
 
 import casadi as ca
 import numpy as np
@@ -15,6 +19,61 @@ import numpy as np
 from ..character.base import Character, ForceChannel
 from ..character.particle import Particle
 from .shared import SharedDynamics
+
+if TYPE_CHECKING:
+    from .grid import TimeGrid
+
+
+class Step(str, Enum):
+    """How the grid's step enters a stage residual (its inputs after q_prev, q, q_next, u)."""
+
+    FIXED = "fixed"  # r(q_prev, q, q_next, u): a uniform grid's numeric h folded in
+    INPUT = "input"  # r(q_prev, q, q_next, u, h): h an input (a free duration; stage derivatives shared by grids)
+    STEPS = "steps"  # r(q_prev, q, q_next, u, h_prev, h_next): the two steps of a refined grid
+
+
+@runtime_checkable
+class Model(Protocol):
+    """What the transcription asks of a character's symbolic model.
+
+    Sizes: ``nq`` positions, ``nu`` force components over ``channels`` (``effort_channels``: those an
+    ``Effort`` without a ``force`` sums), ``nr`` Newtonian rows per sample. ``steps``: the ``Step`` kinds
+    ``stage_residual`` supports (FIXED always).
+    """
+
+    character: Character
+    shared: SharedDynamics | None
+    steps: frozenset
+
+    @property
+    def nq(self) -> int: ...
+    @property
+    def nu(self) -> int: ...
+    @property
+    def nr(self) -> int: ...
+    @property
+    def channels(self) -> list[ForceChannel]: ...
+    @property
+    def effort_channels(self) -> list[ForceChannel]: ...
+
+    def stage_residual(self, step: Step, h: float | None = None, derivatives: bool = False) -> ca.Function | None:
+        """The Newtonian residual of one sample, zero on a valid motion, with the step entering as ``step``
+        says (``h``: the numeric step of ``Step.FIXED``). ``derivatives``: the same function in the form the
+        stage-wise derivatives differentiate (may be cheaper; for ``Step.INPUT``, None unless the model
+        shares its stage derivatives across grids)."""
+        ...
+
+    def residual_horizon(self, h, Qm: ca.MX, Q: ca.MX, Qp: ca.MX, U: ca.MX) -> ca.MX: ...
+    def sample_constraints(self, q: ca.SX) -> ca.SX | None: ...
+    def point(self, q: ca.SX, body: str | None, point: tuple[float, ...]) -> ca.SX: ...
+    def points(self, Qs: ca.MX, body: str | None, point: tuple[float, ...]) -> ca.MX: ...
+    def effort_of(self, grid: "TimeGrid", channel: str, F: ca.MX, samples: Sequence[int], Q: ca.MX,
+                  U: ca.MX) -> ca.MX: ...
+    def for_problem(self, problem) -> "Model": ...
+    def guess(self, problem, times: np.ndarray) -> tuple[np.ndarray, np.ndarray | None] | None: ...
+    def default_guess(self, times: np.ndarray, targets) -> tuple[np.ndarray, np.ndarray]: ...
+    def body_poses(self, Q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]: ...
+    def motion_extra(self, Q: np.ndarray, U: np.ndarray, times: np.ndarray) -> dict: ...
 
 
 def unequal_step_differences(dp, dm, hm, hp):
@@ -25,9 +84,16 @@ def unequal_step_differences(dp, dm, hm, hp):
 
 
 class SymbolicModel:
-    """The symbolic face of a character, used by the transcription."""
+    """The symbolic face of a character, used by the transcription: the base of every ``Model``.
+
+    Subclasses implement ``residual(h)`` (``Step.FIXED``) and, for the kinds they list in ``steps``,
+    ``residual_h()`` (``Step.INPUT``) and ``residual_steps()`` (``Step.STEPS``); ``stage_residual`` is the
+    one entry point the transcription calls. ``residual_for_derivatives(h)``,
+    ``residual_for_derivatives_h()`` and ``residual_steps_for_derivatives()`` may return a cheaper form of
+    the same function for the stage-wise derivatives."""
 
     character: Character
+    steps: frozenset = frozenset({Step.FIXED})
     #: the dynamics the transcriptions of one solve share (``transcription.shared``), or None
     shared: "SharedDynamics | None" = None
 
@@ -53,9 +119,32 @@ class SymbolicModel:
         """The channels an ``Effort`` without a ``force`` sums (actuation, not contact multipliers)."""
         return self.channels
 
-    def effort_of(self, tr, channel: str, samples) -> ca.MX:
-        """h * sum of the squared actuation of ``channel`` on ``samples`` (the ``Effort`` cost)."""
-        return tr.integral_sumsqr(tr.channel(channel, samples), samples)  # symbolic when the duration floats
+    def effort_of(self, grid: "TimeGrid", channel: str, F: ca.MX, samples: Sequence[int], Q: ca.MX,
+                  U: ca.MX) -> ca.MX:
+        """The ``Effort`` cost of ``channel``: the quadrature of its squared values F (dim x len(samples)) over
+        ``samples``, h sum |F|^2 on a uniform grid (Q, U: all positions and forces, for models whose effort
+        depends on the state)."""
+        return grid.integral_sumsqr(F, samples)  # symbolic when the duration floats
+
+    def stage_residual(self, step: Step, h: float | None = None, derivatives: bool = False) -> ca.Function | None:
+        """``Model.stage_residual``: dispatches to the residual of that step kind."""
+        if step is Step.FIXED:
+            return self.residual_for_derivatives(h) if derivatives else self.residual(h)
+        if step is Step.INPUT:
+            return self.residual_for_derivatives_h() if derivatives else self.residual_h()
+        return self.residual_steps_for_derivatives() if derivatives else self.residual_steps()
+
+    def residual_for_derivatives(self, h: float) -> ca.Function:
+        """``residual(h)`` in the form the stage-wise derivatives differentiate (by default itself)."""
+        return self.residual(h)
+
+    def residual_for_derivatives_h(self) -> ca.Function | None:
+        """``residual_h()`` for stage derivatives shared by the grids of a solve; None: not shared."""
+        return None
+
+    def residual_steps_for_derivatives(self) -> ca.Function:
+        """``residual_steps()`` in the form the stage-wise derivatives differentiate (by default itself)."""
+        return self.residual_steps()
 
     def for_problem(self, problem) -> "SymbolicModel":
         """The model specialised to a problem (e.g. with the contact multipliers its terms ask for)."""
@@ -132,6 +221,8 @@ class SymbolicModel:
 
 class ParticleModel(SymbolicModel):
     """n_i = m (x_{i+1} - 2 x_i + x_{i-1}) / h^2 - f_i - m g, the seed's Newtonian constraint."""
+
+    steps = frozenset(Step)
 
     def __init__(self, character: Particle):
         self.character = character

@@ -26,7 +26,7 @@ from ..character.base import ForceChannel
 from ..character.multibody import MUSCLE_CHANNEL, Multibody
 from . import lagrange, newton_euler, variational
 from .kinematics import body_poses, build_frames, com_numeric, differences, mirrored_neighbour
-from .models import SymbolicModel, register_model
+from .models import Step, SymbolicModel, register_model
 from .shared import shared_or_built
 
 CONTACT_PREFIX = "contact:"
@@ -45,6 +45,7 @@ class MultibodyModel(SymbolicModel):
     """The symbolic face of a ``Multibody``."""
 
     expand = True  # the solver expands the NLP to SX (see solver/solve.py)
+    steps = frozenset(Step)  # (variational rows: FIXED only, a SceneError for the others)
 
     def __init__(self, character: Multibody, contacts: tuple[ContactPoint, ...] = ()):
         self.character = character
@@ -208,28 +209,27 @@ class MultibodyModel(SymbolicModel):
         """q' and q'' (nv each) at the middle sample (``kinematics.differences``; ``h_next``: a refined grid)."""
         return differences(self.character, qm, q, qp, h, h_next)
 
-    def effort_of(self, tr, channel: str, samples) -> ca.MX:
+    def effort_of(self, grid, channel: str, F, samples, Q, U) -> ca.MX:
         """Motors: h sum tau^2. Muscles: h sum f^2 of the muscle *forces* f = kp (target - q) - kv q'
         (squaring the targets themselves would pull them to zero, not save effort)."""
         if channel != MUSCLE_CHANNEL:
-            F = tr.channel(channel, samples)
             idx = list(samples)
-            if len(idx) >= 3 and idx == list(range(1, tr.n - 1)) and not self.contacts:
+            if len(idx) >= 3 and idx == list(range(1, grid.n - 1)) and not self.contacts:
                 # Trapezoid rule over the whole horizon, the end forces extrapolated linearly. With the
                 # ghost-sample rest conditions (transcription/articulated.py) this makes the cart-pole's
                 # cost and MuJoCo replay converge at O(h^2) instead of O(h). Not used with contacts,
                 # where it made the Luxo solves slower (173 -> 430 iterations).
-                u0, ue = tr.to_end(F[:, 0], F[:, 1], True), tr.to_end(F[:, -1], F[:, -2], False)
-                if tr.uniform:
-                    return tr.hs * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
-                st = tr.steps
-                return (tr.integral_sumsqr(F, idx) + 0.5 * st[0] * ca.sumsqr(u0) + 0.5 * st[-1] * ca.sumsqr(ue))
-            return tr.integral_sumsqr(F, idx)
+                u0, ue = grid.to_end(F[:, 0], F[:, 1], True), grid.to_end(F[:, -1], F[:, -2], False)
+                if grid.uniform:
+                    return grid.hs * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
+                st = grid.steps
+                return (grid.integral_sumsqr(F, idx) + 0.5 * st[0] * ca.sumsqr(u0) + 0.5 * st[-1] * ca.sumsqr(ue))
+            return grid.integral_sumsqr(F, idx)
         c = self.character
         qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
         u = ca.SX.sym("u", self.nu)
         hm, hp = ca.SX.sym("hm"), ca.SX.sym("hp")
-        v, _ = self.differences_on(tr, qm, q, qp, hm, hp)
+        v, _ = self.differences_on(grid, qm, q, qp, hm, hp)
         k0 = sum(ch.dim for ch in c.force_channels if ch.name != MUSCLE_CHANNEL)
         f = []
         for k, act in enumerate(c.muscles):
@@ -237,10 +237,10 @@ class MultibodyModel(SymbolicModel):
             f.append(act.kp * (u[k0 + k] - act.gear * q[j.qadr]) - act.kv * act.gear * v[j.dadr])
         F = ca.Function("muscle_effort", [qm, q, qp, u, hm, hp], [ca.sumsqr(ca.vertcat(*f))]).map(len(samples))
         idx = list(samples)
-        Hm, Hp = tr.step_rows(idx)
-        row = F(tr.Q[:, [i - 1 for i in idx]], tr.Q[:, idx], tr.Q[:, [i + 1 for i in idx]],
-                tr.U[:, [i - 1 for i in idx]], Hm, Hp)
-        return tr.integral(row, idx)
+        Hm, Hp = grid.step_rows(idx)
+        row = F(Q[:, [i - 1 for i in idx]], Q[:, idx], Q[:, [i + 1 for i in idx]],
+                U[:, [i - 1 for i in idx]], Hm, Hp)
+        return grid.integral(row, idx)
 
     def mirrored_neighbour(self, q0, q1):
         """The sample that makes the central-difference velocity at q0 zero, given its neighbour q1."""
@@ -254,13 +254,13 @@ class MultibodyModel(SymbolicModel):
             cache[h] = self._residual(h)
         return cache[h]
 
-    def differences_on(self, tr, qm, q, qp, hm, hp) -> tuple[ca.SX, ca.SX]:
-        """(q', q'') of a sample of ``tr``'s grid, for a stage function whose inputs ``hm``, ``hp`` take
-        ``tr.step_rows``: the grid's numeric h folded in on a uniform grid of fixed duration (``hm`` then
+    def differences_on(self, grid, qm, q, qp, hm, hp) -> tuple[ca.SX, ca.SX]:
+        """(q', q'') of a sample of ``grid``, for a stage function whose inputs ``hm``, ``hp`` take
+        ``grid.step_rows``: the grid's numeric h folded in on a uniform grid of fixed duration (``hm`` then
         unused), ``hm`` (the symbolic h) when the duration is free, both steps on a refined grid."""
-        if not tr.uniform:
+        if not grid.uniform:
             return self.differences(qm, q, qp, hm, hp)
-        return self.differences(qm, q, qp, hm if tr.free_time else tr.h)
+        return self.differences(qm, q, qp, hm if grid.free_time else grid.h)
 
     def residual_h(self) -> ca.Function:
         """r(q_prev, q, q_next, u, h): the central Newtonian row with the step an input, for a free final time

@@ -33,6 +33,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from .models import Step
 from .shared import SharedDynamics, shared_or_built
 
 
@@ -289,3 +290,72 @@ def _summation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int, source:
     A.sort_indices()
     return (ca.Sparsity(nrow, ncol, C.indptr.tolist(), C.indices.tolist()),
             ca.DM(ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist()), A.data.tolist()))
+
+
+def transcription_derivatives(tr, nlp: dict, expand: bool, compile_fn=None) -> dict[str, ca.Function] | None:
+    """``jac_g`` and ``hess_lag`` of a transcription's NLP (``Transcription.stagewise_derivatives``): its
+    Newtonian block as ``StageRows`` (through the sample values y = P w in a reduced basis; weighted by the
+    weak test functions W for reduced forces), every other row and the objective by CasADi. None where the
+    weighted rows have no sample-value path (an expert's term on w)."""
+
+    blocks = tr._blocks
+    sizes = [len(b.lb) for b in blocks]
+    start = int(np.sum(sizes[: tr._stage_block]))
+    perm = nlp["perm"]
+    where = np.empty(len(perm), int)
+    where[perm] = np.arange(len(perm))  # concatenated row -> row of g
+    n, nq, nr = tr.n, tr.nq, tr.model.nr
+    weak = not tr.basis_u.is_identity  # rows vec(s R W): weights (W^T x I) on the stage rows s r(z_i)
+    nblock = len(blocks[tr._stage_block].lb)
+    rows = where[start + np.arange(nblock)].reshape(-1, nr)
+    weights = sp.kron(sp.csr_matrix(tr._W).T, sp.identity(nr), format="csr") if weak else None
+    i = np.arange(1, n - 1)
+    if tr.basis_q.is_identity and not weak:
+        P, q_of, u_of = None, tr.q_idx, tr.u_idx
+    else:
+        # Sample values y = P w: y = [vec(Q), vec(U)], sample by sample.
+        nu, nw = tr.nu, tr.nw
+
+        def group(op, idx, dim, offset):
+            # (coo_matrix(csr_array) scrambles the entries with this scipy: through csr_matrix)
+            B = sp.csr_matrix(op.matrix).tocoo()  # samples x coefficients: V[d, i] = sum_j B[i, j] w[idx[j, d]]
+            d = np.arange(dim)
+            return ((offset + B.row[:, None] * dim + d).ravel(), idx[B.col].ravel(), np.repeat(B.data, dim))
+
+        qr, qc, qv = group(tr.basis_q, tr.q_idx, nq, 0)
+        ur, uc, uv = group(tr.basis_u, tr.u_idx, nu, n * nq)
+        P = sp.csr_matrix((np.r_[qv, uv], (np.r_[qr, ur], np.r_[qc, uc])), shape=(n * nq + (n - 2) * nu, nw))
+        q_of = np.arange(n * nq).reshape(n, nq)
+        u_of = n * nq + np.arange((n - 2) * nu).reshape(n - 2, nu)
+    inputs = np.hstack([q_of[i - 1], q_of[i], q_of[i + 1], u_of[i - 1]])
+    # The other rows, in their order in g, built without the Newtonian block.
+    others = [b for k, b in enumerate(blocks) if k != tr._stage_block]
+    cat = np.r_[np.arange(start), np.arange(start + nblock, len(perm))]  # their concatenated rows
+    order = np.argsort(where[cat], kind="stable")
+    rest_rows = where[cat][order]
+    g = nlp["g"]
+    g_rest = ca.vertcat(*[b.expr for b in others])[order.tolist()] if len(cat) else ca.MX(0, 1)
+    model = tr.model
+    # With shared stage derivatives (the grids of one solve): the residual with the step as an input,
+    # whose stage derivatives are derived once for every grid; else this grid's own.
+    r_h = model.stage_residual(Step.INPUT, derivatives=True) if Step.INPUT in model.steps else None
+    r = r_h if r_h is not None else model.stage_residual(Step.FIXED, tr.h, derivatives=True)
+    params = None
+    if not tr.uniform:  # a refined grid: r(z, h-, h+), the steps per stage
+        r = model.stage_residual(Step.STEPS, derivatives=True)
+        r_h, params = None, np.column_stack(tr.interior_steps())
+    rest_y = None
+    if P is not None:
+        # The other rows and the objective as functions of the sample values too (where they are local:
+        # their derivatives in the coefficients would couple every coefficient a sample touches).
+        Y = ca.MX.sym("y", P.shape[0])
+        Qy = ca.reshape(Y[: n * nq], nq, n)
+        Uy = ca.reshape(Y[n * nq :], tr.nu, n - 2)
+        fy, gy = ca.graph_substitute([nlp["f"], g_rest], [tr.Q, tr.U], [Qy, Uy])
+        if not ca.depends_on(ca.vertcat(fy, gy), tr.w):  # else (an expert's term on w) CasADi's on w
+            rest_y = (Y, fy, gy)
+    if weak and rest_y is None:
+        return None  # (the weighted rows are assembled on the sample-value path only)
+    stages = StageRows(r, inputs, rows, float(blocks[tr._stage_block].scale), P, rest_y, weights,
+                       step=tr.h if r_h is not None else None, params=params, shared=tr.shared)
+    return derivative_functions(tr.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)

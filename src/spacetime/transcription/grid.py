@@ -1,0 +1,121 @@
+"""The time grid of a transcription: sample times, steps, quadrature weights and the stage nearest a time.
+
+Samples t_0 < ... < t_{n-1}; interval k is [t_k, t_{k+1}] with step h_k. On a uniform grid every step is
+the base step h = T / (n - 1); a refined grid (``Problem.refine``) has its own steps, and interior sample
+i has h- = h_{i-1} and h+ = h_i. Quadrature weighs sample i by (h- + h+) / 2 (the end samples by their one
+half-step; h on a uniform grid, the rectangle rule over the interior samples). With a free duration
+(``Problem.duration_bounds``) the grid is uniform and T, hence h = T / (n - 1), is symbolic: ``bind_duration``
+sets it once the duration unknown exists, and every step-dependent quantity below uses it.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from ..problem import Problem
+from ..terms.timing import nearest_sample
+
+
+class TimeGrid:
+    """Where a problem is sampled: the numbers of its grid and the quadrature on it."""
+
+    def __init__(self, problem: Problem):
+        self.times: np.ndarray = problem.times
+        self.n: int = len(self.times)
+        self.h: float = problem.h  # the base step: every interval's unless the grid is refined (``steps``)
+        self.uniform: bool = problem.uniform
+        self.steps: np.ndarray = np.diff(self.times)  # of every interval [t_i, t_{i+1}]
+        self.duration: float = problem.duration
+        self.free_time: bool = problem.duration_bounds is not None
+        self.T = problem.duration  # the duration: a number, or (``bind_duration``) a symbol
+        self.hs = self.h  # the step as it enters the rows: h, or T / (n - 1) with T symbolic
+
+    def bind_duration(self, T: ca.MX) -> None:
+        """A free duration: the symbol T of the duration unknown, and with it the step h = T / (n - 1)."""
+        self.T = T
+        self.hs = T / (self.n - 1)
+
+    # -- stages -------------------------------------------------------------------------------------------
+    def stage_at(self, centers: np.ndarray) -> np.ndarray:
+        """The sample nearest each normalized time of ``centers`` (a basis function's centre)."""
+        if self.uniform:
+            last = self.n - 1
+            return np.clip(np.rint(np.asarray(centers) * last).astype(int), 0, last)
+        t = self.times
+        c = t[0] + np.asarray(centers, float) * (t[-1] - t[0])
+        j = np.clip(np.searchsorted(t, c), 1, self.n - 1)
+        return np.where(np.abs(t[j - 1] - c) <= np.abs(t[j] - c), j - 1, j).astype(int)
+
+    def velocity_sample(self, t: float) -> int:
+        """The sample i whose backward difference over [t_{i-1}, t_i] measures a velocity at time t: the
+        sample at t, or the first one after it (at least 1)."""
+        if self.uniform:
+            s = t / self.h
+            i = int(round(s)) if abs(s - round(s)) < 1e-7 else int(np.ceil(s))
+        else:
+            j = nearest_sample(t, self.times)
+            i = j if abs(t - self.times[j]) < 1e-7 * self.steps.min() else int(np.searchsorted(self.times, t))
+        return min(max(i, 1), self.n - 1)
+
+    # -- steps ------------------------------------------------------------------------------------------
+    def step_of(self, interval: int):
+        """The step of interval [t_k, t_{k+1}]: a number, or MX when the duration floats."""
+        return self.hs if self.uniform else float(self.steps[interval])
+
+    def divided(self, D: ca.MX, intervals: Sequence[int]) -> ca.MX:
+        """Columns of D (differences over the given intervals [t_k, t_{k+1}]) divided by their steps."""
+        if self.uniform:
+            return D / self.hs
+        return D * ca.repmat(ca.DM(1.0 / self.steps[np.asarray(intervals, int)]).T, D.shape[0], 1)
+
+    def interior_steps(self, samples: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(h-, h+) of interior samples (all of them by default)."""
+        i = np.arange(1, self.n - 1) if samples is None else np.asarray(samples, int)
+        return self.steps[i - 1], self.steps[i]
+
+    def step_rows(self, samples: Sequence[int]) -> tuple:
+        """(h-, h+) of ``samples`` as 1 x len(samples) rows for a mapped stage function: h (symbolic,
+        T / (n - 1), when the duration is free) on a uniform grid, the grid's own steps on a refined one."""
+        if self.uniform:
+            row = ca.repmat(self.hs, 1, len(samples))
+            return row, row
+        hm, hp = self.interior_steps(samples)
+        return ca.DM(hm).T, ca.DM(hp).T
+
+    def to_end(self, first, second, start: bool):
+        """The linear extrapolation in time to an end sample (0 with ``start``, else n-1) of the values at the
+        two interior samples next to it, ``first`` the nearer: 2 first - second on a uniform grid."""
+        if self.uniform:
+            return 2 * first - second
+        k = (0, 1) if start else (-1, -2)
+        return first + (first - second) * float(self.steps[k[0]] / self.steps[k[1]])
+
+    # -- quadrature -------------------------------------------------------------------------------------
+    def weights(self, samples: Sequence[int]) -> np.ndarray:
+        """Quadrature weights of samples (h on a uniform grid; (h- + h+) / 2 on a refined one; the end
+        samples their one half-step)."""
+        i = np.asarray(samples, int)
+        pad = np.r_[0.0, self.steps, 0.0]
+        return 0.5 * (pad[i] + pad[i + 1])
+
+    def integral_sumsqr(self, X: ca.MX, samples: Sequence[int]) -> ca.MX:
+        """The quadrature of |X[:, k]|^2 over ``samples`` (X's columns): h sum |X|^2 on a uniform grid."""
+        if self.uniform:
+            return self.hs * ca.sumsqr(X)
+        return ca.mtimes(ca.sum1(X * X), ca.DM(self.weights(samples)))
+
+    def integral(self, row: ca.MX, samples: Sequence[int]) -> ca.MX:
+        """The quadrature of a 1 x len(samples) row over ``samples``: h sum on a uniform grid."""
+        if self.uniform:
+            return self.hs * ca.sum2(row)
+        return ca.mtimes(row, ca.DM(self.weights(samples)))
+
+    # -- numbers of a solution ---------------------------------------------------------------------------
+    def times_for(self, duration: float) -> np.ndarray:
+        """The sample times for a solution of this ``duration`` (they stretch with it when it is free)."""
+        if not self.uniform:
+            return self.times.copy()
+        return np.linspace(0.0, duration, self.n)
