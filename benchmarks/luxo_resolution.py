@@ -40,7 +40,7 @@ from spacetime.solver import solve  # noqa: E402
 from spacetime.solver.solve import CompiledProblem  # noqa: E402
 from spacetime.terms.articulated import Contact, JointLimits, NoPenetration, Pose, Rest, TorqueBound  # noqa: E402
 from spacetime.formulation import Formulation  # noqa: E402
-from spacetime.transcription.articulated import friction_rows  # noqa: E402
+from spacetime.transcription.contact import friction_rows  # noqa: E402
 from spacetime.transcription.guess import from_motion  # noqa: E402
 from spacetime.transcription.nlp import Transcription  # noqa: E402
 from spacetime.validate import energy_balance, flight_check, flight_replays  # noqa: E402

@@ -147,7 +147,7 @@ def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
             lim = _tolerance(c, dt[at])                       # each interval's own step
             unit = "x weight"
         else:
-            from ..transcription.articulated import free_translations
+            from ..transcription.guards import free_translations
             from ..character.multibody import Multibody
 
             lim = _tolerance(c, np.maximum(dt[:-1], dt[1:]))  # each sample's longer step

@@ -1,23 +1,31 @@
-"""Compiling the articulated terms (``spacetime.terms.articulated``) into rows, bounds and costs.
+"""Compiling the articulated figures' joint-space terms (poses, joint values, rest, limits, torque bounds,
+steps, periodicity, muscle power) into rows, bounds and costs.
 
-Each compiler returns ``_Block`` rows (which the transcription poses as constraints, or as penalties when
-the goal is soft); bound-like hard goals (joint limits, torque bounds, contact force signs) become simple
-bounds on the unknowns instead, which interior-point solvers treat for free.
+Each compiler returns rows (``transcription.rows``; the transcription poses them as constraints, or as
+penalties when the goal is soft); bound-like hard goals (joint limits, torque bounds) become simple bounds
+on the unknowns instead, which interior-point solvers treat for free. Contacts are compiled in
+``transcription.contact``, the resolution guards in ``transcription.guards``, collisions in
+``transcription.collisions``.
+
+Rest at an instant is the second-order difference q'(t) = 0 (one-sided at the ends: -3 q_0 + 4 q_1 - q_2 = 0;
+velocities on the manifold when every DOF rests). With ``Formulation.ghost_rest``, rest at an end of a
+contact-free figure's horizon is instead the end sample's Newtonian row with a mirrored ghost neighbour:
+the one-sided row adds a boundary condition to the adjoint equations, which puts an O(1) kink into the end
+forces and makes cost and replay converge at O(h); with the ghost row (and the trapezoid effort of
+``MultibodyModel.effort_of``) they converge at O(h^2) (docs/decisions/022-transcription-ghost-rest.md).
 """
 
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sp
 
 from ..character.multibody import Multibody
 from ..errors import SceneError
-from ..terms.articulated import (ComConsistency, Contact, JointLimits, JointValue, MaxStep, MidpointDynamics,
-                                 MusclePower, NoPenetration, Periodic, Pose, Rest, TorqueBound)
+from ..terms.articulated import JointLimits, JointValue, MaxStep, MusclePower, Periodic, Pose, Rest, TorqueBound
 from ..terms.timing import At, instant_weights, nearest_sample, samples_in
 from .models import Step
-from .multibody import CONTACT_PREFIX, MultibodyModel
+from .multibody import MultibodyModel
 from .quaternion import qconj as _qconj, qmul as _qmul, rotation_log as _rotation_log
 from .compilers import register_cost_compiler, register_goal_compiler
 from .nlp import Transcription
@@ -314,130 +322,6 @@ def _max_step(tr: Transcription, goal: MaxStep) -> list[_Block]:
     return [_block(goal, ca.vec(D), -goal.max, goal.max, tr.times[idx], idx)]
 
 
-def free_translations(c: Multibody) -> np.ndarray:
-    """World directions (rows, orthonormal) along which nothing but gravity and contacts pushes the
-    figure: the axes of unactuated, undamped, spring-free slides of the root body (on the world), or a free
-    root's three. Empty for figures held by the world (a cart-pole's actuated cart, an acrobot's pin)."""
-    from ..character.multibody import quat_to_matrix
-
-    driven = {a.joint for a in c.actuators}
-    axes = []
-    for ji, j in enumerate(c.joints):
-        b = c.bodies[j.body]
-        if b.parent >= 0 or ji in driven or any(j.damping) or j.stiffness or any(j.armature):
-            continue
-        if j.type == "free":
-            axes += list(np.eye(3))
-        elif j.type == "slide":
-            axes.append(quat_to_matrix(np.asarray(b.quat, float)) @ np.asarray(j.axis, float))
-    if not axes:
-        return np.zeros((0, 3))
-    U, S, _ = np.linalg.svd(np.array(axes).T, full_matrices=False)
-    return U[:, S > 1e-9].T
-
-
-def _check_guard(goal, unit: str) -> None:
-    if not goal.tol > 0 or goal.timescale < 0:
-        raise SceneError(f"goal {goal.name!r}.tol", f"a positive tolerance ({unit}) and a timescale >= 0 (s)",
-                         (goal.tol, goal.timescale))
-
-
-def _com_consistency(tr: Transcription, goal: ComConsistency) -> list[_Block]:
-    c = _char(tr, goal)
-    model: MultibodyModel = tr.model
-    _check_guard(goal, "a fraction of |g|")
-    A = free_translations(c)
-    if not len(A):
-        raise SceneError(f"goal {goal.name!r}", "a figure free to move through space (an unactuated root "
-                         "slide or a free root): this one is held by the world", c.name)
-    _uniform_only(tr, goal)
-    idx = samples_in(goal.when, tr.times, 1, tr.n - 2)
-    if not idx:
-        return []
-    mass = sum(b.mass for b in c.bodies)
-    g = np.asarray(c.gravity, float)
-    scale = mass * max(float(np.linalg.norm(g)), 1e-9)
-    qm, q, qp = (ca.SX.sym(s, c.nq) for s in ("qm", "q", "qp"))
-    u = ca.SX.sym("u", model.nu)
-    k = sum(ch.dim for ch in c.force_channels)      # contact multipliers follow the actuators in u
-    F = 0
-    for _ in model.contacts:
-        F = F + u[k: k + 3]
-        k += 3
-    h = tr.h
-    acc = mass * (model.com(qp) - 2 * model.com(q) + model.com(qm)) / h**2 - mass * ca.DM(g) - F
-    f = ca.Function("com_consistency", [qm, q, qp, u], [ca.DM(A) @ acc / scale])
-    Q, U = tr.Q, tr.U
-    R = f.map(len(idx))(Q[:, [i - 1 for i in idx]], Q[:, idx], Q[:, [i + 1 for i in idx]], U[:, [i - 1 for i in idx]])
-    return [_block(goal, ca.vec(R), -goal.tolerance(h), goal.tolerance(h), tr.times[idx], idx)]
-
-
-def _midpoint_dynamics(tr: Transcription, goal: MidpointDynamics) -> list[_Block]:
-    import mujoco
-
-    c = _char(tr, goal)
-    model: MultibodyModel = tr.model
-    _check_guard(goal, "a fraction of the weight")
-    _uniform_only(tr, goal)
-    driven = {c.joints[a.joint].dadr for a in c.actuators}
-    free = [k for k in range(c.nv) if k not in driven]
-    if not free:
-        return []
-    m = c.mj_model
-    d = mujoco.MjData(m)
-    mujoco.mj_kinematics(m, d)
-    mujoco.mj_comPos(m, d)
-    heavy = m.body_mass[1:] > 0
-    L = max(float(np.max(np.linalg.norm(d.xipos[1:][heavy] - d.subtree_com[0], axis=1), initial=0.0)), 1e-3)
-    weight = max(sum(b.mass for b in c.bodies) * float(np.linalg.norm(c.gravity)), 1e-9)
-    scale = np.array([weight if _translational(c, k) else weight * L for k in free])
-    # intervals [i, i+1] whose two samples carry no contact force (their second differences are the sample
-    # rows' own, also on the first and last free sample of a flight)
-    busy = set()
-    for g in tr.problem.goals:
-        if isinstance(g, Contact):
-            busy |= set(samples_in(g.when, tr.times))
-    inside = set(samples_in(goal.when, tr.times))
-    idx = [i for i in range(1, tr.n - 2) if i in inside and i + 1 in inside
-           and not busy & {i, i + 1}]
-    if not idx:
-        return []
-    h = tr.h
-    q0, q1, q2, q3 = (ca.SX.sym(s, c.nq) for s in ("q0", "q1", "q2", "q3"))
-    u1, u2 = ca.SX.sym("u1", model.nu), ca.SX.sym("u2", model.nu)
-    _, a1 = model.differences(q0, q1, q2, h)
-    _, a2 = model.differences(q1, q2, q3, h)
-    qm = (q1 + q2) / 2
-    for o in _quaternions(c):
-        qm[o:o + 4] = qm[o:o + 4] / ca.norm_2(qm[o:o + 4])
-    v = _step_function(c)(q1, q2) / h
-    a = (a1 + a2) / 2
-    u = (u1 + u2) / 2
-    r = model._core(None)(qm, v, a, u)  # the figure's dynamics before the finite differences
-    f = ca.Function("midpoint", [q0, q1, q2, q3, u1, u2], [r[free] / ca.DM(scale)])
-    Q, U = tr.Q, tr.U
-    ix = np.asarray(idx)
-    R = f.map(len(idx))(Q[:, (ix - 1).tolist()], Q[:, ix.tolist()], Q[:, (ix + 1).tolist()], Q[:, (ix + 2).tolist()],
-                        U[:, (ix - 1).tolist()], U[:, ix.tolist()])
-    return [_block(goal, ca.vec(R), -goal.tolerance(h), goal.tolerance(h), tr.times[ix] + h / 2, ix + 1)]
-
-
-def _uniform_only(tr: Transcription, goal) -> None:
-    if not tr.uniform:
-        raise SceneError(f"goal {goal.name!r}", "a uniform grid: this resolution guard's tolerance is posed on "
-                         "one step h (no time.refine)", goal.kind)
-    if tr.free_time:
-        raise SceneError(f"goal {goal.name!r}", "a fixed duration: this resolution guard's tolerance is posed on "
-                         "one numeric step h (time.duration a number)", goal.kind)
-
-
-def _translational(c: Multibody, k: int) -> bool:
-    for j in c.joints:
-        if j.dadr <= k < j.dadr + j.nv:
-            return j.type == "slide" or (j.type == "free" and k - j.dadr < 3)
-    return False
-
-
 def _periodic(tr: Transcription, goal: Periodic) -> list[_Block]:
     c = _char(tr, goal)
     key = f"goal {goal.name!r}"
@@ -485,166 +369,6 @@ def _periodic(tr: Transcription, goal: Periodic) -> list[_Block]:
     return [_block(goal, R, 0.0, 0.0, np.full(R.shape[0], T), np.full(R.shape[0], n - 1))]
 
 
-def _heights(tr: Transcription, body, point, idx) -> ca.MX:
-    return tr.model.points(tr.Q[:, list(idx)], body, point)
-
-
-def pushes_on_samples(tr: Transcription) -> bool:
-    """Whether a reduced force basis holds F_z >= 0 by rows on the samples (``Formulation.reduced_push_*``)."""
-    return not tr.basis_u.is_identity and tr.formulation.reduced_push(tr.basis_u.basis.type) == "samples"
-
-
-def friction_rows(F, mu: float, planar: bool, linear: bool, facets: int = 8):
-    """The friction cone of the forces F (3 x k, one column per sample) as rows that must be >= 0, sample by
-    sample: ``linear``, mu F_z -+ F_x (planar) or the ``facets``-sided pyramid inscribed in the cone (3D,
-    mu cos(pi / facets) F_z - n_k . (F_x, F_y) for the facet normals n_k); else mu^2 F_z^2 - F_x^2 - F_y^2."""
-    if not linear:
-        return (mu**2 * F[2, :] ** 2 - F[0, :] ** 2 - F[1, :] ** 2).T
-    if planar:
-        return ca.vec(ca.vertcat(mu * F[2, :] - F[0, :], mu * F[2, :] + F[0, :]))
-    th = np.pi * (2 * np.arange(facets) + 1) / facets  # facet normals in the x-y plane
-    N = ca.DM(np.column_stack([np.cos(th), np.sin(th)]))
-    return ca.vec(mu * np.cos(np.pi / facets) * ca.repmat(F[2, :], facets, 1) - ca.mtimes(N, F[0:2, :]))
-
-
-def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
-    c = _char(tr, goal)
-    if goal.body not in c.body_names:
-        raise SceneError(f"goal {goal.name!r}.body", f"one of the character's bodies: {', '.join(c.body_names)}",
-                         goal.body)
-    if not goal.mu >= 0:
-        raise SceneError(f"goal {goal.name!r}.mu", "a friction coefficient >= 0", goal.mu)
-    n = tr.n
-    on = samples_in(goal.when, tr.times)
-    on_set = set(on)
-    off = [i for i in range(n) if i not in on_set]
-    blocks: list[_Block] = []
-    ch = CONTACT_PREFIX + goal.name
-    # Multiplier forces: zero outside the phase, pushing (F_z >= 0) inside; planar figures get F_y = 0.
-    inner = [i for i in range(1, n - 1)]
-    if tr.basis_u.is_identity:
-        ix = tr.force_unknowns(ch, inner)
-        for r, i in enumerate(inner):
-            if i in on_set:
-                tr.lbx[ix[r, 2]] = 0.0
-                if c.is_planar:
-                    tr.lbx[ix[r, 1]] = tr.ubx[ix[r, 1]] = 0.0
-            else:
-                tr.lbx[ix[r]] = tr.ubx[ix[r]] = 0.0
-            tr.x_term[ix[r]] = goal.name
-    else:
-        _reduced_contact_force(tr, goal, ch, np.array([i in on_set for i in inner]), c.is_planar)
-    if on:
-        # The floor must do no work: the contact point's central-difference velocity, the one the
-        # dynamics use, is zero on every sample that carries a force. So the point is held (on the floor,
-        # not sliding) from one sample before the phase to one sample after it.
-        held = sorted(set(on) | {i - 1 for i in on if i > 0} | {i + 1 for i in on if i < n - 1})
-        off = [i for i in off if i not in set(held)]
-        fin = [i for i in on if 0 < i < n - 1]
-        on = held
-        P = _heights(tr, goal.body, goal.point, on)
-        weak = tr.weak(goal)  # a reduced position basis: weak rows, as many as it has coefficients there
-        if weak:
-            # the same point held by other contacts too (a take-off and a landing): the basis must separate them
-            same = [g for g in tr.problem.goals if isinstance(g, Contact) and g.body == goal.body
-                    and np.allclose(g.point, goal.point) and not g.is_soft]
-            if len(same) > 1:
-                tr._weak_test(goal, sorted(set().union(*(_held(tr, g) for g in same))))
-            blocks.append(_weak_block(tr, goal, P[2, :] - goal.height, on))
-        else:
-            blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, 0.0, tr.times[on], on))
-        # Sticking: the point does not slide while it touches (consecutive samples of the phase).
-        # Points of one rigid body share its motion: in 3D, once an earlier contact of the problem holds a
-        # point of the same body, this one only needs the row that stops the body turning about it, and a
-        # third point none; the full rows would be linearly dependent (luxo-3d-turn: 451 -> 398 iterations).
-        pairs = [k for k in range(1, len(on)) if on[k] == on[k - 1] + 1]
-        earlier = [g for g in tr.problem.goals if isinstance(g, Contact) and g.body == goal.body]
-        earlier = earlier[: earlier.index(goal)]
-        held_by = [(g, set(_held(tr, g))) for g in earlier]
-        full, turn = [], []
-        redundant = c.is_planar and tr.formulation.redundant_sticking
-        for k in pairs:
-            i, im = on[k], on[k - 1]
-            firsts = [g for g, hs in held_by if i in hs and im in hs]
-            if not firsts or (redundant and not weak):  # reduced bases: left out (the row count decides)
-                full.append(k)
-            elif c.is_planar:
-                continue  # both points' height rows fix the body's pitch, the first one's row its x
-            elif len(firsts) == 1:
-                turn.append((k, firsts[0]))
-        if full:
-            ax = [0] if c.is_planar else [0, 1]  # a planar figure's y never moves: no empty rows
-            D = P[ax, full] - P[ax, [k - 1 for k in full]]
-            st = [on[k] for k in full]
-            if weak:
-                blocks.append(_weak_block(tr, goal, D, st, differences=True))
-            else:
-                blocks.append(_block(goal, ca.vec(D), 0.0, 0.0, tr.times[st], st))
-        for other in {id(g): g for _, g in turn}.values():
-            ks = [k for k, g in turn if g is other]
-            Po = _heights(tr, other.body, other.point, [on[k - 1] for k in ks])
-            dP = P[0:2, ks] - P[0:2, [k - 1 for k in ks]]
-            e = P[0:2, [k - 1 for k in ks]] - Po[0:2, :]
-            row = e[0, :] * dP[1, :] - e[1, :] * dP[0, :]  # no turning about the other point
-            st = [on[k] for k in ks]
-            if weak:
-                blocks.append(_weak_block(tr, goal, row, st, differences=True))
-            else:
-                blocks.append(_block(goal, row.T, 0.0, 0.0, tr.times[st], st))
-        if fin:
-            F = tr.channel(ch, fin)
-            fm = tr.formulation  # (linear_cone resolved on the grid's finest step)
-            blocks.append(_block(goal, friction_rows(F, goal.mu, c.is_planar, fm.linear_cone, fm.cone_facets), 0.0,
-                                 np.inf, tr.times[fin], fin))
-            if pushes_on_samples(tr) and not (fm.linear_cone and goal.mu > 0):
-                # F_z >= 0 (``_reduced_contact_force``): the linear cone's rows imply it when mu > 0 (their sum
-                # is a multiple of F_z), the quadratic cone's do not
-                blocks.append(_block(goal, F[2, :].T, 0.0, np.inf, tr.times[fin], fin))
-    if off:
-        P = _heights(tr, goal.body, goal.point, off)
-        blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
-    return blocks
-
-
-def _reduced_contact_force(tr: Transcription, goal: Contact, ch: str, on: np.ndarray, planar: bool) -> None:
-    """A contact force in a reduced force basis (bspline, wavelet: nonnegative functions): a function may
-    carry force only if it vanishes on every sample outside the phase (else its coefficients are 0);
-    planar figures: F_y = 0. That it pushes is c_z >= 0 (bspline) or a row F_z >= 0 on every sample of the
-    phase (wavelet, in ``_contact``): ``Formulation.reduced_push_*``. ``on``: which interior samples are in the phase."""
-    B = sp.csc_matrix(tr.basis_u.matrix)
-    ix = tr.u_idx[:, tr._channel_cols[ch]]  # [coefficients, 3]
-    bounded = not pushes_on_samples(tr)
-    for j in range(B.shape[1]):
-        rows = B.indices[B.indptr[j]:B.indptr[j + 1]][B.data[B.indptr[j]:B.indptr[j + 1]] != 0]
-        if len(rows) and on[rows].all():
-            if bounded:
-                tr.lbx[ix[j, 2]] = 0.0
-            if planar:
-                tr.lbx[ix[j, 1]] = tr.ubx[ix[j, 1]] = 0.0
-        else:
-            tr.lbx[ix[j]] = tr.ubx[ix[j]] = 0.0
-        tr.x_term[ix[j]] = goal.name
-
-
-def _held(tr: Transcription, goal: Contact) -> list[int]:
-    """Samples on which a contact holds its point: the phase, one sample either side."""
-    on = samples_in(goal.when, tr.times)
-    n = tr.n
-    return sorted(set(on) | {i - 1 for i in on if i > 0} | {i + 1 for i in on if i < n - 1}) if on else []
-
-
-def _no_penetration(tr: Transcription, goal: NoPenetration) -> list[_Block]:
-    c = _char(tr, goal)
-    if goal.body not in c.body_names:
-        raise SceneError(f"goal {goal.name!r}.body", f"one of the character's bodies: {', '.join(c.body_names)}",
-                         goal.body)
-    idx = samples_in(goal.when, tr.times)
-    if not idx:
-        return []
-    P = _heights(tr, goal.body, goal.point, idx)
-    return [_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[idx], idx)]
-
-
 def _muscle_power(tr: Transcription, cost: MusclePower) -> ca.MX:
     model: MultibodyModel = tr.model
     c = model.character
@@ -664,8 +388,6 @@ def _muscle_power(tr: Transcription, cost: MusclePower) -> ca.MX:
 
 
 for _cls, _fn in ((Pose, _pose), (JointValue, _joint_value), (Rest, _rest), (JointLimits, _joint_limits),
-                  (TorqueBound, _torque_bound), (MaxStep, _max_step), (ComConsistency, _com_consistency),
-                  (MidpointDynamics, _midpoint_dynamics), (Periodic, _periodic), (Contact, _contact),
-                  (NoPenetration, _no_penetration)):
+                  (TorqueBound, _torque_bound), (MaxStep, _max_step), (Periodic, _periodic)):
     register_goal_compiler(_cls, _fn)
 register_cost_compiler(MusclePower, _muscle_power)

@@ -26,7 +26,8 @@ import numpy as np
 from ..character.geometry import Geometry, Shape, figure_geometry
 from ..errors import SceneError
 from ..terms.articulated import Collisions, Contact
-from .articulated import _char, _held
+from .articulated import _char
+from .contact import _held
 from .compilers import register_goal_compiler
 from .nlp import Transcription
 from .rows import Rows as _Block
