@@ -9,7 +9,7 @@ docs/motion-format.md). Set it from a scene (a ``[formulation]`` table with the 
 Python (``Problem(..., formulation=Formulation(linear_cone=True))``, ``transcribe(problem, formulation=...)``).
 
 Plain data, no solver imports. The measurements behind each default are in
-docs/decisions/020-transcription-formulation.md.
+docs/decisions/020-transcription-formulation-as-data.md.
 """
 
 from __future__ import annotations

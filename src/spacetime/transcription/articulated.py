@@ -207,16 +207,9 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
 def _ghost_rest(tr: Transcription, goal: Rest, start: bool, t: float) -> _Block:
     """Rest at an end of the horizon as the Newtonian constraint of that end sample, with a mirrored ghost
     neighbour (zero central-difference velocity: q_{-1} = q_1, rotations q_{-1} = q_0 q_1^* q_0) and the
-    forces extrapolated linearly from the neighbours (2 u_1 - u_2).
-
-    Why: the one-sided rest condition (-3 q_0 + 4 q_1 - q_2 = 0) adds a spurious boundary condition to the
-    adjoint equations, which puts an O(1) kink into the first and last forces (cart-pole: -9.4 N next to
-    -6.6 N at every grid) and makes cost and replay converge at O(h). With the ghost row (and the
-    trapezoid effort of MultibodyModel.effort_of) the forces are smooth to the ends and the cart-pole's
-    cost (82.22, 82.34, 82.37, 82.37 at 101..801 samples) and MuJoCo replay from t = 0 (0.92, 0.26, 0.068,
-    0.017 rad) converge at O(h^2). Used for contact-free problems; with contacts (the end samples in a
-    contact phase, forces extrapolated into it) it slowed the Luxo solves badly, so they keep the
-    one-sided rows."""
+    forces extrapolated linearly from the neighbours (2 u_1 - u_2 on a uniform grid, ``TimeGrid.to_end``).
+    Posed like the Newtonian rows (times h^2). Contact-free problems with ``Formulation.ghost_rest`` only
+    (the module docstring; docs/decisions/022-transcription-ghost-rest.md)."""
     model = tr.model
     n = tr.n
     if start:

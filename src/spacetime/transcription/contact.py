@@ -98,7 +98,7 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         # Sticking: the point does not slide while it touches (consecutive samples of the phase).
         # Points of one rigid body share its motion: in 3D, once an earlier contact of the problem holds a
         # point of the same body, this one only needs the row that stops the body turning about it, and a
-        # third point none; the full rows would be linearly dependent (luxo-3d-turn: 451 -> 398 iterations).
+        # third point none; the full rows would be linearly dependent.
         pairs = [k for k in range(1, len(on)) if on[k] == on[k - 1] + 1]
         earlier = [g for g in tr.problem.goals if isinstance(g, Contact) and g.body == goal.body]
         earlier = earlier[: earlier.index(goal)]

@@ -28,7 +28,7 @@ from .rows import Rows as _Block
 def free_translations(c: Multibody) -> np.ndarray:
     """World directions (rows, orthonormal) along which nothing but gravity and contacts pushes the
     figure: the axes of unactuated, undamped, spring-free slides of the root body (on the world), or a free
-    root's three. Empty for figures held by the world (a cart-pole's actuated cart, an acrobot's pin)."""
+    root's three. Empty for figures held by the world (an actuated root slide, a pinned root)."""
     from ..character.multibody import quat_to_matrix
 
     driven = {a.joint for a in c.actuators}

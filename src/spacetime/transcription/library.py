@@ -35,7 +35,7 @@ def point_at(tr: "Transcription", body, point, t: float) -> ca.MX:
     wts = instant_weights(t, tr.times)
     P = points(tr, body, point, [i for i, _ in wts])
     if len(wts) == 1 and wts[0][1] == 1.0:
-        return P  # on a sample: nothing to interpolate (an MX product costs ~0.1 ms to build)
+        return P  # on a sample: nothing to interpolate (no MX product to build)
     return P @ ca.DM([wk for _, wk in wts])
 
 

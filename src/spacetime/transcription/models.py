@@ -186,7 +186,7 @@ class SymbolicModel:
 
         ``h`` is a number, or an MX scalar when the duration is free (then ``residual_h`` is mapped).
         Models whose residual is plain linear algebra may override this with whole-matrix operations,
-        which CasADi differentiates faster than a map of a tiny function (measured: 2.5x on nlpsol build).
+        which CasADi differentiates faster than a map of a tiny function.
         """
         N = Q.shape[1]
         if isinstance(h, (ca.MX, ca.SX)):

@@ -61,7 +61,7 @@ class MultibodyModel(SymbolicModel):
     # -- the hierarchy ----------------------------------------------------------------------------------------
     def _frames(self, q, d) -> list[ca.SX]:
         """World transforms W_i(q (+) d) of every body (d only ever differentiated at 0). The last result
-        is kept: the contact rows ask for the same symbols' frames once per point (Luxo: 21 times a build)."""
+        is kept: the contact rows ask for the same symbols' frames once per point."""
         last = self.__dict__.get("_last_frames")
         if last is not None and last[0] is q and last[1] is d:
             return last[2]
@@ -120,10 +120,9 @@ class MultibodyModel(SymbolicModel):
         actuated = {c.joints[a.joint].dadr for a in c.actuators}
         underactuated = len(actuated) < c.nv
         hold = underactuated and not self.contacts and not any(j.type == "free" for j in c.joints)
-        # An underactuated figure fixed to the world (cart-pole, acrobot): straight lines between keyframes
-        # ask the unactuated joints for forces nobody can give, and IPOPT often gets lost (acrobot: declared
-        # infeasible). Holding each keyframe until the next one obeys Newton everywhere but at the steps;
-        # start there (acrobot: 63.9 at 101 samples, 53.0 at 201).
+        # An underactuated figure fixed to the world: straight lines between keyframes ask the unactuated
+        # joints for forces nobody can give. Holding each keyframe until the next one obeys Newton
+        # everywhere but at the steps; start there.
         for r, kv in keys.items():
             kv.sort()
             ts, vs = np.array([t for t, _ in kv]), np.array([v for _, v in kv])
@@ -215,10 +214,9 @@ class MultibodyModel(SymbolicModel):
         if channel != MUSCLE_CHANNEL:
             idx = list(samples)
             if len(idx) >= 3 and idx == list(range(1, grid.n - 1)) and not self.contacts:
-                # Trapezoid rule over the whole horizon, the end forces extrapolated linearly. With the
-                # ghost-sample rest conditions (transcription/articulated.py) this makes the cart-pole's
-                # cost and MuJoCo replay converge at O(h^2) instead of O(h). Not used with contacts,
-                # where it made the Luxo solves slower (173 -> 430 iterations).
+                # Trapezoid rule over the whole horizon, the end forces extrapolated linearly: with the
+                # ghost-sample rest rows (transcription/articulated.py) cost and replay converge at O(h^2)
+                # instead of O(h). Contact-free figures only (docs/decisions/022-transcription-ghost-rest.md).
                 u0, ue = grid.to_end(F[:, 0], F[:, 1], True), grid.to_end(F[:, -1], F[:, -2], False)
                 if grid.uniform:
                     return grid.hs * (ca.sumsqr(F) + 0.5 * ca.sumsqr(u0) + 0.5 * ca.sumsqr(ue))
@@ -248,7 +246,7 @@ class MultibodyModel(SymbolicModel):
 
     def residual(self, h: float) -> ca.Function:
         # Built once per step h: the dynamics, the ghost rest rows and the force guess all ask for it, and
-        # building the symbolic dynamics is most of the transcription's time (cart-pole: 4 x 7 ms).
+        # building the symbolic dynamics is most of the transcription's time.
         cache = self.__dict__.setdefault("_residuals", {})
         if h not in cache:
             cache[h] = self._residual(h)
@@ -285,7 +283,7 @@ class MultibodyModel(SymbolicModel):
         """The same residual function as ``residual(h)``, by whichever formulation (Lagrange or
         Newton-Euler) takes fewer operations: what the stage-by-stage derivatives differentiate
         (``transcription.stagewise``). Same function, so the same exact derivatives, at about half the
-        cost on planar chains (luxo: stage Hessian 8,729 -> 5,102 instructions; acrobot 1,423 -> 753).
+        cost on planar chains (docs/decisions/027-transcription-cheaper-derivative-form.md).
         Variational rows have one formulation only; figures with at most one rotational DOF keep the
         character's own (the Lagrangian form is the smaller there; ``_rotational_dofs``)."""
         cache = self.__dict__.setdefault("_dresiduals", {})
@@ -309,8 +307,7 @@ class MultibodyModel(SymbolicModel):
 
     def _rotational_dofs(self) -> int:
         """Rotational velocity DOFs (hinges 1, balls and free joints 3). With at most one, the Lagrangian
-        form is the smaller one (cart-pole: 59 instructions against Newton-Euler's 79): the other
-        formulation is then not built just to be counted (4-5 ms of a 17 ms cart-pole build)."""
+        form is the smaller one: the other formulation is then not built just to be counted."""
         return sum({"hinge": 1, "ball": 3, "free": 3}.get(j.type, 0) for j in self.character.joints)
 
     def residual_for_derivatives_h(self) -> ca.Function | None:
@@ -352,8 +349,7 @@ class MultibodyModel(SymbolicModel):
 
     def residual_steps_for_derivatives(self) -> ca.Function:
         """``residual_steps`` by whichever formulation takes fewer operations (``residual_for_derivatives``):
-        what the stage derivatives of a refined grid differentiate (luxo: its stage Hessian took twice the
-        uniform grid's time per stage in the Lagrangian form)."""
+        what the stage derivatives of a refined grid differentiate."""
         return self._cheaper(self.residual_steps(), self._residual_steps)
 
     def _residual_steps(self, dynamics: str | None) -> ca.Function:
@@ -470,7 +466,7 @@ class MultibodyModel(SymbolicModel):
             fns[(h, n)] = (fv.map(n - 2), fa.map(n - 2)) if n > 2 else (None, None)
         fvm, fam = fns[(h, n)]
         G = np.full((n, c.nv), np.nan)
-        if n > 2:  # all samples in one mapped call (a Python loop of calls cost 20 ms at 100 samples)
+        if n > 2:  # all samples in one mapped call (not a Python loop of calls)
             V = fvm(Q[:-2].T, Q[1:-1].T, Q[2:].T, steps[None, :-1], steps[None, 1:])
             G[1:-1] = np.asarray(fam(Q[1:-1].T, V, np.asarray(U, float).T)).T
         extra: dict = {"generalized_forces": G, "velocity_dofs": c.velocity_names, "com": self._com_numeric(Q),

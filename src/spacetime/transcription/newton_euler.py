@@ -15,13 +15,14 @@ from .quaternion import axis_rotation, hat, homogeneous, quat_matrix, static_fra
 
 
 def generalized_force(model, q, v, a) -> ca.SX:
-    """The inertial and gravity part of the generalized force (passive joint forces aside) by the recursive Newton-Euler algorithm (world-frame spatial vectors
-    at the world origin, Featherstone), checked against the Lagrangian form and mj_inverse in tests.
+    """The inertial and gravity part of the generalized force (passive joint forces aside) by the recursive
+    Newton-Euler algorithm (world-frame spatial vectors at the world origin, Featherstone), checked against
+    the Lagrangian form and mj_inverse in tests.
 
     Columns S of the motion subspace: hinge (a, r x a) at anchor r; slide (0, a); ball and the free
     joint's rotation: the child frame's axes through the anchor (their rate is V x S); the free joint's
     translation: world axes (0, e_k), constant in time. Fewer operations than the Lagrangian form for
-    planar chains (luxo: 342 vs 811 per sample), about the same for a free 3D root."""
+    planar chains, about the same for a free 3D root (docs/decisions/027-transcription-cheaper-derivative-form.md)."""
     c = model.character
     W = model._frames(q, ca.DM.zeros(model.nv))
 

@@ -113,8 +113,7 @@ def add_dynamics(tr) -> None:
     if not tr.basis_u.is_derived:  # derived forces satisfy every Newtonian row by construction
         R = residuals(tr)
         # The base grid's h^2 on a refined grid too (samples basis, fixed duration): times each sample's
-        # own h- h+, the rows of a 10x refined stretch were 100x smaller than the others, and IPOPT took
-        # 948 iterations (21 s) on the Luxo jump with its flight refined, against 3.8 s
+        # own h- h+, the rows of a 10x refined stretch would be 100x smaller than the others
         # (docs/articulated.md, "Refined grids").
         s = tr.h**2
         S = tr.hs**2  # symbolic when the duration is free: the rows stay polynomial in h

@@ -2,9 +2,9 @@
 
 CasADi derives the Jacobian and the Lagrangian Hessian of a whole NLP by colouring: one sweep of the
 whole graph per colour, a few dozen colours for the banded structure of a multibody transcription. On the
-expanded SX graph that is slow to *build* (luxo-jump, 100 samples: 2 s of ``nlpsol``, 4.5 s at 200) and
-the result is large (1.4 M instructions for 8 k Hessian nonzeros); on the MX graph it is slow to
-*evaluate* (every colour re-evaluates every stage).
+expanded SX graph that is slow to *build* and the result is large (about two hundred instructions per
+Hessian nonzero on an articulated figure); on the MX graph it is slow to *evaluate* (every colour
+re-evaluates every stage). Measurements: docs/decisions/027-transcription-cheaper-derivative-form.md.
 
 The Newtonian rows are one small function r(q_{i-1}, q_i, q_{i+1}, u_i) per interior sample. Here its
 Jacobian and the Hessian of l^T r with respect to its 3 nq + nu inputs are derived once, symbolically, on
@@ -67,9 +67,8 @@ def _stage_function(r: ca.Function, cse: bool = True, params: int = 0) -> tuple[
     z = ca.vertcat(*zs)
     lam = ca.SX.sym("l", r.size1_out(0))
     # Common subexpressions merged before and after differentiating: the derivatives of the Lagrangian
-    # dynamics repeat much of their work (luxo: Hessian 15,290 -> 8,729 instructions, 3x faster mapped).
-    # Small NLPs skip it (``CSE_MIN_WORK``): there it costs more build than it saves in the solve
-    # (acrobot: 4.3 -> 1.0 ms of build for 753 -> 801 Hessian instructions, 3 % slower to evaluate).
+    # dynamics repeat much of their work. Small NLPs skip it (``CSE_MIN_WORK``): there it costs more build
+    # than it saves in the solve (docs/decisions/027-transcription-cheaper-derivative-form.md).
     c = ca.cse if cse else (lambda e: e)
     R = c(r(*zs, *ps))
     J = c(ca.jacobian(R, z))
