@@ -60,3 +60,13 @@ def test_bad_values_are_scene_errors_naming_the_field():
         Formulation(cone_facets=2)
     with pytest.raises(SceneError, match="formulation: expected a spacetime.formulation.Formulation"):
         load_scene(JUMP).problem.replaced(formulation={"linear_cone": True})
+
+
+def test_repeated_hops_and_written_scenes_keep_it(tmp_path):
+    from spacetime.hops import repeat_hops, scene_toml
+
+    p = load_scene(JUMP).problem.with_samples(41).replaced(formulation=Formulation(linear_cone=True))
+    two = repeat_hops(p, 2)
+    assert two.formulation == p.formulation
+    (tmp_path / "s.toml").write_text(scene_toml(two, tmp_path))
+    assert load_scene(tmp_path / "s.toml").problem.formulation == p.formulation

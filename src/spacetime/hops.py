@@ -150,7 +150,7 @@ def repeat_hops(problem: Problem, hops: int, *, pose_between: bool = True, rest_
                                                              for a, b in intervals_of(w)]))))
     refine = tuple(Refine(k * T0 + r.t0, k * T0 + r.t1, r.factor) for k in range(K) for r in problem.refine)
     p = Problem(c, T, K * (problem.samples - 1) + 1, basis=problem.basis, force_basis=problem.force_basis,
-                refine=refine)
+                refine=refine, formulation=problem.formulation)
     for g in out:
         p.add(g)
     for cst in costs:
@@ -188,6 +188,8 @@ def scene_toml(problem: Problem, scene_dir: Path | str = ".", header: str = "") 
     lines += ["", "[time]"] + [f"{k} = {_toml_value(v)}" for k, v in d["time"].items()]
     if "basis" in d:
         lines += ["", "[basis]", f"type = {_toml_value(d['basis']['q']['type'])}"]
+    if "formulation" in d:
+        lines += ["", "[formulation]"] + [f"{k} = {_toml_value(v)}" for k, v in d["formulation"].items()]
     for section in ("constraint", "objective"):
         for t in d[section]:
             lines += ["", f"[[{section}]]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()]
