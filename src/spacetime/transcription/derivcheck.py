@@ -55,7 +55,7 @@ def check_derivatives(tr: Transcription, x: np.ndarray | None = None, *, eps: fl
     grad_l = ca.gradient(lagr, w)
     D = ca.Function("d", [w, lam_s], [ca.gradient(f, w), ca.jacobian(g, w), ca.jacobian(grad_l, w), grad_l])
     gf, J, H, _ = (np.asarray(ca.DM(v).full()) for v in D(x, lam))
-    fns = tr.stagewise_derivatives() if stagewise and getattr(tr.model, "expand", False) else None
+    fns = tr.stagewise_derivatives() if stagewise and tr.model.expand else None
     if fns is not None:  # what the solver is handed: jac_g, and the upper triangle of the Hessian
         J = np.asarray(ca.DM(fns["jac_g"](x, ca.DM(0, 1))[1]).full())
         Hu = np.asarray(ca.DM(fns["hess_lag"](x, ca.DM(0, 1), 1.0, lam)).full())

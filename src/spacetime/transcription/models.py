@@ -44,6 +44,7 @@ class Model(Protocol):
     character: Character
     shared: SharedDynamics | None
     steps: frozenset
+    expand: bool
 
     @property
     def nq(self) -> int: ...
@@ -94,6 +95,8 @@ class SymbolicModel:
 
     character: Character
     steps: frozenset = frozenset({Step.FIXED})
+    #: whether the solver should expand the NLP to SX (models made of small SX stage functions)
+    expand: bool = False
     #: the dynamics the transcriptions of one solve share (``transcription.shared``), or None
     shared: "SharedDynamics | None" = None
 
