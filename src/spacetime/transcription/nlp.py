@@ -127,7 +127,7 @@ class Transcription:
         self._stage_block: int | None = None
         self._costs: list[tuple[str, ca.MX]] = []
 
-        add_dynamics(self)
+        self._add_dynamics()
         for goal in problem.goals:
             self._add_goal(goal)
         for cost in problem.costs:
@@ -266,6 +266,10 @@ class Transcription:
 
     # -- dynamics -------------------------------------------------------------------------------------
 
+
+    def _add_dynamics(self) -> None:
+        """The scheme's dynamics rows: here the finite-difference Newtonian rows (``rows.add_dynamics``)."""
+        add_dynamics(self)
 
     def _residuals(self) -> ca.MX:
         """The Newtonian residuals of all interior samples (nr x n-2)."""
