@@ -14,13 +14,11 @@ from ..motion import REPORT_TOL, Motion, SolverInfo, Violation
 from ..basis import Basis
 from ..problem import Problem
 from ..transcription.guess import make_guess
-from ..transcription.multibody import sharing_stages
 from ..transcription.nlp import Transcription, transcribe
 from .backends import SolverOptions, status_of
 from . import direct as _direct
 from .provenance import provenance
 
-STAGEWISE = True  # articulated NLPs: stage-by-stage derivatives (transcription/stagewise.py); False: CasADi's
 
 
 # IPOPT return statuses of a solve that never iterated (its iter_count is then uninitialized memory).
@@ -127,7 +125,8 @@ class CompiledProblem:
     def __init__(self, problem: Problem | Transcription, options: SolverOptions | None = None,
                  keep_best: bool = False, lazy: bool = False):
         t0 = time.perf_counter()
-        self.tr = problem if isinstance(problem, Transcription) else transcribe(problem)
+        self.tr = problem if isinstance(problem, Transcription) else \
+            transcribe(problem, shared=options.shared if options is not None else None)
         self.options = options or SolverOptions()
         self.keep_best = keep_best
         nlp = self.tr.nlp()
@@ -148,14 +147,14 @@ class CompiledProblem:
             # Models made of small SX stage functions (articulated figures) evaluate their derivatives
             # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
             self._opts["expand"] = True
-            if STAGEWISE and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts) \
+            if self.tr.formulation.stagewise and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts) \
                     and not self.parametric:  # (the stage derivatives take no parameters)
                 # ... but deriving the whole expanded graph is most of the build (luxo-jump 200 samples:
                 # 4.5 s): the Newtonian rows are differentiated once per stage instead. Compiled (compile=True,
                 # or "auto" on large NLPs: SolverOptions.compiles) are only those two stage functions
                 # (solver.codegen.compiled_function).
                 compile_fn = self._stage_compiler() if self.options.compiles(self.tr.n) else None
-                self._shared_step = sharing_stages()
+                self._shared_step = self.tr.shared is not None and self.tr.shared.stages
                 fns = self.tr.stagewise_derivatives(expand=True, compile_fn=compile_fn)
                 if fns is not None:
                     # Not expanded: CasADi would expand these functions too (0.2 s at 100 samples, no
@@ -393,6 +392,7 @@ class CompiledProblem:
             "basis": {"q": tr.problem.basis.describe(), "forces": tr.problem.force_basis.describe()},
             "weak_rows": not tr.basis_q.is_identity,
             "weak_newton": not (tr.basis_u.is_identity or tr.basis_u.is_derived),
+            "transcription": tr.formulation.describe(),  # spacetime.formulation, resolved for this problem
         }
         if out["weak_newton"]:
             finest = tr.weak_newton_finest and tr.basis_u.basis.type == "wavelet"
