@@ -60,6 +60,7 @@ def _tables() -> dict[str, set[str]]:
         "basis": _accepted({**PARTICLE, "basis": {}}, ["basis"]),
         "basis.forces": _accepted({**PARTICLE, "basis": {"forces": {"type": "samples"}}}, ["basis", "forces"]),
         "solver": _accepted({**PARTICLE, "solver": {}}, ["solver"]),
+        "formulation": _accepted({**PARTICLE, "formulation": {}}, ["formulation"]),
     }
     assert _accepted({**PARTICLE, "basis": {"q": {"type": "samples"}}}, ["basis", "q"]) == out["basis.forces"]
     timing = None
