@@ -46,7 +46,7 @@ def main() -> None:
         t0 = time.perf_counter()
         md = solve(p, sc.solver, **sc.strategy)
         total = time.perf_counter() - t0
-        its = md.extra.get("strategy", {}).get("iterations", md.solver.iterations)
+        its = sum(s.iterations for s in md.solve_log) or md.solver.iterations
         print(f"{name:18s} {'solve()':9s} {p.n:7d} {cp.tr.nw:8d} {'-':>8s} {total:8.2f} "
               f"{its:6d}  {md.status:7s} {md.objective:.6g}", flush=True)
 

@@ -27,20 +27,15 @@ from spacetime.io.scene import load_scene  # noqa: E402
 from spacetime.solver import CompiledProblem, SolverOptions  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1] / "examples"
-SOLVE = sys.modules["spacetime.solver.solve"]  # the module (spacetime.solver.solve is also a function)
 
 
 def one(problem, stagewise: bool, calls: int = 20) -> dict:
-    SOLVE.STAGEWISE = stagewise
-    try:
-        t0 = time.perf_counter()
-        cp = CompiledProblem(problem, SolverOptions())
-        build = time.perf_counter() - t0
-    finally:
-        SOLVE.STAGEWISE = True
-    solver = cp._solver_for(False)
+    t0 = time.perf_counter()
+    cp = CompiledProblem(problem, SolverOptions(stagewise=stagewise))
+    build = time.perf_counter() - t0
+    solver = cp.solver_variant(False)
     x = cp.tr.initial_guess()
-    ng = len(cp._nlp["lbg"])
+    ng = len(cp.nlp["lbg"])
     lam = np.random.default_rng(0).standard_normal(ng)
     out = {"build_s": build, "stagewise": cp.stagewise, "nw": cp.tr.nw, "ng": ng}
     for name, args in (("nlp_jac_g", (x, ca.DM(0, 1))), ("nlp_hess_l", (x, ca.DM(0, 1), 1.0, lam))):

@@ -81,10 +81,10 @@ def ours_default_run(s: peers.Spec, chans: list[str] | None = None) -> dict:
     m = st.solve(s.problem)
     U = np.column_stack([m.forces[ch][1:-1] for ch in chans])
     t1 = time.perf_counter()
-    strat = m.extra.get("strategy", {})
-    return {"cost": m.objective, "violation": peers.check(s, m.q, U), "iterations": strat.get("iterations", m.solver.iterations),
-            "build_s": sum(x["build_s"] for x in strat.get("solves", [])) or m.solver.build_s,
-            "solve_s": sum(x["wall_s"] for x in strat.get("solves", [])) or m.solver.wall_s,
+    log = m.solve_log
+    return {"cost": m.objective, "violation": peers.check(s, m.q, U), "iterations": sum(x.iterations for x in log) or m.solver.iterations,
+            "build_s": sum(x.build_s for x in log) or m.solver.build_s,
+            "solve_s": sum(x.seconds for x in log) or m.solver.wall_s,
             "total_s": t1 - t0, "ok": m.ok, "status": m.status, "solver": m.solver.name}
 
 

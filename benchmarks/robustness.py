@@ -107,10 +107,10 @@ def run(scene_path: Path, starts: int, sigma: float, max_iter: int, samples: int
             else:
                 m = st.solve(p, opts, init=g, continuation=cont, multistart=False)
             wall = time.perf_counter() - t0
-            its = (m.extra.get("continuation") or m.extra.get("strategy") or {}).get("iterations", m.solver.iterations)
+            its = sum(s.iterations for s in m.solve_log) or m.solver.iterations
             rows.append({"scene": f"{scene_path.stem} ({p.n} samples)", "config": label, "run": k, "ok": m.ok,
                          "cost": m.objective, "iterations": its, "time": wall,
-                         "continued": "continuation" in m.extra, "basis": p.basis.type})
+                         "continued": any(s.strategy == "continuation" for s in m.solve_log), "basis": p.basis.type})
             print(f"  {scene_path.stem}/{p.n} {label:<13s} run {k:2d} {m.status:<15s} cost {m.objective:12.6f} "
                   f"it {its:4d} {wall:6.2f}s", file=sys.stderr, flush=True)
     return rows

@@ -101,13 +101,14 @@ total, cpu = time.perf_counter() - t0, time.process_time() - c0  # CPU: the wall
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 np.save(qfile, m.q)
 b = m.extra.get("basis", {})
+from spacetime import solve_log
 from spacetime.transcription import transcribe
 tr = transcribe(p)
 iters, wall = int(m.solver.iterations), m.solver.wall_s
 if config == "default":  # the strategy's every solve, coarse grids and candidates included
-    iters, wall = int(m.extra["strategy"]["iterations"]), m.extra["strategy"]["total_s"]
-elif config == "continuation" and "continuation" in m.extra:  # (one grid: no ladder, a single solve)
-    iters, wall = int(m.extra["continuation"]["iterations"]), m.extra["continuation"]["total_s"]
+    iters, wall = solve_log.iterations(m.solve_log), solve_log.seconds(m.solve_log)
+elif config == "continuation" and solve_log.of(m.solve_log, "continuation"):  # (one grid: a single solve)
+    iters, wall = solve_log.iterations(m.solve_log), solve_log.seconds(m.solve_log)
 elif "Degrees_Of_Freedom" in m.solver.return_status or not 0 <= iters <= max_iter:
     iters = 0  # IPOPT refused to start (fewer unknowns than equality rows): its iteration count is garbage
 it = max(iters, 1)

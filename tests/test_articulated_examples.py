@@ -87,11 +87,11 @@ def test_acrobot_solves_from_default_guess():
     # (chosen: "linear refined, back"). Which local optima the solves land on is the machine's floating point;
     # that the strategy returns the best optimum it found on the grid, never worse than the plain solve's, is
     # its contract.
-    solves = m.extra["strategy"]["solves"]
-    here = [x for x in solves if x["samples"] == len(m.times) and x["status"] == "optimal"]
-    assert m.objective <= min(x["objective"] for x in here) * (1 + 1e-8), (m.objective, here)
-    plain = [x for x in here if x["candidate"] == "linear"]  # the plain solve from the straight line, if it solved
-    assert not plain or m.objective <= plain[0]["objective"] * (1 + 1e-9), (m.objective, plain)
+    solves = [s for s in m.solve_log if s.strategy == "multistart"]
+    here = [x for x in solves if x.samples == len(m.times) and x.status == "optimal"]
+    assert m.objective <= min(x.cost for x in here) * (1 + 1e-8), (m.objective, here)
+    plain = [x for x in here if x.label == "linear"]  # the plain solve from the straight line, if it solved
+    assert not plain or m.objective <= plain[0].cost * (1 + 1e-9), (m.objective, plain)
     assert inverse_check(m).max_rel < 1e-9
     # the shoulder is unactuated: MuJoCo sees no force from nowhere there
     assert inverse_check(m).max_unactuated < 1e-6

@@ -208,8 +208,8 @@ def test_luxo_jump_on_its_refined_grid_costs_the_same_in_every_basis():
     p = load_scene(EX / "luxo-jump.toml").problem
     ref = st.solve(p)
     assert ref.ok and len(ref.times) == 607
-    base = [s for s in ref.extra["strategy"]["solves"] if s["samples"] == p.samples and s["status"] == "optimal"]
-    grid_error = min(abs(s["objective"] - ref.objective) for s in base)  # 8.2276 on 161 against 8.1748
+    base = [s for s in ref.solve_log if s.strategy == "multistart" and s.samples == p.samples and s.status == "optimal"]
+    grid_error = min(abs(s.cost - ref.objective) for s in base)  # 8.2276 on 161 against 8.1748
     costs, unknowns = {}, {}
     for b in (st.Basis("bspline", control_points=67, phase_knots=True), st.Basis("wavelet", phase_knots=True)):
         q = p.with_basis(b, b)

@@ -95,7 +95,7 @@ def test_a_nonconvex_quadratic_is_left_to_ipopt():
     tr = transcribe(rest_to_rest(21))
     tr.add_cost("anti", -10.0 * ca.sumsqr(tr.Q[:, 5] - tr.Q[:, 6]))  # indefinite Hessian
     cp = CompiledProblem(tr, SolverOptions(max_iter=50))
-    assert cp._direct is None
+    assert cp.direct is None
     assert cp.solve().solver.name == "ipopt"
 
 
@@ -104,7 +104,7 @@ def test_an_indefinite_hessian_with_a_positive_diagonal_is_left_to_ipopt():
     a, b = tr.Q[0, 5], tr.Q[0, 6]
     tr.add_cost("saddle", a**2 + b**2 + 4 * a * b)  # diagonal 2, 2 and off-diagonal 4: eigenvalue -2
     cp = CompiledProblem(tr, SolverOptions(max_iter=50))
-    assert cp._direct is None
+    assert cp.direct is None
 
 
 def test_a_gram_hessian_in_a_wavelet_basis_takes_the_direct_path():

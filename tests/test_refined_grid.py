@@ -234,4 +234,4 @@ def test_continuation_goes_through_the_base_grid():
     assert [q.n for q in ladder(p)] == [26, 101, p.n] and ladder(p)[1].uniform
     on, off = st.solve(p, continuation=True), st.solve(p, continuation=False)
     assert on.ok and on.objective == pytest.approx(off.objective, rel=1e-9)   # convex: one optimum
-    assert [s["samples"] for s in on.extra["continuation"]["stages"]] == [26, 101, p.n]
+    assert [s.samples for s in on.solve_log if s.strategy == "continuation"] == [26, 101, p.n]

@@ -1,7 +1,5 @@
 """Stage-by-stage derivatives (transcription/stagewise.py): the same Jacobian and Hessian as CasADi's."""
 
-import sys
-
 import casadi as ca
 import numpy as np
 import pytest
@@ -123,18 +121,12 @@ def test_stagewise_solve_reaches_the_same_optimum(basis):
     two solves from the line: the solve with CasADi's derivatives, started at the stage-wise optimum, stays
     there (the same KKT point; wrong stage-wise derivatives would move it)."""
     p = load_scene(EXAMPLES / "cartpole.toml").problem.with_samples(41) if basis is None else _arm(basis)
-    S = sys.modules["spacetime.solver.solve"]
     cp = CompiledProblem(p, SolverOptions())
     assert cp.stagewise
     m = cp.solve()
-    old = S.STAGEWISE
-    try:
-        S.STAGEWISE = False
-        ref_cp = CompiledProblem(p, SolverOptions())
-        assert not ref_cp.stagewise
-        ref = ref_cp.solve(x0=cp.last["x"])
-    finally:
-        S.STAGEWISE = old
+    ref_cp = CompiledProblem(p, SolverOptions(stagewise=False))
+    assert not ref_cp.stagewise
+    ref = ref_cp.solve(x0=cp.last["x"])
     assert m.ok and ref.ok
     assert abs(m.objective - ref.objective) <= 1e-8 * abs(ref.objective)
     assert np.abs(m.q - ref.q).max() < 1e-5

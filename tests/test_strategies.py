@@ -19,6 +19,18 @@ ROOT = Path(__file__).resolve().parents[1]
 G = 9.81
 
 
+def _ms(m) -> dict:
+    """The multi-start's records of ``m.solve_log`` as one table: {name, chosen, solves: [{candidate, samples,
+    status, objective, iterations, build_s[, check]}], grids, iterations}."""
+    recs = [s for s in m.solve_log if s.strategy == "multistart"]
+    chosen = [s.label for s in recs if s.chosen]
+    solves = [dict({"candidate": s.label, "samples": s.samples, "status": s.status, "objective": s.cost,
+                    "iterations": s.iterations, "build_s": s.build_s}, **({"check": s.note} if s.note else {}))
+              for s in recs]
+    return {"name": "multistart" if recs else None, "chosen": chosen[-1] if chosen else None, "solves": solves,
+            "grids": sorted({x["samples"] for x in solves}), "iterations": sum(x["iterations"] for x in solves)}
+
+
 def flight(n=101, T=1.0, **kw):
     p = st.Problem(st.Particle(dim=2, gravity=(0, -G)), T, n, **kw)
     p.add(st.Position((0, 0)).at_start(), st.Position((1, 0)).at_end(),
@@ -69,8 +81,9 @@ def test_continuation_agrees_with_the_plain_solve():
     off = st.solve(p, init=on, continuation=False)
     assert off.ok and on.ok
     assert on.objective == pytest.approx(off.objective, rel=1e-6)
-    stages = on.extra["continuation"]["stages"]
-    assert [s["samples"] for s in stages] == sorted(s["samples"] for s in stages) and stages[-1]["samples"] == 201
+    stages = [s for s in on.solve_log if s.strategy == "continuation"]
+    assert [s.samples for s in stages] == sorted(s.samples for s in stages) and stages[-1].samples == 201
+    assert stages[-1].chosen and stages[-1].cost == on.objective and on.formulation["strategy"]["name"] == "continuation"
 
 
 def test_continuation_ladders_per_basis():
@@ -84,7 +97,7 @@ def test_continuation_is_on_by_default_where_it_helps():
     p = load_scene(ROOT / "examples/particle-waypoints.toml").problem.with_samples(801)
     assert use_continuation(p, "auto")
     m = st.solve(p, max_iter=200)  # the plain solve needs > 1000 iterations from the straight line here
-    assert m.ok and "continuation" in m.extra
+    assert m.ok and any(s.strategy == "continuation" for s in m.solve_log)
 
 
 # -- adaptive wavelets ----------------------------------------------------------------------------------------
@@ -95,7 +108,9 @@ def test_adaptive_wavelet_uses_few_coefficients_for_the_same_cost():
     assert m.objective == pytest.approx(ref.objective, rel=1e-6)
     used = m.extra["basis"]["unknowns_used"]
     assert used <= 20 and used * 20 < transcribe(flight(401)).nw
-    assert m.extra["adaptive"]["coefficients_used"] == used
+    assert m.extra["basis"]["coefficients_used"]["q"] + m.extra["basis"]["coefficients_used"]["forces"] == used
+    rounds = [s for s in m.solve_log if s.strategy == "adaptive"]
+    assert rounds and rounds[-1].chosen and rounds[-1].details["coefficients"] >= 1
 
 
 def test_adaptive_refines_where_the_motion_needs_it():
@@ -105,7 +120,7 @@ def test_adaptive_refines_where_the_motion_needs_it():
           st.Position((4, 0)).at_end(), st.KeepOut((3.0, 0.0), 0.5).during(2.5, 3.5))
     p.minimize(st.Effort("jet"))
     m = st.solve(p, adaptive=True)
-    assert m.ok and len(m.extra["adaptive"]["rounds"]) > 1
+    assert m.ok and len([s for s in m.solve_log if s.strategy == "adaptive"]) > 1
     # the keep-out makes it nonconvex (the straight line runs through its centre): the samples basis is solved
     # from the adaptive motion, an optimum of the full problem next to it, which the adaptive basis (a subspace
     # of its motions) cannot beat and comes within 0.2 % of
@@ -249,7 +264,7 @@ def test_free_time_through_continuation_and_adaptive_refinement():
     a = st.solve(flight(401, duration_bounds=(0.2, 5.0)), continuation=True)
     b = st.solve(flight(401, duration_bounds=(0.2, 5.0), basis=Basis("wavelet"), force_basis=Basis("derived")),
                  adaptive=True)
-    assert a.ok and b.ok and len(a.extra["continuation"]["stages"]) == 3
+    assert a.ok and b.ok and len([s for s in a.solve_log if s.strategy == "continuation"]) == 3
     assert a.extra["duration"] == pytest.approx(T, rel=0.01)
     assert b.extra["duration"] == pytest.approx(a.extra["duration"], rel=1e-6)
 
@@ -300,7 +315,10 @@ def _passes(s: dict, n: int, rescue: bool = True) -> tuple[list, list, list]:
 
 
 def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve():
-    from spacetime.solver.multistart import COARSE_MAX_ITER, SAME_COST, TRUSTED_MAX_ITER
+    from spacetime.solver.ranking import SAME_COST
+    from spacetime.solver.settings import MultistartSettings
+
+    COARSE_MAX_ITER, TRUSTED_MAX_ITER = MultistartSettings().coarse_max_iter, MultistartSettings().trusted_max_iter
 
     cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(51)
     rng = np.random.default_rng(3)
@@ -309,7 +327,7 @@ def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve()
     start = {"q": Q + rng.normal(0, 0.3, Q.shape)}
     plain = st.solve(cart, init=start, multistart=False)
     m = st.solve(cart, init=start)
-    s = m.extra["strategy"]
+    s = _ms(m)
     assert s["name"] == "multistart" and m.ok
     labels = [x["candidate"] for x in s["solves"]]
     assert labels[:2] == ["given", "linear"]  # the start asked for, then the default guess, both on 26 first
@@ -340,7 +358,10 @@ def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve()
 
 
 def test_multistart_ladder_and_its_cheap_failure_path():
-    from spacetime.solver.multistart import COARSE_MAX_ITER, coarse_samples
+    from spacetime.solver.multistart import coarse_samples
+    from spacetime.solver.settings import MultistartSettings
+
+    COARSE_MAX_ITER = MultistartSettings().coarse_max_iter
 
     cart = load_scene(ROOT / "examples" / "cartpole.toml").problem
     ladder = {n: coarse_samples(cart.with_samples(n)) for n in (26, 50, 51, 101, 151, 201, 401, 801)}
@@ -351,7 +372,7 @@ def test_multistart_ladder_and_its_cheap_failure_path():
     # static guess is tried through the same grids, and then the problem on 101 samples and back; which of
     # these paths a machine takes is its floating point's, that each follows the rules is checked)
     acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(51)
-    s = st.solve(acro).extra["strategy"]
+    s = _ms(st.solve(acro))
     line = [x for x in s["solves"] if x["candidate"] == "linear"]
     first, *rest = line
     assert first["samples"] == 26 and first["iterations"] <= COARSE_MAX_ITER
@@ -370,21 +391,23 @@ def test_multistart_on_the_coarsest_grid_starts_with_the_single_solve_and_trusts
     acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(26)
     single = CompiledProblem(acro).solve()
     m = st.solve(acro)
-    first = m.extra["strategy"]["solves"][0]
+    first = _ms(m)["solves"][0]
     assert (first["objective"], first["iterations"], first["status"]) == (single.objective, single.solver.iterations,
                                                                           single.status)
     assert not m.ok < single.ok and (not single.ok or m.objective <= single.objective)
     # a long solve is checked on 2n - 1 samples and back; a quick one is trusted (one solve, one grid)
     # (measured: the acrobot 281 iterations, then checked; the cart-pole 37, trusted)
-    _trusted_or_checked(m.extra["strategy"], 26)
+    _trusted_or_checked(_ms(m), 26)
     cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(26)
-    _trusted_or_checked(st.solve(cart).extra["strategy"], 26)
+    _trusted_or_checked(_ms(st.solve(cart)), 26)
 
 
 def _trusted_or_checked(s: dict, n: int) -> None:
     """The rule for a start solved on the problem's own (coarsest) grid: optimal within TRUSTED_MAX_ITER
     iterations, it is trusted (one solve on one grid); optimal after more, it is refined onto 2n - 1 samples."""
-    from spacetime.solver.multistart import TRUSTED_MAX_ITER
+    from spacetime.solver.settings import MultistartSettings
+
+    TRUSTED_MAX_ITER = MultistartSettings().trusted_max_iter
 
     _passes(s, n)
     first, *rest = s["solves"]
@@ -419,7 +442,7 @@ def test_returning_false_from_on_iterate_stops_the_whole_multistart():
 
     m = st.solve(p, on_iterate=stop_at_5)
     assert len(seen) == 6  # later solves of the strategy never reach the user's callback again
-    assert m.extra["strategy"]["iterations"] <= 10 and not m.ok
+    assert _ms(m)["iterations"] <= 10 and not m.ok
 
 
 def test_contact_coarse_grid_resolves_the_shortest_phase():
@@ -451,19 +474,18 @@ def test_contact_fine_grids_from_four_times_the_coarse_intervals_solve_from_the_
 
 
 @pytest.mark.slow
-def test_luxo_fine_grid_solves_directly_from_the_start_the_coarse_grid_ranked_best(monkeypatch):
+def test_luxo_fine_grid_solves_directly_from_the_start_the_coarse_grid_ranked_best():
     """The rule on a small case: coarse grid 21 samples (phases of 6 intervals), the jump on 41 samples with the
     factor lowered to 2. The coarse grid ranks the starts; the fine grid is then one direct solve from the best
     start (no warm solve from the coarse optimum), and that solve is the single solve of the problem from that
     start with ``fine_options``, iteration for iteration."""
     import spacetime.solver.multistart as M
+    from spacetime.solver.settings import MultistartSettings, StrategySettings
 
-    monkeypatch.setattr(M, "COARSE_SAMPLES_CONTACT", 21)
-    monkeypatch.setattr(M, "CONTACT_INTERVALS_PER_PHASE", 6)
-    monkeypatch.setattr(M, "FINE_FROM_START_FACTOR", 2)
+    ms = MultistartSettings(coarse_samples_contact=21, contact_intervals_per_phase=6, fine_from_start_factor=2)
     p = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem.with_samples(41)
-    m = st.solve(p)
-    solves = m.extra["strategy"]["solves"]
+    m = st.solve(p, settings=StrategySettings(multistart=ms))
+    solves = _ms(m)["solves"]
     coarse = [x for x in solves if x["samples"] == 21]
     fine = [x for x in solves if x["samples"] == 41]
     assert [x["candidate"] for x in coarse] == ["linear", "alternating"]
@@ -472,11 +494,11 @@ def test_luxo_fine_grid_solves_directly_from_the_start_the_coarse_grid_ranked_be
     best = min(ranked, key=lambda x: x["objective"])["candidate"]
     assert fine[0]["candidate"] == best
     if fine[0]["status"] == "optimal":  # (measured: so) nothing else is solved on the fine grid
-        assert [x["candidate"] for x in fine] == [best] and m.ok and m.extra["strategy"]["chosen"] == best
-    opts = M.fine_options(p, 21, st.SolverOptions())
-    assert opts.options == M.FINE_IPOPT_OPTIONS
+        assert [x["candidate"] for x in fine] == [best] and m.ok and _ms(m)["chosen"] == best
+    opts = M.fine_options(p, 21, st.SolverOptions(), ms)
+    assert opts.options == ms.fine_ipopt_options
     cp = st.CompiledProblem(p, opts)
-    single = cp.solve() if best == "linear" else cp.solve(x0=M.alternating_guess(cp.tr))
+    single = cp.solve() if best == "linear" else cp.solve(x0=M.alternating_guess(cp.tr, ms))
     assert (single.solver.iterations, single.objective) == (fine[0]["iterations"], fine[0]["objective"])
 
 
@@ -500,7 +522,7 @@ def test_when_every_start_fails_the_static_guess_is_solved_too():
     its grids; the statically balanced pose sequence then solves (a swing-up that obeys its rows)."""
     acrobot = load_scene(Path(__file__).resolve().parents[1] / "examples" / "acrobot.toml").problem
     m = st.solve(acrobot.stretched(4.2936507936507935, 101))
-    starts, static, _ = _passes(m.extra["strategy"], 101)
+    starts, static, _ = _passes(_ms(m), 101)
     assert starts[0]["candidate"] == "linear"
     assert m.ok and m.max_violation < 1e-6
 
@@ -510,13 +532,13 @@ def test_when_the_static_guess_fails_too_a_finer_grid_solves_and_hands_back():
     Drake's SNOPT from the line); the same strategy on 101 samples solves, and 51 warm from it is optimal."""
     acrobot = load_scene(Path(__file__).resolve().parents[1] / "examples" / "acrobot.toml").problem
     m = st.solve(acrobot.with_samples(51))
-    _, _, finer = _passes(m.extra["strategy"], 51)
+    _, _, finer = _passes(_ms(m), 51)
     assert m.ok and m.max_violation < 1e-6 and len(m.times) == 51
     if finer:  # (measured: so here) the way back is chosen, the grid's only optimum
-        assert m.extra["strategy"]["chosen"] == "finer, back"
+        assert _ms(m)["chosen"] == "finer, back"
     # without the rescue the strategy goes no further than the static guess, and reports a failure as one
     from spacetime.solver.multistart import solve_multistart
 
     off = solve_multistart(acrobot.with_samples(51), finer_rescue=0)
-    starts, static, finer = _passes(off.extra["strategy"], 51, rescue=False)
+    starts, static, finer = _passes(_ms(off), 51, rescue=False)
     assert off.ok == any(x["samples"] == 51 and x["status"] == "optimal" for x in starts + static)

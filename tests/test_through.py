@@ -15,11 +15,18 @@ from spacetime.errors import SceneError
 from spacetime.hops import repeat_hops
 from spacetime.io.report import report_text
 from spacetime.io.scene import load_scene
-from spacetime.solver.multistart import SAME_COST
+from spacetime.solver.ranking import SAME_COST
 from spacetime.solver.through import keep_better, solve_through, through_basis
 
 ROOT = Path(__file__).resolve().parents[1]
 JUMP = ROOT / "examples" / "luxo-jump.toml"
+
+
+def _route(m):
+    """The route's records in ``m.solve_log`` as (first, second) tables {basis, samples, status, objective,
+    iterations, chosen}."""
+    return [{"basis": s.basis, "samples": s.samples, "status": s.status, "objective": s.cost,
+             "iterations": s.iterations, "chosen": s.chosen} for s in m.solve_log if s.strategy == "through"]
 
 
 def test_the_route_through_the_wavelet_reaches_a_samples_optimum_from_its_motion():
@@ -27,14 +34,14 @@ def test_the_route_through_the_wavelet_reaches_a_samples_optimum_from_its_motion
     # (weak Newtonian rows), the second on the samples warm from its motion, Newton on every sample.
     p = repeat_hops(load_scene(JUMP).problem.with_samples(41), 1)
     m = solve_through(p, st.SolverOptions(), "wavelet")
-    first, second = m.extra["through"]["stages"]
+    first, second = _route(m)
     assert first["basis"] == {"type": "wavelet", "phase_knots": True, "coarse": 2} and first["samples"] == p.n
     assert first["status"] == "optimal"
     assert second["basis"] == {"type": "samples"} and second["status"] == "optimal"
     assert m.ok and m.objective == second["objective"] and m.max_violation <= 1e-6  # a KKT point on the samples
     assert np.array_equal(m.times, p.times) and m.formulation["basis"]["q"] == {"type": "samples"}
     assert "pointwise_newton_residual" not in m.extra.get("basis", {})  # the answer is on the samples
-    assert m.extra["through"]["iterations"] == first["iterations"] + second["iterations"]
+    assert second["chosen"] and not first["chosen"] and [s.label for s in m.solve_log] == ["route", "answer"]
 
 
 def test_solve_through_keeps_the_better_of_the_route_and_the_plain_solve():
@@ -44,10 +51,13 @@ def test_solve_through_keeps_the_better_of_the_route_and_the_plain_solve():
     # route is the default strategy's solve itself, and the report line says which was kept.
     p = load_scene(JUMP).problem.with_samples(41)
     m = st.solve(p, through="wavelet")
-    th = m.extra["through"]
-    first, route = th["stages"]
-    default = th["default"]
-    assert m.ok and default["status"] == "optimal" and th["chosen"] in ("through", "default")
+    first, route = _route(m)
+    plain = [s for s in m.solve_log if s.strategy not in ("through",) and s.chosen]
+    assert len(plain) == 1
+    default = {"status": plain[0].status, "objective": plain[0].cost}
+    th = {"chosen": "through" if route["chosen"] else "default"}
+    assert th["chosen"] == m.formulation["strategy"]["through"]["kept"]
+    assert m.ok and default["status"] == "optimal"
     tie = SAME_COST * max(1.0, abs(m.objective))
     assert m.objective <= default["objective"] + tie
     assert route["status"] != "optimal" or m.objective <= route["objective"] + tie
@@ -56,7 +66,7 @@ def test_solve_through_keeps_the_better_of_the_route_and_the_plain_solve():
     if th["chosen"] == "through":  # strictly lower: a tie keeps the solve without the route
         assert route["objective"] < default["objective"] - SAME_COST * max(1.0, abs(default["objective"]))
     else:
-        assert m.extra["strategy"]["name"] == "multistart" and m.formulation["strategy"]["through"]["kept"] == "default"
+        assert m.formulation["strategy"]["name"] == "multistart" and m.formulation["strategy"]["through"]["kept"] == "default"
     # the candidate without the route is the default strategy's solve, bit for bit, after the route's solves
     assert st.solve(p).objective == default["objective"]
     line = [x for x in report_text(m).splitlines() if x.startswith("through")]
@@ -68,13 +78,12 @@ def test_solve_through_keeps_the_better_of_the_route_and_the_plain_solve():
 def test_keep_better_prefers_optimal_then_lower_cost_and_keeps_ties_plain():
     p = load_scene(ROOT / "examples" / "particle.toml").problem
     base = st.solve(p)
-    route = replace(base, extra={"through": {"basis": {"type": "wavelet"}, "stages": []}})
-    lower = replace(route, objective=base.objective - 1.0, extra=dict(route.extra))
-    assert keep_better(lower, base) is lower and lower.extra["through"]["chosen"] == "through"
-    tie = replace(route, extra=dict(route.extra))
-    assert keep_better(tie, base) is base and base.extra["through"]["chosen"] == "default"
-    failed = replace(route, status="iteration_limit", objective=base.objective - 10.0, extra=dict(route.extra))
-    assert keep_better(failed, replace(base, extra={})).extra["through"]["chosen"] == "default"
+    lower = replace(base, objective=base.objective - 1.0)
+    assert keep_better(lower, base) is lower
+    tie = replace(base)
+    assert keep_better(tie, base) is base
+    failed = replace(base, status="iteration_limit", objective=base.objective - 10.0)
+    assert keep_better(failed, base) is base
 
 
 def test_the_route_through_the_bspline_takes_the_wavelets_space():
@@ -84,7 +93,7 @@ def test_the_route_through_the_bspline_takes_the_wavelets_space():
     assert through_basis("bspline", p) == st.Basis("bspline", control_points=st.Basis("wavelet").size(41),
                                                    phase_knots=True)
     m = solve_through(p, st.SolverOptions(), "bspline")
-    first, second = m.extra["through"]["stages"]
+    first, second = _route(m)
     assert first["basis"]["control_points"] == st.Basis("wavelet").size(41) and first["status"] == "optimal"
     assert second["basis"] == {"type": "samples"} and second["status"] == "optimal"
     assert m.ok and m.objective == second["objective"] and m.max_violation <= 1e-6

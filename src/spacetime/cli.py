@@ -429,7 +429,7 @@ def _stage_text(cp) -> str:
     problem takes it)."""
     p = cp.problem
     basis = p.basis.type + ("" if p.force_basis.type == p.basis.type else f", forces {p.force_basis.type}")
-    if getattr(cp, "_direct", None) is not None:
+    if getattr(cp, "direct", None) is not None:
         how = f"one KKT solve (an equality-constrained QP), else {cp.options.name}"
     elif getattr(cp, "fatrop", None) is not None:
         how = "fatrop"

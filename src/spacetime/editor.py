@@ -111,7 +111,7 @@ class Editor:
             # (a QP, the jet particle's: IPOPT evaluates its derivatives once per solve)
             self._warm.update({"ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes",
                                "ipopt.jac_d_constant": "yes"})
-        cp._solver_for(False, None, self._warm)  # built now, not on the first edit
+        cp.solver_variant(False, None, self._warm)  # built now, not on the first edit
         self.stats["builds"] += 1
 
     def _pack(self, m: Motion) -> np.ndarray:
@@ -147,9 +147,9 @@ class Editor:
 
             x = x.copy()
             x[fixed] = lbx[fixed]
-            g = np.asarray(cp._g(x)).ravel()
+            g = cp.constraints(x)
             last = cp.last
-            status = status_of(last["stats"], cp._measure(x, g), cp.options.constr_tol)
+            status = status_of(last["stats"], cp.violation(x, g), cp.options.constr_tol)
             m = cp.finish(x, g, status, last["stats"], last["lam_g"], last["lam_x"], m.solver)
         self.stats["last_solve_s"] = time.perf_counter() - t0
         self.stats["solves"] += 1

@@ -16,6 +16,7 @@ import numpy as np
 
 from .errors import MotionError
 from .io.files import write_atomic
+from .solve_log import LEGACY_KEYS, Stage, from_legacy
 
 FORMAT = "spacetime.motion/1"
 STATUSES = ("optimal", "infeasible", "iteration_limit", "error")
@@ -66,6 +67,7 @@ class Motion:
     solver: SolverInfo
     scene: dict = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+    solve_log: list[Stage] = field(default_factory=list)  # every solve of the strategy (spacetime.solve_log)
 
     @property
     def ok(self) -> bool:
@@ -128,6 +130,8 @@ class Motion:
             "scene": self.scene,
         }
         d.update(self.extra)
+        if self.solve_log:
+            d["solve_log"] = [s.to_dict() for s in self.solve_log]
         return _plain(d)
 
     def to_json(self) -> str:
@@ -231,7 +235,7 @@ def _motion_from_dict(cls, d: Any, file: str | None) -> Motion:
         raise bad("(motion)", "a JSON object (a Spacetime motion)", d)
     if d.get("format") != FORMAT:
         raise bad("format", f"{FORMAT!r} (a Spacetime motion)", d.get("format"), missing="format" not in d)
-    known = {"format", "status", "times", "dofs", "q", "forces", "force_samples", "bodies", "objective",
+    known = {"solve_log", "format", "status", "times", "dofs", "q", "forces", "force_samples", "bodies", "objective",
              "objective_terms", "max_violation", "violations", "solver", "scene"}
     status = get(d, "status", "status", f"one of {', '.join(STATUSES)}")
     if status not in STATUSES:
@@ -289,13 +293,28 @@ def _motion_from_dict(cls, d: Any, file: str | None) -> Motion:
     for k in ("provenance", "formulation"):
         if d.get(k) is not None and not isinstance(d[k], dict):
             raise bad(k, "a table", d[k])
+    log = d.get("solve_log")
+    if log is not None and not (isinstance(log, list) and all(isinstance(r, dict) for r in log)):
+        raise bad("solve_log", "a list of solve records (tables)", log)
+    if log is not None:
+        try:
+            solve_log = [Stage.from_dict(r) for r in log]
+        except TypeError as exc:
+            raise bad("solve_log", f"solve records {{strategy, label, samples, status, cost, iterations, seconds}} "
+                      f"({exc})", log)
+    else:
+        try:  # a file from before the log: its strategy tables, mapped (what cannot be read is left out)
+            solve_log = from_legacy(d)
+        except (TypeError, ValueError, AttributeError, KeyError):
+            solve_log = []
+    legacy = set(LEGACY_KEYS) if log is None else set()  # (mapped onto solve_log above)
     return cls(
         status=status, times=t, dofs=list(dofs), q=q, forces=forces, bodies=bodies,
         objective=number(get(d, "objective", "objective", "a number"), "objective", null=True),
         objective_terms={k: number(v, f"objective_terms.{k}", null=True) for k, v in terms.items()},
         max_violation=number(get(d, "max_violation", "max_violation", "a number"), "max_violation", null=True),
         violations=violations, solver=info, scene=scene,
-        extra={k: v for k, v in d.items() if k not in known},
+        extra={k: v for k, v in d.items() if k not in known and k not in legacy}, solve_log=solve_log,
     )
 
 

@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ..motion import REPORT_TOL, Motion, spacings
+from ..hints import Hint, paragraph
+from ..solve_log import chosen_of, of
 from ..validate import central
 from .files import write_atomic_with
 
@@ -43,29 +45,10 @@ def report_text(motion: Motion, title: str = "") -> str:
             lines.append(f"               weak Newton: pointwise residual up to {b['pointwise_newton_residual']:.3g}")
     if "duration" in motion.extra:
         lines.append(f"duration       {motion.extra['duration']:.6g} s (free)")
-    c = motion.extra.get("continuation")
-    if c:
-        lines.append("continuation   " + " -> ".join(f"{s['samples']} samples/{s['unknowns']} unknowns "
-                                                     f"({s['iterations']} it, {s['status']})" for s in c["stages"]))
-    ms = motion.extra.get("strategy")
-    if ms:
-        lines.append(f"multistart     chose '{ms['chosen']}' of " + ", ".join(
-            f"{x['candidate']}@{x['samples']}: {x['objective']:.6g} ({x['iterations']} it, {x['status']}"
-            + (f"; {x['check']})" if x.get("check") else ")")
-            for x in ms["solves"]))
+    lines += solve_log_lines(motion)
     ec = motion.extra.get("error_control")
     if ec:
         lines.extend(_error_control_lines(ec))
-    th = motion.extra.get("through")
-    if th:
-        lines.append("through        " + " -> ".join(
-            f"{s['basis']['type']} {s['objective']:.6g} ({s['iterations']} it, {s['status']})" for s in th["stages"])
-            + (f"; without it {th['default']['objective']:.6g} ({th['default']['status']}): kept "
-               + ("this route" if th["chosen"] == "through" else "the solve without it") if "default" in th else ""))
-    a = motion.extra.get("adaptive")
-    if a:
-        lines.append(f"adaptive       {len(a['rounds'])} rounds, {a['coefficients_used']} of {a['of']} position "
-                     f"coefficients used")
     for name, v in motion.objective_terms.items():
         lines.append(f"  {name:<20s} {v:.10g}")
     lines.append(f"max violation  {motion.max_violation:.3e}")
@@ -85,10 +68,51 @@ def report_text(motion: Motion, title: str = "") -> str:
         lines += ["", "bounds at or within 1% of their limit (often why a problem cannot be met):"]
         for term, a in active.items():
             lines.append(f"  {term:<24s} active at {a['active']} of {a['of']} times")
-    hint = motion.extra.get("hint")
+    hint = hint_text(motion)
     if hint:
         lines += ["", f"next thing to try: {hint}"]
     return "\n".join(lines) + "\n"
+
+
+def hint_text(motion: Motion) -> str:
+    """The motion's hints in words (``spacetime.hints``), else the words a file without hint data carries."""
+    hints = motion.extra.get("hints")
+    if isinstance(hints, list) and hints:
+        try:
+            return paragraph(Hint.from_dict(h) for h in hints)
+        except (KeyError, TypeError, ValueError):  # (a hint kind this version does not know: its stored words)
+            pass
+    return motion.extra.get("hint") or ""
+
+
+def solve_log_lines(motion: Motion) -> list[str]:
+    """The report's words for ``motion.solve_log`` (``spacetime.solve_log``): one line per strategy that ran
+    several solves, each solve with its grid, cost, iterations and status."""
+    log, lines = motion.solve_log, []
+    c = of(log, "continuation")
+    if c:
+        lines.append("continuation   " + " -> ".join(f"{s.samples} samples/{s.unknowns} unknowns "
+                                                     f"({s.iterations} it, {s.status})" for s in c))
+    ms = of(log, "multistart")
+    if ms:
+        chosen = chosen_of(log, "multistart")
+        lines.append(f"multistart     chose '{chosen.label if chosen else None}' of " + ", ".join(
+            f"{s.label}@{s.samples}: {s.cost:.6g} ({s.iterations} it, {s.status}"
+            + (f"; {s.note})" if s.note else ")") for s in ms))
+    th = of(log, "through")
+    if th:
+        plain = [s for s in log if s.strategy not in ("through", "error_control") and s.chosen]
+        line = "through        " + " -> ".join(f"{(s.basis or {}).get('type')} {s.cost:.6g} ({s.iterations} it, {s.status})" for s in th)
+        if plain:
+            line += (f"; without it {plain[-1].cost:.6g} ({plain[-1].status}): kept "
+                     + ("this route" if th[-1].chosen else "the solve without it"))
+        lines.append(line)
+    a = of(log, "adaptive")
+    b = motion.extra.get("basis") or {}
+    if a and "coefficients_used" in b:
+        lines.append(f"adaptive       {len(a)} rounds, {b['coefficients_used']['q']} of {b['coefficients']['q']} "
+                     "position coefficients used")
+    return lines
 
 
 def _steps_text(motion: Motion) -> str:

@@ -1,7 +1,12 @@
-"""Solver backends (CasADi: IPOPT, SQP, Fatrop on a stage-ordered lifting), warm starts, and the
-turning of numbers into a Motion."""
+"""Solver backends (CasADi: IPOPT, SQP, Fatrop on a stage-ordered lifting), the strategies that run them,
+and the turning of numbers into a Motion."""
 
 from .backends import SOLVERS, SolverOptions
-from .solve import CompiledProblem, Iterate, solve
+from .compiled import CompiledProblem
+from .context import Iterate
+from .settings import (AdaptiveSettings, ContinuationSettings, FatropSettings, MultistartSettings,
+                       StrategySettings)
+from .solve import STRATEGIES, solve
 
-__all__ = ["SOLVERS", "CompiledProblem", "Iterate", "SolverOptions", "solve"]
+__all__ = ["SOLVERS", "STRATEGIES", "AdaptiveSettings", "CompiledProblem", "ContinuationSettings",
+           "FatropSettings", "Iterate", "MultistartSettings", "SolverOptions", "StrategySettings", "solve"]

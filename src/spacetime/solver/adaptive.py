@@ -19,7 +19,6 @@ the forces in samples (strong Newton) or derived (inverse dynamics).
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 
 import casadi as ca
@@ -29,16 +28,15 @@ from ..errors import SceneError
 from ..motion import Motion
 from ..problem import Problem
 from .backends import SolverOptions
-from .continuation import OTHER_MU, _better
+from .compiled import CompiledProblem
+from .context import Request, SolveContext
+from .continuation import retry_other_mu
+from .settings import DEFAULT, StrategySettings
 
-START_LEVEL = 1   # levels 0..START_LEVEL are on from the start
-REL_TOL = 1e-5    # switch a detail on when it promises more than this fraction of the objective
-MAX_ROUNDS = 12
 
-
-def _sensitivity(cp) -> ca.Function:
+def _sensitivity(cp: CompiledProblem) -> ca.Function:
     """(x, lam_g) -> (grad_x L, diag hess_x L) for the compiled NLP."""
-    nlp = cp._nlp
+    nlp = cp.nlp
     lam = ca.MX.sym("lam", nlp["g"].shape[0])
     L = nlp["f"] + ca.dot(lam, nlp["g"]) if nlp["g"].shape[0] else nlp["f"]
     H, grad = ca.hessian(L, nlp["x"])
@@ -55,24 +53,39 @@ def _transfer(x_old: np.ndarray, old, new) -> np.ndarray:
     return x
 
 
+class Adaptive:
+    """The strategy (``context.Strategy``): ``solve(..., adaptive=True)``."""
+
+    name = "adaptive"
+
+    def applies(self, problem, request: Request, settings: StrategySettings = DEFAULT) -> bool:
+        return isinstance(problem, Problem) and request.x0 is None and bool(request.adaptive)
+
+    def run(self, ctx: SolveContext) -> Motion:
+        s = ctx.settings.adaptive
+        return _adaptive(ctx, s.start_level, s.rel_tol, s.max_rounds)
+
+
 def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
-                   start_level: int = START_LEVEL, rel_tol: float = REL_TOL, max_rounds: int = MAX_ROUNDS) -> Motion:
-    """Solve in the wavelet basis with as few detail coefficients as the motion needs.
+                   settings: StrategySettings = DEFAULT) -> Motion:
+    """The strategy on its own, outside ``solve()``; the motion carries its ``solve_log``."""
+    ctx = SolveContext(problem, options or SolverOptions(), Request(init=init, adaptive=True), on_iterate, settings)
+    m = Adaptive().run(ctx)
+    m.solve_log = list(ctx.log)
+    return m
 
-    The NLP holds the levels in use plus the next one (it is rebuilt one level deeper when refinement
-    reaches its deepest level), so a long, mostly smooth motion never pays for the levels it does not use.
-    The Motion's extra["adaptive"] lists the rounds and extra["basis"]["coefficients_used"] how many
-    coefficients (per DOF group) the final motion uses.
-    """
+
+def _adaptive(ctx: SolveContext, start_level: int, rel_tol: float, max_rounds: int) -> Motion:
+    """Solve in the wavelet basis with as few detail coefficients as the motion needs (module docstring); every
+    round is one record in ``ctx.log`` (strategy ``"adaptive"``), and ``extra["basis"]["coefficients_used"]``
+    says how many coefficients (per DOF group) the final motion uses."""
     from ..transcription.guess import make_guess
-    from .solve import CompiledProblem
 
+    problem, options, init, on_iterate = ctx.problem, ctx.options, ctx.request.init, ctx.on_iterate
     if problem.basis.type != "wavelet":
         raise SceneError("basis.type", "'wavelet' for adaptive refinement", problem.basis.type)
     if not (problem.force_basis.is_samples or problem.force_basis.is_derived):
         raise SceneError("basis.forces", "'samples' or 'derived' with adaptive refinement", problem.force_basis.type)
-    t_all = time.perf_counter()
-    options = options or SolverOptions()
     full = problem.basis.resolved(problem.samples)
     L_full = full.levels
 
@@ -96,25 +109,20 @@ def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, in
     x = make_guess(tr, init)
     rounds = []
     motion = None
-    builds = 1
     for r in range(max_rounds):
-        tr, nlp = cp.tr, cp._nlp
+        tr, nlp = cp.tr, cp.nlp
         idx, levels = tr.q_idx, levels_of(cp)
         lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
         off = idx[~active].ravel()
         lbx[off] = ubx[off] = 0.0
         x = np.asarray(x, float).copy()
         x[off] = 0.0
-        motion = cp.solve(x0=x, lbx=lbx, ubx=ubx, on_iterate=on_iterate)
-        last = cp.last
-        mu = cp.options.options.get("ipopt.mu_strategy", "monotone")
-        if not motion.ok and cp.options.name == "ipopt" and mu in OTHER_MU:
-            # As in continuation: a round that fails is retried once with the other barrier update.
-            alt = CompiledProblem(cp.tr, replace(cp.options, options={**cp.options.options,
-                                                                      "ipopt.mu_strategy": OTHER_MU[mu]}))
-            second = alt.solve(x0=x, lbx=lbx, ubx=ubx, on_iterate=on_iterate)
-            if _better(second, motion):
-                motion, last = second, alt.last
+        first = cp.solve(x0=x, lbx=lbx, ubx=ubx, on_iterate=on_iterate)
+        x_r = x  # (bound by value for the retry)
+        # as in continuation: a round that fails is retried once with the other barrier update
+        motion, alt, _, _ = retry_other_mu(cp, first, lambda c: c.solve(x0=x_r, lbx=lbx, ubx=ubx, on_iterate=on_iterate),
+                                           default_mu="monotone")
+        last = alt.last if motion is not first else cp.last
         x = last["x"]
         lam_g = last["lam_g"] if last["lam_g"] is not None else np.zeros(len(nlp["lbg"]))
         g, hd = (np.asarray(a).ravel() for a in sens(x, lam_g))
@@ -123,10 +131,9 @@ def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, in
         candidates = ~active & (levels <= deepest + 1)
         threshold = rel_tol * max(abs(motion.objective), 1.0)
         switch = candidates & (gain > threshold)
-        rounds.append({"round": r, "coefficients": int(active.sum()), "status": motion.status,
-                       "objective": motion.objective, "iterations": motion.solver.iterations,
-                       "levels_in_nlp": int(levels.max()),
-                       "max_gain_left": float(gain[~active].max(initial=0.0)), "added": int(switch.sum())})
+        rounds.append(ctx.record("adaptive", f"round {r}", problem.n, motion, cp, details={
+            "coefficients": int(active.sum()), "levels_in_nlp": int(levels.max()),
+            "max_gain_left": float(gain[~active].max(initial=0.0)), "added": int(switch.sum())}))
         if not switch.any():
             break
         active = active | switch
@@ -134,7 +141,6 @@ def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, in
         if deepest + 1 > levels.max() and levels.max() < L_full:  # the next level is not in the NLP yet
             old = cp.tr
             cp, sens = build(deepest + 1)
-            builds += 1
             x = _transfer(x, old, cp.tr)
             grown = np.zeros(cp.tr.q_idx.shape[0], bool)
             grown[: len(active)] = active
@@ -151,7 +157,5 @@ def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, in
     rep["coefficients_used"] = {"q": used_q, "forces": int(tr.u_idx.size)}
     rep["unknowns_used"] = used
     rep["levels_used"] = sorted({int(v) for v in levels_of(cp)[active]})
-    motion.extra["adaptive"] = {"rounds": rounds, "total_s": time.perf_counter() - t_all, "builds": builds,
-                                "iterations": sum(r["iterations"] for r in rounds),
-                                "coefficients_used": used_q, "of": full_size}
+    ctx.choose(motion, "adaptive", rounds[0])
     return motion

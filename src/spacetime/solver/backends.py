@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .settings import FatropSettings
+
 SOLVERS = ("ipopt", "sqp", "fatrop", "auto")
 AUTO_COMPILE_MIN_SAMPLES = 150  # compile="auto": articulated NLPs from this many samples get compiled stage functions
 
@@ -21,9 +23,12 @@ class SolverOptions:
     other NLP, ``direct=False``, ``verbose`` or ``compile`` (which ask for IPOPT itself), and ``"sqp"`` go to
     the solver named. ``"fatrop"``: CasADi's Fatrop on the stage-ordered lifting of the NLP
     (``spacetime.solver.fatrop``), IPOPT where the lifting does not apply (the Motion's ``solver.name`` and
-    ``extra["solver_choice"]`` say which ran and why); ``"auto"``: Fatrop where it was measured to win, IPOPT
-    elsewhere (today IPOPT everywhere: docs/benchmarks.md, "Fatrop"). Fatrop's own options go in
-    ``options`` as ``{"fatrop.mu_init": 0.01}``. ``compile="auto"`` (default): compiled stage functions
+    ``extra["solver_choice"]`` say which ran and why); ``"auto"``: IPOPT, always (Fatrop was measured slower
+    on every benchmark problem: docs/decisions/012-solver-fatrop-auto.md; the name stays so that a scene can
+    ask for "the recommended solver"). Fatrop's own options go in ``options`` as ``{"fatrop.mu_init": 0.01}``,
+    its settings in ``fatrop`` (``settings.FatropSettings``). ``stagewise``: articulated NLPs under IPOPT get
+    their Newtonian rows' derivatives stage by stage (``transcription.stagewise``); False: CasADi's over the
+    whole NLP. ``compile="auto"`` (default): compiled stage functions
     for articulated NLPs of at least AUTO_COMPILE_MIN_SAMPLES samples when gcc is there (``compiles``),
     nothing compiled otherwise."""
 
@@ -35,6 +40,8 @@ class SolverOptions:
     options: dict = field(default_factory=dict)
     compile: bool | str = "auto"
     direct: bool = True
+    stagewise: bool = True
+    fatrop: FatropSettings = field(default_factory=FatropSettings)
 
     def __post_init__(self) -> None:
         from ..errors import SceneError
@@ -46,10 +53,8 @@ class SolverOptions:
 
     def compiles(self, stage_samples: int) -> bool:
         """Whether to compile the stage functions of an articulated NLP of ``stage_samples`` samples: always
-        with ``compile=True``; with "auto", from AUTO_COMPILE_MIN_SAMPLES samples on. Measured on the shipped luxo-jump (docs/benchmarks.md,
-        "Make it fast", the compile="auto" row): its 607-sample grid 52 -> 31 ms per iteration, the whole
-        solve 15.0 -> 9.7 s with a cold cache (gcc about 1 s per library, cached) and 8.2 s warm; a 41-sample
-        problem alone gains less (2.4 -> 2.0 s) than gcc costs it the first time."""
+        with ``compile=True``; with "auto", from AUTO_COMPILE_MIN_SAMPLES samples on (below it a problem gains
+        less than gcc costs it the first time: docs/decisions/014-solver-derivatives-and-compilation.md)."""
         if self.compile == "auto":
             return stage_samples >= AUTO_COMPILE_MIN_SAMPLES
         return bool(self.compile)

@@ -8,9 +8,9 @@ over initial guesses, pays the compiler once.
 
 Articulated NLPs on the stage-by-stage path (``transcription.stagewise``) compile only the two small stage
 functions (the Jacobian of one sample's Newtonian residual and the Hessian of its Lagrangian,
-``compiled_function``): gcc takes about 3 s once per figure and step h instead of 20 s per NLP, and they
-evaluate about 10x faster than in CasADi's virtual machine (Luxo: stage Hessian mapped over 98 samples
-8.5 -> 0.9 ms); every other row stays in CasADi.
+``compiled_function``): gcc runs once per figure and step h instead of once per NLP, and they evaluate
+several times faster than in CasADi's virtual machine; every other row stays in CasADi
+(docs/decisions/014-solver-derivatives-and-compilation.md).
 
 The plugin reads the functions it needs (``nlp_f``, ``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g``,
 ``nlp_hess_l``) from the library by name (``casadi.nlpsol(name, plugin, "lib.so", opts)``).
@@ -30,10 +30,9 @@ import casadi as ca
 
 CC = os.environ.get("CC", "gcc")
 EXPAND_MAX_INSTRUCTIONS = 10_000
-CFLAGS = ["-O1", "-fPIC", "-shared"]
-# Expanded (SX) NLPs above this many dynamics instructions are compiled as MX (loops over stage functions):
-# cart-pole 101 samples = 6 k (expanded: gcc 8 s, solve 63 ms; MX: gcc 1.3 s, solve 115 ms), acrobot 101
-# samples = 25 k (expanded: gcc 30 s), Luxo 100 samples = 90 k (expanded: minutes; MX: 20 s).  # -O1: most of -O2's speed at a fraction of its compile time
+CFLAGS = ["-O1", "-fPIC", "-shared"]  # -O1: most of -O2's speed at a fraction of its compile time
+# Expanded (SX) NLPs above EXPAND_MAX_INSTRUCTIONS dynamics instructions are compiled as MX (loops over stage
+# functions): gcc's time grows with the expanded straight-line code (docs/decisions/014-...).
 
 
 def cache_dir() -> Path:

@@ -1,40 +1,37 @@
 """Coarse-to-fine continuation: solve a coarse version of the problem, then refine and re-solve from it.
 
-The coarse problems are the same scene with fewer unknowns: fewer samples (samples basis), fewer
-control points (bspline), or fewer wavelet levels on the same samples (wavelet; the coarse solution is
-then exactly a point of the fine space, details zero). Each solution, resampled onto the next grid
-(``transcription.guess.from_motion``), warm-starts the next solve. Coarse problems have few unknowns
-and coarse functions move long stretches of the motion at once, which is what lets a poor start find
-the constraint surface (the seed: "coefficients affect larger time intervals, which leads to faster
-convergence").
+The coarse problems are the same scene with fewer unknowns: fewer samples (samples basis), fewer control
+points (bspline), or fewer wavelet levels on the same samples (wavelet; the coarse solution is then exactly
+a point of the fine space, details zero). Each solution, resampled onto the next grid
+(``transcription.guess.from_motion``), warm-starts the next solve. Coarse functions move long stretches of
+the motion at once, which lets a poor start find the constraint surface.
+
+Contract: ``Continuation().run(ctx)`` solves the ladder ``ladder(problem)`` from coarsest to the problem
+itself and returns the last stage's motion; every stage is one record in ``ctx.log`` (strategy
+``"continuation"``). Coarse stages stop at ``coarse_max_iter`` iterations and a tolerance of at most
+``coarse_tol``; with IPOPT every stage uses ``stage_ipopt_options`` (the adaptive barrier update, under the
+user's options) and a stage that fails is retried once from the same start with the other barrier update,
+the better result (``ranking.better``) kept. Settings: ``settings.ContinuationSettings``; the reasons for
+the defaults and for "auto": docs/decisions/011-solver-continuation.md.
 """
 
 from __future__ import annotations
 
-import time
-from pathlib import Path
 from dataclasses import replace
-from typing import Callable
 
-from ..motion import Motion
 from ..problem import Problem
+from ..motion import Motion
 from .backends import SolverOptions
-from .solve import stop_requested
+from .compiled import CompiledProblem
+from .context import Request, SolveContext
+from .ranking import better
+from .settings import DEFAULT, ContinuationSettings, StrategySettings
 
-MIN_SAMPLES = 21   # coarsest grid of the samples basis
-FACTOR = 4         # each coarser stage has about a quarter of the unknowns
-MAX_STAGES = 3     # including the problem itself
-COARSE_MAX_ITER = 300  # a coarse stage only has to land near the answer; its best iterate is used anyway
-# IPOPT's adaptive barrier update (Nocedal, Waechter & Waltz 2009) measured better along the ladder:
-# the particle-waypoints scene at 201/1001/4001 samples took 1031/94/1057 iterations with the default
-# monotone update (coarse stages stalling at the iteration limit) and 38/103/78 with the adaptive one.
-# From randomly perturbed starts the picture is mixed (benchmarks/robustness.py): a stage that fails with
-# one barrier update is retried once, from the same start, with the other, and the better result kept.
-STAGE_IPOPT_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
 OTHER_MU = {"adaptive": "monotone", "monotone": "adaptive"}
+_DEFAULT = DEFAULT.continuation
 
 
-def coarser(problem: Problem) -> Problem | None:
+def coarser(problem: Problem, settings: ContinuationSettings = _DEFAULT) -> Problem | None:
     """The next coarser problem, or None when it would be too coarse. A refined grid's is its base grid (the
     refinement dropped), as in the default strategy."""
     if not problem.uniform:
@@ -45,104 +42,107 @@ def coarser(problem: Problem) -> Problem | None:
             return None
         bu = problem.force_basis.coarser(problem.samples) if not problem.force_basis.is_samples else None
         return problem.with_basis(bq, bu)
-    n = (problem.samples - 1) // FACTOR + 1
-    if n < MIN_SAMPLES:
+    n = (problem.samples - 1) // settings.factor + 1
+    if n < settings.min_samples:
         return None
     return problem.with_samples(n)
 
 
-def ladder(problem: Problem, stages: int = MAX_STAGES) -> list[Problem]:
-    """Problems from coarsest to ``problem`` itself."""
+def ladder(problem: Problem, stages: int | None = None, settings: ContinuationSettings = _DEFAULT) -> list[Problem]:
+    """Problems from coarsest to ``problem`` itself, at most ``stages`` (default ``max_stages``) of them."""
+    stages = settings.max_stages if stages is None else stages
     out = [problem]
     while len(out) < stages:
-        c = coarser(out[0])
+        c = coarser(out[0], settings)
         if c is None:
             break
         out.insert(0, c)
     return out
 
 
-def use_continuation(problem: Problem, continuation: bool | str, init=None) -> bool:
-    """Whether ``solve(..., continuation=...)`` goes coarse-to-fine.
-
-    "auto" turns it on only where it was measured to help (benchmarks/robustness.py, docs/bases.md):
-    particle scenes with obstacles on fine grids, started from a default guess (not articulated figures:
-    measured to reach worse local optima there, see ``_auto_rule``).
-    On the particle's convex scenes IPOPT needs one or two iterations and continuation only adds builds.
-    """
+def use_continuation(problem: Problem, continuation: bool | str, init=None,
+                     settings: ContinuationSettings = _DEFAULT) -> bool:
+    """Whether ``solve(..., continuation=...)`` goes coarse-to-fine: True/"on" whenever the ladder has more
+    than one stage, False/"off" never; "auto" for particle scenes with a keep-out obstacle on at least
+    ``auto_min_factor * min_samples`` samples started from a guess (not from a previous motion, which is
+    already close), where the ladder has more than one stage."""
     if continuation is True or continuation == "on":
-        return len(ladder(problem)) > 1
+        return len(ladder(problem, settings=settings)) > 1
     if continuation is False or continuation == "off":
         return False
     if continuation != "auto":
         raise ValueError(f"continuation must be True, False or 'auto', got {continuation!r}")
-    from ..motion import Motion
+    from pathlib import Path
 
     if isinstance(init, Motion) or (isinstance(init, (str, Path)) and init not in ("linear", "static")):
-        return False  # a warm start from a previous motion is already close: no coarse solve needed
-    return AUTO_RULE(problem) and len(ladder(problem)) > 1
+        return False
+    return _auto(problem, settings) and len(ladder(problem, settings=settings)) > 1
 
 
-def _auto_rule(problem: Problem) -> bool:
+def _auto(problem: Problem, settings: ContinuationSettings) -> bool:
+    from ..character.particle import Particle
     from ..terms.library import KeepOut
 
-    # Measured only where it pays: obstacle scenes of the particle. On articulated figures it is not on by
-    # default: the acrobot at 101 samples lands in a worse local optimum through the coarse stage (cost
-    # 128.59 with it, 63.95 without), the cart-pole gains nothing (82.2218 both ways).
-    nonconvex = any(isinstance(g, KeepOut) for g in problem.goals) and _is_particle(problem)
-    return nonconvex and problem.samples >= 4 * MIN_SAMPLES
+    nonconvex = any(isinstance(g, KeepOut) for g in problem.goals) and isinstance(problem.character, Particle)
+    return nonconvex and problem.samples >= settings.auto_min_factor * settings.min_samples
 
 
-def _is_particle(problem: Problem) -> bool:
-    from ..character.particle import Particle
+def retry_other_mu(cp: CompiledProblem, motion: Motion, solve, default_mu: str | None = None
+                   ) -> tuple[Motion, CompiledProblem | None, int, float]:
+    """When ``motion`` (a solve of ``cp``) failed under IPOPT with a barrier update named in its options (else
+    ``default_mu``), solve once more with the other one (``solve(other_cp)``) and keep the better
+    (``ranking.better``): (motion kept, the retry's compiled problem or None, its iterations, its seconds)."""
+    mu = cp.options.options.get("ipopt.mu_strategy", default_mu)
+    if motion.ok or cp.options.name != "ipopt" or mu not in OTHER_MU:
+        return motion, None, 0, 0.0
+    other = CompiledProblem(cp.tr, replace(cp.options, options={**cp.options.options,
+                                                                "ipopt.mu_strategy": OTHER_MU[mu]}))
+    second = solve(other)
+    return (second if better(second, motion) else motion), other, second.solver.iterations, second.solver.wall_s
 
-    return isinstance(problem.character, Particle)
+
+class Continuation:
+    """The strategy (``context.Strategy``): ``solve(..., continuation=True)``, or "auto" where measured to help."""
+
+    name = "continuation"
+
+    def applies(self, problem, request: Request, settings: StrategySettings = DEFAULT) -> bool:
+        return isinstance(problem, Problem) and request.x0 is None and \
+            use_continuation(problem, request.continuation, request.init, settings.continuation)
+
+    def run(self, ctx: SolveContext, stages: int | None = None) -> Motion:
+        s = ctx.settings.continuation
+        options = ctx.options
+        if options.name == "ipopt":
+            options = replace(options, options={**s.stage_ipopt_options, **options.options})
+        # Coarse stages need not be solved tightly: they only have to land near the fine optimum.
+        coarse_opts = replace(options, tol=max(options.tol, s.coarse_tol), constr_tol=max(options.constr_tol, s.coarse_tol),
+                              max_iter=min(options.max_iter, s.coarse_max_iter))
+        steps = ladder(ctx.problem, stages, s)
+        guess, motion, last_record = ctx.request.init, None, None
+        for k, p in enumerate(steps):
+            if ctx.stopped() and motion is not None:
+                break
+            o = options if k == len(steps) - 1 else coarse_opts
+            cp = CompiledProblem(p, o)
+            first = cp.solve(init=guess, on_iterate=ctx.on_iterate)
+            start = guess
+            motion, retry, its, wall = retry_other_mu(cp, first, lambda c: c.solve(init=start, on_iterate=ctx.on_iterate))
+            last_record = ctx.record("continuation", f"stage {k}", p.n, motion, cp,
+                                     iterations=first.solver.iterations + its, seconds=first.solver.wall_s + wall,
+                                     build_s=cp.build_s, unknowns=cp.tr.nw,
+                                     basis=p.basis.resolved(p.samples).describe(),
+                                     note="retried with the other barrier update" if retry is not None else "")
+            guess = motion
+        assert motion is not None
+        ctx.choose(motion, "continuation", last_record)
+        return motion
 
 
-AUTO_RULE: Callable[[Problem], bool] = _auto_rule
-
-
-def _better(a: Motion, b: Motion) -> bool:
-    """Optimal beats not; then the smaller violation; then the lower cost."""
-    return (not a.ok, round(a.max_violation, 12), a.objective) < (not b.ok, round(b.max_violation, 12), b.objective)
-
-
-def solve_continuation(problem: Problem, options: SolverOptions | None = None, *, init=None,
-                       on_iterate=None, stages: int = MAX_STAGES) -> Motion:
-    """Solve ``problem`` coarse-to-fine. The Motion's extra["continuation"] lists each stage."""
-    from .solve import CompiledProblem
-
-    options = options or SolverOptions()
-    if options.name == "ipopt":
-        options = replace(options, options={**STAGE_IPOPT_OPTIONS, **options.options})
-    # Coarse stages need not be solved tightly: they only have to land near the fine optimum.
-    coarse_opts = replace(options, tol=max(options.tol, 1e-6), constr_tol=max(options.constr_tol, 1e-6),
-                          max_iter=min(options.max_iter, COARSE_MAX_ITER))
-    steps = ladder(problem, stages)
-    log = []
-    guess = init
-    motion = None
-    t_all = time.perf_counter()
-    for k, p in enumerate(steps):
-        if stop_requested(on_iterate) and motion is not None:
-            break
-        last = k == len(steps) - 1
-        o = options if last else coarse_opts
-        cp = CompiledProblem(p, o)
-        motion = cp.solve(init=guess, on_iterate=on_iterate)
-        its, wall, retried = motion.solver.iterations, motion.solver.wall_s, False
-        mu = o.options.get("ipopt.mu_strategy")
-        if not motion.ok and o.name == "ipopt" and mu in OTHER_MU:
-            other = CompiledProblem(cp.tr, replace(o, options={**o.options, "ipopt.mu_strategy": OTHER_MU[mu]}))
-            second = other.solve(init=guess, on_iterate=on_iterate)
-            its, wall, retried = its + second.solver.iterations, wall + second.solver.wall_s, True
-            if _better(second, motion):
-                motion = second
-        log.append({"samples": p.n, "unknowns": cp.tr.nw, "basis": p.basis.resolved(p.samples).describe(),
-                    "status": motion.status, "iterations": its, "retried": retried,
-                    "objective": motion.objective, "wall_s": wall, "build_s": cp.build_s})
-        guess = motion
-    assert motion is not None
-    motion.extra["continuation"] = {"stages": log, "total_s": time.perf_counter() - t_all,
-                                    "iterations": sum(s["iterations"] for s in log)}
-    return motion
+def solve_continuation(problem: Problem, options: SolverOptions | None = None, *, init=None, on_iterate=None,
+                       stages: int | None = None, settings: StrategySettings = DEFAULT) -> Motion:
+    """The strategy on its own, outside ``solve()``; the motion carries its ``solve_log``."""
+    ctx = SolveContext(problem, options or SolverOptions(), Request(init=init), on_iterate, settings)
+    m = Continuation().run(ctx, stages)
+    m.solve_log = list(ctx.log)
+    return m

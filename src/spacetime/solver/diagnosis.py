@@ -8,16 +8,12 @@ and turns that into a next step a user can take.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
+from ..hints import Hint, paragraph
 from ..motion import Motion
-
-if TYPE_CHECKING:
-    from .solve import CompiledProblem
-
-ACTIVE_TOL = 1e-6
+from ..transcription.nlp import Transcription
+from .active import AT_LIMIT, active_set
 
 
 def _spans(times: list[float]) -> list[list[float]]:
@@ -36,39 +32,17 @@ def _spans(times: list[float]) -> list[list[float]]:
     return out
 
 
-def _fmt_spans(spans: list[list[float]]) -> str:
-    parts = [f"t = {a:.3g} s" if abs(b - a) < 1e-12 else f"t = {a:.3g}..{b:.3g} s" for a, b in spans[:3]]
-    return ", ".join(parts) + (" and more" if len(spans) > 3 else "")
+def active_constraints(tr: Transcription, nlp: dict, bounds, x: np.ndarray, g: np.ndarray) -> dict[str, dict]:
+    """Bounds and inequality rows pressed against their limit at ``x`` (``active.AT_LIMIT``; ``g = g(x)``):
+    term -> {count, of, spans}."""
+    return {t: {"count": a.active_rows, "of": a.rows, "spans": _spans(a.active_times)}
+            for t, a in active_set(tr, nlp, x, g, bounds, AT_LIMIT).items()}
 
 
-def active_constraints(cp: "CompiledProblem", x: np.ndarray) -> dict[str, dict]:
-    """Bounds and inequality rows at their limit at ``x``: term -> {count, of, spans}."""
-    tr, nlp = cp.tr, cp._nlp
-    lbx, ubx, lbg, ubg = cp.current_bounds()
-    times = tr.times_of(x)
-    found: dict[str, list[float]] = {}
-    total: dict[str, int] = {}
-    fixed = lbx == ubx  # fixed coefficients (adaptive refinement) are not limits anyone chose
-    for k in np.nonzero((np.isfinite(lbx) | np.isfinite(ubx)) & ~fixed)[0]:
-        term = str(tr.x_term[k])
-        total[term] = total.get(term, 0) + 1
-        tol = ACTIVE_TOL * (1 + max(abs(lbx[k]) if np.isfinite(lbx[k]) else 0, abs(ubx[k]) if np.isfinite(ubx[k]) else 0))
-        if x[k] - lbx[k] <= tol or ubx[k] - x[k] <= tol:
-            found.setdefault(term, []).append(float(times[tr.x_stage[k]]))
-    g = np.asarray(cp._g(x)).ravel()
-    ineq = lbg < ubg
-    stretch = times[-1] / tr.times[-1]
-    for k in np.nonzero(ineq)[0]:
-        term = str(nlp["g_term"][k])
-        total[term] = total.get(term, 0) + 1
-        tol = ACTIVE_TOL * (1 + max(abs(lbg[k]) if np.isfinite(lbg[k]) else 0, abs(ubg[k]) if np.isfinite(ubg[k]) else 0))
-        if g[k] - lbg[k] <= tol or ubg[k] - g[k] <= tol:
-            found.setdefault(term, []).append(float(nlp["g_time"][k] * stretch))
-    return {t: {"count": len(ts), "of": total[t], "spans": _spans(ts)} for t, ts in found.items()}
-
-
-def diagnose(cp: "CompiledProblem", x: np.ndarray, motion: Motion, stats: dict) -> dict:
-    """A plain-data diagnosis of a failed solve, with a one-paragraph ``hint``."""
+def diagnose(tr: Transcription, nlp: dict, bounds, x: np.ndarray, g: np.ndarray, motion: Motion,
+             stats: dict) -> dict:
+    """A plain-data diagnosis of a failed solve of ``tr``'s NLP under ``bounds`` (lbx, ubx, lbg, ubg) that
+    ended at ``x`` (rows ``g = g(x)``) with the solver's ``stats``, with a one-paragraph ``hint``."""
     rs = str(stats.get("return_status", ""))
     restoration_failed = "Restoration_Failed" in rs or "restoration" in rs.lower()
     infeasible_detected = "Infeasible_Problem_Detected" in rs
@@ -79,54 +53,44 @@ def diagnose(cp: "CompiledProblem", x: np.ndarray, motion: Motion, stats: dict) 
         d["times"].append(v.time)
     violated = {t: {"worst": d["worst"], "spans": _spans(d["times"]), "count": len(d["times"])}
                 for t, d in sorted(by_term.items(), key=lambda kv: -kv[1]["worst"])}
-    active = active_constraints(cp, x)
-    problem = cp.problem
+    active = active_constraints(tr, nlp, bounds, x, g)
+    problem = tr.problem
     kinds = {t.name: t.kind for t in problem.terms}
     kinds["dynamics"] = "dynamics"
     kinds["duration"] = "duration"
 
-    hints: list[str] = []
-    overdetermined = _too_few_degrees_of_freedom(cp)
+    hints: list[Hint] = []
+    overdetermined = _too_few_degrees_of_freedom(tr, nlp, bounds)
     if overdetermined:
         hints.append(overdetermined)
     if motion.status == "iteration_limit":
-        hints.append(f"the solver stopped after {motion.solver.iterations} iterations while still improving: "
-                     "raise [solver] max_iter, or start closer to the answer (--continuation on, or "
-                     "--init a previous motion.json)")
+        hints.append(Hint("iteration_limit", {"iterations": motion.solver.iterations}))
     if restoration_failed:
-        hints.append("IPOPT's restoration phase failed: it could not find any nearby point that violates "
-                     "the constraints less, which usually means the constraints contradict each other "
-                     "near this start, or the start is far from every feasible motion")
+        hints.append(Hint("restoration_failed"))
     elif infeasible_detected:
-        hints.append("IPOPT concluded the constraints are locally infeasible")
+        hints.append(Hint("infeasible_detected"))
     if violated:
-        parts = [f"{t!r} ({kinds.get(t, kinds.get(t.split(': ')[0], '?'))}) at {_fmt_spans(d['spans'])} by up to {d['worst']:.2g}"
-                 for t, d in list(violated.items())[:3]]
-        hints.append("still violated: " + "; ".join(parts))
+        hints.append(Hint("still_violated", {"terms": [
+            {"term": t, "kind": kinds.get(t, kinds.get(t.split(": ")[0], "?")), "spans": d["spans"],
+             "worst": d["worst"]} for t, d in list(violated.items())[:3]]}))
     limits = [t for t, a in active.items() if kinds.get(t) in ("force_bound", "duration")]
-    weak = _too_weak_to_stand(cp)
+    weak = _too_weak_to_stand(tr)
     for t in weak:
-        hints.append(f"{t!r} is below the force that merely holds the character still against gravity along "
-                     "the straight-line path: no duration can fix that; raise the limit")
+        hints.append(Hint("too_weak_to_stand", {"term": t}))
     for t in [t for t in limits if t not in weak]:
         a = active[t]
-        frac = a["count"] / max(a["of"], 1)
         if kinds[t] == "duration":
-            hints.append(f"the duration is pressed against its bound: widen [time] duration {{min, max}}")
+            hints.append(Hint("duration_at_bound"))
         else:
-            hints.append(f"the limit {t!r} is active on {100 * frac:.0f}% of its samples "
-                         f"({_fmt_spans(a['spans'])}): the motion needs more force than it allows; raise it, "
-                         "lengthen the duration, or let the duration float ([time] duration = {min, max})")
+            hints.append(Hint("force_limit_active", {"term": t, "percent": 100 * a["count"] / max(a["of"], 1),
+                                                     "spans": a["spans"]}))
     obstacles = [t for t in violated if kinds.get(t) == "keep_out"]
     if obstacles:
-        hints.append(f"the path still passes through {', '.join(repr(o) for o in obstacles)}: start from a "
-                     "guess that goes around it (--init a motion.json, or user-given arrays), or solve "
-                     "coarse-to-fine (--continuation on)")
+        hints.append(Hint("through_obstacle", {"terms": obstacles}))
     if "dynamics" in violated and not limits and not restoration_failed:
-        hints.append("the motion cannot obey Newton's laws as posed: check that the goals can be reached in "
-                     "the given time, or try --continuation on / --init static")
+        hints.append(Hint("dynamics_violated"))
     if not hints:
-        hints.append(f"the solver returned {rs!r}; try --continuation on, another --init, or --solver sqp")
+        hints.append(Hint("solver_failed", {"return_status": rs}))
     elif overdetermined:  # the other hints describe a solve that could not have succeeded anyway
         hints = [overdetermined]
     return {
@@ -135,41 +99,33 @@ def diagnose(cp: "CompiledProblem", x: np.ndarray, motion: Motion, stats: dict) 
         "restoration_failed": bool(restoration_failed),
         "violated": violated,
         "active": active,
-        "hint": ". ".join(h[0].upper() + h[1:] for h in hints) + ".",
+        "hints": [h.to_dict() for h in hints],
+        "hint": paragraph(hints),  # (the hints in words, for readers of motion.json without spacetime.hints)
     }
 
 
-def _too_few_degrees_of_freedom(cp: "CompiledProblem") -> str | None:
+def _too_few_degrees_of_freedom(tr: Transcription, nlp: dict, bounds) -> Hint | None:
     """More equality rows than free unknowns: no solver can meet them (IPOPT stops at once with
-    Not_Enough_Degrees_Of_Freedom). Says which terms hold the rows and, in a reduced basis, what to change."""
-    tr, nlp = cp.tr, cp._nlp
-    lbx, ubx, lbg, ubg = cp.current_bounds()
+    Not_Enough_Degrees_Of_Freedom). Says which terms hold the rows and the position basis, if reduced."""
+    lbx, ubx, lbg, ubg = bounds
     eq = np.asarray(lbg) == np.asarray(ubg)
     free = int(np.sum(np.asarray(lbx) < np.asarray(ubx)))
     if int(eq.sum()) <= free:
         return None
     terms, counts = np.unique(np.asarray(nlp["g_term"])[eq].astype(str), return_counts=True)
-    top = ", ".join(f"'{t}' {c}" for c, t in sorted(zip(counts.tolist(), terms.tolist()), reverse=True)[:3])
-    msg = (f"the NLP has {int(eq.sum())} equality rows for {free} free unknowns ({top} rows): it is "
-           "over-determined before any solver runs")
+    top = [(t, c) for c, t in sorted(zip(counts.tolist(), terms.tolist()), reverse=True)[:3]]
     bq, bu = tr.basis_q, tr.basis_u
-    if not bq.is_identity and bu.is_identity:
-        msg += (f"; positions in the {bq.basis.type} basis ({bq.size} coefficients per DOF) with forces on the samples "
-                "keep every sample's Newtonian rows of the DOFs no force drives: pose the forces in the same "
-                f"basis ([basis] forces = \"{bq.basis.type}\", weak Newtonian rows), or use more "
-                "coefficients, or the samples basis")
-    elif not bq.is_identity:
-        msg += f"; use more coefficients in the {bq.basis.type} basis, or the samples basis"
-    return msg
+    return Hint("overdetermined", {"rows": int(eq.sum()), "free": free, "top": top,
+                                   "basis": None if bq.is_identity else bq.basis.type, "size": int(bq.size),
+                                   "forces_on_samples": bool(bu.is_identity)})
 
 
-def _too_weak_to_stand(cp: "CompiledProblem") -> list[str]:
+def _too_weak_to_stand(tr: Transcription) -> list[str]:
     """Force limits smaller than the static balancing force on the default poses (cannot even hover)."""
     from ..terms.library import ForceBound
     from ..transcription.guess import balancing_forces, root_targets
 
-    tr = cp.tr
-    bounds = [g for g in cp.problem.goals if isinstance(g, ForceBound) and g.max is not None and not g.is_soft]
+    bounds = [g for g in tr.problem.goals if isinstance(g, ForceBound) and g.max is not None and not g.is_soft]
     if not bounds:
         return []
     try:

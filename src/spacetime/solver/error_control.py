@@ -10,8 +10,10 @@ of the central differences is O(h^3), its share O(h): the ratio falls as 1 / k^2
 so that neighbours differ by at most 2x (``Problem.times``), and the problem re-solved warm from the
 previous motion (resampled onto the new grid, ``transcription.guess.from_motion``). Rounds repeat until the
 motion meets the tolerance, or ``max_rounds`` rounds or ``max_samples`` samples are reached, or a re-solve
-fails; ``motion.extra["error_control"]`` records every round, the final grid and the worst interval, and
-says which of these ended it.
+fails; ``motion.extra["error_control"]`` records every round's error estimate, the final grid and the worst
+interval, and says which of these ended it. As a strategy (``ErrorControl``, ``solve(..., tolerance=...)``)
+the first solve is the rest of the strategy table's, each re-solve a single warm solve recorded in the solve
+log (strategy ``"error_control"``; the one whose motion is returned marked ``chosen``).
 
 The grid is written as ``Problem.refine`` stretches, one per run of base intervals with the same factor, so
 a refined problem is an ordinary problem (its ``describe()`` is a valid scene ``[time]`` table).
@@ -24,9 +26,14 @@ from typing import Callable
 
 import numpy as np
 
+from dataclasses import replace
+
 from ..motion import Motion, spacings
 from ..problem import Problem, Refine
 from ..validation.intervals import DEFAULT_TOLERANCE, IntervalReport, interval_replays
+from .context import Request, SolveContext
+from .settings import DEFAULT, StrategySettings
+from .single import Single
 
 #: Rounds of refinement after the first solve, at most.
 MAX_ROUNDS = 6
@@ -123,7 +130,7 @@ def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
     tolerance = check_tolerance(tolerance, "tolerance")
     t0 = time.perf_counter()
     motion = first(problem)
-    kept = {k: motion.extra[k] for k in ("strategy", "continuation", "through", "adaptive") if k in motion.extra}
+    kept = motion
     rounds = []
     p = problem
     ended = None
@@ -153,11 +160,35 @@ def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
             ended = f"the re-solve on {q.n} samples did not converge ({nxt.status}); kept {len(motion.times)}"
             break
         p, motion = q, nxt
-    for key, value in kept.items():      # what the first solve did (its strategy), on the final motion too
-        motion.extra.setdefault(key, value)
+    if motion is not kept:  # what the first solve did (its strategy), on the final motion too
+        motion.solve_log = list(kept.solve_log) + list(motion.solve_log)
     motion.extra["error_control"] = {
         "tolerance": tolerance, "met": ended == "met", "ended": ended, "rounds": rounds,
         "grid": {"samples": p.samples, "refine": [r.describe() for r in p.refine], "n": p.n},
         "seconds": time.perf_counter() - t0,
     }
     return motion
+
+
+class ErrorControl:
+    """The strategy (``context.Strategy``): applies when a ``tolerance`` is asked for (``request.tolerance``)."""
+
+    name = "error_control"
+
+    def applies(self, problem, request: Request, settings: StrategySettings = DEFAULT) -> bool:
+        return request.tolerance is not None and isinstance(problem, Problem) and request.x0 is None
+
+    def run(self, ctx: SolveContext) -> Motion:
+        tolerance = check_tolerance(ctx.request.tolerance)
+        check_applies(ctx.problem, tolerance)
+        rest = replace(ctx.request, tolerance=None)
+        warm = Request(continuation=False, multistart=False, keep_best=ctx.request.keep_best)
+
+        def again(p: Problem, prev: Motion) -> Motion:
+            return Single("error_control").run(ctx.derive(problem=p, request=replace(warm, init=prev)))
+
+        since = len(ctx.log)
+        m = solve_error_controlled(ctx.problem, lambda p: ctx.derive(problem=p, request=rest).run(), again,
+                                   tolerance, stop=ctx.stopped)
+        ctx.choose(m, "error_control", since)
+        return m

@@ -27,8 +27,11 @@ unknown shared by every stage), reduced bases (a coefficient moves many samples)
 with more equality rows than it can carry. An expert's rows and costs (``tr.add_constraint``, ``add_cost``)
 are placed like any other, by the samples they touch.
 
-Measured (docs/benchmarks.md, "Fatrop"): where Fatrop converges it reaches IPOPT's optimum, but it is slower
-than IPOPT on every benchmark problem, so ``SolverOptions(name="auto")`` runs IPOPT (``wins``).
+``SolverOptions(name="auto")`` runs IPOPT, never Fatrop: where Fatrop converges it reaches IPOPT's optimum,
+but it was measured slower on every benchmark problem (docs/decisions/012-solver-fatrop-auto.md).
+Fatrop's settings (``settings.FatropSettings``, ``SolverOptions.fatrop``): ``expand`` the lifted graph to SX,
+and its options that differ from Fatrop's defaults: the LU of each stage's equality block keeps pivots down
+to 1e-12 (our h^2-scaled Newtonian rows have force derivatives of h^2), and the barrier starts at 1e-2.
 """
 
 from __future__ import annotations
@@ -42,12 +45,8 @@ import casadi as ca
 import numpy as np
 
 PLUGIN = "fatrop"
-# Fatrop's options that differ from its defaults, measured on the cart-pole (docs/benchmarks.md, "Fatrop"): the
-# LU of each stage's equality block drops pivots below 1e-5 by default, and our h^2-scaled Newtonian rows have
-# force derivatives of h^2 (2.5e-5 at 401 samples): restoration failed there; with 1e-12 it converges.
-# mu_init 1e-2: 93 instead of 215 iterations at 101 samples, 433 instead of 481 at 401.
-EXPAND = True
-DEFAULTS = {"linsol_lu_fact_tol": 1e-12, "mu_init": 1e-2}
+#: Why ``name="auto"`` runs IPOPT (``choose``; ``Motion.extra["solver_choice"]``).
+AUTO_CHOICE = "ipopt: Fatrop was measured slower on every benchmark problem (docs/decisions/012-solver-fatrop-auto.md)"
 
 
 def available() -> bool:
@@ -305,10 +304,11 @@ class FatropPath:
 
     def __init__(self, tr, lifted: Lifted, options):
         self.tr, self.L = tr, lifted
+        fs = options.fatrop
         opts = {
             "structure_detection": "manual", "N": lifted.N, "nx": lifted.nx, "nu": lifted.nu, "ng": lifted.ng,
-            "expand": EXPAND, "print_time": False,
-            "fatrop": dict(DEFAULTS, print_level=10 if options.verbose else 0, tol=options.tol,
+            "expand": fs.expand, "print_time": False,
+            "fatrop": dict(fs.options, print_level=10 if options.verbose else 0, tol=options.tol,
                            constr_viol_tol=options.constr_tol, max_iter=options.max_iter),
         }
         extra = {k[len("fatrop."):]: v for k, v in options.options.items() if k.startswith("fatrop.")}
@@ -344,22 +344,12 @@ class FatropPath:
                 "stats": self.solver.stats(), "wall": wall}
 
 
-def wins(tr) -> bool:
-    """Whether ``name="auto"`` picks Fatrop for this transcription. Measured (docs/benchmarks.md, "Fatrop"),
-    one solve from the same start, Fatrop vs IPOPT: cart-pole 26 samples 97-118 vs 37 iterations, 101
-    samples 93 vs 138 iterations but about twice IPOPT's time, 401 samples 433 vs 299 iterations at about
-    twice IPOPT's time per iteration, the acrobot and the Luxo jump not converged from the straight line
-    (time per iteration on the Luxo jump below IPOPT's from 200 samples: 117 vs 134 ms at 201, 702 vs 1523
-    ms at 801): it loses everywhere it converges, so never yet."""
-    return False
-
-
 def choose(tr, options):
-    """(FatropPath or None, why): what ``CompiledProblem`` runs for ``options.name`` "fatrop" or "auto".
-    Fatrop has no iteration callback: with ``keep_best`` a failed Fatrop solve returns its last iterate, and
-    ``on_iterate`` hears of the end only."""
-    if options.name == "auto" and not wins(tr):
-        return None, "ipopt: Fatrop was measured slower on every benchmark problem (docs/benchmarks.md)"
+    """(FatropPath or None, why): what ``CompiledProblem`` runs for ``options.name`` "fatrop" or "auto" ("auto"
+    is IPOPT: ``AUTO_CHOICE``). Fatrop has no iteration callback: with ``keep_best`` a failed Fatrop solve
+    returns its last iterate, and ``on_iterate`` hears of the end only."""
+    if options.name == "auto":
+        return None, AUTO_CHOICE
     if options.compile is True:
         return None, "ipopt: compile=True compiles IPOPT's derivative functions"
     path = FatropPath.build(tr, options)
@@ -385,7 +375,7 @@ def solve_motion(cp, path: "FatropPath", x0, bounds):
         limit = int(stats.get("iter_count", 0)) >= cp.options.max_iter
         stats["return_status"] = "Maximum_Iterations_Exceeded" if limit else \
             f"fatrop failed (return flag {stats.get('return_status')}, {stats.get('unified_return_status', '')})"
-    status = status_of(stats, cp._measure(x, g), cp.options.constr_tol)
+    status = status_of(stats, cp.violation(x, g), cp.options.constr_tol)
     info = SolverInfo("fatrop", int(stats.get("iter_count", 0)), r["wall"], cp.build_s,
                       str(stats.get("return_status", "")))
     return cp.finish(x, g, status, stats, r["lam_g"], r["lam_x"], info), None

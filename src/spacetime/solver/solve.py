@@ -1,645 +1,87 @@
-"""Solve a problem: transcribe it, run the NLP solver, and turn the numbers into a Motion."""
+"""Solve a problem: run the first strategy of an ordered table that applies, and return its Motion."""
 
 from __future__ import annotations
 
-import subprocess
-import time
-from dataclasses import dataclass
 from typing import Callable
 
-import casadi as ca
 import numpy as np
 
-from ..motion import REPORT_TOL, Motion, SolverInfo, Violation
 from ..basis import Basis
+from ..motion import Motion
 from ..problem import Problem
-from ..transcription.guess import make_guess
-from ..transcription.multibody import sharing_stages
-from ..transcription.nlp import Transcription, transcribe
-from .backends import SolverOptions, status_of
-from . import direct as _direct
-from .provenance import provenance
+from ..solve_log import summary
+from ..transcription.nlp import Transcription
+from .adaptive import Adaptive
+from .backends import SolverOptions
+from .compiled import CompiledProblem, Iterate
+from .context import Request, SolveContext, StopRequest, stop_requested
+from .continuation import Continuation
+from .error_control import ErrorControl
+from .multistart import Multistart
+from .settings import DEFAULT, StrategySettings
+from .single import Single
+from .through import Through
 
-STAGEWISE = True  # articulated NLPs: stage-by-stage derivatives (transcription/stagewise.py); False: CasADi's
+__all__ = ["STRATEGIES", "CompiledProblem", "Iterate", "StopRequest", "solve", "stop_requested", "strategy_of"]
 
-
-# IPOPT return statuses of a solve that never iterated (its iter_count is then uninitialized memory).
-NOT_STARTED = {"Not_Enough_Degrees_Of_Freedom", "Invalid_Problem_Definition", "Invalid_Option",
-               "Unrecoverable_Exception", "Insufficient_Memory"}
-
-
-@dataclass
-class Iterate:
-    """What a solver iteration looks like from outside; streamed to ``on_iterate``."""
-
-    iteration: int
-    objective: float
-    violation: float
-
-
-class _IterationTap(ca.Callback):
-    """CasADi calls this at every iteration; it keeps the best iterate and streams progress."""
-
-    def __init__(self, nx: int, ng: int, measure: Callable[[np.ndarray, np.ndarray], float],
-                 on_iterate: Callable[[Iterate], object] | None):
-        ca.Callback.__init__(self)
-        self.nx, self.ng = nx, ng
-        self.measure = measure
-        self.on_iterate = on_iterate
-        self.k = 0
-        self.best: tuple[float, float, np.ndarray] | None = None
-        self.stop = False
-        self.construct("iterations", {})
-
-    def get_n_in(self):
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self):
-        return 1
-
-    def get_name_in(self, i):
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i):
-        return "ret"
-
-    def get_sparsity_in(self, i):
-        name = ca.nlpsol_out(i)
-        if name == "f":
-            return ca.Sparsity.scalar()
-        if name in ("x", "lam_x"):
-            return ca.Sparsity.dense(self.nx)
-        if name in ("g", "lam_g"):
-            return ca.Sparsity.dense(self.ng)
-        return ca.Sparsity(0, 0)
-
-    def eval(self, arg):
-        x = np.asarray(arg[0]).ravel()
-        f = float(arg[1])
-        g = np.asarray(arg[2]).ravel()
-        viol = self.measure(x, g)
-        if self.best is None or (viol, f) < (self.best[0], self.best[1]):
-            self.best = (viol, f, x.copy())
-        if self.on_iterate is not None:
-            if self.on_iterate(Iterate(self.k, f, viol)) is False:
-                self.stop = True
-        self.k += 1
-        return [1 if self.stop else 0]
-
-
-class StopRequest:
-    """A user's ``on_iterate`` for strategies that run several solves (multistart, continuation, adaptive):
-    once it has returned ``False``, every later solve stops at its first iteration and ``requested`` tells
-    the strategy to start no more solves, so "stop" stops the whole strategy, not one of its solves."""
-
-    def __init__(self, on_iterate: Callable[[Iterate], object]):
-        self.on_iterate = on_iterate
-        self.requested = False
-        self.on_solve = getattr(on_iterate, "on_solve", None)  # the stage hook, see CompiledProblem.solve
-
-    def __call__(self, it: Iterate) -> object:
-        if self.requested:
-            return False
-        if self.on_iterate(it) is False:
-            self.requested = True
-            return False
-        return None
-
-    @staticmethod
-    def wrap(on_iterate: Callable[[Iterate], object] | None) -> "StopRequest | None":
-        return None if on_iterate is None else StopRequest(on_iterate)
-
-
-def stop_requested(on_iterate) -> bool:
-    return isinstance(on_iterate, StopRequest) and on_iterate.requested
-
-
-class CompiledProblem:
-    """A transcription with its solver built: solve it again and again (warm starts, sweeps).
-
-    ``keep_best``: watch every iteration so that a solve that fails returns the least-violating iterate
-    it visited (what the CLI writes), at the price of a Python callback per iteration (about 1 ms per
-    iteration at 4,000 unknowns); without it a failed solve returns the solver's last iterate.
-    ``lazy``: set the solver up on the first solve rather than here (its time then counts in that solve's
-    ``build_s``), so that a solver only ever used with another ``max_iter`` is not set up twice.
-    """
-
-    def __init__(self, problem: Problem | Transcription, options: SolverOptions | None = None,
-                 keep_best: bool = False, lazy: bool = False):
-        t0 = time.perf_counter()
-        self.tr = problem if isinstance(problem, Transcription) else transcribe(problem)
-        self.options = options or SolverOptions()
-        self.keep_best = keep_best
-        nlp = self.tr.nlp()
-        self._nlp = nlp
-        self.parametric = "p" in nlp  # goal targets and weights are parameters (Transcription(parametric=True))
-        if self.parametric:  # then g and the costs are evaluated at the transcription's current p_values
-            from ..transcription.nlp import _WithParameters
-
-            self._g = _WithParameters(ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]]), self.tr)
-        else:
-            self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
-        self._plugin, self._opts = self.options.plugin()
-        self.stagewise = False  # derivatives assembled per stage (transcription.stagewise)?
-        self._shared_step = False  # ... with the step h an input, shared by the grids of one solve?
-        self.cache_hit: bool | None = None  # with SolverOptions(compile=True): was the library cached?
-        self.library = None  # its path (stagewise: the stage Hessian's)
-        if getattr(self.tr.model, "expand", False) and "expand" not in self._opts:
-            # Models made of small SX stage functions (articulated figures) evaluate their derivatives
-            # several times faster once CasADi expands the MX graph to SX (measured: luxo-jump 4.1 s -> 1.3 s).
-            self._opts["expand"] = True
-            if STAGEWISE and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts) \
-                    and not self.parametric:  # (the stage derivatives take no parameters)
-                # ... but deriving the whole expanded graph is most of the build (luxo-jump 200 samples:
-                # 4.5 s): the Newtonian rows are differentiated once per stage instead. Compiled (compile=True,
-                # or "auto" on large NLPs: SolverOptions.compiles) are only those two stage functions
-                # (solver.codegen.compiled_function).
-                compile_fn = self._stage_compiler() if self.options.compiles(self.tr.n) else None
-                self._shared_step = sharing_stages()
-                fns = self.tr.stagewise_derivatives(expand=True, compile_fn=compile_fn)
-                if fns is not None:
-                    # Not expanded: CasADi would expand these functions too (0.2 s at 100 samples, no
-                    # faster), and an expanded oracle costs 1.7 s of nlpsol at 400 samples (its Lagrangian
-                    # gradient); the MX oracle evaluates f and g about as fast.
-                    self._opts.update(fns)
-                    del self._opts["expand"]
-                    self.stagewise = True
-        self._solvers: dict[tuple[bool, int | None], ca.Function] = {}  # (with the tap, iteration limit)
-        self._tap: _IterationTap | None = None
-        # Equality-constrained convex QPs (the jet particle) skip IPOPT: one KKT factorization (solver/direct.py).
-        self._direct = None
-        if _direct.applies(self.options):
-            self._direct = _direct.ParametricQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self.tr.p_values) \
-                if self.parametric else _direct.DirectQP.recognize(nlp, self.tr.lbx, self.tr.ubx, self._g)
-        # name "fatrop" / "auto": Fatrop on the stage-ordered lifting where it applies (solver/fatrop.py).
-        self.fatrop, self.solver_choice = None, None
-        if self.options.name in ("fatrop", "auto") and self._direct is None and not self.parametric:
-            from . import fatrop as _fatrop
-
-            self.fatrop, self.solver_choice = _fatrop.choose(self.tr, self.options)
-        self._chosen = self.solver_choice  # what was chosen at build; a solve's fallback note does not stick
-        if self._direct is None and self.fatrop is None and not lazy:  # lazy: set up by the first solve
-            self._solver_for(with_tap=keep_best)
-        self.build_s = time.perf_counter() - t0
-
-    def _stage_compiler(self):
-        from . import codegen
-
-        if not codegen.available():
-            return None
-        libs: list = []
-
-        def compile_fn(f: ca.Function) -> ca.Function:
-            try:
-                fc, hit, lib = codegen.compiled_function(f)
-            except (OSError, subprocess.CalledProcessError):
-                if self.options.compile is True:
-                    raise
-                return f  # "auto" only speeds up: without a working compiler or cache the VM evaluates it
-            libs.append((hit, lib))
-            self.cache_hit = all(h for h, _ in libs)
-            self.library = lib
-            return fc
-
-        return compile_fn
-
-    def _expanded_size(self) -> int:
-        """Estimated SX instructions of the expanded dynamics: stage residual size times stages."""
-        try:
-            return int(self.tr.model.residual(self.tr.h).n_instructions()) * max(self.tr.n - 2, 1)
-        except NotImplementedError:
-            return 0
-
-    @property
-    def problem(self) -> Problem:
-        return self.tr.problem
-
-    def _solver_for(self, with_tap: bool, max_iter: int | None = None, extra: dict | None = None):
-        """The solver with or without the iteration tap, each built once, on first use; with ``max_iter``
-        (other than the options'), a variant with that iteration limit, also built once: it shares the
-        derivative functions, so it costs only CasADi's solver set-up (about 3 ms for the cart-pole);
-        likewise with ``extra`` plugin options (a warm start's)."""
-        limit = None if max_iter is None or max_iter == self.options.max_iter else int(max_iter)
-        key = (with_tap, limit) if not extra else (with_tap, limit, tuple(sorted(extra.items())))
-        if key not in self._solvers:
-            nlp = self._nlp
-            opts = dict(self._opts, **(extra or {}))
-            if limit is not None:
-                opts["ipopt.max_iter" if self._plugin == "ipopt" else "max_iter"] = limit
-            if with_tap:
-                if self._tap is None:
-                    self._tap = _IterationTap(self.tr.nw, len(nlp["lbg"]), self._measure, None)
-                opts["iteration_callback"] = self._tap
-            prob = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"]}
-            if self.parametric:
-                prob["p"] = nlp["p"]
-            self._solvers[key] = self._nlpsol(prob, opts)
-        return self._solvers[key]
-
-    def _nlpsol(self, prob: dict, opts: dict) -> ca.Function:
-        if self.options.compile is True and not self.stagewise and not self.parametric:
-            from . import codegen
-
-            if codegen.available():
-                if "expand" not in self.options.options and opts.get("expand"):
-                    # Compiled, the MX graph of mapped stage functions becomes loops over small C functions:
-                    # gcc takes seconds (Luxo 100 samples: 20 s), where the expanded SX graph is one long
-                    # straight line (minutes). The expanded code evaluates faster, so small NLPs keep it.
-                    opts = dict(opts, expand=self._expanded_size() <= codegen.EXPAND_MAX_INSTRUCTIONS)
-                solver, self.cache_hit, self.library = codegen.compiled_solver("spacetime", self._plugin, prob, opts)
-                return solver
-        return ca.nlpsol("spacetime", self._plugin, prob, opts)
-
-    def solve(self, x0: np.ndarray | None = None, on_iterate: Callable[[Iterate], object] | None = None, *,
-              init=None, lbx: np.ndarray | None = None, ubx: np.ndarray | None = None,
-              lbg: np.ndarray | None = None, ubg: np.ndarray | None = None, max_iter: int | None = None,
-              lam_x0: np.ndarray | None = None, lam_g0: np.ndarray | None = None,
-              warm_options: dict | None = None) -> Motion:
-        """Solve from ``x0`` (else from ``init``, see ``transcription.guess.make_guess``; the default initial
-        guess when both are None) and return the Motion.
-
-        ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False`` stops the solve.
-        ``lbx``/``ubx``/``lbg``/``ubg`` override the bounds for this solve (adaptive refinement fixes
-        coefficients this way); ``max_iter`` overrides the iteration limit for this solve (IPOPT, SQP;
-        Fatrop keeps the options' limit); ``lam_x0``/``lam_g0`` start the multipliers (IPOPT, with
-        ``warm_options`` such as ``{"ipopt.warm_start_init_point": "yes"}``, passed to a solver variant built
-        once for them). A parametric NLP is solved at ``self.tr.p_values``. A solve that does not reach an optimum is returned flagged, with
-        a diagnosis in ``motion.extra`` (and, with ``keep_best``, as its least-violating iterate).
-        The raw solution stays in ``self.last``. An equality-constrained convex QP without bounds is solved
-        by one KKT factorization instead (``solver.direct``, ``motion.solver.name == "kkt"``; the start
-        does not matter there); when that path cannot vouch for its answer the named solver runs.
-        An ``on_iterate`` with an ``on_solve`` attribute has it called with this CompiledProblem first (a
-        progress display names each solve of a strategy: its grid, basis and solver).
-        """
-        if getattr(on_iterate, "on_solve", None) is not None:
-            on_iterate.on_solve(self)
-        nlp = self._nlp
-        lbx = self.tr.lbx if lbx is None else lbx
-        ubx = self.tr.ubx if ubx is None else ubx
-        lbg = nlp["lbg"] if lbg is None else lbg
-        ubg = nlp["ubg"] if ubg is None else ubg
-        self._bounds = (lbx, ubx, lbg, ubg)
-        if self._direct is not None:
-            if x0 is None and init is not None:
-                make_guess(self.tr, init)  # the optimum does not depend on it, but a bad init is still an error
-            m = self._solve_direct(on_iterate)
-            if m is not None:
-                return m
-        if x0 is None:
-            x0 = make_guess(self.tr, init)
-        x0 = np.clip(np.asarray(x0, float), lbx, ubx)
-        with_tap = self.keep_best or on_iterate is not None
-        self.solver_choice = self._chosen
-        if self.fatrop is not None:  # (no iteration callback in Fatrop: on_iterate hears the end only)
-            from . import fatrop as _fatrop
-
-            m, err = _fatrop.solve_motion(self, self.fatrop, x0, self._bounds)
-            if m is not None and (m.ok or self.options.name == "fatrop"):
-                if on_iterate is not None:
-                    on_iterate(Iterate(m.solver.iterations, m.objective, m.max_violation))
-                return m
-            self.solver_choice = f"ipopt: Fatrop failed ({err or m.status}), IPOPT from the same start"
-        t_b = time.perf_counter()
-        solver = self._solver_for(with_tap, max_iter, warm_options)
-        late_build = time.perf_counter() - t_b
-        tap = self._tap if with_tap else None
-        if tap is not None:
-            tap.k, tap.best, tap.stop, tap.on_iterate = 0, None, False, on_iterate
-        t0 = time.perf_counter()
-        lam_g = lam_x = g = None
-        try:
-            args = {}
-            if self.parametric:
-                args["p"] = self.tr.p_values
-            if lam_x0 is not None:
-                args["lam_x0"] = lam_x0
-            if lam_g0 is not None:
-                args["lam_g0"] = lam_g0
-            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
-            stats = solver.stats()
-            x = np.asarray(sol["x"]).ravel()
-            g = np.asarray(sol["g"]).ravel()  # the solver's own g(x): no second evaluation
-            lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
-        except RuntimeError as exc:  # a solver that throws still leaves its best iterate behind
-            stats = {"return_status": f"error: {exc}", "success": False, "iter_count": tap.k if tap else 0}
-            x = tap.best[2] if tap is not None and tap.best else np.asarray(x0, float)
-        wall = time.perf_counter() - t0
-        if g is None or g.shape != lbg.shape:
-            g = np.asarray(self._g(x)).ravel()
-        violation = self._measure(x, g)
-        status = status_of(stats, violation, self.options.constr_tol)
-        if status != "optimal" and tap is not None and tap.best is not None and tap.best[0] < violation:
-            x = tap.best[2]
-            g = np.asarray(self._g(x)).ravel()
-        iters = int(stats.get("iter_count", tap.k if tap else 0))
-        limit = max_iter if max_iter is not None else self.options.max_iter
-        if not 0 <= iters <= limit or str(stats.get("return_status")) in NOT_STARTED:
-            iters = tap.k if tap is not None else 0  # IPOPT that stops before iterating leaves iter_count unset
-        info = SolverInfo("sqp" if self.options.name == "sqp" else "ipopt", iters, wall, self.build_s + late_build,
-                          str(stats.get("return_status", "")))
-        return self.finish(x, g, status, stats, lam_g, lam_x, info)
-
-    def finish(self, x: np.ndarray, g: np.ndarray, status: str, stats: dict, lam_g, lam_x,
-               info: SolverInfo) -> Motion:
-        """What every solver path ends with: keep the raw solution in ``self.last``, build the Motion, say
-        which solver was chosen and, when it is not optimal, why (``diagnosis``, ``hint``)."""
-        self.last = {"x": x, "lam_g": lam_g, "lam_x": lam_x, "stats": stats}
-        m = self.motion(x, status, info, g)
-        if self.solver_choice is not None:
-            m.extra["solver_choice"] = self.solver_choice
-        m.extra["provenance"] = provenance()
-        m.extra["formulation"] = self.formulation(info.name)
-        if status != "optimal":
-            from .diagnosis import diagnose
-
-            diag = diagnose(self, x, m, stats)
-            m.extra["diagnosis"] = diag
-            m.extra["hint"] = diag["hint"]
-        return m
-
-    def formulation(self, solver: str) -> dict:
-        """Every choice this build made on its own that shapes the numbers (docs/motion-format.md,
-        "formulation"): the solver that ran (``solver``: ipopt, sqp, kkt, fatrop) and its linear solver, the
-        plugin options that are not printing, how the derivatives are assembled, which dynamics formulation
-        the rows hold and which one their stage derivatives differentiate, the bases and whether the rows
-        are weak."""
-        tr, opts = self.tr, self._opts
-        if solver == "ipopt":
-            linear = str(opts.get("ipopt.linear_solver", "mumps"))
-        elif solver == "sqp":
-            linear = str(opts.get("qpsol", "qrqp"))
-        elif solver == "kkt":  # banded LU (LAPACK gbtrf) up to direct.BAND_MAX, else SuperLU
-            factor = getattr(self._direct, "_factor", None)
-            linear = "superlu" if getattr(factor, "_splu", None) is not None else "lapack gbtrf"
-        else:
-            linear = solver
-        shown = {k: v for k, v in opts.items()
-                 if isinstance(v, (bool, int, float, str)) and "print" not in k and k not in ("ipopt.sb",)}
-        if solver == "kkt":
-            shown = {}
-        elif solver == "fatrop":
-            from .fatrop import DEFAULTS
-
-            shown = {**{"fatrop." + k: v for k, v in DEFAULTS.items()},
-                     **{k: v for k, v in self.options.options.items() if k.startswith("fatrop.")}}
-        out: dict = {
-            "solver": solver,
-            "solver_choice": self.solver_choice,
-            "linear_solver": linear,
-            "solver_options": dict(sorted(shown.items())),
-            "derivatives": "stagewise" if self.stagewise else "casadi",
-            "expand": bool(opts.get("expand", False)),
-            "compiled": self.library is not None,
-            "basis": {"q": tr.problem.basis.describe(), "forces": tr.problem.force_basis.describe()},
-            "weak_rows": not tr.basis_q.is_identity,
-            "weak_newton": not (tr.basis_u.is_identity or tr.basis_u.is_derived),
-        }
-        if out["weak_newton"]:
-            finest = tr.weak_newton_finest and tr.basis_u.basis.type == "wavelet"
-            out["weak_newton_test"] = "finest B-splines" if finest else "force basis"
-        ch = tr.problem.character
-        if hasattr(ch, "dynamics") or hasattr(ch, "discretization"):  # articulated figures
-            rows = getattr(ch, "dynamics", "lagrange")
-            out["dynamics"] = {"rows": rows, "derivatives": getattr(tr.model, "derivative_dynamics", rows)
-                               if self.stagewise else rows}
-            out["discretization"] = getattr(ch, "discretization", "central")
-            if self.stagewise:
-                out["stage_step"] = ("per-interval steps" if not tr.uniform else
-                                     "input (shared by the solve's grids)" if self._shared_step else "numeric")
-        return out
-
-    def _solve_direct(self, on_iterate) -> Motion | None:
-        """The direct KKT path (``solver.direct``); None when it does not apply to these bounds or cannot
-        vouch for its answer, and the named solver takes over."""
-        t0 = time.perf_counter()
-        if self.parametric:
-            try:
-                self._direct.set_p(self.tr.p_values)
-            except ValueError:  # (weights that leave the QP nonconvex: the named solver decides)
-                return None
-        sol = self._direct.solve(*self._bounds, tol=self.options.tol, constr_tol=self.options.constr_tol)
-        wall = time.perf_counter() - t0
-        if sol is None:
-            return None
-        x, lam_g, g, note = sol
-        violation = self._measure(x, g)
-        stats = {"return_status": _direct.STATUS, "success": True, "iter_count": 1}
-        m = self.finish(x, g, status_of(stats, violation, self.options.constr_tol), stats, lam_g, np.zeros_like(x),
-                        SolverInfo("kkt", 1, wall, self.build_s, note))
-        if on_iterate is not None:
-            on_iterate(Iterate(1, m.objective, violation))
-        return m
-
-    def current_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(lbx, ubx, lbg, ubg) of the last solve (a solve may override them), else the NLP's own."""
-        return getattr(self, "_bounds", (self.tr.lbx, self.tr.ubx, self._nlp["lbg"], self._nlp["ubg"]))
-
-    def _measure(self, x: np.ndarray, g: np.ndarray) -> float:
-        """Largest violation of the NLP as posed (scaled rows): what the best iterate is chosen by."""
-        lbx, ubx, lbg, ubg = self.current_bounds()
-        v = 0.0
-        if len(g):
-            v = max(v, float(np.max(np.maximum(lbg - g, g - ubg), initial=0.0)))
-        v = max(v, float(np.max(np.maximum(lbx - x, x - ubx), initial=0.0)))
-        return v
-
-    def motion(self, x: np.ndarray, status: str, info: SolverInfo, g: np.ndarray | None = None) -> Motion:
-        """Turn a vector of unknowns into a Motion with its report."""
-        tr, nlp = self.tr, self._nlp
-        Q, U = tr.values(x)
-        forces = tr.forces_of(U)
-        if g is None:
-            g = np.asarray(self._g(x)).ravel()
-        viols, max_v = _violations(g, nlp, x, tr, getattr(self, "_bounds", None))
-        costs = np.asarray(nlp["costs"](x)).ravel()
-        poses = tr.model.body_poses(Q)
-        extra: dict = dict(tr.model.motion_extra(Q, U, tr.times_of(x)))
-        if status != "optimal":
-            extra["active_bounds"] = _active_bounds(g, nlp, x, tr)
-        if not (tr.basis_q.is_identity and tr.basis_u.is_identity):
-            rep = tr.basis_report()
-            if not (tr.basis_u.is_identity or tr.basis_u.is_derived):  # weak Newton: how far from pointwise the motion is
-                r = float(np.max(np.abs(tr.pointwise_residual(x)), initial=0.0))
-                rep["pointwise_newton_residual"] = r
-                F = np.nanmax(np.abs(np.concatenate([f.ravel() for f in forces.values()])), initial=0.0)
-                if r > 1e-3 * max(F, 1.0):
-                    # derived forces need as many force components as DOFs, and forces on the samples under
-                    # reduced positions over-determine the rows of DOFs no force drives: only a fully
-                    # actuated figure has those two ways out
-                    fix = ("use [basis] forces = \"samples\" or \"derived\", or a richer force basis"
-                           if tr.nu == tr.nq else
-                           "for Newton at every sample use the samples basis for the DOFs and the forces (forces on "
-                           "the samples alone over-determine the rows of the DOFs no force drives; derived forces "
-                           "need a fully actuated figure), or a richer basis")
-                    extra["hint"] = (f"the forces' {tr.basis_u.basis.type} basis holds Newton's laws only on "
-                                     f"average: pointwise they are off by up to {r:.3g} (forces reach {F:.3g}); "
-                                     + fix)
-            extra["basis"] = rep
-        if tr.free_time:
-            extra["duration"] = tr.duration_of(x)
-        return Motion(
-            status=status,
-            times=tr.times_of(x),
-            dofs=list(tr.problem.character.dof_names),
-            q=Q,
-            forces=forces,
-            bodies={b: {"position": p, "orientation": o} for b, (p, o) in poses.items()},
-            objective=float(np.sum(costs)),
-            objective_terms={nm: float(c) for nm, c in zip(nlp["cost_names"], costs)},
-            max_violation=float(max_v),
-            violations=viols[:200],
-            solver=info,
-            scene=tr.problem.describe(),
-            extra=extra,
-        )
-
-
-def _active_bounds(g, nlp, x, tr: Transcription, rel: float = 1e-2) -> dict[str, dict[str, int]]:
-    """Inequality terms within ``rel`` (relative) of their limit, and at how many of their (term, time) pairs: when a solve
-    fails these are the usual suspects (a thrust limit active everywhere, a joint at its stop)."""
-    seen: dict[str, set] = {}
-    active: dict[str, set] = {}
-
-    def mark(term, time, value, lo, hi):
-        key = round(float(time), 9)
-        seen.setdefault(term, set()).add(key)
-        tol = rel * max(1.0, abs(lo) if np.isfinite(lo) else 0.0, abs(hi) if np.isfinite(hi) else 0.0)
-        if (np.isfinite(lo) and value <= lo + tol) or (np.isfinite(hi) and value >= hi - tol):
-            active.setdefault(term, set()).add(key)
-
-    ineq = np.nonzero(nlp["lbg"] != nlp["ubg"])[0]
-    for k in ineq:
-        mark(str(nlp["g_term"][k]), nlp["g_time"][k], g[k], nlp["lbg"][k], nlp["ubg"][k])
-    for k in np.nonzero(np.isfinite(tr.lbx) | np.isfinite(tr.ubx))[0]:
-        mark(str(tr.x_term[k]), tr.times[tr.x_stage[k]], x[k], tr.lbx[k], tr.ubx[k])
-    return {t: {"active": len(active[t]), "of": len(seen[t])} for t in active}
-
-
-def _violations(g, nlp, x, tr: Transcription, bounds=None, tol: float = REPORT_TOL) -> tuple[list[Violation], float]:
-    """The (term, time) pairs violated by more than ``tol``, worst first, and the largest violation
-    (in the seed's units: scaled rows are divided back)."""
-    lbx, ubx, lbg, ubg = bounds or (tr.lbx, tr.ubx, nlp["lbg"], nlp["ubg"])
-    times = tr.times_of(x)
-    stretch = times[-1] / tr.times[-1]  # instants move with a free duration
-    row = np.maximum(np.maximum(lbg - g, g - ubg), 0.0) / tr.row_scale(x) if len(g) else np.zeros(0)
-    xv = np.maximum(np.maximum(lbx - x, x - ubx), 0.0)
-    worst_all = max(float(row.max(initial=0.0)), float(xv.max(initial=0.0)))
-    worst: dict[tuple[str, float], float] = {}
-    for k in np.nonzero(row > tol)[0]:
-        key = (str(nlp["g_term"][k]), round(float(nlp["g_time"][k] * stretch), 9))
-        worst[key] = max(worst.get(key, 0.0), float(row[k]))
-    for k in np.nonzero(xv > tol)[0]:
-        key = (str(tr.x_term[k]), round(float(times[tr.x_stage[k]]), 9))
-        worst[key] = max(worst.get(key, 0.0), float(xv[k]))
-    out = [Violation(t, tm, v) for (t, tm), v in worst.items()]
-    out.sort(key=lambda v: -v.value)
-    return out, worst_all
+#: The strategies in the order they are asked (``applies``); the first that applies runs. Error control and
+#: the route through a reduced basis run the rest of the table for their first solve.
+STRATEGIES = (ErrorControl(), Through(), Adaptive(), Continuation(), Multistart(), Single())
 
 
 def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt", *,
           x0: np.ndarray | None = None, init=None, continuation: bool | str = "auto",
           adaptive: bool = False, multistart: bool | str = "auto", through: Basis | str | None = None,
           on_iterate: Callable[[Iterate], object] | None = None,
-          keep_best: bool = False, tolerance: float | None = None, **solver_options) -> Motion:
-    """Find the motion. ``solver`` is ``"ipopt"`` (default), ``"sqp"``, or a ``SolverOptions``.
+          keep_best: bool = False, tolerance: float | None = None,
+          settings: StrategySettings = DEFAULT, **solver_options) -> Motion:
+    """Find the motion. ``solver`` is ``"ipopt"`` (default), ``"sqp"``, ``"fatrop"``, ``"auto"`` (IPOPT; see
+    ``SolverOptions``) or a ``SolverOptions``; extra keyword arguments (``max_iter``, ``tol``, ``verbose``,
+    ``options``) go to ``SolverOptions``.
 
-    ``init`` is where to start (``transcription.guess.make_guess``: "linear" (default), "static", a
-    Motion, a motion.json path, {"q", "forces", "times"} arrays); ``x0`` a raw vector of unknowns.
-    ``continuation``: True solves coarse-to-fine (``solver.continuation``), False solves the problem as
-    posed, "auto" (default) does whichever the measurements in docs/bases.md favour for this problem.
-    ``adaptive``: wavelet basis only, start coarse and add detail coefficients where needed
-    (``solver.adaptive``). ``multistart``: True also solves from the default guess and checks every
-    optimum on a finer grid, fine grids through coarse ones (``solver.multistart``); "auto" (default)
-    does so for articulated
-    figures started from a guess, when continuation is not asked for. ``through`` ("wavelet", "bspline" or
-    a Basis): also solve in that reduced basis first, then in the problem's own from its motion, and keep
-    the better of that and the solve without it (``solver.through``). ``motion.extra["strategy"]`` (or
-    ``["continuation"]``, ``["adaptive"]``, ``["through"]``) says what was done. Extra keyword arguments (``max_iter``, ``tol``, ``verbose``, ``options``) go to
-    ``SolverOptions``. ``on_iterate`` receives an ``Iterate`` per solver iteration; returning ``False``
-    stops the solve (with a strategy of several solves, all of it: the best motion so far is returned). ``keep_best`` returns the least-violating iterate of a failed solve (see
-    ``CompiledProblem``). ``motion.extra["provenance"]`` records the versions and thread settings, and
+    ``init`` is where to start (``transcription.guess.make_guess``: "linear" (default), "static", a Motion, a
+    motion.json path, {"q", "forces", "times"} arrays); ``x0`` a raw vector of unknowns (then the problem is
+    solved as posed, by one solve). The strategy is the first of ``STRATEGIES`` that applies:
+
+    - ``tolerance`` (articulated figures; the scene's ``[time] tolerance``): solve, then refine the time grid
+      where MuJoCo's one-interval replays err and re-solve warm until the local errors sum to at most it
+      (rad, translations in m / figure length; ``solver.error_control``, ``motion.extra["error_control"]``);
+    - ``through`` ("wavelet", "bspline" or a Basis): also solve in that reduced basis first, then in the
+      problem's own from its motion, and keep the better of that and the solve without it
+      (``solver.through``);
+    - ``adaptive``: wavelet basis only, start coarse and add detail coefficients where needed
+      (``solver.adaptive``);
+    - ``continuation``: True solves coarse-to-fine (``solver.continuation``), False never, "auto" (default)
+      where ``continuation.use_continuation`` says it helps;
+    - ``multistart``: True also solves from the default guess and checks every optimum on a finer grid
+      (``solver.multistart``); "auto" (default) does so for articulated figures started from a guess, when
+      continuation is not asked for;
+    - else one solve.
+
+    ``settings`` holds the strategies' tunables (``settings.StrategySettings``). ``on_iterate`` receives an
+    ``Iterate`` per solver iteration; returning ``False`` stops the solve (with a strategy of several solves,
+    all of it: the best motion so far is returned). ``keep_best`` returns the least-violating iterate of a
+    failed solve (see ``CompiledProblem``). ``motion.solve_log`` records every solve the strategy ran
+    (``spacetime.solve_log``), ``motion.extra["provenance"]`` the versions and thread settings, and
     ``["formulation"]`` every choice made on the way, the strategy with its steps included
-    (``formulation["strategy"]``, docs/motion-format.md). ``tolerance`` (articulated figures; the scene's
-    ``[time] tolerance``): after solving, refine the time grid where MuJoCo's one-interval replays err and
-    re-solve warm until the local errors sum to at most it (rad, translations in m / figure length;
-    ``solver.error_control``, recorded in ``motion.extra["error_control"]``).
+    (``formulation["strategy"]``, docs/motion-format.md).
     """
-    if tolerance is not None and isinstance(problem, Problem) and x0 is None:
-        from .error_control import check_applies, check_tolerance, solve_error_controlled
-
-        check_tolerance(tolerance)
-        check_applies(problem, tolerance)
-        on_iterate = StopRequest.wrap(on_iterate)
-        opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
-        m = solve_error_controlled(
-            problem,
-            lambda p: _solve(p, opts, init=init, continuation=continuation, adaptive=adaptive, multistart=multistart,
-                             through=through, on_iterate=on_iterate, keep_best=keep_best),
-            lambda p, prev: _solve(p, opts, init=prev, continuation=False, multistart=False,
-                                   on_iterate=on_iterate, keep_best=keep_best),
-            tolerance, stop=lambda: stop_requested(on_iterate))
-        m.extra.setdefault("formulation", {})["strategy"] = strategy_of(m)
-        return m
-    m = _solve(problem, solver, x0=x0, init=init, continuation=continuation, adaptive=adaptive,
-               multistart=multistart, through=through, on_iterate=on_iterate, keep_best=keep_best, **solver_options)
+    opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
+    request = Request(init=init, x0=x0, continuation=continuation, adaptive=adaptive, multistart=multistart,
+                      through=through, tolerance=tolerance, keep_best=keep_best)
+    ctx = SolveContext(problem, opts, request, on_iterate, settings, STRATEGIES)
+    m = ctx.run()
+    m.solve_log = list(ctx.log)
     m.extra.setdefault("formulation", {})["strategy"] = strategy_of(m)
     return m
 
 
-def _solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt", *,
-           x0: np.ndarray | None = None, init=None, continuation: bool | str = "auto",
-           adaptive: bool = False, multistart: bool | str = "auto", through: Basis | str | None = None,
-           on_iterate: Callable[[Iterate], object] | None = None,
-           keep_best: bool = False, **solver_options) -> Motion:
-    opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
-    if isinstance(problem, Problem) and x0 is None:
-        on_iterate = StopRequest.wrap(on_iterate)
-        if through is not None:  # one more candidate: the route through a reduced basis, and the plain solve
-            from .through import keep_better, solve_through
-
-            route = solve_through(problem, opts, through, init=init, on_iterate=on_iterate, keep_best=keep_best)
-            if stop_requested(on_iterate):
-                return route
-            plain = _solve(problem, opts, init=init, continuation=continuation, adaptive=adaptive,
-                          multistart=multistart, on_iterate=on_iterate, keep_best=keep_best)
-            return keep_better(route, plain)
-        if adaptive:
-            from .adaptive import solve_adaptive
-
-            return solve_adaptive(problem, opts, init=init, on_iterate=on_iterate)
-        from .continuation import solve_continuation, use_continuation
-
-        if use_continuation(problem, continuation, init):
-            return solve_continuation(problem, opts, init=init, on_iterate=on_iterate)
-        from .multistart import applies, solve_multistart
-
-        if multistart not in (True, False, "auto"):
-            raise ValueError(f"multistart must be True, False or 'auto', got {multistart!r}")
-        if multistart is True or (multistart == "auto" and continuation is not True and applies(problem, init)):
-            return solve_multistart(problem, opts, init=init, on_iterate=on_iterate, keep_best=keep_best)
-    return CompiledProblem(problem, opts, keep_best=keep_best).solve(x0=x0, init=init, on_iterate=on_iterate)
-
-
 def strategy_of(m: Motion) -> dict:
-    """The strategy that produced ``m`` and its steps, from what it recorded (``extra["strategy"]``,
-    ``["continuation"]``, ``["adaptive"]``, ``["through"]``): ``{"name", "steps"[, "chosen"], "through"}``,
-    a step being "label@samples" (multistart), "samples" (continuation, adaptive rounds) or a basis type
-    (through). A single solve is ``{"name": "single", "steps": []}``."""
-    out: dict = {"name": "single", "steps": []}
-    if "strategy" in m.extra:
-        s = m.extra["strategy"]
-        out = {"name": s["name"], "chosen": s.get("chosen"),
-               "steps": [f"{x['candidate']}@{x['samples']}" for x in s.get("solves", [])]}
-    elif "continuation" in m.extra:
-        out = {"name": "continuation", "steps": [f"{x['samples']}" for x in m.extra["continuation"]["stages"]]}
-    elif "adaptive" in m.extra:
-        out = {"name": "adaptive", "steps": [f"round {k}" for k, _ in enumerate(m.extra["adaptive"]["rounds"])]}
+    """The strategy that produced ``m`` and its steps (``solve_log.summary`` of ``m.solve_log``), with error
+    control's tolerance, grids and outcome (``extra["error_control"]``) when it ran."""
+    out = summary(m.solve_log)
     ec = m.extra.get("error_control")
     if ec:
         out["error_control"] = {"tolerance": ec["tolerance"], "samples": [r["samples"] for r in ec["rounds"]],
                                 "met": ec["met"]}
-    th = m.extra.get("through")
-    if th:
-        out["through"] = {"basis": th["basis"], "stages": [x["basis"]["type"] for x in th["stages"]],
-                          "kept": th.get("chosen", "through")}
     return out

@@ -1,45 +1,40 @@
 """Through a reduced basis: solve with the DOFs and forces in a coarse basis first, then in the problem's own
-basis, warm from that motion.
+basis, warm from that motion; keep the better of that and the solve without the route.
 
-The coarse basis is the route and the problem's own basis the answer. A wavelet or B-spline basis has
-several times fewer unknowns, and its coarse functions move long stretches of the motion at once (the
-seed's "coefficients affect larger time intervals"). With the forces in the same basis its Newtonian rows
-hold only on average over each function (weak rows, docs/bases.md), so its motion is a start, not a result:
-the second solve puts Newton's laws back on every sample.
+A wavelet or B-spline basis has several times fewer unknowns, and its coarse functions move long stretches of
+the motion at once. With the forces in the same basis its Newtonian rows hold only on average over each
+function (weak rows, docs/bases.md), so its motion is a start, not a result: the second solve puts Newton's
+laws back on every sample.
 
-It is one more candidate, not a replacement: ``solve(..., through="bspline")`` (``--through``,
-``[solver] through``) solves the route and the problem as it would have without it (the default strategy, or
-what was asked for), and keeps the better motion (optimal first, then the lower cost). Measured on four Luxo
-hops on their refined grid (2425 samples, docs/benchmarks.md "On the grid where the jump is physical"): the
-route through the phase-knot bspline 31.641938 in 241 s CPU, through the wavelet the same in about 1000 s
-with max_iter 3000 (with the default 1000 the wavelet stops short, and the route ends on the default's
-optimum), where the default strategy lands on 41.924687 in 701 s. On one hop of the same scene the route ends at
-10.985617 against the default's 8.174785, so it is asked for, not on by default (docs/bases.md, "Solving
-through a reduced basis").
+Contract: ``Through().run(ctx)`` (``solve(..., through="bspline")``, ``--through``, ``[solver] through``)
+solves the route (records ``"route"`` and ``"answer"``, strategy ``"through"``), then the problem as the rest
+of the strategy table would have without it, and returns the better motion (``ranking.better``; a tie keeps
+the solve without the route). The route's answer is marked ``chosen`` only when it is kept. Asked for, not on
+by default: which one wins depends on the scene (docs/decisions/013-solver-through.md).
 """
 
 from __future__ import annotations
 
-import time
-from typing import Callable
+from dataclasses import replace
 
 from ..basis import Basis
 from ..motion import Motion
 from ..problem import Problem
+from ..solve_log import mark_chosen
 from .backends import SolverOptions
-from .multistart import _better
-from .solve import stop_requested
+from .compiled import CompiledProblem
+from .context import Request, SolveContext
+from .ranking import better
+from .settings import DEFAULT, StrategySettings
 
 THROUGH_TYPES = ("wavelet", "bspline")
 
 
 def through_basis(through: Basis | str, problem: Problem) -> Basis:
     """The basis named by ``through``: a Basis as given, or a type name with phase knots (a triple knot at every
-    lift-off and touch-down; none on a figure without contacts), the reduced bases that solve a jump. Both
-    names give the default wavelet basis's space: "wavelet" its hierarchy, "bspline" the B-splines of its
-    finest level (as many control points as the wavelet has functions: on four refined Luxo hops 259,
-    where the bspline's own default, one per 4 samples, 161, leads the samples solve to 41.924687 instead of
-    31.641938)."""
+    lift-off and touch-down; none on a figure without contacts). Both names give the default wavelet basis's
+    space: "wavelet" its hierarchy, "bspline" the B-splines of its finest level (as many control points as
+    the wavelet has functions)."""
     if isinstance(through, Basis):
         if through.is_samples:
             raise ValueError("through: a reduced basis (wavelet or bspline), not the samples basis")
@@ -51,39 +46,54 @@ def through_basis(through: Basis | str, problem: Problem) -> Basis:
     return Basis(through, phase_knots=True)
 
 
-def solve_through(problem: Problem, options: SolverOptions, through: Basis | str, *, init=None,
-                  on_iterate: Callable | None = None, keep_best: bool = False) -> Motion:
-    """Solve ``problem`` in ``through_basis(through, problem)`` (positions and forces), then in its own basis from that
-    motion. Both are single solves. The returned Motion's ``extra["through"]`` lists the two stages; when the
-    first stops on request, its motion is returned."""
-    from .solve import CompiledProblem
-
+def _route(ctx: SolveContext, through: Basis | str) -> tuple[Motion, int]:
+    """The route's two single solves (the second from the first's motion, unless a stop was requested after
+    the first): the last motion and its record."""
+    problem = ctx.problem
     b = through_basis(through, problem)
     reduced = problem.with_basis(b, b)
-    t_all = time.perf_counter()
-    first = CompiledProblem(reduced, options, keep_best=True).solve(init=init, on_iterate=on_iterate)
-    stages = [_stage(b.describe(), reduced, first)]
+    first = CompiledProblem(reduced, ctx.options, keep_best=True).solve(init=ctx.request.init,
+                                                                       on_iterate=ctx.on_iterate)
+    k = ctx.record("through", "route", reduced.n, first, basis=b.describe())
     m = first
-    if not stop_requested(on_iterate):
-        m = CompiledProblem(problem, options, keep_best=keep_best).solve(init=first, on_iterate=on_iterate)
-        stages.append(_stage(problem.basis.describe(), problem, m))
-    m.extra["through"] = {"basis": b.describe(), "stages": stages, "total_s": time.perf_counter() - t_all,
-                          "iterations": sum(s["iterations"] for s in stages)}
-    return m
+    if not ctx.stopped():
+        m = CompiledProblem(problem, ctx.options, keep_best=ctx.request.keep_best).solve(init=first,
+                                                                                        on_iterate=ctx.on_iterate)
+        k = ctx.record("through", "answer", problem.n, m, basis=problem.basis.describe())
+    return m, k
 
 
 def keep_better(route: Motion, plain: Motion) -> Motion:
-    """The better of the route's motion and the plain solve's (a tie keeps the plain one), with
-    ``extra["through"]`` saying which was chosen and what the other reached."""
-    info = dict(route.extra["through"])
-    chosen = route if _better(route, plain) else plain
-    info["chosen"] = "through" if chosen is route else "default"
-    info["default"] = {"status": plain.status, "objective": plain.objective}
-    chosen.extra["through"] = info
-    return chosen
+    """The better of the route's motion and the plain solve's (``ranking.better``; a tie keeps the plain one)."""
+    return route if better(route, plain) else plain
 
 
-def _stage(basis: dict, problem: Problem, m: Motion) -> dict:
-    return {"basis": basis, "samples": problem.n, "status": m.status, "objective": m.objective,
-            "iterations": m.solver.iterations, "wall_s": m.solver.wall_s, "build_s": m.solver.build_s,
-            "max_violation": m.max_violation}
+class Through:
+    """The strategy (``context.Strategy``): applies when a reduced basis is asked for (``request.through``)."""
+
+    name = "through"
+
+    def applies(self, problem, request: Request, settings: StrategySettings = DEFAULT) -> bool:
+        return isinstance(problem, Problem) and request.x0 is None and request.through is not None
+
+    def run(self, ctx: SolveContext) -> Motion:
+        route, k = _route(ctx, ctx.request.through)
+        mark_chosen(ctx.log, k)
+        if ctx.stopped():
+            return route
+        plain = ctx.derive(request=replace(ctx.request, through=None)).run()
+        kept = keep_better(route, plain)
+        if kept is not route:
+            mark_chosen(ctx.log, k, False)
+        return kept
+
+
+def solve_through(problem: Problem, options: SolverOptions, through: Basis | str, *, init=None, on_iterate=None,
+                  keep_best: bool = False, settings: StrategySettings = DEFAULT) -> Motion:
+    """The route alone (both solves, no comparison with the plain solve); the motion carries its
+    ``solve_log``."""
+    ctx = SolveContext(problem, options, Request(init=init, keep_best=keep_best), on_iterate, settings)
+    m, k = _route(ctx, through)
+    mark_chosen(ctx.log, k)
+    m.solve_log = list(ctx.log)
+    return m

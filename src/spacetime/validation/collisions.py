@@ -106,7 +106,7 @@ def collision_check(motion: Motion, model=None, per_interval: int = 4,
     import mujoco
 
     if model is None:
-        from ..validate import model_of
+        from .common import model_of
 
         model = model_of(motion)
     m = model

@@ -95,8 +95,8 @@ class EditSession:
         self._publish_final(m)
         try:  # the solver variant with the iteration tap, built now rather than on the first drag
             cp = editor._cp
-            if cp._direct is None:
-                cp._solver_for(True, None, editor._warm)
+            if cp.direct is None:
+                cp.solver_variant(True, None, editor._warm)
         except Exception:  # (only an optimisation: the first edit builds it otherwise)
             pass
         self._worker = threading.Thread(target=self._work, name="spacetime-edit-solver", daemon=True)
@@ -282,10 +282,10 @@ class EditSession:
     def _publish_iterate(self) -> None:
         """The solver's best iterate so far, as a frame (not the motion)."""
         cp = self.editor._cp
-        tap = getattr(cp, "_tap", None)
-        if tap is None or tap.best is None:
+        x = cp.best_iterate
+        if x is None:
             return
-        m = cp.motion(np.asarray(tap.best[2], float), "iterating", self.motion.solver)
+        m = cp.motion(np.asarray(x, float), "iterating", self.motion.solver)
         m.scene = self.editor._raw if self.editor._raw is not None else m.scene
         data = _json(view_data(m, self.label))
         with self._cond:
