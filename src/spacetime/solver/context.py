@@ -47,8 +47,8 @@ class StopRequest:
 
 
 def stop_requested(on_iterate) -> bool:
+    """Whether ``on_iterate`` is a StopRequest whose user asked to stop."""
     return isinstance(on_iterate, StopRequest) and on_iterate.requested
-
 
 
 @dataclass(frozen=True)

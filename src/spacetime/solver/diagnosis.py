@@ -3,7 +3,8 @@
 Reads the solver's return status and the least-violating iterate: which terms stay violated at which
 times, whether IPOPT's restoration phase failed (it could not even find a point that violates the
 constraints less), which bounds and inequality constraints are active (pressed against their limit),
-and turns that into a next step a user can take.
+and turns that into next steps a user can take: hints as data (``spacetime.hints.Hint``), worded by
+``spacetime.hints`` (the report) and stored with their words for readers of motion.json.
 """
 
 from __future__ import annotations
