@@ -4,9 +4,10 @@ and the turning of numbers into a Motion."""
 from .backends import SOLVERS, SolverOptions
 from .compiled import CompiledProblem
 from .context import Iterate
-from .settings import (AdaptiveSettings, ContinuationSettings, FatropSettings, MultistartSettings,
-                       StrategySettings)
+from .settings import (AdaptiveSettings, ContinuationSettings, ErrorControlSettings, FatropSettings,
+                       MultistartSettings, StrategySettings)
 from .solve import STRATEGIES, solve
 
 __all__ = ["SOLVERS", "STRATEGIES", "AdaptiveSettings", "CompiledProblem", "ContinuationSettings",
-           "FatropSettings", "Iterate", "MultistartSettings", "SolverOptions", "StrategySettings", "solve"]
+           "ErrorControlSettings", "FatropSettings", "Iterate", "MultistartSettings", "SolverOptions",
+           "StrategySettings", "solve"]

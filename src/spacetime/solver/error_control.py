@@ -5,7 +5,7 @@ integrates the interval from the motion's state with its actuation and contact f
 (``validation.intervals``), and the error is read in rad (translations in units of the figure's length L).
 The motion meets a ``tolerance`` when those local errors add up to at most it over the whole motion; each
 interval's share is ``tolerance * h_i / T``. Where an interval exceeds its share by a ratio r, the base-grid
-interval it lies in is split k times finer, k = ceil(sqrt(r)) clipped to [2, ``MAX_SPLIT``] (the local error
+interval it lies in is split k times finer, k = ceil(sqrt(r)) clipped to [2, ``max_split``] (the local error
 of the central differences is O(h^3), its share O(h): the ratio falls as 1 / k^2), the grid's steps graded
 so that neighbours differ by at most 2x (``Problem.times``), and the problem re-solved warm from the
 previous motion (resampled onto the new grid, ``transcription.guess.from_motion``). Rounds repeat until the
@@ -22,11 +22,10 @@ a refined problem is an ordinary problem (its ``describe()`` is a valid scene ``
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Callable
 
 import numpy as np
-
-from dataclasses import replace
 
 from ..motion import Motion, spacings
 from ..problem import Problem, Refine
@@ -35,12 +34,7 @@ from .context import Request, SolveContext
 from .settings import DEFAULT, StrategySettings
 from .single import Single
 
-#: Rounds of refinement after the first solve, at most.
-MAX_ROUNDS = 6
-#: Samples the refined grid may have, at most (a round that would exceed it is not solved).
-MAX_SAMPLES = 4000
-#: The most one round splits an interval.
-MAX_SPLIT = 4
+_DEFAULT = DEFAULT.error_control
 
 
 def applies(problem: Problem) -> bool:
@@ -84,8 +78,10 @@ def base_factors(problem: Problem) -> np.ndarray:
     return np.array([int(np.sum((t > a + eps) & (t <= b + eps))) for a, b in zip(base[:-1], base[1:])])
 
 
-def refine_where(problem: Problem, report: IntervalReport, tolerance: float) -> Problem:
-    """``problem`` on a finer grid where ``report``'s intervals exceed their share of ``tolerance``."""
+def refine_where(problem: Problem, report: IntervalReport, tolerance: float, max_split: int = _DEFAULT.max_split
+                 ) -> Problem:
+    """``problem`` on a finer grid where ``report``'s intervals exceed their share of ``tolerance`` (an interval
+    split at most ``max_split`` times per round)."""
     base = np.linspace(0.0, problem.duration, problem.samples)
     f = base_factors(problem)
     t = np.asarray(report.times, float)
@@ -94,7 +90,7 @@ def refine_where(problem: Problem, report: IntervalReport, tolerance: float) -> 
     for i in np.flatnonzero(ratio > 1.0):
         mid = 0.5 * (t[i] + t[i + 1])
         j = min(int(np.searchsorted(base, mid) - 1), len(f) - 1)
-        k = int(min(MAX_SPLIT, max(2, np.ceil(np.sqrt(ratio[i])))))
+        k = int(min(max_split, max(2, np.ceil(np.sqrt(ratio[i])))))
         split[j] = max(split[j], k)
     f = f * split
     stretches: list[Refine] = []
@@ -122,8 +118,8 @@ def _round_record(motion: Motion, report: IntervalReport, tolerance: float, seco
 
 def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
                            again: Callable[[Problem, Motion], Motion], tolerance: float = DEFAULT_TOLERANCE, *,
-                           max_rounds: int = MAX_ROUNDS, max_samples: int = MAX_SAMPLES,
-                           stop: Callable[[], bool] = lambda: False) -> Motion:
+                           max_rounds: int = _DEFAULT.max_rounds, max_samples: int = _DEFAULT.max_samples,
+                           max_split: int = _DEFAULT.max_split, stop: Callable[[], bool] = lambda: False) -> Motion:
     """Solve ``problem`` with ``first(problem)``, then refine and re-solve with ``again(refined, previous)``
     until the motion's one-interval errors sum to at most ``tolerance`` (module docstring). Returns the last
     motion that solved (its ``extra["error_control"]`` says how it ended)."""
@@ -149,7 +145,7 @@ def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
         if stop():
             ended = "stopped on request"
             break
-        q = refine_where(p, rep, tolerance)
+        q = refine_where(p, rep, tolerance, max_split)
         if q.n > max_samples:
             ended = f"sample limit: the next grid would have {q.n} samples (max {max_samples})"
             break
@@ -188,7 +184,9 @@ class ErrorControl:
             return Single("error_control").run(ctx.derive(problem=p, request=replace(warm, init=prev)))
 
         since = len(ctx.log)
+        s = ctx.settings.error_control
         m = solve_error_controlled(ctx.problem, lambda p: ctx.derive(problem=p, request=rest).run(), again,
-                                   tolerance, stop=ctx.stopped)
+                                   tolerance, max_rounds=s.max_rounds, max_samples=s.max_samples,
+                                   max_split=s.max_split, stop=ctx.stopped)
         ctx.choose(m, "error_control", since)
         return m

@@ -69,6 +69,17 @@ class AdaptiveSettings:
 
 
 @dataclass(frozen=True)
+class ErrorControlSettings:
+    """Error control (``solver.error_control``): at most ``max_rounds`` refinements after the first solve, no
+    grid of more than ``max_samples`` samples (a round that would exceed it is not solved), an interval split
+    at most ``max_split`` times per round."""
+
+    max_rounds: int = 6
+    max_samples: int = 4000
+    max_split: int = 4
+
+
+@dataclass(frozen=True)
 class FatropSettings:
     """Fatrop on the stage-ordered lifting (``solver.fatrop``): ``expand`` the lifted MX graph to SX, and
     Fatrop's own ``options`` that differ from its defaults (under the user's ``fatrop.*`` options)."""
@@ -85,6 +96,7 @@ so that settings pickle into sweep workers; treat them as read-only.)"""
     multistart: MultistartSettings = field(default_factory=MultistartSettings)
     continuation: ContinuationSettings = field(default_factory=ContinuationSettings)
     adaptive: AdaptiveSettings = field(default_factory=AdaptiveSettings)
+    error_control: ErrorControlSettings = field(default_factory=ErrorControlSettings)
 
 
 DEFAULT = StrategySettings()
