@@ -35,9 +35,9 @@ def one(problem, stagewise: bool, calls: int = 20) -> dict:
     t0 = time.perf_counter()
     cp = CompiledProblem(problem, SolverOptions())
     build = time.perf_counter() - t0
-    solver = cp._solver_for(False)
+    solver = cp.solver_variant(False)
     x = cp.tr.initial_guess()
-    ng = len(cp._nlp["lbg"])
+    ng = len(cp.nlp["lbg"])
     lam = np.random.default_rng(0).standard_normal(ng)
     out = {"build_s": build, "stagewise": cp.stagewise, "nw": cp.tr.nw, "ng": ng}
     for name, args in (("nlp_jac_g", (x, ca.DM(0, 1))), ("nlp_hess_l", (x, ca.DM(0, 1), 1.0, lam))):

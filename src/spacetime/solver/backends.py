@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from .settings import FatropSettings
+
 SOLVERS = ("ipopt", "sqp", "fatrop", "auto")
 AUTO_COMPILE_MIN_SAMPLES = 150  # compile="auto": articulated NLPs from this many samples get compiled stage functions
 
@@ -22,9 +24,10 @@ class SolverOptions:
     other NLP, ``direct=False``, ``verbose`` or ``compile`` (which ask for IPOPT itself), and ``"sqp"`` go to
     the solver named. ``"fatrop"``: CasADi's Fatrop on the stage-ordered lifting of the NLP
     (``spacetime.solver.fatrop``), IPOPT where the lifting does not apply (the Motion's ``solver.name`` and
-    ``extra["solver_choice"]`` say which ran and why); ``"auto"``: Fatrop where it was measured to win, IPOPT
-    elsewhere (today IPOPT everywhere: docs/journal/benchmarks-2026.md, "Fatrop"). Fatrop's own options go in
-    ``options`` as ``{"fatrop.mu_init": 0.01}``. ``compile="auto"`` (default): compiled stage functions
+    ``extra["solver_choice"]`` say which ran and why); ``"auto"``: IPOPT, always (Fatrop was measured slower
+    on every benchmark problem: docs/decisions/012-solver-fatrop-auto.md; the name stays so that a scene can
+    ask for "the recommended solver"). Fatrop's own options go in ``options`` as ``{"fatrop.mu_init": 0.01}``,
+    its settings in ``fatrop`` (``settings.FatropSettings``). ``compile="auto"`` (default): compiled stage functions
     for articulated NLPs of at least AUTO_COMPILE_MIN_SAMPLES samples when gcc is there (``compiles``),
     nothing compiled otherwise."""
 
@@ -39,6 +42,7 @@ class SolverOptions:
     #: the symbolic dynamics the grids of one solve share (``transcription.shared.SharedDynamics``): set by
     #: the strategy that owns the solve (``solver.multistart``) on the options it hands down; None otherwise
     shared: Any = field(default=None, compare=False, repr=False)
+    fatrop: FatropSettings = field(default_factory=FatropSettings)
 
     def __post_init__(self) -> None:
         from ..errors import SceneError
@@ -50,10 +54,8 @@ class SolverOptions:
 
     def compiles(self, stage_samples: int) -> bool:
         """Whether to compile the stage functions of an articulated NLP of ``stage_samples`` samples: always
-        with ``compile=True``; with "auto", from AUTO_COMPILE_MIN_SAMPLES samples on. Measured on the shipped luxo-jump (docs/journal/benchmarks-2026.md,
-        "Make it fast", the compile="auto" row): its 607-sample grid 52 -> 31 ms per iteration, the whole
-        solve 15.0 -> 9.7 s with a cold cache (gcc about 1 s per library, cached) and 8.2 s warm; a 41-sample
-        problem alone gains less (2.4 -> 2.0 s) than gcc costs it the first time."""
+        with ``compile=True``; with "auto", from AUTO_COMPILE_MIN_SAMPLES samples on (below it a problem gains
+        less than gcc costs it the first time: docs/decisions/014-solver-derivatives-and-compilation.md)."""
         if self.compile == "auto":
             return stage_samples >= AUTO_COMPILE_MIN_SAMPLES
         return bool(self.compile)
