@@ -184,12 +184,13 @@ def test_cli_solve_and_validate(tmp_path):
     d = json.loads((tmp_path / "motion.json").read_text())
     assert len(d["times"]) == 41 and "refine" not in d["scene"]["time"]  # what was solved
     # the output contract the viewer/exporter reads
-    assert d["model"] == "luxo.xml"
+    assert d["format"] == "spacetime.motion/2" and d["articulated"]["model"] == "luxo.xml"
     assert d["dofs"] == ["root_x", "root_z", "root_pitch", "hip", "elbow", "neck"]
     assert set(d["bodies"]) == {"base", "lower_arm", "upper_arm", "head"}
     assert len(d["bodies"]["head"]["orientation"][0]) == 4 and len(d["bodies"]["head"]["position"][0]) == 3
-    assert len(d["generalized_forces"][1]) == 6 and d["generalized_forces"][0] == [None] * 6
-    ct = d["contacts"]["take-off back"]
+    art = d["articulated"]
+    assert len(art["generalized_forces"][1]) == 6 and art["generalized_forces"][0] == [None] * 6
+    ct = art["contacts"]["take-off back"]
     assert ct["body"] == "base" and len(ct["point"][0]) == 3 and len(ct["force"][1]) == 3
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
     # MuJoCo's inverse dynamics agrees at the samples (no MISMATCH); the 41-sample optima measured are not

@@ -112,4 +112,4 @@ def test_motion_json_records_its_provenance_and_formulation(tmp_path):
     for key in ("provenance", "formulation"):
         del d[key]
     old = Motion.from_dict(d)
-    assert old.provenance == {} and old.formulation == {} and np.array_equal(old.q, m.q)
+    assert old.provenance is None and old.formulation == {} and np.array_equal(old.q, m.q)

@@ -1,13 +1,16 @@
-"""The result of a solve: a trajectory you can sample, body poses, forces, and a typed report.
+"""The result of a solve: a trajectory you can sample, body poses, forces, and typed sections.
 
 ``Motion`` never imports the solver; exporters, the viewer and plots consume it (or its JSON file,
-``spacetime.motion/1``) alone.
+``spacetime.motion/2``; ``spacetime.motion/1`` files still load) alone. docs/motion-format.md documents
+every key.
 """
 
 from __future__ import annotations
 
+import html
 import json
 import math
+from collections.abc import Iterator, MutableMapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,11 +19,16 @@ import numpy as np
 
 from .errors import MotionError
 from .io.files import write_atomic
+from .sections import Articulated, Contact, Diagnosis, MuscleTargets, Provenance, Reader
 
-FORMAT = "spacetime.motion/1"
+FORMAT = "spacetime.motion/2"
+FORMAT_1 = "spacetime.motion/1"  # read: its flat keys become the typed sections (``LEGACY_KEYS``)
+FORMATS = (FORMAT_1, FORMAT)
 STATUSES = ("optimal", "infeasible", "iteration_limit", "error")
 REPORT_TOL = 1e-6  # a Motion's violations are the terms off by more than this (the constraint's units)
 
+__all__ = ["FORMAT", "Articulated", "Contact", "Diagnosis", "Motion", "MuscleTargets", "Provenance", "SolverInfo",
+           "Violation", "spacings"]
 
 @dataclass(frozen=True)
 class Violation:
@@ -44,13 +52,22 @@ class SolverInfo:
                 "build_s": self.build_s, "return_status": self.return_status}
 
 
-@dataclass
+@dataclass(repr=False)
 class Motion:
-    """A motion on a sample grid.
+    """A motion on a sample grid, and what the solve knows about it in typed sections.
 
     ``q[i]`` are the generalized coordinates at ``times[i]`` (columns named by ``dofs``). ``forces[name][i]``
     is the force of channel ``name`` in the Newtonian constraint of sample i: only the interior samples
     1..n-2 carry one, so rows 0 and n-1 are NaN (``null`` in JSON).
+
+    The sections (None or empty when the solve did not write them): ``articulated`` (an MJCF figure's model,
+    generalized forces, centre of mass, contacts), ``basis`` (a reduced basis' report), ``free_duration``
+    (free final time: the duration found), ``active_bounds`` and ``diagnosis`` (a failed solve's), ``hint``
+    (the next thing to try), ``formulation`` (the choices the solver made on its own), ``provenance``
+    (versions and thread settings) and ``scene_file``. ``extra`` holds the strategies' logs (``strategy``,
+    ``continuation``, ``through``, ``adaptive``, ``error_control``); read by the motion/1 names of
+    ``LEGACY_KEYS`` it also reaches the sections (``extra["model"]`` is ``articulated.model``), and a table of
+    those names given as ``extra`` fills them.
     """
 
     status: str
@@ -65,7 +82,25 @@ class Motion:
     violations: list[Violation]
     solver: SolverInfo
     scene: dict = field(default_factory=dict)
-    extra: dict[str, Any] = field(default_factory=dict)
+    extra: MutableMapping[str, Any] = field(default_factory=dict)
+    scene_file: str | None = None
+    articulated: Articulated | None = None
+    basis: dict | None = None
+    free_duration: float | None = None
+    active_bounds: dict | None = None
+    diagnosis: Diagnosis | None = None
+    hint: str | None = None
+    formulation: dict = field(default_factory=dict)
+    provenance: Provenance | None = None
+
+    def __post_init__(self) -> None:
+        given = self.extra
+        logs = dict(given._logs) if isinstance(given, _Extra) else {}
+        view = _Extra(self, logs)
+        if not isinstance(given, _Extra):
+            for k, v in dict(given).items():
+                view[k] = v
+        self.extra = view
 
     @property
     def ok(self) -> bool:
@@ -81,6 +116,37 @@ class Motion:
         dt = spacings(self.times)
         return bool(len(dt) == 0 or np.all(dt == dt[0]))
 
+    @property
+    def character(self) -> str:
+        """A short name of the character: its MJCF file's stem, else the scene's character type."""
+        ch = self.scene.get("character", {}) if isinstance(self.scene, dict) else {}
+        model = (self.articulated.model if self.articulated is not None else None) or ch.get("model")
+        return Path(model).stem if model else str(ch.get("type", "particle" if self.articulated is None else "?"))
+
+    @property
+    def contacts(self) -> dict[str, Contact]:
+        """The contacts of an articulated figure, by name (empty for a particle or a figure without)."""
+        return self.articulated.contacts if self.articulated is not None else {}
+
+    def generalized_forces(self, nv: int) -> np.ndarray:
+        """The actuation in generalized coordinates [n][nv] (NaN at the ends); zeros when the motion has none."""
+        G = self.articulated.generalized_forces if self.articulated is not None else None
+        return np.zeros((len(self.times), nv)) if G is None else np.asarray(G, float)
+
+    def model_path(self, base: str | Path | None = None) -> Path | None:
+        """The MJCF file of an articulated motion, or None for a particle: ``articulated.model`` (else the
+        scene's ``character.model``) as is when absolute, else relative to ``base``, by default the folder of
+        ``scene_file``, else the working folder. The one rule every reader of the model uses."""
+        ch = self.scene.get("character", {}) if isinstance(self.scene, dict) else {}
+        rel = (self.articulated.model if self.articulated is not None else None) or ch.get("model")
+        if not rel:
+            return None
+        rel = Path(rel)
+        if rel.is_absolute():
+            return rel
+        root = Path(base) if base is not None else Path(self.scene_file).parent if self.scene_file else Path.cwd()
+        return (root / rel).resolve()
+
     def sample(self, t: float | np.ndarray) -> np.ndarray:
         """q at time(s) ``t``, interpolated the way the samples basis reads a motion (piecewise linear)."""
         t = np.asarray(t, float)
@@ -94,24 +160,30 @@ class Motion:
         t = np.asarray(t, float)
         return np.stack([np.interp(t, self.times[ok], F[ok, j]) for j in range(F.shape[1])], axis=-1)
 
-    @property
-    def provenance(self) -> dict:
-        """What produced the motion: versions, platform, thread settings (``extra["provenance"]``; empty for a
-        motion written without it; docs/motion-format.md)."""
-        return self.extra.get("provenance") or {}
-
-    @property
-    def formulation(self) -> dict:
-        """Every choice the solver made on its own: strategy and steps, solver, linear solver, derivatives,
-        rows (``extra["formulation"]``; empty for a motion written without it; docs/motion-format.md)."""
-        return self.extra.get("formulation") or {}
-
     def violation_of(self, term: str) -> float:
         return max((v.value for v in self.violations if v.term == term), default=0.0)
 
+    # -- display ------------------------------------------------------------------------------------
+    def __repr__(self) -> str:
+        return (f"Motion({self.character}: {len(self.times)} samples over {self.duration:g} s, "
+                f"cost {self.objective:.6g}, {self.status})")
+
+    def _repr_html_(self) -> str:
+        """The summary as a small table (Jupyter)."""
+        rows = [("character", self.character), ("samples", f"{len(self.times)} over {self.duration:g} s"),
+                ("cost", f"{self.objective:.6g}"), ("status", self.status),
+                ("max violation", f"{self.max_violation:.3g}"),
+                ("solver", f"{self.solver.name}, {self.solver.iterations} iterations")]
+        if self.hint:
+            rows.append(("next thing to try", self.hint))
+        body = "".join(f"<tr><th style='text-align:left'>{html.escape(k)}</th><td style='text-align:left'>"
+                       f"{html.escape(str(v))}</td></tr>" for k, v in rows)
+        return f"<table><caption style='text-align:left'>Motion</caption>{body}</table>"
+
     # -- files --------------------------------------------------------------------------------------
     def to_dict(self) -> dict:
-        d = {
+        """The motion.json table (``spacetime.motion/2``)."""
+        d: dict = {
             "format": FORMAT,
             "status": self.status,
             "times": self.times,
@@ -127,7 +199,23 @@ class Motion:
             "solver": self.solver.to_dict(),
             "scene": self.scene,
         }
-        d.update(self.extra)
+        if self.scene_file is not None:
+            d["scene_file"] = self.scene_file
+        if self.articulated is not None:
+            d["articulated"] = self.articulated.to_dict()
+        for key in ("basis", "free_duration", "active_bounds"):
+            if getattr(self, key) is not None:
+                d[key] = getattr(self, key)
+        if self.diagnosis is not None:
+            d["diagnosis"] = self.diagnosis.to_dict()
+        if self.hint is not None:
+            d["hint"] = self.hint
+        if self.formulation:
+            f = self.formulation
+            d["formulation"] = f.to_dict() if hasattr(f, "to_dict") else f
+        if self.provenance is not None:
+            d["provenance"] = self.provenance.to_dict()
+        d.update(self.extra._logs)
         return _plain(d)
 
     def to_json(self) -> str:
@@ -139,8 +227,9 @@ class Motion:
 
     @classmethod
     def from_dict(cls, d: Any, file: str | None = None) -> "Motion":
-        """A Motion from its JSON table (``to_dict``). Raises MotionError naming ``file`` and the key when a
-        key is missing or of the wrong type or shape (every array has one row per sample)."""
+        """A Motion from its JSON table (``to_dict``; a ``spacetime.motion/1`` table too). Raises MotionError
+        naming ``file`` and the key when a key is missing or of the wrong type or shape (every array has one
+        row per sample)."""
         return _motion_from_dict(cls, d, file)
 
     @classmethod
@@ -170,69 +259,123 @@ class Motion:
         return cls.from_dict(d, file=file)
 
 
-class _Said(str):
-    """A short description of a bad value, shown as is (not the value itself, which may be huge)."""
+ARTICULATED_KEYS = ("model", "velocity_dofs", "generalized_forces", "com", "contacts", "muscle_targets")
+LEGACY_KEYS = ARTICULATED_KEYS + ("scene_file", "basis", "duration", "active_bounds", "diagnosis", "hint",
+                                  "formulation", "provenance", "solver_choice")
+_MISSING = object()
+
+
+class _Extra(MutableMapping):
+    """``Motion.extra``: the strategies' logs, and the sections under their motion/1 names (``LEGACY_KEYS``)."""
+
+    def __init__(self, motion: Motion, logs: dict):
+        self._motion, self._logs = motion, logs
+
+    def _section(self, k: str) -> Any:
+        m = self._motion
+        a = m.articulated
+        if k in ARTICULATED_KEYS:
+            if a is None:
+                return _MISSING
+            if k == "contacts":
+                return {n: c.to_dict() for n, c in a.contacts.items()}
+            if k == "muscle_targets":
+                return _MISSING if a.muscle_targets is None else a.muscle_targets.to_dict()
+            v = getattr(a, k)
+            return _MISSING if v is None else v
+        if k == "duration":
+            v = m.free_duration
+        elif k == "diagnosis":
+            v = None if m.diagnosis is None else {"status": m.status, **m.diagnosis.to_dict(), "hint": m.hint}
+        elif k == "formulation":
+            v = m.formulation or None
+        elif k == "provenance":
+            v = None if m.provenance is None else m.provenance.to_dict()
+        elif k == "solver_choice":
+            v = (m.formulation or {}).get("solver_choice")
+        else:
+            v = getattr(m, k)
+        return _MISSING if v is None else v
+
+    def __getitem__(self, k: str) -> Any:
+        if k in LEGACY_KEYS:
+            v = self._section(k)
+            if v is _MISSING:
+                raise KeyError(k)
+            return v
+        return self._logs[k]
+
+    def __setitem__(self, k: str, v: Any) -> None:
+        m = self._motion
+        if k in ARTICULATED_KEYS:
+            a = m.articulated if m.articulated is not None else Articulated()
+            if k == "model":
+                a.model = None if v is None else str(v)
+            else:
+                setattr(a, k, getattr(Articulated.of({k: v}), k))
+            m.articulated = a
+        elif k == "duration":
+            m.free_duration = None if v is None else float(v)
+        elif k == "diagnosis":
+            m.diagnosis = None if v is None else Diagnosis(str(v.get("return_status", "")),
+                                                            bool(v.get("restoration_failed", False)),
+                                                            dict(v.get("violated") or {}), dict(v.get("active") or {}))
+        elif k == "formulation":
+            m.formulation = {} if v is None else v
+        elif k == "provenance":
+            m.provenance = None if v is None else v if isinstance(v, Provenance) else Provenance.of(v)
+        elif k == "solver_choice":
+            if m.formulation is None:
+                m.formulation = {}
+            m.formulation["solver_choice"] = v
+        elif k in LEGACY_KEYS:
+            setattr(m, k, v)
+        else:
+            self._logs[k] = v
+
+    def __delitem__(self, k: str) -> None:
+        if k not in self:
+            raise KeyError(k)
+        m = self._motion
+        if k not in LEGACY_KEYS:
+            del self._logs[k]
+        elif k == "model":
+            m.articulated = None
+        elif k in ARTICULATED_KEYS:
+            setattr(m.articulated, k, {"contacts": {}, "velocity_dofs": []}.get(k))
+        else:
+            self[k] = None
+
+    def __iter__(self) -> Iterator[str]:
+        yield from (k for k in LEGACY_KEYS if self._section(k) is not _MISSING)
+        yield from self._logs
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+    def __contains__(self, k: object) -> bool:
+        if k in LEGACY_KEYS:
+            return self._section(k) is not _MISSING
+        return k in self._logs
 
     def __repr__(self) -> str:
-        return str(self)
+        return f"extra({dict(self)!r})"
 
 
-def _what(v: Any) -> _Said:
-    if isinstance(v, list):
-        return _Said(f"a list of {len(v)}")
-    if isinstance(v, dict):
-        return _Said(f"a table of {len(v)} keys")
-    r = repr(v)
-    return _Said(r if len(r) <= 60 else r[:57] + "...")
+_BASE_KEYS = {"format", "status", "times", "dofs", "q", "forces", "force_samples", "bodies", "objective",
+              "objective_terms", "max_violation", "violations", "solver", "scene"}
+_SECTION_KEYS = {"scene_file", "articulated", "basis", "free_duration", "active_bounds", "diagnosis", "hint",
+                 "formulation", "provenance"}
 
 
 def _motion_from_dict(cls, d: Any, file: str | None) -> Motion:
-    def bad(key: str, expected: str, got: Any = None, missing: bool = False) -> MotionError:
-        return MotionError(key, expected + (" (the key is missing)" if missing else ""),
-                           None if missing else _what(got), file=file)
-
-    def get(table: dict, key: str, where: str, expected: str) -> Any:
-        if key not in table:
-            raise bad(where, expected, missing=True)
-        return table[key]
-
-    def number(v: Any, key: str, expected: str = "a number", null: bool = False) -> float:
-        if v is None and null:
-            return math.nan
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise bad(key, expected + (" or null" if null else ""), v)
-        return float(v)
-
-    def text(v: Any, key: str) -> str:
-        if not isinstance(v, str):
-            raise bad(key, "a string", v)
-        return v
-
-    def table(v: Any, key: str, expected: str) -> dict:
-        if not isinstance(v, dict):
-            raise bad(key, expected, v)
-        return v
-
-    def matrix(v: Any, key: str, rows: int, cols: int | None, what: str) -> np.ndarray:
-        want = f"{rows} rows (one per sample) of {cols if cols else 'the same number of'} numbers ({what})"
-        if not isinstance(v, list) or len(v) != rows:
-            raise bad(key, want, v)
-        width = cols
-        for i, row in enumerate(v):
-            if not isinstance(row, list) or not row or (width is not None and len(row) != width):
-                raise bad(f"{key}[{i}]", want, row)
-            width = len(row)
-            for x in row:
-                if x is not None and (isinstance(x, bool) or not isinstance(x, (int, float))):
-                    raise bad(f"{key}[{i}]", f"numbers or null ({what})", x)
-        return _arr(v)
-
+    r = Reader(file)
+    bad, get, number, text, table, matrix = r.bad, r.get, r.number, r.text, r.table, r.matrix
     if not isinstance(d, dict):
         raise bad("(motion)", "a JSON object (a Spacetime motion)", d)
-    if d.get("format") != FORMAT:
-        raise bad("format", f"{FORMAT!r} (a Spacetime motion)", d.get("format"), missing="format" not in d)
-    known = {"format", "status", "times", "dofs", "q", "forces", "force_samples", "bodies", "objective",
-             "objective_terms", "max_violation", "violations", "solver", "scene"}
+    if d.get("format") not in FORMATS:
+        raise bad("format", f"{FORMAT!r} or {FORMAT_1!r} (a Spacetime motion)", d.get("format"),
+                  missing="format" not in d)
     status = get(d, "status", "status", f"one of {', '.join(STATUSES)}")
     if status not in STATUSES:
         raise bad("status", f"one of {', '.join(STATUSES)}", status)
@@ -283,20 +426,63 @@ def _motion_from_dict(cls, d: Any, file: str | None) -> Motion:
     scene = d.get("scene", {})
     if not isinstance(scene, dict):
         raise bad("scene", "the scene's table", scene)
-    for k in ("model", "scene_file"):
-        if k in d and not isinstance(d[k], str):
-            raise bad(k, "a file path (a string)", d[k])
-    for k in ("provenance", "formulation"):
-        if d.get(k) is not None and not isinstance(d[k], dict):
-            raise bad(k, "a table", d[k])
+    if d["format"] == FORMAT_1:
+        sections = _sections_of_1(d, r, n)
+        logs = {k: v for k, v in d.items() if k not in _BASE_KEYS and k not in LEGACY_KEYS}
+    else:
+        sections = _sections_of_2(d, r, n)
+        logs = {k: v for k, v in d.items() if k not in _BASE_KEYS and k not in _SECTION_KEYS}
     return cls(
         status=status, times=t, dofs=list(dofs), q=q, forces=forces, bodies=bodies,
         objective=number(get(d, "objective", "objective", "a number"), "objective", null=True),
         objective_terms={k: number(v, f"objective_terms.{k}", null=True) for k, v in terms.items()},
         max_violation=number(get(d, "max_violation", "max_violation", "a number"), "max_violation", null=True),
-        violations=violations, solver=info, scene=scene,
-        extra={k: v for k, v in d.items() if k not in known},
+        violations=violations, solver=info, scene=scene, extra=logs, **sections,
     )
+
+
+def _common_sections(d: dict, r: Reader, duration_key: str) -> dict:
+    """The sections a motion/1 and a motion/2 table name alike (``duration_key``: the free duration's key)."""
+    out: dict = {}
+    if d.get("scene_file") is not None:
+        out["scene_file"] = r.text(d["scene_file"], "scene_file", "a file path (a string)")
+    if d.get("basis") is not None:
+        out["basis"] = r.table(d["basis"], "basis", "a table (the basis report)")
+    if d.get(duration_key) is not None:
+        out["free_duration"] = r.number(d[duration_key], duration_key, "the duration found (s)")
+    if d.get("active_bounds") is not None:
+        out["active_bounds"] = r.table(d["active_bounds"], "active_bounds", "a table {term: {active, of}}")
+    if d.get("diagnosis") is not None:
+        out["diagnosis"] = Diagnosis.read(d["diagnosis"], r)
+    if d.get("hint") is not None:
+        out["hint"] = r.text(d["hint"], "hint")
+    if d.get("formulation") is not None:
+        out["formulation"] = r.table(d["formulation"], "formulation", "a table")
+    if d.get("provenance") is not None:
+        out["provenance"] = Provenance.read(d["provenance"], r)
+    return out
+
+
+def _sections_of_1(d: dict, r: Reader, n: int) -> dict:
+    """A motion/1 table's flat keys as the typed sections."""
+    out = _common_sections(d, r, "duration")
+    if any(k in d for k in ARTICULATED_KEYS):
+        flat = {k: d[k] for k in ARTICULATED_KEYS if k in d}
+        if "model" not in flat:
+            flat["model"] = None
+        out["articulated"] = Articulated.read(flat, r, n, "", model_required=False)
+    if d.get("solver_choice") is not None and "solver_choice" not in out.get("formulation", {}):
+        out.setdefault("formulation", {})["solver_choice"] = d["solver_choice"]
+    return out
+
+
+def _sections_of_2(d: dict, r: Reader, n: int) -> dict:
+    out = _common_sections(d, r, "free_duration")
+    if d.get("articulated") is not None:
+        out["articulated"] = Articulated.read(r.table(d["articulated"], "articulated",
+                                                      "a table {model, velocity_dofs, ...}"), r, n, "articulated.")
+    return out
+
 
 
 def spacings(t: np.ndarray) -> np.ndarray:
@@ -307,11 +493,6 @@ def spacings(t: np.ndarray) -> np.ndarray:
     if len(dt) and np.ptp(dt) <= 1e-9 * abs(dt[0]):
         dt = np.full_like(dt, dt[0])
     return dt
-
-
-def _arr(v) -> np.ndarray:
-    return np.array([[np.nan if x is None else x for x in row] for row in v] if v and isinstance(v[0], list)
-                    else [np.nan if x is None else x for x in v], dtype=float)
 
 
 def _plain(v):

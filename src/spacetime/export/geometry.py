@@ -68,17 +68,8 @@ class CharacterGeometry:
 
 # -- reading a motion's character -------------------------------------------------------------------------------
 def model_path(motion: Motion) -> Path | None:
-    """The MJCF file of an articulated motion (absolute), or None for a particle."""
-    ch = motion.scene.get("character", {})
-    rel = motion.extra.get("model") or ch.get("model")
-    if not rel:
-        return None
-    rel = Path(rel)
-    if rel.is_absolute():
-        return rel
-    scene_file = motion.extra.get("scene_file")
-    base = Path(scene_file).parent if scene_file else Path.cwd()
-    return (base / rel).resolve()
+    """The MJCF file of an articulated motion (absolute), or None for a particle (``Motion.model_path``)."""
+    return motion.model_path()
 
 
 class GeometryError(ValueError):
@@ -92,9 +83,9 @@ def character_geometry(motion: Motion) -> CharacterGeometry:
     if path is None:
         return _particle_geometry(motion, axes)
     if not path.is_file():
-        raise GeometryError(f"the character's MJCF model {path} does not exist (the motion names "
-                            f"{motion.extra.get('model') or motion.scene.get('character', {}).get('model')!r} "
-                            f"relative to its scene file {motion.extra.get('scene_file')!r})")
+        named = (motion.articulated.model if motion.articulated else None) or motion.scene.get("character", {}).get("model")
+        raise GeometryError(f"the character's MJCF model {path} does not exist (the motion names {named!r} "
+                            f"relative to its scene file {motion.scene_file!r})")
     try:
         return mjcf_geometry(path, motion, axes)
     except ValueError as exc:  # MuJoCo's XML errors

@@ -90,9 +90,8 @@ class Renderer:
         self.ylim = (centre[1] - half[1], centre[1] + half[1])
         self.scale = float(2 * half[1])  # metres across the picture's height
         self._fmax = {name: _max_norm(F) for name, F in motion.forces.items()}
-        contacts = motion.extra.get("contacts") or {}
-        self._contacts = {k: {"point": np.asarray(v["point"], float), "force": np.asarray(v["force"], float)}
-                          for k, v in contacts.items()}
+        self._contacts = {k: {"point": np.asarray(v.point, float), "force": np.asarray(v.force, float)}
+                          for k, v in motion.contacts.items()}
         self._cmax = max([_max_norm(c["force"]) for c in self._contacts.values()] + [1e-9])
 
     # -- geometry at time t -------------------------------------------------------------------------------------

@@ -1,4 +1,9 @@
-"""Human-readable results: ``report.txt`` and ``plot.png``. Reads a Motion only."""
+"""Human-readable results: ``report.txt`` and ``plot.png``, worded from a Motion and the figures measured on it.
+
+Every user-facing word about a solve is here: the status, the strategies' logs, the hints. The one figure
+not in the motion, the grid-resolution guards, is measured by ``validation.guards`` and handed in (or read
+on the motion when not given).
+"""
 
 from __future__ import annotations
 
@@ -8,9 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
+from typing import TYPE_CHECKING
+
 from ..motion import REPORT_TOL, Motion, spacings
-from ..validate import central
 from .files import write_atomic_with
+
+if TYPE_CHECKING:
+    from ..validation.guards import GuardReading
 
 _STATUS_WORDS = {
     "optimal": "optimal: every constraint holds to the solver's tolerance and the objective is at a local minimum",
@@ -20,7 +29,9 @@ _STATUS_WORDS = {
 }
 
 
-def report_text(motion: Motion, title: str = "") -> str:
+def report_text(motion: Motion, title: str = "", guards: "list[GuardReading] | None" = None) -> str:
+    """report.txt: the status, solver, grid, cost, the strategies' logs, violations, the guards' readings
+    (``guards``; measured on the motion when None) and the next thing to try."""
     s = motion.solver
     lines = [
         f"Spacetime report{': ' + title if title else ''}",
@@ -31,7 +42,7 @@ def report_text(motion: Motion, title: str = "") -> str:
         f"samples        {len(motion.times)} over {motion.duration:g} s ({_steps_text(motion)})",
         f"objective      {motion.objective:.10g}",
     ]
-    b = motion.extra.get("basis")
+    b = motion.basis
     if b:
         used = b.get("unknowns_used", b.get("unknowns"))
         lines.append(f"basis          q {b['q']['type']}, forces {b['forces']['type']}: {used} of {b['unknowns']} "
@@ -41,8 +52,8 @@ def report_text(motion: Motion, title: str = "") -> str:
             lines.append(f"               {note}")
         if "pointwise_newton_residual" in b:
             lines.append(f"               weak Newton: pointwise residual up to {b['pointwise_newton_residual']:.3g}")
-    if "duration" in motion.extra:
-        lines.append(f"duration       {motion.extra['duration']:.6g} s (free)")
+    if motion.free_duration is not None:
+        lines.append(f"duration       {motion.free_duration:.6g} s (free)")
     c = motion.extra.get("continuation")
     if c:
         lines.append("continuation   " + " -> ".join(f"{s['samples']} samples/{s['unknowns']} unknowns "
@@ -79,13 +90,13 @@ def report_text(motion: Motion, title: str = "") -> str:
             span = f"t = {ts[0]:g}" if len(vs) == 1 else f"{len(vs)} times in [{min(ts):g}, {max(ts):g}] s"
             lines.append(f"  {term:<24s} worst {vs[0].value:.3e} at t = {vs[0].time:g}; {span}")
         lines.append("  (every (term, time) is listed in motion.json under 'violations')")
-    lines += resolution_guards(motion)
-    active = motion.extra.get("active_bounds")
+    lines += guard_lines(guards) if guards is not None else resolution_guards(motion)
+    active = motion.active_bounds
     if active:
         lines += ["", "bounds at or within 1% of their limit (often why a problem cannot be met):"]
         for term, a in active.items():
             lines.append(f"  {term:<24s} active at {a['active']} of {a['of']} times")
-    hint = motion.extra.get("hint")
+    hint = motion.hint
     if hint:
         lines += ["", f"next thing to try: {hint}"]
     return "\n".join(lines) + "\n"
@@ -101,122 +112,24 @@ def _steps_text(motion: Motion) -> str:
     return f"h = {dt.min():.6g} .. {dt.max():.6g} s, non-uniform"
 
 
-def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
-    """Report lines for the grid-resolution guards (``max_step``, ``com_consistency``) of the scene: how
-    close the motion comes to each and on how many samples it presses against it (within ``rel``). An
-    active guard means the grid shapes the motion: the optimum would change with more samples."""
-    guards = [c for c in motion.scene.get("constraint", []) if c.get("type") in ("max_step", "com_consistency",
-                                                                               "midpoint_dynamics")]
-    path = motion.extra.get("model")
-    if not guards or not path:
-        return []
-    path = Path(path)
-    if not path.is_absolute():
-        path = Path(motion.extra.get("scene_file", ".")).parent / path
-    try:
-        import mujoco
-
-        m = mujoco.MjModel.from_xml_path(str(path))
-    except Exception:  # noqa: BLE001 - the report must not fail on a moved model
-        return []
-    Q = np.asarray(motion.q, float)
-    n, dt = len(Q), spacings(motion.times)
+def guard_lines(readings: "list[GuardReading]") -> list[str]:
+    """Report lines for the grid-resolution guards' readings (``validation.guards``): how close the motion
+    comes to each guard and on how many samples it presses against it. An active guard means the grid shapes
+    the motion: the optimum would change with more samples."""
     out = []
-    for c in guards:
-        name = c.get("name", c["type"])
-        if c["type"] == "max_step":
-            lim = float(c.get("max", 0.35))
-            joints = set(c.get("joints", []) or [])
-            cols = []
-            for j in range(m.njnt):
-                nm, t, a = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j), m.jnt_type[j], m.jnt_dofadr[j]
-                if joints and nm not in joints:
-                    continue
-                if t == mujoco.mjtJoint.mjJNT_HINGE or (t == mujoco.mjtJoint.mjJNT_SLIDE and joints):
-                    cols.append(a)
-                elif t in (mujoco.mjtJoint.mjJNT_BALL, mujoco.mjtJoint.mjJNT_FREE):
-                    o = a + (3 if t == mujoco.mjtJoint.mjJNT_FREE else 0)
-                    cols += [o, o + 1, o + 2]
-            D = np.zeros((n - 1, m.nv))
-            for i in range(n - 1):
-                mujoco.mj_differentiatePos(m, D[i], 1.0, Q[i], Q[i + 1])
-            val = np.abs(D[:, cols]).max(axis=1) if cols else np.zeros(n - 1)
-            unit = "rad"
-        elif c["type"] == "midpoint_dynamics":
-            val, at = _midpoint_residuals(motion, m, Q, dt)
-            lim = _tolerance(c, dt[at])                       # each interval's own step
-            unit = "x weight"
-        else:
-            from ..transcription.articulated import free_translations
-            from ..character.multibody import Multibody
-
-            lim = _tolerance(c, np.maximum(dt[:-1], dt[1:]))  # each sample's longer step
-            A = free_translations(Multibody(path))
-            com = np.asarray(motion.extra.get("com", np.zeros((n, 3))), float)
-            mass, g = float(mujoco.mj_getTotalmass(m)), np.asarray(m.opt.gravity, float)
-            F = np.zeros((n, 3))
-            for ct in (motion.extra.get("contacts") or {}).values():
-                F += np.nan_to_num(np.asarray(ct["force"], float))
-            acc = central(com[1:-1] - com[:-2], com[2:] - com[1:-1], dt[:-1, None], dt[1:, None])[1] \
-                - g - F[1:-1] / mass
-            val = np.abs(acc @ A.T).max(axis=1) / max(np.linalg.norm(g), 1e-9) if len(A) else np.zeros(n - 2)
-            unit = "x |g|"
-        lim = np.broadcast_to(np.asarray(lim, float), val.shape) if len(val) else np.asarray([_tolerance(c, dt[0])])
-        hit = int(np.sum(val >= lim * (1 - rel)))
-        state = (f"ACTIVE at {hit} of {len(val)} samples: the grid shapes the motion (more samples would change "
-                 f"it)") if hit else "inactive"
-        of = f"{lim.min():g}" if np.ptp(lim) == 0 else f"{lim.min():g} .. {lim.max():g}"
-        out.append(f"guard          {name} ({c['type']}): worst {float(val.max(initial=0.0)):.3g} of {of} {unit}, {state}")
+    for g in readings:
+        state = (f"ACTIVE at {g.active} of {g.of} samples: the grid shapes the motion (more samples would change "
+                 f"it)") if g.active else "inactive"
+        of = f"{g.limit_min:g}" if g.limit_min == g.limit_max else f"{g.limit_min:g} .. {g.limit_max:g}"
+        out.append(f"guard          {g.name} ({g.type}): worst {g.worst:.3g} of {of} {g.unit}, {state}")
     return out
 
 
-def _tolerance(c: dict, h):
-    """The guard's budget: ``tol``, or (h / timescale)^2 (h: a step, or one per sample on a non-uniform grid)."""
-    tau = float(c.get("timescale", 0.0))
-    return (np.asarray(h, float) / tau) ** 2 if tau > 0 else float(c.get("tol", 0.05))
+def resolution_guards(motion: Motion, rel: float = 1e-2) -> list[str]:
+    """The guard lines of ``motion`` (``guard_lines`` of ``validation.guards.guard_readings``)."""
+    from ..validation.guards import guard_readings
 
-
-def _midpoint_residuals(motion: Motion, m, Q: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """MuJoCo's inverse dynamics on the unactuated dofs at the linear midpoint of every interval whose two
-    samples carry no contact force (what the ``midpoint_dynamics`` guard bounds), relative to the weight
-    (torques: weight x L); and the index i of each interval [t_i, t_{i+1}]. q' = the step over h_i, q'' the
-    mean of the samples' central second differences (non-uniform ones on a non-uniform grid)."""
-    import mujoco
-
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    d = mujoco.MjData(m)
-    n = len(Q)
-    G = np.nan_to_num(np.asarray(motion.extra.get("generalized_forces", np.zeros((n, m.nv))), float))
-    busy = np.zeros(n, bool)
-    for ct in (motion.extra.get("contacts") or {}).values():
-        busy |= np.linalg.norm(np.nan_to_num(np.asarray(ct["force"], float)), axis=1) > 0
-    driven = {int(m.jnt_dofadr[m.actuator_trnid[a, 0]]) for a in range(m.nu)}
-    free = [k for k in range(m.nv) if k not in driven]
-    mujoco.mj_kinematics(m, d)
-    mujoco.mj_comPos(m, d)
-    heavy = m.body_mass[1:] > 0
-    L = max(float(np.max(np.linalg.norm(d.xipos[1:][heavy] - d.subtree_com[0], axis=1), initial=0.0)), 1e-3)
-    weight = float(mujoco.mj_getTotalmass(m)) * float(np.linalg.norm(m.opt.gravity))
-    jt = m.jnt_type[m.dof_jntid]
-    lin = (jt == mujoco.mjtJoint.mjJNT_SLIDE) | ((jt == mujoco.mjtJoint.mjJNT_FREE) &
-                                                 (np.arange(m.nv) - m.jnt_dofadr[m.dof_jntid] < 3))
-    scale = np.where(lin, weight, weight * L)[free]
-    step = np.zeros((n - 1, m.nv))
-    for i in range(n - 1):
-        mujoco.mj_differentiatePos(m, step[i], 1.0, Q[i], Q[i + 1])
-    out, at = [], []
-    for i in range(1, n - 2):
-        if busy[i] or busy[i + 1] or not free:
-            continue
-        a = 0.5 * (central(step[i - 1], step[i], dt[i - 1], dt[i])[1]
-                   + central(step[i], step[i + 1], dt[i], dt[i + 1])[1])
-        d.qpos[:] = Q[i]
-        mujoco.mj_integratePos(m, d.qpos, step[i], 0.5)
-        d.qvel[:], d.qacc[:] = step[i] / dt[i], a
-        mujoco.mj_inverse(m, d)
-        out.append(float(np.max(np.abs((d.qfrc_inverse - 0.5 * (G[i] + G[i + 1]))[free]) / scale)))
-        at.append(i)
-    return np.asarray(out), np.asarray(at, int)
+    return guard_lines(guard_readings(motion, rel))
 
 
 def _by_term(motion: Motion) -> dict[str, list]:
@@ -248,7 +161,7 @@ def during_intervals(c: dict) -> list[tuple[float, float]] | None:
 
 def contact_phases(motion: Motion) -> list[tuple[str, float, float]]:
     """(name, t0, t1) of each contact phase: the scene's contact constraints' ``during`` when it has any,
-    else the intervals where a contact in ``motion.extra["contacts"]`` carries force."""
+    else the intervals where a contact of ``motion.contacts`` carries force."""
     phases = []
     for i, c in enumerate(motion.scene.get("constraint", [])):
         if "contact" in str(c.get("type", "")):
@@ -257,8 +170,8 @@ def contact_phases(motion: Motion) -> list[tuple[str, float, float]]:
     if phases:
         return phases
     t = motion.times
-    for name, c in (motion.extra.get("contacts") or {}).items():
-        f = np.linalg.norm(np.nan_to_num(np.asarray(c.get("force", []), float)), axis=-1)
+    for name, c in motion.contacts.items():
+        f = np.linalg.norm(np.nan_to_num(np.asarray(c.force, float)), axis=-1)
         if f.size != len(t) or not np.any(f > 0):
             continue
         on = f > 1e-6 * f.max()
@@ -295,7 +208,7 @@ def _legend_below(ax) -> None:
 
 def plot_motion(motion: Motion, path: str | Path) -> Path:
     """A figure a person reads at a glance: the path (for particles) or the centre of mass height (for
-    articulated figures, from ``extra["com"]``), the DOFs, the actuation and the contact forces against
+    articulated figures, from ``articulated.com``), the DOFs, the actuation and the contact forces against
     time, contact phases shaded."""
     # The object API on the Agg canvas, not pyplot: no GUI backend is looked for, and pyplot's import is
     # a good part of a small solve's wall time.
@@ -305,11 +218,12 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
 
     t = motion.times
     is_particle = motion.scene.get("character", {}).get("type") == "particle"
-    contacts = motion.extra.get("contacts") or {}
-    gen = motion.extra.get("generalized_forces")
+    contacts = motion.contacts
+    art = motion.articulated
+    gen = art.generalized_forces if art is not None else None
     actuation = {k: v for k, v in motion.forces.items() if not is_contact_channel(k, contacts)}
     phases = contact_phases(motion)
-    com = motion.extra.get("com")
+    com = art.com if art is not None else None
     com = None if is_particle or com is None else np.asarray(com, float)
     panels = (["path"] if is_particle else []) + (["com"] if com is not None else []) + ["dofs", "actuation"] \
         + (["contacts"] if contacts else [])
@@ -380,7 +294,7 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
         if comps > 1 and is_particle:
             ax.plot(t, np.linalg.norm(F, axis=1), "k--", lw=1, label=f"|{name}|")
     if not drawn and gen is not None:
-        G = np.asarray([[np.nan if x is None else x for x in row] for row in gen], float)
+        G = np.asarray(gen, float)
         for c in range(min(G.shape[1], 12)):
             ax.plot(t, G[:, c], label=motion.dofs[c] if c < len(motion.dofs) else f"tau[{c}]")
         ax.set_title("generalized forces")
@@ -392,7 +306,7 @@ def plot_motion(motion: Motion, path: str | Path) -> Path:
         ax = axes["contacts"]
         _shade(ax, phases)
         for k, (name, c) in enumerate(contacts.items()):
-            F = np.asarray([[np.nan if x is None else x for x in row] for row in c["force"]], float)
+            F = np.asarray(c.force, float)
             ax.plot(t, np.linalg.norm(F, axis=1), color=f"C{k}", label=f"|{name}|")
             ax.plot(t, F[:, 2], "--", color=f"C{k}", lw=1, label=f"{name} normal (z)")
         ax.set_xlabel("time (s)")
@@ -447,8 +361,8 @@ def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str
 
 
 def _error_control_lines(ec: dict) -> list[str]:
-    """The report's words for ``motion.extra["error_control"]`` (``solver.error_control``): how it ended, the
-    rounds, the final grid and the worst interval."""
+    """The report's words for the error control's log (``motion.extra["error_control"]``,
+    ``solver.error_control``): how it ended, the rounds, the final grid and the worst interval."""
     last = [r for r in ec["rounds"] if "worst" in r][-1]
     w = last["worst"]
     g = ec["grid"]

@@ -109,9 +109,9 @@ def attach_scene(motion, raw: dict, scene_file: str | Path) -> None:
 
     scene_file = Path(scene_file).resolve()
     motion.scene = raw
-    motion.extra["scene_file"] = str(scene_file)
-    if "model" in motion.extra:
-        motion.extra["model"] = os.path.relpath(motion.extra["model"], scene_file.parent)
+    motion.scene_file = str(scene_file)
+    if motion.articulated is not None and motion.articulated.model is not None:
+        motion.articulated.model = os.path.relpath(motion.articulated.model, scene_file.parent)
 
 
 def load_scene(path: str | Path) -> Scene:

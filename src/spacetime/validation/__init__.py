@@ -37,10 +37,11 @@ from .inverse import InverseReport, inverse_check
 from .replay import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, FLIGHT_REPLAY_FAIL_CORRECTION,
                      FLIGHT_REPLAY_FAIL_ERROR, OPEN_LOOP_ILL_CONDITIONED, ClosedLoopReport, FlightReplay,
                      ReplayReport, closed_loop, flight_replays, replay)
-from .verdict import Finding, Verdict, judge
+from .verdict import EXIT_MISMATCH, EXIT_NOT_JUDGED, EXIT_OK, EXIT_UNPHYSICAL, Finding, Verdict, judge
 
 __all__ = [
-    "CLOSED_LOOP_MAX_CORRECTION", "CLOSED_LOOP_MAX_ERROR", "FLIGHT_FAIL", "FLIGHT_REPLAY_FAIL_CORRECTION",
+    "CLOSED_LOOP_MAX_CORRECTION", "CLOSED_LOOP_MAX_ERROR", "EXIT_MISMATCH", "EXIT_NOT_JUDGED", "EXIT_OK",
+    "EXIT_UNPHYSICAL", "FLIGHT_FAIL", "FLIGHT_REPLAY_FAIL_CORRECTION",
     "FLIGHT_REPLAY_FAIL_ERROR", "FLIGHT_WARN", "OPEN_LOOP_ILL_CONDITIONED", "ClosedLoopReport", "EnergyReport",
     "Finding", "FlightReplay", "FlightReport", "IntervalReport", "InverseReport", "ReplayReport", "Verdict",
     "central", "closed_loop", "controls", "discretization_of", "energy_balance", "flight_check",

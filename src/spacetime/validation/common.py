@@ -11,13 +11,13 @@ from ..motion import Motion, spacings
 
 
 def model_of(motion: Motion, base: str | Path | None = None):
-    """The compiled MuJoCo model a motion was solved with (``model`` relative to its scene file)."""
+    """The compiled MuJoCo model a motion was solved with (``Motion.model_path``: relative to ``base``, by
+    default its scene file's folder). Raises ValueError for a motion that is not an articulated one."""
     from ..character.multibody import compile_mjcf
 
-    path = Path(motion.extra["model"])
-    if not path.is_absolute():
-        root = Path(base) if base is not None else Path(motion.extra.get("scene_file", ".")).parent
-        path = root / path
+    path = motion.model_path(base)
+    if path is None:
+        raise ValueError("not an articulated (mjcf) motion: nothing for MuJoCo to check")
     strip = motion.scene.get("character", {}).get("strip", []) if isinstance(motion.scene, dict) else []
     return compile_mjcf(path, tuple(strip))
 
@@ -73,13 +73,13 @@ def controls(motion: Motion, m) -> np.ndarray:
     n = len(motion.times)
     C = np.zeros((n, m.nu))
     dt = spacings(motion.times)
-    targets = motion.extra.get("muscle_targets")
+    targets = motion.articulated.muscle_targets if motion.articulated is not None else None
     for a in range(m.nu):
         name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
         if name in motion.forces:
             col = np.asarray(motion.forces[name], float)[:, 0] / m.actuator_gear[a, 0]
-        elif targets is not None and name in targets["actuators"]:
-            col = np.asarray(targets["values"], float)[:, targets["actuators"].index(name)]
+        elif targets is not None and name in targets.actuators:
+            col = np.asarray(targets.values, float)[:, targets.actuators.index(name)]
         else:
             continue
         ok = ~np.isnan(col)

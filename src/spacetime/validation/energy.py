@@ -44,10 +44,9 @@ def energy_balance(motion: Motion, m=None) -> EnergyReport:
     t = np.asarray(motion.times, float)
     n = len(t)
     dt = spacings(t)
-    G = np.nan_to_num(np.asarray(motion.extra.get("generalized_forces", np.zeros((n, m.nv))), float))
-    # force and point arrays once, not per sample (after Motion.load they are JSON lists)
-    contacts = [(np.nan_to_num(np.asarray(ct["force"], float)), np.asarray(ct["point"], float))
-                for ct in motion.extra.get("contacts", {}).values()]
+    G = np.nan_to_num(motion.generalized_forces(m.nv))
+    contacts = [(np.nan_to_num(np.asarray(ct.force, float)), np.asarray(ct.point, float))
+                for ct in motion.contacts.values()]
     E, P = np.zeros(n), np.zeros(n)          # energy and power at the samples (velocities: ``central``)
     a, b = np.zeros(m.nv), np.zeros(m.nv)
     for k in range(1, n - 1):

@@ -84,8 +84,8 @@ def _flight_mask(motion: Motion, weight: float) -> np.ndarray:
     """Samples where no contact force acts (ends, which carry no force, take their neighbour's status)."""
     n = len(motion.times)
     busy = np.zeros(n, bool)
-    for ct in motion.extra.get("contacts", {}).values():
-        F = np.asarray(ct["force"], float)
+    for ct in motion.contacts.values():
+        F = np.asarray(ct.force, float)
         mag = np.linalg.norm(F, axis=1)
         on = mag > 1e-3 * weight        # a force this small is noise, not a contact that carries the figure
         unknown = np.isnan(mag)
@@ -136,7 +136,7 @@ def flight_check(motion: Motion, m=None) -> FlightReport:
     t = np.asarray(motion.times, float)
     n = len(t)
     dt = spacings(t)
-    G = np.asarray(motion.extra.get("generalized_forces", np.zeros((n, m.nv))), float)
+    G = motion.generalized_forces(m.nv)
     g = float(np.linalg.norm(m.opt.gravity))
     mass = float(mujoco.mj_getTotalmass(m))
     weight = mass * g

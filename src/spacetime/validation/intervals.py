@@ -161,9 +161,9 @@ def interval_replays(motion: Motion, m=None, timestep: float = 1e-4) -> Interval
     V = plan_state_velocities(m, Q, t)
     weight = float(mujoco.mj_getTotalmass(m)) * float(np.linalg.norm(m.opt.gravity))
     contacts = []
-    for ct in motion.extra.get("contacts", {}).values():
-        b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ct["body"])
-        contacts.append((b, np.asarray(ct["point"], float), _filled(ct["force"], t)))
+    for ct in motion.contacts.values():
+        b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ct.body)
+        contacts.append((b, np.asarray(ct.point, float), _filled(ct.force, t)))
     busy = np.zeros(n - 1, bool)
     for _, _, F in contacts:
         mag = np.linalg.norm(F, axis=1)

@@ -82,9 +82,9 @@ def inverse_check(motion: Motion, m=None) -> InverseReport:
     V, A = _differences(m, Q, t)
     rows = _variational_rows(m, mujoco.MjData(m), Q, t, V) \
         if discretization_of(motion) == "variational" and m.nq == m.nv and n > 2 else None
-    G = np.asarray(motion.extra["generalized_forces"], float)
-    contacts = [(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ct["body"]), np.asarray(ct["point"], float),
-                 np.asarray(ct["force"], float)) for ct in motion.extra.get("contacts", {}).values()]
+    G = motion.generalized_forces(m.nv)
+    contacts = [(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ct.body), np.asarray(ct.point, float),
+                 np.asarray(ct.force, float)) for ct in motion.contacts.values()]
     actuated = np.zeros(m.nv, bool)
     for a in range(m.nu):
         actuated[m.jnt_dofadr[m.actuator_trnid[a, 0]]] = True

@@ -1,7 +1,7 @@
 """The verdict on a solved articulated motion: every check's report, the findings worded, and the exit code.
 
 ``judge(motion)`` runs the checks of this package and returns a ``Verdict``; ``spacetime validate`` only
-prints it. Exit codes: 0 physical; 3 MuJoCo's inverse dynamics disagrees with the motion's forces at the
+prints it. Exit codes: 0 physical; 2 not judged (not an articulated motion: ``Verdict.refusal`` says why); 3 MuJoCo's inverse dynamics disagrees with the motion's forces at the
 samples (relative gap above ``tol``: a mismatch); 4 the dynamics agree at the samples but the motion is not
 physical between or across them (a replay MuJoCo cannot fly, a flight needing force from nowhere between
 the samples, one-interval replays whose local errors exceed the tolerance, energy from nowhere, or
@@ -35,6 +35,7 @@ from .replay import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, OPEN_LOO
                      FlightReplay, ReplayReport, closed_loop, flight_replays, replay)
 
 EXIT_OK = 0
+EXIT_NOT_JUDGED = 2
 EXIT_MISMATCH = 3
 EXIT_UNPHYSICAL = 4
 
@@ -57,8 +58,9 @@ class Finding:
 
 @dataclass
 class Verdict:
-    """Every check's report, the findings in the order they are printed, and the exit code."""
-    inverse: InverseReport
+    """Every check's report, the findings in the order they are printed, and the exit code. A motion that
+    cannot be judged has no reports and a ``refusal`` (exit 2)."""
+    inverse: InverseReport | None
     replays: list[ReplayReport] = field(default_factory=list)   # open loop from t = h and from t = 0
     closed_loop: ClosedLoopReport | None = None                 # contact-free motions
     flights: list[FlightReplay] = field(default_factory=list)   # motions with contacts
@@ -68,9 +70,12 @@ class Verdict:
     collisions: Any = None          # ``validation.collisions.CollisionReport``
     tolerance: float = DEFAULT_TOLERANCE
     findings: list[Finding] = field(default_factory=list)
+    refusal: str | None = None      # why the motion was not judged (exit 2)
 
     @property
     def exit_code(self) -> int:
+        if self.refusal is not None:
+            return EXIT_NOT_JUDGED
         codes = [f.exit_code for f in self.findings if f.severity == "error"]
         if EXIT_MISMATCH in codes:
             return EXIT_MISMATCH
@@ -95,7 +100,7 @@ class Verdict:
 
 def weak_newton_basis(motion: Motion) -> str | None:
     """The forces' basis of a motion whose Newtonian rows were weak (bspline, wavelet forces), else None."""
-    forces = ((motion.extra.get("basis") or {}).get("forces") or {}).get("type")
+    forces = ((motion.basis or {}).get("forces") or {}).get("type")
     return None if forces in (None, "samples", "derived") else forces
 
 
@@ -138,9 +143,10 @@ def judge(motion: Motion, tol: float = 1e-6, tolerance: float | None = None) -> 
     """Run every check on an articulated motion and word the verdict. ``tol``: the largest acceptable
     relative gap to MuJoCo's inverse dynamics (exit 3 above it); ``tolerance``: the local-error budget of
     the one-interval replays (rad, translations in m / L; default: the scene's ``[time] tolerance``, else
-    ``intervals.DEFAULT_TOLERANCE``). Raises ValueError if the motion is not an articulated (MJCF) one."""
-    if "model" not in motion.extra:
-        raise ValueError("not an articulated (mjcf) motion: nothing for MuJoCo to check")
+    ``intervals.DEFAULT_TOLERANCE``). A motion that is not an articulated (MJCF) one is not judged: its
+    verdict has a ``refusal`` and exit code 2."""
+    if motion.articulated is None:
+        return Verdict(None, refusal="not an articulated (mjcf) motion: nothing for MuJoCo to check")
     tolerance = tolerance_of(motion) if tolerance is None else float(tolerance)
     r = inverse_check(motion)
     v = Verdict(r, tolerance=tolerance)
@@ -153,7 +159,7 @@ def judge(motion: Motion, tol: float = 1e-6, tolerance: float | None = None) -> 
     say("inverse", f"unactuated dofs   max net force from nowhere = {r.max_unactuated:.3e}")
     weak = weak_newton_basis(motion)
     if weak:
-        pw = (motion.extra.get("basis") or {}).get("pointwise_newton_residual")
+        pw = (motion.basis or {}).get("pointwise_newton_residual")
         say("basis", f"                  the forces are in the {weak} basis: the solve held Newton's laws on "
                      f"average over its functions, not at every sample"
                      + (f" (pointwise residual up to {pw:.3g})" if pw is not None else "")
@@ -161,7 +167,7 @@ def judge(motion: Motion, tol: float = 1e-6, tolerance: float | None = None) -> 
                      "figure with DOFs no force drives, its DOFs too: the samples basis)")
     iv = interval_replays(motion)
     v.intervals = iv
-    if not motion.extra.get("contacts"):
+    if not motion.contacts:
         cl = closed_loop(motion)
         v.closed_loop = cl
         for k, label in ((1, "from t = h"), (0, "from t = 0")):

@@ -69,9 +69,9 @@ def view_data(motion: Motion, label: str = "") -> dict:
                                 "t0": t0, "t1": t1, "type": c.get("type", ""), "body": c.get("body")})
 
     contacts = {}
-    for name, c in (motion.extra.get("contacts") or {}).items():
-        contacts[name] = {"body": c.get("body"), "point": _r(axes.point(_nan(c["point"]))),
-                          "force": _r(axes.point(_nan(c["force"])))}
+    for name, c in motion.contacts.items():
+        contacts[name] = {"body": c.body, "point": _r(axes.point(_nan(c.point))),
+                          "force": _r(axes.point(_nan(c.force)))}
     for i, c in enumerate(motion.scene.get("constraint", [])):
         # a contact constraint's target is its point on the body, held on the ground while it applies
         name = c.get("name", f"constraint[{i}]")
@@ -88,7 +88,7 @@ def view_data(motion: Motion, label: str = "") -> dict:
                 body_forces[name] = {"body": body, "force": _r(axes.point(np.pad(F, ((0, 0), (0, 3 - F.shape[1])))))}
 
     actuation = {k: _r(v) for k, v in motion.forces.items() if not is_contact_channel(k, contacts)}
-    gen = motion.extra.get("generalized_forces")
+    gen = motion.articulated.generalized_forces if motion.articulated is not None else None
     return {
         "label": label,
         "status": motion.status,
