@@ -8,6 +8,11 @@
     problem.minimize(st.Effort("jet"))
     motion = st.solve(problem)
 
+Articulated figures come from MJCF files (``st.Multibody("cartpole.xml")``) with their own terms
+(``st.Pose``, ``st.Contact``, ``st.TorqueBound``, ...); a scene file is read by ``st.load_scene`` and solved,
+with the command line's overrides if wanted, by ``st.run_scene(scene, st.Overrides(samples=41))``.
+``st.judge(motion)`` checks an articulated motion with MuJoCo. A ``Motion`` prints as a one-line summary.
+
 The names below are imported on first use (``st.solve`` loads CasADi and the solver then), so that
 ``import spacetime`` and the ``spacetime`` command start fast.
 """
@@ -23,7 +28,11 @@ __version__ = "0.1.0"
 _LAZY = {
     "Basis": ".basis",
     "Character": ".character", "ForceChannel": ".character", "Particle": ".character",
+    "Multibody": ".character.multibody",
     "Editor": ".editor",
+    "Scene": ".io.scene", "load_scene": ".io.scene",
+    "Overrides": ".run", "run_scene": ".run",
+    "Verdict": ".validation", "judge": ".validation",
     "SceneError": ".errors", "SpacetimeError": ".errors",
     "Motion": ".motion", "Violation": ".motion",
     "Problem": ".problem",
@@ -31,6 +40,9 @@ _LAZY = {
     "Duration": ".terms", "Effort": ".terms", "ForceBound": ".terms", "KeepOut": ".terms", "Position": ".terms",
     "Smoothness": ".terms", "Velocity": ".terms",
     "At": ".terms.timing", "During": ".terms.timing",
+    **{name: ".terms.articulated" for name in (
+        "Collisions", "ComConsistency", "Contact", "JointLimits", "JointValue", "MaxStep", "MidpointDynamics",
+        "MusclePower", "NoPenetration", "Periodic", "Pose", "Rest", "TorqueBound")},
 }
 
 __all__ = sorted(_LAZY)
@@ -53,10 +65,16 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # for type checkers and IDEs: the eager imports
     from .basis import Basis
     from .character import Character, ForceChannel, Particle
+    from .character.multibody import Multibody
     from .editor import Editor
+    from .io.scene import Scene, load_scene
+    from .run import Overrides, run_scene
     from .errors import SceneError, SpacetimeError
     from .motion import Motion, Violation
     from .problem import Problem
     from .solver import CompiledProblem, Iterate, SolverOptions, solve
     from .terms import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
+    from .terms.articulated import (Collisions, ComConsistency, Contact, JointLimits, JointValue, MaxStep,
+                                    MidpointDynamics, MusclePower, NoPenetration, Periodic, Pose, Rest, TorqueBound)
     from .terms.timing import At, During
+    from .validation import Verdict, judge

@@ -100,13 +100,6 @@ def _refuse(exc: Exception | str) -> NoReturn:
     raise typer.Exit(EXIT_SCENE)
 
 
-def _flag_error(flag: str, exc: SceneError, scene_key: str) -> SceneError:
-    """A scene key's error raised by a command-line override, named by the flag (and the scene key it met
-    when it is another one)."""
-    key = flag if exc.key == scene_key else f"{flag} (with the scene's {exc.key})"
-    return SceneError(key, exc.expected, exc.got)
-
-
 def _fail(message: str, code: int = EXIT_SCENE) -> typer.Exit:
     err.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
     return typer.Exit(code)
@@ -138,10 +131,24 @@ def solve(
     Exit codes: 0 optimal, 2 bad scene, option or --out (nothing solved, nothing written), 3 solved but not
     optimal (the best iterate is still written), 130 interrupted (Ctrl-C: the best iterate so far is written).
     """
-    from .io.files import staging_folder
+    from .run import Overrides
 
     if samples is not None and samples < 3:
         raise _fail(f"--samples: expected a whole number of samples, at least 3, got {samples}")
+    motion = _solve_to(scene, out_dir, Overrides(samples=samples, refine=refine, solver=solver, init=init,
+                                                 continuation=continuation, adaptive=adaptive, through=through),
+                       quiet)
+    if not motion.ok:
+        raise typer.Exit(EXIT_NOT_OPTIMAL)
+
+
+def _solve_to(scene: Path, out_dir: Path, overrides, quiet: bool):
+    """``run_scene`` with the progress display, the result written to ``out_dir`` as one set (``solve``'s
+    contract: OUT checked and a bad override refused before anything is solved, Ctrl-C keeps the best
+    iterate); returns the Motion, or raises typer.Exit (2: bad scene, option or --out; 130: interrupted)."""
+    from .io.files import staging_folder
+    from .run import plan
+
     staging = None
     try:
         why = _out_error(out_dir)
@@ -149,8 +156,7 @@ def solve(
             raise _fail(f"--out: {why}")
         sc = _load(scene)
         try:
-            problem, raw, opts, strategy = _overrides(sc, solver, samples, refine, init, continuation, adaptive,
-                                                      through)
+            p = plan(sc, overrides)
         except SceneError as exc:
             raise _fail(str(exc)) from None
         try:
@@ -159,14 +165,11 @@ def solve(
             raise _fail(f"--out: cannot write the folder {out_dir}: cannot create files in "
                         f"{out_dir.absolute().parent} ({exc.strerror or exc})") from None
         try:
-            motion, interrupted = _solve_with_progress(problem, opts, strategy, quiet, str(scene))
+            motion, interrupted = _solve_with_progress(p, quiet, str(scene))
         except (ValueError, SceneError) as exc:  # e.g. a scene the strategy asked for cannot take
             if isinstance(exc, SceneError) and exc.file is None:
                 exc = exc.in_file(str(scene))
             raise _fail(str(exc)) from None
-        from .io.scene import attach_scene
-
-        attach_scene(motion, raw, scene)
     except BaseException as exc:
         if staging is not None:
             import shutil
@@ -194,53 +197,7 @@ def solve(
                                                                   if kept is not None else ""),
                   highlight=False, markup=False, soft_wrap=True)
         raise typer.Exit(EXIT_INTERRUPTED)
-    if not motion.ok:
-        raise typer.Exit(EXIT_NOT_OPTIMAL)
-
-
-def _overrides(sc, solver, samples, refine, init, continuation, adaptive, through):
-    """The scene's problem, raw table, solver options and strategy with the command line's overrides;
-    a bad value raises SceneError naming its flag."""
-    from .problem import check_fits
-    from .solver import SolverOptions
-
-    problem, raw = sc.problem, sc.raw
-    if samples is not None or not refine:  # both drop the refinement; motion.json's scene says so
-        raw = {**raw, "time": {k: v for k, v in raw.get("time", {}).items() if k != "refine"}}
-        problem = problem.replaced(refine=())
-    if samples is not None:
-        try:
-            problem = problem.with_samples(samples)
-            check_fits(problem)
-        except SceneError as exc:
-            raise _flag_error("--samples", exc, "time.samples") from None
-        raw["time"]["samples"] = samples
-    opts = sc.solver
-    if solver is not None:
-        try:
-            opts = SolverOptions(**{**opts.__dict__, "name": solver})
-        except SceneError as exc:
-            raise _flag_error("--solver", exc, "solver.name") from None
-    strategy = dict(sc.strategy)
-    if init is not None:
-        if init not in ("linear", "static"):
-            _check_init(init, problem)
-        strategy["init"] = init
-    if continuation is not None:
-        if continuation not in ("on", "off", "auto"):
-            raise SceneError("--continuation", "on, off or auto", continuation)
-        strategy["continuation"] = {"on": True, "off": False, "auto": "auto"}[continuation]
-    if adaptive is not None:
-        if adaptive and problem.basis.type != "wavelet":
-            raise SceneError("--adaptive", 'a scene whose [basis] type is "wavelet"', problem.basis.type)
-        strategy["adaptive"] = adaptive
-    if through is not None:
-        from .solver.through import THROUGH_TYPES
-
-        if through not in THROUGH_TYPES:
-            raise SceneError("--through", " or ".join(THROUGH_TYPES), through)
-        strategy["through"] = through
-    return problem, raw, opts, strategy
+    return motion
 
 
 @contextmanager
@@ -263,22 +220,6 @@ def _sigint_deferred():
     finally:
         if old is not None:
             signal.signal(signal.SIGINT, old)
-
-
-def _check_init(init: str, problem) -> None:
-    """An --init motion: readable, and of this scene's character (else SceneError naming --init)."""
-    from .motion import Motion
-
-    expected = "linear, static or a motion.json (or its folder) of this scene's character"
-    if not Path(init).exists():
-        raise SceneError("--init", expected, init)
-    try:
-        m = Motion.load(init)
-    except (OSError, ValueError, KeyError) as exc:
-        raise SceneError("--init", expected, f"{init}: not a readable motion ({exc})") from None
-    dofs = list(problem.character.dof_names)
-    if list(m.dofs) != dofs:
-        raise SceneError("--init", f"a motion of DOFs {dofs}", f"{init}, a motion of {list(m.dofs)}")
 
 
 def _out_error(out_dir: Path) -> str | None:
@@ -438,17 +379,18 @@ def _stage_text(cp) -> str:
     return f"{cp.tr.n} samples, {basis} basis, {cp.tr.nw} unknowns: {how} (set up in {cp.build_s:.2f} s)"
 
 
-def _solve_with_progress(problem, opts, strategy: dict, quiet: bool, title: str = ""):
-    """Solve with the progress display; returns (motion, interrupted)."""
-    from .solver import solve as run
+def _solve_with_progress(p, quiet: bool, title: str = ""):
+    """``run_scene`` of the plan ``p`` with the progress display; returns (motion, interrupted)."""
+    from .run import run_scene
 
+    problem, opts, strategy = p.problem, p.solver, p.strategy
     mode = "quiet" if quiet else "live" if err.is_terminal else "lines"
     basis = problem.basis.type
     head = (f"solving {title + ': ' if title else ''}{problem.n} samples ({basis} basis) with {opts.name}"
             + ("".join(f", {k} {v}" for k, v in strategy.items() if k in ("through", "adaptive") and v)))
     # keep_best: a failed solve still writes its least-violating iterate (costs a callback per iteration).
     with _Progress(head, mode) as progress:
-        motion = run(problem, opts, on_iterate=progress, keep_best=True, **strategy)
+        motion = run_scene(p, on_iterate=progress, keep_best=True)
     return motion, progress.interrupted
 
 
@@ -485,17 +427,6 @@ def _motion(path: Path):
         return Motion.load(path)
     except SceneError as exc:  # a MotionError: the file, the key and what was expected
         _refuse(f"not a readable motion: {exc}")
-
-
-def _invoke(command, **given):
-    """Call another command's function with its declared defaults for every option not given (so a new
-    option of ``solve`` does not break ``view``)."""
-    import inspect
-
-    for name, p in inspect.signature(command).parameters.items():
-        if name not in given:
-            given[name] = getattr(p.default, "default", p.default)
-    return command(**given)
 
 
 @contextmanager
@@ -600,13 +531,9 @@ def view(
     for src in sources:
         if src.suffix == ".toml":
             dest = out_dir / src.stem if len(sources) > 1 or out_dir == Path("out") else out_dir
-            code = 0
-            try:
-                _invoke(solve, scene=src, out_dir=dest, quiet=True)
-            except typer.Exit as exc:
-                code = exc.exit_code
-                if code not in (0, EXIT_NOT_OPTIMAL):
-                    raise
+            from .run import Overrides
+
+            _solve_to(src, dest, Overrides(), quiet=True)  # a motion that is not optimal is shown too
             src = dest
         motions.append((src.stem if src.suffix == ".json" else src.name, _motion(src)))
     _serve(lambda: ViewerServer(motions, port=port, quiet=True), port, browser, "viewer", "")
@@ -683,11 +610,9 @@ def validate(
     """
     from .validation import judge
 
-    motion = _motion(out_dir)
-    if "model" not in motion.extra:
-        err.print("[bold red]error:[/] not an articulated (mjcf) motion: nothing for MuJoCo to check", highlight=False)
-        raise typer.Exit(EXIT_SCENE)
-    verdict = judge(motion, tol=tol)
+    verdict = judge(_motion(out_dir), tol=tol)
+    if verdict.refusal is not None:
+        err.print(f"[bold red]error:[/] {escape(verdict.refusal)}", highlight=False)
     for line in verdict.lines():
         out.print(line, highlight=False, markup=False)
     if verdict.exit_code:

@@ -58,8 +58,8 @@ class Editor:
     its solver built, to be edited goal by goal.
 
     ``set(name, value=, at=, during=, weight=)`` changes one goal (or an objective's weight) and re-solves
-    warm, returning the new Motion (``status == "optimal"``, or not, with the solver's diagnosis in
-    ``extra``); the warm start is always the last optimal motion with its multipliers. ``window(t0, t1)``
+    warm, returning the new Motion (``status == "optimal"``, or not, with the solver's ``diagnosis`` and
+    ``hint``); the warm start is always the last optimal motion with its multipliers. ``window(t0, t1)``
     holds every unknown outside [t0, t1] fixed (bounds lbx = ubx at their current values, so the NLP keeps
     its structure; the states at the window's boundary are held with them), ``window(None)`` lifts it.
     ``motion`` is the current motion, ``scene`` the edited scene as a raw table (None for a ``Problem``),
@@ -69,6 +69,7 @@ class Editor:
     def __init__(self, scene: str | Path | Problem | Any, *, solve_first: bool = True):
         from .io.scene import Scene, load_scene
         from .solver.backends import SolverOptions
+        from .run import run_scene
         from .solver.solve import solve
 
         t0 = time.perf_counter()
@@ -87,7 +88,9 @@ class Editor:
         self._options = dataclasses.replace(opts, name="ipopt", compile=False, verbose=False)
         self.stats: dict[str, Any] = {"solves": 0, "parameter_updates": 0, "rebuilds": 0, "builds": 0,
                                       "last_iterations": None, "last_solve_s": None}
-        first = solve(problem, opts, **strategy) if solve_first else None
+        first = None
+        if solve_first:  # the scene's own solve (``run_scene``), the start of the editable one
+            first = run_scene(scene, keep_best=False) if isinstance(scene, Scene) else solve(problem, opts, **strategy)
         self._build()
         x0 = None if first is None else self._pack(first)
         self._x = self._lam_x = self._lam_g = None
@@ -117,7 +120,7 @@ class Editor:
     def _pack(self, m: Motion) -> np.ndarray:
         tr = self._cp.tr
         U = np.hstack([m.forces[name][1:-1] for name in tr._channel_cols]) if tr.nu else np.zeros((tr.n - 2, 0))
-        return tr.pack(np.asarray(m.q, float), U, m.extra.get("duration"))
+        return tr.pack(np.asarray(m.q, float), U, m.free_duration)
 
     def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
         tr = self._cp.tr

@@ -259,26 +259,24 @@ def solve_variant(job: dict) -> dict:
                               "start": "cold", "start_from": None}
     try:
         from .io.report import plot_motion, report_text
-        from .io.scene import attach_scene, scene_from_dict
+        from .io.scene import scene_from_dict
         from .motion import Motion
-        from .solver import solve
+        from .run import Overrides, run_scene
 
         sc = scene_from_dict(job["raw"], job["scene_dir"])
+        sc.path = Path(job["scene_file"])  # recorded in the motion (``attach_scene``)
         motion = None
         if job.get("init_json") is not None:
             result["warm"] = True
             # a warm start from a neighbouring variant is its own route: no coarse grids, no reduced-basis route
-            strategy = {k: v for k, v in sc.strategy.items()
-                        if k not in ("init", "multistart", "continuation", "through")}
             start = Motion.from_dict(json.loads(job["init_json"]))
-            motion = solve(sc.problem, sc.solver, init=start, keep_best=True, continuation=False, **strategy)
+            motion = run_scene(sc, Overrides(warm=start))
             result.update(start=f"warm from {job.get('init_from')}", start_from=job.get("init_from"))
             if not motion.ok and job.get("cold_retry", True):
                 result.update(retried_cold=True, start="cold", start_from=None)
                 motion = None
         if motion is None:
-            motion = solve(sc.problem, sc.solver, keep_best=True, **sc.strategy)
-        attach_scene(motion, job["raw"], job["scene_file"])
+            motion = run_scene(sc)
         title = f"{job['scene_file']} variant {job['index']}: {_label(job['values'])}"
         result.update(motion=motion.to_json(), report=report_text(motion, title), ok=motion.ok,
                       status=motion.status, cost=float(motion.objective), violation=float(motion.max_violation),
