@@ -83,7 +83,7 @@ def test_every_newtonian_constraint_holds_from_the_file_alone(tmp_path):
     m = st.solve(rest_to_rest(101))
     m.save(tmp_path / "motion.json")
     d = json.loads((tmp_path / "motion.json").read_text())
-    assert d["format"] == "spacetime.motion/1" and d["status"] == "optimal"
+    assert d["format"] == "spacetime.motion/2" and d["status"] == "optimal"
     x = np.array(d["q"])
     f = np.array(d["forces"]["jet"][1:-1], dtype=float)
     assert d["forces"]["jet"][0] == [None, None] and d["forces"]["jet"][-1] == [None, None]

@@ -297,7 +297,7 @@ def _motion_variants(arm_dir: Path, tmp_path: Path) -> list[tuple[Path, str]]:
         put(f"no-{key}.json", {k: v for k, v in good.items() if k != key}, f"{key}: expected")
     put("truncated.json", (arm_dir / "motion.json").read_text()[:500], "(syntax): expected valid JSON")
     put("list.json", [1, 2, 3], "(motion): expected a JSON object (a Spacetime motion)")
-    put("format.json", {**good, "format": "other/1"}, "format: expected 'spacetime.motion/1'")
+    put("format.json", {**good, "format": "other/1"}, "format: expected 'spacetime.motion/2'")
     put("short-q.json", {**good, "q": good["q"][:-1]}, f"q: expected {n} rows (one per sample)")
     put("wide-q.json", {**good, "q": [row + [0.0] for row in good["q"]]}, "q[0]: expected")
     put("text-q.json", {**good, "q": [["a"] * len(good["dofs"])] * n}, "q[0]: expected numbers or null")

@@ -217,7 +217,7 @@ def test_a_failed_solve_says_why_in_the_scenes_terms(tmp_path):
 
     paths = write_outputs(m, tmp_path)
     assert "next thing to try" in paths["report"].read_text()
-    assert json.loads(paths["motion"].read_text())["diagnosis"]["hint"] == m.extra["hint"]
+    assert json.loads(paths["motion"].read_text())["hint"] == m.hint == m.extra["hint"]
 
 
 def test_cli_init_from_a_previous_motion(tmp_path):
