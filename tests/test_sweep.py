@@ -6,6 +6,7 @@ import re
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -247,3 +248,17 @@ def test_a_convex_trend_is_not_out_of_line():
     assert sweep.out_of_line((4,), costs) == set()
     costs[3] *= 1.1
     assert sweep.out_of_line((4,), costs) == {3}
+
+
+@pytest.mark.parametrize("shape", [(1,), (5,), (16, 2), (2, 16), (3, 4, 5), (5, 1, 3)])
+def test_the_chains_walk_the_grid_one_step_along_one_key_at_a_time(shape):
+    """``walk``: every variant once, each one step from the one before along exactly one key, the key with
+    the most values varying fastest (so a coarse key changes only at the end of a line)."""
+    order = sweep.walk(shape)
+    assert sorted(order) == list(range(int(np.prod(shape))))
+    coords = [np.unravel_index(i, shape) for i in order]
+    for a, b in zip(coords, coords[1:]):
+        assert sum(abs(int(x) - int(y)) for x, y in zip(a, b)) == 1
+    longest = max(range(len(shape)), key=lambda k: (shape[k], k))
+    changes = sum(1 for a, b in zip(coords, coords[1:]) if a[longest] == b[longest])
+    assert changes == int(np.prod(shape)) // shape[longest] - 1  # the other keys change once per line

@@ -6,9 +6,11 @@ varies fastest). Every variant is parsed and checked *before* anything is solved
 naming the variant and the key, and nothing is computed or written.
 
 Neighbouring variants are usually close motions, so by default each variant is started from the previous
-one's optimum (Witkin & Kass's "edit and re-solve"): the variants are cut into as many contiguous chains as
-there are workers, each chain solved in order, every solve warm-started from the one before it when that
-one succeeded (the first of a chain, and any variant after a failure, start from the scene's own strategy).
+one's optimum (Witkin & Kass's "edit and re-solve"): the variants are ordered along a path on which each is one
+step from the one before along one key, the key with the most values varying fastest (``walk``), and the
+path is cut into as many contiguous chains as there are workers, each chain solved in order, every solve
+warm-started from the one before it when that one succeeded (the first of a chain, and any variant after a
+failure, start from the scene's own strategy).
 A warm start that does not reach an optimum is retried from the scene's own strategy before giving up.
 The head of every chain but the first starts cold and may land on another local optimum than its
 neighbour's; so once every chain is done (``repair``, on by default with warm starts and several chains),
@@ -304,9 +306,32 @@ class SweepResult:
 
 
 def _chains(n: int, k: int) -> list[list[int]]:
+    """``range(n)`` cut into at most ``k`` contiguous pieces of nearly equal length."""
     k = max(1, min(k, n))
     bounds = np.linspace(0, n, k + 1).round().astype(int)
     return [list(range(bounds[i], bounds[i + 1])) for i in range(k) if bounds[i + 1] > bounds[i]]
+
+
+def walk(shape: tuple[int, ...]) -> list[int]:
+    """Every variant of the product grid of ``shape`` (the number of values of each key, in order) once, each
+    one step from the one before along one key: a boustrophedon (reflected mixed-radix Gray code) in which the
+    key with the most values varies fastest (ties: the later key), so that a warm chain moves in the smallest
+    steps the grid has and changes a coarse key only at the end of a line, walking the next line back."""
+    axes = sorted(range(len(shape)), key=lambda a: (shape[a], a))  # slowest first, the longest last
+
+    def snake(dims: list[int]) -> list[tuple[int, ...]]:
+        if not dims:
+            return [()]
+        rest = snake(dims[1:])
+        return [(a, *r) for a in range(dims[0]) for r in (rest if a % 2 == 0 else rest[::-1])]
+
+    out = []
+    for c in snake([shape[a] for a in axes]):
+        coords = [0] * len(shape)
+        for a, x in zip(axes, c):
+            coords[a] = x
+        out.append(int(np.ravel_multi_index(coords, shape)) if shape else 0)
+    return out
 
 
 class _Backend:
@@ -744,7 +769,8 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
         _check_on(be, plan, workers, str(scene.parent.resolve()), str(scene))  # every variant, before anything is written
         out.mkdir(parents=True, exist_ok=True)
         done = _solved_before(out, plan) if resume else {}
-        chains = _chains(len(plan), workers if backend != "serial" else 1)
+        order = walk(tuple(len(v) for v in vary.values()))
+        chains = [[order[p] for p in piece] for piece in _chains(len(plan), workers if backend != "serial" else 1)]
         running: dict[Future, tuple[int, int, str | None, int]] = {}  # -> chain, position, init, attempt
 
         def start(c: int, pos: int, init: str | None, attempt: int = 0) -> None:
