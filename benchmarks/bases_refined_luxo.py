@@ -72,7 +72,7 @@ def main() -> None:
             m = st.solve(q, opts, continuation=False, multistart=False, init=init)
             dt = time.perf_counter() - t
             m.save(a.out / f"{name}-{a.forces}-{start}.json")
-            pw = m.extra.get("basis", {}).get("pointwise_newton_residual", float("nan"))
+            pw = (m.basis or {}).get("pointwise_newton_residual", float("nan"))
             v = checks(m) if m.max_violation < 1e-3 else "(not validated)"
             print(f"{name:14s} forces {a.forces:7s} {start:8s} {m.status:18s} cost {m.objective:.6f} "
                   f"its {m.solver.iterations} wall {dt:.1f}s viol {m.max_violation:.2e} {unknowns(tr)} "

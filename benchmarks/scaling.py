@@ -66,7 +66,7 @@ def main() -> None:
             t0 = time.perf_counter()
             m = st.solve(p, continuation=False, adaptive=adaptive)
             total = time.perf_counter() - t0
-            b = m.extra.get("basis", {})
+            b = (m.basis or {})
             nw = b.get("unknowns", transcribe(p).nw if ref is None else None) or transcribe(p).nw
             used = b.get("unknowns_used", nw)
             if ref is None:

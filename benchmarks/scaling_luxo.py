@@ -101,7 +101,7 @@ m.save(qfile + ".json")
 total, cpu = time.perf_counter() - t0, time.process_time() - c0  # CPU: the wall clock counts other jobs too
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 np.save(qfile, m.q)
-b = m.extra.get("basis", {})
+b = (m.basis or {})
 from spacetime import solve_log
 from spacetime.transcription import transcribe
 tr = transcribe(p)

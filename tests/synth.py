@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spacetime.motion import Motion, SolverInfo
+from spacetime.motion import Articulated, Motion, SolverInfo
 
 FIXTURES = Path(__file__).parent / "fixtures"
 ARM_XML = FIXTURES / "arm.xml"
@@ -62,9 +62,9 @@ def arm_motion(n: int = 41, duration: float = 1.0, times: np.ndarray | None = No
         bodies={b: {"position": np.array(pos[b]), "orientation": np.array(quat[b])} for b in names},
         objective=1.5, objective_terms={"effort": 1.5}, max_violation=1e-9, violations=[],
         solver=SolverInfo("ipopt", 12, 0.1, 0.05, "Solve_Succeeded"), scene=scene,
-        extra={"scene_file": str(FIXTURES / "arm.toml"), "model": "arm.xml",
-               "contacts": {"hand down": {"body": "lower", "point": tip, "force": cforce}},
-               "generalized_forces": tau},
+        scene_file=str(FIXTURES / "arm.toml"),
+        articulated=Articulated.of({"model": "arm.xml", "generalized_forces": tau,
+                                    "contacts": {"hand down": {"body": "lower", "point": tip, "force": cforce}}}),
     )
 
 
@@ -89,7 +89,7 @@ def particle_motion(dim: int = 2, n: int = 31) -> Motion:
                   bodies={"particle": {"position": p, "orientation": np.tile([1.0, 0, 0, 0], (n, 1))}},
                   objective=2.0, objective_terms={"fuel": 2.0}, max_violation=0.0, violations=[],
                   solver=SolverInfo("ipopt", 3, 0.01, 0.01, "Solve_Succeeded"), scene=scene,
-                  extra={"scene_file": "/nonexistent/particle.toml"})
+                  scene_file="/nonexistent/particle.toml")
 
 
 def mjcf_motion(xml: Path, n: int = 21, duration: float = 1.0, seed: int = 0) -> Motion:
@@ -123,8 +123,8 @@ def mjcf_motion(xml: Path, n: int = 21, duration: float = 1.0, seed: int = 0) ->
         objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
         solver=SolverInfo("ipopt", 1, 0.0, 0.0, "Solve_Succeeded"),
         scene={"character": {"type": "mjcf", "model": xml.name}, "time": {"duration": duration, "samples": n}},
-        extra={"scene_file": str(xml.parent / "scene.toml"), "model": xml.name,
-               "generalized_forces": np.zeros((n, model.nv))},
+        scene_file=str(xml.parent / "scene.toml"),
+        articulated=Articulated.of({"model": xml.name, "generalized_forces": np.zeros((n, model.nv))}),
     )
 
 

@@ -171,8 +171,8 @@ def test_luxo_jumps_with_a_crouch(name):
     # (1.6e-5 N at 41 samples; measured 1.1e-5 N on the 2.19 jump the default strategy finds)
     h = t[1] - t[0]
     assert r.max_unactuated < 1e-8 / h**2, r
-    for ct in m.extra["contacts"].values():
-        F = np.asarray(ct["force"], float)[1:-1]
+    for ct in m.contacts.values():
+        F = np.asarray(ct.force, float)[1:-1]
         assert (F[:, 2] >= -1e-8).all()        # the floor pushes, never pulls
     # with the collision rows, MuJoCo finds no geom inside the floor or another body
     from spacetime.validation.collisions import collision_check
@@ -314,8 +314,8 @@ def test_luxo_jump_with_error_control_validates(tmp_path):
     r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
     assert r.exit_code == 0, r.output
     m = Motion.load(tmp_path / "out")
-    ec = m.extra["error_control"]
-    assert ec["met"] and ec["rounds"][-1]["error_sum"] <= 0.05, ec
+    ec = m.error_control
+    assert ec.met and ec.rounds[-1]["error_sum"] <= 0.05, ec
     assert abs(m.q[-1, 0] - 0.5) < 1e-6
     z = _com_height(m)
     assert z[m.times < 0.35].min() < z[0] - 0.04, z.min()
@@ -407,7 +407,7 @@ def test_validate_says_when_the_forces_basis_held_newton_only_on_average(tmp_pat
     # (over-determined) nor derived forces (fully actuated figures only) are a way out
     from spacetime.motion import Motion
 
-    hint = Motion.load(tmp_path / "out").extra["hint"]
+    hint = Motion.load(tmp_path / "out").hint
     assert "only on average" in hint and "samples basis for the DOFs and the forces" in hint, hint
     assert 'or "derived"' not in hint
     v = CliRunner().invoke(app, ["validate", str(tmp_path / "out")])

@@ -110,24 +110,24 @@ def test_weak_newton_in_too_poor_a_force_basis_is_flagged():
     p = flight(801, basis=Basis("wavelet"), forces=Basis("wavelet"))
     tested = {flag: p.replaced(formulation=Formulation(weak_newton_finest=flag)) for flag in (False, True)}
     ok = st.solve(flight(801, basis=Basis("wavelet"), forces=Basis("derived")), continuation=False)
-    assert "hint" not in ok.extra
+    assert ok.hint is None
     m = st.solve(tested[False], continuation=False, direct=False)
     assert m.solver.name == "ipopt"
-    assert m.extra["basis"]["pointwise_newton_residual"] > 1.0
-    assert "only on average" in m.extra["hint"] and ok.objective > m.objective
+    assert m.basis["pointwise_newton_residual"] > 1.0
+    assert "only on average" in m.hint and ok.objective > m.objective
     # Tested against the B-splines of the finest level (opt-in; the same span, local functions) the
     # same IPOPT stop is next to the optimum, Newton pointwise within a fraction of a newton.
     fine = st.solve(tested[True], continuation=False, direct=False)
     assert fine.solver.name == "ipopt" and fine.ok
-    assert fine.extra["basis"]["pointwise_newton_residual"] < 0.5
+    assert fine.basis["pointwise_newton_residual"] < 0.5
     assert fine.objective == pytest.approx(ok.objective, rel=1e-4)
     # The same QP solved exactly (one KKT factorization, the default for it) has no such defect either way:
     # it lands on the derived-force optimum with Newton holding pointwise.
     for flag in (False, True):
         exact = st.solve(tested[flag], continuation=False)
-        assert exact.solver.name == "kkt" and "hint" not in exact.extra
+        assert exact.solver.name == "kkt" and exact.hint is None
         assert exact.objective == pytest.approx(ok.objective, rel=1e-9)
-        assert exact.extra["basis"]["pointwise_newton_residual"] < 1e-4
+        assert exact.basis["pointwise_newton_residual"] < 1e-4
 
 
 def test_articulated_limits_hold_on_samples_in_reduced_bases():

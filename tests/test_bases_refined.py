@@ -188,10 +188,10 @@ def test_a_capped_bspline_size_is_reported(tmp_path):
     p = rest_to_rest(21, REFINES[0], st.Basis("bspline", control_points=40))
     m = st.solve(p)
     assert m.ok
-    capped = m.extra["basis"]["capped"]
+    capped = m.basis["capped"]
     assert capped == ["q: 40 control points asked, 21 used (at most one per sample of the 21-sample base grid)"]
     assert capped[0] in report_text(m)
-    assert "capped" not in st.solve(rest_to_rest(21, REFINES[0], st.Basis("bspline", control_points=9))).extra["basis"]
+    assert "capped" not in st.solve(rest_to_rest(21, REFINES[0], st.Basis("bspline", control_points=9))).basis
 
 
 @pytest.mark.slow
@@ -215,7 +215,7 @@ def test_luxo_jump_on_its_refined_grid_costs_the_same_in_every_basis():
         q = p.with_basis(b, b)
         m = st.solve(q, SolverOptions(max_iter=3000), continuation=False, multistart=False)
         assert m.ok, (b.type, m.status, m.objective)
-        costs[b.type], unknowns[b.type] = m.objective, m.extra["basis"]["unknowns"]
+        costs[b.type], unknowns[b.type] = m.objective, m.basis["unknowns"]
     assert unknowns["bspline"] == unknowns["wavelet"] < transcribe(p).nw / 8  # 1533 against 12717
     for kind, c in costs.items():
         assert c < ref.objective + grid_error, (kind, c, ref.objective, grid_error)

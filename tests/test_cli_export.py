@@ -30,7 +30,7 @@ def test_export_bad_motion(tmp_path):
 
 def test_missing_model_is_one_clear_line(arm, tmp_path):
     m, out = arm
-    m.extra["scene_file"] = str(tmp_path / "elsewhere" / "scene.toml")
+    m.scene_file = str(tmp_path / "elsewhere" / "scene.toml")
     m.save(out / "motion.json")
     for cmd in (["export", str(out), "--gltf", str(tmp_path / "x.glb")],
                 ["render", str(out), "--strip", str(tmp_path / "x.png")]):

@@ -16,14 +16,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_example_solves(name):
     sc = load_scene(ROOT / "examples" / name)
     m = st.solve(sc.problem, sc.solver, **sc.strategy)
-    assert m.ok, m.extra.get("hint")
+    assert m.ok, m.hint
 
 
 @pytest.mark.slow
 def test_hops_example_jumps_over_the_humps_with_few_coefficients():
     sc = load_scene(ROOT / "examples/particle-hops.toml")
     m = st.solve(sc.problem, sc.solver, **sc.strategy)
-    assert m.ok and 2.0 <= m.extra["duration"] <= 8.0
+    assert m.ok and 2.0 <= m.free_duration <= 8.0
     for c in (1.0, 3.0, 5.0, 7.0):
         assert np.all(np.hypot(m.q[:, 0] - c, m.q[:, 1]) >= 1.0 - 1e-6)
-    assert m.extra["basis"]["unknowns_used"] * 10 < 2 * 401 + 2 * 399
+    assert m.basis["unknowns_used"] * 10 < 2 * 401 + 2 * 399

@@ -68,7 +68,7 @@ def test_fatrop_reaches_ipopts_optimum_on_the_cartpole():
     mi = ci.solve()
     cp = CompiledProblem(p, SolverOptions(name="fatrop"))
     mf = cp.solve()
-    assert mf.solver.name == "fatrop" and mf.extra["solver_choice"].startswith("fatrop")
+    assert mf.solver.name == "fatrop" and mf.formulation["solver_choice"].startswith("fatrop")
     assert mi.ok and mf.ok
     assert mf.max_violation <= 1e-6
     warm = cp.solve(x0=ci.last["x"])
@@ -81,7 +81,7 @@ def test_fatrop_reaches_ipopts_optimum_on_the_cartpole():
 def test_auto_and_fallbacks_say_which_solver_ran():
     p = _problem("cartpole", 21)
     m = CompiledProblem(p, SolverOptions(name="auto")).solve()
-    assert m.solver.name == "ipopt" and m.extra["solver_choice"].startswith("ipopt: Fatrop was measured slower")
+    assert m.solver.name == "ipopt" and m.formulation["solver_choice"].startswith("ipopt: Fatrop was measured slower")
     free = load_scene(EXAMPLES / "particle-hops.toml").problem
     if free.duration_bounds is not None:
         cp = CompiledProblem(free, SolverOptions(name="fatrop"))
@@ -90,7 +90,7 @@ def test_auto_and_fallbacks_say_which_solver_ran():
     m = CompiledProblem(p, SolverOptions(name="fatrop"), keep_best=True).solve(on_iterate=seen.append)
     assert m.solver.name == "fatrop" and m.ok and len(seen) == 1 and seen[0].iteration == m.solver.iterations
     m = CompiledProblem(p, SolverOptions(name="fatrop", max_iter=3)).solve()  # Fatrop fails: said so, not hidden
-    assert m.solver.name == "fatrop" and m.status == "iteration_limit" and "diagnosis" in m.extra
+    assert m.solver.name == "fatrop" and m.status == "iteration_limit" and m.diagnosis is not None
 
 
 def test_an_experts_row_on_w_is_lifted_like_any_other():

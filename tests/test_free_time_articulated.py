@@ -36,7 +36,7 @@ def test_cartpole_effort_plus_time_is_the_minimum_over_fixed_durations():
     base, free = _cartpole()
     m = st.solve(free)
     assert m.ok, m.status
-    T = m.extra["duration"]
+    T = m.free_duration
     assert 1.0 < T < 4.0 and abs(m.times[-1] - T) < 1e-12
     effort = m.objective_terms["effort"]
     assert abs(m.objective_terms["time"] - W * T) < 1e-9 * W * T
@@ -74,11 +74,11 @@ def test_muscle_effort_with_free_time_integrates_over_the_solved_steps(tmp_path)
     p.minimize(st.Duration(), weight=0.5)
     m = st.solve(p)
     assert m.ok, m.status
-    T = m.extra["duration"]
+    T = m.free_duration
     assert abs(T - 1.5) > 0.05  # it did float
     h = T / 60
     q = np.asarray(m.q, float)[:, 0]
-    target = np.asarray(m.extra["muscle_targets"]["values"], float)[1:-1, 0]
+    target = np.asarray(m.articulated.muscle_targets.values, float)[1:-1, 0]
     v = (q[2:] - q[:-2]) / (2 * h)
     act = c.muscles[0]
     f = act.kp * (target - act.gear * q[1:-1]) - act.kv * act.gear * v
@@ -103,7 +103,7 @@ def test_cartpole_free_time_example():
     fixed = st.solve(load_scene(EXAMPLES / "cartpole.toml").problem)
     m = st.solve(load_scene(EXAMPLES / "cartpole-free-time.toml").problem)
     assert m.ok, m.status
-    T = m.extra["duration"]
+    T = m.free_duration
     assert 1.0 <= T <= 4.0 and abs(m.objective_terms["time"] - W * T) < 1e-9 * W * T, (T, m.objective_terms)
     assert abs(m.objective_terms["effort"] + m.objective_terms["time"] - m.objective) < 1e-9 * m.objective
     assert fixed.ok and m.objective < fixed.objective + W * 2.0, (m.objective, fixed.objective)

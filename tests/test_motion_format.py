@@ -25,10 +25,10 @@ DOC = ROOT / "docs" / "motion-format.md"
 
 # Tables whose keys are names (of force channels, bodies, terms, contacts, options, variables), written
 # ``<name>`` in the documentation; and the subtrees documented elsewhere: the scene (docs/scenes.md) and the
-# strategies' own records (error control's rounds, the hints' numbers by kind, a solve's basis and details).
+# strategies' own records (the hints' numbers by kind, a solve's basis and details).
 NAMED = {"forces", "bodies", "objective_terms", "articulated.contacts", "active_bounds", "diagnosis.violated",
          "diagnosis.active", "formulation.solver_options", "provenance.threads.env"}
-ELSEWHERE = {"scene", "error_control", "hints", "basis.q", "basis.forces", "solve_log[].basis", "solve_log[].details",
+ELSEWHERE = {"scene", "hints", "basis.q", "basis.forces", "solve_log[].basis", "solve_log[].details",
              "formulation.basis.q", "formulation.basis.forces"}
 
 
@@ -177,7 +177,7 @@ def test_the_documentation_names_no_key_a_motion_cannot_have():
     """Every documented key path is one the format has (no stale rows): its top-level key is a Motion's."""
     tops = {k.split(".")[0].split("[")[0] for k in documented()}
     known = set(Motion.from_dict(json.loads((DATA / "motion1-luxo-jump-41.json").read_text())).to_dict()) | {
-        "diagnosis", "active_bounds", "hint", "basis", "free_duration"} | ELSEWHERE
+        "diagnosis", "active_bounds", "hint", "basis", "free_duration", "error_control"} | ELSEWHERE
     assert tops <= known, tops - known
 
 
@@ -188,28 +188,45 @@ def test_a_motion_prints_as_a_short_summary():
     assert html.startswith("<table>") and "cartpole" in html and "optimal" in html and "101 over 2 s" in html
 
 
-def test_the_motion1_names_reach_the_sections():
-    """``Motion.extra`` read and written by the motion/1 names is the typed sections (what code written
-    against motion/1, and a producer handing a flat table, sees)."""
-    from dataclasses import replace
+def test_extra_holds_third_party_keys_only():
+    """``Motion.extra`` is a plain table written at the top level of motion.json and read back from the keys
+    the format does not know; a key Motion writes itself, or a motion/1 name, is refused with its field."""
+    m = _v1("cartpole")
+    m.extra["my_tool"] = {"score": 0.5, "tags": ["a"]}
+    d = m.to_dict()
+    assert d["my_tool"] == {"score": 0.5, "tags": ["a"]}
+    again = Motion.from_dict(json.loads(json.dumps(d)))
+    assert again.extra == {"my_tool": {"score": 0.5, "tags": ["a"]}} and again.to_dict() == d
+    for key, field in (("model", "articulated.model"), ("duration", "free_duration"), ("hints", "hints"),
+                       ("error_control", "error_control"), ("q", "q")):
+        with pytest.raises(ValueError, match=re.escape(f"Motion.{field}")):
+            Motion(**{**m.__dict__, "extra": {key: 1}})
+    m.extra["model"] = "elsewhere.xml"
+    with pytest.raises(ValueError, match=r"articulated\.model"):
+        m.to_dict()
+
+
+def test_hints_and_error_control_are_typed_and_round_trip(tmp_path):
+    from spacetime.hints import Hint
+    from spacetime.sections import ErrorControlLog
 
     m = _v1("cartpole-iteration-limit")
-    raw = json.loads((DATA / "motion1-cartpole-iteration-limit.json").read_text())
-    assert m.extra["model"] == m.articulated.model == raw["model"]
-    assert m.extra["diagnosis"] == raw["diagnosis"] and m.extra["hint"] == m.hint
-    assert m.extra["provenance"] == raw["provenance"] and "duration" not in m.extra
-    m.extra["duration"] = 1.5
-    m.extra.setdefault("formulation", {})["strategy"] = {"name": "single", "steps": []}
-    assert m.free_duration == 1.5 and m.formulation["strategy"]["name"] == "single"
-    m.extra["error_control"] = {"met": True}           # a log: kept as given, written at the top level
-    assert m.to_dict()["error_control"] == {"met": True}
-    copy = replace(m, status="optimal")
-    assert copy.extra["error_control"] == {"met": True} and copy.free_duration == 1.5
-    del m.extra["model"]
-    assert m.articulated is None and "contacts" not in m.extra
-    flat = Motion(status="optimal", times=m.times, dofs=m.dofs, q=m.q, forces=m.forces, bodies=m.bodies,
-                  objective=0.0, objective_terms={}, max_violation=0.0, violations=[], solver=m.solver,
-                  extra={"model": "/abs/cartpole.xml", "com": np.zeros((len(m.times), 3)), "scene_file": "/x.toml",
-                         "strategy": {"name": "multistart"}})
-    assert flat.articulated.model == "/abs/cartpole.xml" and flat.scene_file == "/x.toml"
-    assert flat.model_path() == Path("/abs/cartpole.xml") and dict(flat.extra)["strategy"] == {"name": "multistart"}
+    assert m.hints == []  # motion/1 kept the words only; the report prints them
+    m.hints = [Hint("iteration_limit", {"iterations": 3}), Hint("some_future_kind", {"x": 1})]
+    m.error_control = ErrorControlLog(0.01, False, "round limit: 1 refinements",
+                                      [{"samples": 21, "status": "optimal", "objective": 1.0, "error_sum": 0.2,
+                                        "exceeding": 2, "largest": 0.1, "seconds": 0.4,
+                                        "worst": {"t0": 0.5, "t1": 0.6, "error": 0.1, "dof": "pole",
+                                                  "step": 0.1, "contact": False}}],
+                                      {"samples": 21, "refine": [{"during": [0.1, 0.2], "factor": 2}], "n": 23}, 0.5)
+    again = Motion.load(m.save(tmp_path / "motion.json"))
+    assert again.hints == m.hints and again.error_control == m.error_control and again.extra == {}
+    d = json.loads((tmp_path / "motion.json").read_text())
+    assert d["hints"][0] == {"kind": "iteration_limit", "iterations": 3} and d["error_control"]["met"] is False
+    assert not key_paths(d) - documented(), key_paths(d) - documented()
+    # a hint kind this version cannot word: the report prints the words the file carries
+    assert report_text(again).rstrip().endswith(f"next thing to try: {m.hint}")
+    assert "error control  tolerance 0.01" in report_text(again) and "NOT met -- round limit" in report_text(again)
+    d["error_control"]["met"] = "no"
+    with pytest.raises(ValueError, match=r"error_control\.met"):
+        Motion.from_dict(d)

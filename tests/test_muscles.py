@@ -27,7 +27,7 @@ def test_muscle_swing_replays_in_mujoco(tmp_path):
     p.minimize(Effort(force=MUSCLE_CHANNEL))
     m = solve(p)
     assert m.ok, m.status
-    targets = np.asarray(m.extra["muscle_targets"]["values"], float)[1:-1, 0]
+    targets = np.asarray(m.articulated.muscle_targets.values, float)[1:-1, 0]
     assert np.all(np.isfinite(targets))
     assert inverse_check(m).max_rel < 1e-8
     r = replay(m)                 # MuJoCo's own servo, driven by our targets, lands near 1 rad at rest

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from spacetime.motion import Motion, SolverInfo, spacings
+from spacetime.motion import Articulated, Motion, SolverInfo, spacings
 from spacetime.validate import (FLIGHT_WARN, FlightReport, closed_loop, controls, energy_balance, flight_check,
                                 inverse_check, replay)
 
@@ -67,7 +67,7 @@ def _motion(path: Path, t, Q, G, forces=None, bodies=None, scene=None) -> Motion
     return Motion(status="optimal", times=t, dofs=dofs, q=Q, forces=forces or {}, bodies=bodies or {},
                   objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
                   solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene=scene or {},
-                  extra={"model": str(path), "generalized_forces": G, "contacts": {}})
+                  articulated=Articulated.of({"model": str(path), "generalized_forces": G}))
 
 
 def _acrobot_on(t: np.ndarray, torque=_torque) -> Motion:
@@ -178,7 +178,7 @@ def test_flight_com_is_ballistic_on_a_non_uniform_grid():
     assert fl.com_samples == len(t) - 2 and fl.intervals == len(t) - 1
     assert fl.com_error < 1e-6 * fl.gravity, fl.com_error                      # measured 1.7e-11 m/s^2
     misread = flight_check(_motion(EX / "luxo.xml", np.linspace(0, 0.3, len(t)), m.q,
-                                   m.extra["generalized_forces"]))
+                                   m.articulated.generalized_forces))
     assert misread.com_error > 1.0, misread.com_error
     base = flight_check(_luxo_flight(np.linspace(0.0, 0.3, 13)))
     assert fl.max_rel < FLIGHT_WARN and fl.max_rel <= 1.01 * base.max_rel, (fl.max_rel, base.max_rel)

@@ -42,13 +42,13 @@ def test_contact_channels_are_not_actuation(arm, tmp_path):
     from spacetime.io.report import is_contact_channel
 
     m, _ = arm
-    assert is_contact_channel("contact:hand down", m.extra["contacts"]) and is_contact_channel("hand down", m.extra["contacts"])
-    assert not is_contact_channel("shoulder", m.extra["contacts"])
+    assert is_contact_channel("contact:hand down", m.contacts) and is_contact_channel("hand down", m.contacts)
+    assert not is_contact_channel("shoulder", m.contacts)
 
 
 def test_plot_com_panel_when_present(arm, tmp_path):
     m, _ = arm
-    m.extra["com"] = m.bodies["upper"]["position"]
+    m.articulated.com = m.bodies["upper"]["position"]
     img = iio.imread(plot_motion(m, tmp_path / "plot.png"))
     assert img.shape[1] > 3.5 * img.shape[0]  # four panels: centre of mass, DOFs, actuation, contacts
 

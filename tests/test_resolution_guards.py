@@ -81,7 +81,7 @@ def test_guards_are_quiet_on_a_real_flight_and_flag_a_neck_whip():
 
 def test_report_says_which_guard_is_active(tmp_path):
     from spacetime.io.report import resolution_guards
-    from spacetime.motion import Motion, SolverInfo
+    from spacetime.motion import Articulated, Motion, SolverInfo
 
     sc = _scene()
     Q = _flight()
@@ -91,8 +91,8 @@ def test_report_says_which_guard_is_active(tmp_path):
         m = Motion(status="optimal", times=sc.problem.times, dofs=["root_x", "root_z", "root_pitch", "hip",
                                                                      "elbow", "neck"], q=q, forces={}, bodies={},
                    objective=0.0, objective_terms={}, max_violation=0.0, violations=[], solver=SolverInfo("test", 0, 0.0, 0.0),
-                   scene=sc.raw, extra={"model": str(EX / "luxo.xml"), "contacts": {},
-                                        "com": _com(q), "generalized_forces": np.zeros((N, 6))})
+                   scene=sc.raw, articulated=Articulated.of({"model": str(EX / "luxo.xml"), "com": _com(q),
+                                                              "generalized_forces": np.zeros((N, 6))}))
         lines = resolution_guards(m)
         assert len(lines) == 3
         assert all(("ACTIVE" in ln) == active for ln in lines), lines

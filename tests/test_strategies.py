@@ -106,9 +106,9 @@ def test_adaptive_wavelet_uses_few_coefficients_for_the_same_cost():
     m = st.solve(flight(401, basis=Basis("wavelet"), force_basis=Basis("derived")), adaptive=True)
     assert m.ok
     assert m.objective == pytest.approx(ref.objective, rel=1e-6)
-    used = m.extra["basis"]["unknowns_used"]
+    used = m.basis["unknowns_used"]
     assert used <= 20 and used * 20 < transcribe(flight(401)).nw
-    assert m.extra["basis"]["coefficients_used"]["q"] + m.extra["basis"]["coefficients_used"]["forces"] == used
+    assert m.basis["coefficients_used"]["q"] + m.basis["coefficients_used"]["forces"] == used
     rounds = [s for s in m.solve_log if s.strategy == "adaptive"]
     assert rounds and rounds[-1].chosen and rounds[-1].details["coefficients"] >= 1
 
@@ -139,7 +139,7 @@ def test_free_time_finds_the_analytic_optimal_duration(w):
     m = st.solve(p, continuation=False)
     T = (36 / (G**2 + w)) ** 0.25
     assert m.ok
-    assert m.extra["duration"] == pytest.approx(T, rel=0.01) and m.times[-1] == m.extra["duration"]
+    assert m.free_duration == pytest.approx(T, rel=0.01) and m.times[-1] == m.free_duration
     assert m.objective == pytest.approx(12 / T**3 + (G**2 + w) * T, rel=0.01)
 
 
@@ -147,7 +147,7 @@ def test_free_time_in_the_wavelet_basis_agrees():
     a = st.solve(flight(201, duration_bounds=(0.2, 5.0)), continuation=False)
     b = st.solve(flight(201, duration_bounds=(0.2, 5.0), basis=Basis("wavelet"), force_basis=Basis("derived")),
                  continuation=False)
-    assert b.ok and b.extra["duration"] == pytest.approx(a.extra["duration"], rel=1e-6)
+    assert b.ok and b.free_duration == pytest.approx(a.free_duration, rel=1e-6)
 
 
 def test_free_time_rejects_terms_at_seconds():
@@ -174,7 +174,7 @@ def test_scene_basis_and_free_duration():
     assert p.duration_bounds == (0.5, 2.0) and p.duration == 1.25
     assert sc.strategy == {"continuation": False, "init": "static"}
     m = st.solve(p, **sc.strategy)
-    assert m.ok and 0.5 <= m.extra["duration"] <= 2.0
+    assert m.ok and 0.5 <= m.free_duration <= 2.0
 
 
 def test_forces_named_like_the_positions_basis_take_that_basis():
@@ -225,14 +225,13 @@ def test_a_failed_solve_says_why_in_the_scenes_terms(tmp_path):
     p.add(st.ForceBound("jet", max=5.0).named("thrust limit"))  # cannot even hover (m g = 9.81 N)
     m = st.solve(p, continuation=False, max_iter=200)
     assert not m.ok
-    d = m.extra["diagnosis"]
-    assert "thrust limit" in d["active"]
-    assert "thrust limit" in m.extra["hint"] and "still against gravity" in m.extra["hint"]
+    assert "thrust limit" in m.diagnosis.active
+    assert "thrust limit" in m.hint and "still against gravity" in m.hint
     from spacetime.io.report import write_outputs
 
     paths = write_outputs(m, tmp_path)
     assert "next thing to try" in paths["report"].read_text()
-    assert json.loads(paths["motion"].read_text())["hint"] == m.hint == m.extra["hint"]
+    assert json.loads(paths["motion"].read_text())["hint"] == m.hint
 
 
 def test_cli_init_from_a_previous_motion(tmp_path):
@@ -256,7 +255,7 @@ def test_an_active_limit_suggests_more_time():
     p.add(st.ForceBound("jet", max=10.0).named("thrust limit"))  # can hover, cannot fly 1 m in 1 s
     m = st.solve(p, continuation=False, max_iter=300)
     assert not m.ok
-    assert "'thrust limit' is active" in m.extra["hint"] and "duration" in m.extra["hint"]
+    assert "'thrust limit' is active" in m.hint and "duration" in m.hint
 
 
 def test_free_time_through_continuation_and_adaptive_refinement():
@@ -265,8 +264,8 @@ def test_free_time_through_continuation_and_adaptive_refinement():
     b = st.solve(flight(401, duration_bounds=(0.2, 5.0), basis=Basis("wavelet"), force_basis=Basis("derived")),
                  adaptive=True)
     assert a.ok and b.ok and len([s for s in a.solve_log if s.strategy == "continuation"]) == 3
-    assert a.extra["duration"] == pytest.approx(T, rel=0.01)
-    assert b.extra["duration"] == pytest.approx(a.extra["duration"], rel=1e-6)
+    assert a.free_duration == pytest.approx(T, rel=0.01)
+    assert b.free_duration == pytest.approx(a.free_duration, rel=1e-6)
 
 
 # -- multi-start with the resolution check (articulated figures) -----------------------------------------
@@ -509,7 +508,7 @@ def test_an_over_determined_nlp_is_named_with_its_rows_and_the_basis_fix():
     cartpole = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem  # 101 samples
     m = st.solve(cartpole.with_basis(Basis("bspline")), multistart=False)
     assert not m.ok and m.solver.iterations == 0  # IPOPT never iterated (its own counter is then garbage)
-    hint = m.extra["hint"]
+    hint = m.hint
     assert "equality rows for" in hint and "'dynamics'" in hint and 'forces = "bspline"' in hint
     paired = st.solve(cartpole.with_basis(Basis("bspline"), Basis("bspline")), multistart=False)
     samples = st.solve(cartpole, multistart=False)

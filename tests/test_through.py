@@ -40,7 +40,7 @@ def test_the_route_through_the_wavelet_reaches_a_samples_optimum_from_its_motion
     assert second["basis"] == {"type": "samples"} and second["status"] == "optimal"
     assert m.ok and m.objective == second["objective"] and m.max_violation <= 1e-6  # a KKT point on the samples
     assert np.array_equal(m.times, p.times) and m.formulation["basis"]["q"] == {"type": "samples"}
-    assert "pointwise_newton_residual" not in m.extra.get("basis", {})  # the answer is on the samples
+    assert "pointwise_newton_residual" not in (m.basis or {})  # the answer is on the samples
     assert second["chosen"] and not first["chosen"] and [s.label for s in m.solve_log] == ["route", "answer"]
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from spacetime.motion import Motion, SolverInfo
+from spacetime.motion import Articulated, Motion, SolverInfo
 from spacetime.validate import CLOSED_LOOP_MAX_CORRECTION, OPEN_LOOP_ILL_CONDITIONED, closed_loop, replay
 
 EX = Path(__file__).resolve().parents[1] / "examples"
@@ -42,7 +42,7 @@ def _acrobot_motion(n: int, duration: float = 3.0, dt: float = 1e-4) -> tuple[Mo
     mo = Motion(status="optimal", times=t, dofs=["shoulder", "elbow"], q=np.array(Q), forces={"elbow": u},
                 bodies={}, objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
                 solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene={},
-                extra={"model": str(path), "generalized_forces": G, "contacts": {}})
+                articulated=Articulated.of({"model": str(path), "generalized_forces": G}))
     return mo, mujoco.MjModel.from_xml_path(str(path))
 
 
@@ -62,12 +62,12 @@ def test_wrong_torques_need_a_large_correction():
     mo, m = _acrobot_motion(121)
     good = closed_loop(mo, m)
     bad = Motion(**{**mo.__dict__, "forces": {"elbow": mo.forces["elbow"] * 1.3 + 0.5}})
-    r = closed_loop(bad, mujoco.MjModel.from_xml_path(mo.extra["model"]))
+    r = closed_loop(bad, mujoco.MjModel.from_xml_path(mo.articulated.model))
     assert not r.ok and r.correction_ratio > CLOSED_LOOP_MAX_CORRECTION, r
     assert r.correction_ratio > 30 * good.correction_ratio, (r, good)
     # the open loop drifts away too: here the hanging swing is well conditioned, so that is a verdict
     assert r.amplification < OPEN_LOOP_ILL_CONDITIONED, r
-    assert replay(bad, mujoco.MjModel.from_xml_path(mo.extra["model"])).final_error > 0.1
+    assert replay(bad, mujoco.MjModel.from_xml_path(mo.articulated.model)).final_error > 0.1
 
 
 def test_sample_spacing_not_a_multiple_of_the_replay_step():

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 from typer.testing import CliRunner
 
-from spacetime.motion import Motion, SolverInfo
+from spacetime.motion import Articulated, Contact, Motion, SolverInfo
 from spacetime.validate import FLIGHT_WARN, flight_check
 
 EX = Path(__file__).resolve().parents[1] / "examples"
@@ -68,7 +68,7 @@ def _motion(m, path: Path, t, Q, G) -> Motion:
     return Motion(status="optimal", times=t, dofs=dofs, q=Q, forces={}, bodies={}, objective=0.0,
                   objective_terms={}, max_violation=0.0, violations=[],
                   solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene={},
-                  extra={"model": str(path), "generalized_forces": G, "contacts": {}})
+                  articulated=Articulated.of({"model": str(path), "generalized_forces": G}))
 
 
 def _luxo_flight(n):
@@ -151,7 +151,7 @@ def _with_contact_phases(m, path, t, Q, G, pad=6):
     F = np.zeros((len(QQ), 3))
     F[:pad, 2] = F[-pad:, 2] = 20.0
     mo = _motion(m, path, tt, QQ, GG)
-    mo.extra["contacts"] = {"floor": {"body": "base", "point": np.zeros((len(QQ), 3)), "force": F}}
+    mo.articulated.contacts = {"floor": Contact("base", np.zeros((len(QQ), 3)), F)}
     for a, nm in enumerate(["hip", "elbow", "neck"]):
         mo.forces[nm] = GG[:, 3 + a:4 + a].copy()
     return mo, pad

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from spacetime.errors import SceneError
-from spacetime.motion import Motion, SolverInfo
+from spacetime.motion import Articulated, Motion, SolverInfo
 from spacetime.problem import Refine
 from spacetime.validation import judge
 from spacetime.validation.intervals import DEFAULT_TOLERANCE, interval_replays
@@ -71,8 +71,8 @@ def _lamp_pushed(n: int, duration: float = 0.3, dt: float = 1e-4) -> Motion:
                   q=np.array(Q), forces={k: U[:, [j]] for j, k in enumerate(("hip", "elbow", "neck"))},
                   bodies={}, objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
                   solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene={},
-                  extra={"model": str(path), "generalized_forces": G,
-                         "contacts": {"push": {"body": "base", "point": np.array(P), "force": F}}})
+                  articulated=Articulated.of({"model": str(path), "generalized_forces": G,
+                                              "contacts": {"push": {"body": "base", "point": np.array(P), "force": F}}}))
 
 
 def test_simulated_contact_phase_replays_with_its_forces_and_converges_at_h3():
@@ -92,7 +92,7 @@ def test_contact_force_is_what_the_replay_applies():
     (measured at 61 samples: sums 0.0029 with it, 0.061 without)."""
     mo = _lamp_pushed(61)
     with_push = interval_replays(mo).total
-    mo.extra["contacts"] = {}
+    mo.articulated.contacts = {}
     without = interval_replays(mo).total
     assert without > 10 * with_push, (with_push, without)
 
@@ -169,9 +169,9 @@ def test_error_control_meets_the_tolerance_on_the_cartpole(tmp_path):
     r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
     assert r.exit_code == 0, r.output
     m = Motion.load(tmp_path / "out")
-    ec = m.extra["error_control"]
-    assert ec["met"] and ec["rounds"][-1]["error_sum"] <= 0.005, ec
-    assert len(m.times) == ec["grid"]["n"] > 101 and ec["grid"]["refine"], ec["grid"]
+    ec = m.error_control
+    assert ec.met and ec.rounds[-1]["error_sum"] <= 0.005, ec
+    assert len(m.times) == ec.grid["n"] > 101 and ec.grid["refine"], ec.grid
     assert abs(m.objective / 58.8 - 1) < 0.005, m.objective                # Kelly's published optimum
     text = (tmp_path / "out" / "report.txt").read_text()
     assert "error control  tolerance 0.005" in text and "final grid" in text and "worst interval" in text, text
@@ -280,13 +280,13 @@ def test_error_control_says_when_it_stops_at_a_cap():
     m = solve_error_controlled(p, lambda q: solve(q), lambda q, prev: solve(q, init=prev, multistart=False,
                                                                             continuation=False),
                                1e-6, max_samples=150)
-    ec = m.extra["error_control"]
-    assert m.ok and not ec["met"] and ec["ended"].startswith("sample limit"), ec
-    assert len(m.times) == 101 and len(ec["rounds"]) == 1
+    ec = m.error_control
+    assert m.ok and not ec.met and ec.ended.startswith("sample limit"), ec
+    assert len(m.times) == 101 and len(ec.rounds) == 1
     assert "NOT met -- sample limit" in report_text(m)
     m = solve_error_controlled(p, lambda q: solve(q), lambda q, prev: solve(q, init=prev, multistart=False,
                                                                             continuation=False),
                                1e-6, max_rounds=1)
-    ec = m.extra["error_control"]
-    assert not ec["met"] and ec["ended"].startswith("round limit") and len(ec["rounds"]) == 2, ec
-    assert ec["rounds"][1]["error_sum"] < ec["rounds"][0]["error_sum"]
+    ec = m.error_control
+    assert not ec.met and ec.ended.startswith("round limit") and len(ec.rounds) == 2, ec
+    assert ec.rounds[1]["error_sum"] < ec.rounds[0]["error_sum"]

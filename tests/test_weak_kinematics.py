@@ -184,13 +184,13 @@ def test_luxo_hop_solves_in_a_reduced_basis_with_phase_knots(hop_and_its_samples
     b = Basis(kind, phase_knots=True)
     m = st.solve(p.with_basis(b, b), init=ref, continuation=False, multistart=False)
     assert m.ok, m.status
-    assert m.extra["basis"]["unknowns"] == unknowns < transcribe(p).nw / 1.5  # against 597
+    assert m.basis["unknowns"] == unknowns < transcribe(p).nw / 1.5  # against 597
     assert m.objective < 1.05 * ref.objective, (m.objective, ref.objective)
     for c in (g for g in p.goals if isinstance(g, Contact)):  # the base stays on the floor on every phase sample
         on = samples_in(c.when, p.times)
         assert np.abs(m.q[on, 1]).max() < 1e-4 and np.abs(m.q[on, 2]).max() < 1e-4  # root z and pitch
-    for name, ct in m.extra["contacts"].items():  # the floor pushes, never pulls, on every sample
-        assert np.nanmin(np.asarray(ct["force"], float)[:, 2]) > -1e-6, name
+    for name, ct in m.contacts.items():  # the floor pushes, never pulls, on every sample
+        assert np.nanmin(np.asarray(ct.force, float)[:, 2]) > -1e-6, name
 
 
 def test_wavelet_forces_push_on_the_samples_and_bsplines_by_their_coefficients():

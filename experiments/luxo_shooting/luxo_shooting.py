@@ -52,7 +52,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from spacetime.io.report import write_outputs  # noqa: E402
 from spacetime.io.scene import attach_scene, load_scene  # noqa: E402
-from spacetime.motion import Motion, SolverInfo, Violation  # noqa: E402
+from spacetime.motion import Articulated, Motion, SolverInfo, Violation  # noqa: E402
 from spacetime.terms.articulated import Contact, NoPenetration, Pose  # noqa: E402
 from spacetime.terms.timing import samples_in  # noqa: E402
 from spacetime.transcription.multibody import CONTACT_PREFIX, ContactPoint, MultibodyModel  # noqa: E402
@@ -510,7 +510,7 @@ def guess(info, prev: Motion | None = None):
         V = np.column_stack([np.interp(times, prev.times, np.asarray(prev.extra["velocity"])[:, j])
                              for j in range(c.nv)])
     if prev is not None:
-        G = np.asarray(prev.extra["generalized_forces"], float)
+        G = np.asarray(prev.articulated.generalized_forces, float)
         ok = ~np.isnan(G[:, info["act"][0]])
         U = np.column_stack([np.interp(times, prev.times[ok], G[ok, d]) for d in info["act"]])
     F = np.zeros((len(info["csamp"]), info["nF"]))
@@ -553,14 +553,15 @@ def to_motion(x, info, stats, build_s, solve_s) -> Motion:
     bodies = {b: {"position": pos, "orientation": quat} for b, (pos, quat) in poses.items()}
     Jc = h * float(np.sum(U[1:-1] ** 2))
     status = "optimal" if stats["success"] else stats["return_status"]
-    extra = {"generalized_forces": Gf, "velocity_dofs": c.velocity_names, "com": model._com_numeric(Q),
-             "model": str(Path(c.path).resolve()), "contacts": contacts, "velocity": V,
-             "shooting": {"substeps": info["substeps"], "effort_h_sum_interior": Jc}}
+    articulated = Articulated.of({"generalized_forces": Gf, "velocity_dofs": c.velocity_names,
+                                  "com": model._com_numeric(Q), "model": str(Path(c.path).resolve()),
+                                  "contacts": contacts})
+    extra = {"velocity": V, "shooting": {"substeps": info["substeps"], "effort_h_sum_interior": Jc}}
     return Motion(status=status, times=info["times"], dofs=list(c.dof_names), q=Q, forces=forces, bodies=bodies,
                   objective=float(stats["f"]), objective_terms={"effort": float(stats["f"])},
                   max_violation=float(stats["viol"]), violations=[Violation("dynamics", 0.0, float(stats["viol"]))],
                   solver=SolverInfo("ipopt", int(stats["iter_count"]), solve_s, build_s, stats["return_status"]),
-                  extra=extra)
+                  articulated=articulated, extra=extra)
 
 
 def solve(scene_path, substeps, samples=None, prev=None, max_iter=3000, verbose=False, lift=True, form="rk4",
@@ -618,7 +619,7 @@ def mujoco_intervals(mo: Motion) -> tuple[float, float, list[tuple[int, float]]]
     m.opt.timestep = (t[1] - t[0]) / every
     d = mujoco.MjData(m)
     C = controls(mo, m)
-    F = sum(np.linalg.norm(np.nan_to_num(np.asarray(c["force"], float)), axis=1) for c in mo.extra["contacts"].values())
+    F = sum(np.linalg.norm(np.nan_to_num(np.asarray(c.force, float)), axis=1) for c in mo.contacts.values())
     per, dv = [], 0.0
     for k in range(len(t) - 1):
         if F[k] > 1e-6 and F[k + 1] > 1e-6:
@@ -646,7 +647,7 @@ def refine(mo: Motion, scene_path: Path, substeps: int) -> Motion:
     nv, act, root, on = c.nv, info["act"], info["root"], info["on"]
     h, n = info["h"], info["n"]
     Q, V = np.asarray(mo.q, float), np.asarray(mo.extra["velocity"], float)
-    G = np.asarray(mo.extra["generalized_forces"], float)
+    G = np.asarray(mo.articulated.generalized_forces, float)
     U = G[:, act]
     dt = h / substeps
     fd_free, fd_held = info["fd_free"], info["fd_held"]
@@ -705,8 +706,9 @@ def refine(mo: Motion, scene_path: Path, substeps: int) -> Motion:
         out.forces[CONTACT_PREFIX + g.name] = Fw.copy()
     poses = model.body_poses(out.q)
     out.bodies = {b: {"position": pos, "orientation": quat} for b, (pos, quat) in poses.items()}
-    out.extra.update({"generalized_forces": Gf, "velocity": X[:, nv:], "contacts": contacts,
-                      "com": model._com_numeric(out.q)})
+    out.articulated = Articulated.of({**out.articulated.to_dict(), "generalized_forces": Gf, "contacts": contacts,
+                                      "com": model._com_numeric(out.q)})
+    out.extra["velocity"] = X[:, nv:]
     out.extra["shooting"] = dict(out.extra.get("shooting", {}), refined_from=len(mo.times), substeps=substeps)
     out.scene = copy.deepcopy(mo.scene)
     out.scene.setdefault("time", {})["samples"] = nf
@@ -720,10 +722,9 @@ def report(m: Motion, info) -> dict:
     en = energy_balance(m)
     fr = flight_replays(m)
     ic = inverse_check(m)
-    F = sum(np.linalg.norm(np.nan_to_num(np.asarray(c_["force"], float)), axis=1)
-            for c_ in m.extra["contacts"].values())
+    F = sum(np.linalg.norm(np.nan_to_num(np.asarray(c_.force, float)), axis=1) for c_ in m.contacts.values())
     first_flight = int(np.argmax(F < 1e-9))  # the first sample no contact force acts on
-    com = np.asarray(m.extra["com"])
+    com = np.asarray(m.articulated.com)
     out = {
         "status": m.status, "iterations": m.solver.iterations, "cost": m.objective,
         "effort_h_sum_interior": m.extra["shooting"]["effort_h_sum_interior"],

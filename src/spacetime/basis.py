@@ -23,7 +23,7 @@ always evaluated on the samples, whatever the basis, so every term works unchang
 Forces in a reduced basis (bspline/wavelet) cannot satisfy a Newtonian constraint on every sample (more
 rows than force unknowns); the transcription then poses it weakly, tested against the force basis
 (Galerkin). That is only trustworthy when the force basis is at least as rich as the positions' second
-differences; the Motion reports the pointwise residual (extra["basis"]["pointwise_newton_residual"]).
+differences; the Motion reports the pointwise residual (``Motion.basis["pointwise_newton_residual"]``).
 The safe choices are forces in ``samples`` (strong, the default) or ``derived``.
 """
 

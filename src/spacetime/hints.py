@@ -1,7 +1,7 @@
 """Hints to the user as data (``Hint``: a kind and its numbers), and their words (``word``, ``paragraph``).
 
 The solver's diagnosis of a failed solve (``solver.diagnosis``) and the motion builder produce hints;
-``Motion.extra["diagnosis"]["hints"]`` stores them as tables; the report words them. No solver imports.
+``Motion.hints`` holds them (motion.json: ``hints``, as tables); the report words them. No solver imports.
 """
 
 from __future__ import annotations

@@ -10,7 +10,6 @@ from __future__ import annotations
 import html
 import json
 import math
-from collections.abc import Iterator, MutableMapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,8 @@ import numpy as np
 
 from .errors import MotionError
 from .io.files import write_atomic
-from .sections import Articulated, Contact, Diagnosis, MuscleTargets, Provenance, Reader
+from .hints import Hint
+from .sections import Articulated, Contact, Diagnosis, ErrorControlLog, MuscleTargets, Provenance, Reader
 from .solve_log import LEGACY_KEYS as LOG_KEYS, Stage, from_legacy
 
 FORMAT = "spacetime.motion/2"
@@ -28,8 +28,8 @@ FORMATS = (FORMAT_1, FORMAT)
 STATUSES = ("optimal", "infeasible", "iteration_limit", "error")
 REPORT_TOL = 1e-6  # a Motion's violations are the terms off by more than this (the constraint's units)
 
-__all__ = ["FORMAT", "Articulated", "Contact", "Diagnosis", "Motion", "MuscleTargets", "Provenance", "SolverInfo",
-           "Violation", "spacings"]
+__all__ = ["FORMAT", "Articulated", "Contact", "Diagnosis", "ErrorControlLog", "Motion", "MuscleTargets",
+           "Provenance", "SolverInfo", "Violation", "spacings"]
 
 @dataclass(frozen=True)
 class Violation:
@@ -64,12 +64,12 @@ class Motion:
     The sections (None or empty when the solve did not write them): ``articulated`` (an MJCF figure's model,
     generalized forces, centre of mass, contacts), ``basis`` (a reduced basis' report), ``free_duration``
     (free final time: the duration found), ``active_bounds`` and ``diagnosis`` (a failed solve's), ``hint``
-    (the next thing to try), ``formulation`` (the choices the solver made on its own), ``provenance``
-    (versions and thread settings), ``scene_file`` and ``solve_log`` (one ``solve_log.Stage`` per solve the
-    strategy ran). ``extra`` holds what the solve adds beyond them (error control's rounds,
-    ``error_control``; the hints as data, ``hints``); read by the motion/1 names of ``LEGACY_KEYS`` it also
-    reaches the sections (``extra["model"]`` is ``articulated.model``), and a table of those names given as
-    ``extra`` fills them.
+    (the next thing to try, in words), ``hints`` (the same as data, ``spacetime.hints.Hint``: the report
+    words them), ``formulation`` (the choices the solver made on its own), ``provenance`` (versions and
+    thread settings), ``scene_file``, ``solve_log`` (one ``solve_log.Stage`` per solve the strategy ran) and
+    ``error_control`` (``ErrorControlLog``: the rounds of ``[time] tolerance``). ``extra`` is a plain table for
+    third-party additions only: each key is written at the top level of motion.json and read back from an
+    unknown top-level key; a key Motion writes itself (or a motion/1 name, such as ``model``) is refused.
     """
 
     status: str
@@ -84,7 +84,7 @@ class Motion:
     violations: list[Violation]
     solver: SolverInfo
     scene: dict = field(default_factory=dict)
-    extra: MutableMapping[str, Any] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
     scene_file: str | None = None
     articulated: Articulated | None = None
     basis: dict | None = None
@@ -95,15 +95,12 @@ class Motion:
     formulation: dict = field(default_factory=dict)
     provenance: Provenance | None = None
     solve_log: list[Stage] = field(default_factory=list)  # every solve of the strategy (spacetime.solve_log)
+    hints: list[Hint] = field(default_factory=list)
+    error_control: ErrorControlLog | None = None
 
     def __post_init__(self) -> None:
-        given = self.extra
-        logs = dict(given._logs) if isinstance(given, _Extra) else {}
-        view = _Extra(self, logs)
-        if not isinstance(given, _Extra):
-            for k, v in dict(given).items():
-                view[k] = v
-        self.extra = view
+        self.extra = dict(self.extra)
+        _check_extra(self.extra)
 
     @property
     def ok(self) -> bool:
@@ -220,7 +217,12 @@ class Motion:
             d["provenance"] = self.provenance.to_dict()
         if self.solve_log:
             d["solve_log"] = [s.to_dict() for s in self.solve_log]
-        d.update(self.extra._logs)
+        if self.hints:
+            d["hints"] = [h.to_dict() for h in self.hints]
+        if self.error_control is not None:
+            d["error_control"] = self.error_control.to_dict()
+        _check_extra(self.extra)
+        d.update(self.extra)
         return _plain(d)
 
     def to_json(self) -> str:
@@ -266,111 +268,26 @@ class Motion:
 
 ARTICULATED_KEYS = ("model", "velocity_dofs", "generalized_forces", "com", "contacts", "muscle_targets")
 LEGACY_KEYS = ARTICULATED_KEYS + ("scene_file", "basis", "duration", "active_bounds", "diagnosis", "hint",
-                                  "formulation", "provenance", "solver_choice")
-_MISSING = object()
+                                  "formulation", "provenance", "solver_choice")  # motion/1's flat keys
+#: Where a motion/1 key lives in a Motion (a key ``extra`` may not hold).
+_FIELD_OF = {**{k: f"articulated.{k}" for k in ARTICULATED_KEYS}, "duration": "free_duration",
+             "solver_choice": 'formulation["solver_choice"]'}
 
 
-class _Extra(MutableMapping):
-    """``Motion.extra``: the strategies' logs, and the sections under their motion/1 names (``LEGACY_KEYS``)."""
-
-    def __init__(self, motion: Motion, logs: dict):
-        self._motion, self._logs = motion, logs
-
-    def _section(self, k: str) -> Any:
-        m = self._motion
-        a = m.articulated
-        if k in ARTICULATED_KEYS:
-            if a is None:
-                return _MISSING
-            if k == "contacts":
-                return {n: c.to_dict() for n, c in a.contacts.items()}
-            if k == "muscle_targets":
-                return _MISSING if a.muscle_targets is None else a.muscle_targets.to_dict()
-            v = getattr(a, k)
-            return _MISSING if v is None else v
-        if k == "duration":
-            v = m.free_duration
-        elif k == "diagnosis":
-            v = None if m.diagnosis is None else {"status": m.status, **m.diagnosis.to_dict(), "hint": m.hint}
-        elif k == "formulation":
-            v = m.formulation or None
-        elif k == "provenance":
-            v = None if m.provenance is None else m.provenance.to_dict()
-        elif k == "solver_choice":
-            v = (m.formulation or {}).get("solver_choice")
-        else:
-            v = getattr(m, k)
-        return _MISSING if v is None else v
-
-    def __getitem__(self, k: str) -> Any:
-        if k in LEGACY_KEYS:
-            v = self._section(k)
-            if v is _MISSING:
-                raise KeyError(k)
-            return v
-        return self._logs[k]
-
-    def __setitem__(self, k: str, v: Any) -> None:
-        m = self._motion
-        if k in ARTICULATED_KEYS:
-            a = m.articulated if m.articulated is not None else Articulated()
-            if k == "model":
-                a.model = None if v is None else str(v)
-            else:
-                setattr(a, k, getattr(Articulated.of({k: v}), k))
-            m.articulated = a
-        elif k == "duration":
-            m.free_duration = None if v is None else float(v)
-        elif k == "diagnosis":
-            m.diagnosis = None if v is None else Diagnosis(str(v.get("return_status", "")),
-                                                            bool(v.get("restoration_failed", False)),
-                                                            dict(v.get("violated") or {}), dict(v.get("active") or {}))
-        elif k == "formulation":
-            m.formulation = {} if v is None else v
-        elif k == "provenance":
-            m.provenance = None if v is None else v if isinstance(v, Provenance) else Provenance.of(v)
-        elif k == "solver_choice":
-            if m.formulation is None:
-                m.formulation = {}
-            m.formulation["solver_choice"] = v
-        elif k in LEGACY_KEYS:
-            setattr(m, k, v)
-        else:
-            self._logs[k] = v
-
-    def __delitem__(self, k: str) -> None:
-        if k not in self:
-            raise KeyError(k)
-        m = self._motion
-        if k not in LEGACY_KEYS:
-            del self._logs[k]
-        elif k == "model":
-            m.articulated = None
-        elif k in ARTICULATED_KEYS:
-            setattr(m.articulated, k, {"contacts": {}, "velocity_dofs": []}.get(k))
-        else:
-            self[k] = None
-
-    def __iter__(self) -> Iterator[str]:
-        yield from (k for k in LEGACY_KEYS if self._section(k) is not _MISSING)
-        yield from self._logs
-
-    def __len__(self) -> int:
-        return sum(1 for _ in self)
-
-    def __contains__(self, k: object) -> bool:
-        if k in LEGACY_KEYS:
-            return self._section(k) is not _MISSING
-        return k in self._logs
-
-    def __repr__(self) -> str:
-        return f"extra({dict(self)!r})"
+def _check_extra(extra: dict) -> None:
+    """``Motion.extra`` holds third-party keys only: one that Motion writes itself (or motion/1 wrote) is a
+    ValueError naming the field that holds it."""
+    for k in extra:
+        if k in _RESERVED:
+            where = _FIELD_OF.get(k, k)
+            raise ValueError(f"Motion.extra[{k!r}]: {k!r} is not a third-party key; set Motion.{where} instead")
 
 
 _BASE_KEYS = {"format", "status", "times", "dofs", "q", "forces", "force_samples", "bodies", "objective",
               "objective_terms", "max_violation", "violations", "solver", "scene"}
 _SECTION_KEYS = {"scene_file", "articulated", "basis", "free_duration", "active_bounds", "diagnosis", "hint",
-                 "formulation", "provenance", "solve_log"}
+                 "formulation", "provenance", "solve_log", "hints", "error_control"}
+_RESERVED = _BASE_KEYS | _SECTION_KEYS | set(LEGACY_KEYS)  # keys Motion writes (or motion/1 wrote) itself
 
 
 def _motion_from_dict(cls, d: Any, file: str | None) -> Motion:
@@ -448,10 +365,11 @@ def _motion_from_dict(cls, d: Any, file: str | None) -> Motion:
     mapped = set(LOG_KEYS) if log is None else set()  # (the old strategy tables, mapped onto solve_log above)
     if d["format"] == FORMAT_1:
         sections = _sections_of_1(d, r, n)
-        logs = {k: v for k, v in d.items() if k not in _BASE_KEYS and k not in LEGACY_KEYS and k not in mapped}
+        logs = {k: v for k, v in d.items() if k not in _BASE_KEYS and k not in LEGACY_KEYS and k not in mapped
+                and k not in ("hints", "error_control")}
     else:
         sections = _sections_of_2(d, r, n)
-        logs = {k: v for k, v in d.items() if k not in _BASE_KEYS and k not in _SECTION_KEYS and k not in mapped}
+        logs = {k: v for k, v in d.items() if k not in _RESERVED and k not in mapped}
     return cls(
         status=status, times=t, dofs=list(dofs), q=q, forces=forces, bodies=bodies,
         objective=number(get(d, "objective", "objective", "a number"), "objective", null=True),
@@ -480,6 +398,23 @@ def _common_sections(d: dict, r: Reader, duration_key: str) -> dict:
         out["formulation"] = r.table(d["formulation"], "formulation", "a table")
     if d.get("provenance") is not None:
         out["provenance"] = Provenance.read(d["provenance"], r)
+    if d.get("hints") is not None:
+        out["hints"] = _hints(d["hints"], r)
+    if d.get("error_control") is not None:
+        out["error_control"] = ErrorControlLog.read(d["error_control"], r)
+    return out
+
+
+def _hints(v: Any, r: Reader) -> list[Hint]:
+    """The ``hints`` list, checked: tables with a ``kind`` (a kind this version does not know is kept; the
+    report then prints the stored ``hint``)."""
+    if not isinstance(v, list):
+        raise r.bad("hints", "a list of hints (tables {kind, ...})", v)
+    out = []
+    for i, h in enumerate(v):
+        h = r.table(h, f"hints[{i}]", "a table {kind, ...}")
+        r.text(r.get(h, "kind", f"hints[{i}].kind", "the hint's kind (a string)"), f"hints[{i}].kind")
+        out.append(Hint.from_dict(h))
     return out
 
 

@@ -252,3 +252,37 @@ class Provenance:
                 r.text(d[k], f"{key}.{k}")
         r.table(d.get("threads", {}), key + ".threads", "a table {env, cpu_count, blas}")
         return cls.of(d)
+
+
+@dataclass
+class ErrorControlLog:
+    """What error control did (``solver.error_control``, with ``[time] tolerance``): the ``tolerance`` on the
+    one-interval replays' local errors summed, whether it was ``met`` and how it ``ended`` (``"met"`` or why it
+    stopped), one table per solve in ``rounds`` (docs/motion-format.md, "error_control"), the final ``grid``
+    {samples, refine, n} as a scene ``[time]`` table would write it, and the ``seconds`` in all."""
+
+    tolerance: float
+    met: bool
+    ended: str
+    rounds: list[dict] = field(default_factory=list)
+    grid: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {"tolerance": self.tolerance, "met": self.met, "ended": self.ended, "rounds": self.rounds,
+                "grid": self.grid, "seconds": self.seconds}
+
+    @classmethod
+    def read(cls, d: Any, r: Reader, key: str = "error_control") -> "ErrorControlLog":
+        d = r.table(d, key, "a table {tolerance, met, ended, rounds, grid, seconds}")
+        met = r.get(d, "met", key + ".met", "true or false")
+        if not isinstance(met, bool):
+            raise r.bad(key + ".met", "true or false", met)
+        rounds = r.get(d, "rounds", key + ".rounds", "a list of rounds (tables)")
+        if not isinstance(rounds, list) or not all(isinstance(x, dict) for x in rounds):
+            raise r.bad(key + ".rounds", "a list of rounds (tables)", rounds)
+        return cls(r.number(r.get(d, "tolerance", key + ".tolerance", "a number"), key + ".tolerance"), met,
+                   r.text(r.get(d, "ended", key + ".ended", "a string"), key + ".ended"), rounds,
+                   r.table(r.get(d, "grid", key + ".grid", "a table {samples, refine, n}"), key + ".grid",
+                           "a table {samples, refine, n}"),
+                   r.number(r.get(d, "seconds", key + ".seconds", "seconds"), key + ".seconds", null=True))

@@ -16,7 +16,8 @@ import numpy as np
 from typing import TYPE_CHECKING
 
 from ..motion import REPORT_TOL, Motion, spacings
-from ..hints import Hint, paragraph
+from ..sections import ErrorControlLog
+from ..hints import paragraph
 from ..solve_log import chosen_of, of
 from .files import write_atomic_with
 
@@ -57,9 +58,8 @@ def report_text(motion: Motion, title: str = "", guards: "list[GuardReading] | N
     if motion.free_duration is not None:
         lines.append(f"duration       {motion.free_duration:.6g} s (free)")
     lines += solve_log_lines(motion)
-    ec = motion.extra.get("error_control")
-    if ec:
-        lines.extend(_error_control_lines(ec))
+    if motion.error_control is not None:
+        lines.extend(_error_control_lines(motion.error_control))
     for name, v in motion.objective_terms.items():
         lines.append(f"  {name:<20s} {v:.10g}")
     lines.append(f"max violation  {motion.max_violation:.3e}")
@@ -87,10 +87,9 @@ def report_text(motion: Motion, title: str = "", guards: "list[GuardReading] | N
 
 def hint_text(motion: Motion) -> str:
     """The motion's hints in words (``spacetime.hints``), else the words a file without hint data carries."""
-    hints = motion.extra.get("hints")
-    if isinstance(hints, list) and hints:
+    if motion.hints:
         try:
-            return paragraph(Hint.from_dict(h) for h in hints)
+            return paragraph(motion.hints)
         except (KeyError, TypeError, ValueError):  # (a hint kind this version does not know: its stored words)
             pass
     return motion.hint or ""
@@ -384,18 +383,18 @@ def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str
     return paths
 
 
-def _error_control_lines(ec: dict) -> list[str]:
-    """The report's words for the error control's log (``motion.extra["error_control"]``,
-    ``solver.error_control``): how it ended, the rounds, the final grid and the worst interval."""
-    last = [r for r in ec["rounds"] if "worst" in r][-1]
+def _error_control_lines(ec: ErrorControlLog) -> list[str]:
+    """The report's words for the error control's log (``motion.error_control``, ``solver.error_control``):
+    how it ended, the rounds, the final grid and the worst interval."""
+    last = [r for r in ec.rounds if "worst" in r][-1]
     w = last["worst"]
-    g = ec["grid"]
-    out = [f"error control  tolerance {ec['tolerance']:g} (one-interval local errors summed, rad; translations in "
-           f"m / L): " + ("met" if ec["met"] else "NOT met -- " + ec["ended"])
-           + f" after {len(ec['rounds']) - 1} refinement(s), {ec['seconds']:.1f} s",
+    g = ec.grid
+    out = [f"error control  tolerance {ec.tolerance:g} (one-interval local errors summed, rad; translations in "
+           f"m / L): " + ("met" if ec.met else "NOT met -- " + ec.ended)
+           + f" after {len(ec.rounds) - 1} refinement(s), {ec.seconds:.1f} s",
            "               rounds " + " -> ".join(
                f"{r['samples']} samples" + (f" sum {r['error_sum']:.3g}" if "error_sum" in r else "")
-               + f" ({r['status']}, {r['objective']:.6g})" for r in ec["rounds"]),
+               + f" ({r['status']}, {r['objective']:.6g})" for r in ec.rounds),
            f"               final grid: {g['n']} samples, base {g['samples']}, refined "
            + (", ".join(f"[{r['during'][0]:.4g}, {r['during'][1]:.4g}] x{r['factor']}" for r in g["refine"])
               if g["refine"] else "nowhere"),

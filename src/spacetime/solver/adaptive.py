@@ -77,7 +77,7 @@ def solve_adaptive(problem: Problem, options: SolverOptions | None = None, *, in
 
 def _adaptive(ctx: SolveContext, start_level: int, rel_tol: float, max_rounds: int) -> Motion:
     """Solve in the wavelet basis with as few detail coefficients as the motion needs (module docstring); every
-    round is one record in ``ctx.log`` (strategy ``"adaptive"``), and ``extra["basis"]["coefficients_used"]``
+    round is one record in ``ctx.log`` (strategy ``"adaptive"``), and ``motion.basis["coefficients_used"]``
     says how many coefficients (per DOF group) the final motion uses."""
     from ..transcription.guess import make_guess
 
@@ -150,7 +150,9 @@ def _adaptive(ctx: SolveContext, start_level: int, rel_tol: float, max_rounds: i
     full_size = full.size(problem.samples) * tr.nq
     used_q = int(active.sum()) * tr.nq
     used = used_q + int(tr.u_idx.size) + (1 if tr.free_time else 0)
-    rep = motion.extra.setdefault("basis", tr.basis_report())
+    if motion.basis is None:
+        motion.basis = tr.basis_report()
+    rep = motion.basis
     rep["q"] = full.describe()
     rep["coefficients"]["q"] = full_size
     rep["unknowns"] = full_size + int(tr.u_idx.size) + (1 if tr.free_time else 0)

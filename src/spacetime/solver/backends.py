@@ -24,7 +24,7 @@ class SolverOptions:
     other NLP, ``direct=False``, ``verbose`` or ``compile`` (which ask for IPOPT itself), and ``"sqp"`` go to
     the solver named. ``"fatrop"``: CasADi's Fatrop on the stage-ordered lifting of the NLP
     (``spacetime.solver.fatrop``), IPOPT where the lifting does not apply (the Motion's ``solver.name`` and
-    ``extra["solver_choice"]`` say which ran and why); ``"auto"``: IPOPT, always (Fatrop was measured slower
+    ``formulation["solver_choice"]`` say which ran and why); ``"auto"``: IPOPT, always (Fatrop was measured slower
     on every benchmark problem: docs/decisions/012-solver-fatrop-auto.md; the name stays so that a scene can
     ask for "the recommended solver"). Fatrop's own options go in ``options`` as ``{"fatrop.mu_init": 0.01}``,
     its settings in ``fatrop`` (``settings.FatropSettings``). ``compile="auto"`` (default): compiled stage functions

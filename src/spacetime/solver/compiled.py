@@ -9,8 +9,10 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from ..hints import Hint
 from ..motion import Motion, SolverInfo
 from ..problem import Problem
+from ..sections import Diagnosis, Provenance
 from ..transcription.guess import make_guess
 from ..transcription.nlp import Transcription, transcribe
 from . import direct as _direct
@@ -257,7 +259,7 @@ class CompiledProblem:
         Fatrop keeps the options' limit); ``lam_x0``/``lam_g0`` start the multipliers (IPOPT, with
         ``warm_options`` such as ``{"ipopt.warm_start_init_point": "yes"}``, passed to a solver variant built
         once for them). A parametric NLP is solved at ``self.tr.p_values``. A solve that does not reach an optimum is returned flagged, with
-        a diagnosis in ``motion.extra`` (and, with ``keep_best``, as its least-violating iterate).
+        a diagnosis in ``motion.diagnosis``, ``hints`` and ``hint`` (and, with ``keep_best``, as its least-violating iterate).
         The raw solution stays in ``self.last``. An equality-constrained convex QP without bounds is solved
         by one KKT factorization instead (``solver.direct``, ``motion.solver.name == "kkt"``; the start
         does not matter there); when that path cannot vouch for its answer the named solver runs.
@@ -338,17 +340,16 @@ class CompiledProblem:
         which solver was chosen and, when it is not optimal, why (``diagnosis``, ``hint``)."""
         self.last = {"x": x, "lam_g": lam_g, "lam_x": lam_x, "stats": stats}
         m = self.motion(x, status, info, g)
-        if self.solver_choice is not None:
-            m.extra["solver_choice"] = self.solver_choice
-        m.extra["provenance"] = provenance()
-        m.extra["formulation"] = self.formulation(info.name)
+        m.provenance = Provenance.of(provenance())
+        m.formulation = self.formulation(info.name)  # (with ``solver_choice``)
         if status != "optimal":
             from .diagnosis import diagnose
 
             diag = diagnose(self.tr, self._nlp, self.current_bounds(), x, g, m, stats)
-            m.extra["diagnosis"] = diag
-            m.extra["hints"] = diag["hints"]
-            m.extra["hint"] = diag["hint"]
+            m.diagnosis = Diagnosis(diag["return_status"], diag["restoration_failed"], diag["violated"],
+                                    diag["active"])
+            m.hints = [Hint.from_dict(h) for h in diag["hints"]]
+            m.hint = diag["hint"]
         return m
 
     def formulation(self, solver: str) -> dict:

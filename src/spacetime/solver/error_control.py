@@ -10,7 +10,7 @@ of the central differences is O(h^3), its share O(h): the ratio falls as 1 / k^2
 so that neighbours differ by at most 2x (``Problem.times``), and the problem re-solved warm from the
 previous motion (resampled onto the new grid, ``transcription.guess.from_motion``). Rounds repeat until the
 motion meets the tolerance, or ``max_rounds`` rounds or ``max_samples`` samples are reached, or a re-solve
-fails; ``motion.extra["error_control"]`` records every round's error estimate, the final grid and the worst
+fails; ``motion.error_control`` records every round's error estimate, the final grid and the worst
 interval, and says which of these ended it. As a strategy (``ErrorControl``, ``solve(..., tolerance=...)``)
 the first solve is the rest of the strategy table's, each re-solve a single warm solve recorded in the solve
 log (strategy ``"error_control"``; the one whose motion is returned marked ``chosen``).
@@ -29,6 +29,7 @@ import numpy as np
 
 from ..motion import Motion, spacings
 from ..problem import Problem, Refine
+from ..sections import ErrorControlLog
 from ..validation.intervals import DEFAULT_TOLERANCE, IntervalReport, interval_replays
 from .context import Request, SolveContext
 from .settings import DEFAULT, StrategySettings
@@ -122,7 +123,7 @@ def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
                            max_split: int = _DEFAULT.max_split, stop: Callable[[], bool] = lambda: False) -> Motion:
     """Solve ``problem`` with ``first(problem)``, then refine and re-solve with ``again(refined, previous)``
     until the motion's one-interval errors sum to at most ``tolerance`` (module docstring). Returns the last
-    motion that solved (its ``extra["error_control"]`` says how it ended)."""
+    motion that solved (its ``error_control``, a ``sections.ErrorControlLog``, says how it ended)."""
     tolerance = check_tolerance(tolerance, "tolerance")
     t0 = time.perf_counter()
     motion = first(problem)
@@ -158,11 +159,11 @@ def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
         p, motion = q, nxt
     if motion is not kept:  # what the first solve did (its strategy), on the final motion too
         motion.solve_log = list(kept.solve_log) + list(motion.solve_log)
-    motion.extra["error_control"] = {
-        "tolerance": tolerance, "met": ended == "met", "ended": ended, "rounds": rounds,
-        "grid": {"samples": p.samples, "refine": [r.describe() for r in p.refine], "n": p.n},
-        "seconds": time.perf_counter() - t0,
-    }
+    motion.error_control = ErrorControlLog(
+        tolerance=tolerance, met=ended == "met", ended=ended, rounds=rounds,
+        grid={"samples": p.samples, "refine": [r.describe() for r in p.refine], "n": p.n},
+        seconds=time.perf_counter() - t0,
+    )
     return motion
 
 

@@ -45,7 +45,7 @@ import casadi as ca
 import numpy as np
 
 PLUGIN = "fatrop"
-#: Why ``name="auto"`` runs IPOPT (``choose``; ``Motion.extra["solver_choice"]``).
+#: Why ``name="auto"`` runs IPOPT (``choose``; ``Motion.formulation["solver_choice"]``).
 AUTO_CHOICE = "ipopt: Fatrop was measured slower on every benchmark problem (docs/decisions/012-solver-fatrop-auto.md)"
 
 

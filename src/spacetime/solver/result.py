@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..hints import Hint, word
-from ..motion import REPORT_TOL, Motion, SolverInfo, Violation
+from ..motion import ARTICULATED_KEYS, REPORT_TOL, Motion, SolverInfo, Violation
+from ..sections import Articulated
 from ..transcription.nlp import Transcription
 from .active import NEAR_LIMIT, active_set
 
@@ -14,16 +15,20 @@ def to_motion(tr: Transcription, nlp: dict, x: np.ndarray, g: np.ndarray, status
               bounds=None) -> Motion:
     """The Motion of unknowns ``x`` (with rows ``g = g(x)``) of ``tr``'s NLP under ``bounds`` (lbx, ubx, lbg,
     ubg; None: the NLP's own): trajectory, forces, body poses, objective by term, violations by (term,
-    time); when not optimal, the terms near their limits (``extra["active_bounds"]``); in a reduced basis
-    the basis report, with a hint when weak Newtonian rows leave the motion far from Newton pointwise."""
+    time); an articulated figure's section (``Model.motion_extra``'s table: ``Motion.articulated``, its other keys
+    ``Motion.extra``); when not optimal, the terms near their limits (``Motion.active_bounds``); in a reduced
+    basis the basis report (``Motion.basis``), with a hint when weak Newtonian rows leave the motion far from
+    Newton pointwise; with a free final time the duration found (``Motion.free_duration``)."""
     Q, U = tr.values(x)
     forces = tr.forces_of(U)
     viols, max_v = violations(g, nlp, x, tr, bounds)
     costs = np.asarray(nlp["costs"](x)).ravel()
     poses = tr.model.body_poses(Q)
     extra: dict = dict(tr.model.motion_extra(Q, U, tr.times_of(x)))
+    found = {k: extra.pop(k) for k in ARTICULATED_KEYS if k in extra}
+    sections: dict = {"articulated": Articulated.of(found) if found else None, "hints": []}
     if status != "optimal":
-        extra["active_bounds"] = active_bounds(tr, nlp, x, g, bounds)
+        sections["active_bounds"] = active_bounds(tr, nlp, x, g, bounds)
     if not (tr.basis_q.is_identity and tr.basis_u.is_identity):
         rep = tr.basis_report()
         if not (tr.basis_u.is_identity or tr.basis_u.is_derived):  # weak Newton: how far from pointwise the motion is
@@ -33,11 +38,11 @@ def to_motion(tr: Transcription, nlp: dict, x: np.ndarray, g: np.ndarray, status
             if r > 1e-3 * max(F, 1.0):
                 h = Hint("weak_newton", {"basis": tr.basis_u.basis.type, "residual": r, "forces": float(F),
                                          "fully_actuated": tr.nu == tr.nq})
-                extra["hints"] = [h.to_dict()]
-                extra["hint"] = word(h)
-        extra["basis"] = rep
+                sections["hints"] = [h]
+                sections["hint"] = word(h)
+        sections["basis"] = rep
     if tr.free_time:
-        extra["duration"] = tr.duration_of(x)
+        sections["free_duration"] = float(tr.duration_of(x))
     return Motion(
         status=status,
         times=tr.times_of(x),
@@ -52,6 +57,7 @@ def to_motion(tr: Transcription, nlp: dict, x: np.ndarray, g: np.ndarray, status
         solver=info,
         scene=tr.problem.describe(),
         extra=extra,
+        **sections,
     )
 
 

@@ -45,7 +45,7 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
 
     - ``tolerance`` (articulated figures; the scene's ``[time] tolerance``): solve, then refine the time grid
       where MuJoCo's one-interval replays err and re-solve warm until the local errors sum to at most it
-      (rad, translations in m / figure length; ``solver.error_control``, ``motion.extra["error_control"]``);
+      (rad, translations in m / figure length; ``solver.error_control``, ``motion.error_control``);
     - ``through`` ("wavelet", "bspline" or a Basis): also solve in that reduced basis first, then in the
       problem's own from its motion, and keep the better of that and the solve without it
       (``solver.through``);
@@ -62,8 +62,8 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     ``Iterate`` per solver iteration; returning ``False`` stops the solve (with a strategy of several solves,
     all of it: the best motion so far is returned). ``keep_best`` returns the least-violating iterate of a
     failed solve (see ``CompiledProblem``). ``motion.solve_log`` records every solve the strategy ran
-    (``spacetime.solve_log``), ``motion.extra["provenance"]`` the versions and thread settings, and
-    ``["formulation"]`` every choice made on the way, the strategy with its steps included
+    (``spacetime.solve_log``), ``motion.provenance`` the versions and thread settings, and
+    ``motion.formulation`` every choice made on the way, the strategy with its steps included
     (``formulation["strategy"]``, docs/motion-format.md).
     """
     opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
@@ -72,16 +72,16 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     ctx = SolveContext(problem, opts, request, on_iterate, settings, STRATEGIES)
     m = ctx.run()
     m.solve_log = list(ctx.log)
-    m.extra.setdefault("formulation", {})["strategy"] = strategy_of(m)
+    m.formulation["strategy"] = strategy_of(m)
     return m
 
 
 def strategy_of(m: Motion) -> dict:
     """The strategy that produced ``m`` and its steps (``solve_log.summary`` of ``m.solve_log``), with error
-    control's tolerance, grids and outcome (``extra["error_control"]``) when it ran."""
+    control's tolerance, grids and outcome (``m.error_control``) when it ran."""
     out = summary(m.solve_log)
-    ec = m.extra.get("error_control")
-    if ec:
-        out["error_control"] = {"tolerance": ec["tolerance"], "samples": [r["samples"] for r in ec["rounds"]],
-                                "met": ec["met"]}
+    ec = m.error_control
+    if ec is not None:
+        out["error_control"] = {"tolerance": ec.tolerance, "samples": [r["samples"] for r in ec.rounds],
+                                "met": ec.met}
     return out

@@ -162,7 +162,8 @@ class SymbolicModel:
         return None
 
     def motion_extra(self, Q: np.ndarray, U: np.ndarray, times: np.ndarray) -> dict:
-        """Extra fields of the Motion (``Motion.extra``) this character adds (``times``: the samples')."""
+        """What this character adds to the Motion (``times``: the samples'): the keys of ``sections.Articulated``
+        become ``Motion.articulated``, any other ``Motion.extra``."""
         return {}
 
     def residual(self, h: float) -> ca.Function:
