@@ -141,6 +141,15 @@ def test_version_is_the_package_metadata():
     assert r.returncode == 0 and r.stdout.strip() == f"spacetime {(expected or [st.__version__])[0]}"
 
 
+@pytest.mark.parametrize("module", ["spacetime", "spacetime.cli"])
+def test_python_dash_m_runs_the_command(module):
+    r = subprocess.run([sys.executable, "-m", module, "--version"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout == run("--version").stdout, r.stdout + r.stderr
+    r = subprocess.run([sys.executable, "-m", module, "check", "missing.toml"], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and "missing.toml" in r.stderr, r.stderr
+
+
 def test_help_texts_keep_their_brackets():
     import os
 

@@ -21,51 +21,28 @@
                          weight = <w> makes it soft, then the term's own keys
     [[objective]]        type = "effort" | "smoothness" | ..., name, weight, during, the term's own keys
 
-Every mistake is a SceneError naming the file, the key (``constraint[2].at``) and what was expected.
+Every mistake is a SceneError naming the file, the key (``constraint[2].at``) and what was expected. This
+module reads the sections; ``registry`` holds the character and term types by name and reads a term's
+table, ``values`` the checks of single values. Both are re-exported here.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import functools
-import math
 import tomllib
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from ..basis import BASES, SAMPLES, Basis
 from ..character.base import Character
 from ..character.particle import Particle
 from ..errors import SceneError
 from ..formulation import Formulation
-from ..problem import MAX_MAGNITUDE, Problem, check_fits
+from ..problem import Problem, check_fits
 from ..solver.backends import SOLVERS, SolverOptions
-from ..terms.base import Cost, Goal, Term
-from ..terms.library import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
-from ..terms.timing import At, During
-
-# -- registries: later characters and terms add themselves here --------------------------------------
-CharacterFactory = Callable[[dict, Path, str], Character]
-_CHARACTERS: dict[str, tuple[CharacterFactory, dict[str, str]]] = {}
-_GOALS: dict[str, type[Goal]] = {}
-_COSTS: dict[str, type[Cost]] = {}
-
-
-def register_character(type_name: str, factory: CharacterFactory, keys: dict[str, str]) -> None:
-    """``factory(table, scene_dir, key_prefix)`` builds the character; ``keys`` maps allowed keys to what
-    each expects (for messages)."""
-    _CHARACTERS[type_name] = (factory, keys)
-
-
-def register_goal(type_name: str, cls: type[Goal]) -> None:
-    _GOALS[type_name] = cls
-
-
-def register_cost(type_name: str, cls: type[Cost]) -> None:
-    _COSTS[type_name] = cls
+from .registry import (_CHARACTERS, _COSTS, _GOALS, CharacterFactory, _coerce, _term, _term_fields, kind_of,  # noqa: F401
+                       register_character, register_cost, register_goal)
+from .values import _array, _check_numbers, _number, _numbers, _only, _table
 
 
 def _particle(table: dict, scene_dir: Path, key: str) -> Character:
@@ -81,17 +58,6 @@ def _particle(table: dict, scene_dir: Path, key: str) -> Character:
 
 register_character("particle", _particle, {"type": "'particle'", "mass": "a positive mass in kg",
                                            "dim": "2 or 3", "gravity": "one number per axis (m/s^2)"})
-
-
-def kind_of(cls: type[Term]) -> str:
-    """The ``type = "..."`` a term class answers to in a scene file."""
-    return next(f.default for f in dataclasses.fields(cls) if f.name == "kind")
-
-
-for _cls in (Position, Velocity, ForceBound, KeepOut):
-    register_goal(kind_of(_cls), _cls)
-for _cls in (Effort, Smoothness, Duration):
-    register_cost(kind_of(_cls), _cls)
 
 
 @dataclass
@@ -311,160 +277,6 @@ def _solver(table: dict) -> SolverOptions:
     return SolverOptions(**kw)
 
 
-_TIMING_KEYS = {"name", "at", "during", "weight", "type"}
-
-
-def _term(table: Any, key: str, registry: dict[str, type[Term]], section: str) -> Term:
-    if not isinstance(table, dict):
-        raise SceneError(key, "a table ([[" + section + "]])", table)
-    kind = table.get("type")
-    if not isinstance(kind, str) or kind not in registry:
-        raise SceneError(f"{key}.type", f"one of {', '.join(repr(k) for k in registry)}", kind)
-    cls = registry[kind]
-    own = _term_fields(cls)
-    _only(table, _TIMING_KEYS | set(own), key)
-    kw: dict[str, Any] = {}
-    for name, hint in own.items():
-        if name in table:
-            kw[name] = _coerce(table[name], hint, f"{key}.{name}")
-    term = cls(**kw)
-    if "name" in table:
-        if not isinstance(table["name"], str) or not table["name"]:
-            raise SceneError(f"{key}.name", "a non-empty string", table["name"])
-        term = term.named(table["name"])
-    if "at" in table and "during" in table:
-        raise SceneError(f"{key}", "either 'at' or 'during', not both", None)
-    if "at" in table:
-        at = table["at"]
-        if isinstance(at, str):
-            if at not in ("start", "end"):
-                raise SceneError(f"{key}.at", "a time in seconds or 'start' / 'end'", at)
-            term = term.at(at)
-        else:
-            term = term.at(_number(at, f"{key}.at", "a time in seconds or 'start' / 'end'", positive=False))
-    if "during" in table:
-        d = table["during"]
-        if isinstance(d, list) and d and all(isinstance(x, list) for x in d):  # several phases
-            want = "an interval [t0, t1] in seconds, or several: [[t0, t1], [t2, t3], ...]"
-            ivs = [_numbers(x, f"{key}.during", want) for x in d]
-            if any(len(x) != 2 for x in ivs):
-                raise SceneError(f"{key}.during", want, d)
-            term = term.during_phases(*[tuple(x) for x in ivs])
-        else:
-            d = _numbers(d, f"{key}.during", "an interval [t0, t1] in seconds")
-            if len(d) != 2:
-                raise SceneError(f"{key}.during", "an interval [t0, t1] in seconds", table["during"])
-            term = term.during(*d)
-    if "weight" in table:
-        w = _number(table["weight"], f"{key}.weight", "a positive weight", positive=False)
-        term = term.soft(w) if isinstance(term, Goal) else term.weighted(w)
-    return term
-
-
-@functools.cache
-def _term_fields(cls: type) -> dict[str, Any]:
-    hints = typing.get_type_hints(cls)
-    return {f.name: hints[f.name] for f in dataclasses.fields(cls)
-            if f.init and f.name not in ("name", "when", "weight")}
-
-
-def _coerce(v: Any, hint: Any, key: str) -> Any:
-    origin = typing.get_origin(hint)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(hint) if a is not type(None)]
-        return _coerce(v, args[0], key)
-    if hint is float:
-        return _number(v, key, "a number", positive=False)
-    if hint is int:
-        if not isinstance(v, int) or isinstance(v, bool):
-            raise SceneError(key, "a whole number", v)
-        return v
-    if hint is str:
-        if not isinstance(v, str):
-            raise SceneError(key, "a string", v)
-        return v
-    if hint is bool:
-        if not isinstance(v, bool):
-            raise SceneError(key, "true or false", v)
-        return v
-    if origin is tuple:
-        args = typing.get_args(hint)
-        if len(args) == 2 and args[1] is Ellipsis:
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                v = [v]
-            return tuple(_coerce_item(x, args[0], key) for x in _list(v, key, "a list of numbers"))
-        items = _list(v, key, f"a list of {len(args)} numbers")
-        if len(items) != len(args):
-            raise SceneError(key, f"a list of {len(args)} numbers", v)
-        return tuple(_coerce_item(x, a, key) for x, a in zip(items, args))
-    if origin is dict or hint is dict:
-        if not isinstance(v, dict):
-            raise SceneError(key, "a table", v)
-        return v
-    return v
-
-
-def _coerce_item(x: Any, hint: Any, key: str) -> Any:
-    if hint is float:
-        if not isinstance(x, (int, float)) or isinstance(x, bool):
-            raise SceneError(key, "a list of numbers", x)
-        return _finite(x, key)
-    if hint is str:
-        if not isinstance(x, str):
-            raise SceneError(key, "a list of strings", x)
-        return x
-    return x
-
-
-# -- small validators -------------------------------------------------------------------------------------
-def _check_numbers(v: Any, key: str) -> None:
-    """Every number of the scene is finite (TOML allows ``nan`` and ``inf``) and at most MAX_MAGNITUDE in
-    size (no physical quantity of a scene is larger, and squares of larger ones overflow), except the NLP
-    solver's own ``solver.options``, which IPOPT reads with its own conventions (e.g. 1e19 for infinity)."""
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise SceneError(key or "(scene)", "a finite number", v)
-        if abs(v) > MAX_MAGNITUDE and key != "solver.options" and not key.startswith("solver.options."):
-            raise SceneError(key, f"a number of magnitude at most {MAX_MAGNITUDE:g}", v)
-    elif isinstance(v, dict):
-        for k, x in v.items():
-            _check_numbers(x, f"{key}.{k}" if key else str(k))
-    elif isinstance(v, list):
-        for i, x in enumerate(v):
-            _check_numbers(x, f"{key}[{i}]")
-
-
-def _only(table: dict, allowed: set[str], where: str) -> None:
-    for k in table:
-        if k not in allowed:
-            key = f"{where}.{k}" if where else k
-            raise SceneError(key, f"one of the known keys: {', '.join(sorted(allowed))}", None)
-
-
-def _table(raw: dict, name: str, required: bool = False) -> dict:
-    if name not in raw:
-        if required:
-            raise SceneError(f"[{name}]", f"a [{name}] section", None)
-        return {}
-    t = raw[name]
-    if not isinstance(t, dict):
-        raise SceneError(name, f"a [{name}] table", t)
-    return t
-
-
-def _array(raw: dict, name: str) -> list:
-    v = raw.get(name, [])
-    if not isinstance(v, list):
-        raise SceneError(name, f"an array of tables ([[{name}]])", v)
-    return v
-
-
-def _list(v: Any, key: str, expected: str) -> list:
-    if not isinstance(v, list):
-        raise SceneError(key, expected, v)
-    return v
-
-
 def _refine(v: Any) -> tuple:
     """``[time] refine = [{during = [t0, t1], factor = k}, ...]``: finer stretches of the grid."""
     from ..problem import Refine
@@ -488,28 +300,6 @@ def _refine(v: Any) -> tuple:
             raise SceneError(f"{key}.factor", "a whole number of steps per base interval, at least 1", f)
         out.append(Refine(during[0], during[1], f))
     return tuple(out)
-
-
-def _number(v: Any, key: str, expected: str, positive: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise SceneError(key, expected, v)
-    return _finite(v, key)
-
-
-def _finite(v: int | float, key: str) -> float:
-    """``v`` as a float, if it is finite and at most MAX_MAGNITUDE in size (ints of any size included)."""
-    x = float(v) if abs(v) <= MAX_MAGNITUDE else math.inf
-    if not math.isfinite(x):
-        raise SceneError(key, f"a finite number of magnitude at most {MAX_MAGNITUDE:g}", v)
-    return x
-
-
-def _numbers(v: Any, key: str, expected: str) -> list[float]:
-    items = _list(v, key, expected)
-    for x in items:
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise SceneError(key, expected, v)
-    return [_finite(x, key) for x in items]
 
 
 # -- articulated characters (MJCF) and their terms ----------------------------------------------------------
@@ -576,16 +366,3 @@ def _default_collisions(problem: Problem, table: dict) -> None:
                          "between = ..}", v)
     if on and not any(isinstance(g, Collisions) for g in problem.goals):
         problem.add(Collisions(**kw).named("collisions"), key="character.collisions")
-
-
-def _register_articulated_terms() -> None:
-    from ..terms import articulated as art
-
-    for cls in (art.Pose, art.JointValue, art.Rest, art.JointLimits, art.TorqueBound, art.MaxStep, art.ComConsistency, art.MidpointDynamics,
-                art.Periodic,
-                art.Contact, art.NoPenetration, art.Collisions):
-        register_goal(kind_of(cls), cls)
-    register_cost(kind_of(art.MusclePower), art.MusclePower)
-
-
-_register_articulated_terms()

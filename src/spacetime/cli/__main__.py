@@ -1,0 +1,5 @@
+"""``python -m spacetime.cli``: the ``spacetime`` command."""
+
+from . import main
+
+main()
