@@ -1,5 +1,5 @@
-"""The shape of the source tree: no import cycle among the modules of src/, and nobody outside
-CompiledProblem's own module reaches into its private attributes."""
+"""The shape of the source tree: no import cycle among the modules of src/, every module says its job first
+and is short, and nobody outside CompiledProblem's own module reaches into its private attributes."""
 
 from __future__ import annotations
 
@@ -173,3 +173,29 @@ def test_nothing_outside_compiled_problem_reaches_into_its_private_attributes():
                     and len(n.args) >= 2 and isinstance(n.args[1], ast.Constant) and n.args[1].value in private:
                 offenders.append(f"{path.relative_to(SRC)}:{n.lineno}: {ast.unparse(n)}")
     assert not offenders, "private attributes of CompiledProblem used outside solver/compiled.py:\n" + "\n".join(offenders)
+
+
+MAX_LINES = 520
+#: Modules allowed over MAX_LINES, each with its reason (a module back under the limit must leave the list).
+LONG_MODULES = {
+    "spacetime/sweep.py": "being split",
+}
+
+
+def test_every_module_says_its_job_first_and_is_at_most_520_lines():
+    """Every module of src/ opens with a docstring whose first line says its one job, and has at most
+    MAX_LINES lines (but the LONG_MODULES, each with its reason)."""
+    silent, long = [], {}
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC).as_posix()
+        text = path.read_text()
+        doc = ast.get_docstring(ast.parse(text, rel))
+        if not doc or not doc.splitlines()[0].strip():
+            silent.append(rel)
+        if len(text.splitlines()) > MAX_LINES:
+            long[rel] = len(text.splitlines())
+    assert not silent, "modules without a first docstring line saying their job: " + ", ".join(silent)
+    over = {k: n for k, n in long.items() if k not in LONG_MODULES}
+    assert not over, f"modules over {MAX_LINES} lines (split them, or list them with a reason): {over}"
+    stale = sorted(set(LONG_MODULES) - set(long))
+    assert not stale, f"LONG_MODULES lists modules that are not (or no longer) over {MAX_LINES} lines: {stale}"
