@@ -128,6 +128,22 @@ def mjcf_motion(xml: Path, n: int = 21, duration: float = 1.0, seed: int = 0) ->
     )
 
 
+def simulated_motion(path: Path, t, Q, G, dofs: list[str] | None = None, forces: dict | None = None,
+                     bodies: dict | None = None, scene: dict | None = None, contacts: dict | None = None) -> Motion:
+    """A motion MuJoCo simulated (positions ``Q`` on the times ``t``, generalized forces ``G``) of the MJCF file
+    ``path``, as a solve would write it; ``dofs`` default to the model's joint names, ``contacts`` are tables
+    {name: {body, point, force}}."""
+    if dofs is None:
+        import mujoco
+
+        m = mujoco.MjModel.from_xml_path(str(path))
+        dofs = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+    return Motion(status="optimal", times=t, dofs=dofs, q=np.asarray(Q), forces=forces or {}, bodies=bodies or {},
+                  objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
+                  solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene=scene or {},
+                  articulated=Articulated.of({"model": str(path), "generalized_forces": G, "contacts": contacts or {}}))
+
+
 def mj_inverse_free(m, q, v, a):
     """MuJoCo's inverse dynamics with contacts and constraints switched off: the generalized force that
     produces acceleration a at (q, v), what our Newtonian rows must equal."""

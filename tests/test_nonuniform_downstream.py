@@ -15,9 +15,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from spacetime.motion import Articulated, Motion, SolverInfo, spacings
+from spacetime.motion import Motion, spacings
 from spacetime.validate import (FLIGHT_WARN, FlightReport, closed_loop, controls, energy_balance, flight_check,
                                 inverse_check, replay)
+from synth import simulated_motion
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 DT = 1e-4
@@ -62,12 +63,7 @@ def _simulate(path: Path, t: np.ndarray, q0=None, v0=None, torque=None):
 
 
 def _motion(path: Path, t, Q, G, forces=None, bodies=None, scene=None) -> Motion:
-    m = mujoco.MjModel.from_xml_path(str(path))
-    dofs = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
-    return Motion(status="optimal", times=t, dofs=dofs, q=Q, forces=forces or {}, bodies=bodies or {},
-                  objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
-                  solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene=scene or {},
-                  articulated=Articulated.of({"model": str(path), "generalized_forces": G}))
+    return simulated_motion(path, t, Q, G, forces=forces, bodies=bodies, scene=scene)
 
 
 def _acrobot_on(t: np.ndarray, torque=_torque) -> Motion:

@@ -12,8 +12,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from spacetime.motion import Articulated, Motion, SolverInfo
+from spacetime.motion import Motion
 from spacetime.validate import CLOSED_LOOP_MAX_CORRECTION, OPEN_LOOP_ILL_CONDITIONED, closed_loop, replay
+from synth import simulated_motion
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 
@@ -39,10 +40,7 @@ def _acrobot_motion(n: int, duration: float = 3.0, dt: float = 1e-4) -> tuple[Mo
     u[0] = u[-1] = np.nan                               # the end samples carry no force (Motion convention)
     G = np.zeros((n, m.nv))
     G[:, 1] = u[:, 0]
-    mo = Motion(status="optimal", times=t, dofs=["shoulder", "elbow"], q=np.array(Q), forces={"elbow": u},
-                bodies={}, objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
-                solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene={},
-                articulated=Articulated.of({"model": str(path), "generalized_forces": G}))
+    mo = simulated_motion(path, t, Q, G, dofs=["shoulder", "elbow"], forces={"elbow": u})
     return mo, mujoco.MjModel.from_xml_path(str(path))
 
 

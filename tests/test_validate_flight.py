@@ -13,8 +13,9 @@ import mujoco
 import numpy as np
 from typer.testing import CliRunner
 
-from spacetime.motion import Articulated, Contact, Motion, SolverInfo
+from spacetime.motion import Contact, Motion
 from spacetime.validate import FLIGHT_WARN, flight_check
+from synth import simulated_motion
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 
@@ -64,11 +65,8 @@ def _simulate(m, q0, v0, torque, duration, n, dt=1e-4):
 
 
 def _motion(m, path: Path, t, Q, G) -> Motion:
-    dofs = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
-    return Motion(status="optimal", times=t, dofs=dofs, q=Q, forces={}, bodies={}, objective=0.0,
-                  objective_terms={}, max_violation=0.0, violations=[],
-                  solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene={},
-                  articulated=Articulated.of({"model": str(path), "generalized_forces": G}))
+    return simulated_motion(path, t, Q, G, dofs=[mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+                                                 for j in range(m.njnt)])
 
 
 def _luxo_flight(n):

@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 
 from spacetime.errors import SceneError
-from spacetime.motion import Articulated, Motion, SolverInfo
+from spacetime.motion import Motion
 from spacetime.problem import Refine
 from spacetime.validation import judge
 from spacetime.validation.intervals import DEFAULT_TOLERANCE, interval_replays
+from synth import simulated_motion
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 POINT = np.array([-0.03, 0.0, 0.0])        # on the base, where the luxo scenes put a floor contact
@@ -67,12 +68,9 @@ def _lamp_pushed(n: int, duration: float = 0.3, dt: float = 1e-4) -> Motion:
     U[0] = U[-1] = F[0] = F[-1] = np.nan                 # the end samples carry no force (Motion convention)
     G = np.zeros((n, m.nv))
     G[:, 3:] = U
-    return Motion(status="optimal", times=t, dofs=["root_x", "root_z", "root_pitch", "hip", "elbow", "neck"],
-                  q=np.array(Q), forces={k: U[:, [j]] for j, k in enumerate(("hip", "elbow", "neck"))},
-                  bodies={}, objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
-                  solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene={},
-                  articulated=Articulated.of({"model": str(path), "generalized_forces": G,
-                                              "contacts": {"push": {"body": "base", "point": np.array(P), "force": F}}}))
+    return simulated_motion(path, t, Q, G, dofs=["root_x", "root_z", "root_pitch", "hip", "elbow", "neck"],
+                            forces={k: U[:, [j]] for j, k in enumerate(("hip", "elbow", "neck"))},
+                            contacts={"push": {"body": "base", "point": np.array(P), "force": F}})
 
 
 def test_simulated_contact_phase_replays_with_its_forces_and_converges_at_h3():

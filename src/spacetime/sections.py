@@ -65,6 +65,11 @@ class Reader:
             raise self.bad(key, expected, v)
         return v
 
+    def flag(self, v: Any, key: str) -> bool:
+        if not isinstance(v, bool):
+            raise self.bad(key, "true or false", v)
+        return v
+
     def names(self, v: Any, key: str, what: str) -> list[str]:
         if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
             raise self.bad(key, f"{what}, a list of strings", v)
@@ -208,9 +213,7 @@ class Diagnosis:
     @classmethod
     def read(cls, d: Any, r: Reader, key: str = "diagnosis") -> "Diagnosis":
         d = r.table(d, key, "a table {return_status, restoration_failed, violated, active}")
-        rf = d.get("restoration_failed", False)
-        if not isinstance(rf, bool):
-            raise r.bad(key + ".restoration_failed", "true or false", rf)
+        rf = r.flag(d.get("restoration_failed", False), key + ".restoration_failed")
         return cls(r.text(d.get("return_status", ""), key + ".return_status"), rf,
                    r.table(d.get("violated", {}), key + ".violated", "a table of terms"),
                    r.table(d.get("active", {}), key + ".active", "a table of terms"))
@@ -275,9 +278,7 @@ class ErrorControlLog:
     @classmethod
     def read(cls, d: Any, r: Reader, key: str = "error_control") -> "ErrorControlLog":
         d = r.table(d, key, "a table {tolerance, met, ended, rounds, grid, seconds}")
-        met = r.get(d, "met", key + ".met", "true or false")
-        if not isinstance(met, bool):
-            raise r.bad(key + ".met", "true or false", met)
+        met = r.flag(r.get(d, "met", key + ".met", "true or false"), key + ".met")
         rounds = r.get(d, "rounds", key + ".rounds", "a list of rounds (tables)")
         if not isinstance(rounds, list) or not all(isinstance(x, dict) for x in rounds):
             raise r.bad(key + ".rounds", "a list of rounds (tables)", rounds)
