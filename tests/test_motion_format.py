@@ -230,3 +230,7 @@ def test_hints_and_error_control_are_typed_and_round_trip(tmp_path):
     d["error_control"]["met"] = "no"
     with pytest.raises(ValueError, match=r"error_control\.met"):
         Motion.from_dict(d)
+    d["error_control"]["met"] = False
+    d["hints"] = [{"iterations": 3}]
+    with pytest.raises(ValueError, match=r"hints\[0\]\.kind"):
+        Motion.from_dict(d)
