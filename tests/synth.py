@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spacetime.motion import Motion, SolverInfo
+from spacetime.motion import Articulated, Motion, SolverInfo
 
 FIXTURES = Path(__file__).parent / "fixtures"
 ARM_XML = FIXTURES / "arm.xml"
@@ -62,9 +62,9 @@ def arm_motion(n: int = 41, duration: float = 1.0, times: np.ndarray | None = No
         bodies={b: {"position": np.array(pos[b]), "orientation": np.array(quat[b])} for b in names},
         objective=1.5, objective_terms={"effort": 1.5}, max_violation=1e-9, violations=[],
         solver=SolverInfo("ipopt", 12, 0.1, 0.05, "Solve_Succeeded"), scene=scene,
-        extra={"scene_file": str(FIXTURES / "arm.toml"), "model": "arm.xml",
-               "contacts": {"hand down": {"body": "lower", "point": tip, "force": cforce}},
-               "generalized_forces": tau},
+        scene_file=str(FIXTURES / "arm.toml"),
+        articulated=Articulated.of({"model": "arm.xml", "generalized_forces": tau,
+                                    "contacts": {"hand down": {"body": "lower", "point": tip, "force": cforce}}}),
     )
 
 
@@ -89,7 +89,7 @@ def particle_motion(dim: int = 2, n: int = 31) -> Motion:
                   bodies={"particle": {"position": p, "orientation": np.tile([1.0, 0, 0, 0], (n, 1))}},
                   objective=2.0, objective_terms={"fuel": 2.0}, max_violation=0.0, violations=[],
                   solver=SolverInfo("ipopt", 3, 0.01, 0.01, "Solve_Succeeded"), scene=scene,
-                  extra={"scene_file": "/nonexistent/particle.toml"})
+                  scene_file="/nonexistent/particle.toml")
 
 
 def mjcf_motion(xml: Path, n: int = 21, duration: float = 1.0, seed: int = 0) -> Motion:
@@ -123,9 +123,25 @@ def mjcf_motion(xml: Path, n: int = 21, duration: float = 1.0, seed: int = 0) ->
         objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
         solver=SolverInfo("ipopt", 1, 0.0, 0.0, "Solve_Succeeded"),
         scene={"character": {"type": "mjcf", "model": xml.name}, "time": {"duration": duration, "samples": n}},
-        extra={"scene_file": str(xml.parent / "scene.toml"), "model": xml.name,
-               "generalized_forces": np.zeros((n, model.nv))},
+        scene_file=str(xml.parent / "scene.toml"),
+        articulated=Articulated.of({"model": xml.name, "generalized_forces": np.zeros((n, model.nv))}),
     )
+
+
+def simulated_motion(path: Path, t, Q, G, dofs: list[str] | None = None, forces: dict | None = None,
+                     bodies: dict | None = None, scene: dict | None = None, contacts: dict | None = None) -> Motion:
+    """A motion MuJoCo simulated (positions ``Q`` on the times ``t``, generalized forces ``G``) of the MJCF file
+    ``path``, as a solve would write it; ``dofs`` default to the model's joint names, ``contacts`` are tables
+    {name: {body, point, force}}."""
+    if dofs is None:
+        import mujoco
+
+        m = mujoco.MjModel.from_xml_path(str(path))
+        dofs = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+    return Motion(status="optimal", times=t, dofs=dofs, q=np.asarray(Q), forces=forces or {}, bodies=bodies or {},
+                  objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
+                  solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene=scene or {},
+                  articulated=Articulated.of({"model": str(path), "generalized_forces": G, "contacts": contacts or {}}))
 
 
 def mj_inverse_free(m, q, v, a):

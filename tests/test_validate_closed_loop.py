@@ -12,8 +12,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from spacetime.motion import Motion, SolverInfo
+from spacetime.motion import Motion
 from spacetime.validate import CLOSED_LOOP_MAX_CORRECTION, OPEN_LOOP_ILL_CONDITIONED, closed_loop, replay
+from synth import simulated_motion
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 
@@ -39,10 +40,7 @@ def _acrobot_motion(n: int, duration: float = 3.0, dt: float = 1e-4) -> tuple[Mo
     u[0] = u[-1] = np.nan                               # the end samples carry no force (Motion convention)
     G = np.zeros((n, m.nv))
     G[:, 1] = u[:, 0]
-    mo = Motion(status="optimal", times=t, dofs=["shoulder", "elbow"], q=np.array(Q), forces={"elbow": u},
-                bodies={}, objective=0.0, objective_terms={}, max_violation=0.0, violations=[],
-                solver=SolverInfo("ipopt", 0, 0.0, 0.0, "synthetic"), scene={},
-                extra={"model": str(path), "generalized_forces": G, "contacts": {}})
+    mo = simulated_motion(path, t, Q, G, dofs=["shoulder", "elbow"], forces={"elbow": u})
     return mo, mujoco.MjModel.from_xml_path(str(path))
 
 
@@ -62,12 +60,12 @@ def test_wrong_torques_need_a_large_correction():
     mo, m = _acrobot_motion(121)
     good = closed_loop(mo, m)
     bad = Motion(**{**mo.__dict__, "forces": {"elbow": mo.forces["elbow"] * 1.3 + 0.5}})
-    r = closed_loop(bad, mujoco.MjModel.from_xml_path(mo.extra["model"]))
+    r = closed_loop(bad, mujoco.MjModel.from_xml_path(mo.articulated.model))
     assert not r.ok and r.correction_ratio > CLOSED_LOOP_MAX_CORRECTION, r
     assert r.correction_ratio > 30 * good.correction_ratio, (r, good)
     # the open loop drifts away too: here the hanging swing is well conditioned, so that is a verdict
     assert r.amplification < OPEN_LOOP_ILL_CONDITIONED, r
-    assert replay(bad, mujoco.MjModel.from_xml_path(mo.extra["model"])).final_error > 0.1
+    assert replay(bad, mujoco.MjModel.from_xml_path(mo.articulated.model)).final_error > 0.1
 
 
 def test_sample_spacing_not_a_multiple_of_the_replay_step():
