@@ -177,9 +177,7 @@ def test_nothing_outside_compiled_problem_reaches_into_its_private_attributes():
 
 MAX_LINES = 520
 #: Modules allowed over MAX_LINES, each with its reason (a module back under the limit must leave the list).
-LONG_MODULES = {
-    "spacetime/sweep.py": "being split",
-}
+LONG_MODULES: dict[str, str] = {}
 
 
 def test_every_module_says_its_job_first_and_is_at_most_520_lines():

@@ -43,177 +43,47 @@ Ray), ``"serial"`` (in this process, for debugging).
 
 from __future__ import annotations
 
-import copy
 import csv
 import io
-import itertools
 import json
 import os
-import re
 import tempfile
 import time
 import traceback
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from .errors import SceneError
+from ..errors import SceneError
+from .backends import BACKENDS, _Backend, _backend, _Serial
+from .grid import JUMP_TOL, _chains, grid_neighbours, out_of_line, spread, walk
+from .variants import Variant, _in_variant, _label, parse_vary, product, set_value, split_key
 
-BACKENDS = ("process", "ray", "serial")
-_SEGMENT = re.compile(r"([A-Za-z_][\w-]*)((?:\[[^\]]*\])*)$")
-
-
-# -- what to vary ---------------------------------------------------------------------------------------------
-def parse_vary(spec: str) -> tuple[str, list]:
-    """``KEY=VALUES`` from the command line. VALUES: ``lo:hi:n`` (n evenly spaced numbers, both ends
-    included), a comma-separated list (``0.8,1.0,1.2``; words stay strings), or a JSON array of values
-    (``[[0.5, 0], [1.0, 0]]`` for vector values)."""
-    if "=" not in spec:
-        raise SceneError("--vary", "KEY=VALUES, e.g. time.duration=0.8,1.0 or constraint[b].value[0]=0.5:1.5:5", spec)
-    key, text = (s.strip() for s in spec.split("=", 1))
-    split_key(key)  # a malformed key is an error now, not after the first solves
-    if not text:
-        raise SceneError(f"--vary {key}", "at least one value", text)
-    if text.startswith("["):
-        try:
-            values = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise SceneError(f"--vary {key}", f"a JSON array of values ({exc})", text) from None
-        if not isinstance(values, list) or not values:
-            raise SceneError(f"--vary {key}", "a non-empty JSON array of values", text)
-        return key, values
-    parts = text.split(":")
-    if len(parts) == 3:
-        try:
-            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
-        except ValueError:
-            raise SceneError(f"--vary {key}", "lo:hi:n with numbers lo, hi and a whole count n", text) from None
-        if n < 1:
-            raise SceneError(f"--vary {key}", "lo:hi:n with n >= 1", text)
-        return key, [float(v) for v in np.linspace(lo, hi, n)]
-    return key, [_scalar(v.strip()) for v in text.split(",")]
-
-
-def _scalar(text: str) -> Any:
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
-
-
-def split_key(key: str) -> list[str | int]:
-    """``constraint[landing pose].value[0]`` -> ["constraint", "landing pose", "value", 0]: table keys, the
-    name (or index) of an entry of an array of tables, list indices."""
-    out: list[str | int] = []
-    for seg in _segments(key):
-        m = _SEGMENT.match(seg)
-        if not m:
-            raise SceneError(f"--vary {key}", "dotted keys with optional [name] or [index] selectors, e.g. "
-                             "constraint[b].value[0]", seg)
-        out.append(m.group(1))
-        for sel in re.findall(r"\[([^\]]*)\]", m.group(2)):
-            out.append(int(sel) if re.fullmatch(r"-?\d+", sel.strip()) else sel)
-    return out
-
-
-def _segments(key: str) -> list[str]:
-    segs, depth, cur = [], 0, ""
-    for ch in key:  # dots inside [...] belong to a name
-        depth += ch == "["
-        depth -= ch == "]"
-        if ch == "." and depth == 0:
-            segs.append(cur)
-            cur = ""
-        else:
-            cur += ch
-    segs.append(cur)
-    return segs
-
-
-def set_value(raw: dict, key: str, value: Any) -> None:
-    """Replace the value at ``key`` in a parsed scene table (in place). Arrays and their entries must exist;
-    missing tables and keys are added (the scene parser then says whether they are allowed)."""
-    path = split_key(key)
-    node: Any = raw
-    for i, step in enumerate(path):
-        last = i == len(path) - 1
-        where = key if last else f"{key} (at {step!r})"
-        if isinstance(node, dict) and isinstance(step, str):
-            if last:
-                node[step] = value
-                return
-            if step not in node:
-                if not isinstance(path[i + 1], str):
-                    raise SceneError(where, f"an existing array; the scene has {sorted(node)}", None)
-                node[step] = {}  # a table the scene left out ([solver]); the parser says if it may exist
-            node = node[step]
-        elif isinstance(node, list) and isinstance(step, int):
-            if not -len(node) <= step < len(node):
-                raise SceneError(where, f"an index below {len(node)}", step)
-            if last:
-                node[step] = value
-                return
-            node = node[step]
-        elif isinstance(node, list) and isinstance(step, str):
-            named = [e for e in node if isinstance(e, dict) and e.get("name") == step]
-            if len(named) != 1:
-                names = [e.get("name") for e in node if isinstance(e, dict)]
-                raise SceneError(where, f"the name of exactly one entry; the entries are {names}", step)
-            if last:
-                raise SceneError(key, "a key inside the entry, e.g. [name].value", None)
-            node = named[0]
-        else:
-            raise SceneError(where, "a table key after a table, an index or a name after an array", step)
-
-
-@dataclass
-class Variant:
-    index: int
-    values: dict[str, Any]
-    raw: dict = field(repr=False)
+__all__ = ["BACKENDS", "JUMP_TOL", "SweepResult", "Variant", "check_variants", "grid_neighbours", "out_of_line",
+           "parse_vary", "run", "set_value", "solve_variant", "split_key", "spread", "variants", "walk"]
 
 
 def variants(raw: dict, vary: dict[str, list], scene_dir: Path | str = ".",
              scene_file: str | None = None, check: bool = True) -> list[Variant]:
-    """Every variant of the scene table ``raw``, each with its keys set and (``check``) parsed and transcribed
-    (what ``spacetime check`` does, short of building the NLP) so that a bad one is a ``SceneError`` naming
-    the variant, the key and the file. ``check=False``: only the keys are set (``run`` then checks the
-    variants on its workers, ``check_variants``)."""
-    keys = list(vary)
-    for k in keys:
-        if not isinstance(vary[k], (list, tuple)) or not vary[k]:
-            raise SceneError(f"--vary {k}", "a non-empty list of values", vary[k])
-    out = []
-    for i, combo in enumerate(itertools.product(*(vary[k] for k in keys))):
-        values = dict(zip(keys, combo))
-        r = copy.deepcopy(raw)
-        try:
-            for k, v in values.items():
-                set_value(r, k, v)
-        except SceneError as exc:
-            raise _in_variant(exc, i, values, scene_file) from None
-        out.append(Variant(i, values, r))
+    """Every variant of the scene table ``raw`` (``variants.product``), each with its keys set and
+    (``check``) parsed and transcribed (what ``spacetime check`` does, short of building the NLP) so that a bad
+    one is a ``SceneError`` naming the variant, the key and the file. ``check=False``: only the keys are set
+    (``run`` then checks the variants on its workers, ``check_variants``)."""
+    out = product(raw, vary, scene_file)
     if check:
-        _check_on(_Serial(), out, 1, str(scene_dir), scene_file)
+        _check_on(_Serial(_work), out, 1, str(scene_dir), scene_file)
     return out
-
-
-def _in_variant(exc: SceneError, i: int, values: dict, scene_file: str | None) -> SceneError:
-    return SceneError(f"variant {i} ({_label(values)}): {exc.key}", exc.expected, exc.got,
-                      file=scene_file or exc.file)
 
 
 def check_variants(job: dict) -> dict | None:
     """Parse and transcribe each of ``job["variants"]`` ((index, values, raw) triples) in order: None when
     every one is sound, else the first bad one's SceneError as keywords (picklable, for a worker)."""
-    from .io.scene import scene_from_dict
-    from .transcription import transcribe
+    from ..io.scene import scene_from_dict
+    from ..transcription import transcribe
 
     for i, values, raw in job["variants"]:
         try:
@@ -249,10 +119,6 @@ def _check_on(be: "_Backend", plan: list[Variant], workers: int, scene_dir: str,
         raise SceneError(**bad)
 
 
-def _label(values: dict[str, Any]) -> str:
-    return ", ".join(f"{k}={v!r}" for k, v in values.items())
-
-
 # -- solving one variant (in a worker) -----------------------------------------------------------------------
 def solve_variant(job: dict) -> dict:
     """Solve one variant and return what the parent writes: never raises (an error is part of the result)."""
@@ -260,10 +126,10 @@ def solve_variant(job: dict) -> dict:
     result: dict[str, Any] = {"index": job["index"], "values": job["values"], "warm": False, "retried_cold": False,
                               "start": "cold", "start_from": None}
     try:
-        from .io.report import plot_motion, report_text
-        from .io.scene import scene_from_dict
-        from .motion import Motion
-        from .run import Overrides, run_scene
+        from ..io.report import plot_motion, report_text
+        from ..io.scene import scene_from_dict
+        from ..motion import Motion
+        from ..run import Overrides, run_scene
 
         sc = scene_from_dict(job["raw"], job["scene_dir"])
         sc.path = Path(job["scene_file"])  # recorded in the motion (``attach_scene``)
@@ -305,119 +171,6 @@ class SweepResult:
         return all(r.get("ok") for r in self.rows)
 
 
-def _chains(n: int, k: int) -> list[list[int]]:
-    """``range(n)`` cut into at most ``k`` contiguous pieces of nearly equal length."""
-    k = max(1, min(k, n))
-    bounds = np.linspace(0, n, k + 1).round().astype(int)
-    return [list(range(bounds[i], bounds[i + 1])) for i in range(k) if bounds[i + 1] > bounds[i]]
-
-
-def walk(shape: tuple[int, ...]) -> list[int]:
-    """Every variant of the product grid of ``shape`` (the number of values of each key, in order) once, each
-    one step from the one before along one key: a boustrophedon (reflected mixed-radix Gray code) in which the
-    key with the most values varies fastest (ties: the later key), so that a warm chain moves in the smallest
-    steps the grid has and changes a coarse key only at the end of a line, walking the next line back."""
-    axes = sorted(range(len(shape)), key=lambda a: (shape[a], a))  # slowest first, the longest last
-
-    def snake(dims: list[int]) -> list[tuple[int, ...]]:
-        if not dims:
-            return [()]
-        rest = snake(dims[1:])
-        return [(a, *r) for a in range(dims[0]) for r in (rest if a % 2 == 0 else rest[::-1])]
-
-    out = []
-    for c in snake([shape[a] for a in axes]):
-        coords = [0] * len(shape)
-        for a, x in zip(axes, c):
-            coords[a] = x
-        out.append(int(np.ravel_multi_index(coords, shape)) if shape else 0)
-    return out
-
-
-class _Backend:
-    """Runs a job somewhere (``_work``: a batch of checks or one variant's solve) and hands back a Future of
-    its result."""
-
-    def submit(self, job: dict) -> Future: ...  # pragma: no cover
-
-    def close(self) -> None:
-        pass
-
-
-class _Serial(_Backend):
-    def submit(self, job):
-        f: Future = Future()
-        f.set_result(_work(job))
-        return f
-
-
-class _Processes(_Backend):
-    def __init__(self, workers: int):
-        import multiprocessing
-
-        # One BLAS/OpenMP thread per worker: the workers are the parallelism. Spawned children read the
-        # environment at start-up, so set it around the pool's creation only.
-        self._saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-        for k, v in self._saved.items():
-            if v is None:
-                os.environ[k] = "1"
-        # spawn, not fork: the parent may hold threads (the CLI's live display, BLAS pools) that a forked
-        # child would inherit half-way. The price is Python's rule for spawned pools: a script that starts
-        # a sweep must guard its top level with `if __name__ == "__main__":`.
-        self.context = multiprocessing.get_context("spawn")
-        self.workers = workers
-        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=self.context)
-
-    def submit(self, job):
-        try:
-            return self.pool.submit(_work, job)
-        except BrokenProcessPool:  # a worker died (a crash, out of memory): a fresh pool for the rest
-            self.pool.shutdown(wait=False, cancel_futures=True)
-            self.pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self.context)
-            return self.pool.submit(_work, job)
-
-    def close(self):
-        self.pool.shutdown(wait=True, cancel_futures=True)
-        for k, v in self._saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-
-
-class _Ray(_Backend):
-    def __init__(self, workers: int):
-        try:
-            import ray
-        except ImportError:
-            raise SceneError("--backend", "ray installed (pip install 'spacetime-motion[sweep]')", "ray") from None
-        self.ray = ray
-        self.started = False
-        if not ray.is_initialized():
-            address = os.environ.get("RAY_ADDRESS")
-            if address:
-                ray.init(address=address, log_to_driver=False)
-            else:
-                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-            self.started = True
-        self.remote = ray.remote(num_cpus=1)(_work)
-
-    def submit(self, job):
-        return self.remote.remote(job).future()
-
-    def close(self):
-        if self.started:
-            self.ray.shutdown()
-
-
-def _backend(name: str, workers: int) -> _Backend:
-    if name == "serial":
-        return _Serial()
-    if name == "process":
-        return _Processes(workers)
-    if name == "ray":
-        return _Ray(workers)
-    raise SceneError("--backend", f"one of {', '.join(BACKENDS)}", name)
-
-
 def _solved_before(out: Path, plan: list[Variant]) -> dict[int, tuple[dict, str]]:
     """index -> (its row, its motion.json text) for the variants an earlier run of this sweep solved."""
     try:
@@ -446,7 +199,7 @@ REPAIR_GAIN = 1e-6
 
 
 def _write_summary(out: Path, meta: dict, rows: list[dict]) -> None:
-    from .io.files import write_atomic
+    from ..io.files import write_atomic
 
     done = sorted(rows, key=lambda r: r["index"])
     summary = dict(meta, solved=len(done), optimal=sum(bool(r.get("ok")) for r in done), variants=done)
@@ -463,7 +216,7 @@ def _write_summary(out: Path, meta: dict, rows: list[dict]) -> None:
 
 def _write_variant(out: Path, width: int, r: dict) -> Path:
     """Write one solved variant's files (each atomically) and return its folder."""
-    from .io.files import write_atomic
+    from ..io.files import write_atomic
 
     folder = out / f"{r['index']:0{width}d}"
     folder.mkdir(exist_ok=True)
@@ -533,10 +286,6 @@ def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job
             on_row(r)
 
 
-#: The audit (module docstring): a variant's cost is out of line when it is above what its neighbours along
-#: one key predict (the mean of the two either side; at a line's end the straight line through the next two,
-#: or the parabola through the next three where that is higher) by more than this fraction of it.
-JUMP_TOL = 0.02
 #: The audit solves at least this fraction of the variants from scratch (counting those the chains already
 #: solved so; at least one more), each the farthest from the others (``spread``).
 COLD_CHECK = 0.125
@@ -545,72 +294,6 @@ COLD_CHECK = 0.125
 AUDIT_GAIN = 1e-4
 #: Rounds of looking for costs out of line (each after the re-solves of the round before have settled).
 AUDIT_ROUNDS = 3
-
-
-def grid_neighbours(shape: tuple[int, ...], i: int) -> list[int]:
-    """The variants one step from variant ``i`` along one key, in the product grid of ``shape`` (the number
-    of values of each key, in order)."""
-    coords = np.unravel_index(i, shape)
-    out = []
-    for a in range(len(shape)):
-        for d in (-1, 1):
-            c = [int(x) for x in coords]
-            c[a] += d
-            if 0 <= c[a] < shape[a]:
-                out.append(int(np.ravel_multi_index(c, shape)))
-    return out
-
-
-def out_of_line(shape: tuple[int, ...], cost: dict[int, float | None], tol: float = JUMP_TOL) -> set[int]:
-    """The variants whose cost rises abruptly against their neighbours' trend along some key: on every line
-    of the grid (one key varying, the others fixed) of at least 3 variants, an inner variant whose cost is
-    above the mean of its two neighbours', an end variant above the straight line through the next two (and
-    above the parabola through the next three, where there are three), by more than ``tol`` times its cost.
-    A variant without a cost (None or missing: not optimal) with an optimal neighbour is out of line too."""
-    idx = np.arange(int(np.prod(shape))).reshape(shape)
-    found: set[int] = set()
-    for a in range(len(shape)):
-        for line in np.moveaxis(idx, a, -1).reshape(-1, shape[a]):
-            c = [cost.get(int(i)) for i in line]
-            m = len(c)
-            for p in range(m):
-                if c[p] is None:
-                    if any(0 <= q < m and c[q] is not None for q in (p - 1, p + 1)):
-                        found.add(int(line[p]))
-                    continue
-                if m < 3:
-                    continue
-                if 0 < p < m - 1:
-                    near = (c[p - 1], c[p + 1])
-                    pred = None if None in near else (near[0] + near[1]) / 2
-                else:
-                    inward = (c[1:4] if p == 0 else c[-2:-5:-1]) + [None]  # the next three (or two) inwards
-                    near = inward[:3]
-                    pred = None if None in near[:2] else 2 * near[0] - near[1]
-                    if pred is not None and near[2] is not None:  # the parabola too: a convex trend
-                        pred = max(pred, 3 * near[0] - 3 * near[1] + near[2])
-                if pred is not None and c[p] > pred + tol * abs(c[p]):
-                    found.add(int(line[p]))
-    return found
-
-
-def spread(shape: tuple[int, ...], known: set[int] | list[int], k: int) -> list[int]:
-    """``k`` variants of the product grid of ``shape`` outside ``known``, each in turn the farthest from
-    ``known`` and those picked before it (each key's values scaled to [0, 1], distance summed over the keys;
-    ties to the lowest index)."""
-    n = int(np.prod(shape))
-    xy = np.array(np.unravel_index(np.arange(n), shape), float).T / np.maximum(np.array(shape) - 1, 1)
-    dist = np.full(n, np.inf)
-    for i in known:
-        dist = np.minimum(dist, np.abs(xy - xy[i]).sum(axis=1))
-    dist[list(known)] = -1.0
-    picked: list[int] = []
-    for _ in range(max(0, min(k, n - len(set(known))))):
-        j = int(np.argmax(dist))
-        picked.append(j)
-        dist = np.minimum(dist, np.abs(xy - xy[j]).sum(axis=1))
-        dist[j] = -1.0
-    return picked
 
 
 def _motion_file(out: Path, r: dict) -> str | None:
@@ -731,7 +414,7 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     (with ``warm``): the audit, with ``cold_check`` (0 to 1, else a SceneError naming ``--cold-check``) the
     fraction of variants it solves from scratch at least; ``progress`` is called for each row either
     replaces too. ``OUT/sweep.json``'s ``audit`` counts the audit's solves and replacements and its time."""
-    from .io.scene import load_scene
+    from ..io.scene import load_scene
 
     scene = Path(scene)
     plan = variants(load_scene(scene).raw, vary, scene.parent, scene_file=str(scene), check=False)
@@ -764,7 +447,7 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
         if progress is not None:
             progress(r, len(rows), len(plan))
 
-    be = _backend(backend, workers)
+    be = _backend(backend, workers, _work)
     try:
         _check_on(be, plan, workers, str(scene.parent.resolve()), str(scene))  # every variant, before anything is written
         out.mkdir(parents=True, exist_ok=True)
