@@ -26,6 +26,8 @@ Auto = Literal["auto"]
 Switch = Union[bool, Auto]
 Push = Literal["coefficients", "samples"]
 PUSHES = ("coefficients", "samples")
+Scheme = Literal["finite-differences", "hermite-simpson"]
+SCHEMES = ("finite-differences", "hermite-simpson")
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,10 @@ class Formulation:
     - ``stagewise``: articulated NLPs get their Jacobian and Lagrangian Hessian assembled stage by stage
       (``transcription.stagewise``; False: CasADi's over the whole expanded NLP). The same derivatives.
     - ``collision_aggregate``: one soft-minimum row per collision pair and pose (False: one row per vertex).
+    - ``transcription``: the scheme that turns the dynamics into rows: ``"finite-differences"`` (the
+      seed's three-point Newtonian rows on the samples, ``transcription.nlp``) or ``"hermite-simpson"``
+      (collocation with states and midpoints, ``transcription.collocation``; contact-free figures on a
+      uniform grid in the samples basis).
     """
 
     weak_newton_finest: Switch = "auto"
@@ -64,6 +70,7 @@ class Formulation:
     ghost_rest: bool = True
     stagewise: bool = True
     collision_aggregate: bool = True
+    transcription: Scheme = "finite-differences"
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -140,6 +147,9 @@ def check_field(name: str, v: Any, key: str) -> None:
     elif name in ("reduced_push_bspline", "reduced_push_wavelet"):
         if v not in PUSHES:
             raise SceneError(key, " or ".join(f'"{p}"' for p in PUSHES), v)
+    elif name == "transcription":
+        if v not in SCHEMES:
+            raise SceneError(key, " or ".join(f'"{p}"' for p in SCHEMES), v)
 
 
 def finest_step(problem: "Problem") -> float:

@@ -22,6 +22,7 @@ def to_motion(tr: Transcription, nlp: dict, x: np.ndarray, g: np.ndarray, status
     costs = np.asarray(nlp["costs"](x)).ravel()
     poses = tr.model.body_poses(Q)
     extra: dict = dict(tr.model.motion_extra(Q, U, tr.times_of(x)))
+    extra.update(tr.motion_extra(x))
     if status != "optimal":
         extra["active_bounds"] = active_bounds(tr, nlp, x, g, bounds)
     if not (tr.basis_q.is_identity and tr.basis_u.is_identity):

@@ -14,3 +14,4 @@ from . import articulated as _articulated  # noqa: E402,F401
 from . import contact as _contact  # noqa: E402,F401
 from . import guards as _guards  # noqa: E402,F401
 from . import collisions as _collisions  # noqa: E402,F401
+from . import collocation as _collocation  # noqa: E402,F401  (registers "hermite-simpson" with transcribe)

@@ -97,7 +97,7 @@ class Transcription:
                              f"({type(problem.character).__name__}) cannot float yet", "{min, max}")
 
         #: where every unknown sits in w (``transcription.layout``)
-        self.layout = lay = Layout(grid, nq, self.model.channels, self.basis_q, self.basis_u)
+        self.layout = lay = self._make_layout(grid, nq, self.model.channels, self.basis_q, self.basis_u)
         self.q_idx, self.u_idx, self.nw, self.T_idx, self.x_stage = lay.q_idx, lay.u_idx, lay.nw, lay.T_idx, lay.x_stage
         self.channel_cols = self._channel_cols = lay.channel_cols
         k = lay.nw
@@ -133,6 +133,14 @@ class Transcription:
         for cost in problem.costs:
             self._add_cost_term(cost)
         self._nlp: dict | None = None
+
+    def _make_layout(self, grid: TimeGrid, nq: int, channels, basis_q: Operator, basis_u: Operator) -> Layout:
+        """Where the unknowns sit (``transcription.layout``); a sibling transcription adds its own unknowns."""
+        return Layout(grid, nq, channels, basis_q, basis_u)
+
+    def motion_extra(self, x: np.ndarray) -> dict:
+        """Fields of the Motion (``Motion.extra``) this transcription adds for the unknowns ``x`` (none here)."""
+        return {}
 
     def phase_knots(self) -> np.ndarray:
         """Normalized times where a hard contact's held samples (its phases and one sample either side) end
@@ -468,5 +476,16 @@ class _WithParameters:
 def transcribe(problem: Problem, formulation: Formulation | None = None,
                shared: SharedDynamics | None = None) -> Transcription:
     """The sparse NLP of ``problem`` on its sample grid (``formulation``: instead of ``problem.formulation``;
-    ``shared``: the dynamics the solve's other grids share, ``transcription.shared``)."""
-    return Transcription(problem, formulation=formulation, shared=shared)
+    ``shared``: the dynamics the solve's other grids share, ``transcription.shared``), by the scheme the
+    formulation's ``transcription`` names (``register_scheme``: finite differences here,
+    ``transcription.collocation`` registers Hermite-Simpson)."""
+    scheme = _SCHEMES[(formulation or problem.formulation).transcription]
+    return scheme(problem, formulation=formulation, shared=shared)
+
+
+_SCHEMES: dict[str, type[Transcription]] = {"finite-differences": Transcription}
+
+
+def register_scheme(name: str, cls: type[Transcription]) -> None:
+    """Teach ``transcribe`` another transcription, selected by ``Formulation.transcription == name``."""
+    _SCHEMES[name] = cls

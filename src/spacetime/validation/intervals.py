@@ -1,7 +1,8 @@
 """One-interval replays in every phase: the local error of the discretization, measured by MuJoCo.
 
 For every interval [t_i, t_{i+1}] MuJoCo starts at the plan's state -- q_i and the velocity the
-transcription's differences give there (``central`` at interior samples, ``one_sided`` at the ends) --
+transcription's differences give there (``central`` at interior samples, ``one_sided`` at the ends), or the
+velocity the motion carries as a state (``extra["velocities"]``, a collocation's) --
 applies the plan's actuation (``controls``, linear between the samples, as ``replay`` does) and, where
 contacts act, the plan's contact forces as external generalized forces J^T F (``mj_jac`` at the contact's
 body-fixed point, the force linear between the samples; MuJoCo's own floor contacts and constraints off),
@@ -146,6 +147,15 @@ def plan_state_velocities(m, Q: np.ndarray, t: np.ndarray) -> np.ndarray:
     return V
 
 
+def plan_velocities(motion: Motion, m, Q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """[n, nv] the plan's velocity on every sample: the motion's own velocity states when it carries them
+    (``extra["velocities"]``: a collocation transcription's), else ``plan_state_velocities``."""
+    V = motion.extra.get("velocities")
+    if V is not None and np.shape(V) == (len(t), m.nv):
+        return np.asarray(V, float)
+    return plan_state_velocities(m, Q, t)
+
+
 def interval_replays(motion: Motion, m=None, timestep: float = 1e-4) -> IntervalReport:
     """MuJoCo's one-interval replays of every interval of the motion (module docstring)."""
     import mujoco
@@ -158,7 +168,7 @@ def interval_replays(motion: Motion, m=None, timestep: float = 1e-4) -> Interval
     n = len(t)
     dt = spacings(t)
     C = controls(motion, m)
-    V = plan_state_velocities(m, Q, t)
+    V = plan_velocities(motion, m, Q, t)
     weight = float(mujoco.mj_getTotalmass(m)) * float(np.linalg.norm(m.opt.gravity))
     contacts = []
     for ct in motion.extra.get("contacts", {}).values():

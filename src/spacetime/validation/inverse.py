@@ -68,7 +68,9 @@ def _variational_rows(m, d, Q: np.ndarray, t: np.ndarray, V: np.ndarray) -> np.n
 
 
 def inverse_check(motion: Motion, m=None) -> InverseReport:
-    """MuJoCo's inverse dynamics at the samples against the motion's applied forces. A motion solved with
+    """MuJoCo's inverse dynamics at the samples against the motion's applied forces, at the velocities and
+    accelerations the motion carries as states (``extra["velocities"]``, ``extra["accelerations"]``: a
+    collocation's) or else its central differences. A motion solved with
     ``discretization = "variational"`` is checked against the same discrete Euler-Lagrange rows, built
     from MuJoCo's mass matrix and mj_inverse (``_variational_rows``), not against central differences."""
     import mujoco
@@ -80,6 +82,9 @@ def inverse_check(motion: Motion, m=None) -> InverseReport:
     n = Q.shape[0]
     t = np.asarray(motion.times, float)
     V, A = _differences(m, Q, t)
+    own = motion.extra.get("velocities"), motion.extra.get("accelerations")
+    if all(x is not None and np.shape(x) == (n, m.nv) for x in own):  # a collocation's own states
+        V, A = np.asarray(own[0], float)[1:-1], np.asarray(own[1], float)[1:-1]
     rows = _variational_rows(m, mujoco.MjData(m), Q, t, V) \
         if discretization_of(motion) == "variational" and m.nq == m.nv and n > 2 else None
     G = np.asarray(motion.extra["generalized_forces"], float)

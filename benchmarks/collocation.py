@@ -1,0 +1,73 @@
+"""Finite differences against Hermite-Simpson: unknowns, iterations, time, cost and local error per grid.
+
+    PYTHONPATH=src python benchmarks/collocation.py [particle cartpole acrobot] [--samples 26,51,101,201]
+
+Each example is solved by ``spacetime.solve`` (its default strategy) with each transcription at each sample
+count. The error column is the worst one-interval replay error (``spacetime.validation.intervals``: MuJoCo,
+RK4, from the plan's state with its forces; rad, translations in m / L) for the articulated figures, and the
+cost's distance from the analytic optimum 108.2361 for the particle (which has no MuJoCo model). Read off
+"unknowns and time to reach the same error" by going down each transcription's rows to the first error
+below a tolerance. Prints a Markdown table and writes benchmarks/results/collocation.json.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _harness import write  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SCHEMES = ("finite-differences", "hermite-simpson")
+PARTICLE_OPTIMUM = 108.2361
+
+
+def run(name: str, samples: int, scheme: str) -> dict:
+    import numpy as np
+
+    import spacetime
+    from spacetime.formulation import Formulation
+    from spacetime.io.scene import load_scene
+    from spacetime.transcription import transcribe
+    from spacetime.validation.intervals import interval_replays
+
+    p = replace(load_scene(ROOT / "examples" / f"{name}.toml").problem, samples=samples,
+                formulation=Formulation(transcription=scheme))
+    t0 = time.perf_counter()
+    m = spacetime.solve(p)
+    wall = time.perf_counter() - t0
+    if name == "particle":
+        err = abs(m.objective - PARTICLE_OPTIMUM)
+    else:
+        err = float(np.max(interval_replays(m).normalized))
+    return {"example": name, "transcription": scheme, "samples": samples, "unknowns": int(transcribe(p).nw),
+            "iterations": int(m.solver.iterations), "time_s": round(wall, 3), "status": m.status,
+            "cost": float(m.objective), "error": err}
+
+
+def main(argv: list[str]) -> None:
+    names = [a for a in argv if not a.startswith("--")] or ["particle", "cartpole", "acrobot"]
+    counts = [26, 51, 101, 201]
+    for a in argv:
+        if a.startswith("--samples"):
+            counts = [int(x) for x in a.split("=", 1)[1].split(",")]
+    rows = []
+    print("| example | transcription | samples | unknowns | iterations | time (s) | cost | worst error |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name in names:
+        for scheme in SCHEMES:
+            for n in counts:
+                r = run(name, n, scheme)
+                rows.append(r)
+                st = "" if r["status"] == "optimal" else f" ({r['status']})"
+                print(f"| {name} | {scheme} | {n} | {r['unknowns']} | {r['iterations']} | {r['time_s']:.2f} | "
+                      f"{r['cost']:.4f}{st} | {r['error']:.2e} |", flush=True)
+    write("collocation", rows, {"samples": counts})
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
