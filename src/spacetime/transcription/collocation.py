@@ -23,7 +23,11 @@ grid, so every term that reads positions or forces is posed at the knots. What t
 ``Velocity`` or ``Rest`` goal holds the velocity state v_k (no difference quotient); an ``Effort`` is
 Simpson's rule over knots and midpoints, (h / 6) (|u_k|^2 + 4 |u_m|^2 + |u_{k+1}|^2); a hard per-component
 force box (``TorqueBound``, ``ForceBound``) bounds the end knots' and the midpoints' forces as it bounds
-their neighbouring interior knots'. Joint limits and other position terms hold at the knots only.
+their neighbouring interior knots', and a hard ``ForceBound`` magnitude holds at those too. Joint limits and other position terms hold at the knots only.
+
+Derivatives: the dynamics are differentiated once per interval, as one function of the interval's unknowns
+(``interval_rows``), and scattered into the NLP's sparsity (``stagewise.derivative_functions``, as the
+finite differences' stage rows are); the other rows and the objective by CasADi.
 
 Not yet: contact terms (``Contact``, ``NoPenetration``), quaternion coordinates, reduced bases, refined
 grids, a free duration, muscles, periodicity and the finite-difference grid guards: each is a SceneError.
@@ -170,27 +174,49 @@ class HermiteSimpson(Transcription):
 
     # -- dynamics ---------------------------------------------------------------------------------------
     def _add_dynamics(self) -> None:
-        """Inverse dynamics at the knots and midpoints, Simpson's defects on every interval."""
+        """Inverse dynamics at the knots and midpoints, Simpson's defects on every interval: knot 0's rows,
+        then the other knots', the midpoints', the position and the velocity defects (``_dyn_blocks``: where
+        each block starts among the rows, for the stage-wise derivatives)."""
         lay, n, h = self.layout, self.n, self.h
         self.V, self.A, self.Uk = self._mat(lay.v_idx), self._mat(lay.a_idx), self._mat(lay.uk_idx)
         self.Am, self.Um = self._mat(lay.am_idx), self._mat(lay.um_idx)
         self._inverse = f = continuous_residual(self.model)
         nr = f.size1_out(0)
-        Q, V, A = self.Q, self.V, self.A
-        Rk = f.map(n)(Q, V, A, self.Uk)
-        st = np.repeat(np.arange(n), nr)
-        self._push(h**2 * ca.vec(Rk), 0.0, 0.0, DYNAMICS, self.times[st], st, scale=h**2)
+        Q, V, A, Uk = self.Q, self.V, self.A, self.Uk
+        self._dyn_blocks: list[int] = []
+        R0 = f(Q[:, 0], V[:, 0], A[:, 0], Uk[:, 0])
+        self._push(h**2 * R0, 0.0, 0.0, DYNAMICS, np.full(nr, self.times[0]), np.zeros(nr, int), scale=h**2)
         if n < 2:
             return
+        Rk = f.map(n - 1)(Q[:, 1:], V[:, 1:], A[:, 1:], Uk[:, 1:])
         Qm, Vm = self._midpoint_state(Q, V, A)
         Rm = f.map(n - 1)(Qm, Vm, self.Am, self.Um)
         Dq = Q[:, 1:] - Q[:, :-1] - h / 6 * (V[:, :-1] + 4 * Vm + V[:, 1:])
         Dv = V[:, 1:] - V[:, :-1] - h / 6 * (A[:, :-1] + 4 * self.Am + A[:, 1:])
         tm = self.times[:-1] + 0.5 * np.diff(self.times)
-        for R, scale in ((Rm, h**2), (Dq, 1.0), (Dv, h)):
+        for R, scale, t in ((Rk, h**2, self.times[1:]), (Rm, h**2, tm), (Dq, 1.0, tm), (Dv, h, tm)):
             m = R.shape[0]
-            stages = np.repeat(np.arange(1, n), m)
-            self._push(scale * ca.vec(R), 0.0, 0.0, DYNAMICS, np.repeat(tm, m), stages, scale=scale)
+            self._dyn_blocks.append(len(self._blocks))
+            self._push(scale * ca.vec(R), 0.0, 0.0, DYNAMICS, np.repeat(t, m), np.repeat(np.arange(1, n), m),
+                       scale=scale)
+
+    def interval_rows(self) -> ca.Function:
+        """The rows of interval k as one function of its unknowns (z_k, m_k, z_{k+1}), z = (q, v, a, u) of a
+        knot and m = (a_m, u_m) of the midpoint: knot k+1's inverse dynamics, the midpoint's, the position
+        and the velocity defects, each times its scale (what the stage-wise derivatives differentiate)."""
+        nq, nu, h = self.nq, self.nu, self.h
+        f = self._inverse
+        za, zb = ca.SX.sym("z_k", 3 * nq + nu), ca.SX.sym("z_next", 3 * nq + nu)
+        mm = ca.SX.sym("m_k", nq + nu)
+        split = lambda z: (z[:nq], z[nq:2 * nq], z[2 * nq:3 * nq], z[3 * nq:])  # noqa: E731
+        qa, va, aa, ua = split(za)
+        qb, vb, ab, ub = split(zb)
+        am, um = mm[:nq], mm[nq:]
+        qm = 0.5 * (qa + qb) + h / 8 * (va - vb)
+        vm = 0.5 * (va + vb) + h / 8 * (aa - ab)
+        out = ca.vertcat(h**2 * f(qb, vb, ab, ub), h**2 * f(qm, vm, am, um),
+                         qb - qa - h / 6 * (va + 4 * vm + vb), h * (vb - va - h / 6 * (aa + 4 * am + ab)))
+        return ca.Function("interval", [za, mm, zb], [out], ["z_k", "m_k", "z_next"], ["r"])
 
     def _midpoint_state(self, Q, V, A):
         """(q_m, v_m) on every interval: the cubic Hermite interpolant's at the midpoint."""
@@ -203,9 +229,41 @@ class HermiteSimpson(Transcription):
         """The inverse-dynamics residuals at the interior knots (nr x n-2), as ``pointwise_residual`` reads them."""
         return self._inverse.map(self.n)(self.Q, self.V, self.A, self.Uk)[:, 1:-1]
 
-    def stagewise_derivatives(self, expand: bool = True, compile_fn=None):
-        """None: CasADi derives this NLP whole (the stage-wise assembly is the finite differences')."""
-        return None
+    def stagewise_derivatives(self, expand: bool = True, compile_fn=None) -> dict[str, ca.Function] | None:
+        """``jac_g`` and ``hess_lag`` for ``nlpsol`` with the dynamics differentiated once per interval
+        (``interval_rows``, mapped and scattered by ``stagewise.derivative_functions``; the rows are disjoint
+        per interval, their Hessians sum where intervals share a knot); knot 0's rows, the other rows and the
+        objective by CasADi. None with ``Formulation.stagewise`` off."""
+        if not self.formulation.stagewise or self.n < 2:
+            return None
+        nlp = self.nlp()
+        key = ("stagewise", bool(expand), compile_fn is not None)
+        if key not in nlp:
+            nlp[key] = self._interval_derivatives(nlp, expand, compile_fn)
+        return nlp[key]
+
+    def _interval_derivatives(self, nlp: dict, expand: bool, compile_fn) -> dict[str, ca.Function]:
+        from .stagewise import StageRows, derivative_functions
+
+        blocks, n, nq = self._blocks, self.n, self.nq
+        starts = np.r_[0, np.cumsum([len(b.lb) for b in blocks])]
+        perm = nlp["perm"]
+        where = np.empty(len(perm), int)
+        where[perm] = np.arange(len(perm))  # concatenated row -> row of g
+        k = np.arange(n - 1)
+        rows = np.hstack([where[starts[b] + k[:, None] * nq + np.arange(nq)] for b in self._dyn_blocks])
+        lay = self.layout
+        width = lay.um_idx[0, -1] + 1 + 3 * nq + self.nu - lay.q_idx[0, 0]  # z_k, m_k, z_{k+1}: contiguous
+        inputs = lay.q_idx[:-1, :1] + np.arange(width)
+        stage = set(self._dyn_blocks)
+        cat = np.concatenate([np.arange(starts[b], starts[b + 1]) for b in range(len(blocks)) if b not in stage])
+        order = np.argsort(where[cat], kind="stable")
+        rest_rows = where[cat][order]
+        others = [b.expr for i, b in enumerate(blocks) if i not in stage]
+        g_rest = ca.vertcat(*others)[order.tolist()] if len(cat) else ca.MX(0, 1)
+        stages = StageRows(self.interval_rows(), inputs, rows, 1.0)
+        return derivative_functions(self.w, nlp["f"], nlp["g"], g_rest, rest_rows, len(perm), stages, expand,
+                                    compile_fn)
 
     # -- goals and costs that read the state ------------------------------------------------------------
     def _goal_blocks(self, goal: Goal) -> list[Rows]:
@@ -213,7 +271,28 @@ class HermiteSimpson(Transcription):
             return self._velocity(goal)
         if isinstance(goal, Rest):
             return self._rest(goal)
-        return super()._goal_blocks(goal)
+        blocks = super()._goal_blocks(goal)
+        if isinstance(goal, ForceBound) and not goal.is_soft and goal.form == "squared" and goal.max is not None:
+            blocks += self._magnitude_beyond_interior(goal)
+        return blocks
+
+    def _magnitude_beyond_interior(self, goal: ForceBound) -> list[Rows]:
+        """|f|^2 <= max^2 also on the end knots and the midpoints the goal's timing reaches (the compiler
+        poses it on the interior knots)."""
+        n = self.n
+        inside = set(samples_in(goal.when, self.times))
+        cols = self.layout.channel_cols[goal.force].tolist()
+        out = []
+        ends = [i for i in (0, n - 1) if i in inside]
+        if ends:
+            F = self.Uk[cols, ends]
+            out.append(rows_of(goal.name, ca.sum1(F * F).T, -np.inf, goal.max**2, self.times[ends], ends))
+        mids = [k for k in range(n - 1) if k in inside or k + 1 in inside]
+        if mids:
+            F = self.Um[cols, mids]
+            t = self.times[mids] + 0.5 * np.diff(self.times)[mids]
+            out.append(rows_of(goal.name, ca.sum1(F * F).T, -np.inf, goal.max**2, t, np.asarray(mids) + 1))
+        return out
 
     def point_velocities(self, body, point, samples: Sequence[int]) -> ca.MX:
         """World velocities (dim x len(samples)) of a body point at the given knots: (dp/dq) v_k."""
