@@ -1,6 +1,6 @@
-"""Finite differences against Hermite-Simpson: unknowns, iterations, time, cost and local error per grid.
+"""Finite differences against Hermite-Simpson (both forms): unknowns, iterations, time, cost, local error.
 
-    PYTHONPATH=src python benchmarks/collocation.py [particle cartpole acrobot] [--samples 26,51,101,201]
+    PYTHONPATH=src python benchmarks/collocation.py [particle cartpole acrobot] [--samples=26,51,101,201]
 
 Each example is solved by ``spacetime.solve`` (its default strategy) with each transcription at each sample
 count. The error column is the worst one-interval replay error (``spacetime.validation.intervals``: MuJoCo,
@@ -8,7 +8,8 @@ RK4, from the plan's state with its forces; rad, translations in m / L) for the 
 cost's distance from the analytic optimum 108.2361 for the particle (which has no MuJoCo model). Read off
 "unknowns and time to reach the same error" by going down each transcription's rows to the first error
 below a tolerance. The articulated figures are also solved by both transcriptions from the finite differences'
-optimum on the finest grid (single solves), so that the two can be compared on one local optimum. Prints a Markdown table and writes benchmarks/results/collocation.json.
+optimum on the finest grid (single solves), so that the two can be compared on one local optimum.
+Prints a Markdown table and writes benchmarks/results/collocation.json.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _harness import write  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-SCHEMES = ("finite-differences", "hermite-simpson")
+SCHEMES = ("finite-differences", "hermite-simpson", "hermite-simpson-separated")
 PARTICLE_OPTIMUM = 108.2361
 
 

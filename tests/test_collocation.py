@@ -15,12 +15,13 @@ from spacetime.errors import SceneError
 from spacetime.formulation import Formulation
 from spacetime.io.scene import load_scene, scene_from_dict
 from spacetime.transcription import transcribe
-from spacetime.transcription.collocation import HermiteSimpson
+from spacetime.transcription.collocation import HermiteSimpson, SeparatedHermiteSimpson
 from spacetime.transcription.derivcheck import check_derivatives
 from spacetime.validation.intervals import interval_replays
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 HS = Formulation(transcription="hermite-simpson")
+SEPARATED = Formulation(transcription="hermite-simpson-separated")
 
 
 def _problem(name: str, samples: int, formulation: Formulation = Formulation()):
@@ -29,7 +30,23 @@ def _problem(name: str, samples: int, formulation: Formulation = Formulation()):
 
 def test_the_formulation_selects_the_transcription():
     assert type(transcribe(_problem("particle", 11))).__name__ == "Transcription"
-    assert isinstance(transcribe(_problem("particle", 11, HS)), HermiteSimpson)
+    assert type(transcribe(_problem("particle", 11, HS))) is HermiteSimpson
+    assert type(transcribe(_problem("particle", 11, SEPARATED))) is SeparatedHermiteSimpson
+
+
+def test_the_two_forms_have_one_solution():
+    """Compressed and separated Hermite-Simpson are one discretization: from one start they reach the same
+    optimum, the compressed with 2 nq + 2 nu unknowns per interval instead of 4 nq + 2 nu."""
+    a = _problem("cartpole", 31, HS)
+    b = _problem("cartpole", 31, SEPARATED)
+    start = spacetime.solve(_problem("cartpole", 61))
+    ma = spacetime.solve(a, init=start, multistart=False)
+    mb = spacetime.solve(b, init=start, multistart=False)
+    assert ma.status == mb.status == "optimal"
+    assert ma.objective == pytest.approx(mb.objective, rel=1e-7)
+    assert np.allclose(ma.q, mb.q, atol=1e-5)
+    assert np.allclose(ma.extra["accelerations"], mb.extra["accelerations"], atol=1e-3)
+    assert transcribe(a).nw == 31 * 5 + 30 * 1 and transcribe(b).nw == 31 * 7 + 30 * 3
 
 
 @pytest.mark.parametrize("n", [3, 6, 11])
@@ -105,17 +122,21 @@ def test_acrobot_replays_better_than_fd():
     assert np.allclose(hs.extra["velocities"][-1], 0.0, atol=1e-6)
 
 
+@pytest.mark.parametrize("form", [HS, SEPARATED], ids=["compressed", "separated"])
 @pytest.mark.parametrize("name", ["particle", "cartpole", "acrobot"])
-def test_derivatives_are_exact(name):
-    tr = transcribe(_problem(name, 7, HS))
+def test_derivatives_are_exact(name, form):
+    """CasADi's derivatives, and for the figures the ones assembled per interval, against central
+    differences."""
+    tr = transcribe(_problem(name, 7, form))
     chk = check_derivatives(tr)
     assert chk.columns_checked > 0
     assert chk.ok(1e-5), str(chk)
 
 
-def test_contacts_are_refused_clearly():
+@pytest.mark.parametrize("form", [HS, SEPARATED], ids=["compressed", "separated"])
+def test_contacts_are_refused_clearly(form):
     with pytest.raises(SceneError, match="hermite-simpson does not handle contact terms yet"):
-        transcribe(_problem("luxo-jump", 41, HS))
+        transcribe(_problem("luxo-jump", 41, form))
 
 
 def test_a_bad_transcription_is_a_scene_error():

@@ -26,8 +26,8 @@ Auto = Literal["auto"]
 Switch = Union[bool, Auto]
 Push = Literal["coefficients", "samples"]
 PUSHES = ("coefficients", "samples")
-Scheme = Literal["finite-differences", "hermite-simpson"]
-SCHEMES = ("finite-differences", "hermite-simpson")
+Scheme = Literal["finite-differences", "hermite-simpson", "hermite-simpson-separated"]
+SCHEMES = ("finite-differences", "hermite-simpson", "hermite-simpson-separated")
 
 
 @dataclass(frozen=True)
@@ -54,9 +54,10 @@ class Formulation:
       (``transcription.stagewise``; False: CasADi's over the whole expanded NLP). The same derivatives.
     - ``collision_aggregate``: one soft-minimum row per collision pair and pose (False: one row per vertex).
     - ``transcription``: the scheme that turns the dynamics into rows: ``"finite-differences"`` (the
-      seed's three-point Newtonian rows on the samples, ``transcription.nlp``) or ``"hermite-simpson"``
-      (collocation with states and midpoints, ``transcription.collocation``; contact-free figures on a
-      uniform grid in the samples basis).
+      seed's three-point Newtonian rows on the samples, ``transcription.nlp``), ``"hermite-simpson"``
+      (collocation with states and midpoints, compressed form, ``transcription.collocation``; contact-free
+      figures on a uniform grid in the samples basis) or ``"hermite-simpson-separated"`` (the same scheme
+      with the accelerations as unknowns held by inverse-dynamics rows).
     """
 
     weak_newton_finest: Switch = "auto"

@@ -1,11 +1,15 @@
 """The Hermite-Simpson collocation transcription: a sibling of the finite differences (``nlp``) on the same parts.
 
-Separated form in the accelerations, compressed in the midpoint states. The unknowns, stage by stage
-(``CollocationLayout``), are at every knot t_k (the problem's samples) the state (q_k, v_k), the
-acceleration a_k and the forces u_k (the end knots included), and on every interval [t_k, t_{k+1}] of step
-h the midpoint's acceleration a_m and forces u_m. The dynamics hold as the continuous inverse-dynamics
-residual r(q, v, a, u) = 0 (``continuous_residual``: m a - u - m g for the particle, M(q) a + c(q, v) -
-B u for an articulated figure) at every knot and every midpoint, whose state is the cubic Hermite
+Two forms of one scheme, with the same discrete solutions. ``"hermite-simpson"`` (``HermiteSimpson``) is
+the compressed form (Kelly's): the unknowns, stage by stage (``CollocationLayout``), are at every knot t_k
+(the problem's samples) the state (q_k, v_k) and the forces u_k (the end knots included), and on every
+interval [t_k, t_{k+1}] of step h the midpoint's forces u_m; the accelerations are the forward dynamics'
+a = -M(q)^-1 r(q, v, 0, u) of the continuous inverse-dynamics residual r(q, v, a, u) (``continuous_residual``:
+m a - u - m g for the particle, M(q) a + c(q, v) - B u for an articulated figure; M = dr/da). Fewer
+unknowns per interval (2 nq + 2 nu), which is the measure this scheme exists for.
+``"hermite-simpson-separated"`` (``SeparatedHermiteSimpson``) keeps the accelerations a_k, a_m as unknowns
+held by the rows r(q, v, a, u) = 0 at every knot and midpoint (4 nq + 2 nu per interval, no M^-1 in the
+rows: for figures whose symbolic inverse would be large). In both the midpoint state is the cubic Hermite
 interpolant's,
 
     q_m = (q_k + q_{k+1}) / 2 + h (v_k - v_{k+1}) / 8,    v_m = (v_k + v_{k+1}) / 2 + h (a_k - a_{k+1}) / 8,
@@ -14,16 +18,18 @@ and the state follows Simpson's rule across the interval,
 
     q_{k+1} - q_k = h (v_k + 4 v_m + v_{k+1}) / 6,        v_{k+1} - v_k = h (a_k + 4 a_m + a_{k+1}) / 6.
 
-Rows are posed in metres as the finite differences' are: the residuals times h^2, the velocity defects
-times h (reports divide back: newtons, metres, metres per second). The local error is O(h^5) per interval
-and the global error O(h^4) where the motion is smooth, against O(h^2) for the three-point differences.
+Rows are posed in metres as the finite differences' are: the separated form's residuals times h^2, the
+velocity defects times h (reports divide back: newtons, metres, metres per second). The local error is
+O(h^5) per interval and the global error O(h^4) where the motion is smooth, against O(h^2) for the
+three-point differences.
 
 Terms: the term compilers see the same ``Q`` (knots) and ``U`` (interior knots) as on the finite-difference
 grid, so every term that reads positions or forces is posed at the knots. What the scheme changes: a
 ``Velocity`` or ``Rest`` goal holds the velocity state v_k (no difference quotient); an ``Effort`` is
 Simpson's rule over knots and midpoints, (h / 6) (|u_k|^2 + 4 |u_m|^2 + |u_{k+1}|^2); a hard per-component
 force box (``TorqueBound``, ``ForceBound``) bounds the end knots' and the midpoints' forces as it bounds
-their neighbouring interior knots', and a hard ``ForceBound`` magnitude holds at those too. Joint limits and other position terms hold at the knots only.
+their neighbouring interior knots', and a hard ``ForceBound`` magnitude holds at those too. Joint limits
+and the other position terms hold at the knots only.
 
 Derivatives: the dynamics are differentiated once per interval, as one function of the interval's unknowns
 (``interval_rows``), and scattered into the NLP's sparsity (``stagewise.derivative_functions``, as the
@@ -64,6 +70,7 @@ from .rows import DYNAMICS, Rows, rows_of
 from .shared import SharedDynamics
 
 NAME = "hermite-simpson"
+SEPARATED = "hermite-simpson-separated"
 _UNSUPPORTED_GOALS = {Contact: "contact terms", NoPenetration: "contact terms", Periodic: "periodic goals",
                       MidpointDynamics: "the finite-difference grid guards",
                       ComConsistency: "the finite-difference grid guards"}
@@ -120,27 +127,32 @@ class CollocationLayout(Layout):
     ``am_idx`` [n-1, nq] and ``um_idx`` [n-1, nu] the scheme's own."""
 
     def __init__(self, grid: TimeGrid, nq: int, channels: Sequence[ForceChannel], basis_q: Operator,
-                 basis_u: Operator):
+                 basis_u: Operator, accelerations: bool = True):
         n = grid.n
         nu = sum(ch.dim for ch in channels)
         self.n, self.nq, self.nu = n, nq, nu
         self.basis_q, self.basis_u = basis_q, basis_u
-        knot, mid = 3 * nq + nu, nq + nu
+        na = nq if accelerations else 0  # acceleration unknowns per knot and midpoint (separated form)
+        knot, mid = 2 * nq + na + nu, na + nu
+        #: unknowns of one interval's stage function (z_k, m_k, z_{k+1}), contiguous in w from knot k's first
+        self.stage_width = 2 * knot + mid
         start = np.arange(n) * (knot + mid)  # knot k's first unknown
         self.q_idx = start[:, None] + np.arange(nq)
         self.v_idx = self.q_idx + nq
-        self.a_idx = self.q_idx + 2 * nq
-        self.uk_idx = start[:, None] + 3 * nq + np.arange(nu)
-        self.am_idx = start[:-1, None] + knot + np.arange(nq)
-        self.um_idx = start[:-1, None] + knot + nq + np.arange(nu)
+        self.a_idx = self.q_idx + 2 * nq if accelerations else None
+        self.uk_idx = start[:, None] + 2 * nq + na + np.arange(nu)
+        self.am_idx = start[:-1, None] + knot + np.arange(nq) if accelerations else None
+        self.um_idx = start[:-1, None] + knot + na + np.arange(nu)
         self.u_idx = self.uk_idx[1:-1]
         self.nw = n * knot + (n - 1) * mid
         self.free_time, self.T_idx = False, None
         self.x_stage = np.zeros(self.nw, dtype=int)
         for idx in (self.q_idx, self.v_idx, self.a_idx, self.uk_idx):
-            self.x_stage[idx] = np.arange(n)[:, None]
+            if idx is not None:
+                self.x_stage[idx] = np.arange(n)[:, None]
         for idx in (self.am_idx, self.um_idx):  # the midpoint sits with its interval's defect rows
-            self.x_stage[idx] = np.arange(1, n)[:, None]
+            if idx is not None:
+                self.x_stage[idx] = np.arange(1, n)[:, None]
         self.channel_cols = {}
         c = 0
         for ch in channels:
@@ -151,10 +163,14 @@ class CollocationLayout(Layout):
 class HermiteSimpson(Transcription):
     """The Hermite-Simpson NLP of a problem on its knots (the module docstring). Build it with
     ``transcribe(problem)`` and ``Formulation(transcription="hermite-simpson")`` (a scene's
-    ``[formulation] transcription = "hermite-simpson"``). ``V`` (nq x n), ``A`` (nq x n), ``Uk`` (nu x n),
-    ``Am`` (nq x n-1) and ``Um`` (nu x n-1) are the scheme's own unknowns as MX, beside ``Q`` and ``U``."""
+    ``[formulation] transcription = "hermite-simpson"``). ``V`` (nq x n), ``Uk`` (nu x n) and ``Um``
+    (nu x n-1) are the scheme's own unknowns as MX, beside ``Q`` and ``U``; ``A`` (nq x n) and ``Am``
+    (nq x n-1) the accelerations (unknowns in the separated form, the forward dynamics' otherwise)."""
 
     scheme = NAME
+    #: separated form: accelerations are unknowns held by inverse-dynamics rows (False, here: compressed,
+    #: the accelerations are the forward dynamics' a = -M(q)^-1 r(q, v, 0, u))
+    separated = False
 
     def __init__(self, problem: Problem, model: SymbolicModel | None = None, parametric: bool = False,
                  formulation: Formulation | None = None, shared: SharedDynamics | None = None):
@@ -166,7 +182,7 @@ class HermiteSimpson(Transcription):
         self._extend_force_bounds()
 
     def _make_layout(self, grid, nq, channels, basis_q, basis_u) -> Layout:
-        return CollocationLayout(grid, nq, channels, basis_q, basis_u)
+        return CollocationLayout(grid, nq, channels, basis_q, basis_u, accelerations=self.separated)
 
     def _mat(self, idx: np.ndarray) -> ca.MX:
         """The unknowns at ``idx`` [columns, rows] as a (rows x columns) MX matrix."""
@@ -178,12 +194,15 @@ class HermiteSimpson(Transcription):
         then the other knots', the midpoints', the position and the velocity defects (``_dyn_blocks``: where
         each block starts among the rows, for the stage-wise derivatives)."""
         lay, n, h = self.layout, self.n, self.h
-        self.V, self.A, self.Uk = self._mat(lay.v_idx), self._mat(lay.a_idx), self._mat(lay.uk_idx)
-        self.Am, self.Um = self._mat(lay.am_idx), self._mat(lay.um_idx)
+        self.V, self.Uk, self.Um = self._mat(lay.v_idx), self._mat(lay.uk_idx), self._mat(lay.um_idx)
         self._inverse = f = continuous_residual(self.model)
         nr = f.size1_out(0)
-        Q, V, A, Uk = self.Q, self.V, self.A, self.Uk
         self._dyn_blocks: list[int] = []
+        if not self.separated:
+            self._add_compressed_dynamics()
+            return
+        self.A, self.Am = self._mat(lay.a_idx), self._mat(lay.am_idx)
+        Q, V, A, Uk = self.Q, self.V, self.A, self.Uk
         R0 = f(Q[:, 0], V[:, 0], A[:, 0], Uk[:, 0])
         self._push(h**2 * R0, 0.0, 0.0, DYNAMICS, np.full(nr, self.times[0]), np.zeros(nr, int), scale=h**2)
         if n < 2:
@@ -200,12 +219,41 @@ class HermiteSimpson(Transcription):
             self._push(scale * ca.vec(R), 0.0, 0.0, DYNAMICS, np.repeat(t, m), np.repeat(np.arange(1, n), m),
                        scale=scale)
 
+    def _add_compressed_dynamics(self) -> None:
+        """Simpson's defects only, the accelerations those of the forward dynamics at the knots and the
+        midpoints."""
+        n, h = self.n, self.h
+        fd = self.forward_dynamics()
+        Q, V = self.Q, self.V
+        self.A = A = fd.map(n)(Q, V, self.Uk)
+        Qm, Vm = self._midpoint_state(Q, V, A)
+        self.Am = fd.map(n - 1)(Qm, Vm, self.Um)
+        Dq = Q[:, 1:] - Q[:, :-1] - h / 6 * (V[:, :-1] + 4 * Vm + V[:, 1:])
+        Dv = V[:, 1:] - V[:, :-1] - h / 6 * (A[:, :-1] + 4 * self.Am + A[:, 1:])
+        tm = self.times[:-1] + 0.5 * np.diff(self.times)
+        for R, scale in ((Dq, 1.0), (Dv, h)):
+            m = R.shape[0]
+            self._dyn_blocks.append(len(self._blocks))
+            self._push(scale * ca.vec(R), 0.0, 0.0, DYNAMICS, np.repeat(tm, m), np.repeat(np.arange(1, n), m),
+                       scale=scale)
+
+    def forward_dynamics(self) -> ca.Function:
+        """a(q, v, u) = -M^-1 r(q, v, 0, u), M = dr/da (constant in a: the residual is linear in it)."""
+        f = self._inverse
+        q, v, a, u = (ca.SX.sym(k, f.size1_in(i)) for i, k in enumerate("qvau"))
+        r = f(q, v, a, u)
+        M = ca.jacobian(r, a)
+        r0 = ca.substitute(r, a, ca.DM.zeros(a.shape[0]))
+        return ca.Function("forward_dynamics", [q, v, u], [-ca.solve(M, r0)], ["q", "v", "u"], ["a"])
+
     def interval_rows(self) -> ca.Function:
         """The rows of interval k as one function of its unknowns (z_k, m_k, z_{k+1}), z = (q, v, a, u) of a
         knot and m = (a_m, u_m) of the midpoint: knot k+1's inverse dynamics, the midpoint's, the position
         and the velocity defects, each times its scale (what the stage-wise derivatives differentiate)."""
         nq, nu, h = self.nq, self.nu, self.h
         f = self._inverse
+        if not self.separated:
+            return self._compressed_interval_rows()
         za, zb = ca.SX.sym("z_k", 3 * nq + nu), ca.SX.sym("z_next", 3 * nq + nu)
         mm = ca.SX.sym("m_k", nq + nu)
         split = lambda z: (z[:nq], z[nq:2 * nq], z[2 * nq:3 * nq], z[3 * nq:])  # noqa: E731
@@ -228,6 +276,20 @@ class HermiteSimpson(Transcription):
     def _residuals(self) -> ca.MX:
         """The inverse-dynamics residuals at the interior knots (nr x n-2), as ``pointwise_residual`` reads them."""
         return self._inverse.map(self.n)(self.Q, self.V, self.A, self.Uk)[:, 1:-1]
+
+    def _compressed_interval_rows(self) -> ca.Function:
+        """``interval_rows`` of the compressed form: z = (q, v, u), m = u_m; the two defects."""
+        nq, nu, h = self.nq, self.nu, self.h
+        fd = self.forward_dynamics()
+        za, zb, um = ca.SX.sym("z_k", 2 * nq + nu), ca.SX.sym("z_next", 2 * nq + nu), ca.SX.sym("m_k", nu)
+        qa, va, ua = za[:nq], za[nq:2 * nq], za[2 * nq:]
+        qb, vb, ub = zb[:nq], zb[nq:2 * nq], zb[2 * nq:]
+        aa, ab = fd(qa, va, ua), fd(qb, vb, ub)
+        qm = 0.5 * (qa + qb) + h / 8 * (va - vb)
+        vm = 0.5 * (va + vb) + h / 8 * (aa - ab)
+        am = fd(qm, vm, um)
+        out = ca.vertcat(qb - qa - h / 6 * (va + 4 * vm + vb), h * (vb - va - h / 6 * (aa + 4 * am + ab)))
+        return ca.Function("interval", [za, um, zb], [out], ["z_k", "m_k", "z_next"], ["r"])
 
     def stagewise_derivatives(self, expand: bool = True, compile_fn=None) -> dict[str, ca.Function] | None:
         """``jac_g`` and ``hess_lag`` for ``nlpsol`` with the dynamics differentiated once per interval
@@ -253,8 +315,7 @@ class HermiteSimpson(Transcription):
         k = np.arange(n - 1)
         rows = np.hstack([where[starts[b] + k[:, None] * nq + np.arange(nq)] for b in self._dyn_blocks])
         lay = self.layout
-        width = lay.um_idx[0, -1] + 1 + 3 * nq + self.nu - lay.q_idx[0, 0]  # z_k, m_k, z_{k+1}: contiguous
-        inputs = lay.q_idx[:-1, :1] + np.arange(width)
+        inputs = lay.q_idx[:-1, :1] + np.arange(lay.stage_width)  # z_k, m_k, z_{k+1}: contiguous
         stage = set(self._dyn_blocks)
         cat = np.concatenate([np.arange(starts[b], starts[b + 1]) for b in range(len(blocks)) if b not in stage])
         order = np.argsort(where[cat], kind="stable")
@@ -386,8 +447,9 @@ class HermiteSimpson(Transcription):
         else:
             Uk = np.zeros((n, self.nu))
         x = np.zeros(self.nw)
-        x[lay.q_idx], x[lay.v_idx], x[lay.a_idx], x[lay.uk_idx] = Q, V, A, Uk
-        x[lay.am_idx] = 0.5 * (A[:-1] + A[1:])
+        x[lay.q_idx], x[lay.v_idx], x[lay.uk_idx] = Q, V, Uk
+        if self.separated:
+            x[lay.a_idx], x[lay.am_idx] = A, 0.5 * (A[:-1] + A[1:])
         x[lay.um_idx] = 0.5 * (Uk[:-1] + Uk[1:])
         return np.clip(x, self.lbx, self.ubx)
 
@@ -399,7 +461,7 @@ class HermiteSimpson(Transcription):
         """The midpoint values of ``x``: times [n-1], q, v [n-1, nq] (Hermite) and forces u [n-1, nu]."""
         x = np.asarray(x, float).ravel()
         lay, h = self.layout, self.h
-        Q, V, A = x[lay.q_idx], x[lay.v_idx], x[lay.a_idx]
+        Q, V, A = x[lay.q_idx], x[lay.v_idx], self.accelerations(x)
         return {"times": self.times[:-1] + 0.5 * np.diff(self.times),
                 "q": 0.5 * (Q[:-1] + Q[1:]) + h / 8 * (V[:-1] - V[1:]),
                 "v": 0.5 * (V[:-1] + V[1:]) + h / 8 * (A[:-1] - A[1:]), "u": x[lay.um_idx]}
@@ -409,7 +471,16 @@ class HermiteSimpson(Transcription):
         ``extra["accelerations"]``, [n, nv]): what the one-interval replays start from and the inverse
         dynamics check evaluates."""
         x = np.asarray(x, float).ravel()
-        return {"velocities": self.velocities(x).tolist(), "accelerations": x[self.layout.a_idx].tolist()}
+        return {"velocities": self.velocities(x).tolist(), "accelerations": self.accelerations(x).tolist()}
+
+    def accelerations(self, x: np.ndarray) -> np.ndarray:
+        """The accelerations [n, nq] at the knots of ``x`` (unknowns, or the forward dynamics' values)."""
+        x = np.asarray(x, float).ravel()
+        if self.separated:
+            return x[self.layout.a_idx]
+        if not hasattr(self, "_accel_fun"):
+            self._accel_fun = ca.Function("accelerations", [self.w], [self.A])
+        return np.asarray(self._accel_fun(x)).T
 
     def basis_report(self) -> dict:
         rep = super().basis_report()
@@ -417,4 +488,15 @@ class HermiteSimpson(Transcription):
         return rep
 
 
+class SeparatedHermiteSimpson(HermiteSimpson):
+    """Hermite-Simpson separated in the accelerations: per knot (q, v, a, u), per midpoint (a_m, u_m), and
+    inverse-dynamics rows r(q, v, a, u) = 0 at the knots and midpoints beside Simpson's defects: the same
+    discrete solution as the compressed form, with 4 nq + 2 nu unknowns per interval instead of 2 nq + 2 nu,
+    but no M(q)^-1 in the rows (for figures whose symbolic inverse would be large)."""
+
+    scheme = SEPARATED
+    separated = True
+
+
 register_scheme(NAME, HermiteSimpson)
+register_scheme(SEPARATED, SeparatedHermiteSimpson)
