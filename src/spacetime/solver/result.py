@@ -27,6 +27,7 @@ def to_motion(tr: Transcription, nlp: dict, x: np.ndarray, g: np.ndarray, status
     extra: dict = dict(tr.model.motion_extra(Q, U, tr.times_of(x)))
     found = {k: extra.pop(k) for k in ARTICULATED_KEYS if k in extra}
     sections: dict = {"articulated": Articulated.of(found) if found else None, "hints": []}
+    extra.update(tr.motion_extra(x))  # a transcription's own keys (a collocation's velocity states)
     if status != "optimal":
         sections["active_bounds"] = active_bounds(tr, nlp, x, g, bounds)
     if not (tr.basis_q.is_identity and tr.basis_u.is_identity):
