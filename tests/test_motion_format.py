@@ -177,7 +177,8 @@ def test_the_documentation_names_no_key_a_motion_cannot_have():
     """Every documented key path is one the format has (no stale rows): its top-level key is a Motion's."""
     tops = {k.split(".")[0].split("[")[0] for k in documented()}
     known = set(Motion.from_dict(json.loads((DATA / "motion1-luxo-jump-41.json").read_text())).to_dict()) | {
-        "diagnosis", "active_bounds", "hint", "basis", "free_duration", "error_control"} | ELSEWHERE
+        "diagnosis", "active_bounds", "hint", "basis", "free_duration", "error_control",
+        "velocities", "accelerations"} | ELSEWHERE  # (the last two: a collocation motion's states)
     assert tops <= known, tops - known
 
 
