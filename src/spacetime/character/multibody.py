@@ -110,6 +110,16 @@ class Actuator:
         a, b = self.gear * lo, self.gear * hi
         return (min(a, b), max(a, b))
 
+    def generalized_range(self) -> tuple[float, float] | None:
+        """Bounds on the generalized force along the joint: a motor's ``torque_range``; a muscle's
+        gear x forcerange (its force is clamped to forcerange, then geared), None without one."""
+        if self.kind == "motor":
+            return self.torque_range()
+        if self.forcerange is None:
+            return None
+        a, b = self.gear * self.forcerange[0], self.gear * self.forcerange[1]
+        return (min(a, b), max(a, b))
+
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)

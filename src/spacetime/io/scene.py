@@ -581,7 +581,7 @@ def _default_collisions(problem: Problem, table: dict) -> None:
 def _register_articulated_terms() -> None:
     from ..terms import articulated as art
 
-    for cls in (art.Pose, art.JointValue, art.Rest, art.JointLimits, art.TorqueBound, art.MaxStep, art.ComConsistency, art.MidpointDynamics,
+    for cls in (art.Pose, art.JointValue, art.Rest, art.JointLimits, art.TorqueBound, art.Motor, art.FloorForce, art.MaxStep, art.ComConsistency, art.MidpointDynamics,
                 art.Periodic,
                 art.Contact, art.NoPenetration, art.Collisions):
         register_goal(kind_of(cls), cls)

@@ -59,11 +59,63 @@ class JointLimits(Goal):
 
 @dataclass(frozen=True)
 class TorqueBound(Goal):
-    """Motor torques stay within gear * ctrlrange (MJCF); ``max`` overrides with |tau| <= max."""
+    """Actuators stay within their MJCF ranges. A motor's generalized force within gear x ctrlrange clipped
+    to forcerange (``ctrllimited`` / ``forcelimited``); ``max`` overrides with |tau| <= max. A muscle
+    (position servo) named in ``actuators``, or any muscle with MJCF ranges when none is named: its target
+    within ctrlrange and its force kp (target - gear q) - kv gear q' within forcerange, as MuJoCo clamps
+    them."""
 
     actuators: tuple[str, ...] = ()
     max: float | None = None
     kind: str = field(default="torque_bound", init=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Motor(Goal):
+    """What an electric motor can do, on each of ``actuators`` (default: every actuator, motors and muscles),
+    at every sample: its joint's speed, its torque at that speed, its mechanical power. Every limit is
+    optional; none is on unless given.
+
+    - ``max_speed`` w (rad/s; m/s on a slide): |q_{i+1} - q_i| <= w h_i on every interval, so the central
+      velocity of every sample (a convex combination of its two chords) is within w too.
+    - ``torque_speed`` (needs ``max_speed``): the DC motor's line |tau| <= tau_max (1 - |q'|/w), at every
+      sample that carries forces, as four linear rows in (tau, q'): tau +- (hi / w) q' <= hi and
+      tau -+ (|lo| / w) q' >= lo, with [lo, hi] (lo <= 0 <= hi) the actuator's generalized-force range
+      (gear x ctrlrange clipped to forcerange for a motor, gear x forcerange for a muscle) or
+      [-max_torque, max_torque].
+    - ``max_power`` P (W): |tau q'| <= P at every sample that carries forces.
+
+    tau is the actuator's generalized force along its joint (a muscle's spring force times its gear) and
+    q' the central difference of the transcription (what ``mj_inverse`` is checked against)."""
+
+    actuators: tuple[str, ...] = ()
+    max_speed: float | None = None
+    max_power: float | None = None
+    torque_speed: bool = False
+    max_torque: float | None = None
+    kind: str = field(default="motor", init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "actuators", tuple(str(x) for x in _tup(self.actuators)))
+        for k in ("max_speed", "max_power", "max_torque"):
+            v = getattr(self, k)
+            if v is not None:
+                object.__setattr__(self, k, float(v))
+
+
+@dataclass(frozen=True)
+class FloorForce(Goal):
+    """The floor pushes with at most ``max_weights`` times the figure's weight: at every sample, the sum of
+    the normal (z) forces of ``contacts`` (names of contact goals; default every contact) is at most
+    max_weights x m |g|."""
+
+    max_weights: float = 4.0
+    contacts: tuple[str, ...] = ()
+    kind: str = field(default="floor_force", init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "max_weights", float(self.max_weights))
+        object.__setattr__(self, "contacts", tuple(str(x) for x in _tup(self.contacts)))
 
 
 @dataclass(frozen=True)
