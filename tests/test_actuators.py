@@ -196,3 +196,22 @@ def test_scene_vocabulary():
     raw["constraint"][0]["max_speed"] = "fast"
     with pytest.raises(SceneError, match="max_speed"):
         scene_from_dict(raw, examples)
+
+
+def test_validate_reads_speed_and_power_and_judges_the_scene_limits(tmp_path):
+    from spacetime.validation import actuator_check, judge
+
+    _, chord0, v0, tau0 = _swing(tmp_path)
+    w = 0.9 * np.max(np.abs(chord0))
+    m, _, v, tau = _swing(tmp_path, Motor(max_speed=w).named("motors"))
+    rep = actuator_check(m)
+    assert abs(rep.speed["tau"] - np.max(np.abs(v))) <= 1e-9 * w
+    assert abs(rep.power["tau"] - np.max(np.abs(v * tau))) <= 1e-6 * rep.power["tau"]
+    assert rep.exceeded == [] and rep.floor_weights is None
+    assert not [f for f in judge(m).findings if f.check == "actuators" and f.severity == "error"]
+    # the same limit on the unlimited optimum: exceeded, and validate says so
+    free, *_ = _swing(tmp_path)
+    free.scene = m.scene
+    rep = actuator_check(free)
+    assert any(e.startswith("tau: speed") for e in rep.exceeded), rep.exceeded
+    assert any(f.check == "actuators" and f.severity == "error" for f in judge(free).findings)

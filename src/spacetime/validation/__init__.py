@@ -26,9 +26,12 @@ One module per check:
 - ``intervals``: one-interval replays in every phase. From the plan's state at t_i, MuJoCo integrates the
   plan's actuation and (in contact phases) its contact forces as external generalized forces to t_{i+1}
   and compares with q_{i+1}: the local error of the discretization, independent of the transcription's rows.
+- ``actuators``: peak joint speed and power per actuator (MuJoCo's actuator forces for the planned ctrl),
+  controls outside their ctrlrange, the floor's total normal force in weights, against the scene's limits.
 - ``verdict``: ``judge(motion) -> Verdict``, every check's report, the findings worded, and the exit code.
 """
 
+from .actuators import ActuatorReport, actuator_check
 from .common import central, controls, discretization_of, model_of, one_sided, plan_velocities
 from .energy import EnergyReport, energy_balance
 from .flight import FLIGHT_FAIL, FLIGHT_WARN, FlightReport, flight_check
@@ -40,6 +43,7 @@ from .replay import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, FLIGHT_R
 from .verdict import Finding, Verdict, judge
 
 __all__ = [
+    "ActuatorReport", "actuator_check",
     "CLOSED_LOOP_MAX_CORRECTION", "CLOSED_LOOP_MAX_ERROR", "FLIGHT_FAIL", "FLIGHT_REPLAY_FAIL_CORRECTION",
     "FLIGHT_REPLAY_FAIL_ERROR", "FLIGHT_WARN", "OPEN_LOOP_ILL_CONDITIONED", "ClosedLoopReport", "EnergyReport",
     "Finding", "FlightReplay", "FlightReport", "IntervalReport", "InverseReport", "ReplayReport", "Verdict",

@@ -5,7 +5,8 @@ prints it. Exit codes: 0 physical; 3 MuJoCo's inverse dynamics disagrees with th
 samples (relative gap above ``tol``: a mismatch); 4 the dynamics agree at the samples but the motion is not
 physical between or across them (a replay MuJoCo cannot fly, a flight needing force from nowhere between
 the samples, one-interval replays whose local errors exceed the tolerance, energy from nowhere, or
-geoms interpenetrating by more than 1 mm by MuJoCo's collision detection). A mismatch (3) takes precedence over 4.
+geoms interpenetrating by more than 1 mm by MuJoCo's collision detection, or a joint speed, power or floor
+force beyond the scene's ``motor`` / ``floor_force`` limits). A mismatch (3) takes precedence over 4.
 
 Thresholds are scaled by the figure and the motion:
 
@@ -27,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..motion import Motion, spacings
+from .actuators import ActuatorReport, actuator_check
 from .energy import EnergyReport, energy_balance
 from .flight import FLIGHT_FAIL, FLIGHT_WARN, FlightReport, flight_check
 from .intervals import DEFAULT_TOLERANCE, IntervalReport, interval_replays
@@ -49,7 +51,7 @@ ENERGY_FAIL = 1.0
 class Finding:
     """One line of the verdict: which check, how serious, and what it says."""
     check: str       # "inverse", "basis", "replay", "closed-loop", "flight-replay", "energy", "between-samples",
-                     # "com", "intervals", "collisions", "verdict"
+                     # "com", "intervals", "collisions", "actuators", "verdict"
     severity: str    # "info" (a measurement), "warning" (does not change the exit code) or "error"
     text: str
     exit_code: int = EXIT_OK  # the exit code an error asks for (EXIT_MISMATCH or EXIT_UNPHYSICAL)
@@ -66,6 +68,7 @@ class Verdict:
     flight: FlightReport | None = None
     intervals: IntervalReport | None = None
     collisions: Any = None          # ``validation.collisions.CollisionReport``
+    actuators: ActuatorReport | None = None
     tolerance: float = DEFAULT_TOLERANCE
     findings: list[Finding] = field(default_factory=list)
 
@@ -244,6 +247,19 @@ def judge(motion: Motion, tol: float = 1e-6, tolerance: float | None = None) -> 
     co = _collisions(motion)
     v.collisions = co
     say("collisions", co.summary(), severity="info" if co.ok else "error", code=EXIT_UNPHYSICAL)
+    # -- actuators and floor force (validation.actuators) -----------------------------------------------------
+    ac = actuator_check(motion)
+    v.actuators = ac
+    say("actuators", "actuators         peak joint speed " + ", ".join(f"{k} {x:.3g}" for k, x in ac.speed.items())
+        + " rad/s; peak power " + ", ".join(f"{k} {x:.3g}" for k, x in ac.power.items()) + " W"
+        + (f"; floor force up to {ac.floor_weights:.3g} x weight" if ac.floor_weights is not None else ""))
+    ctrl = [e for e in ac.exceeded if "ctrlrange" in e]
+    limits = [e for e in ac.exceeded if "ctrlrange" not in e]
+    if ctrl:
+        say("actuators", "actuators: MuJoCo would clamp the planned controls (" + "; ".join(ctrl) + ")", "warning")
+    if limits:
+        say("actuators", "actuators: FAILED, the motion passes the scene's limits (" + "; ".join(limits) + ")",
+            "error", EXIT_UNPHYSICAL)
     # -- the summary line --------------------------------------------------------------------------------------
     ok = r.max_rel <= tol
     if not ok:
