@@ -215,3 +215,40 @@ def test_validate_reads_speed_and_power_and_judges_the_scene_limits(tmp_path):
     rep = actuator_check(free)
     assert any(e.startswith("tau: speed") for e in rep.exceeded), rep.exceeded
     assert any(f.check == "actuators" and f.severity == "error" for f in judge(free).findings)
+
+
+LIFTER = """<mujoco><option gravity="0 0 -9.81"/><worldbody><geom name="floor" type="plane" size="1 1 0.1"/>
+  <body name="foot"><joint name="z" type="slide" axis="0 0 1"/><joint name="x" type="slide" axis="1 0 0"/>
+    <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+    <body name="torso" pos="0 0 0.2"><joint name="lift" type="slide" axis="0 0 1"/>
+      <inertial pos="0 0 0" mass="2" diaginertia="0.01 0.01 0.01"/></body></body></worldbody>
+  <actuator><motor name="lift" joint="lift" ctrlrange="-200 200"/></actuator></mujoco>"""
+
+
+def test_floor_force_limit_holds_at_every_sample_and_binds(tmp_path):
+    """A foot on the floor lifts a torso 0.1 m in 0.6 s, from rest to rest: the floor pushes with the weight
+    plus the torso's mass times its acceleration, and the limit caps that."""
+    from spacetime.terms.articulated import Contact
+
+    path = tmp_path / "lifter.xml"
+    path.write_text(LIFTER)
+    c = Multibody(path)
+    weight = 3.0 * 9.81
+
+    def lift(*extra):
+        p = Problem(c, 0.6, 41)
+        p.add(Pose((0.0, 0.0, 0.0)).at_start(), Pose((0.1,), dofs=("lift",)).at_end(), Rest().at_start(),
+              Rest().at_end(), Contact(body="foot", point=(0.0, 0.0, 0.0), mu=1.0).named("foot"), *extra)
+        p.minimize(Effort())
+        m = solve(p, multistart=False, continuation=False)
+        assert m.ok, m.status
+        F = np.asarray(m.extra["contacts"]["foot"]["force"], float)[1:-1, 2]
+        return m, F / weight
+
+    free, f0 = lift()
+    assert np.max(f0) > 1.2
+    k = 1.0 + 0.5 * (np.max(f0) - 1.0)
+    m, f = lift(FloorForce(max_weights=k))
+    assert np.max(f) <= k * (1 + 1e-6)
+    assert np.max(f) >= k * (1 - 1e-4)                      # it binds
+    assert m.objective > free.objective * (1 + 1e-3)
