@@ -242,7 +242,7 @@ def test_floor_force_limit_holds_at_every_sample_and_binds(tmp_path):
         p.minimize(Effort())
         m = solve(p, multistart=False, continuation=False)
         assert m.ok, m.status
-        F = np.asarray(m.extra["contacts"]["foot"]["force"], float)[1:-1, 2]
+        F = np.asarray(m.contacts["foot"].force, float)[1:-1, 2]
         return m, F / weight
 
     free, f0 = lift()

@@ -11,6 +11,7 @@ __all__ = ["DYNAMICS", "Model", "SharedDynamics", "Step", "SymbolicModel", "Time
 # Articulated characters register their model and term compilers on import.
 from . import multibody as _multibody  # noqa: E402,F401
 from . import articulated as _articulated  # noqa: E402,F401
+from . import actuators as _actuators  # noqa: E402,F401
 from . import contact as _contact  # noqa: E402,F401
 from . import guards as _guards  # noqa: E402,F401
 from . import collisions as _collisions  # noqa: E402,F401
