@@ -247,3 +247,26 @@ def test_cli_edit_serves_the_scene_and_stops_on_ctrl_c(scene):
         if p.poll() is None:
             p.kill()
             p.wait()
+
+
+def test_with_a_preview_grid_the_preview_is_the_first_frame_and_the_full_grid_the_motion(scene, fake_three):
+    with EditServer(Editor(scene, preview_samples=21), three=fake_three, scene_path=scene) as s:
+        code, out = _req(s, "POST", "/api/edit", {"goal": "b", "value": [1.2, 0.1], "wait": True})
+        assert code == 200
+        st = out["status"]
+        assert st["preview_samples"] == 21 and st["preview"] is False and st["motion"]["status"] == "optimal"
+        first = s.session.first_frames[-1]
+        assert first[1] == "preview" and st["first_frame_ms"] == pytest.approx(1e3 * first[0])
+        assert len(out["motion"]["times"]) == 101  # the last frame: the settled full-grid motion
+        code, m = _req(s, "GET", "/api/edit/motion.json")
+        assert len(m["q"]) == 101 and m["q"][-1] == pytest.approx([1.2, 0.1], abs=1e-8)
+
+
+def test_every_solved_edit_records_its_first_frame(server):
+    ses = server.session
+    for k in range(1, 4):
+        code, out = _req(server, "POST", "/api/edit", {"goal": "b", "value": [1.0 + 0.01 * k, 0.0], "wait": True})
+        assert code == 200
+    assert len(ses.first_frames) == 3
+    assert all(kind == "motion" and 0 < dt < 60 for dt, kind, _ in ses.first_frames)  # (a KKT solve: no iterates)
+    assert out["status"]["first_frame_ms"] == pytest.approx(1e3 * ses.first_frames[-1][0])

@@ -122,3 +122,59 @@ def test_unknown_goals_and_bad_fields_are_scene_errors():
         ed.set("fuel", value=1.0)
     np.testing.assert_allclose(ed.motion.q[-1], [1.0, 0.0], atol=1e-8)  # nothing changed
     assert ed.scene["constraint"][1]["value"] == [1.0, 0.0]
+
+
+def test_a_preview_grid_solves_the_edit_coarse_then_settles_it_on_the_full_grid():
+    ed = st.Editor(EXAMPLES / "particle.toml", preview_samples=21)
+    assert ed.preview_motion.status == "optimal" and len(ed.preview_motion.times) == 21 and not ed.stale
+    before = ed.motion
+    p = ed.set("b", value=[1.2, 0.1], preview=True)
+    assert p is ed.preview_motion and p.status == "optimal" and len(p.times) == 21
+    np.testing.assert_allclose(p.q[-1], [1.2, 0.1], atol=1e-8)
+    assert ed.stale and ed.motion is before  # the full grid has not seen the edit yet
+    np.testing.assert_allclose(ed.motion.q[-1], [1.0, 0.0], atol=1e-8)
+    m = ed.settle()
+    assert not ed.stale and m is ed.motion and m.status == "optimal" and len(m.times) == 101
+    np.testing.assert_allclose(m.q[-1], [1.2, 0.1], atol=1e-8)
+    cold = st.solve(ed.problem)  # a convex QP: the full grid's one optimum
+    np.testing.assert_allclose(m.q, cold.q, atol=1e-7)
+    assert ed.settle() is m  # nothing stale: no solve
+    # a plain set solves both grids; a window reaches the preview too
+    m2 = ed.set("b", value=[1.1, 0.1])
+    assert not ed.stale and len(m2.times) == 101 and len(ed.preview_motion.times) == 21
+    np.testing.assert_allclose(ed.preview_motion.q[-1], [1.1, 0.1], atol=1e-8)
+    ed.window(0.5, 1.0)
+    assert ed._preview._window == (0.5, 1.0)
+    ed.window(None)
+    assert ed._preview._window is None
+
+
+def test_the_settle_starts_from_the_last_optimum_moved_by_the_preview_s_change():
+    ed = st.Editor(EXAMPLES / "particle.toml", preview_samples=21)
+    x_old = ed._x.copy()
+    ed.set("b", value=[1.3, 0.2], preview=True)
+    start = ed._start()
+    ed.settle()
+    x_new = ed._x
+    # the particle's optimum moves linearly with its goal: the preview's change, resampled, is most of it
+    assert np.linalg.norm(start - x_new) < 0.25 * np.linalg.norm(x_old - x_new)
+
+
+def test_the_preview_grid_is_checked():
+    with pytest.raises(st.SceneError, match="preview_samples"):
+        st.Editor(EXAMPLES / "particle.toml", preview_samples=2)
+    ed = st.Editor(EXAMPLES / "particle.toml")
+    with pytest.raises(st.SceneError, match="preview"):
+        ed.set("b", value=[1.1, 0.0], preview=True)
+
+
+def test_a_preview_of_a_nonconvex_scene_settles_to_an_optimum_holding_the_goal():
+    ed = st.Editor(EXAMPLES / "cartpole.toml", preview_samples=41)
+    assert ed.preview_motion.status == "optimal"
+    for x in (1.01, 1.02, 1.03):
+        p = ed.set("upright", value=[x, np.pi], preview=True)
+        assert p.status == "optimal"
+        np.testing.assert_allclose(p.q[-1], [x, np.pi], atol=1e-8)
+    m = ed.settle()
+    assert m.status == "optimal" and len(m.times) == 101
+    np.testing.assert_allclose(m.q[-1], [1.03, np.pi], atol=1e-8)

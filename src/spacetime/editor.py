@@ -64,9 +64,14 @@ class Editor:
     its structure; the states at the window's boundary are held with them), ``window(None)`` lifts it.
     ``motion`` is the current motion, ``scene`` the edited scene as a raw table (None for a ``Problem``),
     ``save(path)`` writes it as TOML, ``stats`` counts solves, parameter updates and rebuilds.
+
+    ``preview_samples=N`` adds a preview grid: the same problem on N equal steps, a second parametric NLP
+    edited with the first. ``set(..., preview=True)`` solves only the preview (``preview_motion``; fast,
+    for a drag) and ``settle()`` then solves the full grid warm from it; a plain ``set`` does both.
     """
 
-    def __init__(self, scene: str | Path | Problem | Any, *, solve_first: bool = True):
+    def __init__(self, scene: str | Path | Problem | Any, *, solve_first: bool = True,
+                 preview_samples: int | None = None):
         from .io.scene import Scene, load_scene
         from .solver.backends import SolverOptions
         from .run import run_scene
@@ -95,9 +100,37 @@ class Editor:
         x0 = None if first is None else self._pack(first)
         self._x = self._lam_x = self._lam_g = None
         self._window: tuple[float, float] | None = None
+        self._preview: Editor | None = None
+        self._preview_ref: np.ndarray | None = None
+        self._stale = False
         self.motion: Motion = self._solve(x0, warm=False)
+        self.preview_motion: Motion | None = None
         self.stats["first_solve"] = None if first is None else {"status": first.status, "objective": first.objective}
+        if preview_samples is not None:
+            self._make_preview(preview_samples)
         self.stats["setup_s"] = time.perf_counter() - t0
+
+    def _make_preview(self, samples: int) -> None:
+        """The preview grid: the same problem on ``samples`` equal steps (``Problem.with_samples``), its own
+        parametric NLP, solved once: ``spacetime.solve`` with its default strategy from the current motion
+        resampled onto it, then the parametric NLP from that optimum (for its multipliers)."""
+        from .solver.solve import solve
+
+        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 3:
+            raise SceneError("preview_samples", "a whole number of samples, at least 3, or None", samples)
+        sub = Editor.__new__(Editor)
+        sub._raw, sub._dir, sub._options = None, self._dir, self._options
+        sub._problem = self._problem.with_samples(int(samples))
+        sub.stats = {"solves": 0, "parameter_updates": 0, "rebuilds": 0, "builds": 0,
+                     "last_iterations": None, "last_solve_s": None}
+        sub._build()
+        sub._x = sub._lam_x = sub._lam_g = None
+        sub._window, sub._preview, sub._preview_ref, sub._stale = None, None, None, False
+        sub.preview_motion = None
+        first = solve(sub._problem, self._options, init=self.motion)
+        sub.motion = sub._solve(sub._pack(first), warm=False)
+        self._preview, self.preview_motion = sub, sub.motion
+        self._preview_ref = None if sub._x is None else sub._x.copy()
 
     # -- the built NLP ---------------------------------------------------------------------------------
     def _build(self) -> None:
@@ -175,7 +208,7 @@ class Editor:
         names = ", ".join(repr(t.name) for t in self._problem.terms)
         raise SceneError(f"goal {name!r}", f"the name of one of the scene's goals or objectives ({names})", name)
 
-    def set(self, name: str, *, on_iterate=None, **fields: Any) -> Motion:
+    def set(self, name: str, *, on_iterate=None, preview: bool = False, **fields: Any) -> Motion:
         """Change goal (or objective) ``name``: ``value`` (its target), ``at`` (a time in seconds, "start",
         "end") or ``during`` ([t0, t1], or several phases), ``weight`` (a soft goal's or an objective's; on a
         hard goal it makes the goal soft). Re-solves warm and returns the new motion (also ``motion``).
@@ -184,7 +217,75 @@ class Editor:
         SceneError naming the goal and the field for an unknown name or field or a bad value.
         ``on_iterate`` (optional) hears every solver iteration (``solver.solve.Iterate``; the QP's KKT path:
         one, at the end); returning ``False`` stops the re-solve, which then returns a motion that is not
-        optimal and does not become the next warm start."""
+        optimal and does not become the next warm start.
+
+        With a preview grid (``Editor(..., preview_samples=N)``) the edit is made on both NLPs and the
+        preview is solved first, warm (``preview_motion``); ``preview=True`` stops there and returns the
+        preview motion (``motion`` stays the last full-resolution one, ``stale`` is then True, until
+        ``settle()``); otherwise the full-resolution NLP is solved next, warm from the preview (``settle``)."""
+        if preview and self._preview is None:
+            raise SceneError("preview", "an editor made with a preview grid (Editor(scene, preview_samples=N))", True)
+        if self._preview is not None:
+            self._preview._apply(name, fields)
+        self._apply(name, fields)
+        if self._preview is not None:
+            self._stale = True
+            pv = self._preview
+            self._active_cp = pv._cp
+            m = pv._solve(pv._x, warm=True, on_iterate=on_iterate)
+            pv.motion = m
+            if self._raw is not None:
+                m.scene = copy.deepcopy(self._raw)
+            self.preview_motion = m
+            self.stats["preview_solves"] = self.stats.get("preview_solves", 0) + 1
+            if preview:
+                return m
+        return self._solve_full(on_iterate)
+
+    @property
+    def stale(self) -> bool:
+        """Whether edits were solved on the preview grid only (``set(..., preview=True)``): ``motion`` is then
+        the last full-resolution motion, not yet the edited scene's; ``settle()`` solves it."""
+        return self._stale
+
+    def settle(self, on_iterate=None) -> Motion:
+        """The full-resolution re-solve of the edits solved so far on the preview grid only, warm: primal
+        start the last full-resolution optimum plus the preview's change since it (interpolated in time
+        onto the full grid), multipliers the last optimum's. Returns ``motion`` (unchanged when not
+        ``stale``)."""
+        if not self._stale:
+            return self.motion
+        return self._solve_full(on_iterate)
+
+    def _solve_full(self, on_iterate=None, warm: bool = True) -> Motion:
+        self._active_cp = self._cp
+        m = self._solve(self._start(), warm=warm, on_iterate=on_iterate)
+        self.motion = m
+        if m.status == "optimal":
+            self._stale = False
+            pv = self._preview
+            self._preview_ref = None if pv is None or pv._x is None else pv._x.copy()
+        return m
+
+    def _start(self) -> np.ndarray | None:
+        """The full-resolution start: the last optimum, shifted by the preview's change since it."""
+        x, pv, ref = self._x, self._preview, self._preview_ref
+        if pv is None or x is None or pv._x is None or ref is None or len(ref) != len(pv._x) \
+                or np.array_equal(ref, pv._x):
+            return x
+        tp, tr = pv._cp.tr, self._cp.tr
+        Q1, U1 = tp.values(pv._x)
+        Q0, U0 = tp.values(ref)
+        src, dst = tp.times / tp.times[-1], tr.times / tr.times[-1]
+        Q, U = tr.values(x)
+        Q = Q + np.column_stack([np.interp(dst, src, (Q1 - Q0)[:, j]) for j in range(tr.nq)])
+        if tr.nu:
+            dU = U1 - U0
+            U = U + np.column_stack([np.interp(dst[1:-1], src[1:-1], dU[:, j]) for j in range(dU.shape[1])])
+        return tr.pack(Q, U, tr.duration_of(x) if tr.free_time else None)
+
+    def _apply(self, name: str, fields: dict[str, Any]) -> None:
+        """Make the edit ``set`` describes on this editor's problem, NLP and scene table, without solving."""
         from .io.scene import _coerce
 
         section, i, term = self._find(name)
@@ -273,8 +374,6 @@ class Editor:
             if "during" in table:
                 entry.pop("at", None)
             entry.update(table)
-        self.motion = self._solve(self._x, warm=True, on_iterate=on_iterate)
-        return self.motion
 
     def _carry_multipliers(self, old_cp) -> None:
         """After a rebuild: the multipliers of the rows that survive it (same term, sample and ordinal)."""
@@ -301,7 +400,9 @@ class Editor:
         at their current values, bit for bit (bounds lbx = ubx; IPOPT returns such unknowns up to ~1e-9 off,
         from its bound relaxation, and the editor puts them back before judging the motion).
         ``window(None)`` lifts the restriction. A goal moved outside the window cannot be met there: the
-        re-solve then reports it as violated."""
+        re-solve then reports it as violated. A preview grid gets the same window."""
+        if self._preview is not None:
+            self._preview.window(t0, t1)
         if t0 is None:
             self._window = None
             return

@@ -91,6 +91,11 @@ class EditSession:
         self._iter = {"iterations": 0, "objective": None, "violation": None}
         self._last_error: str | None = None
         self._frame = 0
+        self._submitted: dict[int, float] = {}    # edit number -> when it was accepted (time.monotonic)
+        self._current: tuple[int, float] | None = None  # the edit being solved, until its first frame is out
+        #: per solved edit, seconds from its acceptance to its first new frame (iterate, preview or motion),
+        #: what that frame was and when (time.monotonic): [(seconds, "iterate" | "preview" | "motion", t), ...]
+        self.first_frames: list[tuple[float, str, float]] = []
         m = editor.motion
         self._publish_final(m)
         try:  # the solver variant with the iteration tap, built now rather than on the first drag
@@ -149,7 +154,13 @@ class EditSession:
                                                                 "value": worst.value},
                            "iterations": m.solver.iterations if m.solver else None},
                 "window": self.editor._window, "error": self._last_error, **self.counts,
+                "preview": self.editor.stale, "preview_samples": self._preview_samples(),
+                "first_frame_ms": None if not self.first_frames else 1e3 * self.first_frames[-1][0],
             }
+
+    def _preview_samples(self) -> int | None:
+        pv = self.editor._preview
+        return None if pv is None else int(pv.problem.samples)
 
     def frame(self) -> bytes:
         return self._frame_bytes
@@ -204,6 +215,7 @@ class EditSession:
                 self._done = max(self._done, self._pending["n"])  # (a skipped edit counts as finished)
             self._accepted += 1
             self.counts["edits"] += 1
+            self._submitted = {self._accepted: time.monotonic()}
             self._pending = {**edit, "n": self._accepted}
             self._cond.notify_all()
             return self._accepted
@@ -273,15 +285,32 @@ class EditSession:
                 raise EditError(str(exc)) from None
 
     # -- the worker ---------------------------------------------------------------------------------------
+    def _first_frame(self, kind: str) -> None:
+        """Record the latency of the edit being solved to its first frame (called with ``_cond`` held)."""
+        if self._current is not None:
+            now = time.monotonic()
+            self.first_frames.append((now - self._current[1], kind, now))
+            self._current = None
+
     def _publish_final(self, m: Motion) -> None:
         self.motion = m
         self._motion_bytes: tuple[Motion, bytes] | None = None
         self._frame_bytes = _json(view_data(m, self.label))
         self._frame = getattr(self, "_frame", 0) + 1
+        if hasattr(self, "_current"):
+            self._first_frame("motion")
+
+    def _publish_preview(self, m: Motion) -> None:
+        """The preview grid's motion, as a frame (not the motion)."""
+        data = _json(view_data(m, self.label))
+        with self._cond:
+            self._frame_bytes = data
+            self._frame += 1
+            self._first_frame("preview")
 
     def _publish_iterate(self) -> None:
         """The solver's best iterate so far, as a frame (not the motion)."""
-        cp = self.editor._cp
+        cp = getattr(self.editor, "_active_cp", None) or self.editor._cp
         x = cp.best_iterate
         if x is None:
             return
@@ -291,6 +320,7 @@ class EditSession:
         with self._cond:
             self._frame_bytes = data
             self._frame += 1
+            self._first_frame("iterate")
 
     def _work(self) -> None:
         while True:
@@ -300,10 +330,11 @@ class EditSession:
                 if self._closed:
                     return
                 edit, self._pending = self._pending, None
+                self._current = (edit["n"], self._submitted.get(edit["n"], time.monotonic()))
                 self._running = True
                 self._iter = {"iterations": 0, "objective": None, "violation": None}
                 self._cond.notify_all()
-            last = [time.monotonic()]
+            last = [-math.inf]  # (the first iterate past the start is streamed at once, then one per FRAME_S)
 
             def on_iterate(it) -> bool | None:
                 with self._cond:
@@ -312,7 +343,7 @@ class EditSession:
                 if stale:
                     return False
                 now = time.monotonic()
-                if now - last[0] >= FRAME_S:
+                if it.iteration >= 1 and now - last[0] >= FRAME_S:
                     last[0] = now
                     try:
                         self._publish_iterate()
@@ -321,25 +352,35 @@ class EditSession:
                 return None
 
             error, m = None, None
+            preview = self.editor._preview is not None
             with self._solve_lock:
                 try:
-                    m = self.editor.set(edit["goal"], on_iterate=on_iterate, **edit["fields"])
+                    m = self.editor.set(edit["goal"], on_iterate=on_iterate, preview=preview, **edit["fields"])
                     with self._cond:
                         stale = self._pending is not None or self._closed
-                    if m.status != "optimal" and not stale:
+                    if preview:
+                        # the preview grid's motion at once; the full grid only when no newer edit waits
+                        if not stale:
+                            self._publish_preview(m)
+                            last[0] = -math.inf
+                            m = self.editor.settle(on_iterate=on_iterate)
+                        else:
+                            m = self.editor.motion if not self.editor.stale else None
+                        with self._cond:
+                            stale = self._pending is not None or self._closed
+                    if m is not None and m.status != "optimal" and not stale:
                         # a warm start tuned for small moves (mu_init 1e-6) can stall after a big one (a fast
                         # drag whose intermediate solves were all stopped): once more from the same motion,
                         # with IPOPT's own barrier start
                         self.counts["retries"] += 1
-                        m = self.editor._solve(self.editor._x, warm=False, on_iterate=on_iterate)
-                        self.editor.motion = m
+                        m = self.editor._solve_full(on_iterate, warm=False)
                 except SceneError as exc:
                     error = str(exc)
                 except Exception as exc:  # a solver crash must not kill the worker
                     error = f"{type(exc).__name__}: {exc}"
             with self._cond:
                 self.counts["solves"] += 1
-                stopped = m is not None and (self._pending is not None or self._closed) and m.status != "optimal"
+                stopped = m is None or ((self._pending is not None or self._closed) and m.status != "optimal")
                 if error is not None:
                     self.counts["errors"] += 1
                     self._last_error = error
@@ -349,6 +390,7 @@ class EditSession:
                     self._last_error = None
                     self._publish_final(m)
                 self._done = max(self._done, edit["n"])
+                self._current = None
                 self._running = False
                 self._cond.notify_all()
 
@@ -468,19 +510,21 @@ def _handler(session: EditSession, files: dict[str, Path], quiet: bool, port_of)
 class EditServer(LoopbackServer):
     """The editing page's server on 127.0.0.1: ``url``, ``session``, ``close()``; a context manager.
     ``scene`` is a scene file path (solved here) or an ``Editor`` already made (then ``scene_path`` names
-    its file, for ``save``)."""
+    its file, for ``save``). ``preview_samples`` gives a scene file's editor a preview grid
+    (``Editor(..., preview_samples=N)``): a drag's edits are solved on it and shown at once, and the full grid
+    is solved, warm from the preview, when no newer edit waits."""
 
     thread_name = "spacetime-editor"
 
     def __init__(self, scene: str | Path | Editor, port: int = 0, quiet: bool = True, three: Path | None = None,
-                 scene_path: str | Path | None = None):
+                 scene_path: str | Path | None = None, preview_samples: int | None = None):
         routes = build_routes([], three)      # the viewer's static table (page assets, three.js)
         files = dict(routes.files)
         files["/"] = STATIC / "edit.html"
         if isinstance(scene, Editor):
             editor, path = scene, scene_path
         else:
-            editor, path = Editor(scene), scene
+            editor, path = Editor(scene, preview_samples=preview_samples), scene
         label = Path(path).stem if path is not None else "edit"
         self.session = EditSession(editor, path, label)
         self._listen(port, _handler(self.session, files, quiet, lambda: self.port))
