@@ -22,6 +22,15 @@ g and gradient of f (and the extracted J, exact for an affine g), is within the 
 Hessian is certainly positive semidefinite (symmetric and diagonally dominant with a nonnegative
 diagonal: then the KKT point is the global minimum). Anything else -- a bound, an inequality, a nonlinear
 row, a singular or inconsistent system, a Hessian we cannot certify -- goes to IPOPT as before.
+
+Unknowns fixed by their bounds (lbx = ubx, finite; an editor's window holds the motion outside it so) are
+eliminated: with W the free unknowns, F the fixed ones at x_F and R the rows that touch W,
+
+    [ H_WW    J_RW^T ] [ x_W   ]   [ -c_W - H_WF x_F          ]
+    [ J_RW    0      ] [ lam_R ] = [ lbg_R - g0_R - J_RF x_F  ],
+
+factored once per set of fixed unknowns; the other rows involve x_F alone, and the answer is checked on
+every row as before (a row outside R that the fixed values do not satisfy sends the solve to IPOPT).
 """
 
 from __future__ import annotations
@@ -190,6 +199,8 @@ class DirectQP:
         if not _certainly_psd(hr, hc, hv, n):
             raise ValueError("the objective's Hessian is not certainly positive semidefinite")
         self._J = _Triplets(jr, jc, jv, (self.m, n))
+        self._H = _Triplets(hr, hc, hv, (n, n))
+        self._reduced: tuple | None = None  # (fixed mask, the K it was made from, factor, free, rows, reduced K)
         # K = [[H, J^T], [J, 0]]: the blocks do not overlap and each pattern entry is unique
         N = n + self.m
         self._K = _Triplets(np.concatenate([hr, jc, n + jr]), np.concatenate([hc, n + jr, jc]),
@@ -212,7 +223,11 @@ class DirectQP:
     def solve(self, lbx, ubx, lbg, ubg, tol: float, constr_tol: float):
         """(x, lam_g, g(x), note) at the optimum, or None when the direct path cannot vouch for an answer."""
         if not _unbounded(lbx, ubx, lbg, ubg):
-            return None
+            lbx, ubx = np.asarray(lbx, float), np.asarray(ubx, float)
+            fixed = np.isfinite(lbx) & (lbx == ubx)
+            if not fixed.any() or not _unbounded(np.where(fixed, -np.inf, lbx), np.where(fixed, np.inf, ubx), lbg, ubg):
+                return None
+            return self._solve_fixed(fixed, lbx, np.asarray(lbg, float), tol, constr_tol)
         rhs = np.concatenate([-self.c, np.asarray(lbg, float) - self.g0])
         try:
             if self._factor is None:
@@ -237,14 +252,74 @@ class DirectQP:
         return None
 
 
+    def _solve_fixed(self, fixed: np.ndarray, lbx: np.ndarray, lbg: np.ndarray, tol: float, constr_tol: float):
+        """``solve`` with the unknowns ``fixed`` held at ``lbx``: the reduced KKT system (module docstring)."""
+        n, m, H, J = self.n, self.m, self._H, self._J
+        try:
+            red = self._reduced
+            if red is None or red[1] is not self._K or not np.array_equal(red[0], fixed):
+                free = ~fixed
+                widx = np.flatnonzero(free)
+                touch = np.zeros(m, bool)
+                touch[J.row[free[J.col]]] = True
+                ridx = np.flatnonzero(touch)
+                nw, nr = len(widx), len(ridx)
+                winv, rinv = np.full(n, -1), np.full(m, -1)
+                winv[widx], rinv[ridx] = np.arange(nw), np.arange(nr)
+                kh, kj = free[H.row] & free[H.col], touch[J.row] & free[J.col]
+                Kr = _Triplets(np.concatenate([winv[H.row[kh]], winv[J.col[kj]], nw + rinv[J.row[kj]]]),
+                               np.concatenate([winv[H.col[kh]], nw + rinv[J.row[kj]], winv[J.col[kj]]]),
+                               np.concatenate([H.val[kh], J.val[kj], J.val[kj]]), (nw + nr, nw + nr))
+                red = self._reduced = (fixed.copy(), self._K, _Factor(Kr), widx, ridx, Kr)
+            _, _, factor, widx, ridx, Kr = red
+            nw = len(widx)
+            xf = np.where(fixed, lbx, 0.0)
+            rhs = np.concatenate([-self.c[widx] - (H @ xf)[widx], lbg[ridx] - self.g0[ridx] - (J @ xf)[ridx]])
+            z = factor.solve(rhs)
+            for _ in range(REFINE):
+                z = z + factor.solve(rhs - Kr @ z)
+            for _ in range(3):
+                x = xf.copy()
+                x[widx] = z[:nw]
+                lam = np.zeros(m)
+                lam[ridx] = z[nw:]
+                g = self._g(x)
+                gradf = self._grad_f(x)
+                primal = float(np.max(np.abs(g - lbg), initial=0.0))
+                dual = float(np.max(np.abs((gradf + J.rmatvec(lam))[widx]), initial=0.0))
+                gf = float(np.max(np.abs(gradf[widx]), initial=0.0))
+                if np.isfinite(primal) and np.isfinite(dual) and primal <= constr_tol and dual <= tol * max(1.0, gf):
+                    note = (f"{STATUS}: direct KKT solve (equality-constrained convex QP, {int(fixed.sum())} "
+                            f"unknowns fixed; primal residual {primal:.1e}, dual {dual:.1e})")
+                    return x, lam, g, note
+                z = z + factor.solve(rhs - Kr @ z)
+        except (np.linalg.LinAlgError, RuntimeError, ValueError):
+            return None
+        return None
+
+
 class _WithP:
-    """A Function of (x, p) evaluated as one of x at the parameter values held in ``values[0]``."""
+    """A Function of (x, p) evaluated as one of x at the parameter values held in ``values[0]`` (straight
+    into numpy memory, as ``_Numeric``, when both inputs and the output are dense)."""
 
     def __init__(self, fun: ca.Function, values: list):
         self.fun, self.values = fun, values
+        self.fast = (hasattr(fun, "buffer") and fun.n_in() == 2 and fun.n_out() == 1
+                     and all(fun.sparsity_in(i).is_dense() for i in range(2)) and fun.sparsity_out(0).is_dense())
+        if self.fast:
+            self._buf, self._run = fun.buffer()
+            self._out = np.zeros(fun.nnz_out(0))
+            self._buf.set_res(0, memoryview(self._out))
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return np.asarray(self.fun(x, self.values[0]), dtype=float).ravel()
+        if not self.fast:
+            return np.asarray(self.fun(x, self.values[0]), dtype=float).ravel()
+        x = np.ascontiguousarray(x, dtype=float)
+        p = np.ascontiguousarray(self.values[0], dtype=float)
+        self._buf.set_arg(0, memoryview(x))
+        self._buf.set_arg(1, memoryview(p))
+        self._run()
+        return self._out.copy()
 
 
 class ParametricQP(DirectQP):
@@ -304,4 +379,5 @@ class ParametricQP(DirectQP):
                 self._values[0] = old
                 raise ValueError("the objective's Hessian is not certainly positive semidefinite")
             self._J, self._K, self._factor = _Triplets(jr, jc, jv, (self.m, n)), K, None
+            self._H = _Triplets(hr, hc, hv, (n, n))
         self.g0, self.c, self.p = g0, c, pv.copy()
