@@ -178,3 +178,24 @@ def test_a_preview_of_a_nonconvex_scene_settles_to_an_optimum_holding_the_goal()
     m = ed.settle()
     assert m.status == "optimal" and len(m.times) == 101
     np.testing.assert_allclose(m.q[-1], [1.03, np.pi], atol=1e-8)
+
+
+def test_a_window_of_a_convex_scene_is_one_kkt_solve_over_the_window_s_unknowns():
+    long = load_scene(EXAMPLES / "particle.toml").problem.replaced(duration=10.0, samples=1001)
+    ed = st.Editor(long)
+    before = ed.motion
+    ed.window(9.0, 10.0)
+    m = ed.set("b", value=[1.05, 0.02])
+    assert m.status == "optimal" and m.solver.name == "kkt"
+    np.testing.assert_allclose(m.q[-1], [1.05, 0.02], atol=1e-8)
+    out = before.times < 9.0 - 1e-9
+    assert np.array_equal(m.q[out], before.q[out])
+    fixed, _, _, free, rows, _ = ed._cp.direct._reduced
+    tr = ed._cp.tr
+    inside = tr.times[tr.x_stage] >= 9.0 - 1e-9
+    assert np.array_equal(free, np.flatnonzero(inside)) and np.array_equal(fixed, ~inside)
+    assert 0.09 * tr.nw < len(free) < 0.11 * tr.nw  # about a tenth of the unknowns: the window's
+    assert len(rows) < 0.15 * len(tr.nlp()["lbg"])
+    ed.window(None)
+    whole = ed.set("b", value=[1.05, 0.02])  # the whole motion free: no worse than the window's restriction
+    assert whole.status == "optimal" and whole.objective <= m.objective + 1e-9
