@@ -146,7 +146,8 @@ function showStatus() {
   const head = s.running ? `solving: iteration ${s.iterations}, objective ${fmt(s.objective)}, violation ${fmt(s.violation)}`
     : `${m.status}: ${m.iterations ?? '-'} iterations, objective ${fmt(m.objective)}, ${worst}`;
   const win = s.window ? ` | window ${s.window[0]}-${s.window[1]} s` : '';
-  el.textContent = `${head}${win} | edits ${s.edits}, solves ${s.solves}, stopped ${s.stopped}, skipped ${s.skipped}, retried ${s.retries}`
+  const pre = s.preview ? ` | showing the ${s.preview_samples}-sample preview, solving the full grid` : '';
+  el.textContent = `${head}${win}${pre} | edits ${s.edits}, solves ${s.solves}, stopped ${s.stopped}, skipped ${s.skipped}, retried ${s.retries}`
     + (message || s.error ? ` | ${message || s.error}` : '');
   el.className = message || s.error ? 'error' : '';
 }
