@@ -98,12 +98,12 @@ class EditSession:
         self.first_frames: list[tuple[float, str, float]] = []
         m = editor.motion
         self._publish_final(m)
-        try:  # the solver variant with the iteration tap, built now rather than on the first drag
-            cp = editor._cp
-            if cp.direct is None:
-                cp.solver_variant(True, None, editor._warm)
-        except Exception:  # (only an optimisation: the first edit builds it otherwise)
-            pass
+        for ed in (editor, editor._preview):
+            try:  # the solver variant with the iteration tap, built now rather than on the first drag
+                if ed is not None and ed._cp.direct is None:
+                    ed._cp.solver_variant(True, None, ed._warm)
+            except Exception:  # (only an optimisation: the first edit builds it otherwise)
+                pass
         self._worker = threading.Thread(target=self._work, name="spacetime-edit-solver", daemon=True)
         self._worker.start()
 
