@@ -8,11 +8,12 @@
 One NLP is built with the goal targets and term weights as parameters (``Transcription(parametric=True)``,
 its ``p``), so a new value or weight is a new ``p`` and a warm solve: IPOPT starts from the current motion
 and its multipliers (``warm_start_init_point`` with ``lam_x0``, ``lam_g0``, a small ``mu_init``); an
-equality-constrained convex QP (the jet particle, outside a window) is one KKT solve with the factorization
-kept (``solver.direct.ParametricQP``). A change
+equality-constrained convex QP (the jet particle) is one KKT solve with the factorization kept
+(``solver.direct.ParametricQP``; in a window, of the window's unknowns, the others eliminated). A change
 that alters the NLP's structure rebuilds it (``stats["rebuilds"]``): ``at``/``during`` (the goal moves to
 other samples), or a hard goal made soft or a soft one hard (``weight``). After a rebuild the solve starts
 from the current motion, the multipliers carried over row by row where a row (term, sample) survives.
+A preview grid (``preview_samples``) is a second such NLP of the same problem on fewer, equal steps.
 """
 
 from __future__ import annotations
