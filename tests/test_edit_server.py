@@ -16,7 +16,6 @@ import pytest
 from conftest import ROOT
 from spacetime.editor import Editor
 from spacetime.solver.solve import Iterate
-from spacetime.viewer import editing
 from spacetime.viewer.editing import EditServer
 from spacetime.viewer.server import THREE_FILES
 
@@ -120,11 +119,10 @@ def test_a_stalled_warm_solve_is_retried_once_from_the_same_start(scene, fake_th
         assert s.session.editor.motion.status == "optimal"
 
 
-def test_iterates_stream_while_a_solve_runs(tmp_path, fake_three, monkeypatch):
-    monkeypatch.setattr(editing, "FRAME_S", 0.0)
+def test_iterates_stream_while_a_solve_runs(tmp_path, fake_three):
     for f in ("cartpole.toml", "cartpole.xml"):
         shutil.copy(ROOT / "examples" / f, tmp_path / f)
-    with EditServer(tmp_path / "cartpole.toml", three=fake_three) as s:
+    with EditServer(tmp_path / "cartpole.toml", three=fake_three, frame_s=0.0) as s:
         before = s.session.status()["frame"]
         code, r = _req(s, "POST", "/api/edit", {"goal": "upright", "value": [1.3, np.pi], "wait": True})
         st = r["status"]

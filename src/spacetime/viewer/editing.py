@@ -74,10 +74,12 @@ def _finite(x: float | None) -> float | None:
 class EditSession:
     """One editor and the state the page sees: the latest frame, the current motion, the status, and the
     worker thread that runs the re-solves (latest edit wins). ``scene_path`` is where the edited scene is
-    saved next to (``save``)."""
+    saved next to (``save``); ``frame_s`` the least time between two streamed iterates (``FRAME_S``)."""
 
-    def __init__(self, editor: Editor, scene_path: str | Path | None = None, label: str = "edit"):
+    def __init__(self, editor: Editor, scene_path: str | Path | None = None, label: str = "edit",
+                 frame_s: float = FRAME_S):
         self.editor = editor
+        self.frame_s = float(frame_s)
         self.scene_path = None if scene_path is None else Path(scene_path).resolve()
         self.label = label
         self._cond = threading.Condition()
@@ -343,7 +345,7 @@ class EditSession:
                 if stale:
                     return False
                 now = time.monotonic()
-                if it.iteration >= 1 and now - last[0] >= FRAME_S:
+                if it.iteration >= 1 and now - last[0] >= self.frame_s:
                     last[0] = now
                     try:
                         self._publish_iterate()
@@ -512,12 +514,14 @@ class EditServer(LoopbackServer):
     ``scene`` is a scene file path (solved here) or an ``Editor`` already made (then ``scene_path`` names
     its file, for ``save``). ``preview_samples`` gives a scene file's editor a preview grid
     (``Editor(..., preview_samples=N)``): a drag's edits are solved on it and shown at once, and the full grid
-    is solved, warm from the preview, when no newer edit waits."""
+    is solved, warm from the preview, when no newer edit waits. ``frame_s``: the least time between two
+    streamed iterates."""
 
     thread_name = "spacetime-editor"
 
     def __init__(self, scene: str | Path | Editor, port: int = 0, quiet: bool = True, three: Path | None = None,
-                 scene_path: str | Path | None = None, preview_samples: int | None = None):
+                 scene_path: str | Path | None = None, preview_samples: int | None = None,
+                 frame_s: float = FRAME_S):
         routes = build_routes([], three)      # the viewer's static table (page assets, three.js)
         files = dict(routes.files)
         files["/"] = STATIC / "edit.html"
@@ -526,7 +530,7 @@ class EditServer(LoopbackServer):
         else:
             editor, path = Editor(scene, preview_samples=preview_samples), scene
         label = Path(path).stem if path is not None else "edit"
-        self.session = EditSession(editor, path, label)
+        self.session = EditSession(editor, path, label, frame_s)
         self._listen(port, _handler(self.session, files, quiet, lambda: self.port))
 
     def close(self) -> None:
