@@ -268,3 +268,13 @@ def test_every_solved_edit_records_its_first_frame(server):
     assert len(ses.first_frames) == 3
     assert all(kind == "motion" and 0 < dt < 60 for dt, kind, _ in ses.first_frames)  # (a KKT solve: no iterates)
     assert out["status"]["first_frame_ms"] == pytest.approx(1e3 * ses.first_frames[-1][0])
+
+
+def test_cli_edit_refuses_a_preview_grid_too_small_before_solving(tmp_path):
+    """``spacetime edit SCENE --preview N``: N below 3 is a usage error naming the flag (exit 2), nothing served."""
+    from typer.testing import CliRunner
+
+    from spacetime.cli import app
+
+    r = CliRunner().invoke(app, ["edit", str(ROOT / "examples" / "particle.toml"), "--preview", "2", "--no-browser"])
+    assert r.exit_code == 2 and "--preview" in r.output and "at least 3" in r.output, r.output

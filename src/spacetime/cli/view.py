@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Optional
 from pathlib import Path
 
 import typer
@@ -67,15 +68,20 @@ def edit(
     scene: Path = typer.Argument(..., help="Scene file (TOML) to solve and edit."),
     port: int = typer.Option(0, "--port", help="Port on 127.0.0.1 (default: a free one)."),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open a browser (only with a display)."),
+    preview: Optional[int] = typer.Option(None, "--preview", metavar="N",
+                                          help="Also solve each edit on N equal steps, shown at once while the "
+                                               "full grid re-solves (e.g. 41 for a jump)."),
 ) -> None:
     """Serve a page on 127.0.0.1 to edit a motion: drag a goal's handle, the motion re-solves as you watch;
     "save" writes SCENE-edited.toml next to the scene (docs/editing.md)."""
     from ..editor import Editor
     from ..viewer.editing import EditServer
 
+    if preview is not None and preview < 3:
+        _refuse(SceneError("--preview", "a whole number of samples, at least 3", preview))
     sc = _load(scene)
     try:
-        editor = Editor(sc)
+        editor = Editor(sc, preview_samples=preview)
     except SceneError as exc:
         _refuse(exc if exc.file else exc.in_file(str(scene)))
     _serve(lambda: EditServer(editor, port=port, scene_path=scene), port, browser, "editor",
