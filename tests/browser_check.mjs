@@ -1,30 +1,10 @@
 // Drive the viewer in headless Chromium (playwright-core + Debian's /usr/bin/chromium) and report, as JSON:
 // console errors, pixel statistics before and after moving the scrubber, and the plot cursor's position.
 // Usage: node tests/browser_check.mjs URL [SCREENSHOT_PREFIX]
-import { mkdtempSync, rmSync } from 'node:fs';
-import { tmpdir } from 'node:os';
-import { join } from 'node:path';
-import { chromium } from 'playwright-core';
+import { drive } from './chromium.mjs';
 
 const [url, shots] = process.argv.slice(2);
-const profile = mkdtempSync(join(tmpdir(), 'spacetime-chromium-'));
-const context = await chromium.launchPersistentContext(profile, {
-  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-  headless: true,
-  viewport: { width: 1200, height: 800 },
-  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-    '--disable-background-networking', '--disable-component-update', '--disable-sync',
-    '--use-angle=swiftshader', '--enable-unsafe-swiftshader'],
-});
-const result = { errors: [], requests: [] };
-try {
-  const page = context.pages()[0] ?? await context.newPage();
-  page.on('console', (m) => { if (m.type() === 'error') result.errors.push(m.text()); });
-  page.on('pageerror', (e) => result.errors.push(String(e)));
-  page.on('request', (r) => result.requests.push(r.url()));
-  page.on('requestfailed', (r) => result.errors.push(`request failed: ${r.url()}`));
-  await page.goto(url, { waitUntil: 'load' });
-  await page.waitForFunction(() => window.spacetime && window.spacetime.ready, null, { timeout: 60000 });
+await drive(url, () => window.spacetime && window.spacetime.ready, async (page, result) => {
   result.duration = await page.evaluate(() => window.spacetime.duration);
   result.motions = await page.evaluate(() => window.spacetime.motions);
   const before = await page.evaluate(() => window.spacetime.pixelStats());
@@ -62,10 +42,4 @@ try {
   let changed = 0;
   for (let i = 0; i < before.sig.length; i++) if (Math.abs(before.sig[i] - after.sig[i]) > 24) changed++;
   result.changed = changed / before.sig.length;
-} catch (e) {
-  result.errors.push(`driver: ${e.stack || e}`);
-} finally {
-  await context.close();
-  rmSync(profile, { recursive: true, force: true });
-}
-console.log(JSON.stringify(result));
+});

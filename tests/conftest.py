@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 
 from spacetime.motion import Motion
+from spacetime.viewer.server import THREE_FILES
 
 sys.path.insert(0, str(Path(__file__).parent))
 
@@ -43,3 +44,13 @@ def need(program: str) -> str:
     if path is None:
         pytest.skip(f"{program} is not installed (apt-get install {program}; .ci/run installs it)")
     return path
+
+
+@pytest.fixture
+def fake_three(tmp_path):
+    """A stand-in three package, so these tests do not need npm."""
+    d = tmp_path / "three"
+    for rel in THREE_FILES.values():
+        (d / rel).parent.mkdir(parents=True, exist_ok=True)
+        (d / rel).write_text(f"// {rel}\n")
+    return d

@@ -2,30 +2,10 @@
 // a real mouse drag of one goal's handle, then report as JSON the handles and the motion before and after,
 // the console errors and every URL requested.
 // Usage: node tests/edit_check.mjs URL GOAL DX DY [SCREENSHOT_PREFIX]
-import { mkdtempSync, rmSync } from 'node:fs';
-import { tmpdir } from 'node:os';
-import { join } from 'node:path';
-import { chromium } from 'playwright-core';
+import { drive } from './chromium.mjs';
 
 const [url, goal, dx, dy, shots] = process.argv.slice(2);
-const profile = mkdtempSync(join(tmpdir(), 'spacetime-chromium-'));
-const context = await chromium.launchPersistentContext(profile, {
-  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-  headless: true,
-  viewport: { width: 1200, height: 800 },
-  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-    '--disable-background-networking', '--disable-component-update', '--disable-sync',
-    '--use-angle=swiftshader', '--enable-unsafe-swiftshader'],
-});
-const result = { errors: [], requests: [] };
-try {
-  const page = context.pages()[0] ?? await context.newPage();
-  page.on('console', (m) => { if (m.type() === 'error') result.errors.push(m.text()); });
-  page.on('pageerror', (e) => result.errors.push(String(e)));
-  page.on('request', (r) => result.requests.push(r.url()));
-  page.on('requestfailed', (r) => result.errors.push(`request failed: ${r.url()}`));
-  await page.goto(url, { waitUntil: 'load' });
-  await page.waitForFunction(() => window.spacetime && window.spacetime.editing, null, { timeout: 60000 });
+await drive(url, () => window.spacetime && window.spacetime.editing, async (page, result) => {
   await page.evaluate(() => window.spacetime.idle());
   result.handlesBefore = await page.evaluate(() => window.spacetime.handles());
   result.motionBefore = await page.evaluate(() => window.spacetime.motion());
@@ -82,10 +62,4 @@ try {
   await page.keyboard.up('Shift');
   await page.waitForFunction(() => /window /.test(document.getElementById('status').textContent), null, { timeout: 20000 });
   result.window = await (await page.request.get(new URL('/api/edit/status.json', url).href)).json().then((s) => s.window);
-} catch (e) {
-  result.errors.push(`driver: ${e.stack || e}`);
-} finally {
-  await context.close();
-  rmSync(profile, { recursive: true, force: true });
-}
-console.log(JSON.stringify(result));
+});

@@ -17,17 +17,6 @@ from conftest import ROOT
 from spacetime.editor import Editor
 from spacetime.solver.solve import Iterate
 from spacetime.viewer.editing import EditServer
-from spacetime.viewer.server import THREE_FILES
-
-
-@pytest.fixture
-def fake_three(tmp_path):
-    """A stand-in three package, so these tests do not need npm."""
-    d = tmp_path / "three"
-    for rel in THREE_FILES.values():
-        (d / rel).parent.mkdir(parents=True, exist_ok=True)
-        (d / rel).write_text(f"// {rel}\n")
-    return d
 
 
 @pytest.fixture

@@ -14,17 +14,7 @@ import pytest
 from conftest import ROOT
 from spacetime.export.frames import axes_of
 from spacetime.viewer.data import view_data
-from spacetime.viewer.server import THREE_FILES, ViewerServer
-
-
-@pytest.fixture
-def fake_three(tmp_path):
-    """A stand-in three package, so these tests do not need npm."""
-    d = tmp_path / "three"
-    for rel in THREE_FILES.values():
-        (d / rel).parent.mkdir(parents=True, exist_ok=True)
-        (d / rel).write_text(f"// {rel}\n")
-    return d
+from spacetime.viewer.server import ViewerServer
 
 
 @pytest.fixture

@@ -93,9 +93,8 @@ class CompiledProblem:
     def __init__(self, problem: Problem | Transcription, options: SolverOptions | None = None,
                  keep_best: bool = False, lazy: bool = False):
         t0 = time.perf_counter()
-        self.tr = problem if isinstance(problem, Transcription) else \
-            transcribe(problem, shared=options.shared if options is not None else None)
         self.options = options or SolverOptions()
+        self.tr = problem if isinstance(problem, Transcription) else transcribe(problem, shared=self.options.shared)
         self.keep_best = keep_best
         nlp = self.tr.nlp()
         self._nlp = nlp

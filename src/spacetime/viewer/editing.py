@@ -40,7 +40,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 from ..editor import Editor
-from .server import STATIC, TYPES, LoopbackServer, build_routes
+from .server import STATIC, TYPES, LoopbackServer, build_routes, send
 from .session import FRAME_S, MAX_BODY, EditError, EditSession, _json  # noqa: F401 (FRAME_S: re-exported)
 
 
@@ -54,14 +54,7 @@ def _handler(session: EditSession, files: dict[str, Path], quiet: bool, port_of)
         disable_nagle_algorithm = True  # (headers and body are two writes: no 40 ms wait between them)
 
         def _send(self, code: int, data: bytes, ctype: str = TYPES[".json"], body: bool = True) -> None:
-            self.send_response(code)
-            self.send_header("Content-Type", ctype)
-            self.send_header("Content-Length", str(len(data)))
-            self.send_header("Cache-Control", "no-store")
-            self.send_header("X-Content-Type-Options", "nosniff")
-            self.end_headers()
-            if body:
-                self.wfile.write(data)
+            send(self, code, data, ctype, body)
 
         def _error(self, code: int, message: str) -> None:
             self._send(code, _json({"error": message}))

@@ -84,6 +84,19 @@ def build_routes(motions: list[tuple[str, Motion]], three: Path | None = None) -
     return Routes(files, blobs)
 
 
+def send(handler: BaseHTTPRequestHandler, code: int, data: bytes, ctype: str, body: bool = True) -> None:
+    """Answer ``handler``'s request with ``data`` as ``ctype``: never cached, never content-sniffed; the body
+    only when ``body`` (False for HEAD)."""
+    handler.send_response(code)
+    handler.send_header("Content-Type", ctype)
+    handler.send_header("Content-Length", str(len(data)))
+    handler.send_header("Cache-Control", "no-store")
+    handler.send_header("X-Content-Type-Options", "nosniff")
+    handler.end_headers()
+    if body:
+        handler.wfile.write(data)
+
+
 def _handler(routes: Routes, quiet: bool):
     class Handler(BaseHTTPRequestHandler):
         server_version = "spacetime-viewer"
@@ -97,14 +110,7 @@ def _handler(routes: Routes, quiet: bool):
                 self.send_error(HTTPStatus.NOT_FOUND, "not part of this viewer")
                 return
             data, ctype = hit
-            self.send_response(HTTPStatus.OK)
-            self.send_header("Content-Type", ctype)
-            self.send_header("Content-Length", str(len(data)))
-            self.send_header("Cache-Control", "no-store")
-            self.send_header("X-Content-Type-Options", "nosniff")
-            self.end_headers()
-            if body:
-                self.wfile.write(data)
+            send(self, HTTPStatus.OK, data, ctype, body)
 
         def do_GET(self) -> None:  # noqa: N802
             self._answer(True)
