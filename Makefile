@@ -27,7 +27,7 @@ $(NODE_STAMP): package.json package-lock.json
 
 demo: setup
 	$(VENV)/bin/spacetime solve examples/particle.toml --out out/particle
-	@echo "Wrote out/particle/motion.json, report.txt and plot.png"
+	@echo "Wrote out/particle/motion.json, report.txt and plot.svg"
 
 test: setup
 	$(PY) -m pytest -q

@@ -66,7 +66,7 @@ def test_solve_writes_the_contract(tmp_path, examples):
     assert d["scene"]["character"]["type"] == "particle"  # the scene as parsed: enough to re-solve
     assert abs(d["objective"] - 107.64232) < 1e-4
     assert "optimal" in (out / "report.txt").read_text()
-    assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "plot.svg").read_text().startswith("<svg xmlns='http://www.w3.org/2000/svg'")
     assert not list(out.glob(".*.tmp"))  # nothing left half-written
 
 
@@ -261,7 +261,7 @@ def test_a_failed_solve_keeps_the_earlier_optimal_result_aside(tmp_path):
     r = cli("solve", bad, "--out", out, "-q")
     assert r.exit_code == 3
     assert json.loads((out / "motion.json").read_text())["status"] == "infeasible"
-    assert (previous / "motion.json").read_bytes() == optimal and (previous / "plot.png").exists()
+    assert (previous / "motion.json").read_bytes() == optimal and (previous / "plot.svg").exists()
     assert f"kept the earlier optimal result in {previous}" in r.stdout
     r = cli("solve", bad, "--out", out, "-q")  # failed over failed: replaced, and the good one stays aside
     assert r.exit_code == 3 and "kept the earlier" not in r.stdout
@@ -354,7 +354,7 @@ def test_a_symlinked_out_is_written_through(tmp_path, examples):
 
 def test_heavy_modules_are_imported_only_where_used(tmp_path, examples):
     """--help needs neither CasADi nor SciPy nor matplotlib; a particle's solve needs no MuJoCo, no pyplot and
-    no B-splines (the times are measured, not asserted: see the README's Speed section)."""
+    no matplotlib and no B-splines (the times are measured, not asserted: see the README's Speed section)."""
     code = f"""
 import sys
 from typer.testing import CliRunner
@@ -363,7 +363,7 @@ heavy = ("casadi", "scipy", "matplotlib", "mujoco", "spacetime.solver", "spaceti
 print(sorted(m for m in heavy if m in sys.modules))
 r = CliRunner().invoke(app, ["solve", {str(examples / "particle.toml")!r}, "--out", {str(tmp_path / "o")!r}, "-q"])
 assert r.exit_code == 0, r.output
-print(sorted(m for m in ("mujoco", "matplotlib.pyplot", "scipy.interpolate") if m in sys.modules))
+print(sorted(m for m in ("mujoco", "matplotlib", "scipy.interpolate") if m in sys.modules))
 """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

@@ -123,7 +123,7 @@ def _check_outputs(cwd) -> None:
     from spacetime.motion import Motion
 
     out = cwd / "out"
-    for f in ("motion.json", "report.txt", "plot.png"):
+    for f in ("motion.json", "report.txt", "plot.svg"):
         assert (out / "jump" / f).exists(), f
     assert (out / "jump.glb").read_bytes()[:4] == b"glTF"
     assert (out / "jump.bvh").read_text().startswith("HIERARCHY")

@@ -71,7 +71,7 @@ def test_serial_sweep_matches_the_analytic_optimum_and_warm_starts(tmp_path):
         # shipped scene; neighbouring variants differ by 10 % and more, so a mixed-up variant cannot pass
         assert r["cost"] == pytest.approx(analytic_fuel(d, T), rel=1e-2)
         folder = tmp_path / r["dir"]
-        assert {p.name for p in folder.iterdir()} == {"motion.json", "report.txt", "plot.png"}
+        assert {p.name for p in folder.iterdir()} == {"motion.json", "report.txt", "plot.svg"}
         assert json.loads((folder / "motion.json").read_text())["objective"] == pytest.approx(r["cost"])
     assert [r["warm"] for r in res.rows] == [False] + [True] * 5  # one chain in serial: each from the last
     summary = json.loads((tmp_path / "sweep.json").read_text())

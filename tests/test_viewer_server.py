@@ -155,7 +155,7 @@ def test_cli_view_scene_solves_first(tmp_path, fake_three):
             line = proc.stdout.readline()
             assert line or proc.poll() is None, proc.stderr.read()
         port = int(line.split("http://127.0.0.1:")[1].split("/")[0])
-        assert (out / "motion.json").is_file() and (out / "plot.png").is_file()
+        assert (out / "motion.json").is_file() and (out / "plot.svg").is_file()
         c = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
         c.request("GET", "/api/motion/0.json")
         d = json.loads(c.getresponse().read())

@@ -16,7 +16,7 @@ from .progress import _Progress
 @app.command()
 def solve(
     scene: Path = typer.Argument(..., help="Scene file (TOML)."),
-    out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Folder for motion.json, report.txt, plot.png "
+    out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Folder for motion.json, report.txt, plot.svg "
                                  "(written as one set; a failed solve keeps an earlier optimal set in OUT.previous)."),
     solver: Optional[str] = typer.Option(None, help="ipopt, sqp, fatrop or auto (default: the scene's, else ipopt)."),
     samples: Optional[int] = typer.Option(None, help="Override the scene's number of samples (at least 3): that many "
@@ -34,7 +34,7 @@ def solve(
                                            "samples from that motion, and keep the better result."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display and no report on stdout."),
 ) -> None:
-    """Solve a scene and write OUT/motion.json, OUT/report.txt and OUT/plot.png.
+    """Solve a scene and write OUT/motion.json, OUT/report.txt and OUT/plot.svg.
 
     Exit codes: 0 optimal, 2 bad scene, option or --out (nothing solved, nothing written), 3 solved but not
     optimal (the best iterate is still written), 130 interrupted (Ctrl-C: the best iterate so far is written).

@@ -20,7 +20,7 @@ def sweep(
     workers: Optional[int] = typer.Option(None, help="Parallel solves (default: the machine's cores)."),
     backend: str = typer.Option("process", help="process (local pool), ray (the sweep extra; RAY_ADDRESS or a local Ray) or serial."),
     warm: bool = typer.Option(True, "--warm/--cold", help="Start each variant from its neighbour's optimum."),
-    plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write plot.png per variant (about 0.5 s each)."),
+    plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write plot.svg per variant."),
     resume: bool = typer.Option(False, "--resume", help="Keep the variants OUT/sweep.json already lists as optimal."),
     repair: bool = typer.Option(True, "--repair/--no-repair", help="Once every chain is done, re-solve each chain's "
                                 "first variant from the chain before it, and on while that lands lower."),

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..io.report import during_intervals
+from ..io.phases import during_intervals
 from ..motion import Motion
 from .frames import axes_of
 from .geometry import character_geometry

@@ -1,4 +1,4 @@
-"""Human-readable results: ``report.txt`` and ``plot.png``, worded from a Motion and the figures measured on it.
+"""Human-readable results: ``report.txt`` and ``plot.svg`` (``io.plot``), worded from a Motion and the figures measured on it.
 
 Every user-facing word about a solve is here: the status, the strategies' logs, the hints. The one figure
 not in the motion, the grid-resolution guards, is measured by ``validation.guards`` and handed in (or read
@@ -11,7 +11,6 @@ import json
 import shutil
 from pathlib import Path
 
-import numpy as np
 
 from typing import TYPE_CHECKING
 
@@ -19,7 +18,7 @@ from ..motion import REPORT_TOL, Motion, spacings
 from ..sections import ErrorControlLog
 from ..hints import paragraph
 from ..solve_log import chosen_of, of
-from .files import write_atomic_with
+from .plot import plot_motion
 
 if TYPE_CHECKING:
     from ..validation.guards import GuardReading
@@ -162,184 +161,6 @@ def _by_term(motion: Motion) -> dict[str, list]:
     return groups
 
 
-def _targets(scene: dict, kind: str) -> list[dict]:
-    return [c for c in scene.get("constraint", []) if c.get("type") == kind]
-
-
-def is_contact_channel(name: str, contacts: dict) -> bool:
-    """Whether force channel ``name`` is a contact's force (``contact:<name>`` or ``<name>`` of a contact),
-    which the plots show with the contacts, not with the actuation."""
-    return name in contacts or (name.startswith("contact:") and name[len("contact:"):] in contacts)
-
-
-def during_intervals(c: dict) -> list[tuple[float, float]] | None:
-    """The intervals of a scene term's ``during``: [t0, t1] or several phases [[t0, t1], ...]; None without."""
-    d = c.get("during")
-    if isinstance(d, list) and d and all(isinstance(x, list) and len(x) == 2 for x in d):
-        return [(float(a), float(b)) for a, b in d]
-    if isinstance(d, list) and len(d) == 2:
-        return [(float(d[0]), float(d[1]))]
-    return None
-
-
-def contact_phases(motion: Motion) -> list[tuple[str, float, float]]:
-    """(name, t0, t1) of each contact phase: the scene's contact constraints' ``during`` when it has any,
-    else the intervals where a contact of ``motion.contacts`` carries force."""
-    phases = []
-    for i, c in enumerate(motion.scene.get("constraint", [])):
-        if "contact" in str(c.get("type", "")):
-            name = c.get("name", c.get("body", f"contact {i}"))
-            phases += [(name, t0, t1) for t0, t1 in during_intervals(c) or []]
-    if phases:
-        return phases
-    t = motion.times
-    for name, c in motion.contacts.items():
-        f = np.linalg.norm(np.nan_to_num(np.asarray(c.force, float)), axis=-1)
-        if f.size != len(t) or not np.any(f > 0):
-            continue
-        on = f > 1e-6 * f.max()
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
-        for a, b in zip(edges[::2], edges[1::2]):
-            phases.append((name, float(t[a]), float(t[b - 1])))
-    return phases
-
-
-def merged_phases(phases: list[tuple[str, float, float]]) -> list[tuple[str, float, float]]:
-    """Phases over the same interval as one (two edges of a foot on the ground are one stance)."""
-    spans: dict[tuple[float, float], list[str]] = {}
-    for name, t0, t1 in phases:
-        spans.setdefault((t0, t1), []).append(name)
-    return [(", ".join(names), t0, t1) for (t0, t1), names in spans.items()]
-
-
-def _shade(ax, phases) -> None:
-    phases = merged_phases(phases)
-    names = sorted({p[0] for p in phases})
-    labelled = set()
-    for name, t0, t1 in phases:
-        k = names.index(name)
-        ax.axvspan(t0, t1, color=f"C{(k + 4) % 10}", alpha=0.2, lw=0,
-                   label=None if name in labelled else f"contact: {name}")
-        labelled.add(name)
-
-
-def _legend_below(ax) -> None:
-    """Legends under their panel, so they never hide a curve."""
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=7, ncol=3, frameon=False)
-
-
-def plot_motion(motion: Motion, path: str | Path) -> Path:
-    """A figure a person reads at a glance: the path (for particles) or the centre of mass height (for
-    articulated figures, from ``articulated.com``), the DOFs, the actuation and the contact forces against
-    time, contact phases shaded."""
-    # The object API on the Agg canvas, not pyplot: no GUI backend is looked for, and pyplot's import is
-    # a good part of a small solve's wall time.
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Circle
-
-    t = motion.times
-    is_particle = motion.scene.get("character", {}).get("type") == "particle"
-    contacts = motion.contacts
-    art = motion.articulated
-    gen = art.generalized_forces if art is not None else None
-    actuation = {k: v for k, v in motion.forces.items() if not is_contact_channel(k, contacts)}
-    phases = contact_phases(motion)
-    com = art.com if art is not None else None
-    com = None if is_particle or com is None else np.asarray(com, float)
-    panels = (["path"] if is_particle else []) + (["com"] if com is not None else []) + ["dofs", "actuation"] \
-        + (["contacts"] if contacts else [])
-    ncols = len(panels)
-    width, height = 5.2 * ncols, 4.8
-    fig = Figure(figsize=(width, height))
-    FigureCanvasAgg(fig)
-    # Fixed margins in inches (labels left, titles on top, the legends below), not a layout engine: the
-    # constrained layout drew the figure twice, half of the plot's time.
-    panel = (width - 1.0 - 0.85 * (ncols - 1)) / ncols
-    fig.subplots_adjust(left=0.8 / width, right=1 - 0.2 / width, bottom=1.3 / height, top=1 - 0.6 / height,
-                        wspace=0.85 / panel)
-    axes = fig.subplots(1, ncols, squeeze=False)
-    axes = dict(zip(panels, axes[0]))
-    if is_particle:
-        ax = axes["path"]
-        q = motion.q
-        j = 1 if q.shape[1] == 2 else 2  # the vertical axis
-        ax.plot(q[:, 0], q[:, j], "-", color="C0", lw=2, label="path")
-        stride = max(1, len(t) // 20)
-        ax.plot(q[::stride, 0], q[::stride, j], "o", ms=3, color="C0", alpha=0.6)
-        for c in _targets(motion.scene, "position"):
-            v = c["value"]
-            ax.plot(v[0], v[j], "s", color="C3", ms=8)
-            ax.annotate(c.get("name", ""), (v[0], v[j]), textcoords="offset points", xytext=(5, 5), fontsize=8)
-        for c in _targets(motion.scene, "keep_out"):
-            ax.add_patch(Circle((c["center"][0], c["center"][j]), c["radius"], color="C7", alpha=0.35))
-        F = motion.forces.get("jet")
-        if F is not None:
-            ok = ~np.isnan(F[:, 0])
-            scale = 0.15 * (np.ptp(q[:, 0]) + np.ptp(q[:, j]) + 1e-9) / (np.nanmax(np.linalg.norm(F, axis=1)) + 1e-9)
-            ax.quiver(q[ok][::stride, 0], q[ok][::stride, j], F[ok][::stride, 0], F[ok][::stride, j],
-                      angles="xy", scale_units="xy", scale=1 / scale, color="C1", width=0.004, label="jet force")
-        # Frame the path, not the obstacles: a huge keep-out disc (a ground) would shrink it to a dot.
-        pad = 0.25 * max(np.ptp(q[:, 0]), np.ptp(q[:, j]), 1e-3)
-        ax.set_xlim(q[:, 0].min() - pad, q[:, 0].max() + pad)
-        ax.set_ylim(q[:, j].min() - pad, q[:, j].max() + pad)
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel(f"{motion.dofs[0]} (m)")
-        ax.set_ylabel(f"{motion.dofs[j]} (m)")
-        ax.set_title("path (side view)")
-        ax.legend(loc="best", fontsize=8)
-    if com is not None:
-        # Articulated figures: the height of the centre of mass, with the contact phases shaded, is where
-        # anticipation (the crouch before take-off) and follow-through show.
-        ax = axes["com"]
-        _shade(ax, phases)
-        ax.plot(t, com[:, 2], "-", color="C0", lw=2, label="centre of mass height")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("m")
-        ax.set_title("centre of mass")
-        _legend_below(ax)
-    ax = axes["dofs"]
-    _shade(ax, phases)
-    for k, name in enumerate(motion.dofs[:12]):
-        ax.plot(t, motion.q[:, k], label=name)
-    ax.set_xlabel("time (s)")
-    ax.set_title("degrees of freedom" + ("" if len(motion.dofs) <= 12 else f" (first 12 of {len(motion.dofs)})"))
-    _legend_below(ax)
-    ax = axes["actuation"]
-    _shade(ax, phases)
-    drawn = 0
-    for name, F in actuation.items():
-        comps = F.shape[1]
-        for c in range(min(comps, 12)):
-            ax.plot(t, F[:, c], label=f"{name}[{c}]" if comps > 1 else name)
-            drawn += 1
-        if comps > 1 and is_particle:
-            ax.plot(t, np.linalg.norm(F, axis=1), "k--", lw=1, label=f"|{name}|")
-    if not drawn and gen is not None:
-        G = np.asarray(gen, float)
-        for c in range(min(G.shape[1], 12)):
-            ax.plot(t, G[:, c], label=motion.dofs[c] if c < len(motion.dofs) else f"tau[{c}]")
-        ax.set_title("generalized forces")
-    else:
-        ax.set_title("actuation")
-    ax.set_xlabel("time (s)")
-    _legend_below(ax)
-    if contacts:
-        ax = axes["contacts"]
-        _shade(ax, phases)
-        for k, (name, c) in enumerate(contacts.items()):
-            F = np.asarray(c.force, float)
-            ax.plot(t, np.linalg.norm(F, axis=1), color=f"C{k}", label=f"|{name}|")
-            ax.plot(t, F[:, 2], "--", color=f"C{k}", lw=1, label=f"{name} normal (z)")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("N")
-        ax.set_title("contact forces")
-        _legend_below(ax)
-    fig.suptitle(f"{motion.status}: objective {motion.objective:.6g}, max violation {motion.max_violation:.1e}")
-    return write_atomic_with(path, lambda f: fig.savefig(f, format="png", dpi=110))
-
-
 def previous_folder(out: str | Path) -> Path:
     """Where ``write_outputs`` keeps an optimal result that a failed solve would have replaced: ``OUT.previous``."""
     out = Path(out)
@@ -354,7 +175,7 @@ def _holds_optimal(out: Path) -> bool:
 
 
 def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str | Path | None = None) -> dict[str, Path]:
-    """Write motion.json, report.txt and plot.png into the folder ``out`` as one unit.
+    """Write motion.json, report.txt and plot.svg into the folder ``out`` as one unit.
 
     The files are built in a staging folder next to ``out`` (``staging``, from ``io.files.staging_folder``,
     or a new one) and swapped in (``io.files.swap_in``): a reader of ``out`` sees the earlier set of files or
@@ -370,14 +191,14 @@ def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str
     try:
         motion.save(stage / "motion.json")
         write_atomic(stage / "report.txt", report_text(motion, title))
-        plot_motion(motion, stage / "plot.png")
+        plot_motion(motion, stage / "plot.svg")
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
     keep = out.is_dir() and not motion.ok and _holds_optimal(out)
     aside = previous_folder(out if given.is_symlink() else given)  # next to the folder, on its file system
     kept = swap_in(stage, out, aside if keep else None)  # a failure here loses no set
-    paths = {"motion": given / "motion.json", "report": given / "report.txt", "plot": given / "plot.png"}
+    paths = {"motion": given / "motion.json", "report": given / "report.txt", "plot": given / "plot.svg"}
     if kept is not None:
         paths["previous"] = kept
     return paths

@@ -47,7 +47,6 @@ import csv
 import io
 import json
 import os
-import tempfile
 import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, Future, wait
@@ -126,7 +125,8 @@ def solve_variant(job: dict) -> dict:
     result: dict[str, Any] = {"index": job["index"], "values": job["values"], "warm": False, "retried_cold": False,
                               "start": "cold", "start_from": None}
     try:
-        from ..io.report import plot_motion, report_text
+        from ..io.plot import plot_svg
+        from ..io.report import report_text
         from ..io.scene import scene_from_dict
         from ..motion import Motion
         from ..run import Overrides, run_scene
@@ -150,8 +150,7 @@ def solve_variant(job: dict) -> dict:
                       status=motion.status, cost=float(motion.objective), violation=float(motion.max_violation),
                       iterations=int(motion.solver.iterations) if motion.solver else -1)
         if job["plots"]:
-            with tempfile.TemporaryDirectory() as tmp:
-                result["plot"] = plot_motion(motion, Path(tmp) / "plot.png").read_bytes()
+            result["plot"] = plot_svg(motion)
     except Exception as exc:  # noqa: BLE001 -- a variant's failure is reported, the sweep goes on
         result.update(ok=False, status="error", error=f"{type(exc).__name__}: {exc}",
                       traceback=traceback.format_exc(limit=8))
@@ -223,12 +222,12 @@ def _write_variant(out: Path, width: int, r: dict) -> Path:
     if "motion" in r:
         files = {"motion.json": r["motion"], "report.txt": r.pop("report")}
         if "plot" in r:
-            files["plot.png"] = r.pop("plot")
+            files["plot.svg"] = r.pop("plot")
     else:
         files = {"error.txt": r.get("traceback", r.get("error", ""))}
     for name, data in files.items():
         write_atomic(folder / name, data)
-    for stale in {"motion.json", "report.txt", "plot.png", "error.txt"} - set(files):  # an earlier result's
+    for stale in {"motion.json", "report.txt", "plot.svg", "plot.png", "error.txt"} - set(files):  # an earlier result's
         (folder / stale).unlink(missing_ok=True)
     return folder
 
@@ -406,7 +405,7 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
         repair: bool = True, audit: bool = True, cold_check: float = COLD_CHECK,
         progress: Callable[[dict, int, int], object] | None = None) -> SweepResult:
     """Solve every variant of the scene file ``scene`` (``vary``: key -> values, see ``parse_vary`` and
-    ``set_value``) and write ``OUT/NNNN/{motion.json, report.txt, plot.png}``, ``OUT/sweep.json`` and
+    ``set_value``) and write ``OUT/NNNN/{motion.json, report.txt, plot.svg}``, ``OUT/sweep.json`` and
     ``OUT/sweep.csv``. ``progress(row, done, total)`` is called in this process after each variant.
     ``resume``: variants that ``OUT/sweep.json`` already lists as optimal, with the same values and their
     motion.json in place, are kept as they are (and still warm-start their chain's next variant).

@@ -14,7 +14,8 @@ import numpy as np
 from ..export.frames import axes_of
 from ..export.geometry import character_geometry
 from ..export.gltf import body_tracks
-from ..io.report import contact_phases, during_intervals, is_contact_channel, merged_phases, report_text
+from ..io.phases import contact_phases, during_intervals, is_contact_channel, merged_phases
+from ..io.report import report_text
 from ..motion import Motion
 
 
