@@ -183,7 +183,7 @@ def test_stretched_scales_every_instant_and_phase():
 def test_multi_phase_contacts_are_read_by_the_report_and_the_renderer():
     # a contact with several phases (during = [[t0, t1], ...]) was read as one [t0, t1] pair there
     from spacetime.export.render import _active
-    from spacetime.io.report import during_intervals
+    from spacetime.io.phases import during_intervals
 
     two = {"type": "contact", "during": [[0.0, 0.35], [0.65, 1.35]]}
     five = {"type": "contact", "during": [[0.0, 0.35], [0.65, 1.35], [1.65, 2.35], [2.65, 3.35], [3.65, 4.0]]}
