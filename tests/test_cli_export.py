@@ -47,3 +47,17 @@ def test_export_bvh_fps(arm, tmp_path):
     assert text == bvh_text(m, fps=30) and "Frames: 31\n" in text
     r = CliRunner().invoke(app, ["export", str(out), "--bvh", str(tmp_path / "b.bvh"), "--bvh-fps", "0"])
     assert r.exit_code != 0 and "--bvh-fps" in r.output
+
+
+def test_file_names_and_values_in_messages_are_not_read_as_markup(arm, tmp_path):
+    """rich would eat "[red]" or "[upright]" from a path or a value; the commands print them as given."""
+    _, out = arm
+    folder = tmp_path / "take[red]"
+    folder.mkdir()
+    r = CliRunner().invoke(app, ["export", str(out), "--gltf", str(folder / "a[b].glb")])
+    assert r.exit_code == 0, r.output
+    assert "take[red]/a[b].glb" in "".join(r.output.split())
+    r = CliRunner().invoke(app, ["export", str(out), "--bvh", str(folder / "x.bvh"), "--bvh-units", "[bold]km"])
+    assert r.exit_code == 2 and "'[bold]km'" in r.output
+    r = CliRunner().invoke(app, ["render", str(out), "--strip", str(folder / "x.png"), "--size", "[i]9x9"])
+    assert r.exit_code == 2 and "'[i]9x9'" in r.output

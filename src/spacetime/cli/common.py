@@ -120,6 +120,6 @@ def _cannot():
     try:
         yield
     except (ValueError, OSError) as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_SCENE) from None
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 
 from .common import EXIT_SCENE, app, err, out
 
@@ -24,20 +25,21 @@ def examples(
     try:
         files = example_files()
     except FileNotFoundError as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         raise typer.Exit(1) from None
     if dest.exists() and not dest.is_dir():
-        err.print(f"[bold red]error:[/] DIR {dest} is a file, expected a folder", highlight=False, soft_wrap=True)
+        err.print("[bold red]error:[/] " + escape(f"DIR {dest} is a file, expected a folder"), highlight=False,
+                  soft_wrap=True)
         raise typer.Exit(EXIT_SCENE)
     clash = [dest / f.name for f in files if (dest / f.name).exists()]
     if clash and not force:
         names = ", ".join(str(p) for p in clash[:3]) + (f" and {len(clash) - 3} more" if len(clash) > 3 else "")
-        err.print(f"[bold red]error:[/] {names} already exist{'s' if len(clash) == 1 else ''}; nothing copied "
-                  "(--force to overwrite)", highlight=False, soft_wrap=True)
+        err.print("[bold red]error:[/] " + escape(f"{names} already exist{'s' if len(clash) == 1 else ''}; nothing "
+                                                  "copied (--force to overwrite)"), highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_SCENE)
     if any(p.is_dir() for p in clash):
         bad = next(p for p in clash if p.is_dir())
-        err.print(f"[bold red]error:[/] {bad} is a folder, expected a file to overwrite; nothing copied",
+        err.print("[bold red]error:[/] " + escape(f"{bad} is a folder, expected a file to overwrite; nothing copied"),
                   highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_SCENE)
     dest.mkdir(parents=True, exist_ok=True)
@@ -45,5 +47,6 @@ def examples(
         shutil.copyfile(f, dest / f.name)
     scenes = sum(f.suffix == ".toml" for f in files)
     out.print(f"copied {scenes} scenes and {len(files) - scenes} MJCF models to {dest}; try "
-              f"`spacetime solve {dest / 'particle.toml'} --out out/particle`", highlight=False, soft_wrap=True)
+              f"`spacetime solve {dest / 'particle.toml'} --out out/particle`", highlight=False, soft_wrap=True,
+              markup=False)
 

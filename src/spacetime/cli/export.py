@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from rich.markup import escape
 
 from .common import EXIT_SCENE, _cannot, _motion, app, err, out
 
@@ -25,20 +26,20 @@ def export(
         err.print("[bold red]error:[/] nothing to export: give --gltf FILE.glb and/or --bvh FILE.bvh")
         raise typer.Exit(EXIT_SCENE)
     if bvh_units not in ("m", "cm"):
-        err.print(f"[bold red]error:[/] --bvh-units: expected m or cm, got {bvh_units!r}", highlight=False)
+        err.print("[bold red]error:[/] " + escape(f"--bvh-units: expected m or cm, got {bvh_units!r}"), highlight=False)
         raise typer.Exit(EXIT_SCENE)
     if bvh_fps is not None and not bvh_fps > 0:
-        err.print(f"[bold red]error:[/] --bvh-fps: expected a number > 0, got {bvh_fps!r}", highlight=False)
+        err.print("[bold red]error:[/] " + escape(f"--bvh-fps: expected a number > 0, got {bvh_fps!r}"), highlight=False)
         raise typer.Exit(EXIT_SCENE)
     with _cannot():
         if gltf is not None:
             from ..export.gltf import write_glb
 
-            out.print(f"wrote {write_glb(m, gltf)}", highlight=False)
+            out.print(f"wrote {write_glb(m, gltf)}", highlight=False, markup=False)
         if bvh is not None:
             from ..export.bvh import write_bvh
 
-            out.print(f"wrote {write_bvh(m, bvh, units=bvh_units, fps=bvh_fps)}", highlight=False)
+            out.print(f"wrote {write_bvh(m, bvh, units=bvh_units, fps=bvh_fps)}", highlight=False, markup=False)
 
 
 @app.command()
@@ -61,7 +62,7 @@ def render(
         w, h = (int(x) for x in size.lower().split("x"))
         assert w >= 16 and h >= 16 and fps > 0 and frames >= 1
     except (ValueError, AssertionError):
-        err.print(f"[bold red]error:[/] --size WIDTHxHEIGHT (>= 16), --fps > 0, --frames >= 1; got {size!r}",
+        err.print("[bold red]error:[/] " + escape(f"--size WIDTHxHEIGHT (>= 16), --fps > 0, --frames >= 1; got {size!r}"),
                   highlight=False)
         raise typer.Exit(EXIT_SCENE) from None
     with _cannot():
@@ -82,8 +83,8 @@ def _render(m, mp4, gif, strip, fps, w, h, frames, quiet) -> None:
                 task = bar.add_task(f"rendering {path.name}", total=None)
                 write_video(m, path, fps=fps, width=w, height=h,
                             on_frame=lambda i, n: bar.update(task, completed=i, total=n))
-        out.print(f"wrote {path}", highlight=False)
+        out.print(f"wrote {path}", highlight=False, markup=False)
     if strip is not None:
-        out.print(f"wrote {write_strip(m, strip, frames=frames)}", highlight=False)
+        out.print(f"wrote {write_strip(m, strip, frames=frames)}", highlight=False, markup=False)
 
 

@@ -181,16 +181,17 @@ def check(scene: Path = typer.Argument(..., help="Scene file (TOML).")) -> None:
         nlp = tr.nlp()
     except SceneError as exc:  # a term the character cannot take (found while compiling it)
         _refuse(exc if exc.file else exc.in_file(str(scene)))
-    out.print(f"{scene}: ok", highlight=False)
-    out.print(f"  character  {p.character.name} ({', '.join(p.character.dof_names)})", highlight=False)
+    out.print(f"{scene}: ok", highlight=False, markup=False)
+    out.print(f"  character  {p.character.name} ({', '.join(p.character.dof_names)})", highlight=False,
+              markup=False)
     horizon = (f"free in [{p.duration_bounds[0]:g}, {p.duration_bounds[1]:g}] s (guess {p.duration:g} s)"
                if p.free_time else f"{p.duration:g} s")
     grid = f"{p.samples} samples" + ("" if p.uniform else f" ({p.n} with the refined stretches, steps "
                                           f"{tr.steps.min():.3g}..{tr.steps.max():.3g} s)")
-    out.print(f"  horizon    {horizon}, {grid}", highlight=False)
-    out.print(f"  basis      q {p.basis.type}, forces {p.force_basis.type}", highlight=False)
-    out.print(f"  terms      {', '.join(t.name for t in p.terms)}", highlight=False)
+    out.print(f"  horizon    {horizon}, {grid}", highlight=False, markup=False)
+    out.print(f"  basis      q {p.basis.type}, forces {p.force_basis.type}", highlight=False, markup=False)
+    out.print(f"  terms      {', '.join(t.name for t in p.terms)}", highlight=False, markup=False)
     out.print(f"  NLP        {tr.nw} unknowns, {len(nlp['lbg'])} constraints, solver {sc.solver.name}",
-              highlight=False)
+              highlight=False, markup=False)
 
 

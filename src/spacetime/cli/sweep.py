@@ -66,7 +66,7 @@ def sweep(
         raise typer.Exit(EXIT_SCENE) from None
     n_ok = sum(bool(r.get("ok")) for r in res.rows)
     out.print(f"{n_ok} of {len(res.rows)} variants optimal in {res.wall_s:.1f} s; wrote {res.out / 'sweep.json'}, "
-              f"sweep.csv and {len(res.rows)} folders", highlight=False)
+              f"sweep.csv and {len(res.rows)} folders", highlight=False, markup=False)
     if n_ok < len(res.rows):
         raise typer.Exit(EXIT_NOT_OPTIMAL)
 

@@ -7,6 +7,7 @@ from typing import Optional
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 
 from ..errors import SceneError
 from .common import _load, _motion, _refuse, app, err, out
@@ -44,12 +45,13 @@ def _serve(make, port: int, browser: bool, what: str, note: str) -> None:
     try:
         server = make()
     except (ViewerError, ValueError) as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         raise typer.Exit(1) from None
     except OSError as exc:
-        err.print(f"[bold red]error:[/] cannot listen on 127.0.0.1:{port} ({exc})", highlight=False)
+        err.print("[bold red]error:[/] " + escape(f"cannot listen on 127.0.0.1:{port} ({exc})"), highlight=False)
         raise typer.Exit(1) from None
-    out.print(f"Spacetime {what} at {server.url}  ({note}Ctrl-C to stop)", highlight=False, soft_wrap=True)
+    out.print(f"Spacetime {what} at {server.url}  ({note}Ctrl-C to stop)", highlight=False, soft_wrap=True,
+              markup=False)
     sys.stdout.flush()
     if browser and has_display():
         import webbrowser
