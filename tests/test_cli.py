@@ -343,6 +343,21 @@ def test_ctrl_c_stops_cleanly_and_says_what_was_kept(tmp_path, examples):
     assert st.Motion.load(out).times.size  # a whole motion.json
 
 
+def test_an_interrupted_solve_keeps_the_earlier_optimal_result_aside(tmp_path, examples):
+    """An interrupted solve's best iterate may be optimal on a coarse grid of the strategy only: it is
+    written, but the earlier optimal set is kept aside as after a failed solve."""
+    from spacetime.io.report import write_outputs
+
+    out, previous = tmp_path / "out", tmp_path / "out.previous"
+    assert cli("solve", examples / "particle.toml", "--out", out, "-q").exit_code == 0
+    optimal = (out / "motion.json").read_bytes()
+    coarse = st.Motion.load(out)
+    paths = write_outputs(coarse, out, final=False)
+    assert paths["previous"] == previous and (previous / "motion.json").read_bytes() == optimal
+    paths = write_outputs(coarse, out)  # a finished optimal solve replaces it as before
+    assert "previous" not in paths
+
+
 def test_a_symlinked_out_is_written_through(tmp_path, examples):
     real, link = tmp_path / "real", tmp_path / "link"
     assert cli("solve", examples / "particle.toml", "--out", real, "-q").exit_code == 0

@@ -89,7 +89,7 @@ def _solve_to(scene: Path, out_dir: Path, overrides, quiet: bool):
             raise typer.Exit(EXIT_INTERRUPTED) from None
         raise
     with _sigint_deferred() as late:  # a Ctrl-C now would only lose the result: the set is written first
-        paths = _write(motion, out_dir, scene, staging)
+        paths = _write(motion, out_dir, scene, staging, final=not interrupted)
     interrupted = interrupted or late.requested
     if not quiet:
         out.print(paths["report"].read_text(), highlight=False, markup=False, soft_wrap=True)  # not built twice
@@ -97,10 +97,14 @@ def _solve_to(scene: Path, out_dir: Path, overrides, quiet: bool):
               markup=False, soft_wrap=True)
     kept = paths.get("previous")
     if kept is not None:
-        out.print(f"kept the earlier optimal result in {kept} (this solve is {motion.status})", highlight=False,
+        why = "was interrupted" if interrupted else f"is {motion.status}"
+        out.print(f"kept the earlier optimal result in {kept} (this solve {why})", highlight=False,
                   markup=False, soft_wrap=True)
     if interrupted:
-        err.print(f"interrupted: wrote the best iterate so far ({motion.status}, max violation "
+        n, scene_n = len(motion.times), p.problem.n
+        grid = "" if n == scene_n else (f", on a coarse grid of the strategy: {n} samples where the scene has "
+                                        f"{scene_n}, so not yet the scene's motion")
+        err.print(f"interrupted: wrote the best iterate so far ({motion.status}{grid}, max violation "
                   f"{motion.max_violation:.2e}) to {out_dir}" + (f"; the earlier optimal result is in {kept}"
                                                                   if kept is not None else ""),
                   highlight=False, markup=False, soft_wrap=True)
@@ -143,13 +147,13 @@ def _out_error(out_dir: Path) -> str | None:
     return None
 
 
-def _write(motion, out_dir: Path, scene: Path, staging: Path) -> dict:
+def _write(motion, out_dir: Path, scene: Path, staging: Path, final: bool = True) -> dict:
     """write_outputs, with an unwritable folder as one line and exit 2 (the solve's result is then lost:
     OUT was checked before solving, so this is a disk that filled or a folder removed meanwhile)."""
     from ..io.report import write_outputs
 
     try:
-        return write_outputs(motion, out_dir, title=str(scene), staging=staging)
+        return write_outputs(motion, out_dir, title=str(scene), staging=staging, final=final)
     except OSError as exc:
         raise _fail(f"--out: could not write {out_dir} ({exc})") from None
 

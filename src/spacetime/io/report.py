@@ -174,13 +174,15 @@ def _holds_optimal(out: Path) -> bool:
         return False
 
 
-def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str | Path | None = None) -> dict[str, Path]:
+def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str | Path | None = None,
+                  final: bool = True) -> dict[str, Path]:
     """Write motion.json, report.txt and plot.svg into the folder ``out`` as one unit.
 
     The files are built in a staging folder next to ``out`` (``staging``, from ``io.files.staging_folder``,
     or a new one) and swapped in (``io.files.swap_in``): a reader of ``out`` sees the earlier set of files or
     the new one, never a mix, also after a crash. Other files in ``out`` stay (carried over unchanged).
-    A motion that is not optimal does not replace an optimal one: the earlier set is moved to
+    A motion that is not optimal, or not ``final`` (an interrupted solve's best iterate so far, which may
+    be optimal on a coarse grid of the strategy only), does not replace an optimal one: the earlier set is moved to
     ``OUT.previous`` (``previous_folder``, replacing what was there), returned as ``paths["previous"]``.
     Returns the paths of the three files in ``out`` (keys motion, report, plot).
     """
@@ -195,7 +197,7 @@ def write_outputs(motion: Motion, out: str | Path, title: str = "", staging: str
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
-    keep = out.is_dir() and not motion.ok and _holds_optimal(out)
+    keep = out.is_dir() and not (motion.ok and final) and _holds_optimal(out)
     aside = previous_folder(out if given.is_symlink() else given)  # next to the folder, on its file system
     kept = swap_in(stage, out, aside if keep else None)  # a failure here loses no set
     paths = {"motion": given / "motion.json", "report": given / "report.txt", "plot": given / "plot.svg"}
