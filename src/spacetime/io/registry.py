@@ -162,7 +162,7 @@ def _register_articulated_terms() -> None:
     from ..terms import articulated as art
 
     for cls in (art.Pose, art.JointValue, art.Rest, art.JointLimits, art.TorqueBound, art.Motor, art.FloorForce, art.MaxStep, art.ComConsistency, art.MidpointDynamics,
-                art.Periodic,
+                art.Periodic, art.HeelStrike,
                 art.Contact, art.NoPenetration, art.Collisions):
         register_goal(kind_of(cls), cls)
     register_cost(kind_of(art.MusclePower), art.MusclePower)

@@ -213,6 +213,39 @@ class Periodic(Goal):
 
 
 @dataclass(frozen=True)
+class HeelStrike(Goal):
+    """One step of a periodic single-stance gait, closed by a plastic heel strike and a left/right relabel.
+
+    The figure is planar, pinned to the world at its stance foot (its root hinge), and ``body``/``point`` is
+    the swing foot. At the end of the horizon the swing foot touches the floor (z = ``height``), at
+    ``step_length`` ahead of the stance foot along x when given; there it strikes the floor plastically:
+    with the stance foot released (the pinned figure extended by a free translation of its root, mass
+    matrix M_e(q) and swing-foot Jacobian J_e(q), both derived from the model)
+
+        M_e (v+ - v-) = J_e^T Lambda,   J_e v+ = 0,   Lambda_z >= 0 (the impulse pushes),
+
+    and |Lambda_x| <= ``mu`` Lambda_z when ``mu`` > 0. Then the legs swap roles and the step repeats:
+    q(0) = R q(T) + r and q'(0) = R q'+(T), where the relabel (R, r) puts every body where its mirror
+    was (``mirror``: pairs ``"a=b"`` of body names; default: the bodies whose names differ by
+    left/right or stance/swing), derived from the kinematic tree (``transcription.impact``). Velocities at
+    the ends are the second-order one-sided differences of the samples."""
+
+    body: str = ""
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    step_length: float | None = None
+    height: float = 0.0
+    mirror: tuple[str, ...] = ()
+    mu: float = 0.0
+    kind: str = field(default="heel_strike", init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "point", tuple(float(x) for x in _tup(self.point)))
+        object.__setattr__(self, "mirror", tuple(str(x) for x in _tup(self.mirror)))
+        if self.step_length is not None:
+            object.__setattr__(self, "step_length", float(self.step_length))
+
+
+@dataclass(frozen=True)
 class Contact(Goal):
     """A body point touches the floor (z = ``height``) during ``when``: a mechanical constraint.
 

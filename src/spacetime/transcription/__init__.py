@@ -15,4 +15,5 @@ from . import actuators as _actuators  # noqa: E402,F401
 from . import contact as _contact  # noqa: E402,F401
 from . import guards as _guards  # noqa: E402,F401
 from . import collisions as _collisions  # noqa: E402,F401
+from . import impact as _impact  # noqa: E402,F401
 from . import collocation as _collocation  # noqa: E402,F401  (registers "hermite-simpson" with transcribe)
