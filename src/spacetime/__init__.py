@@ -41,8 +41,8 @@ _LAZY = {
     "Smoothness": ".terms", "Velocity": ".terms",
     "At": ".terms.timing", "During": ".terms.timing",
     **{name: ".terms.articulated" for name in (
-        "Collisions", "ComConsistency", "Contact", "JointLimits", "JointValue", "MaxStep", "MidpointDynamics",
-        "MusclePower", "NoPenetration", "Periodic", "Pose", "Rest", "TorqueBound")},
+        "Collisions", "ComConsistency", "Contact", "HeelStrike", "JointLimits", "JointValue", "MaxStep",
+        "MidpointDynamics", "MusclePower", "NoPenetration", "Periodic", "Pose", "Rest", "TorqueBound")},
 }
 
 __all__ = sorted(_LAZY)
@@ -74,7 +74,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the eager imports
     from .problem import Problem
     from .solver import CompiledProblem, Iterate, SolverOptions, solve
     from .terms import Duration, Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
-    from .terms.articulated import (Collisions, ComConsistency, Contact, JointLimits, JointValue, MaxStep,
-                                    MidpointDynamics, MusclePower, NoPenetration, Periodic, Pose, Rest, TorqueBound)
+    from .terms.articulated import (Collisions, ComConsistency, Contact, HeelStrike, JointLimits, JointValue,
+                                    MaxStep, MidpointDynamics, MusclePower, NoPenetration, Periodic, Pose, Rest, TorqueBound)
     from .terms.timing import At, During
     from .validation import Verdict, judge
