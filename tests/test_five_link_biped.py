@@ -235,3 +235,34 @@ def test_heel_strike_needs_a_pinned_planar_chain():
     p = p.replaced(goals=[HeelStrike(body=p.character.body_names[-1])], costs=[Effort()])
     with pytest.raises(SceneError, match="pinned"):
         transcribe(p)
+
+
+def _one_sided(t, Q, start: bool):
+    """q' at an end by the second-order one-sided difference for unequal steps (an independent numpy copy)."""
+    if start:
+        h1, h2 = t[1] - t[0], t[2] - t[1]
+        return (-(2 * h1 + h2) / (h1 * (h1 + h2)) * Q[0] + (h1 + h2) / (h1 * h2) * Q[1]
+                - h1 / (h2 * (h1 + h2)) * Q[2])
+    h1, h2 = t[-1] - t[-2], t[-2] - t[-3]
+    return ((2 * h1 + h2) / (h1 * (h1 + h2)) * Q[-1] - (h1 + h2) / (h1 * h2) * Q[-2]
+            + h1 / (h2 * (h1 + h2)) * Q[-3])
+
+
+@pytest.mark.parametrize("time", [{"duration": 0.8, "samples": 31, "refine": [{"during": [0.0, 0.1], "factor": 3}]},
+                                  {"duration": {"min": 0.6, "max": 1.0}, "samples": 31}])
+def test_periodic_on_a_refined_grid_and_with_a_free_duration(time):
+    """Unequal end steps (a refined start) and a free duration: still periodic through Kelly's heel strike."""
+    import tomllib
+
+    from spacetime.io.scene import scene_from_dict
+
+    raw = tomllib.loads((EX / "five-link-biped.toml").read_text())
+    raw["time"] = time
+    sc = scene_from_dict(raw, EX)
+    mo = CompiledProblem(sc.problem, sc.solver).solve()
+    assert mo.status == "optimal", mo.status
+    t, Q = np.asarray(mo.times), mo.q
+    assert isinstance(time["duration"], float) or 0.6 - 1e-6 <= t[-1] <= 1.0 + 1e-6
+    qk, dqk = kelly_heel_strike(np.linalg.solve(TREL, Q[-1]), np.linalg.solve(TREL, _one_sided(t, Q, False)))
+    np.testing.assert_allclose(Q[0], TREL @ qk, atol=1e-6)
+    np.testing.assert_allclose(_one_sided(t, Q, True), TREL @ dqk, atol=1e-6)
