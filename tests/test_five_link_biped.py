@@ -266,3 +266,13 @@ def test_periodic_on_a_refined_grid_and_with_a_free_duration(time):
     qk, dqk = kelly_heel_strike(np.linalg.solve(TREL, Q[-1]), np.linalg.solve(TREL, _one_sided(t, Q, False)))
     np.testing.assert_allclose(Q[0], TREL @ qk, atol=1e-6)
     np.testing.assert_allclose(_one_sided(t, Q, True), TREL @ dqk, atol=1e-6)
+
+
+def test_a_mirror_that_does_not_put_the_figure_in_place_is_refused():
+    """The swing foot named at the wrong point, or a mirror pairing unlike bodies: a SceneError on mirror."""
+    c = load_scene(EX / "five-link-biped.toml").problem.character
+    for goal in (HeelStrike(body="swing_tibia", point=(0.0, 0.0, -0.3)),
+                 HeelStrike(body="swing_tibia", point=FOOT, mirror=("stance_tibia=swing_femur",))):
+        p = Problem(character=c, duration=0.8, samples=9, goals=[goal], costs=[Effort()])
+        with pytest.raises(SceneError, match="mirror"):
+            transcribe(p)

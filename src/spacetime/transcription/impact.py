@@ -112,6 +112,34 @@ def relabel(c: Multibody, pairs: tuple[str, ...] = (), key: str = "mirror") -> t
     return R, r
 
 
+def check_relabel(c: Multibody, perm: list[int], R: np.ndarray, r: np.ndarray, body: str,
+                  point: tuple[float, ...], key: str, seed: int = 0) -> None:
+    """Refuse a mirror ``perm`` under which the relabel (R, r) does not put the figure where it was: every
+    body's mirror must carry the same mass and inertia and, at a random pose q and the pose R q + r, have its
+    centre of mass where the body's was, moved by the step from the swing foot (``body``/``point``, the
+    new stance foot) to the stance foot (MuJoCo's kinematics)."""
+    import mujoco
+
+    m = c.mj_model
+    d = mujoco.MjData(m)
+    q = c.qpos0 + np.random.default_rng(seed).uniform(-0.3, 0.3, c.nq)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    com = d.xipos[1:].copy()
+    b = c.body_index(body) + 1
+    foot = d.xpos[b] + d.xmat[b].reshape(3, 3) @ np.asarray(point, float)
+    pin = d.xpos[1] + d.xmat[1].reshape(3, 3) @ np.asarray(c.joints[c.bodies[0].joints[0]].pos, float)
+    d.qpos[:] = R @ q + r
+    mujoco.mj_kinematics(m, d)
+    for i, k in enumerate(perm):
+        a, o = c.bodies[i], c.bodies[k]
+        same = np.isclose(a.mass, o.mass) and np.allclose(a.inertia, o.inertia)
+        if not same or np.linalg.norm(d.xipos[k + 1] - (com[i] + pin - foot)) > 1e-9 * (1 + np.linalg.norm(com[i])):
+            raise SceneError(key, f"a mirror under which every body takes its mirror's place, the swing foot "
+                             f"{body!r} {list(point)} becoming the stance foot (mirrored bodies alike, with the same "
+                             f"frame relative to their link); {a.name!r} -> {o.name!r} is not", c.name)
+
+
 def plane_axes(c: Multibody) -> list[int]:
     """The world axes the figure moves along: x and z for a planar figure, else all three."""
     return [0, 2] if c.is_planar else [0, 1, 2]
@@ -186,6 +214,7 @@ def _heel_strike(tr: Transcription, goal: HeelStrike) -> list[Rows]:
     if goal.mu < 0:
         raise SceneError(f"{key}.mu", "a friction coefficient >= 0 (0: no friction limit)", goal.mu)
     R, r = relabel(c, goal.mirror, f"{key}.mirror")
+    check_relabel(c, mirror_of(c, goal.mirror, f"{key}.mirror"), R, r, goal.body, goal.point, f"{key}.mirror")
     model: MultibodyModel = tr.model
     impact = impact_function(model, goal.body, goal.point)
     qs = ca.SX.sym("q", c.nq)
