@@ -30,6 +30,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..character.mirror import mirror_permutation
 from ..character.multibody import Multibody
 from ..errors import SceneError
 from ..terms.articulated import HeelStrike
@@ -38,38 +39,10 @@ from .multibody import MultibodyModel
 from .nlp import Transcription
 from .rows import Rows, rows_of
 
-_SWAPS = (("left", "right"), ("stance", "swing"), ("Left", "Right"), ("Stance", "Swing"))
-
-
-def _swapped(name: str) -> str:
-    for a, b in _SWAPS:
-        if a in name:
-            return name.replace(a, b)
-        if b in name:
-            return name.replace(b, a)
-    return name
-
 
 def mirror_of(c: Multibody, pairs: tuple[str, ...] = (), key: str = "mirror") -> list[int]:
-    """The mirror as a permutation of the bodies: ``pairs`` ``"a=b"`` of body names, or by default the
-    bodies whose names differ by left/right (or stance/swing); every other body is its own mirror."""
-    names = c.body_names
-    perm = list(range(len(names)))
-    if pairs:
-        for pair in pairs:
-            a, sep, b = (s.strip() for s in pair.partition("="))
-            if not sep or a not in names or b not in names:
-                raise SceneError(key, f"pairs 'a=b' of the character's bodies ({', '.join(names)})", pair)
-            ia, ib = names.index(a), names.index(b)
-            perm[ia], perm[ib] = ib, ia
-    else:
-        for i, nm in enumerate(names):
-            s = _swapped(nm)
-            if s != nm and s in names:
-                perm[i] = names.index(s)
-    if any(perm[perm[i]] != i for i in range(len(perm))):
-        raise SceneError(key, "a mirror that pairs each body with at most one other", list(pairs))
-    return perm
+    """The mirror as a permutation of the bodies (``character.mirror``)."""
+    return mirror_permutation(c.body_names, pairs, key)
 
 
 def _planar_chain(c: Multibody, key: str) -> None:
