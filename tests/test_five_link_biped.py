@@ -183,12 +183,19 @@ def test_relabel_from_names_is_the_mirror():
         relabel(c, ("stance_tibia=nobody",))
 
 
-def test_gait_solves_periodic_through_the_heel_strike():
-    """The shipped scene from the default guess: optimal, periodic to 1e-6 through Kelly's heel-strike map,
-    within the motors' range, the swing foot above the floor and 0.4 m ahead at T, physical by validate."""
+@pytest.fixture(scope="module")
+def shipped():
+    """The shipped scene solved once from the default guess: (scene, compiled problem, motion)."""
     sc = load_scene(EX / "five-link-biped.toml")
     cp = CompiledProblem(sc.problem, sc.solver)
-    mo = cp.solve()
+    return sc, cp, cp.solve()
+
+
+def test_gait_solves_periodic_through_the_heel_strike(shipped):
+    """The shipped scene from the default guess: optimal, periodic to 1e-6 through Kelly's heel-strike map,
+    within the motors' range, the swing foot above the floor and 0.4 m ahead at T, physical by validate
+    (which also walks it five steps in a row through MuJoCo's own heel strike)."""
+    sc, cp, mo = shipped
     assert mo.status == "optimal", mo.status
     Q = mo.q
     h = mo.times[1] - mo.times[0]
@@ -216,6 +223,57 @@ def test_gait_solves_periodic_through_the_heel_strike():
     assert float(lam[1]) > 0 and float(root_v[1]) > 0
     verdict = judge(mo)
     assert verdict.exit_code == 0, [str(f) for f in verdict.findings]
+    g = verdict.gait
+    assert g is not None and g.ok and len(g.final_errors) == 5 and max(g.final_errors) < 0.02, g
+
+
+def test_mujocos_strike_is_the_impact_map(shipped):
+    """validation.gait's strike (MuJoCo's M and J of the released MJCF, built with MjSpec) is the
+    transcription's impact map, and its measured relabel is the derived one."""
+    from spacetime.character.mirror import mirror_permutation
+    from spacetime.validation.gait import _released, relabel_measured, strike
+
+    sc, cp, mo = shipped
+    m = sc.problem.character.mj_model
+    me, dof, qadr = _released(mo)
+    f = impact_function(cp.tr.model, "swing_tibia", FOOT)
+    for qa, dqa in STATES:
+        q, v = TREL @ qa, TREL @ dqa
+        vp, lam, root_v = strike(me, dof, qadr, q, v, "swing_tibia", FOOT)
+        want = [np.asarray(x).ravel() for x in f(q, v)]
+        for got, w in zip((vp, lam), want[:2]):
+            np.testing.assert_allclose(got, w, rtol=1e-9, atol=1e-9)
+        # the released root's slides follow its hinge there (turned axes): the same speed
+        np.testing.assert_allclose(np.linalg.norm(root_v), np.linalg.norm(want[2]), rtol=1e-9)
+    names = sc.problem.character.body_names
+    R, r = relabel_measured(m, mirror_permutation(names))
+    R2, r2 = relabel(sc.problem.character)
+    np.testing.assert_allclose(R, R2, atol=1e-12)
+    np.testing.assert_allclose(r, r2, atol=1e-12)
+
+
+def test_a_step_without_the_impact_fails_the_gait_cycles():
+    """The check can fail: a step made periodic with continuous velocities (no impact) replays fine as
+    one step, but walked through MuJoCo's heel strike it does not repeat."""
+    import spacetime as st
+    from spacetime.terms.library import Position
+    from spacetime.validation.gait import gait_cycles
+
+    p = load_scene(EX / "five-link-biped.toml").problem
+    R, r = relabel(p.character)
+    goals = [g for g in p.goals if not isinstance(g, HeelStrike)]
+    goals.append(Position((0.4, 0.0, 0.0), body="swing_tibia", point=FOOT).at_end())
+    tr = transcribe(p.replaced(goals=goals))
+    v0, vT = end_velocities(tr)
+    tr.add_constraint("pose", tr.Q[:, 0] - (ca.DM(R) @ tr.Q[:, tr.n - 1] + ca.DM(r)), time=0.8)
+    tr.add_constraint("velocity", v0 - ca.DM(R) @ vT, time=0.8)
+    mo = st.solve(tr)
+    assert mo.status == "optimal"
+    mo.scene = {**(mo.scene or {}), "constraint": [{"type": "heel_strike", "body": "swing_tibia",
+                                                    "point": list(FOOT)}]}
+    g = gait_cycles(mo)
+    assert g.final_errors[0] < 0.01     # the first step is physical
+    assert not g.ok and max(g.final_errors) > 0.1, g
 
 
 def test_heel_strike_rows_derivatives():

@@ -19,6 +19,8 @@ One module per check:
   with time-varying LQR feedback around the planned states, plus the open-loop amplification |Phi(T, 0)|
   that says whether the open-loop replay can be a verdict at all; ``flight_replays``, ``closed_loop`` over
   every flight phase of a motion with contacts.
+- ``gait``: a step of a periodic gait (a ``heel_strike`` goal) walked several times in a row in MuJoCo,
+  each step closed by MuJoCo's own plastic heel strike and the relabel, under one periodic TVLQR.
 - ``energy``: the discrete work-energy balance on the samples (energy from nowhere, where, per interval).
 - ``flight``: between the samples in flight. A cubic spline through q in each flight phase, mj_inverse at
   every interval's midpoint: the net force the continuous motion needs on the unactuated dofs, relative to

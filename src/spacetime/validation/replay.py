@@ -127,8 +127,8 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     sample interval around each (``mjd_transitionFD``, implicit-fast Euler at <= 1 ms substeps chained over the
     interval, ctrl held at the interval's mean feedforward) gives A_k, B_k; a backward Riccati recursion with
     Bryson weights (q_tol, v_tol in qpos/qvel units, u_tol x the largest planned |ctrl| per actuator; terminal
-    weight 100 x Q) gives gains K_k. Then mj_step (RK4, at most ``timestep``, a whole number of steps per interval) from x_0 with ctrl = feedforward (linear
-    between samples, as ``replay``) + K_k (x_k - x(t_k)) held over [t_k, t_k+1), clipped to ctrlrange.
+    weight 100 x Q) gives gains K_k (``tvlqr``). Then mj_step (RK4, at most ``timestep``, a whole number of steps per interval) from x_0 with ctrl = feedforward (linear
+    between samples, as ``replay``) + K_k (x_k - x(t_k)) held over [t_k, t_k+1), clipped to ctrlrange (``rollout``).
     ``span = (a, b)``: only samples a..b (a flight phase), as if the motion were those samples alone.
     """
     import mujoco
@@ -140,9 +140,33 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     C = controls(motion, m)
     if span is not None:
         t, Q, C = t[span[0]:span[1] + 1], Q[span[0]:span[1] + 1], C[span[0]:span[1] + 1]
+    V = plan_velocities(m, Q, t)
+    K, phi = tvlqr(m, t, Q, V, C, q_tol, v_tol, u_tol)
+    r = rollout(m, t, Q, V, C, K, Q[0], V[0], timestep)
+    fb, ff = r.feedback, r.feedforward
+    return ClosedLoopReport(float(np.linalg.norm(r.final_dq)), float(np.linalg.norm(r.qvel - V[-1])), r.drift,
+                            float(np.sqrt(np.mean(fb**2))), float(np.sqrt(np.mean(ff**2))),
+                            float(np.max(np.abs(fb))), float(np.max(np.abs(ff))),
+                            float(np.linalg.norm(phi, 2)), r.substep)
+
+
+def tvlqr(m, t: np.ndarray, Q: np.ndarray, V: np.ndarray, C: np.ndarray, q_tol: float = 0.1, v_tol: float = 0.3,
+          u_tol: float = 0.1) -> tuple[list[np.ndarray], np.ndarray]:
+    """(K_k per interval, Phi(T, 0)): time-varying LQR gains around the plan (t, Q, V, C) from MuJoCo's
+    linearization of each interval (``closed_loop``), and the open-loop state-transition matrix."""
+    As, Bs, phi = linearize(m, t, Q, V, C)
+    K, _ = riccati(As, Bs, C, q_tol, v_tol, u_tol)
+    return K, phi
+
+
+def linearize(m, t: np.ndarray, Q: np.ndarray, V: np.ndarray, C: np.ndarray
+              ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+    """(A_k, B_k per interval, Phi(T, 0)): MuJoCo's linearization of each sample interval around the plan
+    (``mjd_transitionFD``, implicit-fast Euler at <= 1 ms substeps chained, ctrl at the interval's mean)."""
+    import mujoco
+
     n, nv, nu = len(t), m.nv, m.nu
     dt = spacings(t)          # each interval has its own substeps (a non-uniform grid: its own length)
-    V = plan_velocities(m, Q, t)
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
     d = mujoco.MjData(m)
     As, Bs = [], []
@@ -160,16 +184,46 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
         As.append(Ah)
         Bs.append(Bh)
         phi = Ah @ phi
+    return As, Bs, phi
+
+
+def riccati(As: list[np.ndarray], Bs: list[np.ndarray], C: np.ndarray, q_tol: float = 0.1, v_tol: float = 0.3,
+            u_tol: float = 0.1, terminal: np.ndarray | None = None) -> tuple[list[np.ndarray], np.ndarray]:
+    """(K_k, P_0): the backward Riccati recursion with Bryson weights (q_tol, v_tol in qpos/qvel units, u_tol
+    x the largest planned |ctrl| per actuator) from the terminal cost-to-go ``terminal`` (default 100 x Q)."""
+    nv = As[0].shape[0] // 2
     u_ref = np.maximum(np.max(np.abs(C), axis=0), 1e-9)
     Qw = np.diag([1 / q_tol**2] * nv + [1 / v_tol**2] * nv)
     Rw = np.diag(1 / (u_tol * u_ref) ** 2)
-    P = 100 * Qw
-    K = [None] * (n - 1)
-    for k in range(n - 2, -1, -1):
+    P = 100 * Qw if terminal is None else terminal
+    K = [None] * len(As)
+    for k in range(len(As) - 1, -1, -1):
         A, B = As[k], Bs[k]
         K[k] = np.linalg.solve(Rw + B.T @ P @ B, B.T @ P @ A)
         P = Qw + A.T @ P @ (A - B @ K[k])
         P = 0.5 * (P + P.T)
+    return K, P
+
+
+@dataclass
+class Rollout:
+    qpos: np.ndarray               # the simulated state at T
+    qvel: np.ndarray
+    final_dq: np.ndarray           # q_plan(T) -> q_sim(T) in the tangent space
+    drift: float                   # worst |q_sim - q_plan| over the samples
+    feedback: np.ndarray           # the feedback part of ctrl at the start of every interval [n-1, nu]
+    feedforward: np.ndarray        # the planned ctrl there
+    substep: float                 # the longest RK4 step
+
+
+def rollout(m, t: np.ndarray, Q: np.ndarray, V: np.ndarray, C: np.ndarray, K: list[np.ndarray], q0: np.ndarray,
+            v0: np.ndarray, timestep: float = 1e-4) -> Rollout:
+    """mj_step (RK4) from (q0, v0) over the plan with ctrl = feedforward (linear between the samples) +
+    K_k (x_k - x(t_k)) held over each interval, clipped to ctrlrange (``closed_loop``)."""
+    import mujoco
+
+    n, nv, nu = len(t), m.nv, m.nu
+    dt = spacings(t)
     lo, hi = np.full(nu, -np.inf), np.full(nu, np.inf)
     lim = m.actuator_ctrllimited.astype(bool)
     lo[lim], hi[lim] = m.actuator_ctrlrange[lim, 0], m.actuator_ctrlrange[lim, 1]
@@ -177,7 +231,7 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
     # a whole number of steps per interval, none longer than ``timestep`` (h = 6.25 ms is 62.5 steps of
     # 0.1 ms: rounding to 62 ran each interval 0.8 % short and the replay's clock ahead of the plan's)
     d = mujoco.MjData(m)
-    d.qpos[:], d.qvel[:] = Q[0], V[0]
+    d.qpos[:], d.qvel[:] = q0, v0
     e, dq = np.zeros(2 * nv), np.zeros(nv)
     fb, ff = [], []
     drift, substep = 0.0, 0.0
@@ -198,11 +252,7 @@ def closed_loop(motion: Motion, m=None, timestep: float = 1e-4, q_tol: float = 0
             mujoco.mj_step(m, d)
     mujoco.mj_differentiatePos(m, dq, 1.0, Q[-1], d.qpos)
     drift = max(drift, float(np.max(np.abs(dq))))
-    fb, ff = np.array(fb), np.array(ff)
-    return ClosedLoopReport(float(np.linalg.norm(dq)), float(np.linalg.norm(d.qvel - V[-1])), drift,
-                            float(np.sqrt(np.mean(fb**2))), float(np.sqrt(np.mean(ff**2))),
-                            float(np.max(np.abs(fb))), float(np.max(np.abs(ff))),
-                            float(np.linalg.norm(phi, 2)), substep)
+    return Rollout(d.qpos.copy(), d.qvel.copy(), dq.copy(), drift, np.array(fb), np.array(ff), substep)
 
 
 #: Flight replay (closed loop over one flight phase): beyond these the "flight" is not one at all (an error,

@@ -31,6 +31,7 @@ from ..motion import Motion, spacings
 from .actuators import ActuatorReport, actuator_check
 from .energy import EnergyReport, energy_balance
 from .flight import FLIGHT_FAIL, FLIGHT_WARN, FlightReport, flight_check
+from .gait import GaitReport, gait_cycles
 from .intervals import DEFAULT_TOLERANCE, IntervalReport, interval_replays
 from .inverse import InverseReport, inverse_check
 from .replay import (CLOSED_LOOP_MAX_CORRECTION, CLOSED_LOOP_MAX_ERROR, OPEN_LOOP_ILL_CONDITIONED, ClosedLoopReport,
@@ -51,7 +52,7 @@ ENERGY_FAIL = 1.0
 @dataclass
 class Finding:
     """One line of the verdict: which check, how serious, and what it says."""
-    check: str       # "inverse", "basis", "replay", "closed-loop", "flight-replay", "energy", "between-samples",
+    check: str       # "inverse", "basis", "replay", "closed-loop", "gait", "flight-replay", "energy", "between-samples",
                      # "com", "intervals", "collisions", "actuators", "verdict"
     severity: str    # "info" (a measurement), "warning" (does not change the exit code) or "error"
     text: str
@@ -71,6 +72,7 @@ class Verdict:
     intervals: IntervalReport | None = None
     collisions: Any = None          # ``validation.collisions.CollisionReport``
     actuators: ActuatorReport | None = None
+    gait: GaitReport | None = None  # a step of a periodic gait (heel_strike): several in a row
     tolerance: float = DEFAULT_TOLERANCE
     findings: list[Finding] = field(default_factory=list)
     refusal: str | None = None      # why the motion was not judged (exit 2)
@@ -197,6 +199,18 @@ def judge(motion: Motion, tol: float = 1e-6, tolerance: float | None = None) -> 
         say("closed-loop", f"closed-loop replay: {'ok' if cl.ok else 'FAILED'} (rules: feedback RMS <= "
                            f"{CLOSED_LOOP_MAX_CORRECTION:g} x feedforward, final error <= {CLOSED_LOOP_MAX_ERROR:g})",
             severity="info" if cl.ok else "error", code=EXIT_UNPHYSICAL)
+        ga = gait_cycles(motion)
+        v.gait = ga
+        if ga is not None:
+            say("gait", f"gait cycles       {ga.cycles} steps in a row in MuJoCo, each through its plastic heel "
+                        f"strike (mj_fullM, mj_jac of the released figure) and the relabel, under the same periodic "
+                        f"TVLQR: end-of-step error {', '.join(f'{e:.3g}' for e in ga.final_errors)}; after each "
+                        f"strike {max(ga.step_errors):.3g} from the plan's start at most; feedback RMS "
+                        f"{ga.correction_ratio:.3g} x feedforward; vertical impulse {min(ga.impulses):.3g} N s at least")
+            say("gait", f"gait cycles: {'ok' if ga.ok else 'FAILED'} (rules: feedback RMS <= "
+                        f"{CLOSED_LOOP_MAX_CORRECTION:g} x feedforward, every step's end error <= "
+                        f"{CLOSED_LOOP_MAX_ERROR:g}, the floor pushes at every strike)",
+                severity="info" if ga.ok else "error", code=EXIT_UNPHYSICAL)
     else:
         for fr in flight_replays(motion):
             v.flights.append(fr)
@@ -270,7 +284,7 @@ def judge(motion: Motion, tol: float = 1e-6, tolerance: float | None = None) -> 
     ok = r.max_rel <= tol
     if not ok:
         say("verdict", "MISMATCH", "error", EXIT_MISMATCH)
-    elif any(f.check in ("replay", "closed-loop", "flight-replay") for f in v.errors):
+    elif any(f.check in ("replay", "closed-loop", "gait", "flight-replay") for f in v.errors):
         say("verdict", "FAILED: MuJoCo's inverse dynamics agrees at the samples, but its forward simulation does "
                        "not reproduce the motion from its actuation (replay above)")
     elif any(f.check == "between-samples" for f in v.errors):
