@@ -176,6 +176,7 @@ def end_velocities(tr: Transcription) -> tuple[ca.MX, ca.MX]:
 
 
 def _heel_strike(tr: Transcription, goal: HeelStrike) -> list[Rows]:
+    """The goal's rows at T (``terms.articulated.HeelStrike``), each reported under the goal's name."""
     c = tr.problem.character
     key = f"goal {goal.name!r}"
     if not isinstance(c, Multibody):
@@ -204,20 +205,20 @@ def _heel_strike(tr: Transcription, goal: HeelStrike) -> list[Rows]:
     zi = ax.index(2)
     blocks = []
 
-    def add(name: str, expr, lb, ub) -> None:
+    def add(expr, lb, ub) -> None:
         m = expr.shape[0]
         blocks.append(rows_of(goal.name, expr, lb, ub, np.full(m, T), np.full(m, n - 1)))
 
-    add("pose", q0 - (ca.DM(R) @ qT + ca.DM(r)), 0.0, 0.0)
-    add("velocity", v0 - ca.DM(R) @ v_plus, 0.0, 0.0)
-    add("touch-down", p[2] - goal.height, 0.0, 0.0)
+    add(q0 - (ca.DM(R) @ qT + ca.DM(r)), 0.0, 0.0)              # the pose, relabelled
+    add(v0 - ca.DM(R) @ v_plus, 0.0, 0.0)                        # the velocity after the strike, relabelled
+    add(p[2] - goal.height, 0.0, 0.0)                            # the swing foot touches down
     if goal.step_length is not None:
-        add("step length", p[0] - anchor[0] - goal.step_length, 0.0, 0.0)
-    add("impulse pushes", lam[zi], 0.0, np.inf)
-    if goal.mu > 0:
+        add(p[0] - anchor[0] - goal.step_length, 0.0, 0.0)      # ... at the step length
+    add(lam[zi], 0.0, np.inf)                                    # the impulse pushes
+    if goal.mu > 0:                                              # ... within the friction cone
         for k, i in enumerate(ax):
             if i != 2:
-                add("friction", ca.vertcat(goal.mu * lam[zi] - lam[k], goal.mu * lam[zi] + lam[k]), 0.0, np.inf)
+                add(ca.vertcat(goal.mu * lam[zi] - lam[k], goal.mu * lam[zi] + lam[k]), 0.0, np.inf)
     return blocks
 
 
