@@ -67,7 +67,8 @@ class Motion:
     (the next thing to try, in words), ``hints`` (the same as data, ``spacetime.hints.Hint``: the report
     words them), ``formulation`` (the choices the solver made on its own), ``provenance`` (versions and
     thread settings), ``scene_file``, ``solve_log`` (one ``solve_log.Stage`` per solve the strategy ran) and
-    ``error_control`` (``ErrorControlLog``: the rounds of ``[time] tolerance``). ``extra`` is a plain table for
+    ``error_control`` (``ErrorControlLog``: the rounds of ``[time] tolerance``), ``switch_times`` (free
+    contact times: one table {time, min, max, contacts} per switch found; ``times`` are the warped samples). ``extra`` is a plain table for
     third-party additions only: each key is written at the top level of motion.json and read back from an
     unknown top-level key; a key Motion writes itself (or a motion/1 name, such as ``model``) is refused.
     """
@@ -97,6 +98,7 @@ class Motion:
     solve_log: list[Stage] = field(default_factory=list)  # every solve of the strategy (spacetime.solve_log)
     hints: list[Hint] = field(default_factory=list)
     error_control: ErrorControlLog | None = None
+    switch_times: list[dict] | None = None  # free contact times: [{time, min, max, contacts}] found
 
     def __post_init__(self) -> None:
         self.extra = dict(self.extra)
@@ -203,7 +205,7 @@ class Motion:
             d["scene_file"] = self.scene_file
         if self.articulated is not None:
             d["articulated"] = self.articulated.to_dict()
-        for key in ("basis", "free_duration", "active_bounds"):
+        for key in ("basis", "free_duration", "active_bounds", "switch_times"):
             if getattr(self, key) is not None:
                 d[key] = getattr(self, key)
         if self.diagnosis is not None:
@@ -286,7 +288,7 @@ def _check_extra(extra: dict) -> None:
 _BASE_KEYS = {"format", "status", "times", "dofs", "q", "forces", "force_samples", "bodies", "objective",
               "objective_terms", "max_violation", "violations", "solver", "scene"}
 _SECTION_KEYS = {"scene_file", "articulated", "basis", "free_duration", "active_bounds", "diagnosis", "hint",
-                 "formulation", "provenance", "solve_log", "hints", "error_control"}
+                 "formulation", "provenance", "solve_log", "hints", "error_control", "switch_times"}
 _RESERVED = _BASE_KEYS | _SECTION_KEYS | set(LEGACY_KEYS)  # keys Motion writes (or motion/1 wrote) itself
 
 
@@ -402,6 +404,25 @@ def _common_sections(d: dict, r: Reader, duration_key: str) -> dict:
         out["hints"] = _hints(d["hints"], r)
     if d.get("error_control") is not None:
         out["error_control"] = ErrorControlLog.read(d["error_control"], r)
+    if d.get("switch_times") is not None:
+        out["switch_times"] = _switch_times(d["switch_times"], r)
+    return out
+
+
+def _switch_times(v: Any, r: Reader) -> list[dict]:
+    """The ``switch_times`` list, checked: tables {time, min, max, contacts}."""
+    if not isinstance(v, list):
+        raise r.bad("switch_times", "a list of tables {time, min, max, contacts}", v)
+    out = []
+    for i, s in enumerate(v):
+        s = r.table(s, f"switch_times[{i}]", "a table {time, min, max, contacts}")
+        row = {k: r.number(r.get(s, k, f"switch_times[{i}].{k}", "a time in seconds"), f"switch_times[{i}].{k}",
+                           "a time in seconds") for k in ("time", "min", "max")}
+        names = s.get("contacts", [])
+        if not isinstance(names, list) or not all(isinstance(x, str) for x in names):
+            raise r.bad(f"switch_times[{i}].contacts", "a list of contact names", names)
+        row["contacts"] = list(names)
+        out.append(row)
     return out
 
 

@@ -11,7 +11,7 @@ from .errors import SceneError
 from .formulation import DEFAULT as DEFAULT_FORMULATION, Formulation
 from .terms.base import Cost, Goal, Term
 from .terms.library import Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
-from .terms.timing import ALWAYS, At
+from .terms.timing import ALWAYS, At, During, FreePhases, Phases, Switch
 
 
 @dataclass(frozen=True)
@@ -102,6 +102,8 @@ class Problem:
         check_finite(self.character.describe(), "character")
         for t in self.terms:
             self._check_free_time(t, f"term {t.name!r}")
+        for t in self.terms:
+            self._check_switches(t, f"term {t.name!r}")
 
     def _check_free_time(self, term: Term, key: str) -> None:
         if self.duration_bounds is None:
@@ -113,6 +115,49 @@ class Problem:
                          "'start', 'end' or always when the duration is free (times in seconds would move "
                          "with it)", w.describe())
 
+    @property
+    def switches(self) -> list[Switch]:
+        """The free switch times of the contacts' phases, one per range, in time order (none: fixed timing)."""
+        seen: dict[tuple[float, float], Switch] = {}
+        for g in self.goals:
+            if isinstance(g.when, FreePhases):
+                for sw in g.when.switches:
+                    seen.setdefault(sw.key, sw)
+        return sorted(seen.values(), key=lambda sw: sw.min)
+
+    def _check_switches(self, term: Term, key: str) -> None:
+        """Free switch times (``FreePhases``) need a fixed duration; their ranges may not overlap one another or
+        contain a fixed end of a contact's phase; every other term is timed at the start, the end or always
+        (a time in seconds inside the horizon would move with the switches)."""
+        switches = self.switches
+        if not switches:
+            return
+        wkey = f"{key}.{'at' if isinstance(term.when, At) else 'during'}"
+        if self.duration_bounds is not None:
+            raise SceneError(wkey, "fixed times, or a fixed duration: free switch times need a fixed "
+                             "time.duration", term.when.describe())
+        for a, b in zip(switches[:-1], switches[1:]):
+            if not a.max < b.min:
+                raise SceneError(wkey, "free switch times whose ranges do not overlap (ends with the same "
+                                 "range are one switch)", [a.describe(), b.describe()])
+        T, eps = self.duration, 1e-9 * max(self.duration, 1.0)
+        for g in self.terms:
+            w = g.when
+            if g.kind == "contact" and isinstance(w, (During, Phases, FreePhases)):
+                ends = ([w.t0, w.t1] if isinstance(w, During) else [e for iv in w.intervals for e in iv]
+                        if isinstance(w, Phases) else w.fixed_ends)
+                for t in ends:
+                    hit = [sw for sw in switches if sw.min - eps <= t <= sw.max + eps]
+                    if hit and eps < t < T - eps:
+                        raise SceneError(wkey, f"free switch times whose ranges contain no fixed end of a "
+                                         f"contact phase (contact {g.name!r} ends or begins at {t:g} s)",
+                                         hit[0].describe())
+            elif not (w == ALWAYS or (isinstance(w, At) and (w.t in ("start", "end") or abs(float(w.t)) < eps
+                                                           or abs(float(w.t) - T) < eps))):
+                raise SceneError(wkey, f"'start', 'end' or always for term {g.name!r} when contact times are "
+                                 "free (a time in seconds inside the horizon would move with the switches)",
+                                 w.describe())
+
     # -- building -------------------------------------------------------------------------------
     def add(self, *goals: Goal, key: str | None = None) -> "Problem":
         """Require goals (hard constraints unless made soft). Returns the problem, for chaining."""
@@ -123,6 +168,11 @@ class Problem:
             validate_term(self.character, self.duration, g, key or f"goal {g.name!r}")
             self._check_free_time(g, key or f"goal {g.name!r}")
             self.goals.append(g)
+            try:
+                self._check_switches(g, key or f"goal {g.name!r}")
+            except SceneError:
+                self.goals.pop()
+                raise
         return self
 
     def minimize(self, cost: Cost, weight: float | None = None, key: str | None = None) -> "Problem":
@@ -135,6 +185,11 @@ class Problem:
         validate_term(self.character, self.duration, cost, key or f"objective {cost.name!r}")
         self._check_free_time(cost, key or f"objective {cost.name!r}")
         self.costs.append(cost)
+        try:
+            self._check_switches(cost, key or f"objective {cost.name!r}")
+        except SceneError:
+            self.costs.pop()
+            raise
         return self
 
     def _named(self, term: Term) -> Term:

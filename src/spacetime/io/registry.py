@@ -8,6 +8,7 @@ A new kind of character registers a factory (``register_character``), a new term
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import replace
 import functools
 import types
 import typing
@@ -86,7 +87,9 @@ def _term(table: Any, key: str, registry: dict[str, type[Term]], section: str) -
             term = term.at(_number(at, f"{key}.at", "a time in seconds or 'start' / 'end'", positive=False))
     if "during" in table:
         d = table["during"]
-        if isinstance(d, list) and d and all(isinstance(x, list) for x in d):  # several phases
+        if _has_free_end(d):
+            term = replace(term, when=_free_phases(d, f"{key}.during", term))
+        elif isinstance(d, list) and d and all(isinstance(x, list) for x in d):  # several phases
             want = "an interval [t0, t1] in seconds, or several: [[t0, t1], [t2, t3], ...]"
             ivs = [_numbers(x, f"{key}.during", want) for x in d]
             if any(len(x) != 2 for x in ivs):
@@ -101,6 +104,44 @@ def _term(table: Any, key: str, registry: dict[str, type[Term]], section: str) -
         w = _number(table["weight"], f"{key}.weight", "a positive weight", positive=False)
         term = term.soft(w) if isinstance(term, Goal) else term.weighted(w)
     return term
+
+
+_FREE_WANT = ("an interval [t0, t1] in seconds, or several [[t0, t1], ...], where a contact's free switch time "
+              "is a table {min = lo, max = hi} (guess optional)")
+
+
+def _has_free_end(d: Any) -> bool:
+    """Whether a ``during`` names a free end (a table) anywhere."""
+    return isinstance(d, list) and any(isinstance(x, dict) or (isinstance(x, list) and any(isinstance(y, dict)
+                                                                                        for y in x)) for x in d)
+
+
+def _free_end(v: Any, key: str):
+    from ..terms.timing import Switch
+
+    if not isinstance(v, dict):
+        return _number(v, key, _FREE_WANT, positive=False)
+    _only(v, {"min", "max", "guess"}, key)
+    if "min" not in v or "max" not in v:
+        raise SceneError(key, "a free switch time {min = lo, max = hi} (guess optional)", v)
+    lo = _number(v["min"], f"{key}.min", "a time in seconds", positive=False)
+    hi = _number(v["max"], f"{key}.max", "a time in seconds", positive=False)
+    guess = _number(v["guess"], f"{key}.guess", "a time in seconds", positive=False) if "guess" in v else None
+    return Switch(lo, hi, guess)
+
+
+def _free_phases(d: list, key: str, term: Term):
+    """``during`` with free ends: [a, b] or [[a, b], ...], each end a number or {min, max, guess}."""
+    from ..terms.articulated import Contact
+    from ..terms.timing import FreePhases
+
+    if not isinstance(term, Contact):
+        raise SceneError(key, "times in seconds: only a contact's phases may have free switch times "
+                         "({min, max})", d)
+    ivs = d if all(isinstance(x, list) for x in d) else [d]
+    if any(not isinstance(iv, list) or len(iv) != 2 for iv in ivs):
+        raise SceneError(key, _FREE_WANT, d)
+    return FreePhases(tuple((_free_end(a, key), _free_end(b, key)) for a, b in ivs))
 
 
 @functools.cache

@@ -172,13 +172,22 @@ def is_contact_channel(name: str, contacts: dict) -> bool:
     return name in contacts or (name.startswith("contact:") and name[len("contact:"):] in contacts)
 
 
+def _end(e) -> float:
+    """An end of a phase: a time, or a free switch time {min, max, guess} at its guess (in a solved motion's
+    scene, the time found), else the middle of its range."""
+    if isinstance(e, dict):
+        return float(e["guess"]) if "guess" in e else 0.5 * (float(e["min"]) + float(e["max"]))
+    return float(e)
+
+
 def during_intervals(c: dict) -> list[tuple[float, float]] | None:
-    """The intervals of a scene term's ``during``: [t0, t1] or several phases [[t0, t1], ...]; None without."""
+    """The intervals of a scene term's ``during``: [t0, t1] or several phases [[t0, t1], ...]; None without.
+    A free switch time ({min, max, guess}) is read at its guess (``_end``)."""
     d = c.get("during")
     if isinstance(d, list) and d and all(isinstance(x, list) and len(x) == 2 for x in d):
-        return [(float(a), float(b)) for a, b in d]
+        return [(_end(a), _end(b)) for a, b in d]
     if isinstance(d, list) and len(d) == 2:
-        return [(float(d[0]), float(d[1]))]
+        return [(_end(d[0]), _end(d[1]))]
     return None
 
 

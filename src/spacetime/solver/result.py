@@ -18,7 +18,8 @@ def to_motion(tr: Transcription, nlp: dict, x: np.ndarray, g: np.ndarray, status
     time); an articulated figure's section (``Model.motion_extra``'s table: ``Motion.articulated``, its other keys
     ``Motion.extra``); when not optimal, the terms near their limits (``Motion.active_bounds``); in a reduced
     basis the basis report (``Motion.basis``), with a hint when weak Newtonian rows leave the motion far from
-    Newton pointwise; with a free final time the duration found (``Motion.free_duration``)."""
+    Newton pointwise; with a free final time the duration found (``Motion.free_duration``); with free
+    contact times the switch times found (``Motion.switch_times``)."""
     Q, U = tr.values(x)
     forces = tr.forces_of(U)
     viols, max_v = violations(g, nlp, x, tr, bounds)
@@ -44,6 +45,8 @@ def to_motion(tr: Transcription, nlp: dict, x: np.ndarray, g: np.ndarray, status
         sections["basis"] = rep
     if tr.free_time:
         sections["free_duration"] = float(tr.duration_of(x))
+    if tr.switching:
+        sections["switch_times"] = switch_times(tr, x)
     return Motion(
         status=status,
         times=tr.times_of(x),
@@ -56,10 +59,42 @@ def to_motion(tr: Transcription, nlp: dict, x: np.ndarray, g: np.ndarray, status
         max_violation=float(max_v),
         violations=viols[:200],
         solver=info,
-        scene=tr.problem.describe(),
+        scene=_scene_found(tr, x),
         extra=extra,
         **sections,
     )
+
+
+def _scene_found(tr: Transcription, x: np.ndarray) -> dict:
+    """The problem's scene table; with free contact times every free end's guess is the time found (a
+    re-solve of the motion's scene starts there; the viewer and the report draw the phases there)."""
+    d = tr.problem.describe()
+    if not tr.switching:
+        return d
+    found = {(sw.min, sw.max): float(t) for sw, t in zip(tr.grid.switches, tr.switches_of(x))}
+
+    def end(e):
+        if isinstance(e, dict) and (e.get("min"), e.get("max")) in found:
+            return {"min": e["min"], "max": e["max"], "guess": found[(e["min"], e["max"])]}
+        return [end(y) for y in e] if isinstance(e, list) else e
+
+    for c in d.get("constraint", []):
+        if "during" in c:
+            c["during"] = end(c["during"])
+    return d
+
+
+def switch_times(tr: Transcription, x: np.ndarray) -> list[dict]:
+    """The free switch times of ``x``: one table per switch, {time, min, max, contacts} (the contacts whose
+    phases end or begin there), in time order."""
+    from ..terms.timing import FreePhases
+
+    out = []
+    for sw, t in zip(tr.grid.switches, tr.switches_of(x)):
+        names = [g.name for g in tr.problem.goals if isinstance(g.when, FreePhases)
+                 and any(e.key == sw.key for e in g.when.switches)]
+        out.append({"time": float(t), "min": sw.min, "max": sw.max, "contacts": names})
+    return out
 
 
 def active_bounds(tr: Transcription, nlp: dict, x: np.ndarray, g: np.ndarray, bounds=None) -> dict[str, dict[str, int]]:

@@ -3,6 +3,11 @@
 Timings are resolved against the sample grid t_0 < t_1 < ... < t_{n-1} (t_i = i h, h = T / (n - 1),
 unless stretches of it are refined). An instant between two samples is the linear interpolation of its
 neighbours, which is exactly how the samples basis reads a motion between samples.
+
+A contact's phases may end or begin at a free switch time (``Switch``: a range [min, max] the optimizer
+chooses in; ``FreePhases``). On the grid such an end is the sample nearest its guess (the nominal grid);
+the transcription moves that sample to the switch time (``transcription.grid``), so the phase keeps its
+samples and ``samples_in`` reads it on the nominal grid.
 """
 
 from __future__ import annotations
@@ -121,12 +126,118 @@ class Always(Timing):
 ALWAYS = Always()
 
 
+@dataclass(frozen=True)
+class Switch:
+    """A free switch time in [``min``, ``max``] seconds, chosen by the optimizer; ``guess`` (default: the
+    middle of the range) is where the search starts. Ends with the same range are one switch."""
+
+    min: float
+    max: float
+    guess: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "min", float(self.min))
+        object.__setattr__(self, "max", float(self.max))
+        if self.guess is not None:
+            object.__setattr__(self, "guess", float(self.guess))
+
+    @property
+    def nominal(self) -> float:
+        """Where the search starts: the guess, or the middle of the range."""
+        return 0.5 * (self.min + self.max) if self.guess is None else self.guess
+
+    @property
+    def key(self) -> tuple[float, float]:
+        """What identifies the switch (its range): ends with one range share one unknown."""
+        return (self.min, self.max)
+
+    def describe(self) -> dict:
+        d = {"min": self.min, "max": self.max}
+        if self.guess is not None:
+            d["guess"] = self.guess
+        return d
+
+    def scaled(self, s: float) -> "Switch":
+        return Switch(self.min * s, self.max * s, None if self.guess is None else self.guess * s)
+
+
+End = float | Switch
+
+
+def _lo(e: End) -> float:
+    return e.min if isinstance(e, Switch) else float(e)
+
+
+def _hi(e: End) -> float:
+    return e.max if isinstance(e, Switch) else float(e)
+
+
+@dataclass(frozen=True)
+class FreePhases(Timing):
+    """The phases [(t0, t1), ...] of a contact (disjoint, in order) where an end may be a free ``Switch``."""
+
+    intervals: tuple[tuple[End, End], ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "intervals", tuple(
+            tuple(e if isinstance(e, Switch) else float(e) for e in iv) for iv in self.intervals))
+
+    @property
+    def switches(self) -> list[Switch]:
+        """The free ends, in order."""
+        return [e for iv in self.intervals for e in iv if isinstance(e, Switch)]
+
+    @property
+    def fixed_ends(self) -> list[float]:
+        return [e for iv in self.intervals for e in iv if not isinstance(e, Switch)]
+
+    def describe(self) -> object:
+        out = [[e.describe() if isinstance(e, Switch) else e for e in iv] for iv in self.intervals]
+        return out[0] if len(out) == 1 else out
+
+    def scaled(self, s: float) -> "FreePhases":
+        return FreePhases(tuple(tuple(e.scaled(s) if isinstance(e, Switch) else e * s for e in iv)
+                                for iv in self.intervals))
+
+    def check(self, duration: float, key: str) -> None:
+        from ..errors import SceneError
+
+        for sw in self.switches:
+            if not sw.min <= sw.max:
+                raise SceneError(key, "a free switch time {min = t0, max = t1} with min <= max", sw.describe())
+            if sw.min < -_EPS or sw.max > duration + _EPS:
+                raise SceneError(key, f"a free switch time within the horizon [0, {duration:g}] s", sw.describe())
+            if not sw.min <= sw.nominal <= sw.max:
+                raise SceneError(key, "a free switch time whose guess lies in [min, max]", sw.describe())
+        for e in self.fixed_ends:
+            if e < -_EPS or e > duration + _EPS:
+                raise SceneError(key, f"an interval within the horizon [0, {duration:g}] s", self.describe())
+        prev: End | None = None
+        for a, b in self.intervals:
+            for x, y in ((prev, a), (a, b)):
+                if x is None:
+                    continue
+                fixed = not isinstance(x, Switch) and not isinstance(y, Switch)
+                if (fixed and not _lo(y) >= _hi(x)) or (not fixed and not _lo(y) > _hi(x)):
+                    raise SceneError(key, "phases in order whose ends cannot cross: every range of a free end "
+                                     "(min..max) after the ends before it, not overlapping them", self.describe())
+            prev = b
+
+    def nominal(self, times: np.ndarray) -> tuple[tuple[float, float], ...]:
+        """The phases on the nominal grid ``times``: a free end at the sample nearest its guess."""
+        def at(e: End) -> float:
+            return float(times[nearest_sample(e.nominal, times)]) if isinstance(e, Switch) else float(e)
+        return tuple((at(a), at(b)) for a, b in self.intervals)
+
+
 def intervals_of(timing: Timing) -> list[tuple[float, float]]:
     """The [t0, t1] intervals of a During or Phases timing."""
     if isinstance(timing, During):
         return [(timing.t0, timing.t1)]
     if isinstance(timing, Phases):
         return list(timing.intervals)
+    if isinstance(timing, FreePhases) and not timing.switches:
+        return [(float(a), float(b)) for a, b in timing.intervals]
     raise TypeError(timing)
 
 
@@ -156,9 +267,9 @@ def samples_in(timing: Timing, times: np.ndarray, lo: int = 0, hi: int | None = 
     if isinstance(timing, During):
         idx = np.nonzero((times >= timing.t0 - _EPS) & (times <= timing.t1 + _EPS))[0]
         return [int(i) for i in idx if lo <= i <= hi]
-    if isinstance(timing, Phases):
+    if isinstance(timing, (Phases, FreePhases)):
         inside = np.zeros(len(times), bool)
-        for a, b in timing.intervals:
+        for a, b in (timing.intervals if isinstance(timing, Phases) else timing.nominal(times)):
             inside |= (times >= a - _EPS) & (times <= b + _EPS)
         return [int(i) for i in np.nonzero(inside)[0] if lo <= i <= hi]
     if isinstance(timing, At):

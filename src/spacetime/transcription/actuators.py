@@ -147,6 +147,8 @@ def _motor(tr: Transcription, goal: Motor) -> list[_Block]:
             D = tr.Q[dofs, ivs] - tr.Q[dofs, [i - 1 for i in ivs]]
             if tr.free_time:  # every step is the unknown h
                 speed = D / tr.hs
+            elif tr.grid.H is not None:  # free switch times: the steps are symbolic
+                speed = tr.grid.divided(D, [i - 1 for i in ivs])
             else:
                 steps = np.diff(np.asarray(tr.times, float))[[i - 1 for i in ivs]]
                 speed = D * ca.DM(np.tile(1.0 / steps, (len(dofs), 1)))

@@ -6,6 +6,16 @@ i has h- = h_{i-1} and h+ = h_i. Quadrature weighs sample i by (h- + h+) / 2 (th
 half-step; h on a uniform grid, the rectangle rule over the interior samples). With a free duration
 (``Problem.duration_bounds``) the grid is uniform and T, hence h = T / (n - 1), is symbolic: ``bind_duration``
 sets it once the duration unknown exists, and every step-dependent quantity below uses it.
+
+Free switch times (``Problem.switches``: a contact phase that ends or begins in a range): the grid is the
+problem's own (the nominal grid, each switch at the sample nearest its guess) warped piecewise linearly.
+Its knots are the horizon's ends, the switches' samples and the fixed ends of contact phases; segment k
+between knots a_k < b_k keeps its samples, and its nominal steps h0_i are stretched by
+lambda_k = (t(b_k) - t(a_k)) / (tau(b_k) - tau(a_k)), t(knot) the switch unknown s_j or the fixed time:
+h_i = lambda_k h0_i, t_i = t(a_k) + lambda_k (tau_i - tau(a_k)). ``bind_switches`` makes the steps a symbolic
+row ``H`` (1 x n-1) of the switch unknowns; steps, quadrature weights and divided differences then use it.
+Step ratios inside a segment are the nominal ones, so stencils that use only ratios (rest, the end
+extrapolation ``to_end``) keep their numbers; every segment has at least two intervals.
 """
 
 from __future__ import annotations
@@ -32,6 +42,81 @@ class TimeGrid:
         self.free_time: bool = problem.duration_bounds is not None
         self.T = problem.duration  # the duration: a number, or (``bind_duration``) a symbol
         self.hs = self.h  # the step as it enters the rows: h, or T / (n - 1) with T symbolic
+        #: the free switch times (``Problem.switches``) and the warp's knots: [(sample, switch index or None)]
+        self.switches = problem.switches
+        self.switching: bool = bool(self.switches)
+        self.knots: list[tuple[int, int | None]] = self._knots(problem) if self.switching else []
+        if self.switching:
+            self.uniform = False
+        self.H = None  # the steps as a symbolic row (``bind_switches``)
+
+    def _knots(self, problem: Problem) -> list[tuple[int, int | None]]:
+        """The warp's knots: (sample, index of its switch in ``switches``, or None for a fixed time)."""
+        from ..errors import SceneError
+        from ..terms.timing import During, FreePhases, Phases
+
+        t, n = self.times, self.n
+        knots: dict[int, int | None] = {0: None, n - 1: None}
+        for j, sw in enumerate(self.switches):
+            i = nearest_sample(sw.nominal, t)
+            if i in knots:
+                raise SceneError("time.samples", f"more samples: the free switch time {sw.describe()} falls on "
+                                 f"the same sample ({t[i]:g} s) as another end of a phase or the horizon's", self.n)
+            knots[i] = j
+        for g in problem.goals:
+            w = g.when
+            if g.kind != "contact" or not isinstance(w, (During, Phases, FreePhases)):
+                continue
+            ends = [w.t0, w.t1] if isinstance(w, During) else [e for iv in w.intervals for e in iv] \
+                if isinstance(w, Phases) else w.fixed_ends
+            for e in ends:
+                knots.setdefault(nearest_sample(e, t), None)
+        out = sorted(knots.items())
+        for (a, _), (b, _) in zip(out[:-1], out[1:]):
+            if b - a < 2:
+                raise SceneError("time.samples", f"more samples: at least two intervals between the ends of "
+                                 f"phases with free switch times ({t[a]:g} s and {t[b]:g} s are {b - a} apart)",
+                                 self.n)
+        return out
+
+    def bind_switches(self, S: ca.MX) -> None:
+        """Free switch times: the symbols S of the switch unknowns, and with them every step (``H``)."""
+        self._S = S
+        parts, lam = [], []
+        for (a, ja), (b, jb) in zip(self.knots[:-1], self.knots[1:]):
+            ta = self.times[a] if ja is None else S[ja]
+            tb = self.times[b] if jb is None else S[jb]
+            lk = (tb - ta) / float(self.times[b] - self.times[a])
+            lam.append(lk)
+            parts.append(lk * ca.DM(self.steps[a:b]).T)
+        self.H = ca.horzcat(*parts)
+        self._lambda = lam
+
+    def switch_times(self, S: np.ndarray) -> np.ndarray:
+        """The sample times for switch times ``S`` (the warped nominal grid)."""
+        S = np.asarray(S, float).ravel()
+        out = self.times.copy()
+        for (a, ja), (b, jb) in zip(self.knots[:-1], self.knots[1:]):
+            ta = self.times[a] if ja is None else S[ja]
+            tb = self.times[b] if jb is None else S[jb]
+            out[a:b + 1] = ta + (self.times[a:b + 1] - self.times[a]) * (tb - ta) / (self.times[b] - self.times[a])
+        return out
+
+    def weight_row(self, samples: Sequence[int]):
+        """Quadrature weights of ``samples`` as a 1 x len(samples) row: symbolic with free switch times."""
+        if self.H is None:
+            return ca.DM(self.weights(samples)).T
+        i = np.asarray(samples, int)
+        pad = ca.horzcat(ca.MX(1, 1), self.H, ca.MX(1, 1))
+        return 0.5 * (pad[:, i.tolist()] + pad[:, (i + 1).tolist()])
+
+    def time_row(self, samples: Sequence[int]):
+        """The times of ``samples`` as a row (symbolic with free switch times)."""
+        i = np.asarray(samples, int)
+        if self.H is None:
+            return ca.DM(self.times[i]).T
+        T = ca.horzcat(ca.MX(1, 1), ca.cumsum(self.H.T).T)
+        return T[:, i.tolist()]
 
     def bind_duration(self, T: ca.MX) -> None:
         """A free duration: the symbol T of the duration unknown, and with it the step h = T / (n - 1)."""
@@ -63,12 +148,16 @@ class TimeGrid:
     # -- steps ------------------------------------------------------------------------------------------
     def step_of(self, interval: int):
         """The step of interval [t_k, t_{k+1}]: a number, or MX when the duration floats."""
+        if self.H is not None:
+            return self.H[interval]
         return self.hs if self.uniform else float(self.steps[interval])
 
     def divided(self, D: ca.MX, intervals: Sequence[int]) -> ca.MX:
         """Columns of D (differences over the given intervals [t_k, t_{k+1}]) divided by their steps."""
         if self.uniform:
             return D / self.hs
+        if self.H is not None:
+            return D / ca.repmat(self.H[:, [int(k) for k in intervals]], D.shape[0], 1)
         return D * ca.repmat(ca.DM(1.0 / self.steps[np.asarray(intervals, int)]).T, D.shape[0], 1)
 
     def interior_steps(self, samples: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -82,6 +171,9 @@ class TimeGrid:
         if self.uniform:
             row = ca.repmat(self.hs, 1, len(samples))
             return row, row
+        if self.H is not None:
+            i = np.asarray(samples, int)
+            return self.H[:, (i - 1).tolist()], self.H[:, i.tolist()]
         hm, hp = self.interior_steps(samples)
         return ca.DM(hm).T, ca.DM(hp).T
 
@@ -105,17 +197,24 @@ class TimeGrid:
         """The quadrature of |X[:, k]|^2 over ``samples`` (X's columns): h sum |X|^2 on a uniform grid."""
         if self.uniform:
             return self.hs * ca.sumsqr(X)
+        if self.H is not None:
+            return ca.mtimes(self.weight_row(samples), ca.sum1(X * X).T)
         return ca.mtimes(ca.sum1(X * X), ca.DM(self.weights(samples)))
 
     def integral(self, row: ca.MX, samples: Sequence[int]) -> ca.MX:
         """The quadrature of a 1 x len(samples) row over ``samples``: h sum on a uniform grid."""
         if self.uniform:
             return self.hs * ca.sum2(row)
+        if self.H is not None:
+            return ca.mtimes(self.weight_row(samples), row.T)
         return ca.mtimes(row, ca.DM(self.weights(samples)))
 
     # -- numbers of a solution ---------------------------------------------------------------------------
-    def times_for(self, duration: float) -> np.ndarray:
-        """The sample times for a solution of this ``duration`` (they stretch with it when it is free)."""
+    def times_for(self, duration: float, switches: np.ndarray | None = None) -> np.ndarray:
+        """The sample times for a solution of this ``duration`` (they stretch with it when it is free) and,
+        with free switch times, these ``switches``."""
+        if self.switching:
+            return self.switch_times(switches)
         if not self.uniform:
             return self.times.copy()
         return np.linspace(0.0, duration, self.n)

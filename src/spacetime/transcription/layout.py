@@ -4,7 +4,8 @@ In the samples basis (positions and forces) the unknowns are the sample values t
 w = [q_0, q_1, u_1, q_2, u_2, ..., q_{n-1}] (then a banded Jacobian and Hessian). In any other basis they
 are coefficients, w = [c_q, c_u] (each coefficient-major: all DOFs of coefficient 0, then of coefficient
 1, ...; wavelets coarse levels first), and the sample values are Q = C_q B_q^T, U = C_u B_u^T with the
-sparse constant operators B (``transcription.basis``). A free duration T is one more unknown, the last.
+sparse constant operators B (``transcription.basis``). A free duration T is one more unknown, the last;
+free switch times (``TimeGrid.switches``) are one unknown each, after everything else, in time order.
 Every unknown has a stage: its sample, or the sample nearest its basis function's centre.
 """
 
@@ -45,6 +46,13 @@ class Layout:
         self.T_idx: int | None = k if self.free_time else None
         if self.free_time:
             k += 1
+        #: the free switch times' unknowns, in ``grid.switches`` order
+        self.S_idx = np.arange(k, k + len(grid.switches), dtype=int)
+        self._switch_nominal = np.array([grid.times[i] for i, j in sorted(
+            ((i, j) for i, j in grid.knots if j is not None), key=lambda ij: ij[1])], float)
+        self._switch_stage = np.array([i for i, j in sorted(((i, j) for i, j in grid.knots if j is not None),
+                                                               key=lambda ij: ij[1])], int)
+        k += len(grid.switches)
         self.q_idx, self.u_idx, self.nw = q_idx, u_idx, k
         #: the stage of every unknown (its sample, or the one nearest its basis function's centre)
         self.x_stage = np.zeros(k, dtype=int)
@@ -53,6 +61,7 @@ class Layout:
             else np.arange(1, n - 1)[:, None]
         if self.free_time:
             self.x_stage[self.T_idx] = n - 1
+        self.x_stage[self.S_idx] = self._switch_stage
         #: the columns of U that every force channel occupies
         self.channel_cols: dict[str, np.ndarray] = {}
         c = 0
@@ -67,14 +76,16 @@ class Layout:
 
     # -- packing ----------------------------------------------------------------------------------------
     def pack(self, Q: np.ndarray, U: np.ndarray, duration: float, wq: np.ndarray | None = None,
-             wu: np.ndarray | None = None) -> np.ndarray:
+             wu: np.ndarray | None = None, switches: np.ndarray | None = None) -> np.ndarray:
         """Unknowns from sample values Q [n, nq], U [n-2, nu] (least squares in a reduced basis, weighted by
-        ``wq`` / ``wu`` when given), the duration last when it is free."""
+        ``wq`` / ``wu`` when given), the duration last when it is free, the switch times (default: their
+        samples' nominal times) after it."""
         x = np.zeros(self.nw)
         x[self.q_idx] = self.basis_q.fit(Q, wq)
         x[self.u_idx] = self.basis_u.fit(U, wu)
         if self.free_time:
             x[self.T_idx] = duration
+        x[self.S_idx] = self._switch_nominal if switches is None else np.asarray(switches, float).ravel()
         return x
 
     def coefficients(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -140,7 +140,7 @@ def _soft_box_penalty(tr: "Transcription", goal: ForceBound):
     Fm = tr.channel(goal.force, idx)
     lo, hi = _box_of(goal, Fm.shape[0])
     if not tr.uniform:  # each sample weighs its step (the caller's dt is 1 on a refined grid)
-        wr = ca.DM(np.sqrt(tr.weights(idx))).T
+        wr = ca.sqrt(tr.grid.weight_row(idx)) if tr.grid.H is not None else ca.DM(np.sqrt(tr.weights(idx))).T
         Fm = Fm * ca.repmat(wr, Fm.shape[0], 1)
         lo_row = [lo[j] * wr for j in range(Fm.shape[0])]
         hi_row = [hi[j] * wr for j in range(Fm.shape[0])]
@@ -175,6 +175,10 @@ def _smoothness(tr: "Transcription", cost: Smoothness):
             Fm = tr.channel(nm, idx)
             if tr.uniform:
                 val += tr.hs * ca.sumsqr((Fm[:, 1:] - Fm[:, :-1]) / tr.hs)
+            elif tr.grid.H is not None:  # free switch times: the steps are symbolic
+                dtab = tr.grid.time_row(idx[1:]) - tr.grid.time_row(idx[:-1])
+                D = Fm[:, 1:] - Fm[:, :-1]
+                val += ca.sum2(ca.sum1(D * D) / dtab)
             else:  # sum over consecutive samples of |dF|^2 / (t_b - t_a)
                 dtab = tr.times[np.asarray(idx[1:])] - tr.times[np.asarray(idx[:-1])]
                 D = Fm[:, 1:] - Fm[:, :-1]

@@ -108,6 +108,11 @@ class Transcription:
         # The step: a number, or (free final time) a symbol of the duration unknown.
         if self.free_time:
             grid.bind_duration(self.w[self.T_idx])
+        self.S_idx = lay.S_idx
+        self.switching = grid.switching
+        if self.switching:
+            self._check_switching()
+            grid.bind_switches(self.w[self.S_idx.tolist()])
         self.T, self.hs = grid.T, grid.hs
         if self.basis_u.is_derived:
             self.U = inverse_dynamics(self)
@@ -122,6 +127,9 @@ class Transcription:
             lo, hi = problem.duration_bounds
             self.lbx[self.T_idx], self.ubx[self.T_idx] = lo, hi
             self.x_term[self.T_idx] = "duration"
+        for k, sw in zip(self.S_idx, grid.switches):
+            self.lbx[k], self.ubx[k] = sw.min, sw.max
+            self.x_term[k] = "switch times"
 
         self._blocks: list[Rows] = []
         self._stage_block: int | None = None
@@ -133,6 +141,14 @@ class Transcription:
         for cost in problem.costs:
             self._add_cost_term(cost)
         self._nlp: dict | None = None
+
+    def _check_switching(self) -> None:
+        """Free switch times need the samples basis for positions and forces (their rows are per sample)."""
+        from ..errors import SceneError
+
+        if not (self.basis_q.is_identity and self.basis_u.is_identity):
+            raise SceneError("basis", "the samples basis (positions and forces) when contact times are free",
+                             self.problem.basis.describe())
 
     def _make_layout(self, grid: TimeGrid, nq: int, channels, basis_q: Operator, basis_u: Operator) -> Layout:
         """Where the unknowns sit (``transcription.layout``); a sibling transcription adds its own unknowns."""
@@ -312,6 +328,16 @@ class Transcription:
             lo = np.isfinite(b.lb) & ~eq
             hi = np.isfinite(b.ub) & ~eq
             e = b.expr
+            if self.switching and not isinstance(goal.when, At):  # each row weighs its sample's (free) weight
+                wr = ca.sqrt(self.grid.weight_row(np.asarray(b.stages, int)).T)
+                e = e * wr
+                b = Rows(e, b.lb, b.ub, b.term, b.times, b.stages)
+                penalty += ca.sumsqr(ca.DM(eq.astype(float)) * (e - wr * ca.DM(np.where(eq, b.lb, 0.0))))
+                if lo.any():
+                    penalty += ca.sumsqr(ca.DM(lo.astype(float)) * ca.fmax(wr * ca.DM(np.where(lo, b.lb, 0.0)) - e, 0))
+                if hi.any():
+                    penalty += ca.sumsqr(ca.DM(hi.astype(float)) * ca.fmax(e - wr * ca.DM(np.where(hi, b.ub, 0.0)), 0))
+                continue
             if not self.uniform and not isinstance(goal.when, At):
                 wr = np.sqrt(self.weights(np.asarray(b.stages, int)))
                 e = e * ca.DM(wr)
@@ -395,9 +421,14 @@ class Transcription:
     def duration_of(self, x: np.ndarray) -> float:
         return float(np.asarray(x).ravel()[self.T_idx]) if self.free_time else self.problem.duration
 
+    def switches_of(self, x: np.ndarray) -> np.ndarray:
+        """The free switch times of a solution (``grid.switches`` order; empty with fixed timing)."""
+        return np.asarray(x, float).ravel()[self.S_idx]
+
     def times_of(self, x: np.ndarray) -> np.ndarray:
-        """The sample times of a solution (they stretch with the duration when it is free)."""
-        return self.grid.times_for(self.duration_of(x))
+        """The sample times of a solution (they stretch with the duration when it is free, and move with the
+        switch times when those are)."""
+        return self.grid.times_for(self.duration_of(x), self.switches_of(x) if self.switching else None)
 
     def row_scale(self, x: np.ndarray) -> np.ndarray:
         """What each constraint row was multiplied by, at ``x`` (h^2 moves with a free duration)."""
@@ -419,12 +450,14 @@ class Transcription:
 
         return force_guess(self, Q)
 
-    def pack(self, Q: np.ndarray, U: np.ndarray, duration: float | None = None) -> np.ndarray:
-        """Unknowns from sample values: Q [n, nq], U [n-2, nu] (least squares in a reduced basis)."""
+    def pack(self, Q: np.ndarray, U: np.ndarray, duration: float | None = None,
+             switches: np.ndarray | None = None) -> np.ndarray:
+        """Unknowns from sample values: Q [n, nq], U [n-2, nu] (least squares in a reduced basis); free switch
+        times ``switches`` (default: their nominal samples' times)."""
         wq = wu = None
         if not self.uniform:  # least squares in time (quadrature weights), not per sample
             wq, wu = self.weights(np.arange(self.n)), self.weights(np.arange(1, self.n - 1))
-        x = self.layout.pack(Q, U, self.problem.duration if duration is None else duration, wq, wu)
+        x = self.layout.pack(Q, U, self.problem.duration if duration is None else duration, wq, wu, switches)
         return np.clip(x, self.lbx, self.ubx)
 
     def values(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

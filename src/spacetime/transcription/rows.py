@@ -104,6 +104,8 @@ def residuals(tr) -> ca.MX:
     Qm, Q, Qp = tr.Q[:, : n - 2], tr.Q[:, 1 : n - 1], tr.Q[:, 2:n]
     if tr.uniform:
         return tr.model.residual_horizon(tr.hs, Qm, Q, Qp, tr.U)
+    if tr.grid.H is not None:  # free switch times: symbolic steps
+        return tr.model.stage_residual(Step.STEPS).map(n - 2)(Qm, Q, Qp, tr.U, *tr.step_rows(range(1, n - 1)))
     hm, hp = tr.interior_steps()
     return tr.model.stage_residual(Step.STEPS).map(n - 2)(Qm, Q, Qp, tr.U, ca.DM(hm).T, ca.DM(hp).T)
 
@@ -120,7 +122,7 @@ def add_dynamics(tr) -> None:
         nr = tr.model.nr
         if tr.basis_u.is_identity:
             stages = np.repeat(np.arange(1, n - 1), nr)
-            if not tr.free_time and n > 2:
+            if not tr.free_time and tr.grid.H is None and n > 2:
                 tr._stage_block = len(tr._blocks)  # rows s * r(z_i): see stagewise_derivatives()
             tr._push(S * ca.vec(R), 0.0, 0.0, DYNAMICS, tr.times[stages], stages, scale=s,
                        scale_h2=tr.free_time)
