@@ -269,6 +269,21 @@ class Problem:
                              goals=[replace(g, when=g.when.scaled(s)) for g in self.goals],
                              costs=[replace(c, when=c.when.scaled(s)) for c in self.costs])
 
+    def with_switch_guesses(self, found: list[dict] | None) -> "Problem":
+        """The same problem with every free switch time's guess at the time ``found`` for it (a motion's
+        ``switch_times``, matched by range): its nominal grid then puts the switches where that motion has
+        them (error control refines that grid)."""
+        at = {(s["min"], s["max"]): float(s["time"]) for s in found or []}
+        if not at:
+            return self
+
+        def end(e):
+            return Switch(e.min, e.max, min(max(at[e.key], e.min), e.max)) if isinstance(e, Switch) and e.key in at else e
+
+        goals = [replace(g, when=FreePhases(tuple(tuple(end(e) for e in iv) for iv in g.when.intervals)))
+                 if isinstance(g.when, FreePhases) else g for g in self.goals]
+        return self.replaced(goals=goals)
+
     def replaced(self, **changes) -> "Problem":
         """A copy with some fields changed (terms are shared: they are immutable)."""
         kw = dict(character=self.character, duration=self.duration, samples=self.samples,

@@ -144,8 +144,15 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
         key = f"objective[{i}]"
         problem.minimize(_term(t, key, _COSTS, "objective"), key=key)
     _default_collisions(problem, _table(raw, "character", required=True))
+    if problem.switches and not (problem.basis.is_samples and problem.force_basis.is_samples):
+        raise SceneError("basis", "the samples basis (positions and forces) when contact times are free",
+                         _table(raw, "basis"))
     solver_table = dict(_table(raw, "solver"))
     strategy = _strategy(solver_table, scene_dir)
+    if problem.switches and (strategy.get("through") or strategy.get("adaptive")):
+        key = "solver.through" if strategy.get("through") else "solver.adaptive"
+        raise SceneError(key, "no reduced basis when contact times are free (the switch times need positions "
+                         "and forces on the samples)", strategy.get("through") or True)
     if "tolerance" in time:
         from ..solver.error_control import check_applies, check_tolerance
 

@@ -16,7 +16,10 @@ the first solve is the rest of the strategy table's, each re-solve a single warm
 log (strategy ``"error_control"``; the one whose motion is returned marked ``chosen``).
 
 The grid is written as ``Problem.refine`` stretches, one per run of base intervals with the same factor, so
-a refined problem is an ordinary problem (its ``describe()`` is a valid scene ``[time]`` table).
+a refined problem is an ordinary problem (its ``describe()`` is a valid scene ``[time]`` table). With free
+contact times the refined problem's switch guesses are the times the last motion found
+(``Problem.with_switch_guesses``), so its nominal grid is refined where that motion errs, and the re-solve
+starts from those switch times.
 """
 
 from __future__ import annotations
@@ -146,7 +149,7 @@ def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
         if stop():
             ended = "stopped on request"
             break
-        q = refine_where(p, rep, tolerance, max_split)
+        q = refine_where(p.with_switch_guesses(motion.switch_times), rep, tolerance, max_split)
         if q.n > max_samples:
             ended = f"sample limit: the next grid would have {q.n} samples (max {max_samples})"
             break

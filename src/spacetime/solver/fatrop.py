@@ -80,6 +80,8 @@ def why_not(tr) -> str | None:
     """Why the lifting does not apply to this transcription (None: it does)."""
     if tr.free_time:
         return "free duration (the step is an unknown shared by every stage)"
+    if tr.switching:
+        return "free contact times (a switch time is an unknown shared by the stages of its segments)"
     if not (tr.basis_q.is_identity and tr.basis_u.is_identity):
         return "reduced basis (a coefficient moves many samples)"
     if tr.basis_u.is_derived:

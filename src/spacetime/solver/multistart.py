@@ -125,7 +125,7 @@ def contact_coarse_samples(problem: Problem, settings: MultistartSettings = _DEF
     """The coarse grid of a problem with timed contacts: coarse_samples_contact samples, or more, so that the
     shortest stretch between two contact switches keeps contact_intervals_per_phase intervals."""
     from ..terms.articulated import Contact
-    from ..terms.timing import During, Phases, intervals_of
+    from ..terms.timing import During, FreePhases, Phases, intervals_of
 
     T = problem.duration
     switches = {0.0, T}
@@ -133,6 +133,9 @@ def contact_coarse_samples(problem: Problem, settings: MultistartSettings = _DEF
         if isinstance(t, Contact) and isinstance(t.when, (During, Phases)):  # (always in contact: no switch)
             for a, b in intervals_of(t.when):
                 switches.update((float(a), float(b)))
+        elif isinstance(t, Contact) and isinstance(t.when, FreePhases):  # a free switch: either end of its range
+            switches.update(float(e) for e in t.when.fixed_ends)
+            switches.update(x for sw in t.when.switches for x in (sw.min, sw.max))
     times = sorted(switches)
     gaps = [b - a for a, b in zip(times, times[1:]) if b - a > 1e-9 * max(T, 1.0)]
     if not gaps:

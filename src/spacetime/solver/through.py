@@ -68,6 +68,16 @@ def keep_better(route: Motion, plain: Motion) -> Motion:
     return route if better(route, plain) else plain
 
 
+def check_no_switches(problem: Problem, key: str = "solver.through") -> None:
+    """A route through a reduced basis does not apply to free contact times (they need the samples basis):
+    a SceneError naming ``key``."""
+    from ..errors import SceneError
+
+    if problem.switches:
+        raise SceneError(key, "no route through a reduced basis when contact times are free (the switch times "
+                         "need positions and forces on the samples)", problem.switches[0].describe())
+
+
 class Through:
     """The strategy (``context.Strategy``): applies when a reduced basis is asked for (``request.through``)."""
 
@@ -77,6 +87,7 @@ class Through:
         return isinstance(problem, Problem) and request.x0 is None and request.through is not None
 
     def run(self, ctx: SolveContext) -> Motion:
+        check_no_switches(ctx.problem)
         route, k = _route(ctx, ctx.request.through)
         mark_chosen(ctx.log, k)
         if ctx.stopped():

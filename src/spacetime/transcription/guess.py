@@ -74,10 +74,12 @@ def static(tr: "Transcription") -> np.ndarray:
 
 
 def from_arrays(tr: "Transcription", q: np.ndarray, forces: dict[str, np.ndarray] | None = None,
-                times: np.ndarray | None = None, duration: float | None = None) -> np.ndarray:
+                times: np.ndarray | None = None, duration: float | None = None,
+                switches: np.ndarray | None = None) -> np.ndarray:
     """Unknowns from user arrays. ``q`` [len(times), nq]; ``forces`` {channel: [len(times), dim]}
     (NaN rows are ignored; missing channels come from the default guess). ``times`` defaults to an even
-    spread over the horizon; times outside it are stretched onto it."""
+    spread over the horizon; times outside it are stretched onto it. ``switches``: free switch times to
+    start from (the samples are read at the grid's times for them; default: the nominal grid's)."""
     q = np.asarray(q, float)
     if q.ndim != 2 or q.shape[1] != tr.nq:
         raise ValueError(f"initial q must be [samples, {tr.nq}] ({', '.join(tr.problem.character.dof_names)}), "
@@ -85,7 +87,8 @@ def from_arrays(tr: "Transcription", q: np.ndarray, forces: dict[str, np.ndarray
     T = tr.problem.duration if duration is None else duration
     src = np.linspace(0.0, T, len(q)) if times is None else np.asarray(times, float)
     span = src[-1] - src[0]
-    t_new = src[0] + (tr.times / tr.times[-1]) * span  # the old clock at each new sample
+    own = tr.times if switches is None else tr.grid.times_for(tr.problem.duration, switches)
+    t_new = src[0] + (own / own[-1]) * span  # the old clock at each new sample
     Q = np.column_stack([np.interp(t_new, src, q[:, j]) for j in range(tr.nq)])
     _, U = tr.model.default_guess(tr.times, root_targets(tr))
     U = np.array(U, float)
@@ -98,14 +101,28 @@ def from_arrays(tr: "Transcription", q: np.ndarray, forces: dict[str, np.ndarray
             continue
         for k, c in enumerate(cols):
             U[:, c] = np.interp(t_new[1:-1], src[ok], F[ok, k])
-    return tr.pack(Q, U, duration=span if tr.free_time else None)
+    return tr.pack(Q, U, duration=span if tr.free_time else None, switches=switches)
+
+
+def motion_switches(tr: "Transcription", motion: "Motion") -> np.ndarray | None:
+    """The switch times of ``motion`` for ``tr``'s free switches (matched by range, clipped into it): the
+    times it found (``Motion.switch_times``); None when ``tr`` has none or the motion found none of them."""
+    if not tr.switching:
+        return None
+    found = {(s["min"], s["max"]): s["time"] for s in motion.switch_times or []}
+    out = []
+    for sw in tr.grid.switches:
+        if sw.key not in found:
+            return None
+        out.append(min(max(found[sw.key], sw.min), sw.max))
+    return np.array(out)
 
 
 def from_motion(tr: "Transcription", motion: "Motion") -> np.ndarray:
     if list(motion.dofs) != list(tr.problem.character.dof_names):
         raise ValueError(f"the initial motion moves {motion.dofs}, but the character has "
                          f"{tr.problem.character.dof_names}")
-    return from_arrays(tr, motion.q, motion.forces, motion.times)
+    return from_arrays(tr, motion.q, motion.forces, motion.times, switches=motion_switches(tr, motion))
 
 
 def make_guess(tr: "Transcription", init: Any = None) -> np.ndarray:

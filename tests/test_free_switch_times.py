@@ -1,0 +1,165 @@
+"""Free contact times: a contact phase's ends as ranges (``during = [0.0, {min = .., max = ..}]``), chosen by the
+optimizer on the nominal grid warped at the switches (docs/decisions/029-transcription-free-switch-times.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import spacetime as st
+from spacetime.errors import SceneError
+from spacetime.io.scene import load_scene
+from spacetime.motion import Motion
+from spacetime.transcription import transcribe
+from spacetime.transcription.derivcheck import check_derivatives
+from spacetime.validation import judge
+
+# A jet-driven ball (slides x and z, a motor on each) with a light mast that gives it a length: it stands on
+# the floor, flies 1 m and lands. Stance costs nothing (the floor carries it), flight costs effort: the flight
+# time is a trade between pushing sideways (shorter is dearer) and hovering (longer is dearer).
+BALL = """<mujoco model="ball"><option gravity="0 0 -9.81"/><worldbody><body name="ball">
+<joint name="x" type="slide" axis="1 0 0"/><joint name="z" type="slide" axis="0 0 1"/>
+<geom type="sphere" size="0.05" mass="1" contype="0" conaffinity="0"/>
+<body name="mast" pos="0 0 0.5"><geom type="sphere" size="0.02" mass="0.1" contype="0" conaffinity="0"/></body>
+</body></worldbody><actuator><motor name="jx" joint="x"/><motor name="jz" joint="z"/></actuator></mujoco>"""
+
+TAKE_OFF = "{min = 0.3, max = 0.8}"
+LANDING = "{min = 1.2, max = 1.7}"
+
+
+def _scene(tmp_path: Path, take_off: str = TAKE_OFF, landing: str = LANDING, samples: int = 81,
+           extra: str = "") -> Path:
+    (tmp_path / "ball.xml").write_text(BALL)
+    path = tmp_path / "hop.toml"
+    path.write_text(f"""[character]
+type = "mjcf"
+model = "ball.xml"
+[time]
+duration = 2.0
+samples = {samples}
+[[constraint]]
+name = "start"
+type = "pose"
+at = "start"
+value = [0.0, 0.0]
+[[constraint]]
+name = "end"
+type = "pose"
+at = "end"
+value = [1.0, 0.0]
+[[constraint]]
+name = "take-off"
+type = "contact"
+body = "ball"
+during = [0.0, {take_off}]
+[[constraint]]
+name = "landing"
+type = "contact"
+body = "ball"
+during = [{landing}, 2.0]
+{extra}
+[[objective]]
+name = "effort"
+type = "effort"
+""")
+    return path
+
+
+def test_free_switch_times_are_never_worse_than_fixed_ones_on_the_same_samples(tmp_path):
+    """The optimum over the switch times is at most the optimum with them pinned anywhere inside their ranges
+    (the same transcription, the switch unknowns' bounds closed): its switches lie in their ranges, the
+    motion's times are the warped samples (a switch time is a sample time), and MuJoCo validates it."""
+    p = load_scene(_scene(tmp_path)).problem
+    m = st.solve(p)
+    assert m.ok, m.status
+    found = [s["time"] for s in m.switch_times]
+    assert 0.3 <= found[0] <= 0.8 and 1.2 <= found[1] <= 1.7, found
+    assert [s["contacts"] for s in m.switch_times] == [["take-off"], ["landing"]]
+    for s in found:
+        assert np.min(np.abs(m.times - s)) < 1e-12
+    assert np.all(np.diff(m.times) > 0) and m.times[0] == 0.0 and abs(m.times[-1] - 2.0) < 1e-12
+    assert abs(found[1] - found[0] - 0.8) > 0.0  # (the flight is a trade, see BALL)
+    for pinned in ((0.4, 1.3), (0.6, 1.4), (0.75, 1.65), (0.3, 1.7)):
+        tr = transcribe(p)
+        tr.lbx[tr.S_idx] = tr.ubx[tr.S_idx] = pinned
+        mf = st.solve(tr)
+        assert mf.ok, (pinned, mf.status)
+        assert np.allclose([s["time"] for s in mf.switch_times], pinned)
+        assert m.objective <= mf.objective * (1 + 1e-7), (pinned, m.objective, mf.objective)
+    verdict = judge(m)
+    assert verdict.exit_code == 0, "\n".join(verdict.lines())
+    back = Motion.from_dict(m.to_dict())
+    assert back.switch_times == m.switch_times
+    # the motion's scene draws the phases where they were found (the viewer, the report)
+    from spacetime.io.report import contact_phases
+
+    assert {(a, b) for _, a, b in contact_phases(m)} == {(0.0, found[0]), (found[1], 2.0)}
+
+
+def test_a_warm_start_keeps_the_switch_times_it_starts_from(tmp_path):
+    """Started from a motion with free switch times, the unknowns start at its switch times and its samples
+    are read at the grid warped to them (so the phases and the motion agree from the first iterate)."""
+    p = load_scene(_scene(tmp_path)).problem
+    m = st.solve(p)
+    finer = p.with_samples(101)
+    tr = transcribe(finer)
+    from spacetime.transcription.guess import make_guess
+
+    x = make_guess(tr, m)
+    assert np.allclose(tr.switches_of(x), [s["time"] for s in m.switch_times])
+    again = st.solve(finer, init=m)
+    assert again.ok and again.solve_log[-1].iterations <= 30, again.solve_log[-1].iterations
+
+
+def test_free_switch_times_derivatives_match_finite_differences(tmp_path):
+    chk = check_derivatives(transcribe(load_scene(_scene(tmp_path, samples=21)).problem), seed=3)
+    assert chk.ok(1e-5), chk
+
+
+@pytest.mark.parametrize("take_off, landing, extra, key, words", [
+    ("{min = 0.8, max = 0.3}", LANDING, "", "constraint[2].during", "min <= max"),
+    ("{min = 0.3, max = 2.5}", LANDING, "", "constraint[2].during", "within the horizon"),
+    ("{min = 0.3, max = 1.3}", LANDING, "", "constraint[3].during", "do not overlap"),
+    ("{min = 0.3, max = 0.8, guess = 0.9}", LANDING, "", "constraint[2].during", "guess"),
+    (TAKE_OFF, LANDING, '[[constraint]]\nname = "mid"\ntype = "pose"\nat = 1.0\nvalue = [0.5, 0.1]',
+     "constraint[4].at", "start', 'end' or always"),
+    (TAKE_OFF, LANDING, '[[constraint]]\nname = "fixed"\ntype = "contact"\nbody = "ball"\nduring = [0.0, 0.5]',
+     "constraint[4].during", "no fixed end"),
+    ("{max = 0.8}", LANDING, "", "constraint[2].during", "{min = lo, max = hi}"),
+])
+def test_a_malformed_range_is_a_scene_error_naming_the_file_and_key(tmp_path, take_off, landing, extra, key, words):
+    path = _scene(tmp_path, take_off, landing, extra=extra)
+    with pytest.raises(SceneError) as e:
+        load_scene(path)
+    assert e.value.key == key and e.value.file == str(path), (e.value.key, str(e.value))
+    assert words in e.value.expected, e.value.expected
+
+
+def test_overlapping_phases_of_one_contact_are_a_scene_error(tmp_path):
+    path = _scene(tmp_path)
+    text = path.read_text().replace('during = [0.0, {min = 0.3, max = 0.8}]',
+                                    'during = [[0.0, {min = 0.3, max = 0.8}], [{min = 0.7, max = 0.9}, 1.0]]')
+    path.write_text(text)
+    with pytest.raises(SceneError) as e:
+        load_scene(path)
+    assert e.value.key == "constraint[2].during" and "cannot cross" in e.value.expected
+
+
+def test_free_times_are_for_contacts_and_the_samples_basis(tmp_path):
+    path = _scene(tmp_path, extra='[[constraint]]\nname = "up"\ntype = "no_penetration"\nbody = "mast"\n'
+                                  'during = [0.0, {min = 0.3, max = 0.8}]')
+    with pytest.raises(SceneError) as e:
+        load_scene(path)
+    assert e.value.key == "constraint[4].during" and "only a contact" in e.value.expected
+    path = _scene(tmp_path)
+    path.write_text(path.read_text().replace("[[constraint]]", '[basis]\ntype = "bspline"\n\n[[constraint]]', 1))
+    with pytest.raises(SceneError) as e:
+        load_scene(path)
+    assert e.value.key == "basis"
+    path = _scene(tmp_path)
+    path.write_text(path.read_text().replace("duration = 2.0", "duration = {min = 1.8, max = 2.2}"))
+    with pytest.raises(SceneError) as e:
+        load_scene(path)
+    assert e.value.key == "constraint[2].during" and "duration is free" in e.value.expected
