@@ -61,6 +61,9 @@ def _tables() -> dict[str, set[str]]:
         "basis.forces": _accepted({**PARTICLE, "basis": {"forces": {"type": "samples"}}}, ["basis", "forces"]),
         "solver": _accepted({**PARTICLE, "solver": {}}, ["solver"]),
         "formulation": _accepted({**PARTICLE, "formulation": {}}, ["formulation"]),
+        "constraint.during": _accepted({**MJCF, "constraint": [{"type": "contact", "body": "pole", "during":
+                                                                [0.0, {"min": 0.2, "max": 0.4}]}]},
+                                       ["constraint", 0, "during", 1]),
     }
     assert _accepted({**PARTICLE, "basis": {"q": {"type": "samples"}}}, ["basis", "q"]) == out["basis.forces"]
     timing = None

@@ -156,6 +156,9 @@ def _written(tmp_path) -> dict[str, dict]:
                                         keep_best=True, multistart=False)
     out["particle, free time, bspline"] = _particle_free_bspline()
     out["luxo-jump (contacts)"] = _v1("luxo-jump-41")
+    from test_free_switch_times import _scene
+
+    out["ball hop (free contact times)"] = st.solve(load_scene(_scene(tmp_path, samples=41)).problem)
     files = {}
     for name, m in out.items():
         path = m.save(tmp_path / f"{len(files)}.json")
@@ -168,6 +171,7 @@ def test_every_key_motion_json_writes_is_documented(tmp_path):
     assert "diagnosis" in files["cartpole, stopped"] and "articulated" in files["cartpole"]
     assert "basis" in files["particle, free time, bspline"] and "free_duration" in files["particle, free time, bspline"]
     assert files["luxo-jump (contacts)"]["articulated"]["contacts"]
+    assert files["ball hop (free contact times)"]["switch_times"]
     docs = documented()
     missing = {name: sorted(key_paths(d) - docs) for name, d in files.items()}
     assert not any(missing.values()), f"keys written but not in docs/motion-format.md: {missing}"
@@ -177,7 +181,7 @@ def test_the_documentation_names_no_key_a_motion_cannot_have():
     """Every documented key path is one the format has (no stale rows): its top-level key is a Motion's."""
     tops = {k.split(".")[0].split("[")[0] for k in documented()}
     known = set(Motion.from_dict(json.loads((DATA / "motion1-luxo-jump-41.json").read_text())).to_dict()) | {
-        "diagnosis", "active_bounds", "hint", "basis", "free_duration", "error_control",
+        "diagnosis", "active_bounds", "hint", "basis", "free_duration", "error_control", "switch_times",
         "velocities", "accelerations"} | ELSEWHERE  # (the last two: a collocation motion's states)
     assert tops <= known, tops - known
 
