@@ -92,10 +92,18 @@ def test_free_switch_times_are_never_worse_than_fixed_ones_on_the_same_samples(t
     assert verdict.exit_code == 0, "\n".join(verdict.lines())
     back = Motion.from_dict(m.to_dict())
     assert back.switch_times == m.switch_times
-    # the motion's scene draws the phases where they were found (the viewer, the report)
-    from spacetime.io.report import contact_phases
+    # the report, the plot and the viewer draw the phases where they were found, also from the scene file's
+    # own table (what `spacetime solve` writes)
+    from spacetime.io.report import contact_phases, report_text
+    from spacetime.io.scene import attach_scene
+    from spacetime.viewer.data import view_data
 
     assert {(a, b) for _, a, b in contact_phases(m)} == {(0.0, found[0]), (found[1], 2.0)}
+    sc = load_scene(tmp_path / "hop.toml")
+    attach_scene(m, sc.raw, sc.path)
+    assert {(a, b) for _, a, b in contact_phases(m)} == {(0.0, found[0]), (found[1], 2.0)}
+    assert {(p["t0"], p["t1"]) for p in view_data(m)["phases"]} == {(0.0, found[0]), (found[1], 2.0)}
+    assert f"switch time    {found[0]:.6g} s in [0.3, 0.8] (take-off)" in report_text(m)
 
 
 def test_a_warm_start_keeps_the_switch_times_it_starts_from(tmp_path):

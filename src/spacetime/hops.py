@@ -85,6 +85,9 @@ def repeat_hops(problem: Problem, hops: int, *, pose_between: bool = True, rest_
         raise SceneError("hops", "a whole number of hops, at least 1", hops)
     if problem.free_time:
         raise SceneError("time.duration", "a fixed duration for repeated hops", "{min, max}")
+    if problem.switches:
+        raise SceneError("constraint", "contact phases with fixed times for repeated hops (no {min, max} ends)",
+                         problem.switches[0].describe())
     d, _, end_pose = hop_displacement(problem)
     c = problem.character
     T0, K = problem.duration, hops

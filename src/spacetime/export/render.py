@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..io.report import during_intervals
+from ..io.report import during_intervals, switches_found
 from ..motion import Motion
 from .frames import axes_of
 from .geometry import character_geometry
@@ -138,7 +138,7 @@ class Renderer:
             ax.plot(path[:, 0], path[:, 1], "-", color="#8a94a6", lw=1.0, alpha=0.7, zorder=2)
         tmax = self.motion.times[-1]
         for c in self.motion.scene.get("constraint", []):
-            active = _active(c, t, tmax)
+            active = _active(c, t, tmax, found=switches_found(self.motion))
             for p, r in self._target_points(c):
                 xy = cam.project(p)
                 if r > 0:
@@ -247,9 +247,10 @@ def _max_norm(F) -> float:
     return float(n.max()) if len(n) else 0.0
 
 
-def _active(c: dict, t: float, tmax: float, tol: float = 1e-6) -> bool:
-    """Whether a constraint applies at time t (instants count within a frame's width)."""
-    intervals = during_intervals(c)
+def _active(c: dict, t: float, tmax: float, tol: float = 1e-6, found: dict | None = None) -> bool:
+    """Whether a constraint applies at time t (instants count within a frame's width; a free switch time at
+    the time ``found`` for it)."""
+    intervals = during_intervals(c, found)
     if intervals is not None:
         return any(t0 - tol <= t <= t1 + tol for t0, t1 in intervals)
     if "at" in c:

@@ -57,6 +57,9 @@ def report_text(motion: Motion, title: str = "", guards: "list[GuardReading] | N
             lines.append(f"               weak Newton: pointwise residual up to {b['pointwise_newton_residual']:.3g}")
     if motion.free_duration is not None:
         lines.append(f"duration       {motion.free_duration:.6g} s (free)")
+    for sw in motion.switch_times or []:
+        lines.append(f"switch time    {sw['time']:.6g} s in [{sw['min']:g}, {sw['max']:g}] "
+                     f"({', '.join(sw['contacts'])})")
     lines += solve_log_lines(motion)
     if motion.error_control is not None:
         lines.extend(_error_control_lines(motion.error_control))
@@ -172,22 +175,30 @@ def is_contact_channel(name: str, contacts: dict) -> bool:
     return name in contacts or (name.startswith("contact:") and name[len("contact:"):] in contacts)
 
 
-def _end(e) -> float:
-    """An end of a phase: a time, or a free switch time {min, max, guess} at its guess (in a solved motion's
-    scene, the time found), else the middle of its range."""
+def switches_found(motion: Motion) -> dict[tuple[float, float], float]:
+    """The free switch times a motion found, by range: {(min, max): time} (``Motion.switch_times``)."""
+    return {(float(s["min"]), float(s["max"])): float(s["time"]) for s in motion.switch_times or []}
+
+
+def _end(e, found: dict | None) -> float:
+    """An end of a phase: a time, or a free switch time {min, max, guess} at the time found for its range
+    (``found``), else at its guess, else at the middle of its range."""
     if isinstance(e, dict):
-        return float(e["guess"]) if "guess" in e else 0.5 * (float(e["min"]) + float(e["max"]))
+        key = (float(e["min"]), float(e["max"]))
+        if found and key in found:
+            return found[key]
+        return float(e["guess"]) if "guess" in e else 0.5 * (key[0] + key[1])
     return float(e)
 
 
-def during_intervals(c: dict) -> list[tuple[float, float]] | None:
+def during_intervals(c: dict, found: dict | None = None) -> list[tuple[float, float]] | None:
     """The intervals of a scene term's ``during``: [t0, t1] or several phases [[t0, t1], ...]; None without.
-    A free switch time ({min, max, guess}) is read at its guess (``_end``)."""
+    A free switch time ({min, max, guess}) is read at the time ``found`` for it (``switches_found``)."""
     d = c.get("during")
     if isinstance(d, list) and d and all(isinstance(x, list) and len(x) == 2 for x in d):
-        return [(_end(a), _end(b)) for a, b in d]
+        return [(_end(a, found), _end(b, found)) for a, b in d]
     if isinstance(d, list) and len(d) == 2:
-        return [(_end(d[0]), _end(d[1]))]
+        return [(_end(d[0], found), _end(d[1], found))]
     return None
 
 
@@ -195,10 +206,11 @@ def contact_phases(motion: Motion) -> list[tuple[str, float, float]]:
     """(name, t0, t1) of each contact phase: the scene's contact constraints' ``during`` when it has any,
     else the intervals where a contact of ``motion.contacts`` carries force."""
     phases = []
+    found = switches_found(motion)
     for i, c in enumerate(motion.scene.get("constraint", [])):
         if "contact" in str(c.get("type", "")):
             name = c.get("name", c.get("body", f"contact {i}"))
-            phases += [(name, t0, t1) for t0, t1 in during_intervals(c) or []]
+            phases += [(name, t0, t1) for t0, t1 in during_intervals(c, found) or []]
     if phases:
         return phases
     t = motion.times

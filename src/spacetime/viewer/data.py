@@ -14,7 +14,7 @@ import numpy as np
 from ..export.frames import axes_of
 from ..export.geometry import character_geometry
 from ..export.gltf import body_tracks
-from ..io.report import contact_phases, during_intervals, is_contact_channel, merged_phases, report_text
+from ..io.report import contact_phases, during_intervals, is_contact_channel, merged_phases, report_text, switches_found
 from ..motion import Motion
 
 
@@ -58,9 +58,10 @@ def view_data(motion: Motion, label: str = "") -> dict:
     planar = bool(np.ptp(pts[:, 2]) < 1e-3 * (np.ptp(pts[:, :2]).max() + 1e-9))
 
     targets = []
+    found = switches_found(motion)  # free contact times: the phases where the solve put them
     for i, c in enumerate(motion.scene.get("constraint", [])):
         name = c.get("name", f"constraint[{i}]")
-        for t0, t1 in _when(c, T):
+        for t0, t1 in _when(c, T, found):
             if "center" in c and "radius" in c:
                 targets.append({"name": name, "kind": "sphere", "p": _point(axes, c["center"]),
                                 "r": float(c["radius"]), "t0": t0, "t1": t1, "type": c.get("type", "")})
@@ -76,7 +77,7 @@ def view_data(motion: Motion, label: str = "") -> dict:
         # a contact constraint's target is its point on the body, held on the ground while it applies
         name = c.get("name", f"constraint[{i}]")
         if "contact" in str(c.get("type", "")) and name in contacts:
-            for t0, t1 in _when(c, T):
+            for t0, t1 in _when(c, T, found):
                 targets.append({"name": name, "kind": "contact", "track": name, "p": contacts[name]["point"][0],
                                 "r": 0.0, "t0": t0, "t1": t1, "type": c.get("type", "")})
     body_forces = {}
@@ -130,10 +131,11 @@ def _point(axes, v) -> list[float]:
     return [round(float(x), 6) for x in axes.point(np.array(v[:3]))]
 
 
-def _when(c: dict, T: float) -> list[tuple[float, float]]:
+def _when(c: dict, T: float, found: dict | None = None) -> list[tuple[float, float]]:
     """The intervals [t0, t1] in which a constraint applies (an instant is [t, t]; no timing: always;
-    several phases, ``during = [[t0, t1], ...]``: one interval each)."""
-    intervals = during_intervals(c)
+    several phases, ``during = [[t0, t1], ...]``: one interval each; a free switch time at the time
+    ``found`` for it)."""
+    intervals = during_intervals(c, found)
     if intervals is not None:
         return intervals
     at = c.get("at")
