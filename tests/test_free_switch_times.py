@@ -131,10 +131,10 @@ def test_free_switch_times_derivatives_match_finite_differences(tmp_path):
     ("{min = 0.3, max = 2.5}", LANDING, "", "constraint[2].during", "within the horizon"),
     ("{min = 0.3, max = 1.3}", LANDING, "", "constraint[3].during", "do not overlap"),
     ("{min = 0.3, max = 0.8, guess = 0.9}", LANDING, "", "constraint[2].during", "guess"),
-    (TAKE_OFF, LANDING, '[[constraint]]\nname = "mid"\ntype = "pose"\nat = 1.0\nvalue = [0.5, 0.1]',
-     "constraint[4].at", "start', 'end' or always"),
+    (TAKE_OFF, LANDING, '[[constraint]]\nname = "mid"\ntype = "pose"\nat = 0.5\nvalue = [0.5, 0.1]',
+     "constraint[4].at", "contain no time a term names"),
     (TAKE_OFF, LANDING, '[[constraint]]\nname = "fixed"\ntype = "contact"\nbody = "ball"\nduring = [0.0, 0.5]',
-     "constraint[4].during", "no fixed end"),
+     "constraint[4].during", "contain no time a term names"),
     ("{max = 0.8}", LANDING, "", "constraint[2].during", "{min = lo, max = hi}"),
 ])
 def test_a_malformed_range_is_a_scene_error_naming_the_file_and_key(tmp_path, take_off, landing, extra, key, words):
@@ -143,6 +143,21 @@ def test_a_malformed_range_is_a_scene_error_naming_the_file_and_key(tmp_path, ta
         load_scene(path)
     assert e.value.key == key and e.value.file == str(path), (e.value.key, str(e.value))
     assert words in e.value.expected, e.value.expected
+
+
+def test_a_time_a_term_names_stays_where_it_is(tmp_path):
+    """Between the ranges a term's instant is a fixed knot of the grid: the pose at 1.0 s holds at 1.0 s
+    whatever the switches do; an instant between two samples is refused (it would move with them)."""
+    path = _scene(tmp_path, extra='[[constraint]]\nname = "mid"\ntype = "pose"\nat = 1.0\nvalue = [0.3, 0.2]')
+    m = st.solve(load_scene(path).problem)
+    assert m.ok, m.status
+    k = int(np.argmin(np.abs(m.times - 1.0)))
+    assert abs(m.times[k] - 1.0) < 1e-12 and np.allclose(m.q[k], [0.3, 0.2], atol=1e-8)
+    assert 0.3 <= m.switch_times[0]["time"] <= 0.8 and 1.2 <= m.switch_times[1]["time"] <= 1.7
+    path = _scene(tmp_path, extra='[[constraint]]\nname = "mid"\ntype = "pose"\nat = 1.01\nvalue = [0.3, 0.2]')
+    with pytest.raises(SceneError) as e:
+        load_scene(path)
+    assert e.value.key == "term 'mid'" and "on samples" in e.value.expected and e.value.file == str(path)
 
 
 def test_overlapping_phases_of_one_contact_are_a_scene_error(tmp_path):

@@ -127,8 +127,8 @@ class Problem:
 
     def _check_switches(self, term: Term, key: str) -> None:
         """Free switch times (``FreePhases``) need a fixed duration; their ranges may not overlap one another or
-        contain a fixed end of a contact's phase; every other term is timed at the start, the end or always
-        (a time in seconds inside the horizon would move with the switches)."""
+        contain a time in seconds that a term names (a fixed end of a phase or an interval, an instant): those
+        stay where they are (``fixed_times``), and a free-timed phase is a contact's only."""
         switches = self.switches
         if not switches:
             return
@@ -140,23 +140,33 @@ class Problem:
             if not a.max < b.min:
                 raise SceneError(wkey, "free switch times whose ranges do not overlap (ends with the same "
                                  "range are one switch)", [a.describe(), b.describe()])
+        eps = 1e-9 * max(self.duration, 1.0)
+        for g, t in self.fixed_times():
+            hit = [sw for sw in switches if sw.min - eps <= t <= sw.max + eps]
+            if hit:
+                raise SceneError(wkey, f"free switch times whose ranges contain no time a term names (term "
+                                 f"{g.name!r} is timed at {t:g} s, which stays where it is)", hit[0].describe())
+
+    def fixed_times(self) -> list[tuple[Term, float]]:
+        """(term, t) for every time in seconds strictly inside the horizon that a term names: the instants of
+        ``at``, the ends of ``during`` intervals and phases, a contact's fixed phase ends. With free switch
+        times these are fixed knots of the grid (``transcription.grid``)."""
         T, eps = self.duration, 1e-9 * max(self.duration, 1.0)
+        out = []
         for g in self.terms:
             w = g.when
-            if g.kind == "contact" and isinstance(w, (During, Phases, FreePhases)):
-                ends = ([w.t0, w.t1] if isinstance(w, During) else [e for iv in w.intervals for e in iv]
-                        if isinstance(w, Phases) else w.fixed_ends)
-                for t in ends:
-                    hit = [sw for sw in switches if sw.min - eps <= t <= sw.max + eps]
-                    if hit and eps < t < T - eps:
-                        raise SceneError(wkey, f"free switch times whose ranges contain no fixed end of a "
-                                         f"contact phase (contact {g.name!r} ends or begins at {t:g} s)",
-                                         hit[0].describe())
-            elif not (w == ALWAYS or (isinstance(w, At) and (w.t in ("start", "end") or abs(float(w.t)) < eps
-                                                           or abs(float(w.t) - T) < eps))):
-                raise SceneError(wkey, f"'start', 'end' or always for term {g.name!r} when contact times are "
-                                 "free (a time in seconds inside the horizon would move with the switches)",
-                                 w.describe())
+            if isinstance(w, At):
+                ts = [w.time(T)]
+            elif isinstance(w, During):
+                ts = [w.t0, w.t1]
+            elif isinstance(w, Phases):
+                ts = [e for iv in w.intervals for e in iv]
+            elif isinstance(w, FreePhases):
+                ts = w.fixed_ends
+            else:
+                ts = []
+            out += [(g, float(t)) for t in ts if eps < t < T - eps]
+        return out
 
     # -- building -------------------------------------------------------------------------------
     def add(self, *goals: Goal, key: str | None = None) -> "Problem":

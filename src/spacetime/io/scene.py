@@ -147,6 +147,10 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     if problem.switches and not (problem.basis.is_samples and problem.force_basis.is_samples):
         raise SceneError("basis", "the samples basis (positions and forces) when contact times are free",
                          _table(raw, "basis"))
+    if problem.switches:  # the grid's knots: switches apart, named times on samples (transcription.grid)
+        from ..transcription.grid import TimeGrid
+
+        TimeGrid(problem)
     solver_table = dict(_table(raw, "solver"))
     strategy = _strategy(solver_table, scene_dir)
     if problem.switches and (strategy.get("through") or strategy.get("adaptive")):

@@ -185,7 +185,9 @@ def _rest(tr: Transcription, goal: Rest) -> list[_Block]:
     # the two steps of the stencil: one-sided, a -> b and b -> e; central, h- (b -> a) and h+ (a -> e)
     h1 = abs(tr.times[b] - tr.times[a])
     h2 = abs(tr.times[e] - tr.times[b]) if one_sided else abs(tr.times[e] - tr.times[a])
-    if not tr.uniform and abs(h1 - h2) > 1e-9 * h1:
+    if tr.grid.H is not None and not one_sided:  # free switch times: the two steps may stretch differently
+        h1, h2 = tr.step_of(b), tr.step_of(a)
+    if not tr.uniform and (tr.grid.H is not None and not one_sided or abs(h1 - h2) > 1e-9 * h1):
         # Unequal steps (a refined grid): q'(t_a) = 0 by the second-order non-uniform stencil, scaled to a
         # length as the uniform rows are (one-sided: 2 h1 q'(t_a); central: (h- + h+) q'(t_a)).
         d = (lambda x, y: Q[rows, y] - Q[rows, x]) if step is None else (lambda x, y: step(Q[:, x], Q[:, y]))

@@ -9,7 +9,8 @@ sets it once the duration unknown exists, and every step-dependent quantity belo
 
 Free switch times (``Problem.switches``: a contact phase that ends or begins in a range): the grid is the
 problem's own (the nominal grid, each switch at the sample nearest its guess) warped piecewise linearly.
-Its knots are the horizon's ends, the switches' samples and the fixed ends of contact phases; segment k
+Its knots are the horizon's ends, the switches' samples and every time a term names (``Problem.fixed_times``:
+they stay where they are, so they must be samples); segment k
 between knots a_k < b_k keeps its samples, and its nominal steps h0_i are stretched by
 lambda_k = (t(b_k) - t(a_k)) / (tau(b_k) - tau(a_k)), t(knot) the switch unknown s_j or the fixed time:
 h_i = lambda_k h0_i, t_i = t(a_k) + lambda_k (tau_i - tau(a_k)). ``bind_switches`` makes the steps a symbolic
@@ -53,7 +54,6 @@ class TimeGrid:
     def _knots(self, problem: Problem) -> list[tuple[int, int | None]]:
         """The warp's knots: (sample, index of its switch in ``switches``, or None for a fixed time)."""
         from ..errors import SceneError
-        from ..terms.timing import During, FreePhases, Phases
 
         t, n = self.times, self.n
         knots: dict[int, int | None] = {0: None, n - 1: None}
@@ -63,14 +63,17 @@ class TimeGrid:
                 raise SceneError("time.samples", f"more samples: the free switch time {sw.describe()} falls on "
                                  f"the same sample ({t[i]:g} s) as another end of a phase or the horizon's", self.n)
             knots[i] = j
-        for g in problem.goals:
-            w = g.when
-            if g.kind != "contact" or not isinstance(w, (During, Phases, FreePhases)):
-                continue
-            ends = [w.t0, w.t1] if isinstance(w, During) else [e for iv in w.intervals for e in iv] \
-                if isinstance(w, Phases) else w.fixed_ends
-            for e in ends:
-                knots.setdefault(nearest_sample(e, t), None)
+        for g, e in problem.fixed_times():  # times a term names stay where they are: knots on samples
+            i = nearest_sample(e, t)
+            if abs(t[i] - e) > 1e-7 * float(self.steps.min()):
+                raise SceneError(f"term {g.name!r}", f"times on samples of the grid when contact times are free "
+                                 f"(it names {e:g} s, between samples {t[max(i - 1, 0)]:g} .. {t[min(i + 1, n - 1)]:g} s: "
+                                 "it would move with the switches)", e)
+            if knots.get(i) is not None:
+                raise SceneError("time.samples", f"more samples: the free switch time "
+                                 f"{self.switches[knots[i]].describe()} falls on the sample of {e:g} s "
+                                 f"(term {g.name!r})", self.n)
+            knots.setdefault(i, None)
         out = sorted(knots.items())
         for (a, _), (b, _) in zip(out[:-1], out[1:]):
             if b - a < 2:
