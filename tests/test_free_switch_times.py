@@ -186,3 +186,17 @@ def test_free_times_are_for_contacts_and_the_samples_basis(tmp_path):
     with pytest.raises(SceneError) as e:
         load_scene(path)
     assert e.value.key == "constraint[2].during" and "duration is free" in e.value.expected
+
+
+def test_error_control_refines_around_the_switch_times_it_finds(tmp_path):
+    """Error control runs with free contact times: each refined grid is refined where the last motion erred,
+    around the switch times it found, and the final motion meets the tolerance and validates."""
+    p = load_scene(_scene(tmp_path, samples=41)).problem
+    m = st.solve(p, tolerance=0.002)
+    ec = m.error_control
+    assert m.ok and ec.met, ec.ended
+    assert len(ec.rounds) >= 2 and ec.rounds[-1]["samples"] > 41
+    assert 0.3 <= m.switch_times[0]["time"] <= 0.8 and 1.2 <= m.switch_times[1]["time"] <= 1.7
+    for s in m.switch_times:
+        assert np.min(np.abs(m.times - s["time"])) < 1e-12
+    assert judge(m).exit_code == 0
