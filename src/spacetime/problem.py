@@ -11,7 +11,7 @@ from .errors import SceneError
 from .formulation import DEFAULT as DEFAULT_FORMULATION, Formulation
 from .terms.base import Cost, Goal, Term
 from .terms.library import Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
-from .terms.timing import ALWAYS, At, During, FreePhases, Phases, Switch
+from .terms.timing import ALWAYS, At, FreePhases, Switch, check_switches, fixed_times, switches_of
 
 
 @dataclass(frozen=True)
@@ -118,55 +118,17 @@ class Problem:
     @property
     def switches(self) -> list[Switch]:
         """The free switch times of the contacts' phases, one per range, in time order (none: fixed timing)."""
-        seen: dict[tuple[float, float], Switch] = {}
-        for g in self.goals:
-            if isinstance(g.when, FreePhases):
-                for sw in g.when.switches:
-                    seen.setdefault(sw.key, sw)
-        return sorted(seen.values(), key=lambda sw: sw.min)
+        return switches_of(self.goals)
 
     def _check_switches(self, term: Term, key: str) -> None:
-        """Free switch times (``FreePhases``) need a fixed duration; their ranges may not overlap one another or
-        contain a time in seconds that a term names (a fixed end of a phase or an interval, an instant): those
-        stay where they are (``fixed_times``), and a free-timed phase is a contact's only."""
-        switches = self.switches
-        if not switches:
-            return
-        wkey = f"{key}.{'at' if isinstance(term.when, At) else 'during'}"
-        if self.duration_bounds is not None:
-            raise SceneError(wkey, "fixed times, or a fixed duration: free switch times need a fixed "
-                             "time.duration", term.when.describe())
-        for a, b in zip(switches[:-1], switches[1:]):
-            if not a.max < b.min:
-                raise SceneError(wkey, "free switch times whose ranges do not overlap (ends with the same "
-                                 "range are one switch)", [a.describe(), b.describe()])
-        eps = 1e-9 * max(self.duration, 1.0)
-        for g, t in self.fixed_times():
-            hit = [sw for sw in switches if sw.min - eps <= t <= sw.max + eps]
-            if hit:
-                raise SceneError(wkey, f"free switch times whose ranges contain no time a term names (term "
-                                 f"{g.name!r} is timed at {t:g} s, which stays where it is)", hit[0].describe())
+        """``terms.timing.check_switches``: free switch times need a fixed duration, ranges apart from one another
+        and from every time a term names."""
+        check_switches(self.switches, self.fixed_times(), self.duration_bounds is not None, term, key)
 
     def fixed_times(self) -> list[tuple[Term, float]]:
-        """(term, t) for every time in seconds strictly inside the horizon that a term names: the instants of
-        ``at``, the ends of ``during`` intervals and phases, a contact's fixed phase ends. With free switch
-        times these are fixed knots of the grid (``transcription.grid``)."""
-        T, eps = self.duration, 1e-9 * max(self.duration, 1.0)
-        out = []
-        for g in self.terms:
-            w = g.when
-            if isinstance(w, At):
-                ts = [w.time(T)]
-            elif isinstance(w, During):
-                ts = [w.t0, w.t1]
-            elif isinstance(w, Phases):
-                ts = [e for iv in w.intervals for e in iv]
-            elif isinstance(w, FreePhases):
-                ts = w.fixed_ends
-            else:
-                ts = []
-            out += [(g, float(t)) for t in ts if eps < t < T - eps]
-        return out
+        """(term, t) for every time in seconds strictly inside the horizon that a term names (instants, ends of
+        intervals and phases, a contact's fixed phase ends): with free switch times, fixed knots of the grid."""
+        return fixed_times(self.terms, self.duration)
 
     # -- building -------------------------------------------------------------------------------
     def add(self, *goals: Goal, key: str | None = None) -> "Problem":

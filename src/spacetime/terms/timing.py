@@ -230,6 +230,53 @@ class FreePhases(Timing):
         return tuple((at(a), at(b)) for a, b in self.intervals)
 
 
+def switches_of(terms) -> list[Switch]:
+    """The free switch times of the terms' phases, one per range, in time order."""
+    seen: dict[tuple[float, float], Switch] = {}
+    for g in terms:
+        if isinstance(g.when, FreePhases):
+            for sw in g.when.switches:
+                seen.setdefault(sw.key, sw)
+    return sorted(seen.values(), key=lambda sw: sw.min)
+
+
+def fixed_times(terms, duration: float) -> list[tuple[object, float]]:
+    """(term, t) for every time in seconds strictly inside [0, duration] that a term names."""
+    eps = 1e-9 * max(duration, 1.0)
+    out = []
+    for g in terms:
+        w = g.when
+        ts = ([w.time(duration)] if isinstance(w, At) else [w.t0, w.t1] if isinstance(w, During) else
+              [e for iv in w.intervals for e in iv] if isinstance(w, Phases) else
+              w.fixed_ends if isinstance(w, FreePhases) else [])
+        out += [(g, float(t)) for t in ts if eps < t < duration - eps]
+    return out
+
+
+def check_switches(switches: list[Switch], fixed: list[tuple[object, float]], free_duration: bool, term,
+                   key: str) -> None:
+    """Raise a SceneError naming ``key`` (the term just added) unless free ``switches`` can move: a fixed
+    duration, ranges that do not overlap, and none containing a time a term names (``fixed``: those stay
+    where they are)."""
+    from ..errors import SceneError
+
+    if not switches:
+        return
+    wkey = f"{key}.{'at' if isinstance(term.when, At) else 'during'}"
+    if free_duration:
+        raise SceneError(wkey, "fixed times, or a fixed duration: free switch times need a fixed time.duration",
+                         term.when.describe())
+    for a, b in zip(switches[:-1], switches[1:]):
+        if not a.max < b.min:
+            raise SceneError(wkey, "free switch times whose ranges do not overlap (ends with the same range are "
+                             "one switch)", [a.describe(), b.describe()])
+    for g, t in fixed:
+        hit = [sw for sw in switches if sw.min - _EPS <= t <= sw.max + _EPS]
+        if hit:
+            raise SceneError(wkey, f"free switch times whose ranges contain no time a term names (term "
+                             f"{g.name!r} is timed at {t:g} s, which stays where it is)", hit[0].describe())
+
+
 def intervals_of(timing: Timing) -> list[tuple[float, float]]:
     """The [t0, t1] intervals of a During or Phases timing."""
     if isinstance(timing, During):

@@ -111,7 +111,11 @@ class Transcription:
         self.S_idx = lay.S_idx
         self.switching = grid.switching
         if self.switching:
-            self._check_switching()
+            if not (self.basis_q.is_identity and self.basis_u.is_identity):  # (the warp is posed per sample)
+                from ..errors import SceneError
+
+                raise SceneError("basis", "the samples basis (positions and forces) when contact times are free",
+                                 problem.basis.describe())
             grid.bind_switches(self.w[self.S_idx.tolist()])
         self.T, self.hs = grid.T, grid.hs
         if self.basis_u.is_derived:
@@ -141,14 +145,6 @@ class Transcription:
         for cost in problem.costs:
             self._add_cost_term(cost)
         self._nlp: dict | None = None
-
-    def _check_switching(self) -> None:
-        """Free switch times need the samples basis for positions and forces (their rows are per sample)."""
-        from ..errors import SceneError
-
-        if not (self.basis_q.is_identity and self.basis_u.is_identity):
-            raise SceneError("basis", "the samples basis (positions and forces) when contact times are free",
-                             self.problem.basis.describe())
 
     def _make_layout(self, grid: TimeGrid, nq: int, channels, basis_q: Operator, basis_u: Operator) -> Layout:
         """Where the unknowns sit (``transcription.layout``); a sibling transcription adds its own unknowns."""
