@@ -122,8 +122,26 @@ def test_a_warm_start_keeps_the_switch_times_it_starts_from(tmp_path):
 
 
 def test_free_switch_times_derivatives_match_finite_differences(tmp_path):
-    chk = check_derivatives(transcribe(load_scene(_scene(tmp_path, samples=21)).problem), seed=3)
-    assert chk.ok(1e-5), chk
+    """The stage-by-stage derivatives the solver uses (the switch unknowns among each stage's inputs) and
+    CasADi's own, against central differences; on the ball and on the Luxo lamp (switches perturbed inside
+    their ranges: far outside them a segment nearly collapses and differences lose their digits)."""
+    tr = transcribe(load_scene(_scene(tmp_path, samples=21)).problem)
+    assert tr.stagewise_derivatives() is not None
+    for stagewise in (True, False):
+        chk = check_derivatives(tr, seed=3, stagewise=stagewise)
+        assert chk.ok(1e-5), chk
+    from conftest import EXAMPLES
+
+    text = (EXAMPLES / "luxo-jump.toml").read_text().replace("during = [0.0, 0.35]", f"during = [0.0, {{min = 0.25, max = 0.45}}]")
+    text = text.replace("during = [0.65, 1.0]", "during = [{min = 0.55, max = 0.75}, 1.0]")
+    (tmp_path / "luxo.toml").write_text(text.replace('model = "luxo.xml"', f'model = "{EXAMPLES / "luxo.xml"}"'))
+    tr = transcribe(load_scene(tmp_path / "luxo.toml").problem.with_samples(21))
+    rng = np.random.default_rng(1)
+    x0 = tr.initial_guess()
+    x = x0 + 0.1 * rng.standard_normal(tr.nw) * (1 + np.abs(x0))
+    x[tr.S_idx] = x0[tr.S_idx] + 0.02 * rng.standard_normal(len(tr.S_idx))
+    chk = check_derivatives(tr, x, seed=1, eps=1e-5)
+    assert chk.ok(1e-6), chk
 
 
 @pytest.mark.parametrize("take_off, landing, extra, key, words", [

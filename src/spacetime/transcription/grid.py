@@ -95,6 +95,22 @@ class TimeGrid:
         self.H = ca.horzcat(*parts)
         self._lambda = lam
 
+    def step_affine(self) -> list[tuple[float, dict[int, float]]]:
+        """Every interval's step as an affine function of the switch unknowns: (c0, {switch j: c_j}) with
+        h_k = c0 + sum_j c_j S[j] (h0_k / (tau(b) - tau(a)) times t(b) - t(a) of its segment)."""
+        out = []
+        for (a, ja), (b, jb) in zip(self.knots[:-1], self.knots[1:]):
+            for k in range(a, b):
+                c = float(self.steps[k] / (self.times[b] - self.times[a]))
+                c0, cs = 0.0, {}
+                for j, t, sign in ((jb, self.times[b], 1.0), (ja, self.times[a], -1.0)):
+                    if j is None:
+                        c0 += sign * c * float(t)
+                    else:
+                        cs[j] = cs.get(j, 0.0) + sign * c
+                out.append((c0, cs))
+        return out
+
     def switch_times(self, S: np.ndarray) -> np.ndarray:
         """The sample times for switch times ``S`` (the warped nominal grid)."""
         S = np.asarray(S, float).ravel()

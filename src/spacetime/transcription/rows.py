@@ -122,7 +122,7 @@ def add_dynamics(tr) -> None:
         nr = tr.model.nr
         if tr.basis_u.is_identity:
             stages = np.repeat(np.arange(1, n - 1), nr)
-            if not tr.free_time and tr.grid.H is None and n > 2:
+            if not tr.free_time and n > 2:
                 tr._stage_block = len(tr._blocks)  # rows s * r(z_i): see stagewise_derivatives()
             tr._push(S * ca.vec(R), 0.0, 0.0, DYNAMICS, tr.times[stages], stages, scale=s,
                        scale_h2=tr.free_time)

@@ -21,8 +21,9 @@ derivatives are scattered into the Jacobian J_y and the full symmetric Hessian H
 the objective are differentiated in y too (where they are local in time; ``StageRows.rest_in_y``), and the
 chain rule gives the exact J = J_y B and H = triu(B^T H_y B), two sparse products whose cost is nnz(H_y)
 times the basis functions per sample, rather than CasADi colouring a graph whose every row touches every
-coefficient of its samples (weak Newtonian rows of a reduced force basis too). Anything else (a free
-duration, derived forces) keeps CasADi's own derivatives.
+coefficient of its samples (weak Newtonian rows of a reduced force basis too). With free switch times the
+steps are affine in the switch unknowns: they join each stage's inputs (``switch_stages``). Anything else (a
+free duration, derived forces) keeps CasADi's own derivatives.
 """
 
 from __future__ import annotations
@@ -291,6 +292,36 @@ def _summation(rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int, source:
             ca.DM(ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist()), A.data.tolist()))
 
 
+def switch_stages(tr, r: ca.Function, inputs: np.ndarray) -> tuple[ca.Function, np.ndarray, np.ndarray]:
+    """Free switch times: stage i's steps h-, h+ are affine in the switch unknowns S (``TimeGrid.step_affine``),
+    h = c0 + c . S[js] over m = min(3, switches) distinct switches js of the stage (padded with other switches
+    at coefficient 0). The stage residual r(z, h-, h+) becomes r(z, S[js], c-, c+): S[js] join the stage's
+    differentiated inputs (their columns of ``inputs``), the 2 (m + 1) coefficients are its parameters."""
+    aff = tr.grid.step_affine()
+    ns = len(tr.grid.switches)
+    m = min(3, ns)
+    n = tr.n
+    js = np.zeros((n - 2, m), int)
+    coef = np.zeros((n - 2, 2 * (m + 1)))
+    for row, i in enumerate(range(1, n - 1)):
+        need = sorted(set(aff[i - 1][1]) | set(aff[i][1]))
+        if len(need) > m:
+            raise ValueError("a stage's steps depend on more than three switch times")
+        pick = need + [j for j in range(ns) if j not in need][: m - len(need)]
+        js[row] = pick
+        for side, k in ((0, i - 1), (1, i)):
+            c0, cs = aff[k]
+            coef[row, side * (m + 1)] = c0
+            coef[row, side * (m + 1) + 1: (side + 1) * (m + 1)] = [cs.get(j, 0.0) for j in pick]
+    z = [ca.SX.sym(nm, r.size1_in(k)) for k, nm in enumerate(("qm", "q", "qp", "u"))]
+    S = ca.SX.sym("s", m)
+    c = [ca.SX.sym(f"c{k}") for k in range(2 * (m + 1))]
+    hm = c[0] + sum(c[1 + k] * S[k] for k in range(m))
+    hp = c[m + 1] + sum(c[m + 2 + k] * S[k] for k in range(m))
+    fn = ca.Function("r_switch", [*z, S, *c], [r(*z, hm, hp)])
+    return fn, np.hstack([inputs, tr.S_idx[js]]), coef
+
+
 def transcription_derivatives(tr, nlp: dict, expand: bool, compile_fn=None) -> dict[str, ca.Function] | None:
     """``jac_g`` and ``hess_lag`` of a transcription's NLP (``Transcription.stagewise_derivatives``): its
     Newtonian block as ``StageRows`` (through the sample values y = P w in a reduced basis; weighted by the
@@ -343,6 +374,8 @@ def transcription_derivatives(tr, nlp: dict, expand: bool, compile_fn=None) -> d
     if not tr.uniform:  # a refined grid: r(z, h-, h+), the steps per stage
         r = model.stage_residual(Step.STEPS, derivatives=True)
         r_h, params = None, np.column_stack(tr.interior_steps())
+    if tr.grid.H is not None:  # free switch times: the steps are affine in switch unknowns, stage inputs too
+        r, inputs, params = switch_stages(tr, r, inputs)
     rest_y = None
     if P is not None:
         # The other rows and the objective as functions of the sample values too (where they are local:
