@@ -218,3 +218,17 @@ def test_error_control_refines_around_the_switch_times_it_finds(tmp_path):
     for s in m.switch_times:
         assert np.min(np.abs(m.times - s["time"])) < 1e-12
     assert judge(m).exit_code == 0
+
+
+def test_the_editor_re_solves_with_the_switch_times_free(tmp_path):
+    """An edit re-solves warm from the last motion's switch times (full grid and preview grid), and the
+    switches follow the edit: a longer hop flies longer."""
+    from spacetime.editor import Editor
+
+    e = Editor(_scene(tmp_path), preview_samples=41)
+    before = [s["time"] for s in e.motion.switch_times]
+    m = e.set("end", value=[1.2, 0.0])
+    after = [s["time"] for s in m.switch_times]
+    assert m.ok and e.preview_motion.ok
+    assert after[1] - after[0] > before[1] - before[0], (before, after)
+    assert 0.3 <= after[0] <= 0.8 and 1.2 <= after[1] <= 1.7
