@@ -9,7 +9,9 @@ words them (``spacetime.io.report``). A record's ``strategy`` names the strategy
 - ``continuation``: a stage of the coarse-to-fine ladder (``note``: retried with the other barrier update);
 - ``adaptive``: a round of wavelet refinement (``details``: coefficients on, added, the largest gain left);
 - ``through``: a solve of the route through a reduced basis (``label`` ``"route"``, then ``"answer"``);
-- ``error_control``: a warm re-solve on a grid refined by error control.
+- ``error_control``: a warm re-solve on a grid refined by error control;
+- ``free_timing``: free contact times solved warm from the solve with the switches pinned (``label``
+  ``"from pinned"``; the pinned solves are the rest of the table's, labelled ``"pinned ..."``).
 
 ``chosen`` marks the solve whose motion its strategy returned (one per strategy run; for ``through``, set only
 when the route's answer was kept over the solve without it).
@@ -23,7 +25,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-STRATEGIES = ("single", "multistart", "continuation", "adaptive", "through", "error_control")
+STRATEGIES = ("single", "multistart", "continuation", "adaptive", "through", "error_control", "free_timing")
 LEGACY_KEYS = ("strategy", "continuation", "adaptive", "through")
 
 
@@ -83,7 +85,7 @@ def mark_chosen(log: list[Stage], index: int, chosen: bool = True) -> None:
 
 def summary(log: list[Stage]) -> dict:
     """The strategy and its steps (``formulation["strategy"]``, docs/motion-format.md): ``{"name", "steps"
-    [, "chosen"], "through"}``; a step is "label@samples" (multistart), "samples" (continuation) or "round k"
+    [, "chosen"], "through", "free_timing"}``; a step is "label@samples" (multistart), "samples" (continuation) or "round k"
     (adaptive). The name is that of the strategy whose motion was kept ("single" for one solve, or when
     the route through a reduced basis was kept)."""
     route = of(log, "through")
@@ -98,6 +100,9 @@ def summary(log: list[Stage]) -> dict:
             out = {"name": "continuation", "steps": [f"{s.samples}" for s in of(log, "continuation")]}
         elif of(log, "adaptive"):
             out = {"name": "adaptive", "steps": [f"round {k}" for k, _ in enumerate(of(log, "adaptive"))]}
+    timing = of(log, "free_timing")
+    if timing:
+        out["free_timing"] = {"kept": "from pinned" if timing[-1].chosen else "default"}
     if route:
         out["through"] = {"basis": route[0].basis, "stages": [(s.basis or {}).get("type") for s in route],
                           "kept": "through" if kept_route else "default"}

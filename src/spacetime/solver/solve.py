@@ -20,13 +20,15 @@ from .error_control import ErrorControl
 from .multistart import Multistart
 from .settings import DEFAULT, StrategySettings
 from .single import Single
+from .switching import FreeTiming
 from .through import Through
 
 __all__ = ["STRATEGIES", "CompiledProblem", "Iterate", "StopRequest", "solve", "stop_requested", "strategy_of"]
 
 #: The strategies in the order they are asked (``applies``); the first that applies runs. Error control and
-#: the route through a reduced basis run the rest of the table for their first solve.
-STRATEGIES = (ErrorControl(), Through(), Adaptive(), Continuation(), Multistart(), Single())
+#: the route through a reduced basis run the rest of the table for their first solve; free contact times run it
+#: twice (with the switches pinned, then free), ``solver.switching``.
+STRATEGIES = (ErrorControl(), FreeTiming(), Through(), Adaptive(), Continuation(), Multistart(), Single())
 
 
 def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt", *,
@@ -46,6 +48,9 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     - ``tolerance`` (articulated figures; the scene's ``[time] tolerance``): solve, then refine the time grid
       where MuJoCo's one-interval replays err and re-solve warm until the local errors sum to at most it
       (rad, translations in m / figure length; ``solver.error_control``, ``motion.error_control``);
+    - free contact times (a contact's ``during`` end as a range, started from a guess): solve with the
+      switches pinned at their guesses, then free from that motion, and keep the better of that and the free
+      solve by the rest of the table (``solver.switching``);
     - ``through`` ("wavelet", "bspline" or a Basis): also solve in that reduced basis first, then in the
       problem's own from its motion, and keep the better of that and the solve without it
       (``solver.through``);
