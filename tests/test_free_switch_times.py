@@ -232,3 +232,25 @@ def test_the_editor_re_solves_with_the_switch_times_free(tmp_path):
     assert m.ok and e.preview_motion.ok
     assert after[1] - after[0] > before[1] - before[0], (before, after)
     assert 0.3 <= after[0] <= 0.8 and 1.2 <= after[1] <= 1.7
+
+
+def test_the_default_strategy_is_never_worse_than_the_switches_pinned_at_their_guesses(tmp_path):
+    """``solver.switching``: the pinned problem (the same grid, the switches at their guesses) is solved by the
+    rest of the strategy table, the free problem warm from it and alone; the motion kept is at most the pinned
+    optimum, and the log says which was kept."""
+    from spacetime.solver.switching import pinned
+
+    p = load_scene(_scene(tmp_path, samples=41)).problem
+    q = pinned(p)
+    assert len(q.switches) == 2 and all(s.min == s.max for s in q.switches)
+    assert np.array_equal(q.times, p.times)
+    m = st.solve(p)
+    log = m.solve_log
+    pinned_costs = [s.cost for s in log if s.label.startswith("pinned ") and s.status == "optimal"]
+    warm = [s for s in log if s.strategy == "free_timing"]
+    assert pinned_costs and len(warm) == 1 and warm[0].label == "from pinned"
+    assert m.ok and m.objective <= min(pinned_costs) * (1 + 1e-9)
+    assert m.formulation["strategy"]["free_timing"]["kept"] in ("from pinned", "default")
+    fixed = st.solve(q)  # the pinned problem alone: the strategy does not apply to it
+    assert not any(s.strategy == "free_timing" for s in fixed.solve_log)
+    assert abs(fixed.objective - min(pinned_costs)) < 1e-6 * fixed.objective
