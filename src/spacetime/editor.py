@@ -156,7 +156,8 @@ class Editor:
         U = np.hstack([m.forces[name][1:-1] for name in tr._channel_cols]) if tr.nu else np.zeros((tr.n - 2, 0))
         from .transcription.guess import motion_switches
 
-        return tr.pack(np.asarray(m.q, float), U, m.free_duration, motion_switches(tr, m))
+        extra = {"switches": motion_switches(tr, m)} if tr.switching else {}
+        return tr.pack(np.asarray(m.q, float), U, m.free_duration, **extra)
 
     def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
         tr = self._cp.tr
@@ -285,8 +286,8 @@ class Editor:
         if tr.nu:
             dU = U1 - U0
             U = U + np.column_stack([np.interp(dst[1:-1], src[1:-1], dU[:, j]) for j in range(dU.shape[1])])
-        return tr.pack(Q, U, tr.duration_of(x) if tr.free_time else None,
-                       tr.switches_of(x) if tr.switching else None)
+        extra = {"switches": tr.switches_of(x)} if tr.switching else {}
+        return tr.pack(Q, U, tr.duration_of(x) if tr.free_time else None, **extra)
 
     def _apply(self, name: str, fields: dict[str, Any]) -> None:
         """Make the edit ``set`` describes on this editor's problem, NLP and scene table, without solving."""

@@ -26,7 +26,8 @@ class ActiveTerm:
 def active_set(tr, nlp: dict, x: np.ndarray, g: np.ndarray, bounds, rel: float) -> dict[str, ActiveTerm]:
     """Terms with a limit within ``rel * max(1, |lo|, |hi|)`` of ``x`` (bounds) or ``g`` (inequality rows,
     lbg < ubg) under ``bounds = (lbx, ubx, lbg, ubg)``; unknowns fixed by ``lbx == ubx`` are not limits
-    anyone chose and are skipped. Times are the motion's (stretched with a free duration), rounded to 1e-9 s.
+    anyone chose and are skipped. Times are the motion's (stretched with a free duration, warped with free
+    switch times), rounded to 1e-9 s.
     Only terms with at least one active row are returned."""
     lbx, ubx, lbg, ubg = bounds
     times = tr.times_of(x)
@@ -45,6 +46,7 @@ def active_set(tr, nlp: dict, x: np.ndarray, g: np.ndarray, bounds, rel: float) 
 
     for k in np.nonzero((np.isfinite(lbx) | np.isfinite(ubx)) & (lbx != ubx))[0]:
         mark(str(tr.x_term[k]), times[tr.x_stage[k]], x[k], lbx[k], ubx[k])
-    for k in np.nonzero(lbg < ubg)[0]:
-        mark(str(nlp["g_term"][k]), nlp["g_time"][k] * stretch, g[k], lbg[k], ubg[k])
+    row_times = np.interp(nlp["g_time"], tr.times, times) if tr.switching else nlp["g_time"] * stretch
+    for k in np.nonzero(lbg < ubg)[0]:  # (free switch times: the grid's warp, linear between the samples)
+        mark(str(nlp["g_term"][k]), row_times[k], g[k], lbg[k], ubg[k])
     return {t: a for t, a in out.items() if a.active_rows}

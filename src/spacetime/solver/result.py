@@ -115,8 +115,9 @@ def violations(g, nlp, x, tr: Transcription, bounds=None, tol: float = REPORT_TO
     xv = np.maximum(np.maximum(lbx - x, x - ubx), 0.0)
     worst_all = max(float(row.max(initial=0.0)), float(xv.max(initial=0.0)))
     worst: dict[tuple[str, float], float] = {}
-    for k in np.nonzero(row > tol)[0]:
-        key = (str(nlp["g_term"][k]), round(float(nlp["g_time"][k] * stretch), 9))
+    warp = (lambda t: float(np.interp(t, tr.times, times))) if tr.switching else (lambda t: float(t * stretch))
+    for k in np.nonzero(row > tol)[0]:  # (free switch times move the samples: the grid's warp, linear between them)
+        key = (str(nlp["g_term"][k]), round(warp(nlp["g_time"][k]), 9))
         worst[key] = max(worst.get(key, 0.0), float(row[k]))
     for k in np.nonzero(xv > tol)[0]:
         key = (str(tr.x_term[k]), round(float(times[tr.x_stage[k]]), 9))

@@ -101,7 +101,8 @@ def from_arrays(tr: "Transcription", q: np.ndarray, forces: dict[str, np.ndarray
             continue
         for k, c in enumerate(cols):
             U[:, c] = np.interp(t_new[1:-1], src[ok], F[ok, k])
-    return tr.pack(Q, U, duration=span if tr.free_time else None, switches=switches)
+    extra = {} if switches is None else {"switches": switches}  # (only a grid with free switch times takes them)
+    return tr.pack(Q, U, duration=span if tr.free_time else None, **extra)
 
 
 def motion_switches(tr: "Transcription", motion: "Motion") -> np.ndarray | None:

@@ -108,7 +108,7 @@ class Transcription:
         # The step: a number, or (free final time) a symbol of the duration unknown.
         if self.free_time:
             grid.bind_duration(self.w[self.T_idx])
-        self.S_idx = lay.S_idx
+        self.S_idx = getattr(lay, "S_idx", np.zeros(0, int))  # (a sibling scheme's layout may have none)
         self.switching = grid.switching
         if self.switching:
             if not (self.basis_q.is_identity and self.basis_u.is_identity):  # (the warp is posed per sample)
