@@ -254,3 +254,17 @@ def test_the_default_strategy_is_never_worse_than_the_switches_pinned_at_their_g
     fixed = st.solve(q)  # the pinned problem alone: the strategy does not apply to it
     assert not any(s.strategy == "free_timing" for s in fixed.solve_log)
     assert abs(fixed.objective - min(pinned_costs)) < 1e-6 * fixed.objective
+
+
+def test_continuation_and_multistart_carry_the_switch_times_across_grids(tmp_path):
+    """Coarse-to-fine continuation and multistart's finer-grid check start each grid from the last motion's
+    switch times: both end optimal at the single solve's cost (the flight's length is the trade; where it
+    starts within the ranges does not change the cost), switches inside their ranges."""
+    p = load_scene(_scene(tmp_path, samples=161)).problem
+    one = st.solve(p, multistart=False)
+    for kw in ({"continuation": True}, {"multistart": True}):
+        m = st.solve(p, **kw)
+        assert m.ok, (kw, m.status)
+        assert len({s.samples for s in m.solve_log}) > 1, kw
+        assert abs(m.objective - one.objective) < 1e-5 * one.objective, (kw, m.objective, one.objective)
+        assert 0.3 <= m.switch_times[0]["time"] <= 0.8 and 1.2 <= m.switch_times[1]["time"] <= 1.7
