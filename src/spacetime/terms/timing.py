@@ -283,8 +283,6 @@ def intervals_of(timing: Timing) -> list[tuple[float, float]]:
         return [(timing.t0, timing.t1)]
     if isinstance(timing, Phases):
         return list(timing.intervals)
-    if isinstance(timing, FreePhases) and not timing.switches:
-        return [(float(a), float(b)) for a, b in timing.intervals]
     raise TypeError(timing)
 
 

@@ -84,16 +84,12 @@ class TimeGrid:
 
     def bind_switches(self, S: ca.MX) -> None:
         """Free switch times: the symbols S of the switch unknowns, and with them every step (``H``)."""
-        self._S = S
-        parts, lam = [], []
+        parts = []
         for (a, ja), (b, jb) in zip(self.knots[:-1], self.knots[1:]):
             ta = self.times[a] if ja is None else S[ja]
             tb = self.times[b] if jb is None else S[jb]
-            lk = (tb - ta) / float(self.times[b] - self.times[a])
-            lam.append(lk)
-            parts.append(lk * ca.DM(self.steps[a:b]).T)
+            parts.append((tb - ta) / float(self.times[b] - self.times[a]) * ca.DM(self.steps[a:b]).T)
         self.H = ca.horzcat(*parts)
-        self._lambda = lam
 
     def step_affine(self) -> list[tuple[float, dict[int, float]]]:
         """Every interval's step as an affine function of the switch unknowns: (c0, {switch j: c_j}) with
