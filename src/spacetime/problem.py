@@ -11,7 +11,7 @@ from .errors import SceneError
 from .formulation import DEFAULT as DEFAULT_FORMULATION, Formulation
 from .terms.base import Cost, Goal, Term
 from .terms.library import Effort, ForceBound, KeepOut, Position, Smoothness, Velocity
-from .terms.timing import ALWAYS, At
+from .terms.timing import ALWAYS, At, FreePhases, Switch, check_switches, fixed_times, switches_of
 
 
 @dataclass(frozen=True)
@@ -102,6 +102,8 @@ class Problem:
         check_finite(self.character.describe(), "character")
         for t in self.terms:
             self._check_free_time(t, f"term {t.name!r}")
+        for t in self.terms:
+            self._check_switches(t, f"term {t.name!r}")
 
     def _check_free_time(self, term: Term, key: str) -> None:
         if self.duration_bounds is None:
@@ -113,6 +115,21 @@ class Problem:
                          "'start', 'end' or always when the duration is free (times in seconds would move "
                          "with it)", w.describe())
 
+    @property
+    def switches(self) -> list[Switch]:
+        """The free switch times of the contacts' phases, one per range, in time order (none: fixed timing)."""
+        return switches_of(self.goals)
+
+    def _check_switches(self, term: Term, key: str) -> None:
+        """``terms.timing.check_switches``: free switch times need a fixed duration, ranges apart from one another
+        and from every time a term names."""
+        check_switches(self.switches, self.fixed_times(), self.duration_bounds is not None, term, key)
+
+    def fixed_times(self) -> list[tuple[Term, float]]:
+        """(term, t) for every time in seconds strictly inside the horizon that a term names (instants, ends of
+        intervals and phases, a contact's fixed phase ends): with free switch times, fixed knots of the grid."""
+        return fixed_times(self.terms, self.duration)
+
     # -- building -------------------------------------------------------------------------------
     def add(self, *goals: Goal, key: str | None = None) -> "Problem":
         """Require goals (hard constraints unless made soft). Returns the problem, for chaining."""
@@ -123,6 +140,11 @@ class Problem:
             validate_term(self.character, self.duration, g, key or f"goal {g.name!r}")
             self._check_free_time(g, key or f"goal {g.name!r}")
             self.goals.append(g)
+            try:
+                self._check_switches(g, key or f"goal {g.name!r}")
+            except SceneError:
+                self.goals.pop()
+                raise
         return self
 
     def minimize(self, cost: Cost, weight: float | None = None, key: str | None = None) -> "Problem":
@@ -135,6 +157,11 @@ class Problem:
         validate_term(self.character, self.duration, cost, key or f"objective {cost.name!r}")
         self._check_free_time(cost, key or f"objective {cost.name!r}")
         self.costs.append(cost)
+        try:
+            self._check_switches(cost, key or f"objective {cost.name!r}")
+        except SceneError:
+            self.costs.pop()
+            raise
         return self
 
     def _named(self, term: Term) -> Term:
@@ -213,6 +240,21 @@ class Problem:
         return self.replaced(duration=duration, samples=n, duration_bounds=bounds, refine=refine,
                              goals=[replace(g, when=g.when.scaled(s)) for g in self.goals],
                              costs=[replace(c, when=c.when.scaled(s)) for c in self.costs])
+
+    def with_switch_guesses(self, found: list[dict] | None) -> "Problem":
+        """The same problem with every free switch time's guess at the time ``found`` for it (a motion's
+        ``switch_times``, matched by range): its nominal grid then puts the switches where that motion has
+        them (error control refines that grid)."""
+        at = {(s["min"], s["max"]): float(s["time"]) for s in found or []}
+        if not at:
+            return self
+
+        def end(e):
+            return Switch(e.min, e.max, min(max(at[e.key], e.min), e.max)) if isinstance(e, Switch) and e.key in at else e
+
+        goals = [replace(g, when=FreePhases(tuple(tuple(end(e) for e in iv) for iv in g.when.intervals)))
+                 if isinstance(g.when, FreePhases) else g for g in self.goals]
+        return self.replaced(goals=goals)
 
     def replaced(self, **changes) -> "Problem":
         """A copy with some fields changed (terms are shared: they are immutable)."""

@@ -13,13 +13,30 @@ def is_contact_channel(name: str, contacts: dict) -> bool:
     return name in contacts or (name.startswith("contact:") and name[len("contact:"):] in contacts)
 
 
-def during_intervals(c: dict) -> list[tuple[float, float]] | None:
-    """The intervals of a scene term's ``during``: [t0, t1] or several phases [[t0, t1], ...]; None without."""
+def switches_found(motion: Motion) -> dict[tuple[float, float], float]:
+    """The free switch times a motion found, by range: {(min, max): time} (``Motion.switch_times``)."""
+    return {(float(s["min"]), float(s["max"])): float(s["time"]) for s in motion.switch_times or []}
+
+
+def _end(e, found: dict | None) -> float:
+    """An end of a phase: a time, or a free switch time {min, max, guess} at the time found for its range
+    (``found``), else at its guess, else at the middle of its range."""
+    if isinstance(e, dict):
+        key = (float(e["min"]), float(e["max"]))
+        if found and key in found:
+            return found[key]
+        return float(e["guess"]) if "guess" in e else 0.5 * (key[0] + key[1])
+    return float(e)
+
+
+def during_intervals(c: dict, found: dict | None = None) -> list[tuple[float, float]] | None:
+    """The intervals of a scene term's ``during``: [t0, t1] or several phases [[t0, t1], ...]; None without.
+    A free switch time ({min, max, guess}) is read at the time ``found`` for it (``switches_found``)."""
     d = c.get("during")
     if isinstance(d, list) and d and all(isinstance(x, list) and len(x) == 2 for x in d):
-        return [(float(a), float(b)) for a, b in d]
+        return [(_end(a, found), _end(b, found)) for a, b in d]
     if isinstance(d, list) and len(d) == 2:
-        return [(float(d[0]), float(d[1]))]
+        return [(_end(d[0], found), _end(d[1], found))]
     return None
 
 
@@ -27,10 +44,11 @@ def contact_phases(motion: Motion) -> list[tuple[str, float, float]]:
     """(name, t0, t1) of each contact phase: the scene's contact constraints' ``during`` when it has any,
     else the intervals where a contact of ``motion.contacts`` carries force."""
     phases = []
+    found = switches_found(motion)
     for i, c in enumerate(motion.scene.get("constraint", [])):
         if "contact" in str(c.get("type", "")):
             name = c.get("name", c.get("body", f"contact {i}"))
-            phases += [(name, t0, t1) for t0, t1 in during_intervals(c) or []]
+            phases += [(name, t0, t1) for t0, t1 in during_intervals(c, found) or []]
     if phases:
         return phases
     t = motion.times

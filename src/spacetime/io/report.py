@@ -56,6 +56,9 @@ def report_text(motion: Motion, title: str = "", guards: "list[GuardReading] | N
             lines.append(f"               weak Newton: pointwise residual up to {b['pointwise_newton_residual']:.3g}")
     if motion.free_duration is not None:
         lines.append(f"duration       {motion.free_duration:.6g} s (free)")
+    for sw in motion.switch_times or []:
+        lines.append(f"switch time    {sw['time']:.6g} s in [{sw['min']:g}, {sw['max']:g}] "
+                     f"({', '.join(sw['contacts'])})")
     lines += solve_log_lines(motion)
     if motion.error_control is not None:
         lines.extend(_error_control_lines(motion.error_control))

@@ -104,6 +104,8 @@ def residuals(tr) -> ca.MX:
     Qm, Q, Qp = tr.Q[:, : n - 2], tr.Q[:, 1 : n - 1], tr.Q[:, 2:n]
     if tr.uniform:
         return tr.model.residual_horizon(tr.hs, Qm, Q, Qp, tr.U)
+    if tr.grid.H is not None:  # free switch times: symbolic steps
+        return tr.model.stage_residual(Step.STEPS).map(n - 2)(Qm, Q, Qp, tr.U, *tr.step_rows(range(1, n - 1)))
     hm, hp = tr.interior_steps()
     return tr.model.stage_residual(Step.STEPS).map(n - 2)(Qm, Q, Qp, tr.U, ca.DM(hm).T, ca.DM(hp).T)
 
