@@ -199,3 +199,23 @@ def test_a_window_of_a_convex_scene_is_one_kkt_solve_over_the_window_s_unknowns(
     ed.window(None)
     whole = ed.set("b", value=[1.05, 0.02])  # the whole motion free: no worse than the window's restriction
     assert whole.status == "optimal" and whole.objective <= m.objective + 1e-9
+    # the window again, over a motion outside it that the whole-motion solve changed: still one KKT solve,
+    # holding the new motion outside it, the moved goal met
+    ed.window(9.0, 10.0)
+    again = ed.set("b", value=[1.0, 0.0])
+    assert again.status == "optimal" and again.solver.name == "kkt"
+    assert np.array_equal(again.q[out], whole.q[out])
+    np.testing.assert_allclose(again.q[-1], [1.0, 0.0], atol=1e-8)
+
+
+def test_the_parametric_functions_evaluate_numpy_vectors_as_casadi_does():
+    ed = st.Editor(EXAMPLES / "cartpole.toml", solve_first=False)
+    nlp, x = ed._cp.nlp, ed._x
+    fast = ed._cp.constraints(x)  # (numpy in, numpy out, through the function's buffer)
+    slow = np.asarray(ed._cp._g.fun(x, ed._cp.tr.p_values)).ravel()
+    assert np.array_equal(fast, slow)
+    assert np.array_equal(np.asarray(nlp["costs"](x)).ravel(),
+                          np.asarray(nlp["costs"].fun(x, ed._cp.tr.p_values)).ravel())
+    import casadi as ca
+
+    assert isinstance(nlp["costs"](ca.DM(x)), ca.DM)  # anything else: an ordinary call

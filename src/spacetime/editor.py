@@ -160,10 +160,13 @@ class Editor:
         tr = self._cp.tr
         lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
         if self._window is not None and self._x is not None:
-            t0, t1 = self._window
-            t = tr.times[tr.x_stage]
-            eps = 1e-9 * max(tr.problem.duration, 1.0)
-            out = (t < t0 - eps) | (t > t1 + eps)
+            held = getattr(self, "_outside", None)  # (the window, its NLP, the unknowns outside it)
+            if held is None or held[0] != self._window or held[1] is not tr:
+                t0, t1 = self._window
+                t = tr.times[tr.x_stage]
+                eps = 1e-9 * max(tr.problem.duration, 1.0)
+                held = self._outside = (self._window, tr, (t < t0 - eps) | (t > t1 + eps))
+            out = held[2]
             lbx[out] = ubx[out] = self._x[out]
         return lbx, ubx
 

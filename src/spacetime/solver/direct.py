@@ -201,6 +201,7 @@ class DirectQP:
         self._J = _Triplets(jr, jc, jv, (self.m, n))
         self._H = _Triplets(hr, hc, hv, (n, n))
         self._reduced: tuple | None = None  # (fixed mask, the K it was made from, factor, free, rows, reduced K)
+        self._held: tuple | None = None  # (that reduced tuple, x_F, H_WF x_F, J_RF x_F)
         # K = [[H, J^T], [J, 0]]: the blocks do not overlap and each pattern entry is unique
         N = n + self.m
         self._K = _Triplets(np.concatenate([hr, jc, n + jr]), np.concatenate([hc, n + jr, jc]),
@@ -274,7 +275,10 @@ class DirectQP:
             _, _, factor, widx, ridx, Kr = red
             nw = len(widx)
             xf = np.where(fixed, lbx, 0.0)
-            rhs = np.concatenate([-self.c[widx] - (H @ xf)[widx], lbg[ridx] - self.g0[ridx] - (J @ xf)[ridx]])
+            held = self._held  # (x_F, H_WF x_F, J_RF x_F) of the last solve: a window's held motion repeats
+            if held is None or held[0] is not red or not np.array_equal(held[1], xf):
+                held = self._held = (red, xf, (H @ xf)[widx], (J @ xf)[ridx])
+            rhs = np.concatenate([-self.c[widx] - held[2], lbg[ridx] - self.g0[ridx] - held[3]])
             z = factor.solve(rhs)
             for _ in range(REFINE):
                 z = z + factor.solve(rhs - Kr @ z)
