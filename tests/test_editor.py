@@ -149,6 +149,15 @@ def test_a_preview_grid_solves_the_edit_coarse_then_settles_it_on_the_full_grid(
     assert ed._preview._window is None
 
 
+def test_the_preview_grid_is_formulated_as_the_full_grid():
+    fine = load_scene(EXAMPLES / "particle.toml").problem.replaced(samples=1001)  # 1 ms steps, over 400 samples
+    ed = st.Editor(fine, preview_samples=21)
+    own = fine.formulation.resolve(fine.with_samples(21))  # what 21 samples would choose on their own
+    assert own != ed._cp.tr.formulation  # (the grid-dependent choices: friction rows, dependent sticking rows)
+    assert ed._preview._cp.tr.formulation == ed._cp.tr.formulation
+    assert ed.preview_motion.status == "optimal"
+
+
 def test_the_settle_starts_from_the_last_optimum_moved_by_the_preview_s_change():
     ed = st.Editor(EXAMPLES / "particle.toml", preview_samples=21)
     x_old = ed._x.copy()

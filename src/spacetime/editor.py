@@ -13,7 +13,8 @@ equality-constrained convex QP (the jet particle) is one KKT solve with the fact
 that alters the NLP's structure rebuilds it (``stats["rebuilds"]``): ``at``/``during`` (the goal moves to
 other samples), or a hard goal made soft or a soft one hard (``weight``). After a rebuild the solve starts
 from the current motion, the multipliers carried over row by row where a row (term, sample) survives.
-A preview grid (``preview_samples``) is a second such NLP of the same problem on fewer, equal steps.
+A preview grid (``preview_samples``) is a second such NLP of the same problem on fewer, equal steps,
+formulated as the full grid is.
 """
 
 from __future__ import annotations
@@ -112,16 +113,19 @@ class Editor:
         self.stats["setup_s"] = time.perf_counter() - t0
 
     def _make_preview(self, samples: int) -> None:
-        """The preview grid: the same problem on ``samples`` equal steps (``Problem.with_samples``), its own
-        parametric NLP, solved once: ``spacetime.solve`` with its default strategy from the current motion
-        resampled onto it, then the parametric NLP from that optimum (for its multipliers)."""
+        """The preview grid: the same problem on ``samples`` equal steps (``Problem.with_samples``) with the
+        full grid's resolved formulation, its own parametric NLP, solved once: ``spacetime.solve`` with its
+        default strategy from the current motion resampled onto it, then the parametric NLP from that
+        optimum (for its multipliers)."""
         from .solver.solve import solve
 
         if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 3:
             raise SceneError("preview_samples", "a whole number of samples, at least 3, or None", samples)
         sub = Editor.__new__(Editor)
         sub._raw, sub._dir, sub._options = None, self._dir, self._options
-        sub._problem = self._problem.with_samples(int(samples))
+        # formulated as the full grid is (its resolved choices, not the preview grid's own "auto" ones: on
+        # luxo-jump the linear friction rows of its fine steps, no dependent sticking rows)
+        sub._problem = self._problem.with_samples(int(samples)).replaced(formulation=self._cp.tr.formulation)
         sub.stats = {"solves": 0, "parameter_updates": 0, "rebuilds": 0, "builds": 0,
                      "last_iterations": None, "last_solve_s": None}
         sub._build()
