@@ -46,6 +46,31 @@ def test_stagewise_derivatives_equal_casadis(example, n, basis):
     assert np.abs(np.tril(H, -1)).max() == 0.0  # IPOPT reads the upper triangle
 
 
+@pytest.mark.parametrize("example,n", [("cartpole", 21), ("luxo-jump", 21)])
+def test_parametric_stagewise_derivatives_equal_casadis_at_other_parameter_values(example, n):
+    """A parametric NLP (goal targets and weights as p, the editor's): the stage derivatives with p as an
+    input, exact at values of p other than the ones it was built with."""
+    from spacetime.transcription.nlp import Transcription
+
+    tr = Transcription(load_scene(EXAMPLES / f"{example}.toml").problem.with_samples(n), parametric=True)
+    fns = tr.stagewise_derivatives()
+    assert fns is not None
+    nlp = tr.nlp()
+    w, pp, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+    rng = np.random.default_rng(3)
+    x = tr.initial_guess() + 0.05 * rng.standard_normal(tr.nw)
+    p = tr.p_values + 0.1 + 0.05 * rng.standard_normal(len(tr.p_values))
+    lam = rng.standard_normal(g.shape[0])
+    L, sf = ca.MX.sym("l", g.shape[0]), ca.MX.sym("sf")
+    ref = ca.Function("ref", [w, pp, sf, L], [ca.jacobian(g, w), ca.triu(ca.hessian(sf * f + ca.dot(L, g), w)[0])])
+    Jr, Hr = (np.asarray(ca.DM(v).full()) for v in ref(x, p, 0.7, lam))
+    J = np.asarray(ca.DM(fns["jac_g"](x, p)[1]).full())
+    H = np.asarray(ca.DM(fns["hess_lag"](x, p, 0.7, lam)).full())
+    assert np.abs(J - Jr).max() <= 1e-10 * max(1.0, np.abs(Jr).max())
+    assert np.abs(H - Hr).max() <= 1e-10 * max(1.0, np.abs(Hr).max())
+    assert np.abs(H - np.asarray(ca.DM(fns["hess_lag"](x, tr.p_values, 0.7, lam)).full())).max() > 0  # p enters
+
+
 def _max_errors(tr, fns, seed: int = 2):
     """Largest differences of the stage-wise Jacobian and Hessian from CasADi's, relative, at a random point
     (and the stage-wise Hessian there)."""

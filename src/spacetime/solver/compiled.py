@@ -114,8 +114,7 @@ class CompiledProblem:
             # Models made of small SX stage functions (articulated figures) evaluate their derivatives
             # several times faster once CasADi expands the MX graph to SX (docs/decisions/014-solver-derivatives-and-compilation.md).
             self._opts["expand"] = True
-            if self.tr.formulation.stagewise and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts) \
-                    and not self.parametric:  # (the stage derivatives take no parameters)
+            if self.tr.formulation.stagewise and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts):
                 # ... but deriving the whole expanded graph is most of the build: the Newtonian rows are
                 # differentiated once per stage instead. Compiled (compile=True, or "auto" on large NLPs:
                 # SolverOptions.compiles) are only those two stage functions (codegen.compiled_function).

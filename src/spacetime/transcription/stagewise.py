@@ -103,11 +103,15 @@ def _sparsity_triplets(S: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
 
 
 def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows: np.ndarray, ng: int,
-                         stages: StageRows, expand: bool, compile_fn=None) -> dict[str, ca.Function]:
+                         stages: StageRows, expand: bool, compile_fn=None, p: ca.MX | None = None
+                         ) -> dict[str, ca.Function]:
     """``jac_g`` and ``hess_lag`` Functions for ``nlpsol`` (CasADi's signatures), from the stage rows and
-    the remaining rows ``g_rest`` (at ``rest_rows`` of g) and the objective ``f``, all of ``x``.
+    the remaining rows ``g_rest`` (at ``rest_rows`` of g) and the objective ``f``, all of ``x`` (and of the
+    parameters ``p``, when given: a parametric NLP's goal targets and weights, which only the remaining
+    rows and the objective may hold; the samples basis only).
     ``compile_fn`` (Function -> Function), if given, replaces the two stage functions (compiled C)."""
     nx = x.shape[0]
+    npar = 0 if p is None else p.shape[0]
     N, nz = stages.inputs.shape
     nr = stages.rows.shape[1]
     Jst, Hst = _stage_functions(stages, cse=N * stages.residual.n_instructions() >= CSE_MIN_WORK)
@@ -121,7 +125,7 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
                                      Hst_eval, np.asarray(rest_rows, int), ng, expand, Pst)
 
     # The remaining rows and the objective: CasADi's derivatives (expanded to SX where the model asks).
-    rest_jac, rest_hess, Jr, Hr = _rest_derivatives(x, f, g_rest, expand, "", upper=True)
+    rest_jac, rest_hess, Jr, Hr = _rest_derivatives(x, f, g_rest, expand, "", upper=True, p=p)
 
     # Global triplets: stage nonzeros first (stage by stage), then the rest's.
     jr, jc = _sparsity_triplets(Jst.sparsity_out(0))
@@ -133,8 +137,9 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
     rhr, rhc = _sparsity_triplets(Hr.sparsity())
     H_rows, H_cols = np.r_[np.minimum(a, b), rhr], np.r_[np.maximum(a, b), rhc]
 
-    X, P = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
+    X, P = ca.MX.sym("x", nx), ca.MX.sym("p", npar)
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    XP = [X] if p is None else [X, P]
     if stages.operator is not None:
         return _through_operator(X, P, LF, LG, ca.Function("g", [x], [g])(X), stages, Jst, Hst, Jst_eval, Hst_eval,
                                  rest_jac, rest_hess, np.asarray(rest_rows, int), ng, Pst)
@@ -143,34 +148,36 @@ def derivative_functions(x: ca.MX, f: ca.MX, g: ca.MX, g_rest: ca.MX, rest_rows:
 
     # Jacobian: no duplicates, a permutation of the nonzeros into compressed columns.
     Jsp, order = _permutation(J_rows, J_cols, ng, nx)
-    vals = ca.vertcat(s * _nz(Jst_eval.map(N)(Z, *Pst)), _nz(rest_jac(X)))
+    vals = ca.vertcat(s * _nz(Jst_eval.map(N)(Z, *Pst)), _nz(rest_jac(*XP)))
     Jg = ca.MX(Jsp, vals[order.tolist()])
     # Hessian: overlapping stages (and the rest) sum into the same entries.
     Hsp, A = _summation(H_rows, H_cols, nx, nx)
-    vals = ca.vertcat(_nz(Hst_eval.map(N)(Z, Lst, *Pst)), _nz(rest_hess(X, LF, LG[np.asarray(rest_rows, int).tolist()])))
+    vals = ca.vertcat(_nz(Hst_eval.map(N)(Z, Lst, *Pst)), _nz(rest_hess(*XP, LF, LG[np.asarray(rest_rows, int).tolist()])))
     Hl = ca.MX(Hsp, ca.mtimes(A, vals))
-    g_all = ca.Function("g", [x], [g])(X)
+    g_all = ca.Function("g", [x] if p is None else [x, p], [g])(*XP)
     return _nlp_functions(X, P, LF, LG, g_all, Jg, Hl)
 
 
-def _rest_derivatives(x, f, g, expand: bool, suffix: str, upper: bool):
-    """CasADi's own derivatives of the rows that are not stage rows, and of the objective, in the input x:
-    the Jacobian of g and the Hessian of lam_f f + lam_r^T g (its upper triangle when ``upper``), as
-    Functions, and their expressions (for the sparsity)."""
+def _rest_derivatives(x, f, g, expand: bool, suffix: str, upper: bool, p=None):
+    """CasADi's own derivatives of the rows that are not stage rows, and of the objective, in the input x
+    (functions of x, or of x and the parameters ``p`` when given): the Jacobian of g and the Hessian of
+    lam_f f + lam_r^T g (its upper triangle when ``upper``), as Functions, and their expressions (for the
+    sparsity)."""
     n = x.shape[0]
     xs = ca.SX.sym("x", n) if expand else ca.MX.sym("x", n)
+    ps = [] if p is None else [type(xs).sym("p", p.shape[0])]
     lam_f = type(xs).sym("lam_f")
     lam_r = type(xs).sym("lam_r", g.shape[0])
-    rest = ca.Function("rest" + suffix, [x], [f, g])
+    rest = ca.Function("rest" + suffix, [x] if p is None else [x, p], [f, g])
     if expand:
         rest = rest.expand()
-    fr, gr = rest(xs)
+    fr, gr = rest(xs, *ps)
     Jr = ca.jacobian(gr, xs)
     Hr = ca.hessian(lam_f * fr + ca.dot(lam_r, gr), xs)[0]
     if upper:
         Hr = ca.triu(Hr)
-    return (ca.Function("rest_jac" + suffix, [xs], [Jr]), ca.Function("rest_hess" + suffix, [xs, lam_f, lam_r], [Hr]),
-            Jr, Hr)
+    return (ca.Function("rest_jac" + suffix, [xs, *ps], [Jr]),
+            ca.Function("rest_hess" + suffix, [xs, *ps, lam_f, lam_r], [Hr]), Jr, Hr)
 
 
 def _operator_inputs(X, stages: StageRows):
@@ -298,6 +305,10 @@ def transcription_derivatives(tr, nlp: dict, expand: bool, compile_fn=None) -> d
     weighted rows have no sample-value path (an expert's term on w)."""
 
     blocks = tr._blocks
+    p = nlp.get("p")
+    if p is not None and (not (tr.basis_q.is_identity and tr.basis_u.is_identity)
+                          or ca.depends_on(blocks[tr._stage_block].expr, p)):
+        return None  # (parameters: the samples basis, and stage rows free of them, only)
     sizes = [len(b.lb) for b in blocks]
     start = int(np.sum(sizes[: tr._stage_block]))
     perm = nlp["perm"]
@@ -357,4 +368,4 @@ def transcription_derivatives(tr, nlp: dict, expand: bool, compile_fn=None) -> d
         return None  # (the weighted rows are assembled on the sample-value path only)
     stages = StageRows(r, inputs, rows, float(blocks[tr._stage_block].scale), P, rest_y, weights,
                        step=tr.h if r_h is not None else None, params=params, shared=tr.shared)
-    return derivative_functions(tr.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn)
+    return derivative_functions(tr.w, nlp["f"], g, g_rest, rest_rows, len(perm), stages, expand, compile_fn, p=p)
