@@ -92,7 +92,9 @@ class Editor:
         else:
             raise SceneError("(scene)", "a scene file path, a Scene or a Problem", type(scene).__name__)
         self._problem = problem
-        self._options = dataclasses.replace(opts, name="ipopt", compile=False, verbose=False)
+        # (IPOPT, for its warm starts; ``compile`` as the scene says: the stage functions of the stage-wise
+        # derivatives, the only code a parametric NLP compiles, are those the scene's own solve compiled)
+        self._options = dataclasses.replace(opts, name="ipopt", verbose=False)
         self.stats: dict[str, Any] = {"solves": 0, "parameter_updates": 0, "rebuilds": 0, "builds": 0,
                                       "last_iterations": None, "last_solve_s": None}
         first = None
