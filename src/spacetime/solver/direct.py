@@ -272,6 +272,8 @@ class DirectQP:
                                np.concatenate([winv[H.col[kh]], nw + rinv[J.row[kj]], winv[J.col[kj]]]),
                                np.concatenate([H.val[kh], J.val[kj], J.val[kj]]), (nw + nr, nw + nr))
                 red = self._reduced = (fixed.copy(), self._K, _Factor(Kr), widx, ridx, Kr)
+                # J_RW (its entries in J's order): J^T lam on W, lam being zero off R
+                self._J_rw = _Triplets(J.row[kj], winv[J.col[kj]], J.val[kj], (m, nw))
             _, _, factor, widx, ridx, Kr = red
             nw = len(widx)
             xf = np.where(fixed, lbx, 0.0)
@@ -290,7 +292,7 @@ class DirectQP:
                 g = self._g(x)
                 gradf = self._grad_f(x)
                 primal = float(np.max(np.abs(g - lbg), initial=0.0))
-                dual = float(np.max(np.abs((gradf + J.rmatvec(lam))[widx]), initial=0.0))
+                dual = float(np.max(np.abs(gradf[widx] + self._J_rw.rmatvec(lam)), initial=0.0))
                 gf = float(np.max(np.abs(gradf[widx]), initial=0.0))
                 if np.isfinite(primal) and np.isfinite(dual) and primal <= constr_tol and dual <= tol * max(1.0, gf):
                     note = (f"{STATUS}: direct KKT solve (equality-constrained convex QP, {int(fixed.sum())} "
