@@ -189,6 +189,29 @@ def test_a_preview_of_a_nonconvex_scene_settles_to_an_optimum_holding_the_goal()
     np.testing.assert_allclose(m.q[-1], [1.03, np.pi], atol=1e-8)
 
 
+def test_the_settle_starts_ipopt_with_the_settle_options_and_a_small_move_with_the_warm_ones(monkeypatch):
+    from spacetime.editor import SETTLE_OPTIONS, WARM_OPTIONS
+
+    ed = st.Editor(EXAMPLES / "cartpole.toml", preview_samples=41)
+    seen = []
+    solve = ed._cp.solve
+
+    def spy(*a, **k):
+        seen.append(k.get("warm_options"))
+        return solve(*a, **k)
+
+    monkeypatch.setattr(ed._cp, "solve", spy)
+    ed.set("upright", value=[1.01, np.pi], preview=True)
+    assert seen == []  # the preview only
+    m = ed.settle()  # from the last optimum moved by the preview's change
+    assert m.status == "optimal" and seen[-1]["ipopt.mu_init"] == SETTLE_OPTIONS["ipopt.mu_init"]
+    plain = st.Editor(EXAMPLES / "cartpole.toml")  # no preview grid: a small move from the last optimum itself
+    solve2 = plain._cp.solve
+    monkeypatch.setattr(plain._cp, "solve", lambda *a, **k: seen.append(k.get("warm_options")) or solve2(*a, **k))
+    m = plain.set("upright", value=[1.01, np.pi])
+    assert m.status == "optimal" and seen[-1]["ipopt.mu_init"] == WARM_OPTIONS["ipopt.mu_init"]
+
+
 def test_a_window_of_a_convex_scene_is_one_kkt_solve_over_the_window_s_unknowns():
     long = load_scene(EXAMPLES / "particle.toml").problem.replaced(duration=10.0, samples=1001)
     ed = st.Editor(long)

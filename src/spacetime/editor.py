@@ -45,6 +45,19 @@ WARM_OPTIONS = {
     "ipopt.warm_start_slack_bound_frac": 1e-9,
     "ipopt.warm_start_mult_bound_push": 1e-9,
 }
+#: ... of a full-grid re-solve started from the preview's change (``settle``): that start is off by a whole
+#: drag, not by one small move, and a barrier start of 1e-3 with the point and its multipliers pushed 1e-3
+#: into the bounds lets the first steps change the active set (luxo-jump: about 30 iterations a settle
+#: against 42-103 with ``WARM_OPTIONS``; docs/performance.md, "Editing").
+SETTLE_OPTIONS = {
+    **WARM_OPTIONS,
+    "ipopt.mu_init": 1e-3,
+    "ipopt.warm_start_bound_push": 1e-3,
+    "ipopt.warm_start_bound_frac": 1e-3,
+    "ipopt.warm_start_slack_bound_push": 1e-3,
+    "ipopt.warm_start_slack_bound_frac": 1e-3,
+    "ipopt.warm_start_mult_bound_push": 1e-3,
+}
 FIELDS = ("value", "at", "during", "weight")
 
 
@@ -137,6 +150,7 @@ class Editor:
         first = solve(sub._problem, self._options, init=self.motion)
         sub.motion = sub._solve(sub._pack(first), warm=False)
         self._preview, self.preview_motion = sub, sub.motion
+        self._cp.solver_variant(False, None, self._settle_warm)  # (the settle's, built now)
         self._preview_ref = None if sub._x is None else sub._x.copy()
 
     # -- the built NLP ---------------------------------------------------------------------------------
@@ -154,7 +168,10 @@ class Editor:
             # (a QP, the jet particle's: IPOPT evaluates its derivatives once per solve)
             self._warm.update({"ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes",
                                "ipopt.jac_d_constant": "yes"})
+        self._settle_warm = {**self._warm, **SETTLE_OPTIONS}
         cp.solver_variant(False, None, self._warm)  # built now, not on the first edit
+        if getattr(self, "_preview", None) is not None:  # (a rebuild of an editor with a preview grid)
+            cp.solver_variant(False, None, self._settle_warm)
         self.stats["builds"] += 1
 
     def _pack(self, m: Motion) -> np.ndarray:
@@ -176,12 +193,12 @@ class Editor:
             lbx[out] = ubx[out] = self._x[out]
         return lbx, ubx
 
-    def _solve(self, x0: np.ndarray | None, warm: bool, on_iterate=None) -> Motion:
+    def _solve(self, x0: np.ndarray | None, warm: bool, on_iterate=None, options: dict | None = None) -> Motion:
         cp = self._cp
         lbx, ubx = self._bounds()
         kw: dict[str, Any] = {"on_iterate": on_iterate} if on_iterate is not None else {}
         if warm and self._lam_g is not None:
-            kw |= {"lam_x0": self._lam_x, "lam_g0": self._lam_g, "warm_options": self._warm}
+            kw |= {"lam_x0": self._lam_x, "lam_g0": self._lam_g, "warm_options": options or self._warm}
         t0 = time.perf_counter()
         m = cp.solve(x0=x0, lbx=lbx, ubx=ubx, **kw)
         fixed = lbx == ubx
@@ -261,15 +278,17 @@ class Editor:
     def settle(self, on_iterate=None) -> Motion:
         """The full-resolution re-solve of the edits solved so far on the preview grid only, warm: primal
         start the last full-resolution optimum plus the preview's change since it (interpolated in time
-        onto the full grid), multipliers the last optimum's. Returns ``motion`` (unchanged when not
-        ``stale``)."""
+        onto the full grid), multipliers the last optimum's, IPOPT's options ``SETTLE_OPTIONS``. Returns
+        ``motion`` (unchanged when not ``stale``)."""
         if not self._stale:
             return self.motion
         return self._solve_full(on_iterate)
 
     def _solve_full(self, on_iterate=None, warm: bool = True) -> Motion:
         self._active_cp = self._cp
-        m = self._solve(self._start(), warm=warm, on_iterate=on_iterate)
+        x0 = self._start()
+        moved = x0 is not None and self._x is not None and x0 is not self._x  # (by the preview's change)
+        m = self._solve(x0, warm=warm, on_iterate=on_iterate, options=self._settle_warm if moved else None)
         self.motion = m
         if m.status == "optimal":
             self._stale = False
