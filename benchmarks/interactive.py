@@ -31,6 +31,7 @@ a 1 s window on a 10 s motion within 1.5x of a 1 s motion, the first streamed fr
 from __future__ import annotations
 
 import argparse
+import gc
 import http.client
 import json
 import os
@@ -202,12 +203,20 @@ def run_luxo(n, cold) -> dict:
 
 
 def run_window(n) -> dict:
+    gc.collect()  # (the earlier cases' editors: their garbage is not this case's time)
     base = load_scene(EXAMPLES / "particle.toml").problem
     long = base.replaced(duration=10.0, samples=1001)
     ed_long, ed_short = st.Editor(long), st.Editor(base)
     ed_long.window(9.0, 10.0)
-    rl = moves(ed_long, "b", step_by([0.01, 0.0]), n)
-    rs = moves(ed_short, "b", step_by([0.01, 0.0]), n)
+    rl, rs = {"wall": [], "cpu": [], "iters": [], "ok": 0}, {"wall": [], "cpu": [], "iters": [], "ok": 0}
+    for k in range(n):  # interleaved, move by move: both see the same machine
+        for ed, r in ((ed_long, rl), (ed_short, rs)):
+            one = moves(ed, "b", step_by([0.01, 0.0]), 1)
+            r["wall"] += one["wall"]
+            r["cpu"] += one["cpu"]
+            r["iters"] += one["iters"]
+            r["ok"] += one["ok"]
+            r["motion"] = one["motion"]
     t = time.perf_counter()
     mc = st.solve(ed_long.problem)
     cold_long = time.perf_counter() - t
@@ -216,7 +225,8 @@ def run_window(n) -> dict:
             "warm_ms": 1e3 * wl, "warm_cpu_ms": _ms(rl["cpu"]), "warm_iters": statistics.median(rl["iters"]),
             "short_ms": 1e3 * ws, "short_cpu_ms": _ms(rs["cpu"]), "short_iters": statistics.median(rs["iters"]),
             "short_solver": rs["motion"].solver.name, "window_solver": rl["motion"].solver.name,
-            "ratio_short": wl / ws, "cold_long_ms": 1e3 * cold_long, "ratio_cold": cold_long / wl}
+            "ratio_short": wl / ws, "ratio_short_cpu": statistics.median(rl["cpu"]) / statistics.median(rs["cpu"]),
+            "cold_long_ms": 1e3 * cold_long, "ratio_cold": cold_long / wl}
 
 
 def main() -> None:
@@ -265,7 +275,8 @@ def main() -> None:
                  ("warm_ms", "window median ms", ".2f"), ("warm_cpu_ms", "CPU ms", ".2f"), ("warm_iters", "its", ".0f"),
                  ("window_solver", "solver", ""), ("short_ms", "1 s motion ms", ".2f"),
                  ("short_cpu_ms", "CPU ms", ".2f"), ("short_iters", "its", ".0f"), ("short_solver", "solver", ""),
-                 ("ratio_short", "window/1 s", ".1f"), ("cold_long_ms", "cold 10 s solve ms", ".0f"),
+                 ("ratio_short", "window/1 s", ".2f"), ("ratio_short_cpu", "CPU window/1 s", ".2f"),
+                 ("cold_long_ms", "cold 10 s solve ms", ".0f"),
                  ("ratio_cold", "cold/window", ".1f")]
         text += "3. a 1 s window on a 10 s motion\n\n" + H.table(win, wcols) + "\n\n"
     if rows or luxo:

@@ -72,6 +72,8 @@ class EditSession:
             try:  # the solver variant with the iteration tap, built now rather than on the first drag
                 if ed is not None and ed._cp.direct is None:
                     ed._cp.solver_variant(True, None, ed._warm)
+                    if ed is editor and editor._preview is not None:  # (the settle's, after a preview)
+                        ed._cp.solver_variant(True, None, ed._settle_warm)
             except Exception:  # (only an optimisation: the first edit builds it otherwise)
                 pass
         self._worker = threading.Thread(target=self._work, name="spacetime-edit-solver", daemon=True)
