@@ -15,14 +15,16 @@ costs: few and cheap) keep CasADi's derivatives. The result is handed to ``nlpso
 
 Used with a fixed duration (``Transcription.stagewise_derivatives``), in the samples basis and in reduced
 bases (bspline, wavelet), on uniform and refined grids (a refined grid's steps h-, h+ are per-stage
-parameters of the stage functions, ``StageRows.params``, in every basis). There the unknowns w are
-coefficients and the sample values are y = B w with a constant sparse B (``StageRows.operator``): the stage
-derivatives are scattered into the Jacobian J_y and the full symmetric Hessian H_y in y, the other rows and
-the objective are differentiated in y too (where they are local in time; ``StageRows.rest_in_y``), and the
-chain rule gives the exact J = J_y B and H = triu(B^T H_y B), two sparse products whose cost is nnz(H_y)
-times the basis functions per sample, rather than CasADi colouring a graph whose every row touches every
-coefficient of its samples (weak Newtonian rows of a reduced force basis too). Anything else (a free
-duration, derived forces) keeps CasADi's own derivatives.
+parameters of the stage functions, ``StageRows.params``, in every basis), and on a parametric NLP (goal
+targets and weights as the NLP's ``p``, ``Transcription(parametric=True)``) in the samples basis: the
+Newtonian rows hold no parameter, the other rows' and the objective's derivatives take ``p`` as an input.
+In a reduced basis the unknowns w are coefficients and the sample values are y = B w with a constant sparse
+B (``StageRows.operator``): the stage derivatives are scattered into the Jacobian J_y and the full
+symmetric Hessian H_y in y, the other rows and the objective are differentiated in y too (where they are
+local in time; ``StageRows.rest_in_y``), and the chain rule gives the exact J = J_y B and H = triu(B^T H_y
+B), two sparse products whose cost is nnz(H_y) times the basis functions per sample, rather than CasADi
+colouring a graph whose every row touches every coefficient of its samples (weak Newtonian rows of a
+reduced force basis too). Anything else (a free duration, derived forces) keeps CasADi's own derivatives.
 """
 
 from __future__ import annotations
