@@ -149,6 +149,15 @@ def test_a_preview_grid_solves_the_edit_coarse_then_settles_it_on_the_full_grid(
     assert ed._preview._window is None
 
 
+def test_the_preview_grid_is_formulated_as_the_full_grid():
+    fine = load_scene(EXAMPLES / "particle.toml").problem.replaced(samples=1001)  # 1 ms steps, over 400 samples
+    ed = st.Editor(fine, preview_samples=21)
+    own = fine.formulation.resolve(fine.with_samples(21))  # what 21 samples would choose on their own
+    assert own != ed._cp.tr.formulation  # (the grid-dependent choices: friction rows, dependent sticking rows)
+    assert ed._preview._cp.tr.formulation == ed._cp.tr.formulation
+    assert ed.preview_motion.status == "optimal"
+
+
 def test_the_settle_starts_from_the_last_optimum_moved_by_the_preview_s_change():
     ed = st.Editor(EXAMPLES / "particle.toml", preview_samples=21)
     x_old = ed._x.copy()
@@ -180,6 +189,29 @@ def test_a_preview_of_a_nonconvex_scene_settles_to_an_optimum_holding_the_goal()
     np.testing.assert_allclose(m.q[-1], [1.03, np.pi], atol=1e-8)
 
 
+def test_the_settle_starts_ipopt_with_the_settle_options_and_a_small_move_with_the_warm_ones(monkeypatch):
+    from spacetime.editor import SETTLE_OPTIONS, WARM_OPTIONS
+
+    ed = st.Editor(EXAMPLES / "cartpole.toml", preview_samples=41)
+    seen = []
+    solve = ed._cp.solve
+
+    def spy(*a, **k):
+        seen.append(k.get("warm_options"))
+        return solve(*a, **k)
+
+    monkeypatch.setattr(ed._cp, "solve", spy)
+    ed.set("upright", value=[1.01, np.pi], preview=True)
+    assert seen == []  # the preview only
+    m = ed.settle()  # from the last optimum moved by the preview's change
+    assert m.status == "optimal" and seen[-1]["ipopt.mu_init"] == SETTLE_OPTIONS["ipopt.mu_init"]
+    plain = st.Editor(EXAMPLES / "cartpole.toml")  # no preview grid: a small move from the last optimum itself
+    solve2 = plain._cp.solve
+    monkeypatch.setattr(plain._cp, "solve", lambda *a, **k: seen.append(k.get("warm_options")) or solve2(*a, **k))
+    m = plain.set("upright", value=[1.01, np.pi])
+    assert m.status == "optimal" and seen[-1]["ipopt.mu_init"] == WARM_OPTIONS["ipopt.mu_init"]
+
+
 def test_a_window_of_a_convex_scene_is_one_kkt_solve_over_the_window_s_unknowns():
     long = load_scene(EXAMPLES / "particle.toml").problem.replaced(duration=10.0, samples=1001)
     ed = st.Editor(long)
@@ -199,3 +231,23 @@ def test_a_window_of_a_convex_scene_is_one_kkt_solve_over_the_window_s_unknowns(
     ed.window(None)
     whole = ed.set("b", value=[1.05, 0.02])  # the whole motion free: no worse than the window's restriction
     assert whole.status == "optimal" and whole.objective <= m.objective + 1e-9
+    # the window again, over a motion outside it that the whole-motion solve changed: still one KKT solve,
+    # holding the new motion outside it, the moved goal met
+    ed.window(9.0, 10.0)
+    again = ed.set("b", value=[1.0, 0.0])
+    assert again.status == "optimal" and again.solver.name == "kkt"
+    assert np.array_equal(again.q[out], whole.q[out])
+    np.testing.assert_allclose(again.q[-1], [1.0, 0.0], atol=1e-8)
+
+
+def test_the_parametric_functions_evaluate_numpy_vectors_as_casadi_does():
+    ed = st.Editor(EXAMPLES / "cartpole.toml", solve_first=False)
+    nlp, x = ed._cp.nlp, ed._x
+    fast = ed._cp.constraints(x)  # (numpy in, numpy out, through the function's buffer)
+    slow = np.asarray(ed._cp._g.fun(x, ed._cp.tr.p_values)).ravel()
+    assert np.array_equal(fast, slow)
+    assert np.array_equal(np.asarray(nlp["costs"](x)).ravel(),
+                          np.asarray(nlp["costs"].fun(x, ed._cp.tr.p_values)).ravel())
+    import casadi as ca
+
+    assert isinstance(nlp["costs"](ca.DM(x)), ca.DM)  # anything else: an ordinary call

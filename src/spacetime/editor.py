@@ -13,7 +13,8 @@ equality-constrained convex QP (the jet particle) is one KKT solve with the fact
 that alters the NLP's structure rebuilds it (``stats["rebuilds"]``): ``at``/``during`` (the goal moves to
 other samples), or a hard goal made soft or a soft one hard (``weight``). After a rebuild the solve starts
 from the current motion, the multipliers carried over row by row where a row (term, sample) survives.
-A preview grid (``preview_samples``) is a second such NLP of the same problem on fewer, equal steps.
+A preview grid (``preview_samples``) is a second such NLP of the same problem on fewer, equal steps,
+formulated as the full grid is.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import numpy as np
 from .errors import SceneError
 from .motion import Motion
 from .problem import Problem, validate_term
-from .terms.base import Cost, Goal, Term
+from .terms.base import Goal, Term
 
 #: IPOPT options of a warm re-solve: start from the given primal and dual point, barely pushed off the
 #: bounds, with a small barrier parameter (the start is near an optimum).
@@ -43,6 +44,19 @@ WARM_OPTIONS = {
     "ipopt.warm_start_slack_bound_push": 1e-9,
     "ipopt.warm_start_slack_bound_frac": 1e-9,
     "ipopt.warm_start_mult_bound_push": 1e-9,
+}
+#: ... of a full-grid re-solve started from the preview's change (``settle``): that start is off by a whole
+#: drag, not by one small move, and a barrier start of 1e-3 with the point and its multipliers pushed 1e-3
+#: into the bounds lets the first steps change the active set (luxo-jump: about 30 iterations a settle
+#: against 42-103 with ``WARM_OPTIONS``; docs/performance.md, "Editing").
+SETTLE_OPTIONS = {
+    **WARM_OPTIONS,
+    "ipopt.mu_init": 1e-3,
+    "ipopt.warm_start_bound_push": 1e-3,
+    "ipopt.warm_start_bound_frac": 1e-3,
+    "ipopt.warm_start_slack_bound_push": 1e-3,
+    "ipopt.warm_start_slack_bound_frac": 1e-3,
+    "ipopt.warm_start_mult_bound_push": 1e-3,
 }
 FIELDS = ("value", "at", "during", "weight")
 
@@ -91,7 +105,9 @@ class Editor:
         else:
             raise SceneError("(scene)", "a scene file path, a Scene or a Problem", type(scene).__name__)
         self._problem = problem
-        self._options = dataclasses.replace(opts, name="ipopt", compile=False, verbose=False)
+        # (IPOPT, for its warm starts; ``compile`` as the scene says: the stage functions of the stage-wise
+        # derivatives, the only code a parametric NLP compiles, are those the scene's own solve compiled)
+        self._options = dataclasses.replace(opts, name="ipopt", verbose=False)
         self.stats: dict[str, Any] = {"solves": 0, "parameter_updates": 0, "rebuilds": 0, "builds": 0,
                                       "last_iterations": None, "last_solve_s": None}
         first = None
@@ -112,16 +128,19 @@ class Editor:
         self.stats["setup_s"] = time.perf_counter() - t0
 
     def _make_preview(self, samples: int) -> None:
-        """The preview grid: the same problem on ``samples`` equal steps (``Problem.with_samples``), its own
-        parametric NLP, solved once: ``spacetime.solve`` with its default strategy from the current motion
-        resampled onto it, then the parametric NLP from that optimum (for its multipliers)."""
+        """The preview grid: the same problem on ``samples`` equal steps (``Problem.with_samples``) with the
+        full grid's resolved formulation, its own parametric NLP, solved once: ``spacetime.solve`` with its
+        default strategy from the current motion resampled onto it, then the parametric NLP from that
+        optimum (for its multipliers)."""
         from .solver.solve import solve
 
         if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 3:
             raise SceneError("preview_samples", "a whole number of samples, at least 3, or None", samples)
         sub = Editor.__new__(Editor)
         sub._raw, sub._dir, sub._options = None, self._dir, self._options
-        sub._problem = self._problem.with_samples(int(samples))
+        # formulated as the full grid is (its resolved choices, not the preview grid's own "auto" ones: on
+        # luxo-jump the linear friction rows of its fine steps, no dependent sticking rows)
+        sub._problem = self._problem.with_samples(int(samples)).replaced(formulation=self._cp.tr.formulation)
         sub.stats = {"solves": 0, "parameter_updates": 0, "rebuilds": 0, "builds": 0,
                      "last_iterations": None, "last_solve_s": None}
         sub._build()
@@ -131,6 +150,7 @@ class Editor:
         first = solve(sub._problem, self._options, init=self.motion)
         sub.motion = sub._solve(sub._pack(first), warm=False)
         self._preview, self.preview_motion = sub, sub.motion
+        self._cp.solver_variant(False, None, self._settle_warm)  # (the settle's, built now)
         self._preview_ref = None if sub._x is None else sub._x.copy()
 
     # -- the built NLP ---------------------------------------------------------------------------------
@@ -148,7 +168,10 @@ class Editor:
             # (a QP, the jet particle's: IPOPT evaluates its derivatives once per solve)
             self._warm.update({"ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes",
                                "ipopt.jac_d_constant": "yes"})
+        self._settle_warm = {**self._warm, **SETTLE_OPTIONS}
         cp.solver_variant(False, None, self._warm)  # built now, not on the first edit
+        if getattr(self, "_preview", None) is not None:  # (a rebuild of an editor with a preview grid)
+            cp.solver_variant(False, None, self._settle_warm)
         self.stats["builds"] += 1
 
     def _pack(self, m: Motion) -> np.ndarray:
@@ -163,19 +186,22 @@ class Editor:
         tr = self._cp.tr
         lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
         if self._window is not None and self._x is not None:
-            t0, t1 = self._window
-            t = tr.times[tr.x_stage]
-            eps = 1e-9 * max(tr.problem.duration, 1.0)
-            out = (t < t0 - eps) | (t > t1 + eps)
+            held = getattr(self, "_outside", None)  # (the window, its NLP, the unknowns outside it)
+            if held is None or held[0] != self._window or held[1] is not tr:
+                t0, t1 = self._window
+                t = tr.times[tr.x_stage]
+                eps = 1e-9 * max(tr.problem.duration, 1.0)
+                held = self._outside = (self._window, tr, (t < t0 - eps) | (t > t1 + eps))
+            out = held[2]
             lbx[out] = ubx[out] = self._x[out]
         return lbx, ubx
 
-    def _solve(self, x0: np.ndarray | None, warm: bool, on_iterate=None) -> Motion:
+    def _solve(self, x0: np.ndarray | None, warm: bool, on_iterate=None, options: dict | None = None) -> Motion:
         cp = self._cp
         lbx, ubx = self._bounds()
         kw: dict[str, Any] = {"on_iterate": on_iterate} if on_iterate is not None else {}
         if warm and self._lam_g is not None:
-            kw |= {"lam_x0": self._lam_x, "lam_g0": self._lam_g, "warm_options": self._warm}
+            kw |= {"lam_x0": self._lam_x, "lam_g0": self._lam_g, "warm_options": options or self._warm}
         t0 = time.perf_counter()
         m = cp.solve(x0=x0, lbx=lbx, ubx=ubx, **kw)
         fixed = lbx == ubx
@@ -255,15 +281,17 @@ class Editor:
     def settle(self, on_iterate=None) -> Motion:
         """The full-resolution re-solve of the edits solved so far on the preview grid only, warm: primal
         start the last full-resolution optimum plus the preview's change since it (interpolated in time
-        onto the full grid), multipliers the last optimum's. Returns ``motion`` (unchanged when not
-        ``stale``)."""
+        onto the full grid), multipliers the last optimum's, IPOPT's options ``SETTLE_OPTIONS``. Returns
+        ``motion`` (unchanged when not ``stale``)."""
         if not self._stale:
             return self.motion
         return self._solve_full(on_iterate)
 
     def _solve_full(self, on_iterate=None, warm: bool = True) -> Motion:
         self._active_cp = self._cp
-        m = self._solve(self._start(), warm=warm, on_iterate=on_iterate)
+        x0 = self._start()
+        moved = x0 is not None and self._x is not None and x0 is not self._x  # (by the preview's change)
+        m = self._solve(x0, warm=warm, on_iterate=on_iterate, options=self._settle_warm if moved else None)
         self.motion = m
         if m.status == "optimal":
             self._stale = False

@@ -100,9 +100,9 @@ class CompiledProblem:
         self._nlp = nlp
         self.parametric = "p" in nlp  # goal targets and weights are parameters (Transcription(parametric=True))
         if self.parametric:  # then g and the costs are evaluated at the transcription's current p_values
-            from ..transcription.nlp import _WithParameters
+            from ..transcription.parametric import WithParameters
 
-            self._g = _WithParameters(ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]]), self.tr)
+            self._g = WithParameters(ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]]), self.tr)
         else:
             self._g = ca.Function("g", [nlp["x"]], [nlp["g"]])
         self._plugin, self._opts = self.options.plugin()
@@ -114,8 +114,7 @@ class CompiledProblem:
             # Models made of small SX stage functions (articulated figures) evaluate their derivatives
             # several times faster once CasADi expands the MX graph to SX (docs/decisions/014-solver-derivatives-and-compilation.md).
             self._opts["expand"] = True
-            if self.tr.formulation.stagewise and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts) \
-                    and not self.parametric:  # (the stage derivatives take no parameters)
+            if self.tr.formulation.stagewise and self._plugin == "ipopt" and not {"jac_g", "hess_lag"} & set(self._opts):
                 # ... but deriving the whole expanded graph is most of the build: the Newtonian rows are
                 # differentiated once per stage instead. Compiled (compile=True, or "auto" on large NLPs:
                 # SolverOptions.compiles) are only those two stage functions (codegen.compiled_function).

@@ -44,6 +44,7 @@ from .compilers import cost_compiler, goal_compiler, register_cost_compiler, reg
 from .grid import TimeGrid
 from .layout import Layout
 from .models import Step, SymbolicModel, symbolic_model
+from .parametric import WithParameters
 from .rows import DYNAMICS, MANIFOLD, Rows, add_dynamics, inverse_dynamics, residuals  # noqa: F401
 from .rows import weak_block, weak_rows, weak_test_of
 from .shared import SharedDynamics
@@ -378,7 +379,7 @@ class Transcription:
             "g_scale_h2": cat([np.full(len(b.lb), b.scale_h2) for b in blocks]).astype(bool) if blocks else np.zeros(0, bool),
             "cost_names": cost_names, "perm": perm,
             "costs": ca.Function("costs", [self.w], [ca.vertcat(*cost_vals) if cost_vals else ca.MX(0, 1)])
-            if not self._params else _WithParameters(ca.Function(
+            if not self._params else WithParameters(ca.Function(
                 "costs", [self.w, self.p], [ca.vertcat(*cost_vals) if cost_vals else ca.MX(0, 1)]), self),
         }
         if self._params:
@@ -490,16 +491,6 @@ class Transcription:
         if capped:
             rep["capped"] = capped
         return rep
-
-
-class _WithParameters:
-    """A Function of (w, p) called as one of w: p is the transcription's current ``p_values``."""
-
-    def __init__(self, fun: ca.Function, tr: Transcription):
-        self.fun, self.tr = fun, tr
-
-    def __call__(self, x):
-        return self.fun(x, self.tr.p_values)
 
 
 def transcribe(problem: Problem, formulation: Formulation | None = None,
