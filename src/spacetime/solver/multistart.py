@@ -24,6 +24,12 @@ Settings: ``settings.MultistartSettings`` (the reasons for its defaults: docs/de
 4. Fallbacks: when no start ended optimal, the statically balanced poses ("static") through the same grids;
    then, contact-free, the problem on 2n - 1 samples by this same strategy (``finer_rescues`` deep) and this
    grid warm from its optimum ("finer, back").
+5. Limit continuation (``limit_continuation``; when nothing above ended optimal and the figure has torque
+   bounds): the problem with its actuators' ranges widened ``limit_scales[0]`` times, solved from the start
+   asked for (else "static"), then tightened step by step to the problem's own ranges, each solve warm from
+   the last optimum. A swing-up whose limit binds most of the time has no start near a feasible motion
+   (the straight line needs many times the limit); with room to spare it solves, and each tightening
+   moves the optimum a little. Only the solve at the problem's own ranges can be returned.
 """
 
 from __future__ import annotations
@@ -246,8 +252,12 @@ class Multistart:
         options = ctx.options
         if options.shared is None:  # this solve's grids share one store (a nested solve: its caller's)
             options = replace(options, shared=SharedDynamics())
-        _, m = _multistart(_Pass(ctx, options, ctx.request.keep_best, resolution_check), ctx.problem,
-                           ctx.request.init, depth)
+        ps = _Pass(ctx, options, ctx.request.keep_best, resolution_check)
+        _, m = _multistart(ps, ctx.problem, ctx.request.init, depth)
+        if not m.ok and not ctx.stopped():
+            _, lc = limit_continuation(ps, ctx.problem, ctx.request.init)
+            if lc is not None and better(lc, m):
+                m = lc
         ctx.choose(m, "multistart", since)
         return m
 
@@ -261,6 +271,73 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
     m = Multistart().run(ctx, resolution_check, finer_rescue)
     m.solve_log = list(ctx.log)
     return m
+
+
+def limit_bounds(tr, names: set[str], scale: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """(lbx, ubx) of ``tr`` with the bounds the torque-bound goals ``names`` put on unknowns widened ``scale``
+    times about zero (about their middle for a range that does not contain zero); None when those goals
+    bound no unknown (rows, or no actuator with a range)."""
+    ix = np.array([k for k, t in enumerate(tr.x_term) if t in names], int)
+    if ix.size == 0:
+        return None
+    lo, hi = tr.lbx[ix], tr.ubx[ix]
+    mid = np.where((lo <= 0) & (hi >= 0), 0.0, 0.5 * (lo + hi))
+    lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
+    lbx[ix] = np.where(np.isfinite(lo), mid + scale * (lo - mid), lo)
+    ubx[ix] = np.where(np.isfinite(hi), mid + scale * (hi - mid), hi)
+    return lbx, ubx
+
+
+def limit_continuation(ps: _Pass, problem: Problem, init) -> tuple[str | None, Motion | None]:
+    """Step 5 (module docstring) on the problem's own grid: (label, motion) of the solve at the problem's own
+    ranges, or (None, None) when the figure has no torque bound on its unknowns or the widened problem does
+    not solve. A tightening step that fails is retried halfway (geometrically) from the last optimum, at
+    most ``limit_bisections`` times in all."""
+    from ..terms.articulated import TorqueBound
+
+    names = {g.name for g in problem.goals if isinstance(g, TorqueBound)}
+    if not names:
+        return None, None
+    s = ps.settings
+    cp = CompiledProblem(problem, ps.options, keep_best=ps.keep_best)
+    first = s.limit_scales[0] if s.limit_scales else 1.0
+    if limit_bounds(cp.tr, names, first) is None:
+        return None, None
+    on = ps.ctx.on_iterate
+
+    def solve_at(scale: float, start, label: str) -> Motion:
+        lbx, ubx = (None, None) if scale == 1.0 else limit_bounds(cp.tr, names, scale)
+        m = cp.solve(init=start, lbx=lbx, ubx=ubx, on_iterate=on)
+        ps.record(label, problem.n, m, cp)
+        return m
+
+    prev = None
+    for name, start in (("linear" if _is_default(init) else "given", init), ("static", "static")):
+        m = solve_at(first, start, f"limits x{first:g} from {name}")
+        if m.ok:
+            prev = m
+            break
+        if ps.ctx.stopped():
+            return None, None
+    if prev is None:
+        return None, None
+    if first == 1.0:
+        return f"limits x1 from {name}", prev
+    done, todo, left = first, [x for x in s.limit_scales[1:] if x < first] + [1.0], s.limit_bisections
+    while todo and not ps.ctx.stopped():
+        scale = todo[0]
+        m = solve_at(scale, prev, f"limits x{scale:.4g}")
+        if m.ok:
+            prev, done = m, scale
+            todo.pop(0)
+            if scale == 1.0:
+                return "limits x1", m
+        elif left > 0:
+            left -= 1
+            todo.insert(0, float(np.sqrt(done * scale)))
+        else:
+            return ("limits x1", m) if scale == 1.0 else (None, None)
+    return None, None
 
 
 def _finer_rescue(ps: _Pass, problem: Problem, init, depth: int) -> tuple[str | None, Motion | None]:

@@ -22,6 +22,9 @@ class MultistartSettings:
     ``fine_from_start_factor`` times the coarse intervals is solved from the start the coarse grid ranked
     best, with ``fine_ipopt_options`` added under the user's own.
     The alternating start adds ``alt_amplitude`` times each DOF's range times sin(``alt_mode`` pi t / T).
+    Limit continuation (the last fallback, on figures with torque bounds): the actuators' ranges x each of
+    ``limit_scales`` in turn (loosest first) and then x 1, each solve warm from the last optimum; a step
+    that fails is halved (geometrically) at most ``limit_bisections`` times in all.
     """
 
     up_max_samples: int = 1001
@@ -38,6 +41,8 @@ class MultistartSettings:
     up_max_iter: int = 60
     alt_amplitude: float = 0.5
     alt_mode: int = 2
+    limit_scales: tuple = (4.0, 2.0, 1.5, 1.25, 1.1)
+    limit_bisections: int = 4
 
 
 @dataclass(frozen=True)

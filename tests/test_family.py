@@ -1,0 +1,87 @@
+"""Problems of the held-out family (benchmarks/family.py) that the default strategy once failed."""
+
+import numpy as np
+
+from spacetime.io.scene import load_scene
+from spacetime.solver import solve
+from spacetime.solver.multistart import limit_bounds
+from spacetime.terms.articulated import TorqueBound
+from spacetime.transcription import transcribe
+
+PENDULUM = """<mujoco model="pendulum">
+  <option gravity="0 0 -9.81"/>
+  <worldbody>
+    <body name="pole">
+      <joint name="hinge" type="hinge" axis="0 1 0"/>
+      <geom type="capsule" fromto="0 0 0 0 0 -1" size="0.02" mass="1"/>
+    </body>
+  </worldbody>
+  <actuator><motor name="torque" joint="hinge" ctrllimited="true" ctrlrange="-{lim} {lim}"/></actuator>
+</mujoco>
+"""
+
+SCENE = """[character]
+type = "mjcf"
+model = "pendulum.xml"
+[time]
+duration = {T}
+samples = {n}
+[[constraint]]
+type = "pose"
+at = "start"
+value = [0.0]
+[[constraint]]
+type = "pose"
+at = "end"
+value = [3.141592653589793]
+[[constraint]]
+type = "rest"
+at = "start"
+[[constraint]]
+type = "rest"
+at = "end"
+[[constraint]]
+name = "limit"
+type = "torque_bound"
+[[objective]]
+type = "effort"
+"""
+
+
+def _pendulum(tmp_path, lim: float, T: float, n: int):
+    (tmp_path / "pendulum.xml").write_text(PENDULUM.format(lim=lim))
+    (tmp_path / "s.toml").write_text(SCENE.format(T=T, n=n))
+    return load_scene(tmp_path / "s.toml").problem
+
+
+def test_limit_bounds_widen_only_the_torque_bounds(tmp_path):
+    p = _pendulum(tmp_path, 0.8, 6.0, 11)
+    tr = transcribe(p)
+    names = {g.name for g in p.goals if isinstance(g, TorqueBound)}
+    lbx, ubx = limit_bounds(tr, names, 4.0)
+    bound = np.array([t == "limit" for t in tr.x_term])
+    assert bound.sum() == 9                                          # the interior samples' torques
+    assert np.allclose(lbx[bound], -3.2) and np.allclose(ubx[bound], 3.2)
+    assert np.array_equal(lbx[~bound], tr.lbx[~bound]) and np.array_equal(ubx[~bound], tr.ubx[~bound])
+    assert limit_bounds(tr, {"no such goal"}, 4.0) is None
+
+
+def test_torque_limited_swing_up_is_found_feasible(tmp_path):
+    """A pendulum swing-up with |u| <= 0.8 N m in 6 s (m g l / 2 = 4.9 N m: it pumps; u = 0.8 sign(w) gains
+    the upright's energy in 5.2 s, so the problem is feasible). Every start of the multi-start and its
+    finer-grid rescue end "infeasible": the straight line needs up to 6 times the limit. The limit
+    continuation (ranges x 4, tightened warm to x 1) reaches an optimum at the problem's own limits, with
+    the limit binding over most of the motion."""
+    p = _pendulum(tmp_path, 0.8, 6.0, 61)
+    m = solve(p)
+    assert m.ok, (m.status, [(r.label, r.status) for r in m.solve_log])
+    chosen = [r for r in m.solve_log if r.chosen]
+    assert [r.label for r in chosen] == ["limits x1"]
+    before = m.solve_log[:next(k for k, r in enumerate(m.solve_log) if r.label.startswith("limits"))]
+    assert before and not any(r.status == "optimal" for r in before)      # the fallback only ran when needed
+    u = m.forces["torque"][1:-1, 0]
+    assert np.max(np.abs(u)) <= 0.8 + 1e-6
+    assert np.mean(np.abs(u) >= 0.8 - 1e-3) >= 0.5                       # the limit binds most of the time
+    swings = int(np.sum(np.diff(np.sign(np.diff(m.q[:, 0]))) != 0))
+    assert swings >= 3, swings
+    assert abs(m.q[-1, 0] - np.pi) < 1e-6
