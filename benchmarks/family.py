@@ -21,9 +21,12 @@ probed independently by continuation on its actuator limits: the same scene with
 limits; an optimum there proves the problem feasible.
 
     PYTHONPATH=src python benchmarks/family.py [--only SUBSTRING ...] [--no-luxo] [--no-probe] [--name family]
+        [--no-remedy] [--before OTHER.json] [--render NAME.json]
 
 writes benchmarks/results/NAME.txt (the table and the summary line "default strategy: X/Y validated
-optima") and NAME.json.
+optima") and NAME.json. An optimum that validate fails is also solved with error control (``[time]
+tolerance = REMEDY_TOLERANCE``, column "with tolerance"). ``--before`` puts another run's status and verdict
+beside each problem (the same script on an older tree: ``PYTHONPATH=OLD/src``).
 """
 
 from __future__ import annotations
@@ -159,7 +162,7 @@ def cartpole_cases() -> list[Case]:
     xml0 = (EX / "cartpole.xml").read_text()
     out = []
     for d, T, F in ((1.0, 2.0, 12.0), (1.0, 2.0, 8.0), (0.5, 2.0, 10.0), (1.5, 2.0, 20.0), (0.0, 2.0, 10.0),
-                    (1.0, 3.0, 5.0), (1.0, 4.0, 3.0), (1.5, 1.5, 20.0)):
+                    (1.0, 3.0, 5.0), (1.0, 4.5, 3.0), (1.5, 1.5, 20.0)):
         xml = xml0.replace('ctrlrange="-20 20"', f'ctrlrange="-{F:g} {F:g}"')
         toml = SWING_UP.format(model="cartpole.xml", duration=T, samples=101, start="[0.0, 0.0]",
                                end=f"[{d}, 3.141592653589793]",
@@ -264,7 +267,7 @@ def probe(case: Case, folder: Path) -> dict:
                 probe_time=time.perf_counter() - t0, probe_motion=m)
 
 
-def run_case(case: Case, folder: Path, do_probe: bool) -> dict:
+def run_case(case: Case, folder: Path, do_probe: bool, remedy: bool = True) -> dict:
     from spacetime.run import run_scene
 
     path = write_case(case, folder)
@@ -281,7 +284,7 @@ def run_case(case: Case, folder: Path, do_probe: bool) -> dict:
                cost=float(m.objective), iterations=int(iters), time=wall, max_violation=float(m.max_violation))
     code, worst = judge_motion(m)
     row.update(validate=code, worst_check=worst, validated=bool(m.ok and code == 0))
-    if m.ok and code != 0:  # an optimum validate fails: with error control ([time] tolerance) instead?
+    if remedy and m.ok and code != 0:  # an optimum validate fails: with error control ([time] tolerance) instead?
         tol_case = Case(case.name, case.family, case.toml.replace("[time]\n", f"[time]\ntolerance = {REMEDY_TOLERANCE:g}\n", 1),
                         case.xml, case.model)
         t1 = time.perf_counter()
@@ -304,10 +307,15 @@ COLS = [("name", "problem", ""), ("samples_solved", "n", "d"), ("status", "statu
         ("worst_check", "worst failing check", "")]
 
 
-def render(rows: list[dict]) -> str:
+def render(rows: list[dict], before: dict[str, dict] | None = None) -> str:
+    """The table (with a "before" column from another run's rows by name, when given) and the summary."""
     shown = []
+    cols = COLS if not before else COLS[:1] + [("before", "before: status, validate", "")] + COLS[1:]
     for r in rows:
         r = dict(r)
+        b = (before or {}).get(r["name"])
+        if b is not None:
+            r["before"] = f"{b['status']} {b['cost']:.4g}, {b['validate']}"
         if "probe_status" in r:
             r["probe"] = (f"{r['probe_status']} {r['probe_cost']:.4g}" + (
                 f" (validate {r['probe_validate']})" if "probe_validate" in r else ""))
@@ -315,7 +323,15 @@ def render(rows: list[dict]) -> str:
             r["tol"] = f"{r['tol_status']} n={r['tol_samples']} {r['tol_cost']:.4g} validate {r['tol_validate']}"
         shown.append(r)
     ok = sum(r.get("validated", False) for r in rows)
-    return table(shown, COLS) + f"\n\ndefault strategy: {ok}/{len(rows)} validated optima\n"
+    summary = f"default strategy: {ok}/{len(rows)} validated optima"
+    if before:
+        was = [b for b in (before.get(r["name"]) for r in rows) if b is not None]
+        summary += f" (before, on the {len(was)} problems it ran: {sum(b.get('validated', False) for b in was)})"
+    fixed = sum(r.get("validated", False) or (r.get("tol_status") == "optimal" and r.get("tol_validate") == 0)
+                for r in rows)
+    summary += (f"\nwith error control ([time] tolerance = {REMEDY_TOLERANCE:g}) where validate failed an optimum: "
+                f"{fixed}/{len(rows)} validated optima")
+    return table(shown, cols) + f"\n\n{summary}\n"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -323,28 +339,44 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="*", default=None, help="Run the problems whose name contains one of these.")
     ap.add_argument("--no-luxo", action="store_true", help="Skip the Luxo jumps (15-60 s each).")
     ap.add_argument("--no-probe", action="store_true", help="Do not probe the feasibility of failures.")
+    ap.add_argument("--no-remedy", action="store_true", help="Do not solve again with error control the optima "
+                    "validate fails (on a Luxo jump that takes minutes).")
     ap.add_argument("--name", default="family", help="Results file name under benchmarks/results/.")
+    ap.add_argument("--before", type=Path, default=None, help="Another run's NAME.json: its status and verdict "
+                    "shown beside each problem (e.g. the same script run on an older tree's sources).")
+    ap.add_argument("--render", type=Path, default=None, help="Only render this run's NAME.json (with --before).")
     a = ap.parse_args(argv)
+    before = None if a.before is None else {r["name"]: r for r in json.loads(a.before.read_text())["rows"]}
+    if a.render is not None:
+        data = json.loads(a.render.read_text())
+        text = render(data["rows"], before)
+        (RESULTS / f"{a.name}.txt").write_text(text)
+        print(text)
+        return 0
     cases = all_cases()
     if a.no_luxo:
         cases = [c for c in cases if c.family != "luxo"]
     if a.only:
         cases = [c for c in cases if any(s in c.name for s in a.only)]
     rows = []
+    RESULTS.mkdir(exist_ok=True)
+
+    def save() -> None:  # after every problem, so that an interrupted run keeps what it measured
+        (RESULTS / f"{a.name}.json").write_text(json.dumps(
+            {"meta": dict(when=time.strftime("%Y-%m-%d %H:%M:%S"), probe_scales=PROBE_SCALES), "rows": rows},
+            indent=1, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
+
     with tempfile.TemporaryDirectory(prefix="spacetime-family-") as tmp:
         for i, c in enumerate(cases):
-            row = run_case(c, Path(tmp) / f"case{i:02d}", not a.no_probe)
+            row = run_case(c, Path(tmp) / f"case{i:02d}", not a.no_probe, not a.no_remedy)
             rows.append(row)
+            save()
             print(f"{c.name}: {row.get('status')} cost {row.get('cost', float('nan')):.5g} "
                   f"validate {row.get('validate')} {row.get('time', 0):.1f} s {row.get('worst_check', '')}"
                   + (f" | probe {row['probe_status']} {row['probe_cost']:.5g}" if "probe_status" in row else ""),
                   flush=True)
-    RESULTS.mkdir(exist_ok=True)
-    text = render(rows)
+    text = render(rows, before)
     (RESULTS / f"{a.name}.txt").write_text(text)
-    (RESULTS / f"{a.name}.json").write_text(json.dumps(
-        {"meta": dict(when=time.strftime("%Y-%m-%d %H:%M:%S"), probe_scales=PROBE_SCALES), "rows": rows},
-        indent=1, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
     print(text)
     return 0
 

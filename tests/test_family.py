@@ -85,3 +85,19 @@ def test_torque_limited_swing_up_is_found_feasible(tmp_path):
     swings = int(np.sum(np.diff(np.sign(np.diff(m.q[:, 0]))) != 0))
     assert swings >= 3, swings
     assert abs(m.q[-1, 0] - np.pi) < 1e-6
+
+
+def test_widened_problem_holds_every_motor_within_scale_times_its_range():
+    from pathlib import Path
+
+    from spacetime.solver.multistart import widened
+
+    ex = Path(__file__).resolve().parents[1] / "examples"
+    p = load_scene(ex / "acrobot.toml").problem
+    w = [g for g in widened(p, 2.0).goals if isinstance(g, TorqueBound)]
+    assert [(g.actuators, g.max) for g in w] == [(("elbow",), 16.0)]                  # |u| <= 8 N m, x 2
+    p = load_scene(ex / "luxo-jump.toml").problem                                     # hip, elbow 40, neck 20
+    w = [g for g in widened(p, 4.0).goals if isinstance(g, TorqueBound)]
+    assert {g.actuators[0]: g.max for g in w} == {"hip": 160.0, "elbow": 160.0, "neck": 80.0}
+    assert {g.name for g in w} == {g.name for g in p.goals if isinstance(g, TorqueBound)}
+    assert len(widened(p, 4.0).goals) == len(p.goals) + 2                             # one goal per motor

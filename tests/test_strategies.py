@@ -286,9 +286,12 @@ def _passes(s: dict, n: int, rescue: bool = True) -> tuple[list, list, list]:
     """The default strategy's log on an n-sample problem split into its passes, checked against its rules
     (spacetime.solver.multistart): the starts; the static guess, solved exactly when no start ended optimal on
     the n samples; the finer grid's rescue, exactly when the static guess did not either, ending with the
-    way back ("finer, back") exactly when the finer grid solved. Which pass a solve ends in is the solver's
+    way back ("finer, back") exactly when the finer grid solved; then the limit continuation ("limits ..."),
+    only when nothing before it ended optimal on the n samples. Which pass a solve ends in is the solver's
     (local optima, infeasible starts: the machine's floating point); that the rules hold is the strategy's."""
     solves = s["solves"]
+    lim = next((i for i, x in enumerate(solves) if x["candidate"].startswith("limits")), len(solves))
+    solves, limits = solves[:lim], solves[lim:]
     k = next((i for i, x in enumerate(solves) if x["candidate"].startswith(("static", "finer"))), len(solves))
     r = next((i for i, x in enumerate(solves) if x["candidate"].startswith("finer")), len(solves))
     starts, static, finer = solves[:k], solves[k:r], solves[r:]
@@ -306,6 +309,11 @@ def _passes(s: dict, n: int, rescue: bool = True) -> tuple[list, list, list]:
         assert all(x["candidate"].startswith("finer: ") for x in up)
         assert (finer[-1]["candidate"] == "finer, back") == solved(up, 2 * n - 1)
     chosen = s["chosen"]
+    if limits:
+        assert not any(x["samples"] == n and x["status"] == "optimal" for x in solves)
+        assert all(x["candidate"].startswith("limits") for x in limits)
+        if limits[-1]["candidate"] == "limits x1" and limits[-1]["status"] == "optimal":
+            assert chosen == "limits x1"
     if solved(starts):
         assert not chosen.startswith(("static", "finer"))
     elif solved(static):
@@ -537,9 +545,11 @@ def test_when_the_static_guess_fails_too_a_finer_grid_solves_and_hands_back():
     assert m.ok and m.max_violation < 1e-6 and len(m.times) == 51
     if finer:  # (measured: so here) the way back is chosen, the grid's only optimum
         assert _ms(m)["chosen"] == "finer, back"
-    # without the rescue the strategy goes no further than the static guess, and reports a failure as one
+    # without the rescue the strategy goes no further than the static guess and the limit continuation, and
+    # reports a failure as one
     from spacetime.solver.multistart import solve_multistart
 
     off = solve_multistart(acrobot.with_samples(51), finer_rescue=0)
     starts, static, finer = _passes(_ms(off), 51, rescue=False)
-    assert off.ok == any(x["samples"] == 51 and x["status"] == "optimal" for x in starts + static)
+    limits = [x for x in _ms(off)["solves"] if x["candidate"] == "limits x1"]
+    assert off.ok == any(x["samples"] == 51 and x["status"] == "optimal" for x in starts + static + limits)

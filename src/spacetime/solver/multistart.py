@@ -25,9 +25,8 @@ Settings: ``settings.MultistartSettings`` (the reasons for its defaults: docs/de
    then, contact-free, the problem on 2n - 1 samples by this same strategy (``finer_rescues`` deep) and this
    grid warm from its optimum ("finer, back").
 5. Limit continuation (``limit_continuation``; when nothing above ended optimal and the figure has torque
-   bounds): the problem with its actuators' ranges widened ``limit_scales[0]`` times, solved from the start
-   asked for (else "static"), then tightened step by step to the problem's own ranges, each solve warm from
-   the last optimum. A swing-up whose limit binds most of the time has no start near a feasible motion
+   bounds): the problem with its motors' ranges widened ``limit_scales[0]`` times, solved by steps 1 to 4,
+   then tightened step by step to the problem's own ranges, each solve warm from the last optimum. A swing-up whose limit binds most of the time has no start near a feasible motion
    (the straight line needs many times the limit); with room to spare it solves, and each tightening
    moves the optimum a little. Only the solve at the problem's own ranges can be returned.
 """
@@ -288,45 +287,62 @@ def limit_bounds(tr, names: set[str], scale: float) -> tuple[np.ndarray, np.ndar
     return lbx, ubx
 
 
+def widened(problem: Problem, scale: float) -> Problem:
+    """``problem`` with every motor's torque bound widened to |tau| <= ``scale`` x the larger end of its range
+    (a goal's ``max`` x ``scale``); muscles keep theirs. Contains the problem's own ranges for scale >= 1."""
+    from dataclasses import replace as _replace
+
+    from ..terms.articulated import TorqueBound
+
+    c = problem.character
+    motors = {a.name: a for a in getattr(c, "motors", [])}
+    goals = []
+    for g in problem.goals:
+        if not isinstance(g, TorqueBound):
+            goals.append(g)
+            continue
+        if g.max is not None:
+            goals.append(_replace(g, max=g.max * scale))
+            continue
+        for n in (g.actuators or tuple(motors)):
+            rng = motors[n].torque_range() if n in motors else None
+            if rng is not None:
+                goals.append(_replace(g, actuators=(n,), max=scale * max(abs(rng[0]), abs(rng[1]))))
+        muscles = tuple(n for n in g.actuators if n not in motors) if g.actuators else tuple(
+            a.name for a in getattr(c, "muscles", []) if a.ctrlrange is not None or a.forcerange is not None)
+        if muscles:
+            goals.append(_replace(g, actuators=muscles))
+    return problem.replaced(goals=goals)
+
+
 def limit_continuation(ps: _Pass, problem: Problem, init) -> tuple[str | None, Motion | None]:
-    """Step 5 (module docstring) on the problem's own grid: (label, motion) of the solve at the problem's own
-    ranges, or (None, None) when the figure has no torque bound on its unknowns or the widened problem does
-    not solve. A tightening step that fails is retried halfway (geometrically) from the last optimum, at
-    most ``limit_bisections`` times in all."""
+    """Step 5 (module docstring): (label, motion) of the solve at the problem's own ranges, or (None, None)
+    when the figure has no torque bound on its unknowns or the widened problem does not solve. The widened
+    problem (``widened``) is solved by steps 1 to 4 (its grids, its starts and the static one; no finer
+    rescue); each tightening is one warm solve on the problem's own grid with its bounds widened
+    (``limit_bounds``). A tightening step that fails is retried halfway (geometrically) from the last
+    optimum, at most ``limit_bisections`` times in all."""
     from ..terms.articulated import TorqueBound
 
     names = {g.name for g in problem.goals if isinstance(g, TorqueBound)}
-    if not names:
-        return None, None
     s = ps.settings
+    if not names or not s.limit_scales:
+        return None, None
+    first = s.limit_scales[0]
     cp = CompiledProblem(problem, ps.options, keep_best=ps.keep_best)
-    first = s.limit_scales[0] if s.limit_scales else 1.0
     if limit_bounds(cp.tr, names, first) is None:
         return None, None
     on = ps.ctx.on_iterate
-
-    def solve_at(scale: float, start, label: str) -> Motion:
-        lbx, ubx = (None, None) if scale == 1.0 else limit_bounds(cp.tr, names, scale)
-        m = cp.solve(init=start, lbx=lbx, ubx=ubx, on_iterate=on)
-        ps.record(label, problem.n, m, cp)
-        return m
-
-    prev = None
-    for name, start in (("linear" if _is_default(init) else "given", init), ("static", "static")):
-        m = solve_at(first, start, f"limits x{first:g} from {name}")
-        if m.ok:
-            prev = m
-            break
-        if ps.ctx.stopped():
-            return None, None
-    if prev is None:
+    loose = replace(ps, ctx=ps.ctx.derive(prefix=f"limits x{first:g}: "), keep_best=False)
+    _, prev = _multistart(loose, widened(problem, first), init, 0)
+    if not prev.ok or ps.ctx.stopped():
         return None, None
-    if first == 1.0:
-        return f"limits x1 from {name}", prev
     done, todo, left = first, [x for x in s.limit_scales[1:] if x < first] + [1.0], s.limit_bisections
     while todo and not ps.ctx.stopped():
         scale = todo[0]
-        m = solve_at(scale, prev, f"limits x{scale:.4g}")
+        lbx, ubx = (None, None) if scale == 1.0 else limit_bounds(cp.tr, names, scale)
+        m = cp.solve(init=prev, lbx=lbx, ubx=ubx, on_iterate=on)
+        ps.record(f"limits x{scale:.4g}", problem.n, m, cp)
         if m.ok:
             prev, done = m, scale
             todo.pop(0)
