@@ -219,8 +219,8 @@ PENDULUM = """
 
 def test_torque_limited_swing_up_validates(tmp_path):
     """A pendulum swing-up over 6 s with several pumping swings (its optimum peaks at 1.08 N m, against
-    m g l / 2 = 4.9 N m to hold it level; the 2 N m limit does not bind -- tighter limits, 0.6 and 0.8 N m,
-    are reported infeasible by the default strategy, the issue's robustness bug): its open-loop replay ends
+    m g l / 2 = 4.9 N m to hold it level; the 2 N m limit does not bind -- tighter ones that bind most of the
+    time are tests/test_family.py's): its open-loop replay ends
     0.116 rad off (measured), above the former fixed 0.05 rad threshold, although the motion is physical:
     its one-interval replays' local errors sum to 0.0215, and amplified by MuJoCo's |Phi(T, 0)| = 89 they
     explain the end. validate passes it."""
