@@ -24,6 +24,11 @@ Settings: ``settings.MultistartSettings`` (the reasons for its defaults: docs/de
 4. Fallbacks: when no start ended optimal, the statically balanced poses ("static") through the same grids;
    then, contact-free, the problem on 2n - 1 samples by this same strategy (``finer_rescues`` deep) and this
    grid warm from its optimum ("finer, back").
+5. Limit continuation (``limit_continuation``; when nothing above ended optimal and the figure has torque
+   bounds): the problem with its motors' ranges widened ``limit_scales[0]`` times, solved by steps 1 to 4,
+   then tightened step by step to the problem's own ranges, each solve warm from the last optimum. A swing-up whose limit binds most of the time has no start near a feasible motion
+   (the straight line needs many times the limit); with room to spare it solves, and each tightening
+   moves the optimum a little. Only the solve at the problem's own ranges can be returned.
 """
 
 from __future__ import annotations
@@ -249,8 +254,12 @@ class Multistart:
         options = ctx.options
         if options.shared is None:  # this solve's grids share one store (a nested solve: its caller's)
             options = replace(options, shared=SharedDynamics())
-        _, m = _multistart(_Pass(ctx, options, ctx.request.keep_best, resolution_check), ctx.problem,
-                           ctx.request.init, depth)
+        ps = _Pass(ctx, options, ctx.request.keep_best, resolution_check)
+        _, m = _multistart(ps, ctx.problem, ctx.request.init, depth)
+        if not m.ok and not ctx.stopped():
+            _, lc = limit_continuation(ps, ctx.problem, ctx.request.init)
+            if lc is not None and better(lc, m):
+                m = lc
         ctx.choose(m, "multistart", since)
         return m
 
@@ -264,6 +273,90 @@ def solve_multistart(problem: Problem, options: SolverOptions | None = None, *, 
     m = Multistart().run(ctx, resolution_check, finer_rescue)
     m.solve_log = list(ctx.log)
     return m
+
+
+def limit_bounds(tr, names: set[str], scale: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """(lbx, ubx) of ``tr`` with the bounds the torque-bound goals ``names`` put on unknowns widened ``scale``
+    times about zero (about their middle for a range that does not contain zero); None when those goals
+    bound no unknown (rows, or no actuator with a range)."""
+    ix = np.array([k for k, t in enumerate(tr.x_term) if t in names], int)
+    if ix.size == 0:
+        return None
+    lo, hi = tr.lbx[ix], tr.ubx[ix]
+    mid = np.where((lo <= 0) & (hi >= 0), 0.0, 0.5 * (lo + hi))
+    lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
+    lbx[ix] = np.where(np.isfinite(lo), mid + scale * (lo - mid), lo)
+    ubx[ix] = np.where(np.isfinite(hi), mid + scale * (hi - mid), hi)
+    return lbx, ubx
+
+
+def widened(problem: Problem, scale: float) -> Problem:
+    """``problem`` with every motor's torque bound widened to |tau| <= ``scale`` x the larger end of its range
+    (a goal's ``max`` x ``scale``); muscles keep theirs. Contains the problem's own ranges for scale >= 1."""
+    from dataclasses import replace as _replace
+
+    from ..terms.articulated import TorqueBound
+
+    c = problem.character
+    motors = {a.name: a for a in getattr(c, "motors", [])}
+    goals = []
+    for g in problem.goals:
+        if not isinstance(g, TorqueBound):
+            goals.append(g)
+            continue
+        if g.max is not None:
+            goals.append(_replace(g, max=g.max * scale))
+            continue
+        for n in (g.actuators or tuple(motors)):
+            rng = motors[n].torque_range() if n in motors else None
+            if rng is not None:
+                goals.append(_replace(g, actuators=(n,), max=scale * max(abs(rng[0]), abs(rng[1]))))
+        muscles = tuple(n for n in g.actuators if n not in motors) if g.actuators else tuple(
+            a.name for a in getattr(c, "muscles", []) if a.ctrlrange is not None or a.forcerange is not None)
+        if muscles:
+            goals.append(_replace(g, actuators=muscles))
+    return problem.replaced(goals=goals)
+
+
+def limit_continuation(ps: _Pass, problem: Problem, init) -> tuple[str | None, Motion | None]:
+    """Step 5 (module docstring): (label, motion) of the solve at the problem's own ranges, or (None, None)
+    when the figure has no torque bound on its unknowns or the widened problem does not solve. The widened
+    problem (``widened``) is solved by steps 1 to 4 (its grids, its starts and the static one; no finer
+    rescue); each tightening is one warm solve on the problem's own grid with its bounds widened
+    (``limit_bounds``). A tightening step that fails is retried halfway (geometrically) from the last
+    optimum, at most ``limit_bisections`` times in all."""
+    from ..terms.articulated import TorqueBound
+
+    names = {g.name for g in problem.goals if isinstance(g, TorqueBound)}
+    s = ps.settings
+    if not names or not s.limit_scales:
+        return None, None
+    first = s.limit_scales[0]
+    cp = CompiledProblem(problem, ps.options, keep_best=ps.keep_best)
+    if limit_bounds(cp.tr, names, first) is None:
+        return None, None
+    on = ps.ctx.on_iterate
+    loose = replace(ps, ctx=ps.ctx.derive(prefix=f"limits x{first:g}: "), keep_best=False)
+    _, prev = _multistart(loose, widened(problem, first), init, 0)
+    if not prev.ok or ps.ctx.stopped():
+        return None, None
+    done, todo, left = first, [x for x in s.limit_scales[1:] if x < first] + [1.0], s.limit_bisections
+    while todo and not ps.ctx.stopped():
+        scale = todo[0]
+        lbx, ubx = (None, None) if scale == 1.0 else limit_bounds(cp.tr, names, scale)
+        m = cp.solve(init=prev, lbx=lbx, ubx=ubx, on_iterate=on)
+        ps.record(f"limits x{scale:.4g}", problem.n, m, cp)
+        if m.ok:
+            prev, done = m, scale
+            todo.pop(0)
+            if scale == 1.0:
+                return "limits x1", m
+        elif left > 0:
+            left -= 1
+            todo.insert(0, float(np.sqrt(done * scale)))
+        else:
+            return ("limits x1", m) if scale == 1.0 else (None, None)
+    return None, None
 
 
 def _finer_rescue(ps: _Pass, problem: Problem, init, depth: int) -> tuple[str | None, Motion | None]:
