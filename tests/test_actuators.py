@@ -252,3 +252,29 @@ def test_floor_force_limit_holds_at_every_sample_and_binds(tmp_path):
     assert np.max(f) <= k * (1 + 1e-6)
     assert np.max(f) >= k * (1 - 1e-4)                      # it binds
     assert m.objective > free.objective * (1 + 1e-3)
+
+
+def test_unnamed_actuators_are_read_by_the_name_the_motion_gives_them(tmp_path):
+    """An MJCF motor without a name is ``actuator<i>`` in the motion's forces; validate's replays must
+    apply it (they applied nothing, and a correct gait failed every forward check)."""
+    import re
+
+    from typer.testing import CliRunner
+
+    from conftest import ROOT
+    from spacetime.cli import app
+    from spacetime.motion import Motion
+    from spacetime.validation.common import controls, model_of
+
+    xml = (ROOT / "examples" / "five-link-biped.xml").read_text()
+    (tmp_path / "five-link-biped.xml").write_text(re.sub(r'<motor name="[^"]*" ', "<motor ", xml))
+    (tmp_path / "walk.toml").write_text((ROOT / "examples" / "five-link-biped.toml").read_text())
+    out = tmp_path / "out"
+    r = CliRunner().invoke(app, ["solve", str(tmp_path / "walk.toml"), "--out", str(out), "-q"])
+    assert r.exit_code == 0, r.output
+    m = Motion.load(out)
+    assert sorted(m.forces) == ["actuator0", "actuator1", "actuator2", "actuator3"]
+    C = controls(m, model_of(m))
+    assert np.allclose(C[1:-1], np.column_stack([m.forces[f"actuator{a}"][1:-1, 0] for a in range(4)]))
+    r = CliRunner().invoke(app, ["validate", str(out)])
+    assert r.exit_code == 0, r.output

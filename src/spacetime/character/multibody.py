@@ -137,6 +137,14 @@ def _name(model, objtype, i: int, fallback: str) -> str:
     return nm if nm else fallback
 
 
+def actuator_name(model, a: int) -> str:
+    """The name actuator ``a`` of a compiled MuJoCo model goes by in a Motion's ``forces``: the MJCF's, or
+    ``actuator<a>`` when it has none. Every reader of a motion's actuation maps actuators by this."""
+    import mujoco
+
+    return _name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a, f"actuator{a}")
+
+
 @dataclass
 class Multibody(Character):
     """An articulated figure from an MJCF file.
@@ -185,7 +193,7 @@ class Multibody(Character):
     def _read(self, m) -> None:
         import mujoco
 
-        OB, OJ, OA = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR
+        OB, OJ = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT
         self.gravity = tuple(float(v) for v in m.opt.gravity)
         if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
             self.gravity = (0.0, 0.0, 0.0)
@@ -212,7 +220,7 @@ class Multibody(Character):
                 stiffness=float(m.jnt_stiffness[j]), springref=tuple(m.qpos_spring[qa:qa + nq])))
         acts: list[Actuator] = []
         for a in range(m.nu):
-            nm = _name(m, OA, a, f"actuator{a}")
+            nm = actuator_name(m, a)
             j = int(m.actuator_trnid[a, 0])
             kind = "muscle" if int(m.actuator_biastype[a]) == 1 else "motor"
             acts.append(Actuator(
@@ -362,8 +370,8 @@ def _check_supported(m, file: str) -> None:
     def bad(key: str, what: str, got: object = None):
         raise SceneError(key, what, got, file=file)
 
-    OT, OE, OA, OB, OJ = (mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_EQUALITY, mujoco.mjtObj.mjOBJ_ACTUATOR,
-                          mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT)
+    OT, OE, OB, OJ = (mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_EQUALITY, mujoco.mjtObj.mjOBJ_BODY,
+                      mujoco.mjtObj.mjOBJ_JOINT)
     if m.ntendon:
         bad(f"tendon {_name(m, OT, 0, 'tendon0')!r}", "no <tendon> elements (tendons are not modelled yet)",
             f"{m.ntendon} tendon(s)")
@@ -394,7 +402,7 @@ def _check_supported(m, file: str) -> None:
         if JOINT_TYPES[t] == "free" and m.body_parentid[m.jnt_bodyid[j]] != 0:
             bad(f"joint {nm!r}", "a free joint only on a body whose parent is the world", "a nested free joint")
     for a in range(m.nu):
-        nm = _name(m, OA, a, f"actuator{a}")
+        nm = actuator_name(m, a)
         key = f"actuator {nm!r}"
         if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
             bad(f"{key}.transmission", "a joint transmission (joint=...)", "tendon/site/body transmission")

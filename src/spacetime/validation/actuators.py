@@ -38,13 +38,15 @@ def _scene_terms(motion: Motion, kind: str) -> list[dict]:
 def actuator_check(motion: Motion, m=None) -> ActuatorReport:
     import mujoco
 
+    from ..character.multibody import actuator_name
+
     m = model_of(motion) if m is None else m
     Q = np.asarray(motion.q, float)
     t = np.asarray(motion.times, float)
     V, _ = _differences(m, Q, t)
     C = controls(motion, m)[1:-1]
     d = mujoco.MjData(m)
-    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"actuator{a}" for a in range(m.nu)]
+    names = [actuator_name(m, a) for a in range(m.nu)]
     speed, power, excess = {nm: 0.0 for nm in names}, {nm: 0.0 for nm in names}, {nm: 0.0 for nm in names}
     dof = [int(m.jnt_dofadr[m.actuator_trnid[a, 0]]) for a in range(m.nu)]
     for i in range(Q.shape[0] - 2):

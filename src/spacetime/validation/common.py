@@ -66,15 +66,16 @@ def discretization_of(motion: Motion) -> str:
 
 
 def controls(motion: Motion, m) -> np.ndarray:
-    """MuJoCo ctrl on every sample [n, nu] (motors: torque / gear; muscles: the target), ends held."""
-    import mujoco
+    """MuJoCo ctrl on every sample [n, nu] (motors: torque / gear; muscles: the target), ends held;
+    actuators are read by ``character.multibody.actuator_name`` (an unnamed one as ``actuator<a>``)."""
+    from ..character.multibody import actuator_name
 
     n = len(motion.times)
     C = np.zeros((n, m.nu))
     dt = spacings(motion.times)
     targets = motion.articulated.muscle_targets if motion.articulated is not None else None
     for a in range(m.nu):
-        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+        name = actuator_name(m, a)
         if name in motion.forces:
             col = np.asarray(motion.forces[name], float)[:, 0] / m.actuator_gear[a, 0]
         elif targets is not None and name in targets.actuators:
