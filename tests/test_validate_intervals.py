@@ -288,3 +288,20 @@ def test_error_control_says_when_it_stops_at_a_cap():
     ec = m.error_control
     assert not ec.met and ec.ended.startswith("round limit") and len(ec.rounds) == 2, ec
     assert ec.rounds[1]["error_sum"] < ec.rounds[0]["error_sum"]
+
+
+def test_a_point_mass_is_as_long_as_its_geometry():
+    """Translation errors are read in units of the figure's length: a point mass (every body's centre of
+    mass at one point) takes its geometry's size, not the 1 mm floor that made its errors look 50x larger."""
+    import mujoco
+
+    from spacetime.validation.intervals import figure_length
+
+    ball = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body name="ball"><joint type="slide" axis="1 0 0"/><joint type="slide" '
+        'axis="0 0 1"/><geom type="sphere" size="0.05" mass="1"/></body></worldbody></mujoco>')
+    assert figure_length(ball, np.zeros((3, 2))) == pytest.approx(0.05)
+    pendulum = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body name="rod"><joint type="hinge" axis="0 1 0"/><geom type="capsule" '
+        'fromto="0 0 0 0 0 -1" size="0.01" mass="1"/></body></worldbody></mujoco>')
+    assert figure_length(pendulum, np.zeros((1, 1))) == pytest.approx(0.5)  # its lever, not its geometry

@@ -87,7 +87,8 @@ class IntervalReport:
 
 def figure_length(m, Q: np.ndarray) -> float:
     """The figure's length L (m): the farthest body centre of mass from the figure's, over the samples, and at
-    least the farthest body centre of mass from its own body's frame (a single pinned link: its lever)."""
+    least the farthest body centre of mass from its own body's frame (a single pinned link: its lever); a
+    point mass (all of it at one point) has the size of its geometry, the farthest bounding sphere's reach."""
     import mujoco
 
     d = mujoco.MjData(m)
@@ -99,6 +100,10 @@ def figure_length(m, Q: np.ndarray) -> float:
         mujoco.mj_comPos(m, d)
         if heavy.any():
             length = max(length, float(np.max(np.linalg.norm(d.xipos[1:][heavy] - d.subtree_com[0], axis=1))))
+    if length < 1e-3:  # a point mass: the size of its geometry (bounding spheres), else 1 mm
+        own = m.geom_bodyid > 0
+        if own.any():
+            length = float(np.max(m.geom_rbound[own] + np.linalg.norm(m.geom_pos[own], axis=1)))
     return max(length, 1e-3)
 
 
