@@ -399,7 +399,7 @@ def _check_names(character: Character, term: Term, key: str) -> None:
         one_of(list(character.body_names), "bodies", term.body, "body")
     if isinstance(term, art.JointValue):
         one_of(dofs, "dofs", term.joint, "joint")
-    for field_name in ("dofs", "exclude", "negate"):
+    for field_name in ("dofs", "exclude", "negate", "exclude_velocity"):
         for d in getattr(term, field_name, ()) if isinstance(term, (art.Pose, art.Rest, art.Periodic)) else ():
             one_of(dofs, "dofs", d, field_name)
     if isinstance(term, (art.JointLimits, art.MaxStep)):
@@ -415,6 +415,17 @@ def _check_names(character: Character, term: Term, key: str) -> None:
                 raise SceneError(f"{key}.swap", "pairs of dofs as \"left=right\"", pair)
             one_of(dofs, "dofs", a.strip(), "swap")
             one_of(dofs, "dofs", b.strip(), "swap")
+        for pair in term.shift:
+            d, eq, off = str(pair).partition("=")
+            try:
+                float(off)
+            except ValueError:
+                eq = ""
+            if not eq:
+                raise SceneError(f"{key}.shift", "pairs of a dof and an offset as \"rootx=0.5\"", pair)
+            one_of(dofs, "dofs", d.strip(), "shift")
+            if d.strip() in term.exclude:
+                raise SceneError(f"{key}.shift", "dofs not also in 'exclude'", pair)
 
 
 # -- memory -------------------------------------------------------------------------------------------------

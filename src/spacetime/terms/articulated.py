@@ -199,16 +199,23 @@ class MidpointDynamics(_GridGuard):
 
 @dataclass(frozen=True)
 class Periodic(Goal):
-    """The state at the end equals the state at the start (positions and first-difference velocities).
+    """The state at the end equals the state at the start, relabelled and shifted:
+    q(T) = R q(0) + s and q'(T) = R q'(0), velocities the first differences at the ends divided by their steps.
 
     ``exclude``: dofs whose value may drift (e.g. the root's forward slide; its velocity still repeats).
     ``swap``: pairs ``"left=right"`` exchanged between start and end, ``negate``: dofs whose sign flips
-    (a mirrored gait).
+    (R: the permutation and signs; a half cycle of a mirrored gait). ``shift``: pairs ``"dof=offset"``, the
+    dof's end value its (relabelled) start value plus the offset (s; e.g. the forward slide advancing by the
+    distance walked, speed x duration). ``exclude_velocity``: dofs whose velocity is not repeated (e.g. a
+    floating root's, when a foot held on the floor at both ends already fixes it: repeating it as well poses
+    rows that the contacts imply to first order and contradict at second, which no solver can meet).
     """
 
     exclude: tuple[str, ...] = ()
     swap: tuple[str, ...] = ()
     negate: tuple[str, ...] = ()
+    shift: tuple[str, ...] = ()
+    exclude_velocity: tuple[str, ...] = ()
     kind: str = field(default="periodic", init=False, repr=False)
 
 

@@ -311,6 +311,10 @@ def _periodic(tr: Transcription, goal: Periodic) -> list[_Block]:
     for d in goal.negate:
         sign[dof(d, f"{key}.negate")] = -1.0
     excl = {_dof(c, d, f"{key}.exclude") for d in goal.exclude}
+    offset = np.zeros(c.nq)
+    for pair in goal.shift:
+        d, _, off = pair.partition("=")
+        offset[_dof(c, d.strip(), f"{key}.shift")] = float(off)
     # In velocity space: the same permutation and signs on hinge/slide dofs, identity elsewhere.
     vsrc = list(range(c.nv))
     vsign = np.ones(c.nv)
@@ -326,13 +330,21 @@ def _periodic(tr: Transcription, goal: Periodic) -> list[_Block]:
     for k in range(c.nq):
         if k in excl or k in qcomp:
             continue
-        rows.append(qe[k] - sign[k] * q0[src[k]])
+        rows.append(qe[k] - sign[k] * q0[src[k]] - offset[k])
     for o in quats:  # a rotation repeats when q_end = +-q_start: the vector part of q_start^* q_end
         if not any(o + k in excl for k in range(4)):
             rows.append(_qmul(_qconj(q0[o:o + 4]), qe[o:o + 4])[1:4])
     step = _step_function(c)
     v0, ve = step(q0, q1), step(qe1, qe)
-    rows.append(ve - ca.DM(vsign) * v0[vsrc])
+    if tr.grid.H is not None or not tr.grid.uniform:
+        # Steps that differ (a refined grid, free switch times): velocities = differences / steps, in units
+        # of the first nominal step so that the rows stay lengths.
+        h0 = float(tr.grid.steps[0])
+        v0, ve = v0 * (h0 / tr.step_of(0)), ve * (h0 / tr.step_of(n - 2))
+    vexcl = {scalar[dof(d, f"{key}.exclude_velocity")] for d in goal.exclude_velocity}
+    keep = [k for k in range(c.nv) if k not in vexcl]
+    if keep:
+        rows.append((ve - ca.DM(vsign) * v0[vsrc])[keep])
     R = ca.vertcat(*rows)
     T = tr.problem.duration
     return [_block(goal, R, 0.0, 0.0, np.full(R.shape[0], T), np.full(R.shape[0], n - 1))]

@@ -100,8 +100,10 @@ class MultibodyModel(SymbolicModel):
     def guess(self, problem, times: np.ndarray):
         """q: the poses the problem asks for at instants (``Pose``/``JointValue``), linear in between
         (quaternions normalized), qpos0 elsewhere -- except for underactuated figures fixed to the world,
-        which hold each keyframe until the next; forces: the transcription's least squares."""
-        from ..terms.articulated import JointValue, Pose
+        which hold each keyframe until the next; a dof that a ``Periodic`` goal shifts by s and no keyframe
+        names at the end goes linearly from its start value to it plus s (a gait's forward slide);
+        forces: the transcription's least squares."""
+        from ..terms.articulated import JointValue, Periodic, Pose
         from ..terms.timing import At
 
         c = self.character
@@ -116,6 +118,18 @@ class MultibodyModel(SymbolicModel):
                     keys.setdefault(r, []).append((t, v))
             elif isinstance(g, JointValue) and g.joint in c.dof_names:
                 keys.setdefault(c.dof_index(g.joint), []).append((t, g.value))
+        for g in problem.goals:
+            if not isinstance(g, Periodic) or g.is_soft:
+                continue
+            for pair in g.shift:
+                d, _, off = pair.partition("=")
+                r = c.dof_index(d.strip())
+                kv = keys.setdefault(r, [])
+                if not any(t >= problem.duration - 1e-12 for t, _ in kv):
+                    start = min(kv)[1] if kv else float(c.qpos0[r])
+                    kv.append((problem.duration, start + float(off)))
+                    if not kv[:-1]:
+                        kv.append((0.0, start))
         Q = np.tile(c.qpos0, (len(times), 1))
         actuated = {c.joints[a.joint].dadr for a in c.actuators}
         underactuated = len(actuated) < c.nv
