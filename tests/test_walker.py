@@ -1,5 +1,6 @@
-"""A planar walker (examples/walker2d.xml, built on gymnasium's Walker2d) walks: walker-walk.toml, one step of
-a periodic 1.0 m/s gait closed by the left/right mirror, solved on a small grid."""
+"""A planar walker (examples/walker2d.xml, built on gymnasium's Walker2d) walks and runs: walker-walk.toml, one
+step of a periodic 1.0 m/s gait, and walker-run.toml, one stride of a 2.0 m/s run with a flight phase, each
+closed by the left/right mirror, solved on a small grid."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from spacetime.validation import judge
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 RAW = tomllib.loads((EX / "walker-walk.toml").read_text())
+RUN = tomllib.loads((EX / "walker-run.toml").read_text())
 SWAP = {"thigh_joint": "thigh_left_joint", "leg_joint": "leg_left_joint", "foot_joint": "foot_left_joint"}
 
 
@@ -44,9 +46,9 @@ def test_the_model_is_walker2d_and_stands_on_the_floor_at_q0():
     assert lowest == pytest.approx(0.0, abs=1e-12)
 
 
-def _scene(samples: int = 11):
-    raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in RAW.items()}
-    raw["time"] = {**RAW["time"], "samples": samples}
+def _scene(samples: int = 11, base: dict = RAW):
+    raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    raw["time"] = {**base["time"], "samples": samples}
     return scene_from_dict(raw, EX)
 
 
@@ -150,3 +152,37 @@ def test_the_default_guess_walks_the_shifted_dof_forward():
     Q, _ = transcribe(p).model.guess(p, t)
     np.testing.assert_allclose(Q[:, 0], t / p.duration * 0.5, atol=1e-12)
     np.testing.assert_allclose(Q[:, 1:], 0.0)
+
+
+def _perm(names: list[str]) -> list[int]:
+    back = {v: k for k, v in SWAP.items()}
+    return [names.index(SWAP.get(n, back.get(n, n))) for n in names]
+
+
+def test_the_run_has_a_flight_and_is_periodic_at_the_speed_asked():
+    """walker-run on 11 samples from the default guess: optimal; the whole state repeats, relabelled and 0.7 m
+    ahead, to 1e-6; 2.0 m/s within 2 %; no foot touches the floor for at least 10 % of the cycle; the heel's
+    force pushes inside its friction cone and the torques keep their limits."""
+    sc = _scene(11, RUN)
+    mo = CompiledProblem(sc.problem, sc.solver).solve()
+    assert mo.status == "optimal", mo.status
+    names = list(sc.problem.character.dof_names)
+    perm = _perm(names)
+    shift = np.zeros(len(names))
+    shift[names.index("rootx")] = 0.7
+    np.testing.assert_allclose(mo.q[-1], mo.q[0][perm] + shift, atol=1e-6)
+    v0, vT = _velocities(mo)
+    np.testing.assert_allclose(vT, v0[perm], atol=1e-6)
+    T = mo.times[-1] - mo.times[0]
+    assert (mo.q[-1, 0] - mo.q[0, 0]) / T == pytest.approx(2.0, rel=0.02)
+    off = T - mo.switch_times[0]["time"]           # the right heel's push-off to the left heel's landing
+    assert off / (2 * T) >= 0.10 - 1e-6
+    f = np.asarray(mo.forces["contact:right heel"])
+    f = f[~np.isnan(f).any(axis=1)]
+    assert np.all(f[:, 2] >= -1e-6) and np.all(np.abs(f[:, 0]) <= 0.9 * f[:, 2] + 1e-6)
+    flight = mo.times[1:-1] > mo.switch_times[0]["time"] + 1e-9
+    inner = mo.times[1:-1]
+    assert np.allclose(np.asarray(mo.forces["contact:right heel"])[1:-1][flight[:len(inner)]], 0.0)
+    for name, u in mo.forces.items():
+        if not name.startswith("contact:"):
+            assert np.nanmax(np.abs(u)) <= 100 + 1e-6, name
