@@ -150,6 +150,7 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     if problem.switches:  # the grid's knots: switches apart, named times on samples (transcription.grid)
         from ..transcription.grid import TimeGrid
 
+        check_fits(problem)  # (before the grid is built: a grid too large to fit is refused, not allocated)
         TimeGrid(problem)
     solver_table = dict(_table(raw, "solver"))
     strategy = _strategy(solver_table, scene_dir)
