@@ -96,13 +96,19 @@ def moves(ed, goal, move, n, preview=False, settle_every=0):
     return out
 
 
+def cold_solve(ed, sc):
+    """One cold ``spacetime.solve`` of the editor's problem with the scene's strategy: (seconds, iterations)."""
+    t = time.perf_counter()
+    mc = st.solve(ed.problem, sc.solver, **sc.strategy)
+    return time.perf_counter() - t, mc.solver.iterations
+
+
 def colds(ed, sc, cold):
     d, di, b, bi = [], [], [], []
     for _ in range(cold):
-        t = time.perf_counter()
-        mc = st.solve(ed.problem, sc.solver, **sc.strategy)
-        d.append(time.perf_counter() - t)
-        di.append(mc.solver.iterations)
+        s, its = cold_solve(ed, sc)
+        d.append(s)
+        di.append(its)
         t = time.perf_counter()
         mb = ed._cp.solve()  # the editor's built NLP from the default guess, cold
         b.append(time.perf_counter() - t)
@@ -174,12 +180,7 @@ def run_luxo(n, cold) -> dict:
     setup = time.perf_counter() - t0
     r = moves(ed, goal, move, n, preview=True, settle_every=5)
     pv = ed._preview
-    d, di = [], []
-    for _ in range(cold):
-        t = time.perf_counter()
-        mc = st.solve(ed.problem, sc.solver, **sc.strategy)
-        d.append(time.perf_counter() - t)
-        di.append(mc.solver.iterations)
+    d, di = (list(x) for x in zip(*(cold_solve(ed, sc) for _ in range(cold)))) if cold else ([], [])
     t = time.perf_counter()
     mp = pv._cp.solve()  # the preview's built NLP from the default guess, cold
     cold_preview = time.perf_counter() - t
@@ -218,7 +219,7 @@ def run_window(n) -> dict:
             r["ok"] += one["ok"]
             r["motion"] = one["motion"]
     t = time.perf_counter()
-    mc = st.solve(ed_long.problem)
+    st.solve(ed_long.problem)
     cold_long = time.perf_counter() - t
     wl, ws = statistics.median(rl["wall"]), statistics.median(rs["wall"])
     return {"scene": "particle 10 s, window [9, 10] s", "samples": long.samples, "moves": n, "optimal": rl["ok"],

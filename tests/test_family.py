@@ -2,56 +2,16 @@
 
 import numpy as np
 
+from pendulum import swing_up
 from spacetime.io.scene import load_scene
 from spacetime.solver import solve
 from spacetime.solver.multistart import limit_bounds
 from spacetime.terms.articulated import TorqueBound
 from spacetime.transcription import transcribe
 
-PENDULUM = """<mujoco model="pendulum">
-  <option gravity="0 0 -9.81"/>
-  <worldbody>
-    <body name="pole">
-      <joint name="hinge" type="hinge" axis="0 1 0"/>
-      <geom type="capsule" fromto="0 0 0 0 0 -1" size="0.02" mass="1"/>
-    </body>
-  </worldbody>
-  <actuator><motor name="torque" joint="hinge" ctrllimited="true" ctrlrange="-{lim} {lim}"/></actuator>
-</mujoco>
-"""
-
-SCENE = """[character]
-type = "mjcf"
-model = "pendulum.xml"
-[time]
-duration = {T}
-samples = {n}
-[[constraint]]
-type = "pose"
-at = "start"
-value = [0.0]
-[[constraint]]
-type = "pose"
-at = "end"
-value = [3.141592653589793]
-[[constraint]]
-type = "rest"
-at = "start"
-[[constraint]]
-type = "rest"
-at = "end"
-[[constraint]]
-name = "limit"
-type = "torque_bound"
-[[objective]]
-type = "effort"
-"""
-
 
 def _pendulum(tmp_path, lim: float, T: float, n: int):
-    (tmp_path / "pendulum.xml").write_text(PENDULUM.format(lim=lim))
-    (tmp_path / "s.toml").write_text(SCENE.format(T=T, n=n))
-    return load_scene(tmp_path / "s.toml").problem
+    return load_scene(swing_up(tmp_path, lim, T, n)).problem
 
 
 def test_limit_bounds_widen_only_the_torque_bounds(tmp_path):

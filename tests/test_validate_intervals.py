@@ -19,6 +19,7 @@ from spacetime.motion import Motion
 from spacetime.problem import Refine
 from spacetime.validation import judge
 from spacetime.validation.intervals import DEFAULT_TOLERANCE, interval_replays
+from pendulum import swing_up
 from synth import simulated_motion
 
 EX = Path(__file__).resolve().parents[1] / "examples"
@@ -203,20 +204,6 @@ def test_tolerance_needs_an_articulated_figure():
     assert "time.tolerance" in str(e.value) and "articulated" in str(e.value)
 
 
-PENDULUM = """
-<mujoco model="pendulum">
-  <option gravity="0 0 -9.81"/>
-  <worldbody>
-    <body name="pole">
-      <joint name="hinge" type="hinge" axis="0 1 0"/>
-      <geom type="capsule" fromto="0 0 0 0 0 -1" size="0.02" mass="1"/>
-    </body>
-  </worldbody>
-  <actuator><motor name="torque" joint="hinge" ctrllimited="true" ctrlrange="-2 2"/></actuator>
-</mujoco>
-"""
-
-
 def test_torque_limited_swing_up_validates(tmp_path):
     """A pendulum swing-up over 6 s with several pumping swings (its optimum peaks at 1.08 N m, against
     m g l / 2 = 4.9 N m to hold it level; the 2 N m limit does not bind -- tighter ones that bind most of the
@@ -228,33 +215,7 @@ def test_torque_limited_swing_up_validates(tmp_path):
 
     from spacetime.cli import app
 
-    (tmp_path / "pendulum.xml").write_text(PENDULUM)
-    (tmp_path / "s.toml").write_text("""
-[character]
-type = "mjcf"
-model = "pendulum.xml"
-[time]
-duration = 6.0
-samples = 201
-[[constraint]]
-type = "pose"
-at = "start"
-value = [0.0]
-[[constraint]]
-type = "pose"
-at = "end"
-value = [3.141592653589793]
-[[constraint]]
-type = "rest"
-at = "start"
-[[constraint]]
-type = "rest"
-at = "end"
-[[constraint]]
-type = "torque_bound"
-[[objective]]
-type = "effort"
-""")
+    swing_up(tmp_path, 2, 6.0, 201)  # the 2 N m limit does not bind
     r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
     assert r.exit_code == 0, r.output
     m = Motion.load(tmp_path / "out")

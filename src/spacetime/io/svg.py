@@ -1,7 +1,6 @@
 """A small SVG chart: side-by-side panels of lines, markers, shaded spans, arrows and labels.
 
-What ``plot.svg`` needs and nothing more, written as text: a particle's whole solve (imports included) is
-about 0.9 s, and matplotlib's import and one Agg draw cost another 0.9 s (docs/performance.md, "Startup").
+What ``plot.svg`` needs and nothing more, written as text (why not matplotlib: docs/decisions/040-plot-svg.md).
 Coordinates: each ``Panel`` maps its data limits (``xlim``, ``ylim``: from the data with a 5 % margin
 unless set; ``equal`` widens one range so that a metre is as long on both axes) onto its plot area; ticks
 are 1-2-5 steps; a line breaks at NaN; everything drawn is clipped to the plot area. Colours ``C0``..``C9``
