@@ -219,7 +219,7 @@ def test_every_variant_is_at_least_as_good_as_its_own_cold_solve(tmp_path):
             assert r["cost"] <= c["cost"] * 1.005, (r["index"], r["cost"], c["cost"])
         if r.get("cold_cost") is not None:  # the audit's own cold solves: never kept worse
             assert r["cost"] <= r["cold_cost"] * 1.005
-        assert re.fullmatch(r"cold|(warm|repaired) from \d", r["start"]), r["start"]
+        assert re.fullmatch(r"cold|(warm|repaired)( \(shared solver\))? from \d", r["start"]), r["start"]
         if r["start"].startswith("warm"):  # one chain in serial: each from the one before
             assert r["start_from"] == r["index"] - 1
         elif r["start"].startswith("repaired"):  # the audit re-solves from neighbours on the grid
@@ -262,3 +262,80 @@ def test_the_chains_walk_the_grid_one_step_along_one_key_at_a_time(shape):
     longest = max(range(len(shape)), key=lambda k: (shape[k], k))
     changes = sum(1 for a, b in zip(coords, coords[1:]) if a[longest] == b[longest])
     assert changes == int(np.prod(shape)) // shape[longest] - 1  # the other keys change once per line
+
+
+def test_variants_of_one_structure_are_solved_on_one_build(tmp_path):
+    """The particle's end goal at 4 places, then also at 2 durations: the goal's value is a parameter of the
+    built NLP, so one chain of one structure builds once (``solves.builds``), every warm row says it ran on
+    the shared build, and the optima are the analytic ones and those of a build per variant. A duration
+    changes the grid: each duration is a structure of its own, with its own build."""
+    vary = {"constraint[b].value[0]": [0.5, 1.0, 1.5, 2.0]}
+    res = sweep.run(EXAMPLES / "particle.toml", vary, tmp_path / "shared", backend="serial")
+    own = sweep.run(EXAMPLES / "particle.toml", vary, tmp_path / "own", backend="serial", share=False)
+    assert res.ok and own.ok
+    assert [r["start"] for r in res.rows] == ["cold"] + [f"warm (shared solver) from {i}" for i in range(3)]
+    assert [r["start"] for r in own.rows] == ["cold"] + [f"warm from {i}" for i in range(3)]
+    assert [r.get("built") for r in res.rows] == [None, True, False, False]
+    summary = json.loads((tmp_path / "shared" / "sweep.json").read_text())
+    assert summary["solves"]["builds"] == 1 and summary["solves"]["solves"]["shared"] == 3
+    for r, o in zip(res.rows, own.rows):
+        assert r["cost"] == pytest.approx(o["cost"], rel=1e-9)
+        assert r["cost"] == pytest.approx(analytic_fuel(r["values"]["constraint[b].value[0]"], 1.0), rel=1e-2)
+    with open(tmp_path / "shared" / "sweep.csv") as f:
+        assert [row["shared"] for row in csv.DictReader(f)] == ["", "True", "True", "True"]
+
+    two = sweep.run(EXAMPLES / "particle.toml", {"constraint[b].value[0]": [0.5, 1.0, 1.5], "time.duration": [0.8, 1.2]},
+                    tmp_path / "two", backend="serial", audit=False)
+    assert two.ok and json.loads((tmp_path / "two" / "sweep.json").read_text())["solves"]["builds"] == 2
+    for r in two.rows:
+        d, T = r["values"]["constraint[b].value[0]"], r["values"]["time.duration"]
+        assert r["cost"] == pytest.approx(analytic_fuel(d, T), rel=1e-2)
+
+
+def test_a_shared_solve_writes_what_a_solve_of_its_own_build_writes(tmp_path):
+    """The cart-pole at 41 samples, its upright goal at 3 places: each warm variant solved on the shared
+    build ends where the same warm start on a build of its own ends (within 0.5 %; the same optimum to the
+    solver's tolerance here), and its motion.json has the same keys, formulation and solve-log strategy."""
+    vary = {"time.samples": [41], "constraint[upright].value[0]": [1.0, 1.05, 1.1]}
+    kw = dict(backend="serial", repair=False, audit=False)
+    res = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "shared", **kw)
+    own = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "own", share=False, **kw)
+    assert res.ok and own.ok
+    assert [r.get("shared", False) for r in res.rows] == [False, True, True]
+    assert json.loads((tmp_path / "shared" / "sweep.json").read_text())["solves"]["builds"] == 1
+    for r, o in zip(res.rows, own.rows):
+        assert abs(r["cost"] - o["cost"]) <= 5e-3 * o["cost"]
+        a = json.loads((tmp_path / "shared" / r["dir"] / "motion.json").read_text())
+        b = json.loads((tmp_path / "own" / o["dir"] / "motion.json").read_text())
+        assert a.keys() == b.keys() and a["scene"] == b["scene"] and a["scene_file"] == b["scene_file"]
+        assert a["formulation"] == b["formulation"]
+        assert [s["strategy"] for s in a["solve_log"]] == [s["strategy"] for s in b["solve_log"]]
+        assert a["objective"] == pytest.approx(r["cost"], rel=1e-12)
+    # the third variant started from the second's primal-dual point: fewer iterations than from its motion
+    assert res.rows[2]["iterations"] < own.rows[2]["iterations"]
+
+
+def test_the_structure_key_blanks_parameters_only():
+    from spacetime.sweep.shared import parameter_values, structure_key
+    from spacetime.io.scene import load_scene
+
+    sc = load_scene(EXAMPLES / "particle.toml")
+    slices = {("b", "value"): slice(0, 2), ("fuel", "weight"): slice(2, 3)}
+    key = structure_key(sc.raw, "d", slices)
+    moved = json.loads(json.dumps(sc.raw))
+    sweep.set_value(moved, "constraint[b].value[0]", 3.0)
+    sweep.set_value(moved, "objective[fuel].weight", 2.0)
+    assert structure_key(moved, "d", slices) == key
+    for k, v in (("constraint[a].value[0]", 1.0), ("time.duration", 2.0), ("constraint[b].at", 0.5)):
+        other = json.loads(json.dumps(moved))
+        sweep.set_value(other, k, v)
+        assert structure_key(other, "d", slices) != key, k  # not a parameter of this build
+    soft = json.loads(json.dumps(sc.raw))
+    sweep.set_value(soft, "constraint[a].weight", 10.0)  # a hard goal made soft: another NLP
+    assert structure_key(soft, "d", {**slices, ("a", "weight"): slice(3, 4)}) != structure_key(sc.raw, "d", {
+        **slices, ("a", "weight"): slice(3, 4)})
+    assert structure_key(sc.raw, "elsewhere", slices) != key
+    p = parameter_values(sc.problem, slices, 3)
+    assert p.tolist() == [1.0, 0.0, 1.0]
+    with pytest.raises(ValueError):
+        parameter_values(sc.problem, {("b", "value"): slice(0, 3)}, 3)

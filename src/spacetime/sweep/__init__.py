@@ -49,6 +49,7 @@ import json
 import os
 import time
 import traceback
+from collections import OrderedDict
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -58,6 +59,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import SceneError
+from . import shared
 from .backends import BACKENDS, _Backend, _backend, _Serial
 from .grid import JUMP_TOL, _chains, grid_neighbours, out_of_line, spread, walk
 from .variants import Variant, _in_variant, _label, parse_vary, product, set_value, split_key
@@ -138,10 +140,16 @@ def solve_variant(job: dict) -> dict:
             result["warm"] = True
             # a warm start from a neighbouring variant is its own route: no coarse grids, no reduced-basis route
             start = Motion.from_dict(json.loads(job["init_json"]))
-            motion = run_scene(sc, Overrides(warm=start))
-            result.update(start=f"warm from {job.get('init_from')}", start_from=job.get("init_from"))
+            src = job.get("init_from")
+            if job.get("share"):
+                motion = _solve_on_shared_build(sc, start, job, result)
+            if motion is None:
+                motion = run_scene(sc, Overrides(warm=start))
+                result.update(start=f"warm from {src}")
+            result["start_from"] = src
             if not motion.ok and job.get("cold_retry", True):
-                result.update(retried_cold=True, start="cold", start_from=None)
+                result.update(retried_cold=True, start="cold", start_from=None, shared=False)
+                result.pop("state", None)
                 motion = None
         if motion is None:
             motion = run_scene(sc)
@@ -156,6 +164,26 @@ def solve_variant(job: dict) -> dict:
                       traceback=traceback.format_exc(limit=8))
     result["wall_s"] = time.perf_counter() - t0
     return result
+
+
+def _solve_on_shared_build(sc, start, job: dict, result: dict):
+    """The warm solve of a variant on its worker's build of the variant's structure (``shared``), when its
+    warm solve is a single solve; None otherwise (the caller then builds, ``run_scene``). Sets the row's
+    ``start`` (``warm (shared solver) from I``), ``shared``, ``built`` (this solve built the NLP) and ``state``
+    (the optimum's primal-dual point, the next variant's start)."""
+    from ..run import Overrides, plan
+
+    p = plan(sc, Overrides(warm=start))
+    if not shared.shares(p):
+        return None
+    try:
+        motion, state, built, _ = shared.solve_shared(p, job["scene_dir"], job.get("init_state"))
+    except ValueError:  # (a parameter of another size than the build's: a new structure after all)
+        return None
+    result.update(start=f"warm (shared solver) from {job.get('init_from')}", shared=True, built=built)
+    if state is not None:
+        result["state"] = state
+    return motion
 
 
 # -- the sweep ---------------------------------------------------------------------------------------------
@@ -190,9 +218,51 @@ def _solved_before(out: Path, plan: list[Variant]) -> dict[int, tuple[dict, str]
     return found
 
 
+#: The primal-dual points of shared solves the sweep keeps to start the next (``_States``), in bytes at most.
+STATE_BYTES = 64 * 2**20
+
+
+class _States:
+    """The kept rows' primal-dual points (``shared.State``, from ``solve_variant``'s ``state``), each the start
+    of a later solve from that row; at most ``STATE_BYTES`` (the oldest dropped first: those solves then
+    start from the motion alone). Counts the shared solves and builds into ``counts``."""
+
+    def __init__(self, counts: dict):
+        self.kept: "OrderedDict[int, shared.State]" = OrderedDict()
+        self.bytes = 0
+        self.counts = counts
+
+    def get(self, i: int | None) -> "shared.State | None":
+        return None if i is None else self.kept.get(i)
+
+    def count(self, r: dict) -> None:
+        """A solve's result came in (kept or not): count it by its start, with its worker's time."""
+        kind = "cold" if not r.get("warm") or r.get("retried_cold") else "shared" if r.get("shared") else "built"
+        self.counts["solves"][kind] = self.counts["solves"].get(kind, 0) + 1
+        self.counts["seconds"][kind] = self.counts["seconds"].get(kind, 0.0) + float(r.get("wall_s", 0.0))
+        self.counts["builds"] += bool(r.get("built"))
+
+    def keep(self, r: dict) -> None:
+        """Row ``r`` is kept: its state (popped from the row) replaces the variant's, or drops it."""
+        i, state = r["index"], r.pop("state", None)
+        old = self.kept.pop(i, None)
+        if old is not None:
+            self.bytes -= old.nbytes()
+        if state is None:
+            return
+        self.kept[i] = state
+        self.bytes += state.nbytes()
+        while self.bytes > STATE_BYTES and self.kept:
+            self.bytes -= self.kept.popitem(last=False)[1].nbytes()
+
+
+def _repaired_from(r: dict, src: int) -> str:
+    return f"repaired (shared solver) from {src}" if r.get("shared") else f"repaired from {src}"
+
+
 SUMMARY_EVERY_S = 1.0  # sweep.json / sweep.csv are rewritten at most this often while a sweep runs, and at its end
-CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "start", "warm", "retried_cold",
-              "resumed", "repaired", "cost_before", "audit", "cold_cost", "dir", "error"]
+CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "start", "warm", "shared",
+              "retried_cold", "resumed", "repaired", "cost_before", "audit", "cold_cost", "dir", "error"]
 #: A repair re-solve replaces a variant's motion only when it is optimal and lower by this relative margin.
 REPAIR_GAIN = 1e-6
 
@@ -233,7 +303,7 @@ def _write_variant(out: Path, width: int, r: dict) -> Path:
 
 
 def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job: Callable[[int, str], dict],
-                  out: Path, width: int, on_row: Callable[[dict], object]) -> None:
+                  out: Path, width: int, on_row: Callable[[dict], object], states: "_States") -> None:
     """The seam pass (module docstring): chain c's head again from chain c-1's last optimum, and on down
     chain c while the re-solves land lower; the chains in parallel. Replaced rows are rewritten in place
     and passed to ``on_row``."""
@@ -269,14 +339,16 @@ def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job
             old = rows[by_index[i]] if i in by_index else {}
             better = r.get("ok") and (not old.get("ok") or
                                       r["cost"] < old["cost"] - REPAIR_GAIN * max(abs(old["cost"]), 1.0))
+            states.count(r)
             if not better:
                 continue
             r.pop("traceback", None)
             r["dir"] = _write_variant(out, width, r).name
+            states.keep(r)
             if pos + 1 < len(chains[c]):
                 submit(c, pos + 1, r["motion"])
             r.pop("motion", None)
-            r.update(repaired=True, cost_before=old.get("cost"), start=f"repaired from {r['start_from']}")
+            r.update(repaired=True, cost_before=old.get("cost"), start=_repaired_from(r, r["start_from"]))
             if i in by_index:
                 rows[by_index[i]] = r
             else:
@@ -305,7 +377,7 @@ def _motion_file(out: Path, r: dict) -> str | None:
 
 
 def _audit(be: "_Backend", shape: tuple[int, ...], rows: list[dict], job: Callable[..., dict], out: Path,
-           width: int, on_row: Callable[[dict], object], cold_check: float) -> dict:
+           width: int, on_row: Callable[[dict], object], cold_check: float, states: "_States") -> dict:
     """The audit (module docstring). Replaced rows are rewritten in place and passed to ``on_row``; every
     row gets ``cold_cost`` (its solve from scratch: a cost, None when that failed, absent when not solved
     so) and ``audit`` (``"out of line"``, ``"cold check"`` or absent). Returns counts for the summary."""
@@ -372,13 +444,15 @@ def _audit(be: "_Backend", shape: tuple[int, ...], rows: list[dict], job: Callab
             old = row(i)
             better = r.get("ok") and (not old.get("ok") or
                                       r["cost"] < old["cost"] - AUDIT_GAIN * max(abs(old["cost"]), 1.0))
+            states.count(r)
             if not better:
                 continue
             r.pop("traceback", None)
             r["dir"] = _write_variant(out, width, r).name
+            states.keep(r)
             motion = r.pop("motion", None)
             r.update(repaired=True, cost_before=old.get("cost"),
-                     start="cold" if src is None else f"repaired from {src}")
+                     start="cold" if src is None else _repaired_from(r, src))
             if i in by_index:
                 rows[by_index[i]] = r
             else:
@@ -402,7 +476,7 @@ def _audit(be: "_Backend", shape: tuple[int, ...], rows: list[dict], job: Callab
 
 def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: int | None = None,
         backend: str = "process", warm: bool = True, plots: bool = False, resume: bool = False,
-        repair: bool = True, audit: bool = True, cold_check: float = COLD_CHECK,
+        repair: bool = True, audit: bool = True, cold_check: float = COLD_CHECK, share: bool = True,
         progress: Callable[[dict, int, int], object] | None = None) -> SweepResult:
     """Solve every variant of the scene file ``scene`` (``vary``: key -> values, see ``parse_vary`` and
     ``set_value``) and write ``OUT/NNNN/{motion.json, report.txt, plot.svg}``, ``OUT/sweep.json`` and
@@ -412,7 +486,13 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     ``repair`` (with ``warm`` and more than one chain): the seam pass of the module docstring; ``audit``
     (with ``warm``): the audit, with ``cold_check`` (0 to 1, else a SceneError naming ``--cold-check``) the
     fraction of variants it solves from scratch at least; ``progress`` is called for each row either
-    replaces too. ``OUT/sweep.json``'s ``audit`` counts the audit's solves and replacements and its time."""
+    replaces too. ``OUT/sweep.json``'s ``audit`` counts the audit's solves and replacements and its time.
+    ``share`` (with ``warm``): a warm solve that is a single solve runs on its worker's build of the
+    variant's structure (``sweep.shared``). ``OUT/sweep.json``'s ``solves`` counts every solve the sweep
+    ran (``solves``, kept or not) and their time on the workers (``seconds``) by start (``cold``: the scene's
+    own strategy; ``shared``: warm on a shared build; ``built``: warm on a build of its own), and the shared
+    builds made (``builds``); ``phases`` the wall time of the checks (with a pool's start), the chains and
+    the seam repair (the audit's is in ``audit``)."""
     from ..io.scene import load_scene
 
     scene = Path(scene)
@@ -425,14 +505,16 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     out = Path(out)
     width = max(4, len(str(len(plan) - 1)))
     meta = {"scene": str(scene.resolve()), "vary": {k: list(v) for k, v in vary.items()}, "backend": backend,
-            "workers": workers, "warm": warm, "total": len(plan)}
+            "workers": workers, "warm": warm, "share": bool(share and warm), "total": len(plan)}
     t0 = time.perf_counter()
+    states = _States(meta.setdefault("solves", {"solves": {}, "seconds": {}, "builds": 0}))
 
     def job(i: int, init_json: str | None, init_from: int | None = None) -> dict:
         v = plan[i]
         return {"index": i, "values": v.values, "raw": v.raw, "scene_dir": str(scene.parent.resolve()),
                 "scene_file": str(scene.resolve()), "init_json": init_json if warm else None,
-                "init_from": init_from, "plots": plots}
+                "init_from": init_from, "plots": plots, "share": bool(share and warm),
+                "init_state": states.get(init_from) if share and warm and init_json is not None else None}
 
     rows: list[dict] = []
     written = 0.0  # when the summaries were last rewritten: at most once a second (each rewrite is O(rows))
@@ -449,6 +531,7 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     be = _backend(backend, workers, _work)
     try:
         _check_on(be, plan, workers, str(scene.parent.resolve()), str(scene))  # every variant, before anything is written
+        t_checked = time.perf_counter()
         out.mkdir(parents=True, exist_ok=True)
         done = _solved_before(out, plan) if resume else {}
         order = walk(tuple(len(v) for v in vary.values()))
@@ -485,6 +568,8 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                     r = {"index": chains[c][pos], "values": plan[chains[c][pos]].values, "ok": False,
                          "status": "error", "error": f"{type(exc).__name__}: {exc}"}
                 folder = _write_variant(out, width, r)
+                states.count(r)
+                states.keep(r)
                 if pos + 1 < len(chains[c]):  # the chain goes on, warm from this optimum if there is one
                     start(c, pos + 1, r.get("motion") if r.get("ok") else None)
                 r.pop("motion", None)
@@ -492,13 +577,18 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
                 r["dir"] = folder.name
                 rows.append(r)
                 record(r)
+        phases = meta["phases"] = {"checks_s": t_checked - t0, "chains_s": time.perf_counter() - t_checked}
         if repair and warm and len(chains) > 1:
-            _repair_seams(be, chains, rows, job, out, width, record)
+            t = time.perf_counter()
+            _repair_seams(be, chains, rows, job, out, width, record, states)
+            phases["repair_s"] = time.perf_counter() - t
         if audit and warm:
             shape = tuple(len(v) for v in vary.values())
-            meta["audit"] = _audit(be, shape, rows, job, out, width, record, cold_check)
+            meta["audit"] = _audit(be, shape, rows, job, out, width, record, cold_check, states)
     finally:
         be.close()
+        if isinstance(be, _Serial):  # (the builds were this process's: not kept beyond the sweep)
+            shared.clear()
     wall = time.perf_counter() - t0
     meta["wall_s"] = wall
     _write_summary(out, meta, rows)
