@@ -33,6 +33,13 @@ elsewhere that is likely, not certain: a branch whose costs run smoothly and tha
 seen. Every row says where its start came from: ``start`` is ``cold``, ``warm from I`` or ``repaired from J``
 (``start_from`` the index), and ``audit`` why the audit looked at it.
 
+Warm solves share builds (``share``, on by default; ``sweep.shared``): a warm solve that is a single solve
+of the problem as posed runs on its worker's parametric NLP of the variant's structure (the scene with its
+goal values and weights left out), built once per structure and worker, with the goal values and weights
+set as its parameters, and started from the neighbour's primal-dual point when that came from a shared
+build of the same structure (the parent hands it on with the next job). Such rows say ``warm (shared
+solver) from I`` or ``repaired (shared solver) from J`` (``shared``; ``built``: this solve made the build).
+
 Workers only compute: they return the motion, the report and the plot as text/bytes and the parent writes
 them (each file atomically, so an interrupted sweep leaves only whole files) under ``OUT/NNNN/``, and
 rewrites ``OUT/sweep.json`` and ``OUT/sweep.csv`` as variants finish (at most once a second, and at the end). That also makes the Ray backend work
@@ -139,11 +146,11 @@ def solve_variant(job: dict) -> dict:
         if job.get("init_json") is not None:
             result["warm"] = True
             # a warm start from a neighbouring variant is its own route: no coarse grids, no reduced-basis route
-            start = Motion.from_dict(json.loads(job["init_json"]))
-            src = job.get("init_from")
+            src, start = job.get("init_from"), None
             if job.get("share"):
-                motion = _solve_on_shared_build(sc, start, job, result)
+                motion, start = _solve_on_shared_build(sc, job, result)
             if motion is None:
+                start = start or Motion.from_dict(json.loads(job["init_json"]))
                 motion = run_scene(sc, Overrides(warm=start))
                 result.update(start=f"warm from {src}")
             result["start_from"] = src
@@ -166,24 +173,30 @@ def solve_variant(job: dict) -> dict:
     return result
 
 
-def _solve_on_shared_build(sc, start, job: dict, result: dict):
+def _solve_on_shared_build(sc, job: dict, result: dict):
     """The warm solve of a variant on its worker's build of the variant's structure (``shared``), when its
-    warm solve is a single solve; None otherwise (the caller then builds, ``run_scene``). Sets the row's
-    ``start`` (``warm (shared solver) from I``), ``shared``, ``built`` (this solve built the NLP) and ``state``
-    (the optimum's primal-dual point, the next variant's start)."""
+    warm solve is a single solve: (the Motion, or None when it is not; the neighbour's Motion when it was
+    read). The neighbour's motion is read only when its primal-dual point (``init_state``) does not fit a
+    kept build. Sets the row's ``start`` (``warm (shared solver) from I``), ``shared``, ``built`` (this
+    solve made the build) and ``state`` (the optimum's primal-dual point, the next variant's start)."""
+    from ..motion import Motion
     from ..run import Overrides, plan
 
-    p = plan(sc, Overrides(warm=start))
-    if not shared.shares(p):
-        return None
+    p, state, start = plan(sc), job.get("init_state"), None
+    b = shared.kept(p, job["scene_dir"]) if state is not None else None
+    if b is None or state.key != b.key:
+        start = Motion.from_dict(json.loads(job["init_json"]))
+        p = plan(sc, Overrides(warm=start))
+        if not shared.shares(p):
+            return None, start
     try:
-        motion, state, built, _ = shared.solve_shared(p, job["scene_dir"], job.get("init_state"))
+        motion, state, built = shared.solve_shared(p, job["scene_dir"], state, init=start)
     except ValueError:  # (a parameter of another size than the build's: a new structure after all)
-        return None
+        return None, start
     result.update(start=f"warm (shared solver) from {job.get('init_from')}", shared=True, built=built)
     if state is not None:
         result["state"] = state
-    return motion
+    return motion, start
 
 
 # -- the sweep ---------------------------------------------------------------------------------------------

@@ -115,12 +115,22 @@ def clear() -> None:
     _BUILT.clear()
 
 
-def _built_for(plan, scene_dir: str) -> tuple[_Built, bool]:
-    """The kept build of the plan's structure (moved to the most recent), or a new one; and whether new."""
+def kept(plan, scene_dir: str) -> _Built | None:
+    """The kept build of the plan's structure (moved to the most recent), or None. Builds are made only for
+    plans that ``shares``, and whether a plan shares depends on its structure alone (the strategy keys are
+    in the scene table, a warm start is always a motion): a kept build's structure shares."""
     for key, b in _BUILT.items():
         if b.matches(plan, scene_dir):
             _BUILT.move_to_end(key)
-            return b, False
+            return b
+    return None
+
+
+def _built_for(plan, scene_dir: str) -> tuple[_Built, bool]:
+    """The kept build of the plan's structure, or a new one; and whether new."""
+    b = kept(plan, scene_dir)
+    if b is not None:
+        return b, False
     b = _Built(plan, scene_dir)
     BUILDS["count"] += 1
     _BUILT[b.key] = b
@@ -158,29 +168,33 @@ def shares(plan) -> bool:
     return type(first) is Single
 
 
-def solve_shared(plan, scene_dir: str, state: State | None = None) -> tuple[Any, State | None, bool, bool]:
-    """Solve the warm ``plan`` (``run.plan(scene, Overrides(warm=motion))``, ``shares(plan)``) on the build of
-    its structure: from ``state`` when it is of that structure (primal-dual, ``WARM_OPTIONS``), else from
-    the plan's warm motion as a single solve starts. Returns the Motion (recorded as ``run_scene`` records
-    it), its State (None when not optimal), whether it was built now and whether it started from ``state``."""
+def solve_shared(plan, scene_dir: str, state: State | None = None, init=None) -> tuple[Any, State | None, bool]:
+    """Solve a variant's warm start on the build of its structure (``plan``: ``run.plan`` of the variant,
+    which ``shares`` with a warm start): from ``state`` when it is of that structure (its primal-dual point,
+    ``WARM_OPTIONS``), else from the neighbour's Motion ``init`` as a single solve starts from it (ValueError
+    when neither applies). Returns the Motion (recorded as ``run_scene`` records it), its State (None when
+    not optimal) and whether the build was made now."""
     from ..io.scene import attach_scene
-    from ..solver.context import SolveContext
+    from ..solver.context import Request, SolveContext
     from ..solver.single import Single, start_label
     from ..solver.solve import STRATEGIES, strategy_of
 
-    request, settings = _request(plan)
     b, new = _built_for(plan, scene_dir)
     cp = b.cp
+    dual = state is not None and state.key == b.key and len(state.x) == cp.tr.nw
+    if not dual and init is None:
+        raise ValueError("a shared solve needs the neighbour's motion or its primal-dual point")
     cp.tr.p_values = parameter_values(plan.problem, b.slices, len(cp.tr.p_values))
     cp.tr.problem = plan.problem  # (the report reads the goals' values from it)
-    dual = state is not None and state.key == b.key and len(state.x) == cp.tr.nw
     if dual:
         m = cp.solve(x0=state.x, lam_x0=state.lam_x, lam_g0=state.lam_g, warm_options=b.warm)
     else:
-        m = cp.solve(init=request.init)
+        m = cp.solve(init=init)
     if not new:  # the build is an earlier variant's: this solve's own is the set-up of a solver variant, if any
         m.solver = replace(m.solver, build_s=max(0.0, m.solver.build_s - cp.build_s))
-    ctx = SolveContext(plan.problem, plan.solver, request, None, settings, STRATEGIES)
+    # recorded as a warm start from the neighbour's Motion (its primal-dual point is that motion's optimum)
+    request = Request(init=init if init is not None else m, continuation=False, keep_best=True)
+    ctx = SolveContext(plan.problem, plan.solver, request, None, table=STRATEGIES)
     single = Single()
     k = ctx.record(single.name, start_label(request), cp.tr.n, m)
     ctx.choose(m, single.name, k)
@@ -193,4 +207,4 @@ def solve_shared(plan, scene_dir: str, state: State | None = None) -> tuple[Any,
     if m.status == "optimal" and cp.last.get("lam_g") is not None and cp.last.get("lam_x") is not None:
         last = cp.last
         out = State(b.key, np.array(last["x"], float), np.array(last["lam_x"], float), np.array(last["lam_g"], float))
-    return m, out, new, dual
+    return m, out, new
