@@ -12,7 +12,7 @@ chains, seam repair, audit) with its warm solves on a shared build per structure
 default: ``sweep.shared``) against a build per variant (``share=False``, the path before it), on the process
 pool (``--workers``) and serially, interleaved ``--repeats`` times (old, new, old, new, ...). Reports per
 variant the sweep's wall and CPU time (this process and its workers: ``getrusage`` of self and children)
-and the median time a warm variant takes on its worker (its row's ``wall_s``), their ratios old / new,
+and the median time a warm variant takes on its worker (its row's ``wall_s`` and ``cpu_s``), their ratios old / new,
 iterations, builds, and the largest difference between the two paths' costs.
 
     python benchmarks/sweep.py [--variants 24] [--samples 101] [--workers 2]
@@ -101,10 +101,12 @@ def _readme_once(backend: str, workers: int, share: bool) -> dict:
         wall, cpu = time.perf_counter() - t, _cpu() - c  # (the pool's workers are reaped by the time run returns)
         meta = json.loads((Path(tmp) / "sweep.json").read_text())
     n = len(res.rows)
-    warm = [r["wall_s"] for r in res.rows if r.get("start", "").startswith("warm")]
+    warm = [r for r in res.rows if r.get("start", "").startswith("warm")]
     return {"variants": n, "optimal": sum(bool(r.get("ok")) for r in res.rows), "wall_s": wall, "cpu_s": cpu,
             "wall_ms_per_variant": 1e3 * wall / n, "cpu_ms_per_variant": 1e3 * cpu / n,
-            "warm_variant_ms": 1e3 * statistics.median(warm) if warm else None, "warm_rows": len(warm),
+            "warm_variant_ms": 1e3 * statistics.median(r["wall_s"] for r in warm) if warm else None,
+            "warm_variant_cpu_ms": 1e3 * statistics.median(r["cpu_s"] for r in warm) if warm else None,
+            "warm_rows": len(warm),
             "iterations": sum(r.get("iterations", 0) for r in res.rows),
             "builds": meta["solves"]["builds"], "shared_solves": meta["solves"]["solves"].get("shared", 0),
             "audit_solves": meta.get("audit", {}).get("solves", 0), "costs": [r.get("cost") for r in res.rows],
@@ -123,7 +125,8 @@ def readme(workers: int, repeats: int) -> None:
             r = _readme_once(backend, workers, share)
             runs[key].append(r)
             print(f"[{rep + 1}/{repeats}] {key[0]:>12} {'shared' if share else 'built':>6}: {r['wall_s']:6.2f} s wall, "
-                  f"{r['cpu_s']:6.2f} s CPU, warm variant {r['warm_variant_ms']:.0f} ms, {r['builds']} builds", flush=True)
+                  f"{r['cpu_s']:6.2f} s CPU, warm variant {r['warm_variant_ms']:.0f} ms ({r['warm_variant_cpu_ms']:.0f} ms CPU), "
+                  f"{r['builds']} builds", flush=True)
     rows = []
     for (name, share), rs in runs.items():
         med = {k: statistics.median(r[k] for r in rs) for k in rs[0] if isinstance(rs[0][k], (int, float))}
@@ -139,10 +142,12 @@ def readme(workers: int, repeats: int) -> None:
                     "cpu_ratio": old["cpu_ms_per_variant"] / new["cpu_ms_per_variant"],
                     "old_warm_ms": old["warm_variant_ms"], "new_warm_ms": new["warm_variant_ms"],
                     "warm_ratio": old["warm_variant_ms"] / new["warm_variant_ms"],
+                    "warm_cpu_ratio": old["warm_variant_cpu_ms"] / new["warm_variant_cpu_ms"],
                     "old_it": old["iterations"], "new_it": new["iterations"], "new_builds": new["builds"],
                     "optimal": f"{old['optimal']:.0f} / {new['optimal']:.0f}", "max_cost_rel_diff": diff})
     print(f"\nthe README's sweep ({len(rows[0]['costs'])} variants), medians of {repeats} interleaved runs; "
-          "per variant = the whole sweep's time / variants; warm = the median warm row's time on its worker")
+          "per variant = the whole sweep's time / variants; warm = the median warm row's time on its worker "
+          "(wall, and its process's CPU)")
     print(H.table(rows, RUN_COLS))
     print()
     print(H.table(out, RATIO_COLS))
@@ -155,10 +160,12 @@ def readme(workers: int, repeats: int) -> None:
 RUN_COLS = [("config", "config", ""), ("path", "path", ""), ("optimal", "optimal", ".0f"), ("wall_s", "wall s", ".2f"),
             ("cpu_s", "CPU s", ".2f"), ("wall_ms_per_variant", "wall ms / variant", ".0f"),
             ("cpu_ms_per_variant", "CPU ms / variant", ".0f"), ("warm_variant_ms", "warm variant ms", ".1f"),
+            ("warm_variant_cpu_ms", "warm variant CPU ms", ".1f"),
             ("iterations", "iterations", ".0f"), ("builds", "shared builds", ".0f"),
             ("shared_solves", "shared solves", ".0f"), ("audit_solves", "audit solves", ".0f")]
 RATIO_COLS = [("config", "config", ""), ("wall_ratio", "wall / variant, old / new", ".2f"),
               ("cpu_ratio", "CPU / variant, old / new", ".2f"), ("warm_ratio", "warm variant, old / new", ".2f"),
+              ("warm_cpu_ratio", "warm variant CPU, old / new", ".2f"),
               ("old_it", "iterations old", ".0f"), ("new_it", "iterations new", ".0f"),
               ("max_cost_rel_diff", "max rel cost diff", ".1e")]
 

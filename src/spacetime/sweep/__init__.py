@@ -130,7 +130,7 @@ def _check_on(be: "_Backend", plan: list[Variant], workers: int, scene_dir: str,
 # -- solving one variant (in a worker) -----------------------------------------------------------------------
 def solve_variant(job: dict) -> dict:
     """Solve one variant and return what the parent writes: never raises (an error is part of the result)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result: dict[str, Any] = {"index": job["index"], "values": job["values"], "warm": False, "retried_cold": False,
                               "start": "cold", "start_from": None}
     try:
@@ -169,7 +169,7 @@ def solve_variant(job: dict) -> dict:
     except Exception as exc:  # noqa: BLE001 -- a variant's failure is reported, the sweep goes on
         result.update(ok=False, status="error", error=f"{type(exc).__name__}: {exc}",
                       traceback=traceback.format_exc(limit=8))
-    result["wall_s"] = time.perf_counter() - t0
+    result["wall_s"], result["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
     return result
 
 
@@ -274,7 +274,7 @@ def _repaired_from(r: dict, src: int) -> str:
 
 
 SUMMARY_EVERY_S = 1.0  # sweep.json / sweep.csv are rewritten at most this often while a sweep runs, and at its end
-CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "start", "warm", "shared",
+CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "cpu_s", "start", "warm", "shared",
               "retried_cold", "resumed", "repaired", "cost_before", "audit", "cold_cost", "dir", "error"]
 #: A repair re-solve replaces a variant's motion only when it is optimal and lower by this relative margin.
 REPAIR_GAIN = 1e-6
