@@ -339,3 +339,21 @@ def test_the_structure_key_blanks_parameters_only():
     assert p.tolist() == [1.0, 0.0, 1.0]
     with pytest.raises(ValueError):
         parameter_values(sc.problem, {("b", "value"): slice(0, 3)}, 3)
+
+
+def test_only_a_warm_single_solve_on_ipopt_shares_a_build():
+    """``shared.shares``: the warm start of a cart-pole variant is a single solve on IPOPT (shared); its cold
+    solve is the multi-start, another NLP solver or a compiled solver has a build of its own."""
+    from spacetime.io.scene import scene_from_dict, load_scene
+    from spacetime.motion import Motion
+    from spacetime.run import Overrides, plan
+    from spacetime.sweep.shared import shares
+
+    sc = load_scene(EXAMPLES / "cartpole.toml")
+    start = Motion.__new__(Motion)  # (only its type is asked for)
+    assert shares(plan(sc, Overrides(warm=start)))
+    assert not shares(plan(sc))
+    for table in ({"name": "sqp"}, {"compile": True}):
+        raw = json.loads(json.dumps(sc.raw))
+        raw["solver"] = table
+        assert not shares(plan(scene_from_dict(raw, EXAMPLES), Overrides(warm=start))), table

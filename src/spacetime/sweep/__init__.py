@@ -50,29 +50,28 @@ Ray), ``"serial"`` (in this process, for debugging).
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import os
 import time
 import traceback
-from collections import OrderedDict
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
-
 from ..errors import SceneError
 from . import shared
 from .backends import BACKENDS, _Backend, _backend, _Serial
 from .grid import JUMP_TOL, _chains, grid_neighbours, out_of_line, spread, walk
+from .output import CSV_FIELDS, SUMMARY_EVERY_S, _solved_before, _write_summary, _write_variant
+from .passes import AUDIT_GAIN, AUDIT_ROUNDS, COLD_CHECK, REPAIR_GAIN, _audit, _repair_seams
+from .shared import STATE_BYTES
 from .variants import Variant, _in_variant, _label, parse_vary, product, set_value, split_key
 
-__all__ = ["BACKENDS", "JUMP_TOL", "SweepResult", "Variant", "check_variants", "grid_neighbours", "out_of_line",
-           "parse_vary", "run", "set_value", "solve_variant", "split_key", "spread", "variants", "walk"]
+__all__ = ["AUDIT_GAIN", "AUDIT_ROUNDS", "BACKENDS", "COLD_CHECK", "CSV_FIELDS", "JUMP_TOL", "REPAIR_GAIN",
+           "STATE_BYTES", "SweepResult", "Variant", "check_variants", "grid_neighbours", "out_of_line", "parse_vary",
+           "run", "set_value", "solve_variant", "split_key", "spread", "variants", "walk"]
 
 
 def variants(raw: dict, vary: dict[str, list], scene_dir: Path | str = ".",
@@ -190,9 +189,13 @@ def _solve_on_shared_build(sc, job: dict, result: dict):
         if not shared.shares(p):
             return None, start
     try:
-        motion, state, built = shared.solve_shared(p, job["scene_dir"], state, init=start)
+        motion, state_out, built = shared.solve_shared(p, job["scene_dir"], state, init=start)
+        if not motion.ok and start is None:  # from the primal-dual point: once more from the motion, as built
+            start = Motion.from_dict(json.loads(job["init_json"]))
+            motion, state_out, _ = shared.solve_shared(p, job["scene_dir"], None, init=start)
     except ValueError:  # (a parameter of another size than the build's: a new structure after all)
         return None, start
+    state = state_out
     result.update(start=f"warm (shared solver) from {job.get('init_from')}", shared=True, built=built)
     if state is not None:
         result["state"] = state
@@ -209,282 +212,6 @@ class SweepResult:
     @property
     def ok(self) -> bool:
         return all(r.get("ok") for r in self.rows)
-
-
-def _solved_before(out: Path, plan: list[Variant]) -> dict[int, tuple[dict, str]]:
-    """index -> (its row, its motion.json text) for the variants an earlier run of this sweep solved."""
-    try:
-        earlier = json.loads((out / "sweep.json").read_text())["variants"]
-    except (OSError, ValueError, KeyError):
-        return {}
-    found = {}
-    for row in earlier:
-        i = row.get("index")
-        if not isinstance(i, int) or not 0 <= i < len(plan) or not row.get("ok"):
-            continue
-        if json.loads(json.dumps(plan[i].values, default=float)) != row.get("values"):
-            continue  # the same index of another sweep
-        try:
-            found[i] = (dict(row, resumed=True), (out / str(row.get("dir", "")) / "motion.json").read_text())
-        except OSError:
-            continue
-    return found
-
-
-#: The primal-dual points of shared solves the sweep keeps to start the next (``_States``), in bytes at most.
-STATE_BYTES = 64 * 2**20
-
-
-class _States:
-    """The kept rows' primal-dual points (``shared.State``, from ``solve_variant``'s ``state``), each the start
-    of a later solve from that row; at most ``STATE_BYTES`` (the oldest dropped first: those solves then
-    start from the motion alone). Counts the shared solves and builds into ``counts``."""
-
-    def __init__(self, counts: dict):
-        self.kept: "OrderedDict[int, shared.State]" = OrderedDict()
-        self.bytes = 0
-        self.counts = counts
-
-    def get(self, i: int | None) -> "shared.State | None":
-        return None if i is None else self.kept.get(i)
-
-    def count(self, r: dict) -> None:
-        """A solve's result came in (kept or not): count it by its start, with its worker's time."""
-        kind = "cold" if not r.get("warm") or r.get("retried_cold") else "shared" if r.get("shared") else "built"
-        self.counts["solves"][kind] = self.counts["solves"].get(kind, 0) + 1
-        self.counts["seconds"][kind] = self.counts["seconds"].get(kind, 0.0) + float(r.get("wall_s", 0.0))
-        self.counts["builds"] += bool(r.get("built"))
-
-    def keep(self, r: dict) -> None:
-        """Row ``r`` is kept: its state (popped from the row) replaces the variant's, or drops it."""
-        i, state = r["index"], r.pop("state", None)
-        old = self.kept.pop(i, None)
-        if old is not None:
-            self.bytes -= old.nbytes()
-        if state is None:
-            return
-        self.kept[i] = state
-        self.bytes += state.nbytes()
-        while self.bytes > STATE_BYTES and self.kept:
-            self.bytes -= self.kept.popitem(last=False)[1].nbytes()
-
-
-def _repaired_from(r: dict, src: int) -> str:
-    return f"repaired (shared solver) from {src}" if r.get("shared") else f"repaired from {src}"
-
-
-SUMMARY_EVERY_S = 1.0  # sweep.json / sweep.csv are rewritten at most this often while a sweep runs, and at its end
-CSV_FIELDS = ["index", "ok", "status", "cost", "violation", "iterations", "wall_s", "cpu_s", "start", "warm", "shared",
-              "retried_cold", "resumed", "repaired", "cost_before", "audit", "cold_cost", "dir", "error"]
-#: A repair re-solve replaces a variant's motion only when it is optimal and lower by this relative margin.
-REPAIR_GAIN = 1e-6
-
-
-def _write_summary(out: Path, meta: dict, rows: list[dict]) -> None:
-    from ..io.files import write_atomic
-
-    done = sorted(rows, key=lambda r: r["index"])
-    summary = dict(meta, solved=len(done), optimal=sum(bool(r.get("ok")) for r in done), variants=done)
-    write_atomic(out / "sweep.json", json.dumps(summary, indent=1, default=float))
-    keys = meta["vary"]
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["index", *keys, *CSV_FIELDS[1:]])
-    for r in done:
-        vals = [json.dumps(r["values"][k]) if isinstance(r["values"][k], (list, dict)) else r["values"][k] for k in keys]
-        w.writerow([r["index"], *vals, *(r.get(f, "") for f in CSV_FIELDS[1:])])
-    write_atomic(out / "sweep.csv", buf.getvalue())
-
-
-def _write_variant(out: Path, width: int, r: dict) -> Path:
-    """Write one solved variant's files (each atomically) and return its folder."""
-    from ..io.files import write_atomic
-
-    folder = out / f"{r['index']:0{width}d}"
-    folder.mkdir(exist_ok=True)
-    if "motion" in r:
-        files = {"motion.json": r["motion"], "report.txt": r.pop("report")}
-        if "plot" in r:
-            files["plot.svg"] = r.pop("plot")
-    else:
-        files = {"error.txt": r.get("traceback", r.get("error", ""))}
-    for name, data in files.items():
-        write_atomic(folder / name, data)
-    for stale in {"motion.json", "report.txt", "plot.svg", "plot.png", "error.txt"} - set(files):  # an earlier result's
-        (folder / stale).unlink(missing_ok=True)
-    return folder
-
-
-def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job: Callable[[int, str], dict],
-                  out: Path, width: int, on_row: Callable[[dict], object], states: "_States") -> None:
-    """The seam pass (module docstring): chain c's head again from chain c-1's last optimum, and on down
-    chain c while the re-solves land lower; the chains in parallel. Replaced rows are rewritten in place
-    and passed to ``on_row``."""
-    by_index = {r["index"]: k for k, r in enumerate(rows)}
-
-    def motion_of(i: int) -> str | None:
-        r = rows[by_index[i]] if i in by_index else None
-        if not (r and r.get("ok")):
-            return None
-        try:
-            return (out / r["dir"] / "motion.json").read_text()
-        except (OSError, KeyError):
-            return None
-
-    def submit(c: int, pos: int, init: str) -> None:
-        src = chains[c - 1][-1] if pos == 0 else chains[c][pos - 1]
-        running[be.submit(dict(job(chains[c][pos], init, src), cold_retry=False))] = (c, pos)
-
-    running: dict[Future, tuple[int, int]] = {}  # -> chain, position
-    for c in range(1, len(chains)):
-        init = motion_of(chains[c - 1][-1])
-        if init is not None:
-            submit(c, 0, init)
-    while running:
-        finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
-        for f in finished:
-            c, pos = running.pop(f)
-            i = chains[c][pos]
-            try:
-                r = f.result()
-            except Exception:  # noqa: BLE001 -- a lost repair keeps the variant as it was
-                continue
-            old = rows[by_index[i]] if i in by_index else {}
-            better = r.get("ok") and (not old.get("ok") or
-                                      r["cost"] < old["cost"] - REPAIR_GAIN * max(abs(old["cost"]), 1.0))
-            states.count(r)
-            if not better:
-                continue
-            r.pop("traceback", None)
-            r["dir"] = _write_variant(out, width, r).name
-            states.keep(r)
-            if pos + 1 < len(chains[c]):
-                submit(c, pos + 1, r["motion"])
-            r.pop("motion", None)
-            r.update(repaired=True, cost_before=old.get("cost"), start=_repaired_from(r, r["start_from"]))
-            if i in by_index:
-                rows[by_index[i]] = r
-            else:
-                by_index[i] = len(rows)
-                rows.append(r)
-            on_row(r)
-
-
-#: The audit solves at least this fraction of the variants from scratch (counting those the chains already
-#: solved so; at least one more), each the farthest from the others (``spread``).
-COLD_CHECK = 0.125
-#: An audit re-solve replaces a variant's motion only when it is optimal and lower by this relative margin
-#: (a failed variant: by any optimum); each replacement is then tried on the variant's neighbours.
-AUDIT_GAIN = 1e-4
-#: Rounds of looking for costs out of line (each after the re-solves of the round before have settled).
-AUDIT_ROUNDS = 3
-
-
-def _motion_file(out: Path, r: dict) -> str | None:
-    if not r.get("ok"):
-        return None
-    try:
-        return (out / r["dir"] / "motion.json").read_text()
-    except (OSError, KeyError):
-        return None
-
-
-def _audit(be: "_Backend", shape: tuple[int, ...], rows: list[dict], job: Callable[..., dict], out: Path,
-           width: int, on_row: Callable[[dict], object], cold_check: float, states: "_States") -> dict:
-    """The audit (module docstring). Replaced rows are rewritten in place and passed to ``on_row``; every
-    row gets ``cold_cost`` (its solve from scratch: a cost, None when that failed, absent when not solved
-    so) and ``audit`` (``"out of line"``, ``"cold check"`` or absent). Returns counts for the summary."""
-    t0 = time.perf_counter()
-    n = int(np.prod(shape))
-    by_index = {r["index"]: k for k, r in enumerate(rows)}
-
-    def row(i: int) -> dict:
-        return rows[by_index[i]] if i in by_index else {}
-
-    cold_cost: dict[int, float | None] = {}
-    for i in by_index:
-        r = row(i)
-        if r.get("start") == "cold" and "cost" in r:
-            cold_cost[i] = r["cost"] if r.get("ok") else None
-        elif "cold_cost" in r:  # kept from an earlier, audited run
-            cold_cost[i] = r["cold_cost"]
-    cold_asked = set(cold_cost)
-    running: dict[Future, tuple[int, int | None]] = {}  # -> variant, the variant its start came from (None: cold)
-    tag: dict[int, str] = {}
-    counts = {"solves": 0, "replaced": 0}
-
-    def submit(i: int, src: int | None, init: str | None = None) -> None:
-        if src is None:
-            if i in cold_asked:
-                return
-            cold_asked.add(i)
-        else:
-            init = init if init is not None else _motion_file(out, row(src))
-            if init is None:
-                return
-        counts["solves"] += 1
-        running[be.submit(dict(job(i, init, src), cold_retry=False))] = (i, src)
-
-    def costs() -> dict[int, float | None]:
-        return {i: (row(i)["cost"] if row(i).get("ok") else None) for i in by_index}
-
-    def look(round_: int) -> None:
-        suspects = sorted(out_of_line(shape, costs()) - set(tag))
-        if round_ == 0 and cold_check > 0:
-            k = min(n - len(cold_asked), max(1, int(np.ceil(cold_check * n)) - len(cold_asked)))
-            for i in spread(shape, cold_asked, k):
-                tag[i] = "cold check"
-                submit(i, None)
-        for i in suspects:
-            tag[i] = "out of line"
-            submit(i, None)
-            for j in grid_neighbours(shape, i):
-                if j != row(i).get("start_from"):
-                    submit(i, j)
-
-    round_ = 0
-    look(round_)
-    while running:
-        finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
-        for f in finished:
-            i, src = running.pop(f)
-            try:
-                r = f.result()
-            except Exception:  # noqa: BLE001 -- a lost re-solve keeps the variant as it was
-                continue
-            if src is None:
-                cold_cost[i] = float(r["cost"]) if r.get("ok") else None
-            old = row(i)
-            better = r.get("ok") and (not old.get("ok") or
-                                      r["cost"] < old["cost"] - AUDIT_GAIN * max(abs(old["cost"]), 1.0))
-            states.count(r)
-            if not better:
-                continue
-            r.pop("traceback", None)
-            r["dir"] = _write_variant(out, width, r).name
-            states.keep(r)
-            motion = r.pop("motion", None)
-            r.update(repaired=True, cost_before=old.get("cost"),
-                     start="cold" if src is None else _repaired_from(r, src))
-            if i in by_index:
-                rows[by_index[i]] = r
-            else:
-                by_index[i] = len(rows)
-                rows.append(r)
-            counts["replaced"] += 1
-            on_row(r)
-            for j in grid_neighbours(shape, i):  # the better optimum is tried on the neighbours
-                if j != src:
-                    submit(j, i, motion)
-        if not running and round_ + 1 < AUDIT_ROUNDS:
-            round_ += 1
-            look(round_)
-    for i, k in by_index.items():
-        if i in cold_cost:
-            rows[k]["cold_cost"] = cold_cost[i]
-        if i in tag:
-            rows[k]["audit"] = tag[i]
-    return dict(counts, wall_s=time.perf_counter() - t0)
 
 
 def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: int | None = None,
@@ -520,7 +247,7 @@ def run(scene: str | Path, vary: dict[str, list], out: str | Path, *, workers: i
     meta = {"scene": str(scene.resolve()), "vary": {k: list(v) for k, v in vary.items()}, "backend": backend,
             "workers": workers, "warm": warm, "share": bool(share and warm), "total": len(plan)}
     t0 = time.perf_counter()
-    states = _States(meta.setdefault("solves", {"solves": {}, "seconds": {}, "builds": 0}))
+    states = shared.States(meta.setdefault("solves", {"solves": {}, "seconds": {}, "builds": 0}))
 
     def job(i: int, init_json: str | None, init_from: int | None = None) -> dict:
         v = plan[i]

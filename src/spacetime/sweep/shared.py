@@ -16,6 +16,8 @@ as posed (``shares``: the first strategy of ``solve.STRATEGIES`` that applies to
 neighbour's solve was a shared solve of the same structure, its primal-dual point (``State``) is the start
 instead: IPOPT from the neighbour's x, multipliers and a small barrier parameter (``editor.WARM_OPTIONS``),
 which is what the Editor does for a moved goal.
+
+In the sweep's own process, ``States`` keeps the kept rows' primal-dual points to hand on with the next jobs.
 """
 
 from __future__ import annotations
@@ -158,7 +160,7 @@ def shares(plan) -> bool:
     from ..solver.single import Single
     from ..solver.solve import STRATEGIES
 
-    if plan.solver.name != "ipopt":
+    if plan.solver.name != "ipopt" or plan.solver.compile is True:  # (compiled, a build of its own is another solver)
         return False
     req = _request(plan)
     if req is None:
@@ -208,3 +210,41 @@ def solve_shared(plan, scene_dir: str, state: State | None = None, init=None) ->
         last = cp.last
         out = State(b.key, np.array(last["x"], float), np.array(last["lam_x"], float), np.array(last["lam_g"], float))
     return m, out, new
+
+
+#: The primal-dual points of shared solves the sweep keeps to start the next (``States``), in bytes at most.
+STATE_BYTES = 64 * 2**20
+
+
+class States:
+    """The kept rows' primal-dual points (``State``, from ``solve_variant``'s ``state``), each the start
+    of a later solve from that row; at most ``STATE_BYTES`` (the oldest dropped first: those solves then
+    start from the motion alone). Counts the shared solves and builds into ``counts``."""
+
+    def __init__(self, counts: dict):
+        self.kept: "OrderedDict[int, State]" = OrderedDict()
+        self.bytes = 0
+        self.counts = counts
+
+    def get(self, i: int | None) -> "State | None":
+        return None if i is None else self.kept.get(i)
+
+    def count(self, r: dict) -> None:
+        """A solve's result came in (kept or not): count it by its start, with its worker's time."""
+        kind = "cold" if not r.get("warm") or r.get("retried_cold") else "shared" if r.get("shared") else "built"
+        self.counts["solves"][kind] = self.counts["solves"].get(kind, 0) + 1
+        self.counts["seconds"][kind] = self.counts["seconds"].get(kind, 0.0) + float(r.get("wall_s", 0.0))
+        self.counts["builds"] += bool(r.get("built"))
+
+    def keep(self, r: dict) -> None:
+        """Row ``r`` is kept: its state (popped from the row) replaces the variant's, or drops it."""
+        i, state = r["index"], r.pop("state", None)
+        old = self.kept.pop(i, None)
+        if old is not None:
+            self.bytes -= old.nbytes()
+        if state is None:
+            return
+        self.kept[i] = state
+        self.bytes += state.nbytes()
+        while self.bytes > STATE_BYTES and self.kept:
+            self.bytes -= self.kept.popitem(last=False)[1].nbytes()
