@@ -110,7 +110,11 @@ def mjcf_geometry(path: str | Path, motion: Motion | None = None, axes: Axes | N
     """Triangulated geoms of an MJCF model, grouped by body (body frames, z-up world)."""
     import mujoco
 
-    model = mujoco.MjModel.from_xml_path(str(path))
+    from ..character.terrain import compile_with_terrain, scene_terrain
+
+    terrain = scene_terrain(motion.scene) if motion is not None else None
+    # a scene's terrain replaces the model's floor (spacetime.character.terrain), drawn as its planes and boxes
+    model = mujoco.MjModel.from_xml_path(str(path)) if terrain is None else compile_with_terrain(path, (), terrain)
     axes = axes or Axes("z")
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) or f"body{i}" for i in range(model.nbody)]
     extent = _scene_extent(motion)

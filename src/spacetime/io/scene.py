@@ -20,6 +20,8 @@
                          (default: always),
                          weight = <w> makes it soft, then the term's own keys
     [[objective]]        type = "effort" | "smoothness" | ..., name, weight, during, the term's own keys
+    [terrain]            type = "flat" | "slope" | "step", height, grade / angle, through, x, base, edge: the ground
+                         that replaces an MJCF figure's floor (``spacetime.character.terrain``)
 
 Every mistake is a SceneError naming the file, the key (``constraint[2].at``) and what was expected. This
 module reads the sections; ``registry`` holds the character and term types by name and reads a term's
@@ -114,8 +116,9 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
     if not isinstance(raw, dict):
         raise SceneError("(scene)", "a table of sections ([character], [time], ...)", type(raw).__name__)
     _check_numbers(raw, "")
-    _only(raw, {"character", "time", "basis", "formulation", "solver", "constraint", "objective"}, "")
+    _only(raw, {"character", "time", "basis", "formulation", "solver", "constraint", "objective", "terrain"}, "")
     character = _character(_table(raw, "character", required=True), scene_dir)
+    _terrain(raw, character)
     time = _table(raw, "time", required=True)
     _only(time, {"duration", "samples", "refine", "tolerance"}, "time")
     if "duration" not in time:
@@ -144,6 +147,7 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
         key = f"objective[{i}]"
         problem.minimize(_term(t, key, _COSTS, "objective"), key=key)
     _default_collisions(problem, _table(raw, "character", required=True))
+    _check_terrain_goals(problem)
     if problem.switches and not (problem.basis.is_samples and problem.force_basis.is_samples):
         raise SceneError("basis", "the samples basis (positions and forces) when contact times are free",
                          _table(raw, "basis"))
@@ -258,6 +262,33 @@ def _character(table: dict, scene_dir: Path) -> Character:
     factory, keys = _CHARACTERS[kind]
     _only(table, set(keys), "character")
     return factory(table, scene_dir, "character")
+
+
+def _terrain(raw: dict, character: Character) -> None:
+    """``[terrain]`` (``spacetime.character.terrain``): the ground that replaces an MJCF figure's floor."""
+    if "terrain" not in raw:
+        return
+    from ..character.multibody import Multibody
+    from ..character.terrain import terrain_from_table
+
+    terrain = terrain_from_table(raw["terrain"])
+    if not isinstance(character, Multibody):
+        raise SceneError("terrain", "an MJCF figure ([character] type = 'mjcf'): only its contacts and geoms "
+                         "stand on a terrain", raw["terrain"])
+    character.terrain = terrain
+
+
+def _check_terrain_goals(problem: Problem) -> None:
+    """A heel strike lands on flat ground at its own height: it is refused on a slope or a step."""
+    from ..character.terrain import terrain_of
+
+    t = terrain_of(problem.character)
+    if t is None or t.kind == "flat":
+        return
+    for g in problem.goals:
+        if g.kind == "heel_strike":
+            raise SceneError("terrain.type", "\"flat\" with a heel_strike goal (the strike lands on flat ground "
+                             f"at its own height; {g.name!r} is one)", t.kind)
 
 
 def _solver(table: dict) -> SolverOptions:

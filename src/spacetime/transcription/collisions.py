@@ -12,8 +12,12 @@ rules for which geoms collide). Rows, all ">= 0" and in metres:
   pushed out): continuously differentiable. Both directions, except that a sphere's centre against the other
   geom is the whole pair.
 
+On a scene's terrain (``spacetime.character.terrain``) the floor is the terrain's exact shapes instead:
+its planes (a slope; a step's lowest level) and a step's boxes (``terrain_rows``), against the geoms that
+collide with the model's floor.
+
 A vertex that a ``Contact`` of the problem holds on the floor (the contact point lies on the vertex's sphere)
-has no floor row on the samples that contact holds (the contact's own row puts it at the floor; a second
+has no floor (plane) row on the samples that contact holds (the contact's own row puts it at the floor; a second
 row would be the same constraint, and degenerate). Rows of one sample depend on that sample's q only (the
 midpoint rows on the interval's two samples): they keep the transcription's stage structure.
 """
@@ -24,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from ..character.geometry import Geometry, Shape, figure_geometry
+from ..character.terrain import Terrain, terrain_of
 from ..errors import SceneError
 from ..terms.articulated import Collisions, Contact
 from .articulated import _char
@@ -40,6 +45,8 @@ SOFTMIN = 5e-4
 MIN_CLEARANCE = 5e-4
 #: rows are divided by 2 max(R, ROW_SCALE): about metres near the boundary
 ROW_SCALE = 5e-3
+#: how much (m) a contact-held vertex's clearance from a step's box is less than its radius
+HELD_SLACK = 5e-4
 
 
 def geometry_of(character) -> Geometry:
@@ -92,12 +99,16 @@ def pair_rows(model, geo: Geometry, a: int, b: int, q: ca.SX, margin: float) -> 
     return ca.vertcat(*rows)
 
 
-def floor_rows(model, geo: Geometry, s: int, q: ca.SX, margin: float) -> ca.SX:
-    """One row per vertex of shape s (an ellipsoid: one row), >= 0 when it is above the floor."""
+def floor_rows(model, geo: Geometry, s: int, q: ca.SX, margin: float, terrain: Terrain | None = None,
+               contact_vertices: frozenset[int] = frozenset()) -> ca.SX:
+    """One row per vertex of shape s (an ellipsoid: one row), >= 0 when it is above the floor (a flat terrain's
+    height instead of the model's floor); on a slope or a step ``terrain_rows``."""
     c = model.character
     S = geo.shapes[s]
     W = model._frames(q, model._zero_d)[c.body_index(S.body)]
-    lift = geo.floor_height + margin
+    if terrain is not None and terrain.kind != "flat":
+        return terrain_rows(W, S, terrain, margin, contact_vertices)
+    lift = (geo.floor_height if terrain is None else terrain.base) + margin
     if S.semi_axes is not None:
         Rw = W[:3, :3] @ ca.DM(S.R)
         centre = W[:3, :3] @ ca.DM(S.pos) + W[:3, 3]
@@ -105,6 +116,43 @@ def floor_rows(model, geo: Geometry, s: int, q: ca.SX, margin: float) -> ca.SX:
         return centre[2] - half - lift
     P = _world(W, S.floor_vertices)
     return (P[2, :] - (S.floor_radius + lift)).T
+
+
+def terrain_rows(W, S: Shape, terrain: Terrain, margin: float, contact_vertices: frozenset[int]) -> ca.SX:
+    """Shape S (body transform W) outside the terrain's exact shapes: per plane (n, d), one row per floor
+    vertex, n . v - d - (radius + margin) (an ellipsoid: one row, its centre's height along n minus its half
+    extent along n); then per step box, one row per floor vertex, (s(v, box) - R^2) / (2 max(R, 5 mm)) as
+    for a pair, R = radius + margin (at least MIN_CLEARANCE), less HELD_SLACK for a vertex a contact holds
+    (``contact_vertices``): its row stays slack on a tread (where its contact row already puts it) and keeps
+    it out of the riser and off the edge to within half of validation's 1 mm."""
+    rows = []
+    if S.semi_axes is not None:
+        Rw = W[:3, :3] @ ca.DM(S.R)
+        centre = W[:3, :3] @ ca.DM(S.pos) + W[:3, 3]
+        for n, d in terrain.planes():
+            if _level(n):  # a horizontal plane: the rows of the model's own floor
+                rows.append(centre[2] - ca.sqrt(sum((Rw[2, i] * float(S.semi_axes[i])) ** 2 for i in range(3)))
+                            - d - margin)
+                continue
+            a = Rw.T @ ca.DM(n)
+            half = ca.sqrt(sum((a[i] * float(S.semi_axes[i])) ** 2 for i in range(3)))
+            rows.append(ca.dot(ca.DM(n), centre) - d - half - margin)
+        r_v = 0.0
+    else:
+        P = _world(W, S.floor_vertices)
+        r_v = S.floor_radius
+        for n, d in terrain.planes():
+            rows.append((P[2, :] if _level(n) else ca.DM(n).T @ P).T - (d + r_v + margin))
+    V = _world(W, S.floor_vertices)
+    for centre, half in terrain.boxes():
+        for k in range(V.shape[1]):
+            R = max(r_v + margin - (HELD_SLACK if k in contact_vertices else 0.0), MIN_CLEARANCE)
+            rows.append((_ssd("box", half, V[:, k] - ca.DM(centre)) - R**2) / (2 * max(R, ROW_SCALE)))
+    return ca.vertcat(*rows)
+
+
+def _level(n: np.ndarray) -> bool:
+    return bool(np.allclose(n, [0.0, 0.0, 1.0], atol=0.0))
 
 
 def softmin(r: ca.SX, tau: float = SOFTMIN) -> ca.SX:
@@ -213,16 +261,24 @@ def _collisions(tr: Transcription, goal: Collisions) -> list[_Block]:
             blocks.append(_Block(ca.vec(e), np.zeros(len(cols)), np.full(len(cols), np.inf), name,
                                  np.asarray(tt)[js], np.asarray(stages, int)[js]))
 
-    if goal.floor and geo.floor:
-        for s in geo.floor:
+    terrain = terrain_of(c)
+    ground = _ground_shapes(c, geo) if terrain is not None else geo.floor
+    if goal.floor and ground:
+        for s in ground:
             S = geo.shapes[s]
-            f = ca.Function("floor", [qs], [floor_rows(model, geo, s, qs, goal.margin)])
             held = _held_vertices(tr, S, c.is_planar) if S.semi_axes is None else []
+            # on a terrain: the plane rows come first, one per floor vertex and plane (excused where held)
+            nv = len(S.floor_vertices) if S.semi_axes is None else 1
+            planes = len(terrain.planes()) * nv if terrain is not None and terrain.kind != "flat" else nv
+            f = ca.Function("floor", [qs], [floor_rows(model, geo, s, qs, goal.margin, terrain,
+                                                       frozenset(v for v, _ in held))])
             keep = None
             if held:
-                def keep(k, i, mid, held=held):
+                def keep(k, i, mid, held=held, nv=nv, planes=planes):
+                    if k >= planes:
+                        return True
                     for v, hs in held:
-                        if v == k and (i in hs and (not mid or i + 1 in hs)):
+                        if v == k % nv and (i in hs and (not mid or i + 1 in hs)):
                             return False
                     return True
             add(f, f"{goal.name}: floor/{S.body} ({S.type} {S.name})", idx, mids, keep)
@@ -232,6 +288,15 @@ def _collisions(tr: Transcription, goal: Collisions) -> list[_Block]:
             f = ca.Function("pair", [qs], [pair_rows(model, geo, a, b, qs, goal.margin)])
             add(f, f"{goal.name}: {A.body}/{B.body} ({A.type} {A.name}, {B.type} {B.name})", idx, mids)
     return blocks
+
+
+def _ground_shapes(c, geo: Geometry) -> list[int]:
+    """The shapes a scene's terrain collides with: those that collide with the model's floor, or, for a model
+    without one, those a default geom (contype = conaffinity = 1) would collide with."""
+    if geo.floor:
+        return geo.floor
+    m = c.mj_model
+    return [k for k, S in enumerate(geo.shapes) if int(m.geom_contype[S.geom]) & 1 or int(m.geom_conaffinity[S.geom]) & 1]
 
 
 def row_counts(tr: Transcription, goal: Collisions) -> dict[str, int]:

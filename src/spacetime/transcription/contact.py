@@ -4,7 +4,9 @@ A contact phase's force is a multiplier (channel ``contact:NAME``, 3 components 
 outside the phase, pushing (F_z >= 0) inside it, F_y = 0 for planar figures. The floor must do no work: the
 contact point's central-difference velocity, the one the dynamics use, is zero on every sample that
 carries a force, so the point is held (on the floor, not sliding) from one sample before the phase to one
-after it, and above the floor outside. Points of one rigid body share its motion: once an earlier contact
+after it, and above the floor outside. On a scene's terrain (``spacetime.character.terrain``) "on the floor"
+is the point's clearance above the terrain's profile, and the cone and the push are posed in the ground's
+frame at the point (along the slope, y, along the normal); the force stays a world-frame multiplier. Points of one rigid body share its motion: once an earlier contact
 holds a point of the same body, a 3D figure keeps only the row that stops the body turning about it and a
 planar figure's sticking row is linearly dependent (``Formulation.redundant_sticking``). The friction cone
 is linear or quadratic rows (``friction_rows``, ``Formulation.linear_cone``). In a reduced force basis the
@@ -17,6 +19,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from ..character.terrain import terrain_of
 from ..errors import SceneError
 from ..terms.articulated import Contact, NoPenetration
 from ..terms.timing import samples_in
@@ -29,6 +32,25 @@ from .rows import Rows as _Block
 
 def _heights(tr: Transcription, body, point, idx) -> ca.MX:
     return tr.model.points(tr.Q[:, list(idx)], body, point)
+
+
+def _clearance(tr: Transcription, P) -> ca.MX:
+    """The points' (3 x k) clearance above the ground, a column: z on the model's floor, else the distance
+    to the terrain's profile (``Terrain.clearance``)."""
+    t = terrain_of(tr.problem.character)
+    if t is None or t.kind == "flat":
+        return ca.vec(P[2, :]) if t is None or t.base == 0 else ca.vec(P[2, :]) - t.base
+    return ca.vec(t.clearance(P[0, :], P[2, :]))
+
+
+def _ground_frame(tr: Transcription, F, P):
+    """The forces F (3 x k, world) at the points P in the ground's frame (along its slope, y, along its
+    normal), so the cone and the push are the terrain's; F itself on flat ground."""
+    t = terrain_of(tr.problem.character)
+    if t is None or t.kind == "flat":
+        return F
+    tan, nrm = t.frame(P[0, :])
+    return ca.vertcat(ca.sum1(tan * F), F[1, :], ca.sum1(nrm * F))
 
 
 def pushes_on_samples(tr: Transcription) -> bool:
@@ -92,9 +114,9 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
                     and np.allclose(g.point, goal.point) and not g.is_soft]
             if len(same) > 1:
                 tr._weak_test(goal, sorted(set().union(*(_held(tr, g) for g in same))))
-            blocks.append(_weak_block(tr, goal, P[2, :] - goal.height, on))
+            blocks.append(_weak_block(tr, goal, _clearance(tr, P).T - goal.height, on))
         else:
-            blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, 0.0, tr.times[on], on))
+            blocks.append(_block(goal, _clearance(tr, P) - goal.height, 0.0, 0.0, tr.times[on], on))
         # Sticking: the point does not slide while it touches (consecutive samples of the phase).
         # Points of one rigid body share its motion: in 3D, once an earlier contact of the problem holds a
         # point of the same body, this one only needs the row that stops the body turning about it, and a
@@ -136,15 +158,20 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
         if fin:
             F = tr.channel(ch, fin)
             fm = tr.formulation  # (linear_cone resolved on the grid's finest step)
-            blocks.append(_block(goal, friction_rows(F, goal.mu, c.is_planar, fm.linear_cone, fm.cone_facets), 0.0,
+            Fg = _ground_frame(tr, F, P[:, [on.index(i) for i in fin]])
+            blocks.append(_block(goal, friction_rows(Fg, goal.mu, c.is_planar, fm.linear_cone, fm.cone_facets), 0.0,
                                  np.inf, tr.times[fin], fin))
+            if not fm.linear_cone and Fg is not F:
+                # the quadratic cone holds both nappes: the terrain's normal force must push (on flat ground
+                # the bound F_z >= 0 says it)
+                blocks.append(_block(goal, Fg[2, :].T, 0.0, np.inf, tr.times[fin], fin))
             if pushes_on_samples(tr) and not (fm.linear_cone and goal.mu > 0):
                 # F_z >= 0 (``_reduced_contact_force``): the linear cone's rows imply it when mu > 0 (their sum
                 # is a multiple of F_z), the quadratic cone's do not
                 blocks.append(_block(goal, F[2, :].T, 0.0, np.inf, tr.times[fin], fin))
     if off:
         P = _heights(tr, goal.body, goal.point, off)
-        blocks.append(_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[off], off))
+        blocks.append(_block(goal, _clearance(tr, P) - goal.height, 0.0, np.inf, tr.times[off], off))
     return blocks
 
 
@@ -184,7 +211,7 @@ def _no_penetration(tr: Transcription, goal: NoPenetration) -> list[_Block]:
     if not idx:
         return []
     P = _heights(tr, goal.body, goal.point, idx)
-    return [_block(goal, ca.vec(P[2, :]) - goal.height, 0.0, np.inf, tr.times[idx], idx)]
+    return [_block(goal, _clearance(tr, P) - goal.height, 0.0, np.inf, tr.times[idx], idx)]
 
 
 register_goal_compiler(Contact, _contact)

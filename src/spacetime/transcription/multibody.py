@@ -104,6 +104,7 @@ class MultibodyModel(SymbolicModel):
         names at the end goes linearly from its start value to it plus s (a gait's forward slide);
         forces: the transcription's least squares."""
         from ..terms.articulated import JointValue, Periodic, Pose
+        from ..character.terrain import stand_on
         from ..terms.timing import At
 
         c = self.character
@@ -147,7 +148,7 @@ class MultibodyModel(SymbolicModel):
                 Q[:, r] = np.interp(times, ts, vs)
         for o in self._quat_adrs:
             Q[:, o:o + 4] /= np.linalg.norm(Q[:, o:o + 4], axis=1, keepdims=True)
-        return Q, None
+        return stand_on(c, Q), None  # (on a scene's terrain: raised by its height under the root)
 
     # -- generalized forces -------------------------------------------------------------------------------------
     def generalized_force(self, q, v, a, dynamics: str | None = None) -> ca.SX:

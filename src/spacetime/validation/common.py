@@ -11,14 +11,16 @@ from ..motion import Motion, spacings
 
 def model_of(motion: Motion, base: str | Path | None = None):
     """The compiled MuJoCo model a motion was solved with (``Motion.model_path``: relative to ``base``, by
-    default its scene file's folder). Raises ValueError for a motion that is not an articulated one."""
-    from ..character.multibody import compile_mjcf
+    default its scene file's folder), its floor replaced by the scene's ``[terrain]`` when it has one
+    (``spacetime.character.terrain.add_to_spec``: MuJoCo's collision detection sees the slope or the step).
+    Raises ValueError for a motion that is not an articulated one."""
+    from ..character.terrain import compile_with_terrain, scene_terrain
 
     path = motion.model_path(base)
     if path is None:
         raise ValueError("not an articulated (mjcf) motion: nothing for MuJoCo to check")
     strip = motion.scene.get("character", {}).get("strip", []) if isinstance(motion.scene, dict) else []
-    return compile_mjcf(path, tuple(strip))
+    return compile_with_terrain(path, tuple(strip), scene_terrain(motion.scene))
 
 
 def central(dm, dp, hm: float, hp: float):
