@@ -61,6 +61,9 @@ def _tables() -> dict[str, set[str]]:
         "basis.forces": _accepted({**PARTICLE, "basis": {"forces": {"type": "samples"}}}, ["basis", "forces"]),
         "solver": _accepted({**PARTICLE, "solver": {}}, ["solver"]),
         "formulation": _accepted({**PARTICLE, "formulation": {}}, ["formulation"]),
+        "terrain:flat": _accepted({**MJCF, "terrain": {"type": "flat"}}, ["terrain"]),
+        "terrain:slope": _accepted({**MJCF, "terrain": {"type": "slope", "grade": 0.1}}, ["terrain"]),
+        "terrain:step": _accepted({**MJCF, "terrain": {"type": "step", "x": 0.5, "height": 0.1}}, ["terrain"]),
         "constraint.during": _accepted({**MJCF, "constraint": [{"type": "contact", "body": "pole", "during":
                                                                 [0.0, {"min": 0.2, "max": 0.4}]}]},
                                        ["constraint", 0, "during", 1]),

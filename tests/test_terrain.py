@@ -196,7 +196,7 @@ def test_the_step_profile_is_the_levels_away_from_its_edges():
     ({"type": "slope", "grade": "steep"}, "terrain.grade", "rise over run"),
     ({"type": "slope", "angle": 80.0}, "terrain.angle", "between -60 and 60"),
     ({"type": "slope", "grade": 0.1, "through": [1.0]}, "terrain.through", "[x, z]"),
-    ({"type": "slope", "grade": 0.1, "x": 1.0}, "terrain.x", "keys of a slope terrain"),
+    ({"type": "slope", "grade": 0.1, "x": 1.0}, "terrain.x", "(a slope terrain) one of the known keys"),
     ({"type": "step", "x": 0.3}, "terrain", "height"),
     ({"type": "step", "x": [0.3, 0.8], "height": 0.05}, "terrain.height", "one rise per edge"),
     ({"type": "step", "x": [0.8, 0.3], "height": [0.05, 0.05]}, "terrain.x", "increasing"),

@@ -172,7 +172,7 @@ def terrain_from_table(table: Any, key: str = "terrain") -> Terrain:
         raise SceneError(f"{key}.type", " or ".join(f'"{t}"' for t in TYPES), kind)
     for k in table:
         if k not in _KEYS[kind]:
-            raise SceneError(f"{key}.{k}", f"one of the keys of a {kind} terrain: {', '.join(sorted(_KEYS[kind]))}",
+            raise SceneError(f"{key}.{k}", f"(a {kind} terrain) one of the known keys: {', '.join(sorted(_KEYS[kind]))}",
                              None)
     if kind == "flat":
         return Terrain("flat", base=_num(table.get("height", 0.0), f"{key}.height", "the ground's height z in metres"))
