@@ -112,6 +112,46 @@ def test_validate_catches_a_walk_that_sinks_into_a_step(uphill):
     assert rep.worst > 0.03
 
 
+@pytest.fixture(scope="module")
+def upstairs():
+    """walker-step.toml on 11 samples from the flat walk (walker-walk.toml, 11 samples) raised by one riser,
+    as docs/legged.md starts it: (scene, motion with its scene attached)."""
+    flat = scene_from_dict(_raw(WALK), EX)
+    start = CompiledProblem(flat.problem, flat.solver).solve()
+    assert start.status == "optimal", start.status
+    start.q[:, 1] += 0.05  # the right heel's tread
+    raw = _raw(tomllib.loads((EX / "walker-step.toml").read_text()))
+    sc = scene_from_dict(raw, EX)
+    mo = CompiledProblem(sc.problem, sc.solver).solve(init=start)
+    attach_scene(mo, raw, EX / "walker-step.toml")
+    return sc, mo
+
+
+def test_up_the_stairs_each_stance_heel_stands_on_a_tread(upstairs):
+    """Optimal; the step repeats one riser up (rootz + 0.05 m) and 0.5 m on; wherever a heel pushes, its
+    sphere's centre is 6 cm above one of the treads (0, 5, 10 cm: not on a rounded edge), the right heel on
+    the middle one, the left one on the lower; MuJoCo, with the steps in the MJCF, finds no geom in them at
+    the samples."""
+    sc, mo = upstairs
+    assert mo.status == "optimal", mo.status
+    assert mo.q[-1, 0] - mo.q[0, 0] == pytest.approx(0.5, abs=1e-6)
+    assert mo.q[-1, 1] - mo.q[0, 1] == pytest.approx(0.05, abs=1e-6)
+    treads = {}
+    for g in sc.problem.goals:
+        if g.kind != "contact":
+            continue
+        P = _points(mo, g.body)
+        F = np.asarray(mo.contacts[g.name].force, float)
+        on = np.nonzero(np.nan_to_num(F[:, 2]) > 1e-6)[0]
+        assert len(on)
+        level = P[on, 2] - HEEL
+        np.testing.assert_allclose(level, np.round(level / 0.05) * 0.05, atol=1e-5)
+        treads[g.body] = set(np.round(level / 0.05).astype(int).tolist())
+    assert treads == {"foot": {1}, "foot_left": {0}}
+    rep = collision_check(mo, per_interval=1)
+    assert rep.ok, rep.summary()
+
+
 def _collision_rows(terrain: dict, q: np.ndarray) -> np.ndarray:
     from spacetime.terms.articulated import Collisions
 
