@@ -267,3 +267,15 @@ def test_terrain_errors_name_the_file_and_refuse_what_cannot_stand_on_it(tmp_pat
     with pytest.raises(SceneError) as e:
         scene_from_dict({**biped, "terrain": {"type": "slope", "grade": 0.1}}, EX)
     assert e.value.key == "terrain.type" and "heel_strike" in e.value.expected
+
+
+def test_the_export_and_the_viewer_draw_the_terrain(upstairs):
+    """The stairs motion's geometry (what the glTF export and the viewer draw): the world holds the lowest
+    level's plane and the two treads' boxes, their tops at 5 and 10 cm, instead of the model's floor."""
+    from spacetime.export.geometry import character_geometry
+
+    _, mo = upstairs
+    world = character_geometry(mo).bodies[0]
+    assert sorted(m.kind for m in world.meshes) == ["box", "box", "plane"]
+    tops = sorted(float(m.vertices[:, 2].max()) for m in world.meshes if m.kind == "box")
+    assert tops == pytest.approx([0.05, 0.1])

@@ -114,7 +114,8 @@ def _contact(tr: Transcription, goal: Contact) -> list[_Block]:
                     and np.allclose(g.point, goal.point) and not g.is_soft]
             if len(same) > 1:
                 tr._weak_test(goal, sorted(set().union(*(_held(tr, g) for g in same))))
-            blocks.append(_weak_block(tr, goal, _clearance(tr, P).T - goal.height, on))
+            z = P[2, :] if terrain_of(tr.problem.character) is None else _clearance(tr, P).T
+            blocks.append(_weak_block(tr, goal, z - goal.height, on))
         else:
             blocks.append(_block(goal, _clearance(tr, P) - goal.height, 0.0, 0.0, tr.times[on], on))
         # Sticking: the point does not slide while it touches (consecutive samples of the phase).
