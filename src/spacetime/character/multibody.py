@@ -309,6 +309,13 @@ class Multibody(Character):
         return np.array(self._model.qpos0, float)
 
     @property
+    def rest_pose(self) -> np.ndarray:
+        """Where the default guess stands the figure: the qpos of the MJCF's first keyframe
+        (``<keyframe><key qpos=...>``, e.g. a legged figure standing on its feet), else ``qpos0``."""
+        m = self._model
+        return np.array(m.key_qpos[0] if m.nkey else m.qpos0, float)
+
+    @property
     def is_planar(self) -> bool:
         """True when nothing can move out of the x-z plane (slides in x/z, hinges about y)."""
         for j in self.joints:

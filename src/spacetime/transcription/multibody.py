@@ -99,7 +99,8 @@ class MultibodyModel(SymbolicModel):
 
     def guess(self, problem, times: np.ndarray):
         """q: the poses the problem asks for at instants (``Pose``/``JointValue``), linear in between
-        (quaternions normalized), qpos0 elsewhere -- except for underactuated figures fixed to the world,
+        (quaternions normalized), the character's ``rest_pose`` (its MJCF's first keyframe, else qpos0)
+        elsewhere -- except for underactuated figures fixed to the world,
         which hold each keyframe until the next; a dof that a ``Periodic`` goal shifts by s and no keyframe
         names at the end goes linearly from its start value to it plus s (a gait's forward slide);
         forces: the transcription's least squares."""
@@ -107,6 +108,7 @@ class MultibodyModel(SymbolicModel):
         from ..terms.timing import At
 
         c = self.character
+        rest = c.rest_pose
         keys: dict[int, list[tuple[float, float]]] = {}
         for g in problem.goals:
             if not isinstance(g.when, At) or g.is_soft:
@@ -126,11 +128,11 @@ class MultibodyModel(SymbolicModel):
                 r = c.dof_index(d.strip())
                 kv = keys.setdefault(r, [])
                 if not any(t >= problem.duration - 1e-12 for t, _ in kv):
-                    start = min(kv)[1] if kv else float(c.qpos0[r])
+                    start = min(kv)[1] if kv else float(rest[r])
                     kv.append((problem.duration, start + float(off)))
                     if not kv[:-1]:
                         kv.append((0.0, start))
-        Q = np.tile(c.qpos0, (len(times), 1))
+        Q = np.tile(rest, (len(times), 1))
         actuated = {c.joints[a.joint].dadr for a in c.actuators}
         underactuated = len(actuated) < c.nv
         hold = underactuated and not self.contacts and not any(j.type == "free" for j in c.joints)
