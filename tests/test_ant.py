@@ -109,7 +109,7 @@ def test_the_trot_is_optimal_periodic_and_at_the_speed_asked(trot):
     v0, vT = np.zeros(m.nv), np.zeros(m.nv)
     mujoco.mj_differentiatePos(m, v0, t[1] - t[0], mo.q[0], mo.q[1])
     mujoco.mj_differentiatePos(m, vT, t[-1] - t[-2], mo.q[-2], mo.q[-1])
-    np.testing.assert_allclose(vT, v0, atol=1e-6 / (t[1] - t[0]))
+    np.testing.assert_allclose(vT, v0, atol=1e-6)
     T = t[-1] - t[0]
     assert (qT[0] - q0[0]) / T == pytest.approx(SPEED, rel=0.02)
     d = mujoco.MjData(m)
