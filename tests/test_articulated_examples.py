@@ -15,9 +15,9 @@ from spacetime.validate import OPEN_LOOP_ILL_CONDITIONED, closed_loop, inverse_c
 EX = Path(__file__).resolve().parents[1] / "examples"
 
 
-def _solve(name: str, samples: int | None = None):
+def _solve(name: str, samples: int | None = None, **kw):
     p = load_scene(EX / f"{name}.toml").problem
-    return solve(p if samples is None else p.with_samples(samples))
+    return solve(p if samples is None else p.with_samples(samples), **kw)
 
 
 def test_cartpole_cost_converges_and_replays():
@@ -112,7 +112,9 @@ def test_acrobot_cost_converges_under_refinement():
 
 
 def test_acrobot_solves_from_default_guess():
-    m = _solve("acrobot")
+    # on the shipped grid as posed (no error control, which refines it: sum 0.22 > 0.05): this is the
+    # multistart's choice among its optima on one grid
+    m = _solve("acrobot", tolerance=False)
     assert m.ok, m.status
     assert 0 < m.objective < 160, m.objective    # never worse than the peers' worst (61-152; measured 51.37)
     # the default strategy's resolution check (101 -> 201 -> 101 samples) leaves the coarse grid's local
@@ -154,7 +156,7 @@ def test_luxo_jumps_with_a_crouch(name):
 
     p = load_scene(EX / f"{name}.toml").problem.with_samples(41)
     p.add(Collisions().named("collisions"))
-    m = solve(p)
+    m = solve(p, tolerance=False)  # the coarse grid as posed: error control would refine it to 600+ samples
     assert m.ok, m.status
     assert abs(m.q[-1, 0] - 0.5) < 1e-6          # lands where asked
     z = _com_height(m)
@@ -212,7 +214,9 @@ def test_cli_solve_and_validate(tmp_path):
 
     from spacetime.cli import app
 
-    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--samples", "41", "--out", str(tmp_path), "-q"])
+    # the coarse grid as posed (--tolerance off): this checks the output contract and validate's verdict on it
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--samples", "41", "--tolerance", "off",
+                                 "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     d = json.loads((tmp_path / "motion.json").read_text())
     assert len(d["times"]) == 41 and "refine" not in d["scene"]["time"]  # what was solved
@@ -236,56 +240,59 @@ def test_cli_solve_and_validate(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["luxo-jump"])
 def test_luxo_jump_flies_between_the_samples(tmp_path, name):
-    """The shipped jump, on its refined grid (6.25 ms steps in stance, 0.625 ms over the flight), is physical
-    by MuJoCo: a physical flight keeps the whole figure's COM on a parabola (second difference = g at the
-    flight samples), balances work and energy, and MuJoCo flies it. On 41 equally spaced samples the optimum
-    whips the head in one step and does none of these (measured there: COM 23 m/s^2, 7.1 J in one interval,
-    drift 2.15 rad). `spacetime validate` agrees at the samples and flies the flight, but
-    its one-interval replays flag the hand-placed refinement (exit 4): MuJoCo cannot reproduce the last
-    unrefined 6.25 ms stance steps before take-off from their forces (luxo-jump measured: local errors sum
-    to 0.143 > 0.05, 0.021 rad on the neck at t = 0.325 s). With error control instead of the refine line
-    the jump passes (test_luxo_jump_with_error_control_validates)."""
+    """The shipped jump as `spacetime solve` runs it: its 161 samples (6.25 ms steps) refined by error
+    control where MuJoCo's one-interval replays err, and physical by MuJoCo: a physical flight keeps the
+    whole figure's COM on a parabola (second difference = g at the flight samples), balances work and
+    energy, and MuJoCo flies it; every dynamics check of `validate` passes, the one-interval replays within
+    their budget (measured: 161 -> 341 -> 649 samples, error sums 0.659 -> 0.361 -> 0.0334, cost 8.199, COM
+    1.17 m/s^2, worst interval 0.017 J, drift 0.0037). MuJoCo's collision check still finds the head inside
+    the base (the scene does not turn on the geometry rows: [character] collisions = true), so `validate`
+    exits 4 on that alone. On 41 equally spaced samples the optimum whips the head in one step and does
+    none of these (measured there: COM 23 m/s^2, 7.1 J in one interval, drift 2.15 rad)."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
     from spacetime.motion import Motion
     from spacetime.validate import energy_balance, flight_check, flight_replays
+    from spacetime.validation import judge
 
     r = CliRunner().invoke(app, ["solve", str(EX / f"{name}.toml"), "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     m = Motion.load(tmp_path)
-    assert m.ok and len(m.times) == 607, (m.status, len(m.times))
-    assert m.objective < 8.1748 * 1.02, m.objective                      # measured 8.1748: never much worse
+    ec = m.error_control
+    assert m.ok and ec.met and ec.rounds[-1]["error_sum"] <= 0.05 and len(m.times) > 161, ec
+    assert m.objective < 8.1748 * 1.03, m.objective                      # measured 8.199: never much worse
     z = _com_height(m)
     assert z[m.times < 0.35].min() < z[0] - 0.04, z.min()                 # the crouch
     assert abs(m.q[-1, 0] - 0.5) < 1e-6
     fl = flight_check(m)
     assert fl.com_samples > 5
-    assert fl.com_error < 0.1 * fl.gravity, fl.com_error                 # measured 0.617 m/s^2
-    assert energy_balance(m).worst_step < 0.5, energy_balance(m)         # measured 0.177 J
-    assert all(fr.verdict == "ok" for fr in flight_replays(m))           # measured drift 0.0082
-    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 4 and "MISMATCH" not in v.output, v.output
-    assert "FAILED: intervals" in " ".join(v.output.split()), v.output
+    assert fl.com_error < 0.15 * fl.gravity, fl.com_error                # measured 1.17 m/s^2
+    assert energy_balance(m).worst_step < 0.5, energy_balance(m)         # measured 0.017 J
+    assert all(fr.verdict == "ok" for fr in flight_replays(m))           # measured drift 0.0037
+    v = judge(m)
+    assert {f.check for f in v.errors} <= {"collisions", "verdict"}, v.lines()
+    assert any(line.startswith("one-interval replays: ok") for line in v.lines()), v.lines()
+    assert not any("MISMATCH" in line for line in v.lines()), v.lines()
 
 
 @pytest.mark.slow
 def test_luxo_muscles_reach_the_motors_optimum_from_its_motion(tmp_path):
     """The muscles (servos whose targets are the unknowns) can drive the motors' jump: their effort is that of
-    the forces they apply, so luxo-muscles solved from luxo-jump's optimum stays on it (measured: both
-    8.174785). From the default guess the jump has several local optima, and which one the default strategy
-    reaches depends on the machine's floating point (8.1748 with one BLAS kernel, 18.206, a jump without a
-    crouch, with another), so that is not asserted here."""
+    the forces they apply, so luxo-muscles solved from luxo-jump's optimum on the same grid (the 161 samples
+    as posed) stays on it. From the default guess the jump has several local
+    optima, and which one the default strategy reaches depends on the machine's floating point, so that is
+    not asserted here."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
     from spacetime.motion import Motion
 
     jump, muscles = tmp_path / "jump", tmp_path / "muscles"
-    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--out", str(jump), "-q"])
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--tolerance", "off", "--out", str(jump), "-q"])
     assert r.exit_code == 0, r.output
     r = CliRunner().invoke(app, ["solve", str(EX / "luxo-muscles.toml"), "--out", str(muscles), "-q",
-                                 "--init", str(jump / "motion.json")])
+                                 "--tolerance", "off", "--init", str(jump / "motion.json")])
     assert r.exit_code == 0, r.output
     a, b = Motion.load(jump), Motion.load(muscles)
     assert b.ok and len(b.times) == len(a.times)
@@ -295,11 +302,12 @@ def test_luxo_muscles_reach_the_motors_optimum_from_its_motion(tmp_path):
 
 
 @pytest.mark.slow
-def test_luxo_jump_with_error_control_validates(tmp_path):
-    """luxo-jump with its `refine` line replaced by `tolerance = 0.05`: error control refines where MuJoCo's
-    one-interval replays err and re-solves warm until the local errors meet the tolerance; every dynamics
-    check of `validate` then passes (measured: 161 -> 341 -> 649 samples, error sums 0.659 -> 0.361 -> 0.0334, cost 8.199, 73 s on
-    a loaded machine; the crouch and the landing as in the shipped jump)."""
+def test_the_hand_placed_flight_refinement_fails_the_interval_check(tmp_path):
+    """luxo-jump on the flight refinement it shipped with before error control was the default (`refine =
+    [{during = [0.35, 0.65], factor = 10}]`, 607 samples), solved as posed: MuJoCo's inverse dynamics
+    agrees and it flies the flight, but MuJoCo cannot reproduce the unrefined 6.25 ms stance steps before
+    take-off from their forces (measured: local errors sum to 0.143 > 0.05, 0.021 rad on the neck at
+    t = 0.325 s), which is why the shipped scene leaves the refinement to error control."""
     import shutil
 
     from typer.testing import CliRunner
@@ -309,59 +317,53 @@ def test_luxo_jump_with_error_control_validates(tmp_path):
 
     shutil.copy(EX / "luxo.xml", tmp_path / "luxo.xml")
     scene = (EX / "luxo-jump.toml").read_text()
-    scene = "\n".join(line for line in scene.splitlines() if not line.startswith("refine"))
-    (tmp_path / "s.toml").write_text(scene.replace("samples = 161", "samples = 161\ntolerance = 0.05"))
+    assert "refine" not in scene.split("[[constraint]]")[0]
+    (tmp_path / "s.toml").write_text(scene.replace(
+        "samples = 161", "samples = 161\nrefine = [{during = [0.35, 0.65], factor = 10}]\ntolerance = false"))
     r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
     assert r.exit_code == 0, r.output
     m = Motion.load(tmp_path / "out")
-    ec = m.error_control
-    assert ec.met and ec.rounds[-1]["error_sum"] <= 0.05, ec
-    assert abs(m.q[-1, 0] - 0.5) < 1e-6
-    z = _com_height(m)
-    assert z[m.times < 0.35].min() < z[0] - 0.04, z.min()
-    # every dynamics check passes; MuJoCo's collision check still finds the head inside the base, since the
-    # scene does not turn on the geometry rows ([character] collisions = true: too slow on this grid today)
+    assert m.ok and len(m.times) == 607 and m.error_control is None
     from spacetime.validation import judge
 
     v = judge(m)
-    assert {f.check for f in v.errors} <= {"collisions", "verdict"}, v.lines()
-    assert any(line.startswith("one-interval replays: ok") for line in v.lines()), v.lines()
+    assert "intervals" in {f.check for f in v.errors} and v.intervals.total > v.tolerance, v.lines()
     assert not any("MISMATCH" in line for line in v.lines()), v.lines()
 
 
 @pytest.mark.slow
-def test_luxo_heavy_base_on_its_refined_grid_validates(tmp_path):
-    """The heavy base on its refined grid (the flight's 0.625 ms steps, 0.31 ms for 12.5 ms around take-off
-    and landing) passes the strict checks too: COM on its parabola, work and energy balanced, MuJoCo flies
-    it, and `validate` has nothing to warn of (measured: optimal 27.32, COM 0.78 m/s^2, 0.047 J, drift 0.0047,
-    0.092 x weight between samples; with the flight's refinement alone COM 2.9 m/s^2 and a warning at the
-    switches, 0.285 x weight; on 41 samples drift 26 and exit 4). The one-interval replays flag its
-    unrefined stance steps (measured: local errors sum to 0.101 > 0.05, 0.018 rad on the neck at
-    t = 0.6875 s): `validate` exits 4 on that alone."""
+def test_luxo_heavy_base_under_error_control_validates(tmp_path):
+    """The heavy base as `spacetime solve` runs it (161 samples refined by error control): MuJoCo flies it,
+    work and energy balance, and every dynamics check of `validate` passes, the one-interval replays within
+    their budget (measured: 161 -> 366 -> 656 samples, error sums 2.11 -> 0.179 -> 0.0396, cost 27.336,
+    drift 0.0089, worst interval 0.072 J). Error control reads the replays, not the COM: its flight COM is
+    off g by 1.86 m/s^2 and validate warns of 0.267 x weight between samples at landing (the hand-placed
+    grid it replaces, 20x finer for 12.5 ms around each switch, 741 samples, had 0.78 m/s^2 and no warning,
+    but its unrefined stance steps failed the replays: 0.101 > 0.05). MuJoCo's collision check fails it
+    (the scene does not turn on the geometry rows)."""
     from typer.testing import CliRunner
 
     from spacetime.cli import app
     from spacetime.motion import Motion
-    from spacetime.validate import energy_balance, flight_check, flight_replays
+    from spacetime.validate import energy_balance, flight_replays
+    from spacetime.validation import judge
 
     r = CliRunner().invoke(app, ["solve", str(EX / "luxo-heavy-base.toml"), "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     m = Motion.load(tmp_path)
-    assert m.ok and len(m.times) == 741 and abs(m.q[-1, 0] - 0.5) < 1e-6, (m.status, len(m.times))
+    assert m.ok and m.error_control.met and abs(m.q[-1, 0] - 0.5) < 1e-6, (m.status, m.error_control)
     z = _com_height(m)
     assert z[m.times < 0.35].min() < z[0] - 0.02, z.min()
-    fl = flight_check(m)
-    assert fl.com_error < 0.1 * fl.gravity, fl.com_error
     assert energy_balance(m).worst_step < 0.5
     assert all(fr.verdict == "ok" for fr in flight_replays(m))
-    v = CliRunner().invoke(app, ["validate", str(tmp_path)])
-    assert v.exit_code == 4 and "MISMATCH" not in v.output and "warning" not in v.output, v.output
-    assert "FAILED: intervals" in " ".join(v.output.split()), v.output
+    v = judge(m)
+    assert {f.check for f in v.errors} <= {"collisions", "verdict"}, v.lines()
+    assert any(line.startswith("one-interval replays: ok") for line in v.lines()), v.lines()
 
 
 @pytest.mark.slow
 def test_luxo_jump_on_a_2_5_ms_grid_converges_and_validates(tmp_path):
-    """The resolved luxo-jump (docs/articulated.md, "Friction cone rows"): at 401 samples the default
+    """The resolved luxo-jump (docs/articulated.md, "Friction cone rows"): at 401 samples as posed the default
     strategy converges from the straight line to the grid-converged optimum (8.369; 8.294 at 601), with a
     crouch, and MuJoCo passes it: inverse dynamics at the samples, and the flight replay, energy balance and
     between-samples checks at most warn (measured drift 0.21, 0.72 J, 4.5 x weight at the switches). Its
@@ -373,7 +375,8 @@ def test_luxo_jump_on_a_2_5_ms_grid_converges_and_validates(tmp_path):
     from spacetime.motion import Motion
     from spacetime.validate import energy_balance, flight_replays
 
-    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--samples", "401", "--out", str(tmp_path), "-q"])
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--samples", "401", "--tolerance", "off",
+                                 "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     m = Motion.load(tmp_path)
     assert m.ok and m.objective < 8.3689 * 1.02, (m.status, m.objective)  # measured 8.3689: never much worse

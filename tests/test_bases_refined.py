@@ -205,8 +205,9 @@ def test_luxo_jump_on_its_refined_grid_costs_the_same_in_every_basis():
     the iteration limit (9.906)."""
     from spacetime.solver import SolverOptions
 
-    p = load_scene(EX / "luxo-jump.toml").problem
-    ref = st.solve(p)
+    # (the jump on the flight refinement it shipped with, posed by hand and solved as posed)
+    p = load_scene(EX / "luxo-jump.toml").problem.replaced(refine=(Refine(0.35, 0.65, 10),))
+    ref = st.solve(p, tolerance=False)
     assert ref.ok and len(ref.times) == 607
     base = [s for s in ref.solve_log if s.strategy == "multistart" and s.samples == p.samples and s.status == "optimal"]
     grid_error = min(abs(s.cost - ref.objective) for s in base)  # 8.2276 on 161 against 8.1748

@@ -184,7 +184,7 @@ def test_a_quick_luxo_jump_comes_out_collision_free(tmp_path):
     text = text.replace("samples = 161", "samples = 41").replace("refine = [{during = [0.35, 0.65], factor = 10}]", "")
     (tmp_path / "s.toml").write_text(text.replace('type = "mjcf"', 'type = "mjcf"\ncollisions = true'))
     sc = load_scene(tmp_path / "s.toml")
-    motion = solve(sc.problem, sc.solver, multistart=False)
+    motion = solve(sc.problem, sc.solver, multistart=False, tolerance=False)  # the coarse grid as posed
     assert motion.ok
     r = collision_check(motion, model=compile_mjcf(EX / "luxo.xml"))
     assert r.ok, r.summary()

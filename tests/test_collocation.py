@@ -28,6 +28,11 @@ def _problem(name: str, samples: int, formulation: Formulation = Formulation()):
     return replace(load_scene(EX / f"{name}.toml").problem, samples=samples, formulation=formulation)
 
 
+def _as_posed(problem, **kw):
+    """A solve on the problem's own grid (no error control): these tests compare transcriptions grid for grid."""
+    return spacetime.solve(problem, tolerance=False, **kw)
+
+
 def test_the_formulation_selects_the_transcription():
     assert type(transcribe(_problem("particle", 11))).__name__ == "Transcription"
     assert type(transcribe(_problem("particle", 11, HS))) is HermiteSimpson
@@ -39,9 +44,9 @@ def test_the_two_forms_have_one_solution():
     optimum, the compressed with 2 nq + 2 nu unknowns per interval instead of 4 nq + 2 nu."""
     a = _problem("cartpole", 31, HS)
     b = _problem("cartpole", 31, SEPARATED)
-    start = spacetime.solve(_problem("cartpole", 61))
-    ma = spacetime.solve(a, init=start, multistart=False)
-    mb = spacetime.solve(b, init=start, multistart=False)
+    start = _as_posed(_problem("cartpole", 61))
+    ma = _as_posed(a, init=start, multistart=False)
+    mb = _as_posed(b, init=start, multistart=False)
     assert ma.status == mb.status == "optimal"
     assert ma.objective == pytest.approx(mb.objective, rel=1e-7)
     assert np.allclose(ma.q, mb.q, atol=1e-5)
@@ -81,12 +86,12 @@ def test_cartpole_cost_converges_faster_than_second_order():
     """On one branch of Kelly's cart-pole (the forces inside their limits: a smooth optimum), the cost's
     error against 201 knots falls by more than 8x from 26 to 51 knots (above O(h^3); the finite differences'
     against the same reference by about 4x, O(h^2))."""
-    ref = spacetime.solve(_problem("cartpole", 201, HS))
+    ref = _as_posed(_problem("cartpole", 201, HS))
     assert ref.status == "optimal"
     err, fd_err = {}, {}
     for n in (26, 51):
-        hs = spacetime.solve(_problem("cartpole", n, HS), init=ref, multistart=False)
-        fd = spacetime.solve(_problem("cartpole", n), init=ref, multistart=False)
+        hs = _as_posed(_problem("cartpole", n, HS), init=ref, multistart=False)
+        fd = _as_posed(_problem("cartpole", n), init=ref, multistart=False)
         assert hs.status == fd.status == "optimal"
         err[n], fd_err[n] = abs(hs.objective - ref.objective), abs(fd.objective - ref.objective)
     assert err[51] < err[26] / 8, err
@@ -102,20 +107,20 @@ def test_cartpole_reaches_kellys_branch_and_replays_better_than_fd():
     the lower branch that swings the cart back first), MuJoCo's one-interval replays from the plan's states
     closer than the finite differences' at the same samples; started on Kelly's branch (the finite
     differences' optimum) it is Kelly's 58.8 within 1 %."""
-    hs = spacetime.solve(_problem("cartpole", 51, HS))
-    fd = spacetime.solve(_problem("cartpole", 51))
+    hs = _as_posed(_problem("cartpole", 51, HS))
+    fd = _as_posed(_problem("cartpole", 51))
     assert hs.status == fd.status == "optimal"
     assert hs.objective <= 58.8 * 1.01
     assert _replay_worst(hs) < 0.1 * _replay_worst(fd)
-    kelly = spacetime.solve(_problem("cartpole", 51, HS), init=fd, multistart=False)
+    kelly = _as_posed(_problem("cartpole", 51, HS), init=fd, multistart=False)
     assert kelly.status == "optimal"
     assert kelly.objective == pytest.approx(58.8, rel=0.01)
     assert np.abs(kelly.forces["push"][1:-1]).max() <= 20.0 + 1e-6
 
 
 def test_acrobot_replays_better_than_fd():
-    hs = spacetime.solve(_problem("acrobot", 51, HS))
-    fd = spacetime.solve(_problem("acrobot", 51))
+    hs = _as_posed(_problem("acrobot", 51, HS))
+    fd = _as_posed(_problem("acrobot", 51))
     assert hs.status == fd.status == "optimal"
     assert _replay_worst(hs) < _replay_worst(fd)
     assert np.allclose(hs.q[-1], [np.pi, 0.0], atol=1e-6)

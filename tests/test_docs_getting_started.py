@@ -50,11 +50,11 @@ def test_the_install_block_is_the_makefiles_and_the_extras_exist():
 
 def _workspace(tmp_path, cheap: bool):
     shutil.copytree(ROOT / "examples", tmp_path / "examples")
-    if cheap:  # the same scene on a coarse grid: seconds instead of half a minute
+    if cheap:  # the same scene on a coarse grid as posed (no error control): seconds instead of half a minute
         p = tmp_path / SCENE
         text = p.read_text()
-        assert "samples = 161" in text and "refine = " in text
-        text = text.replace("samples = 161", "samples = 41")
+        assert "samples = 161" in text
+        text = text.replace("samples = 161", "samples = 41\ntolerance = false")
         p.write_text("\n".join(line for line in text.splitlines() if not line.startswith("refine = ")))
     return tmp_path
 

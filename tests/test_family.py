@@ -33,7 +33,7 @@ def test_torque_limited_swing_up_is_found_feasible(tmp_path):
     continuation (ranges x 4, tightened warm to x 1) reaches an optimum at the problem's own limits, with
     the limit binding over most of the motion."""
     p = _pendulum(tmp_path, 0.8, 6.0, 61)
-    m = solve(p)
+    m = solve(p, tolerance=False)  # the fallback's choice on one grid (error control would refine it after)
     assert m.ok, (m.status, [(r.label, r.status) for r in m.solve_log])
     chosen = [r for r in m.solve_log if r.chosen]
     assert [r.label for r in chosen] == ["limits x1"]

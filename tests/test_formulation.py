@@ -24,7 +24,7 @@ def test_resolve_decides_every_auto_by_its_rule():
     assert not f.resolved
     rj = f.resolve(jump)
     assert rj.resolved and rj.weak_newton_finest is True  # contacts
-    assert rj.linear_cone is True  # the refined flight's finest step is below 8 ms
+    assert rj.linear_cone is True  # its finest step (6.25 ms) is below 8 ms
     assert rj.redundant_sticking is (jump.n <= f.redundant_sticking_max_samples)
     rc = f.resolve(cart)
     assert rc.weak_newton_finest is False and rc.linear_cone is (cart.h <= f.linear_cone_max_step)

@@ -89,7 +89,7 @@ def test_fine_luxo_grid_converges_from_the_line_with_linear_rows_only():
     iterations), never worse than 10. (The quadratic row, measured locally infeasible after 516, is why
     "auto" takes the linear rows there; that IPOPT fails is a measurement of one machine, not checked.)"""
     p = load_scene(JUMP).problem.with_samples(161)
-    m = solve(p, multistart=False, continuation=False)
+    m = solve(p, multistart=False, continuation=False, tolerance=False)
     assert m.ok and m.objective < 10.0, (m.status, m.objective)
 
 
@@ -99,5 +99,5 @@ def test_fine_3d_luxo_grid_converges_from_the_line_with_the_pyramid():
     iterations on one machine, 9.164 on another: two local optima of the same NLP, so the cost is not
     asserted; the quadratic row: iteration limit at 10.03)."""
     scene = Path(__file__).resolve().parents[1] / "examples" / "luxo-3d-turn.toml"
-    m = solve(load_scene(scene).problem.with_samples(161), multistart=False, continuation=False)
+    m = solve(load_scene(scene).problem.with_samples(161), multistart=False, continuation=False, tolerance=False)
     assert m.ok and m.max_violation < 1e-6, (m.status, m.objective, m.max_violation)

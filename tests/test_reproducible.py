@@ -19,6 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 # Small scenes that cover the paths: the acrobot (multistart with its resolution check, shared stage
 # derivatives across grids), the cart-pole (a trusted single grid) and the particle (the direct KKT path).
+# The grids are deliberately coarse and solved as posed (``tolerance=False``: error control would refine
+# the acrobot's and the cart-pole's): what is checked is the bits of a solve, not the grid.
 SCENES = [("acrobot", 26), ("cartpole", 26), ("particle", None)]
 
 _SOLVE = """
@@ -30,7 +32,7 @@ examples, out = Path(sys.argv[1]), Path(sys.argv[2])
 for arg in sys.argv[3:]:
     name, n = arg.split(":")
     p = load_scene(examples / f"{name}.toml").problem
-    st.solve(p if n == "None" else p.with_samples(int(n))).save(out / f"{name}.json")
+    st.solve(p if n == "None" else p.with_samples(int(n)), tolerance=False).save(out / f"{name}.json")
 """
 
 
@@ -70,7 +72,7 @@ def test_the_thread_count_and_a_busy_core_do_not_change_a_bit(tmp_path):
 
 def _solve(name: str, n: int | None) -> Motion:
     p = load_scene(EXAMPLES / f"{name}.toml").problem
-    return st.solve(p if n is None else p.with_samples(n))
+    return st.solve(p if n is None else p.with_samples(n), tolerance=False)
 
 
 def test_a_solve_does_not_depend_on_what_was_solved_before_in_the_process():

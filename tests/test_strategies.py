@@ -269,6 +269,8 @@ def test_free_time_through_continuation_and_adaptive_refinement():
 
 
 # -- multi-start with the resolution check (articulated figures) -----------------------------------------
+# (Their solves are posed as the tests pose them, ``tolerance=False``: these are the strategy's records on
+# deliberately coarse grids, which error control would refine after the strategy has chosen.)
 def test_multistart_applies_to_articulated_figures_started_from_a_guess():
     from spacetime.solver.multistart import applies
 
@@ -276,7 +278,7 @@ def test_multistart_applies_to_articulated_figures_started_from_a_guess():
     assert applies(cart) and applies(cart, "static")
     assert not applies(flight())                                   # the particle: convex or continuation
     assert not applies(cart.with_basis(Basis("bspline")))          # reduced bases keep their own strategies
-    m = st.solve(cart.with_samples(31), multistart=False)
+    m = st.solve(cart.with_samples(31), multistart=False, tolerance=False)
     assert not applies(cart, m)                                    # a previous motion is already close
     with pytest.raises(ValueError, match="multistart"):
         st.solve(cart, multistart="sometimes")
@@ -332,8 +334,8 @@ def test_multistart_reports_its_solves_and_is_never_worse_than_the_plain_solve()
     tr = transcribe(cart)
     Q, _ = tr.values(tr.initial_guess())
     start = {"q": Q + rng.normal(0, 0.3, Q.shape)}
-    plain = st.solve(cart, init=start, multistart=False)
-    m = st.solve(cart, init=start)
+    plain = st.solve(cart, init=start, multistart=False, tolerance=False)
+    m = st.solve(cart, init=start, tolerance=False)
     s = _ms(m)
     assert s["name"] == "multistart" and m.ok
     labels = [x["candidate"] for x in s["solves"]]
@@ -379,7 +381,7 @@ def test_multistart_ladder_and_its_cheap_failure_path():
     # static guess is tried through the same grids, and then the problem on 101 samples and back; which of
     # these paths a machine takes is its floating point's, that each follows the rules is checked)
     acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(51)
-    s = _ms(st.solve(acro))
+    s = _ms(st.solve(acro, tolerance=False))
     line = [x for x in s["solves"] if x["candidate"] == "linear"]
     first, *rest = line
     assert first["samples"] == 26 and first["iterations"] <= COARSE_MAX_ITER
@@ -397,7 +399,7 @@ def test_multistart_on_the_coarsest_grid_starts_with_the_single_solve_and_trusts
     # with the check's grid, h an input, round differently: from the line the acrobot then ended infeasible)
     acro = load_scene(ROOT / "examples" / "acrobot.toml").problem.with_samples(26)
     single = CompiledProblem(acro).solve()
-    m = st.solve(acro)
+    m = st.solve(acro, tolerance=False)
     first = _ms(m)["solves"][0]
     assert (first["objective"], first["iterations"], first["status"]) == (single.objective, single.solver.iterations,
                                                                           single.status)
@@ -406,7 +408,7 @@ def test_multistart_on_the_coarsest_grid_starts_with_the_single_solve_and_trusts
     # (measured: the acrobot 281 iterations, then checked; the cart-pole 37, trusted)
     _trusted_or_checked(_ms(m), 26)
     cart = load_scene(ROOT / "examples" / "cartpole.toml").problem.with_samples(26)
-    _trusted_or_checked(_ms(st.solve(cart)), 26)
+    _trusted_or_checked(_ms(st.solve(cart, tolerance=False)), 26)
 
 
 def _trusted_or_checked(s: dict, n: int) -> None:
@@ -447,7 +449,7 @@ def test_returning_false_from_on_iterate_stops_the_whole_multistart():
         seen.append(it.iteration)
         return len(seen) < 6  # False once, at the sixth iteration the strategy reports
 
-    m = st.solve(p, on_iterate=stop_at_5)
+    m = st.solve(p, on_iterate=stop_at_5, tolerance=False)
     assert len(seen) == 6  # later solves of the strategy never reach the user's callback again
     assert _ms(m)["iterations"] <= 10 and not m.ok
 
@@ -472,7 +474,10 @@ def test_contact_fine_grids_from_four_times_the_coarse_intervals_solve_from_the_
     assert from_start(jump.with_samples(161), 41) and from_start(jump.with_samples(200), 41)
     cart = load_scene(Path(__file__).resolve().parents[1] / "examples" / "cartpole.toml").problem
     assert not from_start(cart.with_samples(401), 101)  # contact-free: the ladder's warm refinements
+    from spacetime.problem import Refine
+
     heavy = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-heavy-base.toml").problem
+    heavy = heavy.replaced(refine=(Refine(0.35, 0.65, 10), Refine(0.3375, 0.3625, 20), Refine(0.6375, 0.6625, 20)))
     assert heavy.n - 1 >= 4 * (heavy.samples - 1) and not from_start(heavy, heavy.samples)  # refined: warm
     opts = st.SolverOptions(options={"ipopt.mumps_pivtol": 1e-6})
     assert fine_options(jump.with_samples(200), 41, opts).options == {"ipopt.mumps_pivtol": 1e-6}  # the user's wins
@@ -491,7 +496,7 @@ def test_luxo_fine_grid_solves_directly_from_the_start_the_coarse_grid_ranked_be
 
     ms = MultistartSettings(coarse_samples_contact=21, contact_intervals_per_phase=6, fine_from_start_factor=2)
     p = load_scene(Path(__file__).resolve().parents[1] / "examples" / "luxo-jump.toml").problem.with_samples(41)
-    m = st.solve(p, settings=StrategySettings(multistart=ms))
+    m = st.solve(p, settings=StrategySettings(multistart=ms), tolerance=False)
     solves = _ms(m)["solves"]
     coarse = [x for x in solves if x["samples"] == 21]
     fine = [x for x in solves if x["samples"] == 41]
@@ -519,7 +524,7 @@ def test_an_over_determined_nlp_is_named_with_its_rows_and_the_basis_fix():
     hint = m.hint
     assert "equality rows for" in hint and "'dynamics'" in hint and 'forces = "bspline"' in hint
     paired = st.solve(cartpole.with_basis(Basis("bspline"), Basis("bspline")), multistart=False)
-    samples = st.solve(cartpole, multistart=False)
+    samples = st.solve(cartpole, multistart=False, tolerance=False)
     # never worse than 3 % above the samples basis's optimum (measured 58.711 against 58.694; the swing-up has
     # other local optima, so not "near it")
     assert samples.ok and paired.ok and paired.objective < samples.objective * 1.03, (paired.objective,
@@ -530,7 +535,7 @@ def test_when_every_start_fails_the_static_guess_is_solved_too():
     """The acrobot swing-up in 4.294 s: from the straight line the default strategy ends infeasible on both
     its grids; the statically balanced pose sequence then solves (a swing-up that obeys its rows)."""
     acrobot = load_scene(Path(__file__).resolve().parents[1] / "examples" / "acrobot.toml").problem
-    m = st.solve(acrobot.stretched(4.2936507936507935, 101))
+    m = st.solve(acrobot.stretched(4.2936507936507935, 101), tolerance=False)
     starts, static, _ = _passes(_ms(m), 101)
     assert starts[0]["candidate"] == "linear"
     assert m.ok and m.max_violation < 1e-6
@@ -540,7 +545,7 @@ def test_when_the_static_guess_fails_too_a_finer_grid_solves_and_hands_back():
     """The acrobot on 51 samples: every start and the static one end infeasible there (as for Opti and
     Drake's SNOPT from the line); the same strategy on 101 samples solves, and 51 warm from it is optimal."""
     acrobot = load_scene(Path(__file__).resolve().parents[1] / "examples" / "acrobot.toml").problem
-    m = st.solve(acrobot.with_samples(51))
+    m = st.solve(acrobot.with_samples(51), tolerance=False)
     _, _, finer = _passes(_ms(m), 51)
     assert m.ok and m.max_violation < 1e-6 and len(m.times) == 51
     if finer:  # (measured: so here) the way back is chosen, the grid's only optimum

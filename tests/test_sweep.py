@@ -17,6 +17,18 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 G = 9.81
 
 
+def _cartpole_as_posed(tmp_path: Path) -> Path:
+    """examples/cartpole.toml with ``[time] tolerance = false`` (its grid as posed, no error control: these
+    sweeps are about their chains and failures on deliberately coarse grids), beside its model."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    scene = tmp_path / "cartpole.toml"
+    text = (EXAMPLES / "cartpole.toml").read_text()
+    assert "\n[time]\n" in text
+    scene.write_text(text.replace("\n[time]\n", "\n[time]\ntolerance = false\n", 1))
+    (tmp_path / "cartpole.xml").write_text((EXAMPLES / "cartpole.xml").read_text())
+    return scene
+
+
 def analytic_fuel(d: float, T: float) -> float:
     """Rest-to-rest flight of a unit-mass jet particle over distance d in time T under gravity: the least
     integral of |f|^2 is 12 d^2 / T^3 + g^2 T (the thrust also carries the weight; the cross term vanishes)."""
@@ -91,7 +103,8 @@ def test_process_pool_gives_the_serial_optima(tmp_path):
 
 def test_a_failed_variant_keeps_its_best_iterate_and_the_sweep_goes_on(tmp_path):
     runner = CliRunner()
-    res = runner.invoke(app, ["sweep", str(EXAMPLES / "cartpole.toml"), "--vary", "solver.max_iter=2,500",
+    scene = _cartpole_as_posed(tmp_path / "scene")
+    res = runner.invoke(app, ["sweep", str(scene), "--vary", "solver.max_iter=2,500",
                               "--vary", "time.samples=26", "--out", str(tmp_path), "--backend", "serial",
                               "--no-audit"])
     assert res.exit_code == 3, res.output
@@ -211,8 +224,9 @@ def test_every_variant_is_at_least_as_good_as_its_own_cold_solve(tmp_path):
     row says where its start came from."""
     vary = {"time.samples": [41], "constraint[upright].value[0]": [0.7, 0.8667, 1.0333, 1.2],
             "time.duration": [2.0, 2.5]}
-    res = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "sweep", backend="serial")
-    cold = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "cold", backend="serial", warm=False)
+    scene = _cartpole_as_posed(tmp_path)
+    res = sweep.run(scene, vary, tmp_path / "sweep", backend="serial")
+    cold = sweep.run(scene, vary, tmp_path / "cold", backend="serial", warm=False)
     assert res.ok and len(res.rows) == 8
     for r, c in zip(res.rows, cold.rows):
         if c["ok"]:

@@ -49,8 +49,9 @@ def test_solve_through_keeps_the_better_of_the_route_and_the_plain_solve():
     # point (the route and the default strategy both end on the jump's local optima, close together): the
     # kept motion is never worse than either, it is the one the record names, the candidate without the
     # route is the default strategy's solve itself, and the report line says which was kept.
+    # (41 samples as posed, ``tolerance=False``: the route's choice on one grid, not error control's refinement)
     p = load_scene(JUMP).problem.with_samples(41)
-    m = st.solve(p, through="wavelet")
+    m = st.solve(p, through="wavelet", tolerance=False)
     first, route = _route(m)
     plain = [s for s in m.solve_log if s.strategy not in ("through",) and s.chosen]
     assert len(plain) == 1
@@ -68,7 +69,7 @@ def test_solve_through_keeps_the_better_of_the_route_and_the_plain_solve():
     else:
         assert m.formulation["strategy"]["name"] == "multistart" and m.formulation["strategy"]["through"]["kept"] == "default"
     # the candidate without the route is the default strategy's solve, bit for bit, after the route's solves
-    assert st.solve(p).objective == default["objective"]
+    assert st.solve(p, tolerance=False).objective == default["objective"]
     line = [x for x in report_text(m).splitlines() if x.startswith("through")]
     assert line and f"wavelet {first['objective']:.6g}" in line[0]
     assert f"without it {default['objective']:.6g}" in line[0]

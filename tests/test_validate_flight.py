@@ -121,7 +121,9 @@ def test_free_root_with_ball_joint_on_the_manifold(tmp_path):
 def test_cli_validate_flags_coarse_luxo_jump(tmp_path):
     from spacetime.cli import app
 
-    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--samples", "41", "--out", str(tmp_path), "-q"])
+    # solved as posed (--tolerance off): the coarse grid is what validate is to flag
+    r = CliRunner().invoke(app, ["solve", str(EX / "luxo-jump.toml"), "--samples", "41", "--tolerance", "off",
+                                 "--out", str(tmp_path), "-q"])
     assert r.exit_code == 0, r.output
     v = CliRunner().invoke(app, ["validate", str(tmp_path)])
     # 41 equally spaced samples (the scene refines its flight: test_articulated_examples flies that one):

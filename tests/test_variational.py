@@ -117,7 +117,7 @@ def test_validate_checks_a_variational_motion_against_its_own_rows():
     sc = load_scene(EX / "cartpole.toml")
     problem = sc.problem.with_samples(31).replaced(
         character=Multibody(EX / "cartpole.xml", discretization="variational"))
-    motion = solve(problem)
+    motion = solve(problem, tolerance=False)  # the coarse grid as posed: the check is of the rows, not the grid
     assert motion.status == "optimal"
     assert motion.scene["character"]["discretization"] == "variational"
     own = inverse_check(motion)

@@ -165,7 +165,7 @@ def test_phase_knots_are_the_contacts_lift_off_and_touch_down():
 @pytest.fixture(scope="module")
 def hop_and_its_samples_optimum():
     p = repeat_hops(load_scene(JUMP).problem.with_samples(41), 1)
-    ref = st.solve(p, continuation=False, multistart=False)
+    ref = st.solve(p, continuation=False, multistart=False, tolerance=False)  # on the reduced bases' own grid
     assert ref.ok, ref.status
     return p, ref
 

@@ -113,6 +113,13 @@ class Editor:
         first = None
         if solve_first:  # the scene's own solve (``run_scene``), the start of the editable one
             first = run_scene(scene, keep_best=False) if isinstance(scene, Scene) else solve(problem, opts, **strategy)
+            if first.error_control is not None and first.error_control.grid["refine"] and not problem.switches:
+                # the editable NLP is posed on the grid error control chose (its edits are solved as posed)
+                from .problem import Refine
+
+                problem = problem.replaced(refine=tuple(Refine(r["during"][0], r["during"][1], r["factor"])
+                                                        for r in first.error_control.grid["refine"]))
+                self._problem = problem
         self._build()
         x0 = None if first is None else self._pack(first)
         self._x = self._lam_x = self._lam_g = None
@@ -147,7 +154,7 @@ class Editor:
         sub._x = sub._lam_x = sub._lam_g = None
         sub._window, sub._preview, sub._preview_ref, sub._stale = None, None, None, False
         sub.preview_motion = None
-        first = solve(sub._problem, self._options, init=self.motion)
+        first = solve(sub._problem, self._options, init=self.motion, tolerance=False)
         sub.motion = sub._solve(sub._pack(first), warm=False)
         self._preview, self.preview_motion = sub, sub.motion
         self._cp.solver_variant(False, None, self._settle_warm)  # (the settle's, built now)

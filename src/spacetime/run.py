@@ -29,7 +29,9 @@ class Overrides:
     ``continuation``: ``"on"``, ``"off"`` or ``"auto"``; ``adaptive``: the wavelet basis' adaptive rounds;
     ``through``: also solve in a reduced basis first (``solver.through.THROUGH_TYPES``); ``warm``: a
     neighbouring solve's Motion to start from, on its own route (no coarse grids, no multistart, no
-    reduced-basis route: what a sweep's warm start does).
+    reduced-basis route: what a sweep's warm start does); ``tolerance``: error control's local-error budget
+    (a positive number, rad; False: the grid as posed, no error control; None: the scene's ``[time]
+    tolerance``, else the default, ``solver.error_control.budget``).
     """
 
     samples: int | None = None
@@ -40,6 +42,7 @@ class Overrides:
     adaptive: bool | None = None
     through: str | None = None
     warm: Motion | None = None
+    tolerance: float | bool | None = None
 
 
 @dataclass
@@ -57,7 +60,8 @@ class Plan:
 
 def plan(scene: Any, overrides: Overrides | None = None) -> Plan:
     """Apply ``overrides`` to ``scene`` (a ``Scene``, or a scene file's path). Raises SceneError named by the
-    override's flag (``--samples``, ``--solver``, ``--init``, ``--continuation``, ``--adaptive``, ``--through``)."""
+    override's flag (``--samples``, ``--solver``, ``--init``, ``--continuation``, ``--adaptive``, ``--through``,
+    ``--tolerance``)."""
     from .io.scene import Scene, load_scene
     from .problem import check_fits
     from .solver import SolverOptions
@@ -102,6 +106,16 @@ def plan(scene: Any, overrides: Overrides | None = None) -> Plan:
         if o.through not in THROUGH_TYPES:
             raise SceneError("--through", " or ".join(THROUGH_TYPES), o.through)
         strategy["through"] = o.through
+    if o.tolerance is not None:
+        from .solver.error_control import check_applies, check_tolerance
+
+        if o.tolerance is not False:
+            try:
+                check_applies(problem, check_tolerance(o.tolerance))
+            except SceneError as exc:
+                raise _flag_error("--tolerance", exc, "time.tolerance") from None
+        strategy["tolerance"] = o.tolerance if o.tolerance is False else float(o.tolerance)
+        raw = {**raw, "time": {**raw.get("time", {}), "tolerance": strategy["tolerance"]}}
     if o.warm is not None:
         strategy = {k: v for k, v in strategy.items() if k not in ("init", "multistart", "continuation", "through")}
         strategy.update(init=o.warm, continuation=False)

@@ -32,6 +32,10 @@ def solve(
     through: Optional[str] = typer.Option(None, "--through", help="Also solve in a reduced basis first "
                                            "(bspline or wavelet: the wavelet's space, with phase knots), then on the "
                                            "samples from that motion, and keep the better result."),
+    tolerance: Optional[str] = typer.Option(None, "--tolerance", help="Error control's local-error budget "
+                                             "(rad; translations in m / figure length), or off: solve on the grid "
+                                             "as posed (default: the scene's [time] tolerance, else 0.05 on "
+                                             "articulated figures)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display and no report on stdout."),
 ) -> None:
     """Solve a scene and write OUT/motion.json, OUT/report.txt and OUT/plot.svg.
@@ -44,10 +48,23 @@ def solve(
     if samples is not None and samples < 3:
         raise _fail(f"--samples: expected a whole number of samples, at least 3, got {samples}")
     motion = _solve_to(scene, out_dir, Overrides(samples=samples, refine=refine, solver=solver, init=init,
-                                                 continuation=continuation, adaptive=adaptive, through=through),
+                                                 continuation=continuation, adaptive=adaptive, through=through,
+                                                 tolerance=_tolerance(tolerance)),
                        quiet)
     if not motion.ok:
         raise typer.Exit(EXIT_NOT_OPTIMAL)
+
+
+def _tolerance(text: str | None) -> float | bool | None:
+    """``--tolerance``: None (not given), False (off) or the number (checked by ``run.plan``)."""
+    if text is None:
+        return None
+    if text.strip().lower() in ("off", "false", "no"):
+        return False
+    try:
+        return float(text)
+    except ValueError:
+        raise _fail(f"--tolerance: expected a positive local-error budget (e.g. 0.05) or off, got {text!r}") from None
 
 
 def _solve_to(scene: Path, out_dir: Path, overrides, quiet: bool):
@@ -196,6 +213,12 @@ def check(scene: Path = typer.Argument(..., help="Scene file (TOML).")) -> None:
     out.print(f"  basis      q {p.basis.type}, forces {p.force_basis.type}", highlight=False, markup=False)
     out.print(f"  terms      {', '.join(t.name for t in p.terms)}", highlight=False, markup=False)
     out.print(f"  NLP        {tr.nw} unknowns, {len(nlp['lbg'])} constraints, solver {sc.solver.name}",
+              highlight=False, markup=False)
+    from ..solver.error_control import budget
+
+    tol = budget(p, sc.strategy.get("tolerance"))
+    out.print("  refine     " + (f"by error control, to a local-error budget of {tol:g} (where MuJoCo's "
+                                 "one-interval replays err)" if tol is not None else "no error control: the grid as posed"),
               highlight=False, markup=False)
 
 

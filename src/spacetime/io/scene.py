@@ -4,7 +4,8 @@
     [time]               duration (s) or duration = {min = .., max = .., guess = ..} (free), samples,
                          refine = [{during = [t0, t1], factor = k}] (finer stretches of the grid),
                          tolerance (error control: refine where MuJoCo's one-interval replays err, until
-                         the local errors sum to at most this, rad; translations in m / figure length)
+                         the local errors sum to at most this, rad; translations in m / figure length; by
+                         default 0.05 on articulated figures; false: solve on the grid as posed)
     [basis]              type = "samples" | "bspline" | "wavelet", control_points, levels, coarse, phase_knots: the DOFs;
                          forces = "samples" | "derived" | {type = .., ...}: the force channels (the DOFs' own type
                          by name: the DOFs' basis, keys and all)
@@ -158,7 +159,9 @@ def scene_from_dict(raw: dict, scene_dir: Path | str = ".") -> Scene:
         key = "solver.through" if strategy.get("through") else "solver.adaptive"
         raise SceneError(key, "no reduced basis when contact times are free (the switch times need positions "
                          "and forces on the samples)", strategy.get("through") or True)
-    if "tolerance" in time:
+    if time.get("tolerance") is False:  # the grid as posed: no error control
+        strategy["tolerance"] = False
+    elif "tolerance" in time:
         from ..solver.error_control import check_applies, check_tolerance
 
         strategy["tolerance"] = check_tolerance(time["tolerance"])

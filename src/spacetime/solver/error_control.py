@@ -15,6 +15,12 @@ interval, and says which of these ended it. As a strategy (``ErrorControl``, ``s
 the first solve is the rest of the strategy table's, each re-solve a single warm solve recorded in the solve
 log (strategy ``"error_control"``; the one whose motion is returned marked ``chosen``).
 
+It is the default wherever it applies (``budget``): every solve of an articulated figure's ``Problem`` on
+the samples basis with a fixed duration runs it at ``DEFAULT_TOLERANCE``, the budget ``validate`` judges the
+one-interval replays by, unless asked for another budget or for none (``tolerance=False``, a scene's
+``[time] tolerance = false``: the problem solved as posed). The particle, reduced bases and free durations
+are solved as posed.
+
 The grid is written as ``Problem.refine`` stretches, one per run of base intervals with the same factor, so
 a refined problem is an ordinary problem (its ``describe()`` is a valid scene ``[time]`` table). With free
 contact times the refined problem's switch guesses are the times the last motion found
@@ -56,12 +62,36 @@ def check_applies(problem: Problem, tolerance: float) -> None:
                          "on the samples basis, with a fixed duration", tolerance)
 
 
+def budget(problem, tolerance: float | bool | None = None, x0=None) -> float | None:
+    """The local-error budget ``solve(..., tolerance=...)`` runs error control with, or None (solve as posed).
+
+    None (the default) and True: ``DEFAULT_TOLERANCE`` where error control applies (a ``Problem`` of an
+    articulated figure, ``applies``, not started from a raw vector ``x0``), else None (the particle, a
+    reduced basis, a free duration: solved as posed); True raises SceneError where it cannot apply.
+    False: None. A number: that budget (SceneError unless positive, and unless error control applies)."""
+    if tolerance is False:
+        return None
+    if x0 is not None:
+        return None
+    if tolerance is None:
+        return DEFAULT_TOLERANCE if isinstance(problem, Problem) and applies(problem) else None
+    tol = DEFAULT_TOLERANCE if tolerance is True else check_tolerance(tolerance, "tolerance")
+    if not isinstance(problem, Problem):
+        from ..errors import SceneError
+
+        raise SceneError("tolerance", "a Problem (error control re-poses it on finer grids), not a Transcription",
+                         type(problem).__name__)
+    check_applies(problem, tol)
+    return tol
+
+
 def check_tolerance(tolerance: float, key: str = "time.tolerance") -> float:
+    """``tolerance`` as a float, or SceneError (named ``key``) unless it is a positive number."""
     from ..errors import SceneError
 
     if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not tolerance > 0:
         raise SceneError(key, "a positive local-error budget in radians (translations in m / figure length), "
-                         f"e.g. {DEFAULT_TOLERANCE:g}", tolerance)
+                         f"e.g. {DEFAULT_TOLERANCE:g} (the default), or false (the grid as posed)", tolerance)
     return float(tolerance)
 
 

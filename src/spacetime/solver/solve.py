@@ -16,7 +16,7 @@ from .backends import SolverOptions
 from .compiled import CompiledProblem, Iterate
 from .context import Request, SolveContext, StopRequest, stop_requested
 from .continuation import Continuation
-from .error_control import ErrorControl
+from .error_control import ErrorControl, budget
 from .multistart import Multistart
 from .settings import DEFAULT, StrategySettings
 from .single import Single
@@ -35,7 +35,7 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
           x0: np.ndarray | None = None, init=None, continuation: bool | str = "auto",
           adaptive: bool = False, multistart: bool | str = "auto", through: Basis | str | None = None,
           on_iterate: Callable[[Iterate], object] | None = None,
-          keep_best: bool = False, tolerance: float | None = None,
+          keep_best: bool = False, tolerance: float | bool | None = None,
           settings: StrategySettings = DEFAULT, **solver_options) -> Motion:
     """Find the motion. ``solver`` is ``"ipopt"`` (default), ``"sqp"``, ``"fatrop"``, ``"auto"`` (IPOPT; see
     ``SolverOptions``) or a ``SolverOptions``; extra keyword arguments (``max_iter``, ``tol``, ``verbose``,
@@ -45,9 +45,12 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     motion.json path, {"q", "forces", "times"} arrays); ``x0`` a raw vector of unknowns (then the problem is
     solved as posed, by one solve). The strategy is the first of ``STRATEGIES`` that applies:
 
-    - ``tolerance`` (articulated figures; the scene's ``[time] tolerance``): solve, then refine the time grid
-      where MuJoCo's one-interval replays err and re-solve warm until the local errors sum to at most it
-      (rad, translations in m / figure length; ``solver.error_control``, ``motion.error_control``);
+    - error control (articulated figures on the samples basis with a fixed duration, by default; the scene's
+      ``[time] tolerance``): solve, then refine the time grid where MuJoCo's one-interval replays err and
+      re-solve warm until the local errors sum to at most ``tolerance`` (rad, translations in m / figure
+      length; default ``validation.intervals.DEFAULT_TOLERANCE``, the budget ``validate`` judges by;
+      ``tolerance=False`` solves the problem as posed; ``solver.error_control.budget``,
+      ``motion.error_control``);
     - free contact times (a contact's ``during`` end as a range, started from a guess): solve with the
       switches pinned at their guesses, then free from that motion, and keep the better of that and the free
       solve by the rest of the table (``solver.switching``);
@@ -73,7 +76,7 @@ def solve(problem: Problem | Transcription, solver: str | SolverOptions = "ipopt
     """
     opts = solver if isinstance(solver, SolverOptions) else SolverOptions(name=solver, **solver_options)
     request = Request(init=init, x0=x0, continuation=continuation, adaptive=adaptive, multistart=multistart,
-                      through=through, tolerance=tolerance, keep_best=keep_best)
+                      through=through, tolerance=budget(problem, tolerance, x0), keep_best=keep_best)
     ctx = SolveContext(problem, opts, request, on_iterate, settings, STRATEGIES)
     m = ctx.run()
     m.solve_log = list(ctx.log)
