@@ -87,6 +87,8 @@ def test_tolerance_false_solves_the_grid_as_posed(tmp_path):
     out = tmp_path / "out"
     r = CliRunner().invoke(app, ["solve", str(plain), "--tolerance", "off", "--out", str(out), "-q"])
     assert r.exit_code == 0 and len(json.loads((out / "motion.json").read_text())["times"]) == 41, r.output
+    assert "no error control" in CliRunner().invoke(app, ["check", str(scene)]).output
+    assert "budget of 0.05" in " ".join(CliRunner().invoke(app, ["check", str(plain)]).output.split())
     r = CliRunner().invoke(app, ["solve", str(plain), "--tolerance", "lots", "--out", str(out), "-q"])
     assert r.exit_code == 2 and "--tolerance" in r.output, r.output
     r = CliRunner().invoke(app, ["solve", str(EX / "particle.toml"), "--tolerance", "0.05", "--out", str(out), "-q"])
