@@ -319,5 +319,6 @@ def _interval_findings(motion: Motion, iv: IntervalReport, tolerance: float, say
         say("intervals", f"one-interval replays: local errors sum to {iv.total:.3g} > tolerance {tolerance:g} -- "
                          f"MuJoCo cannot reproduce the worst steps from their forces (worst per unit time at "
                          f"t = {iv.times[k]:.4g} s, {e[k]:.3g} on {iv.worst_dof(k)} over {h[k] * 1e3:.3g} ms); "
-                         f"the motion is under-resolved: solve with [time] tolerance = {tolerance:g} (error "
-                         f"control) or more samples (ERROR)", "error", EXIT_UNPHYSICAL)
+                         f"the motion is under-resolved: solve it with error control ([time] tolerance = "
+                         f"{tolerance:g}, the default unless the scene says false) or more samples (ERROR)",
+            "error", EXIT_UNPHYSICAL)
