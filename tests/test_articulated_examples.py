@@ -317,7 +317,7 @@ def test_the_hand_placed_flight_refinement_fails_the_interval_check(tmp_path):
 
     shutil.copy(EX / "luxo.xml", tmp_path / "luxo.xml")
     scene = (EX / "luxo-jump.toml").read_text()
-    assert "refine" not in scene.split("[[constraint]]")[0]
+    assert "refine =" not in scene.split("[[constraint]]")[0]
     (tmp_path / "s.toml").write_text(scene.replace(
         "samples = 161", "samples = 161\nrefine = [{during = [0.35, 0.65], factor = 10}]\ntolerance = false"))
     r = CliRunner().invoke(app, ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "-q"])
