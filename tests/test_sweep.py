@@ -307,10 +307,11 @@ def test_variants_of_one_structure_are_solved_on_one_build(tmp_path):
 
 
 def test_a_shared_solve_writes_what_a_solve_of_its_own_build_writes(tmp_path):
-    """The cart-pole at 41 samples, its upright goal at 3 places: each warm variant solved on the shared
-    build ends where the same warm start on a build of its own ends (within 0.5 %; the same optimum to the
-    solver's tolerance here), and its motion.json has the same keys, formulation and solve-log strategy."""
-    vary = {"time.samples": [41], "constraint[upright].value[0]": [1.0, 1.05, 1.1]}
+    """The cart-pole on its 101 samples (where its motions meet error control's budget at once), its upright
+    goal at 3 places: each warm variant solved on the shared build ends where the same warm start on a build
+    of its own ends (within 0.5 %; the same optimum to the solver's tolerance here), and its motion.json has
+    the same keys, formulation (error control's record included) and solve-log strategy."""
+    vary = {"constraint[upright].value[0]": [1.0, 1.05, 1.1]}
     kw = dict(backend="serial", repair=False, audit=False)
     res = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "shared", **kw)
     own = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "own", share=False, **kw)
@@ -371,3 +372,18 @@ def test_only_a_warm_single_solve_on_ipopt_shares_a_build():
         raw = json.loads(json.dumps(sc.raw))
         raw["solver"] = table
         assert not shares(plan(scene_from_dict(raw, EXAMPLES), Overrides(warm=start))), table
+
+
+def test_a_shared_solve_runs_error_control_as_a_solve_of_its_own_does(tmp_path):
+    """On 41 samples the cart-pole's motions do not meet error control's default budget: a variant solved
+    on the shared build is refined and re-solved as its own solve would be (the same grid, cost, record)."""
+    vary = {"time.samples": [41], "constraint[upright].value[0]": [1.0, 1.05]}
+    kw = dict(backend="serial", repair=False, audit=False)
+    res = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "shared", **kw)
+    own = sweep.run(EXAMPLES / "cartpole.toml", vary, tmp_path / "own", share=False, **kw)
+    assert res.ok and own.ok and res.rows[1].get("shared")
+    a = json.loads((tmp_path / "shared" / res.rows[1]["dir"] / "motion.json").read_text())
+    b = json.loads((tmp_path / "own" / own.rows[1]["dir"] / "motion.json").read_text())
+    assert a["error_control"]["met"] and len(a["times"]) > 41
+    assert len(a["times"]) == len(b["times"]) and a["formulation"] == b["formulation"]
+    assert a["objective"] == pytest.approx(b["objective"], rel=5e-3)

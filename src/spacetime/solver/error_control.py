@@ -208,7 +208,9 @@ class ErrorControl:
     def applies(self, problem, request: Request, settings: StrategySettings = DEFAULT) -> bool:
         return request.tolerance is not None and isinstance(problem, Problem) and request.x0 is None
 
-    def run(self, ctx: SolveContext) -> Motion:
+    def run(self, ctx: SolveContext, first: Callable[[Problem], Motion] | None = None) -> Motion:
+        """Error control on ``ctx``'s problem; its first solve is the rest of the strategy table's, or
+        ``first(problem)`` when given (a sweep's solve on a shared build), recording into ``ctx``'s log."""
         tolerance = check_tolerance(ctx.request.tolerance)
         check_applies(ctx.problem, tolerance)
         rest = replace(ctx.request, tolerance=None)
@@ -219,7 +221,7 @@ class ErrorControl:
 
         since = len(ctx.log)
         s = ctx.settings.error_control
-        m = solve_error_controlled(ctx.problem, lambda p: ctx.derive(problem=p, request=rest).run(), again,
+        m = solve_error_controlled(ctx.problem, first or (lambda p: ctx.derive(problem=p, request=rest).run()), again,
                                    tolerance, max_rounds=s.max_rounds, max_samples=s.max_samples,
                                    max_split=s.max_split, stop=ctx.stopped)
         ctx.choose(m, "error_control", since)

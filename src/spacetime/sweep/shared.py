@@ -154,9 +154,18 @@ def _request(plan):
     return Request(**strategy, keep_best=True), settings
 
 
+def _budget(plan, request) -> float | None:
+    """The error-control budget ``solve()`` runs the warm request with (None: the problem as posed)."""
+    from ..solver.error_control import budget
+
+    return budget(plan.problem, request.tolerance, request.x0)
+
+
 def shares(plan) -> bool:
     """Whether the warm plan's solve (``run_scene(scene, Overrides(warm=...))``) is one single solve of the
-    problem as posed on IPOPT: then a shared build solves it."""
+    problem as posed on IPOPT, or error control whose first solve is that single solve: then a shared build
+    solves it (and error control, where the motion does not meet its budget, re-poses it on finer grids with
+    builds of their own, as ``solve()`` does)."""
     from ..solver.single import Single
     from ..solver.solve import STRATEGIES
 
@@ -166,6 +175,7 @@ def shares(plan) -> bool:
     if req is None:
         return False
     request, settings = req
+    request = replace(request, tolerance=None)  # the first solve, error control or not
     first = next(s for s in STRATEGIES if s.applies(plan.problem, request, settings))
     return type(first) is Single
 
@@ -181,32 +191,47 @@ def solve_shared(plan, scene_dir: str, state: State | None = None, init=None) ->
     from ..solver.single import Single, start_label
     from ..solver.solve import STRATEGIES, strategy_of
 
+    from ..solver.error_control import ErrorControl
+
     b, new = _built_for(plan, scene_dir)
     cp = b.cp
     dual = state is not None and state.key == b.key and len(state.x) == cp.tr.nw
     if not dual and init is None:
         raise ValueError("a shared solve needs the neighbour's motion or its primal-dual point")
-    cp.tr.p_values = parameter_values(plan.problem, b.slices, len(cp.tr.p_values))
-    cp.tr.problem = plan.problem  # (the report reads the goals' values from it)
-    if dual:
-        m = cp.solve(x0=state.x, lam_x0=state.lam_x, lam_g0=state.lam_g, warm_options=b.warm)
-    else:
-        m = cp.solve(init=init)
-    if not new:  # the build is an earlier variant's: this solve's own is the set-up of a solver variant, if any
-        m.solver = replace(m.solver, build_s=max(0.0, m.solver.build_s - cp.build_s))
+    req = _request(plan)
+    settings = req[1] if req is not None else None
+    tolerance = _budget(plan, req[0]) if req is not None else None
     # recorded as a warm start from the neighbour's Motion (its primal-dual point is that motion's optimum)
-    request = Request(init=init if init is not None else m, continuation=False, keep_best=True)
-    ctx = SolveContext(plan.problem, plan.solver, request, None, table=STRATEGIES)
+    request = Request(init=init, continuation=False, keep_best=True, tolerance=tolerance)
+    ctx = SolveContext(plan.problem, plan.solver, request, None, table=STRATEGIES,
+                       **({"settings": settings} if settings is not None else {}))
     single = Single()
-    k = ctx.record(single.name, start_label(request), cp.tr.n, m)
-    ctx.choose(m, single.name, k)
-    ctx.annotate(k, NOTE)
+    made = []
+
+    def on_shared_build(problem) -> Any:
+        cp.tr.p_values = parameter_values(plan.problem, b.slices, len(cp.tr.p_values))
+        cp.tr.problem = plan.problem  # (the report reads the goals' values from it)
+        if dual:
+            m = cp.solve(x0=state.x, lam_x0=state.lam_x, lam_g0=state.lam_g, warm_options=b.warm)
+        else:
+            m = cp.solve(init=init)
+        if not new:  # the build is an earlier variant's: this solve's own is the set-up of a solver variant
+            m.solver = replace(m.solver, build_s=max(0.0, m.solver.build_s - cp.build_s))
+        k = ctx.record(single.name, start_label(replace(request, init=init if init is not None else m)),
+                       cp.tr.n, m)
+        ctx.choose(m, single.name, k)
+        ctx.annotate(k, NOTE)
+        made.append(m)
+        return m
+
+    m = on_shared_build(plan.problem) if tolerance is None else ErrorControl().run(ctx, first=on_shared_build)
     m.solve_log = list(ctx.log)
     m.formulation["strategy"] = strategy_of(m)
     if plan.scene_file is not None:
         attach_scene(m, plan.raw, plan.scene_file)
     out = None
-    if m.status == "optimal" and cp.last.get("lam_g") is not None and cp.last.get("lam_x") is not None:
+    if m is made[0] and m.status == "optimal" and cp.last.get("lam_g") is not None \
+            and cp.last.get("lam_x") is not None:  # (a motion on a refined grid is not of this build)
         last = cp.last
         out = State(b.key, np.array(last["x"], float), np.array(last["lam_x"], float), np.array(last["lam_g"], float))
     return m, out, new
