@@ -95,13 +95,23 @@ def check_tolerance(tolerance: float, key: str = "time.tolerance") -> float:
     return float(tolerance)
 
 
+#: MuJoCo's step in error control's replays (``validate`` replays at ``interval_replays``' 1e-4 s). The
+#: replays converge as the step squared (the controls and contact forces held over each step); at 5e-4 s
+#: their summed error is within 2e-4 of 1e-4 s's, relatively (cart-pole, acrobot, Kelly's biped, a coarse
+#: Luxo jump; docs/performance.md, "Error control by default"), at a fifth of the steps.
+ESTIMATE_TIMESTEP = 5e-4
+#: Error control's budget is met when the estimate is below (1 - MARGIN) x the tolerance, so that
+#: ``validate``'s finer replays of the same motion meet the tolerance too.
+MARGIN = 0.01
+
+
 def estimate(motion: Motion, problem: Problem) -> IntervalReport:
     """The per-interval error estimate of a motion of ``problem`` (``validation.intervals.interval_replays``
-    on the figure's own compiled model)."""
+    on the figure's own compiled model, MuJoCo stepping ``ESTIMATE_TIMESTEP``)."""
     from ..character.multibody import compile_mjcf
 
     ch = problem.character
-    return interval_replays(motion, compile_mjcf(ch.path, tuple(ch.strip)))
+    return interval_replays(motion, compile_mjcf(ch.path, tuple(ch.strip)), timestep=ESTIMATE_TIMESTEP)
 
 
 def base_factors(problem: Problem) -> np.ndarray:
@@ -170,7 +180,7 @@ def solve_error_controlled(problem: Problem, first: Callable[[Problem], Motion],
         if not motion.ok:
             ended = f"the solve on {len(motion.times)} samples did not converge ({motion.status})"
             break
-        if rep.total <= tolerance:
+        if rep.total <= (1.0 - MARGIN) * tolerance:
             ended = "met"
             break
         if len(rounds) > max_rounds:
