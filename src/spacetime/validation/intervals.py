@@ -189,7 +189,20 @@ def interval_replays(motion: Motion, m=None, timestep: float = 1e-4) -> Interval
     E = np.zeros((max(n - 1, 0), m.nv))
     EV = np.zeros((max(n - 1, 0), m.nv))
     substep = 0.0
+    every_of = [max(1, int(np.ceil(dt[i] / timestep - 1e-9))) for i in range(n - 1)]
+    done = np.zeros(n - 1, bool)
+    if m.na == 0:  # (activations would carry from interval to interval: those figures replay one by one)
+        for k, idx in _batches(dt, every_of, busy).items():
+            end = _rollout(m, d, Q[idx], V[idx], C, idx, k[0], dt[idx[0]] / k[0])
+            for j, i in enumerate(idx):
+                mujoco.mj_differentiatePos(m, dq, 1.0, Q[i + 1], end[j, :m.nq])
+                E[i] = np.abs(dq)
+                EV[i] = np.abs(end[j, m.nq:] - V[i + 1])
+            substep = max(substep, dt[idx[0]] / k[0])
+            done[idx] = True
     for i in range(n - 1):
+        if done[i]:
+            continue
         d.qpos[:], d.qvel[:] = Q[i], V[i]
         d.qfrc_applied[:] = 0.0
         local = []
@@ -198,7 +211,7 @@ def interval_replays(motion: Motion, m=None, timestep: float = 1e-4) -> Interval
             for b, p, F in contacts:
                 R = d.xmat[b].reshape(3, 3)
                 local.append((b, R.T @ (p[i] - d.xpos[b]), F[i], F[i + 1]))
-        every = max(1, int(np.ceil(dt[i] / timestep - 1e-9)))
+        every = every_of[i]
         m.opt.timestep = dt[i] / every
         substep = max(substep, float(m.opt.timestep))
         for s in range(every):
@@ -222,6 +235,38 @@ def interval_replays(motion: Motion, m=None, timestep: float = 1e-4) -> Interval
     scale = np.where(tr, length, 1.0)
     names = list(motion.dofs) if len(motion.dofs) == m.nv else [_dof_name(m, k) for k in range(m.nv)]
     return IntervalReport(t, E, EV, scale, busy, names, length, substep)
+
+
+def _batches(dt: np.ndarray, every_of: list[int], busy: np.ndarray) -> dict[tuple[int, float], np.ndarray]:
+    """The contact-free intervals grouped by (substeps, step to 1e-12 s): each group one batched rollout."""
+    groups: dict[tuple[int, float], list[int]] = {}
+    for i, k in enumerate(every_of):
+        if not busy[i]:
+            groups.setdefault((k, round(float(dt[i]) / k, 12)), []).append(i)
+    return {k: np.array(v) for k, v in groups.items()}
+
+
+def _rollout(m, d, Q0: np.ndarray, V0: np.ndarray, C: np.ndarray, idx: np.ndarray, every: int,
+             step: float) -> np.ndarray:
+    """[len(idx), nq + nv] MuJoCo's state after ``every`` RK4 steps of ``step`` from each (Q0, V0), the
+    control of interval i linear from C[i] to C[i+1], held at each step's midpoint (what the one-by-one
+    replay does), in one ``mujoco.rollout`` call."""
+    import mujoco
+    from mujoco import rollout
+
+    m.opt.timestep = step
+    spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    size = mujoco.mj_stateSize(m, spec)
+    x0 = np.zeros((len(idx), size))
+    d.qfrc_applied[:] = 0.0
+    for j, i in enumerate(idx):
+        d.time = 0.0
+        d.qpos[:], d.qvel[:] = Q0[j], V0[j]
+        mujoco.mj_getState(m, d, x0[j], spec)
+    w = (np.arange(every) + 0.5) / every
+    ctrl = C[idx][:, None, :] + w[None, :, None] * (C[idx + 1] - C[idx])[:, None, :]
+    state, _ = rollout.rollout(m, d, x0, ctrl, nstep=every)
+    return state[:, -1, 1:1 + m.nq + m.nv]
 
 
 def _dof_name(m, k: int) -> str:
