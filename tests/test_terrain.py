@@ -45,6 +45,18 @@ def uphill():
     return sc, mo
 
 
+def _pushing(sc, mo):
+    """(contact goal, its point's positions, its forces, the samples where it pushes up) for every contact
+    goal of the scene, each pushing somewhere."""
+    for g in sc.problem.goals:
+        if g.kind != "contact":
+            continue
+        F = np.asarray(mo.contacts[g.name].force, float)
+        on = np.nonzero(np.nan_to_num(F[:, 2]) > 1e-6)[0]
+        assert len(on)
+        yield g, _points(mo, g.body), F, on
+
+
 def _points(mo, body: str) -> np.ndarray:
     """World position of a body's origin (the heel sphere's centre for the feet) on every sample."""
     m = mujoco.MjModel.from_xml_path(str(EX / "walker2d.xml"))
@@ -74,13 +86,7 @@ def test_on_the_slope_each_heel_rests_on_it_and_pushes_inside_its_cone(uphill):
     n = np.array([-GRADE, 0.0, 1.0]) / math.hypot(1.0, GRADE)
     t = np.array([1.0, 0.0, GRADE]) / math.hypot(1.0, GRADE)
     pushed = 0
-    for g in sc.problem.goals:
-        if g.kind != "contact":
-            continue
-        P = _points(mo, g.body)
-        F = np.asarray(mo.contacts[g.name].force, float)
-        on = np.nonzero(np.nan_to_num(F[:, 2]) > 1e-6)[0]
-        assert len(on)
+    for g, P, F, on in _pushing(sc, mo):
         for i in on:
             assert P[i, 2] == pytest.approx(GRADE * P[i, 0] + HEEL * math.hypot(1.0, GRADE), abs=1e-6)
             fn, ft = F[i] @ n, F[i] @ t
@@ -137,13 +143,7 @@ def test_up_the_stairs_each_stance_heel_stands_on_a_tread(upstairs):
     assert mo.q[-1, 0] - mo.q[0, 0] == pytest.approx(0.5, abs=1e-6)
     assert mo.q[-1, 1] - mo.q[0, 1] == pytest.approx(0.05, abs=1e-6)
     treads = {}
-    for g in sc.problem.goals:
-        if g.kind != "contact":
-            continue
-        P = _points(mo, g.body)
-        F = np.asarray(mo.contacts[g.name].force, float)
-        on = np.nonzero(np.nan_to_num(F[:, 2]) > 1e-6)[0]
-        assert len(on)
+    for g, P, F, on in _pushing(sc, mo):
         level = P[on, 2] - HEEL
         np.testing.assert_allclose(level, np.round(level / 0.05) * 0.05, atol=1e-5)
         treads[g.body] = set(np.round(level / 0.05).astype(int).tolist())

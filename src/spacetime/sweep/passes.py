@@ -26,6 +26,28 @@ def _repaired_from(r: dict, src: int) -> str:
     return f"repaired (shared solver) from {src}" if r.get("shared") else f"repaired from {src}"
 
 
+def _kept_if_lower(r: dict, old: dict, gain: float, out: Path, width: int, states: "States") -> bool:
+    """Count re-solve ``r``'s solve; when it is optimal and lower than row ``old`` by ``gain`` (relative to
+    the cost, or absolute below 1), or ``old`` is not optimal, write its files and keep its primal-dual
+    point, and say True."""
+    states.count(r)
+    if not (r.get("ok") and (not old.get("ok") or r["cost"] < old["cost"] - gain * max(abs(old["cost"]), 1.0))):
+        return False
+    r.pop("traceback", None)
+    r["dir"] = _write_variant(out, width, r).name
+    states.keep(r)
+    return True
+
+
+def _put(rows: list[dict], by_index: dict[int, int], i: int, r: dict) -> None:
+    """Row ``r`` as variant ``i``'s: in its place, or appended (``by_index``: variant -> position in rows)."""
+    if i in by_index:
+        rows[by_index[i]] = r
+    else:
+        by_index[i] = len(rows)
+        rows.append(r)
+
+
 def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job: Callable[[int, str], dict],
                   out: Path, width: int, on_row: Callable[[dict], object], states: "States") -> None:
     """The seam pass (module docstring): chain c's head again from chain c-1's last optimum, and on down
@@ -61,23 +83,13 @@ def _repair_seams(be: "_Backend", chains: list[list[int]], rows: list[dict], job
             except Exception:  # noqa: BLE001 -- a lost repair keeps the variant as it was
                 continue
             old = rows[by_index[i]] if i in by_index else {}
-            better = r.get("ok") and (not old.get("ok") or
-                                      r["cost"] < old["cost"] - REPAIR_GAIN * max(abs(old["cost"]), 1.0))
-            states.count(r)
-            if not better:
+            if not _kept_if_lower(r, old, REPAIR_GAIN, out, width, states):
                 continue
-            r.pop("traceback", None)
-            r["dir"] = _write_variant(out, width, r).name
-            states.keep(r)
             if pos + 1 < len(chains[c]):
                 submit(c, pos + 1, r["motion"])
             r.pop("motion", None)
             r.update(repaired=True, cost_before=old.get("cost"), start=_repaired_from(r, r["start_from"]))
-            if i in by_index:
-                rows[by_index[i]] = r
-            else:
-                by_index[i] = len(rows)
-                rows.append(r)
+            _put(rows, by_index, i, r)
             on_row(r)
 
 
@@ -166,22 +178,12 @@ def _audit(be: "_Backend", shape: tuple[int, ...], rows: list[dict], job: Callab
             if src is None:
                 cold_cost[i] = float(r["cost"]) if r.get("ok") else None
             old = row(i)
-            better = r.get("ok") and (not old.get("ok") or
-                                      r["cost"] < old["cost"] - AUDIT_GAIN * max(abs(old["cost"]), 1.0))
-            states.count(r)
-            if not better:
+            if not _kept_if_lower(r, old, AUDIT_GAIN, out, width, states):
                 continue
-            r.pop("traceback", None)
-            r["dir"] = _write_variant(out, width, r).name
-            states.keep(r)
             motion = r.pop("motion", None)
             r.update(repaired=True, cost_before=old.get("cost"),
                      start="cold" if src is None else _repaired_from(r, src))
-            if i in by_index:
-                rows[by_index[i]] = r
-            else:
-                by_index[i] = len(rows)
-                rows.append(r)
+            _put(rows, by_index, i, r)
             counts["replaced"] += 1
             on_row(r)
             for j in grid_neighbours(shape, i):  # the better optimum is tried on the neighbours

@@ -154,13 +154,6 @@ def _request(plan):
     return Request(**strategy, keep_best=True), settings
 
 
-def _budget(plan, request) -> float | None:
-    """The error-control budget ``solve()`` runs the warm request with (None: the problem as posed)."""
-    from ..solver.error_control import budget
-
-    return budget(plan.problem, request.tolerance, request.x0)
-
-
 def shares(plan) -> bool:
     """Whether the warm plan's solve (``run_scene(scene, Overrides(warm=...))``) is one single solve of the
     problem as posed on IPOPT, or error control whose first solve is that single solve: then a shared build
@@ -191,20 +184,18 @@ def solve_shared(plan, scene_dir: str, state: State | None = None, init=None) ->
     from ..solver.single import Single, start_label
     from ..solver.solve import STRATEGIES, strategy_of
 
-    from ..solver.error_control import ErrorControl
+    from ..solver.error_control import ErrorControl, budget
 
     b, new = _built_for(plan, scene_dir)
     cp = b.cp
     dual = state is not None and state.key == b.key and len(state.x) == cp.tr.nw
     if not dual and init is None:
         raise ValueError("a shared solve needs the neighbour's motion or its primal-dual point")
-    req = _request(plan)
-    settings = req[1] if req is not None else None
-    tolerance = _budget(plan, req[0]) if req is not None else None
+    asked, settings = _request(plan)  # (a plan that ``shares`` has a Request)
+    tolerance = budget(plan.problem, asked.tolerance, asked.x0)  # error control's, as ``solve()`` reads it
     # recorded as a warm start from the neighbour's Motion (its primal-dual point is that motion's optimum)
     request = Request(init=init, continuation=False, keep_best=True, tolerance=tolerance)
-    ctx = SolveContext(plan.problem, plan.solver, request, None, table=STRATEGIES,
-                       **({"settings": settings} if settings is not None else {}))
+    ctx = SolveContext(plan.problem, plan.solver, request, None, settings, STRATEGIES)
     single = Single()
     made = []
 
